@@ -177,7 +177,7 @@ def run_cmaes(objective_fn: Callable, n_dims: int, config: CMAESConfig, ref, mea
             {"n_failed": np.asarray(n_failed), "generation": np.full((w, p), g),
              "weight": np.broadcast_to(np.arange(w)[:, None], (w, p))})
         ideal, nadir = ideal_nadir(archive.objectives)
-        state = tell(jax.random.split(k_tell, w), population, jnp.asarray(objs, dtype), weights,
+        state = tell(jax.random.split(k_tell, w), population, np.asarray(objs, dtype), weights,
                      jnp.asarray(ideal, dtype), jnp.asarray(nadir, dtype), state, params)
     return EvolutionResult(archive, hv_history(archive, ref))
 
@@ -336,6 +336,12 @@ def _polynomial_mutation(key, x, eta, prob):
     return jnp.clip(jnp.where(do, x + delta, x), 0.0, 1.0)
 
 
+def _host(state: NSGA2State) -> NSGA2State:
+    """Host copies of the arrays of a state (its key stays a device key)."""
+    return state._replace(**{k: np.asarray(getattr(state, k))
+                             for k in ("x", "f", "rank", "crowding")})
+
+
 @jax.jit
 def nsga2_init(key, x, f) -> NSGA2State:
     """State of an evaluated initial population ``x (N, n)`` with objectives ``f (N, M)``."""
@@ -418,11 +424,13 @@ def run_nsga2(objective_fn: Callable, n_dims: int, config: NSGA2Config, ref,
     y = decode(u)
     objs, n_failed = objective_fn(y)
     archive = _append(Archive(), y, objs, n_failed, 0)
-    state = nsga2_init(key, u, objs)
+    state = nsga2_init(key, u, np.asarray(objs))
     children, state = nsga2_ask(state, config)
     for g in range(1, config.generations + 1):
         y = decode(children)
         objs, n_failed = objective_fn(y)
         archive = _append(archive, y, objs, n_failed, g)
-        state, children = nsga2_step(state, children, objs, config)
+        # host copies: sharded objectives would be a new cache key of the jitted step
+        state, children = nsga2_step(_host(state), np.asarray(children), np.asarray(objs),
+                                     config)
     return EvolutionResult(archive, hv_history(archive, ref))

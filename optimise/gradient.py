@@ -242,6 +242,10 @@ def step(state: GradientState, scenario, space: SearchSpace, seeds, config: Grad
       points evaluated, i.e. the input ``state.z``), ``objectives`` ``(W, 2)``, ``n_failed``
       ``(W,)``, ``values`` ``(W,)`` (scalarised, inf on failure), ``grads`` ``(W, n_free)``.
     """
+    # Host copies of the (small) state: the previous step's outputs come back sharded over
+    # the devices, and a committed sharding is part of jit's cache key, so feeding them back
+    # as they are would compile both pieces a second time.
+    state = jax.tree.map(np.asarray, state)
     values, grads, objs, n_failed = scalarised_value_and_grad(
         state.z, state.weights, state.ideal, state.nadir, scenario, seeds, space,
         config.method, config.tail)

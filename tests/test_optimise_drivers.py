@@ -181,3 +181,42 @@ def test_nsga2_on_simulator(line_scenario):
     assert np.all(np.isfinite(res.hv)) and res.hv[-1] > 0
     assert np.all(np.diff(res.hv) >= 0)
     assert np.all(np.isfinite(res.archive.params))
+
+
+_TWO_DEVICE_LOOP = """
+import jax, jax.numpy as jnp
+import fpid_jax as fj
+from fpid_jax import trajectory as tr
+from optimise import SearchSpace, evolution as ev, gradient as gd
+from optimise.evolution import simulator_objective, unit_to_z
+assert jax.device_count() == 2
+sc = fj.make_scenario(tr.hover([0.0, 0.0, 1.0], 0.3), True)
+space, seeds = SearchSpace(), jnp.arange(2)
+cfg = gd.GradientConfig(n_weights=4, steps=3)
+state = gd.init(space, jax.random.key(0), cfg)
+for _ in range(3):
+    state, _ = gd.step(state, sc, space, seeds, cfg)
+fn = simulator_objective(sc, space, seeds)
+ev.run_nsga2(fn, space.n_free, ev.NSGA2Config(population_size=8, generations=3), (1.0, 400.0),
+             decode=unit_to_z)
+ev.run_cmaes(lambda z: fn(z), space.n_free, ev.CMAESConfig(n_weights=2, population_size=4,
+             generations=3), (1.0, 400.0))
+print(gd.scalarised_value_and_grad._cache_size(), gd._update._cache_size(),
+      ev.nsga2_step._cache_size(), ev.evaluate._cache_size())
+"""
+
+
+def test_driver_loops_compile_once_when_sharded():
+    """With the flights sharded over two devices, the outputs of one step come back sharded;
+    feeding them to the next step must not compile the jitted pieces a second time."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    env["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+    proc = subprocess.run([sys.executable, "-c", _TWO_DEVICE_LOOP], capture_output=True,
+                          text=True, env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    # evaluate: one shape for NSGA-II (8 points), one for CMA-ES (2 x 4 = 8 points, reshaped)
+    assert proc.stdout.split() == ["1", "1", "1", "1"]
