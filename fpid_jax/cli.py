@@ -41,6 +41,20 @@ def _frozen_pairs(text: str) -> dict[str, float]:
     return out
 
 
+PARETO_METHODS = ("hybrid", "nsga2", "cmaes", "gradient", "random", "pymoo-nsga2")
+BENCH_METHODS = ("random", "gradient", "cmaes", "nsga2", "hybrid", "pymoo-nsga2")
+BENCH_LONG = ("nsga2", "hybrid", "cmaes", "pymoo-nsga2")
+
+
+def _methods(text: str) -> tuple[str, ...]:
+    out = tuple(m.strip() for m in text.split(",") if m.strip())
+    bad = [m for m in out if m not in PARETO_METHODS]
+    if bad or not out:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: methods must be a comma-separated list of {', '.join(PARETO_METHODS)}")
+    return out
+
+
 def _cmd_pareto(args) -> int:
     from sims.pareto import run
 
@@ -68,6 +82,12 @@ def _cmd_bench(args) -> int:
         from sims.bench_sim import run
 
         run(args.out, seconds=args.seconds)
+    elif args.what == "pareto":
+        from sims.bench_pareto import run
+
+        run(args.out / "pareto.json", args.compare, budget=args.budget, runs=args.runs,
+            methods=args.methods, long_factor=args.long_factor, long_methods=args.long_methods,
+            seconds=args.seconds, progress=not args.quiet)
     return 0
 
 
@@ -113,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
         "PID and T1-FPID on --eval-seeds held-out seeds. Writes front.csv, archive.csv, "
         "pareto.png, hv_history.png, controllers.yaml/.json (knee, lowest RMSE, lowest TV) and "
         "summary.json into --out.")
-    p.add_argument("--method", choices=["hybrid", "nsga2", "cmaes", "gradient", "random"],
+    p.add_argument("--method", choices=PARETO_METHODS,
                    default="hybrid", help="optimiser (default: hybrid = NSGA-II + gradient polish)")
     p.add_argument("--budget", type=int, default=None,
                    help="simulated flights of the optimisation (default: 16384; 2048 for gradient)")
@@ -210,14 +230,32 @@ def build_parser() -> argparse.ArgumentParser:
         "baseline; writes fuzzy.json into --out. 'sim': simulated flight-seconds per "
         "wall-second of the paper's wind scenario at batch sizes 1, 256, 4096, 65536 on all "
         "CPU cores, compile time and peak memory, with a batch-vectorised NumPy model as the "
-        "baseline; writes sim.json into --out.")
-    p.add_argument("what", choices=["fuzzy", "sim"], help="which benchmark")
+        "baseline; writes sim.json into --out. 'pareto': every optimiser of fpid pareto "
+        "(pymoo's NSGA-II included) at equal budgets over --runs optimiser seeds, and some at "
+        "--long-factor times the budget: held-out hypervolume and wall time; writes "
+        "pareto.json into --out and the table --compare (with compare.png beside it).")
+    p.add_argument("what", choices=["fuzzy", "sim", "pareto"], help="which benchmark")
     p.add_argument("--out", type=Path, default=Path("results/bench"),
                    help="output folder (default: results/bench)")
     p.add_argument("--max-exp", type=int, default=7, choices=range(3, 8), metavar="{3..7}",
                    help="fuzzy: largest batch size as a power of ten (default: 7)")
     p.add_argument("--seconds", type=float, default=None,
-                   help="sim: shorten the paper's 80 s flight to this many seconds (quick runs)")
+                   help="sim, pareto: shorten the paper's 80 s flight to this many seconds "
+                   "(quick runs)")
+    p.add_argument("--budget", type=int, default=16384,
+                   help="pareto: simulated flights per run (default: 16384)")
+    p.add_argument("--runs", type=int, default=3,
+                   help="pareto: optimiser seeds per method (default: 3)")
+    p.add_argument("--methods", type=_methods, default=BENCH_METHODS,
+                   help=f"pareto: comma-separated methods (default: {','.join(BENCH_METHODS)})")
+    p.add_argument("--long-methods", type=_methods, default=BENCH_LONG,
+                   help="pareto: methods also run at --long-factor x the budget, one seed "
+                   f"(default: {','.join(BENCH_LONG)})")
+    p.add_argument("--long-factor", type=int, default=10,
+                   help="pareto: budget factor of the long runs (default: 10; 1: none)")
+    p.add_argument("--compare", type=Path, default=Path("results/pareto/compare.md"),
+                   help="pareto: the comparison table (default: results/pareto/compare.md)")
+    p.add_argument("--quiet", action="store_true", help="pareto: no progress lines")
     p.set_defaults(func=_cmd_bench)
     return parser
 

@@ -213,6 +213,12 @@ class NSGA2Config:
         if not (isinstance(self.generations, int) and self.generations >= 0):
             raise ValueError(f"generations={self.generations!r} must be an integer >= 0")
 
+    def operators(self) -> NSGA2Config:
+        """This configuration with the seed and the generation count normalised out: the
+        static argument of the jitted ask/step, so that runs with another seed or length
+        reuse the compiled programs."""
+        return dataclasses.replace(self, generations=0, seed=0)
+
 
 class NSGA2State(NamedTuple):
     """NSGA-II population (a pytree of arrays).
@@ -418,6 +424,7 @@ def run_nsga2(objective_fn: Callable, n_dims: int, config: NSGA2Config, ref,
       :class:`EvolutionResult` with ``generations + 1`` batches of ``N`` rows.
     """
     decode = decode or (lambda u: u)
+    operators = config.operators()
     key = jax.random.key(config.seed)
     key, sub = jax.random.split(key)
     u = jax.random.uniform(sub, (config.population_size, n_dims), dtype)
@@ -425,12 +432,12 @@ def run_nsga2(objective_fn: Callable, n_dims: int, config: NSGA2Config, ref,
     objs, n_failed = objective_fn(y)
     archive = _append(Archive(), y, objs, n_failed, 0)
     state = nsga2_init(key, u, np.asarray(objs))
-    children, state = nsga2_ask(state, config)
+    children, state = nsga2_ask(state, operators)
     for g in range(1, config.generations + 1):
         y = decode(children)
         objs, n_failed = objective_fn(y)
         archive = _append(archive, y, objs, n_failed, g)
         # host copies: sharded objectives would be a new cache key of the jitted step
         state, children = nsga2_step(_host(state), np.asarray(children), np.asarray(objs),
-                                     config)
+                                     operators)
     return EvolutionResult(archive, hv_history(archive, ref))

@@ -27,11 +27,15 @@ forward flight). Methods:
   (:func:`optimise.run_cmaes`).
 - ``'gradient'``: gradient descent on ``population // 4`` scalarisations from random points.
 - ``'random'``: uniform random points of the box, in batches of ``population``.
+- ``'pymoo-nsga2'``: pymoo's NSGA-II with the same population, generations, box and batched
+  evaluator as ``'nsga2'`` (a cross-check and the baseline of ``fpid bench pareto``; needs the
+  optional pymoo, ``pip install -e '.[compare]'``).
 
-The default budget (16384 flights; 2048 for ``'gradient'``) runs the whole job in about three
-minutes on two shared CPU cores (measured 188 s for ``'hybrid'``: NSGA-II at 300-400 flights of
-80 s per second, the polish at about 27 gradient flights per second, plus about 10 s of
-compilation per new batch shape and 30 s for the gradient).
+The default budget (16384 flights; 2048 for ``'gradient'``) runs the whole job in under two
+minutes on two CPU cores (measured 86 s for ``'hybrid'``: NSGA-II at about 650 flights of 80 s
+per second, the polish at about 50 gradient flights per second, plus about 10 s of
+compilation per new batch shape and 20 s for the gradient). ``fpid bench pareto``
+(``results/pareto/compare.md``) measures every method at equal budgets.
 
 Hypervolume reference point: 1.1 times the worst finite RMSE and the worst finite TV of the
 paper's eleven configurations on the held-out seeds (or of the optimisation front where none
@@ -52,6 +56,7 @@ import sys
 import time
 from collections.abc import Mapping
 from pathlib import Path
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -68,9 +73,10 @@ from .records import write_json_atomic, write_text_atomic
 
 __all__ = ["DEFAULT_BUDGET", "DEFAULT_CALIBRATION", "EVAL_SEED_BASE", "METHODS", "run"]
 
-METHODS = ("hybrid", "nsga2", "cmaes", "gradient", "random")
+DEFAULT_METHOD = "hybrid"  # chosen by measurement: results/pareto/compare.md
+METHODS = ("hybrid", "nsga2", "cmaes", "gradient", "random", "pymoo-nsga2")
 DEFAULT_BUDGET = {"hybrid": 16384, "nsga2": 16384, "cmaes": 16384, "random": 16384,
-                  "gradient": 2048}
+                  "gradient": 2048, "pymoo-nsga2": 16384}
 DEFAULT_POPULATION = 64
 DEFAULT_CALIBRATION = Path("results/paper/calibration.json")
 EVAL_SEED_BASE = 1000  # held-out seeds are EVAL_SEED_BASE .. EVAL_SEED_BASE + eval_seeds - 1
@@ -222,7 +228,7 @@ def _gradient_loop(sc, space, seeds, z0, steps, seed, progress, phase, base_objs
     state = gr.init(space, jax.random.key(seed), cfg, z0)
     archive = op.Archive()
     if base_objs is None:  # a cold start: a forward evaluation of the initial points first
-        objs, n_failed = op.evaluate(sc, space, state.z, seeds)
+        objs, n_failed = op.simulator_objective(sc, space, seeds)(state.z)
         archive = archive.append(np.asarray(state.z), np.asarray(objs),
                                  {"n_failed": np.asarray(n_failed),
                                   "generation": np.full(w, -1)})
@@ -282,8 +288,95 @@ def _run_hybrid(sc, space, seeds, budget, population, seed, ref, progress):
     return phases + [("polish", archive)], info
 
 
+def _pymoo():
+    try:
+        from pymoo.algorithms.moo.nsga2 import NSGA2
+        from pymoo.core.problem import Problem
+        from pymoo.optimize import minimize
+    except ImportError as err:  # an optional dependency, for the comparison only
+        raise ValueError("method='pymoo-nsga2' needs pymoo: pip install -e '.[compare]'"
+                         ) from err
+    return NSGA2, Problem, minimize
+
+
+def _run_pymoo_nsga2(sc, space, seeds, budget, population, seed, ref, progress):
+    """pymoo's NSGA-II (its defaults: random sampling, binary tournament, SBX eta 15 with
+    probability 0.9, polynomial mutation eta 20, duplicates eliminated) over the same unit box,
+    decoded by the same ``unit_to_z`` and flown by the same batched evaluator as ``'nsga2'``.
+    A flight that fails is a violated constraint (pymoo's ``G = n_failed > 0``). Batches
+    smaller than ``population`` (after duplicate elimination) are padded so that one compiled
+    simulation serves every call; the padding is neither counted nor archived."""
+    nsga2_cls, problem_cls, minimize = _pymoo()
+    gens = budget // (population * len(seeds)) - 1
+    objective = op.simulator_objective(sc, space, seeds)
+    state = {"archive": op.Archive(), "it": 0}
+
+    def evaluate_batch(u):
+        u = np.asarray(u, np.float32)
+        n = u.shape[0]
+        objs, n_failed = [], []
+        for lo in range(0, n, population):  # pymoo asks for at most one population at a time
+            part = u[lo:lo + population]
+            pad = np.concatenate([part, np.repeat(part[-1:], population - part.shape[0], 0)])
+            z = op.unit_to_z(jnp.asarray(pad))
+            o, f = jax.block_until_ready(objective(z))
+            k = part.shape[0]
+            objs.append(np.asarray(o)[:k])
+            n_failed.append(np.asarray(f)[:k])
+            state["archive"] = state["archive"].append(
+                np.asarray(z)[:k], objs[-1], {"n_failed": n_failed[-1],
+                                              "generation": np.full(k, state["it"])})
+        progress.tick("pymoo-nsga2 generation", state["it"], gens, n * len(seeds))
+        state["it"] += 1
+        return np.concatenate(objs), np.concatenate(n_failed)
+
+    class _Problem(problem_cls):
+        def __init__(self):
+            super().__init__(n_var=space.n_free, n_obj=2, n_ieq_constr=1, xl=0.0, xu=1.0)
+
+        def _evaluate(self, x, out, *args, **kwargs):
+            objs, n_failed = evaluate_batch(x)
+            finite = np.all(np.isfinite(objs), axis=1)
+            out["F"] = np.where(finite[:, None], objs, 1e9)  # pymoo ranks by G first
+            out["G"] = n_failed.astype(np.float64)[:, None]
+
+    minimize(_Problem(), nsga2_cls(pop_size=population), ("n_gen", gens + 1), seed=seed,
+             verbose=False)
+    return [("pymoo-nsga2", state["archive"])], {"generations": gens}
+
+
 _DRIVERS = {"nsga2": _run_nsga2, "cmaes": _run_cmaes, "random": _run_random,
-            "gradient": _run_gradient, "hybrid": _run_hybrid}
+            "gradient": _run_gradient, "hybrid": _run_hybrid, "pymoo-nsga2": _run_pymoo_nsga2}
+
+
+def warm_up(sc, space, seeds, population: int) -> float:
+    """Compile every batch shape the drivers fly (so that timed runs measure search, not
+    compilation): forward batches of ``population`` points (NSGA-II, random, CMA-ES, pymoo)
+    and of the gradient method's weights, gradients of those weights and of the hybrid's
+    polish points. Returns the seconds it took."""
+    t0 = time.perf_counter()
+    w_grad = max(2, population // 4)
+    key = jax.random.key(0)
+    fly = op.simulator_objective(sc, space, seeds)  # the drivers' own call
+    for n in (population, w_grad):
+        jax.block_until_ready(fly(op.sample(space, key, n)))
+
+    def synthetic(z):  # the generation pieces of NSGA-II and CMA-ES, without flights
+        z = np.asarray(z)
+        return np.stack([np.sum(z**2, -1), np.sum((z - 1) ** 2, -1)], -1), \
+            np.zeros(z.shape[:-1], np.int32)
+
+    op.run_nsga2(synthetic, space.n_free, op.NSGA2Config(population_size=population,
+                                                         generations=2), (1e9, 1e9))
+    w = max(1, population // 8)
+    op.run_cmaes(synthetic, space.n_free, op.CMAESConfig(
+        n_weights=w, population_size=population // w, generations=2), (1e9, 1e9))
+    for w in (w_grad, POLISH_POINTS):
+        z = op.sample(space, key, w)
+        cfg = op.GradientConfig(n_weights=w, steps=1)
+        state = gr.init(space, key, cfg, z)
+        jax.block_until_ready(gr.step(state, sc, space, seeds, cfg)[1])
+    return time.perf_counter() - t0
 
 
 # --- evaluation, selection and outputs --------------------------------------------------------
@@ -301,6 +394,93 @@ def _combine(phases) -> tuple[op.Archive, list[str]]:
                               "phase": np.full(n, phase)})
         names.append(name)
     return out, names
+
+
+class Outcome(NamedTuple):
+    """One optimisation run and its front flown on the held-out seeds."""
+
+    archive: op.Archive  # every evaluation of every phase (optimisation seeds)
+    phase_names: list  # phase index of archive.info['phase'] -> name
+    info: dict  # the driver's details (generations, steps, ...)
+    opt_wall: float  # seconds of the optimisation (held-out evaluation excluded)
+    ref: np.ndarray  # the hypervolume reference point used
+    hv: np.ndarray  # hypervolume history of the archive front, optimisation seeds
+    front: op.Archive  # the archive front, one row per point, by increasing RMSE
+    eval_objs: np.ndarray  # (n, 2) float64 objectives of the front on the held-out seeds
+    eval_failed: np.ndarray  # (n,) failed held-out flights per point
+    eval_mask: np.ndarray  # (n,) bool: on the front of the held-out objectives
+    hv_eval: float  # hypervolume of that held-out front
+
+
+def paper_reference(sc, seeds_eval):
+    """The paper's 11 configurations on the held-out seeds: ``(objectives (11, 2) float64,
+    n_failed (11,), reference point (2,) or None when no configuration flew finite)``."""
+    m = fj.simulate(sc, paper_controllers(), seeds_eval)
+    paper_objs, paper_failed = (np.asarray(a) for a in op.objectives_from_metrics(m))
+    paper_objs = paper_objs.astype(np.float64)
+    finite = np.all(np.isfinite(paper_objs), axis=1)
+    ref = _reference_point(paper_objs, np.zeros((0, 2))) if finite.any() else None
+    return paper_objs, paper_failed, ref
+
+
+def dominance_of(front_objs, paper_objs) -> dict:
+    """Per paper configuration: is it strictly dominated (both objectives lower) by a point
+    of ``front_objs``, and is it Pareto-dominated (no worse in both, better in one)? A
+    configuration that failed (inf) counts as dominated."""
+    fe = np.asarray(front_objs)
+    out = {}
+    for label, p in zip(CONTROLLERS, paper_objs, strict=True):
+        if not np.all(np.isfinite(p)):
+            out[label] = {"strictly": True, "pareto": True}
+            continue
+        strict = bool(np.any(np.all(fe < p, axis=1)))
+        weak = bool(np.any(np.all(fe <= p, axis=1) & np.any(fe < p, axis=1)))
+        out[label] = {"strictly": strict, "pareto": weak}
+    return out
+
+
+EVAL_BUCKET = 64  # held-out evaluations are padded to a multiple of this many points
+
+
+def evaluate_bucketed(sc, space, z, seeds):
+    """:func:`optimise.evaluate` of ``z (n, n_free)`` padded to a multiple of ``EVAL_BUCKET``
+    points (repeating the last), so that fronts of different sizes share compiled programs."""
+    z = np.asarray(z, np.float32)
+    n = z.shape[0]
+    size = -(-n // EVAL_BUCKET) * EVAL_BUCKET
+    pad = np.concatenate([z, np.repeat(z[-1:], size - n, axis=0)])
+    objs, n_failed = op.evaluate(sc, space, jnp.asarray(pad), seeds)
+    return np.asarray(objs, np.float64)[:n], np.asarray(n_failed)[:n]
+
+
+def optimise_and_evaluate(sc, space, seeds_opt, seeds_eval, method: str, budget: int,
+                          population: int, seed: int, ref, progress: _Progress) -> Outcome:
+    """Run one optimiser (validated options), then fly its front on the held-out seeds.
+
+    ``ref`` is the hypervolume reference point, or None to take it from the archive front.
+    """
+    t_opt = time.perf_counter()
+    placeholder = np.array([1.0, 1000.0]) if ref is None else ref  # drivers' own histories
+    phases, driver_info = _DRIVERS[method](sc, space, seeds_opt, budget, population, seed,
+                                           placeholder, progress)
+    opt_wall = time.perf_counter() - t_opt
+    archive, phase_names = _combine(phases)
+    if ref is None:
+        ref = _reference_point(np.zeros((0, 2)), archive.objectives[archive.front_mask()])
+    hv = op.hv_history(archive, ref)
+    front = archive.front()
+    # One row per point: a re-evaluated point (the polish's first step) appears once.
+    _, first = np.unique(np.asarray(front.params), axis=0, return_index=True)
+    front = front.select(np.sort(first))
+    front = front.select(np.argsort(front.objectives[:, 0], kind="stable"))
+    if front.size == 0:
+        raise RuntimeError("every evaluation failed: no finite point to report (try a "
+                           "smaller box with frozen=...)")
+    eval_objs, eval_failed = evaluate_bucketed(sc, space, front.params, seeds_eval)
+    eval_mask = op.non_dominated(eval_objs)
+    hv_eval = op.hypervolume_2d(eval_objs[eval_mask], ref)
+    return Outcome(archive, phase_names, driver_info, opt_wall, np.asarray(ref), hv, front,
+                   eval_objs, eval_failed, eval_mask, hv_eval)
 
 
 def _gains_table(space, z) -> np.ndarray:
@@ -415,7 +595,7 @@ def _yaml(chosen: dict, header: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run(out_dir: Path, budget: int | None = None, method: str = "hybrid", opt_seeds: int = 4,
+def run(out_dir: Path, budget: int | None = None, method: str = DEFAULT_METHOD, opt_seeds: int = 4,
         eval_seeds: int = 10, seconds: float | None = None,
         frozen: Mapping[str, float] | None = None, calibration: Path | None = None,
         seed: int = 0, progress: bool = True, population: int | None = None) -> dict:
@@ -468,44 +648,16 @@ def run(out_dir: Path, budget: int | None = None, method: str = "hybrid", opt_se
     prog = _Progress(progress, budget)
 
     # The paper's eleven configurations on the held-out seeds first: they set the reference.
-    m = fj.simulate(sc, paper_controllers(), seeds_eval)
-    paper_objs, paper_failed = (np.asarray(a) for a in op.objectives_from_metrics(m))
-    paper_objs = paper_objs.astype(np.float64)
-    ref = _reference_point(paper_objs, np.zeros((0, 2)))
+    paper_objs, paper_failed, ref = paper_reference(sc, seeds_eval)
 
-    t_opt = time.perf_counter()
-    phases, driver_info = _DRIVERS[method](sc, space, seeds_opt, budget, population, seed, ref,
-                                           prog)
-    opt_wall = time.perf_counter() - t_opt
-    archive, phase_names = _combine(phases)
+    out = optimise_and_evaluate(sc, space, seeds_opt, seeds_eval, method, budget, population,
+                                seed, ref, prog)
+    archive, phase_names, front, ref = out.archive, out.phase_names, out.front, out.ref
+    eval_objs, eval_failed, eval_mask = out.eval_objs, out.eval_failed, out.eval_mask
+    hv, hv_eval, opt_wall, driver_info = out.hv, out.hv_eval, out.opt_wall, out.info
     flights_used = archive.size * opt_seeds
-    if not np.all(np.isfinite(paper_objs)):  # the paper gave no finite reference point
-        ref = _reference_point(paper_objs, archive.objectives[archive.front_mask()])
-    hv = op.hv_history(archive, ref)
-
-    # The optimisation front, flown on the held-out seeds.
-    front = archive.front()
-    # One row per point: a re-evaluated point (the polish's first step) appears once.
-    _, first = np.unique(np.asarray(front.params), axis=0, return_index=True)
-    front = front.select(np.sort(first))
-    order = np.argsort(front.objectives[:, 0], kind="stable")
-    front = front.select(order)
-    if front.size == 0:
-        raise RuntimeError("every evaluation failed: no finite point to report (try a "
-                           "smaller box with frozen=...)")
-    eval_objs, eval_failed = op.evaluate(sc, space, jnp.asarray(front.params), seeds_eval)
-    eval_objs = np.asarray(eval_objs, np.float64)
-    eval_failed = np.asarray(eval_failed)
-    eval_mask = op.non_dominated(eval_objs)
-    hv_eval = op.hypervolume_2d(eval_objs[eval_mask], ref)
     hv_paper = op.hypervolume_2d(paper_objs, ref)
-    fe = eval_objs[eval_mask]
-    dominance = {}
-    for label, p in zip(CONTROLLERS, paper_objs, strict=True):
-        strict = bool(np.any(np.all(fe < p, axis=1))) if np.all(np.isfinite(p)) else True
-        weak = bool(np.any(np.all(fe <= p, axis=1) & np.any(fe < p, axis=1))) \
-            if np.all(np.isfinite(p)) else True
-        dominance[label] = {"strictly": strict, "pareto": weak}
+    dominance = dominance_of(eval_objs[eval_mask], paper_objs)
 
     # Three chosen points, ranked on the optimisation seeds only, among the front points that
     # flew every held-out seed without failing (a controller for the vehicle must not crash).

@@ -53,3 +53,14 @@ def test_surfaces_writes_figures(tmp_path):
     assert main(["surfaces", "--alphas", "0.3,0.7", "--out", str(tmp_path)]) == 0
     for name in ("fig5_control_curves.png", "fig6_control_surfaces.png"):
         assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_cli_method_lists_match_the_jobs():
+    """The parser's method lists are written out (it must not import the jobs to parse);
+    they must stay those of the jobs."""
+    from fpid_jax import cli
+    from sims import bench_pareto, pareto
+
+    assert set(cli.PARETO_METHODS) == set(pareto.METHODS)
+    assert cli.BENCH_METHODS == bench_pareto.DEFAULT_METHODS
+    assert cli.BENCH_LONG == bench_pareto.DEFAULT_LONG_METHODS

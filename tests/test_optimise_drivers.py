@@ -130,14 +130,13 @@ def test_nsga2_zdt1_reaches_front_and_does_not_recompile():
     assert res.hv[-1] > 0.98 * ZDT1_HV, res.hv[-1]
     # the jitted generation step compiled once
     assert ev.nsga2_step._cache_size() >= 1
-    before = ev.nsga2_step._cache_size()
-    x = jnp.asarray(res.archive.params[:40], jnp.float32)
-    f = jnp.asarray(res.archive.objectives[:40], jnp.float32)
-    state = ev.nsga2_init(jax.random.key(2), x, f)
-    state, children = ev.nsga2_step(state, x, f, config)
-    ev.nsga2_step(state, children, _zdt1(children)[0], config)[1].block_until_ready()
-    assert ev.nsga2_step._cache_size() == before
-    assert np.all((children >= 0) & (children <= 1))
+    # another seed and length reuse it (only the operators are static)
+    before = ev.nsga2_step._cache_size(), ev.nsga2_ask._cache_size()
+    other = ev.run_nsga2(_zdt1, 6, ev.NSGA2Config(population_size=40, generations=5, seed=2),
+                         ref=(1.1, 1.1))
+    assert (ev.nsga2_step._cache_size(), ev.nsga2_ask._cache_size()) == before
+    for r in (res, other):
+        assert np.all((r.archive.params >= 0) & (r.archive.params <= 1))
 
 
 def _quadratic(x):

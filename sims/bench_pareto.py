@@ -1,0 +1,385 @@
+"""``fpid bench pareto``: every optimiser of ``fpid pareto`` at equal budgets, several seeds.
+
+Each method of :data:`sims.pareto.METHODS` (pymoo's NSGA-II included, with the same box,
+population, generations and batched evaluator as ours) runs ``runs`` times (optimiser seeds
+``0 .. runs - 1``) with ``budget`` simulated flights on the paper's calibrated wind scenario
+and the same optimisation seeds; each front is flown on the same held-out seeds, and its
+hypervolume is taken against the same reference point as ``fpid pareto`` (1.1 x the worst
+objective of the paper's eleven configurations on the held-out seeds). The methods listed in
+``long_methods`` then run with ``long_factor`` times the budget: the best held-out
+hypervolume of any run of any budget is the yardstick of the 99 % target.
+
+Wall time is the optimisation alone (the held-out evaluation is the same work for every
+method and is excluded), after a warm-up that compiles every batch shape the drivers use, so
+it measures search and simulation, not compilation. Both cores are used by every method.
+The runs go seed by seed, the methods alternating, so that a drift of the machine's load is
+shared.
+
+The record is reused: a command whose configuration (budget, seeds, scenario length,
+population, calibration) matches the record already in ``out_json`` keeps its runs and flies
+only the (method, budget, seed) runs that are missing, so a stopped comparison continues and
+more seeds or methods can be added (``--runs 8 --methods nsga2,pymoo-nsga2``). A record of
+another configuration is refused, never overwritten. Each run records its date and the load
+average.
+
+The targets of the issue, checked here and written to the record:
+
+- the default method's held-out front strictly dominates every one of the paper's eleven
+  configurations (in every run);
+- its mean held-out hypervolume is at least 99 % of the best any method found with 10x its
+  budget;
+- against pymoo's NSGA-II at equal budget, it is better on hypervolume or on wall time, and
+  not worse on the other. "Better on hypervolume": the mean difference exceeds twice its
+  standard error over the runs; "not worse": the mean is not lower by more than that. "Better
+  on wall time": median wall time below 0.95x pymoo's; "not worse": at most 1.05x.
+
+Outputs (each written atomically, the JSON after every run so that a long comparison that is
+stopped keeps what it measured): the record ``out_json`` (default
+``results/bench/pareto.json``), the table ``out_md`` (default ``results/pareto/compare.md``)
+and the figure ``compare.png`` beside it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+
+from . import pareto as pa
+from .paper import CONTROLLERS, load_calibration
+from .records import machine_info, write_json_atomic, write_text_atomic
+
+__all__ = ["DEFAULT_LONG_METHODS", "DEFAULT_METHODS", "run"]
+
+DEFAULT_METHODS = ("random", "gradient", "cmaes", "nsga2", "hybrid", "pymoo-nsga2")
+DEFAULT_LONG_METHODS = ("nsga2", "hybrid", "cmaes", "pymoo-nsga2")
+BASELINE = "pymoo-nsga2"
+HV_TARGET = 0.99
+WALL_BETTER, WALL_NOT_WORSE = 0.95, 1.05
+
+
+def _stats(values) -> dict:
+    v = np.asarray(values, np.float64)
+    return {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if v.size > 1 else 0.0,
+            "min": float(v.min()), "max": float(v.max()), "median": float(np.median(v)),
+            "n": int(v.size)}
+
+
+def _previous(out_json: Path, config: dict) -> dict | None:
+    """The record already in ``out_json`` if it was made with the same ``config`` (its runs
+    are reused: a stopped comparison continues, and more seeds or methods can be added);
+    None if there is none. A record of another configuration is refused, not overwritten."""
+    if not out_json.exists():
+        return None
+    try:
+        record = json.loads(out_json.read_text())
+        old = {k: record["config"][k] for k in config}
+    except (ValueError, KeyError, TypeError) as err:
+        raise ValueError(f"{out_json} exists but is not a comparison record ({err}); move it "
+                         "away or choose another --out") from None
+    if old != json.loads(json.dumps(config)):
+        diff = {k: (old[k], config[k]) for k in config if old[k] != config[k]}
+        raise ValueError(f"{out_json} holds a comparison of another configuration "
+                         f"{diff} (old, new); move it away or choose another --out")
+    return record
+
+
+def _summarise(records: list[dict], budget: int) -> dict:
+    """Per method, the statistics of the runs at ``budget``."""
+    out = {}
+    for method in dict.fromkeys(r["method"] for r in records if r["budget"] == budget):
+        rs = [r for r in records if r["method"] == method and r["budget"] == budget]
+        out[method] = {
+            "hv_heldout": _stats([r["hv_heldout"] for r in rs]),
+            "hv_opt": _stats([r["hv_opt"] for r in rs]),
+            "wall_s": _stats([r["opt_wall_s"] for r in rs]),
+            "flights_per_s": _stats([r["flights_used"] / r["opt_wall_s"] for r in rs]),
+            "runs_strictly_dominating_all": sum(r["strictly_dominates_all"] for r in rs),
+            "runs": len(rs),
+        }
+    return out
+
+
+def _versus(ours: list[dict], base: list[dict]) -> dict:
+    """The comparison rule of the module docstring, ``ours`` against ``base``."""
+    a = np.array([r["hv_heldout"] for r in ours])
+    b = np.array([r["hv_heldout"] for r in base])
+    diff = float(a.mean() - b.mean())
+    se = math.sqrt((a.var(ddof=1) / a.size if a.size > 1 else 0.0)
+                   + (b.var(ddof=1) / b.size if b.size > 1 else 0.0))
+    wall = float(np.median([r["opt_wall_s"] for r in ours])
+                 / np.median([r["opt_wall_s"] for r in base]))
+    hv_better, hv_not_worse = diff > 2 * se, diff >= -2 * se
+    wall_better, wall_not_worse = wall < WALL_BETTER, wall <= WALL_NOT_WORSE
+    return {"hv_mean_difference": diff, "hv_difference_se": se,
+            "wall_median_ratio": wall, "hv_better": bool(hv_better),
+            "hv_not_worse": bool(hv_not_worse), "wall_better": bool(wall_better),
+            "wall_not_worse": bool(wall_not_worse),
+            "met": bool((hv_better and wall_not_worse) or (wall_better and hv_not_worse))}
+
+
+def _targets(records, budget, default_method) -> dict:
+    ours = [r for r in records if r["method"] == default_method and r["budget"] == budget]
+    base = [r for r in records if r["method"] == BASELINE and r["budget"] == budget]
+    best = max(records, key=lambda r: r["hv_heldout"])
+    out = {"default_method": default_method,
+           "best_hv_heldout": {k: best[k] for k in ("method", "budget", "seed", "hv_heldout")}}
+    if ours:
+        mean = float(np.mean([r["hv_heldout"] for r in ours]))
+        low = float(np.min([r["hv_heldout"] for r in ours]))
+        out["dominates_paper"] = {"runs": len(ours),
+                                  "runs_met": sum(r["strictly_dominates_all"] for r in ours),
+                                  "met": all(r["strictly_dominates_all"] for r in ours)}
+        out["hv_fraction_of_best"] = {"mean": mean / best["hv_heldout"],
+                                      "worst_run": low / best["hv_heldout"],
+                                      "target": HV_TARGET,
+                                      "met": mean >= HV_TARGET * best["hv_heldout"]}
+        if base:
+            out["versus_pymoo"] = _versus(ours, base)
+    return out
+
+
+def _table(summary: dict) -> list[str]:
+    lines = ["| method | runs | held-out HV mean ± std [min, max] | optimisation-seed HV mean | "
+             "wall s (median) | flights/s | runs dominating all 11 |",
+             "|---|---|---|---|---|---|---|"]
+    for method, s in sorted(summary.items(), key=lambda kv: -kv[1]["hv_heldout"]["mean"]):
+        h = s["hv_heldout"]
+        lines.append(f"| {method} | {s['runs']} | {h['mean']:.2f} ± {h['std']:.2f} "
+                     f"[{h['min']:.2f}, {h['max']:.2f}] | {s['hv_opt']['mean']:.2f} | "
+                     f"{s['wall_s']['median']:.1f} | {s['flights_per_s']['median']:.0f} | "
+                     f"{s['runs_strictly_dominating_all']}/{s['runs']} |")
+    return lines
+
+
+def _gradient_cost(summary: dict) -> str:
+    if "gradient" not in summary or "random" not in summary:
+        return ""
+    ratio = (summary["random"]["flights_per_s"]["median"]
+             / summary["gradient"]["flights_per_s"]["median"])
+    return (f" Measured here, one costs {ratio:.1f} forward flights of wall time (flights/s of "
+            "random search over those of the gradient method).")
+
+
+def _markdown(record: dict) -> str:
+    cfg, t = record["config"], record["targets"]
+    lines = [
+        "# Optimisers compared at equal budgets",
+        "",
+        f"Made by `{'`, then `'.join(record['commands'])}` on "
+        f"{record['machine']['cpu_count']} CPU cores ({len(record['machine']['devices'])} JAX "
+        f"devices); each command reuses the runs already in the record "
+        f"`{cfg['out_json']}` and adds the missing ones.",
+        "",
+        f"Scenario: the paper's wind scenario ({cfg['seconds']:g} s), calibrated by "
+        f"`{cfg['calibration_file']}`. Objectives: mean over {cfg['opt_seeds']} optimisation "
+        f"wind seeds of RMSE (eq. 10, m) and TV (eq. 11). Each front is flown again on "
+        f"{cfg['eval_seeds']} held-out seeds; hypervolume (HV, m x TV) against the reference "
+        f"point RMSE {record['hv_reference'][0]:.4g} m, TV {record['hv_reference'][1]:.4g} "
+        f"(1.1 x the worst of the paper's eleven configurations on the held-out seeds), whose "
+        f"own HV is {record['hv_paper']:.2f}.",
+        "",
+        f"## Budget {cfg['budget']} flights (runs: optimiser seeds 0, 1, ...)",
+        "",
+        *_table(record["summary"]),
+        "",
+        "Wall time is the optimisation alone, after every batch shape was compiled. A gradient "
+        "flight (forward and adjoint) counts as one flight, as the issue asks."
+        + _gradient_cost(record["summary"]),
+        "",
+    ]
+    for b, summary in record.get("summary_long", {}).items():
+        lines += [f"## {int(b) / cfg['budget']:g}x budget ({b} flights)", "", *_table(summary),
+                  ""]
+    lines += ["## Targets", ""]
+    if "dominates_paper" in t:
+        d, h = t["dominates_paper"], t["hv_fraction_of_best"]
+        b = t["best_hv_heldout"]
+        lines += [
+            f"- Default method `{t['default_method']}`: its held-out front strictly dominates "
+            f"all eleven paper configurations in {d['runs_met']}/{d['runs']} runs "
+            f"({'met' if d['met'] else 'NOT met'}).",
+            f"- Its mean held-out HV is {100 * h['mean']:.1f} % (worst run "
+            f"{100 * h['worst_run']:.1f} %) of the best HV of any run, {b['hv_heldout']:.2f} "
+            f"({b['method']}, budget {b['budget']}, seed {b['seed']}); target "
+            f"{100 * h['target']:.0f} % ({'met' if h['met'] else 'NOT met'}).",
+        ]
+    if "versus_pymoo" in t:
+        v = t["versus_pymoo"]
+        lines.append(
+            f"- Against pymoo's NSGA-II at equal budget: HV difference "
+            f"{v['hv_mean_difference']:+.2f} (standard error {v['hv_difference_se']:.2f}), "
+            f"median wall-time ratio {v['wall_median_ratio']:.2f}: "
+            f"{'met' if v['met'] else 'NOT met'} (better on one, not worse on the other; the "
+            "rule is in `sims/bench_pareto.py`).")
+    lines += ["", "![hypervolume and fronts per method](compare.png)", ""]
+    return "\n".join(lines)
+
+
+def _figure(path: Path, record: dict) -> None:
+    from .pareto import _save_figure
+    from .plots import pyplot
+
+    plt = pyplot()
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 5))
+    budget = record["config"]["budget"]
+    runs = record["runs"]
+    colours = {m: f"C{i}" for i, m in enumerate(dict.fromkeys(r["method"] for r in runs))}
+    labelled = set()
+    for r in runs:
+        long = r["budget"] != budget
+        label = f"{r['method']}{' (long)' if long else ''}"
+        ax1.plot(r["flights_history"], r["hv_history"], "--" if long else "-",
+                 c=colours[r["method"]], lw=1, alpha=0.8,
+                 label=None if label in labelled else label)
+        labelled.add(label)
+    ax1.axhline(record["hv_paper"], c="k", ls=":", lw=1, label="paper's 11 configurations")
+    ax1.set(xscale="log", xlabel="simulated flights", ylabel="HV of the archive front "
+            "(optimisation seeds)", title="Hypervolume against flights, every run")
+    ax1.grid(alpha=0.3, which="both")
+    ax1.legend(fontsize=7)
+    for method, c in colours.items():  # the held-out front of each method's best run
+        same = [r for r in runs if r["method"] == method and r["budget"] == budget]
+        if not same:
+            continue
+        f = np.asarray(max(same, key=lambda r: r["hv_heldout"])["front_heldout"])
+        f = f[np.argsort(f[:, 0])]
+        ax2.plot(f[:, 0], f[:, 1], "-o", ms=2, lw=1, c=c, label=method)
+    paper = np.array([[p["rmse"], p["tv"]] for p in record["paper"].values()])
+    ok = np.all(np.isfinite(paper), axis=1)
+    ax2.scatter(paper[ok, 0], paper[ok, 1], marker="^", c="k", s=30, label="paper's configs")
+    ax2.set(xscale="log", yscale="log", xlabel="RMSE [m], held-out seeds",
+            ylabel="TV, held-out seeds", title=f"Held-out front of each method's best run "
+            f"({budget} flights)")
+    ax2.grid(alpha=0.3, which="both")
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    _save_figure(fig, path)
+    plt.close(fig)
+
+
+def render(record: dict, out_md: Path) -> None:
+    """The table ``out_md`` and ``compare.png`` beside it, from a complete record (so that
+    both can be made again from ``results/bench/pareto.json`` without flying)."""
+    out_md = Path(out_md)
+    out_md.parent.mkdir(parents=True, exist_ok=True)
+    _figure(out_md.with_name("compare.png"), record)
+    write_text_atomic(out_md, _markdown(record))
+
+
+def run(out_json: Path = Path("results/bench/pareto.json"),
+        out_md: Path = Path("results/pareto/compare.md"), budget: int = 16384, runs: int = 3,
+        methods=DEFAULT_METHODS, long_factor: int = 10, long_methods=DEFAULT_LONG_METHODS,
+        long_runs: int = 1, opt_seeds: int = 4, eval_seeds: int = 10,
+        seconds: float | None = None, calibration: Path | None = None, population: int = 64,
+        default_method: str | None = None, progress: bool = True) -> dict:
+    """Run the comparison and write its record, table and figure (see the module docstring).
+
+    Raises:
+      ValueError: on a bad option (named, with its allowed range), before any flight.
+    """
+    methods, long_methods = tuple(methods), tuple(long_methods)
+    default_method = pa.DEFAULT_METHOD if default_method is None else default_method
+    for m in (*methods, *long_methods, default_method):
+        if m not in pa.METHODS:
+            raise ValueError(f"method {m!r} is not allowed; allowed: {', '.join(pa.METHODS)}")
+    runs = pa._check_int("runs", runs, 1, 100)
+    long_runs = pa._check_int("long_runs", long_runs, 1, 100)
+    long_factor = pa._check_int("long_factor", long_factor, 1, 1000)
+    for m in dict.fromkeys((*methods, *long_methods)):  # every option, before anything runs
+        pa._validate(budget, m, opt_seeds, eval_seeds, seconds, None, population)
+    _, opt_seeds, eval_seeds, population, space = pa._validate(
+        budget, "nsga2", opt_seeds, eval_seeds, seconds, None, population)
+    out_json, out_md = Path(out_json), Path(out_md)
+    t0 = time.perf_counter()
+    calib_path = Path(calibration) if calibration is not None else pa.DEFAULT_CALIBRATION
+    calib = load_calibration(calib_path)
+    config = {"budget": budget, "opt_seeds": opt_seeds, "eval_seeds": eval_seeds,
+              "seconds": float(seconds) if seconds is not None else 80.0,
+              "population": population, "calibration": calib,
+              "calibration_file": str(calib_path) if calib else None}
+    # seed-major, so that the methods alternate and a drift of the machine's load is shared
+    plan = [(m, budget, s) for s in range(runs) for m in methods]
+    if long_factor > 1:
+        plan += [(m, budget * long_factor, s) for m in long_methods for s in range(long_runs)]
+    argv = ["fpid bench pareto"] + ([f"--budget {budget}"] if budget != 16384 else []) \
+        + ([f"--runs {runs}"] if runs != 3 else []) \
+        + ([f"--methods {','.join(methods)}"] if methods != DEFAULT_METHODS else []) \
+        + ([f"--long-methods {','.join(long_methods)}"]
+           if long_methods != DEFAULT_LONG_METHODS else []) \
+        + ([f"--long-factor {long_factor}"] if long_factor != 10 else []) \
+        + ([f"--seconds {seconds:g}"] if seconds is not None else [])
+    record = _previous(out_json, config)
+    if record is None:
+        record = {"commands": [], "config": config, "runs": []}
+    record.setdefault("commands", [record.get("command", "fpid bench pareto")])
+    command = " ".join(argv)
+    record["config"].update(runs=runs, methods=list(methods), long_factor=long_factor,
+                            long_methods=list(long_methods), long_runs=long_runs,
+                            out_json=str(out_json))
+    record["complete"] = False
+    done = {(r["method"], r["budget"], r["seed"]) for r in record["runs"]}
+    todo = [p for p in plan if p not in done]
+    if todo or command not in record["commands"]:  # a command that flew nothing is not new
+        record["commands"].append(command)
+    record["command"] = record["commands"][-1]
+    if todo or "hv_reference" not in record:
+        sc = pa._scenario(calib, seconds)
+        seeds_opt = jnp.arange(opt_seeds)
+        seeds_eval = jnp.arange(pa.EVAL_SEED_BASE, pa.EVAL_SEED_BASE + eval_seeds)
+        paper_objs, paper_failed, ref = pa.paper_reference(sc, seeds_eval)
+        if ref is None:
+            raise RuntimeError("none of the paper's configurations flew finite on the "
+                               "held-out seeds: no common hypervolume reference point")
+        if "hv_reference" in record and not np.allclose(record["hv_reference"], ref):
+            raise RuntimeError(f"{out_json} was made with another reference point "
+                               f"{record['hv_reference']} (now {list(ref)}): move it away")
+        record.update(
+            machine=machine_info(), hv_reference=[float(r) for r in ref],
+            hv_paper=pa.op.hypervolume_2d(paper_objs, ref),
+            paper={label: {"rmse": float(p[0]), "tv": float(p[1]), "n_failed": int(nf)}
+                   for label, p, nf in zip(CONTROLLERS, paper_objs, paper_failed,
+                                           strict=True)},
+            warm_up_s=round(pa.warm_up(sc, space, seeds_opt, population), 1) if todo else 0.0)
+    for i, (method, b, seed) in enumerate(todo):
+        prog = pa._Progress(False, b)
+        o = pa.optimise_and_evaluate(sc, space, seeds_opt, seeds_eval, method, b, population,
+                                     seed, ref, prog)
+        dom = pa.dominance_of(o.eval_objs[o.eval_mask], paper_objs)
+        rec = {"method": method, "budget": b, "seed": seed,
+               "flights_used": int(o.archive.size * opt_seeds),
+               "opt_wall_s": round(o.opt_wall, 2), "hv_heldout": o.hv_eval,
+               "hv_opt": float(o.hv[-1]) if o.hv.size else 0.0,
+               "n_front_opt": int(o.front.size), "n_front_heldout": int(o.eval_mask.sum()),
+               "n_paper_strictly_dominated": sum(d["strictly"] for d in dom.values()),
+               "strictly_dominates_all": all(d["strictly"] for d in dom.values()),
+               "driver": {k: v for k, v in o.info.items() if isinstance(v, int | float | str)},
+               "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+               "load_average": [round(x, 2) for x in os.getloadavg()],
+               "flights_history": np.cumsum(np.bincount(o.archive.batch) * opt_seeds).tolist(),
+               "hv_history": [float(h) for h in o.hv],
+               "front_heldout": o.eval_objs[o.eval_mask].tolist()}
+        record["runs"].append(rec)
+        write_json_atomic(out_json, record)
+        if progress:
+            print(f"[fpid bench pareto] {i + 1}/{len(todo)} {method} budget {b} seed {seed}: "
+                  f"held-out HV {o.hv_eval:.3f}, {o.opt_wall:.1f} s "
+                  f"({time.perf_counter() - t0:.0f} s total)", file=sys.stderr, flush=True)
+    record["reused_runs"] = len(plan) - len(todo)
+    record["summary"] = _summarise(record["runs"], budget)
+    longer = sorted({r["budget"] for r in record["runs"]} - {budget})
+    record["summary_long"] = {str(b): _summarise(record["runs"], b) for b in longer}
+    record["targets"] = _targets(record["runs"], budget, default_method)
+    record["wall_s"] = round(time.perf_counter() - t0, 1)  # of this invocation
+    record["complete"] = True
+    write_json_atomic(out_json, record)
+    render(record, out_md)
+    if progress:
+        print(f"[fpid bench pareto] wrote {out_json}, {out_md}", file=sys.stderr)
+    return record
