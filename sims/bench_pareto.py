@@ -346,7 +346,8 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
             paper={label: {"rmse": float(p[0]), "tv": float(p[1]), "n_failed": int(nf)}
                    for label, p, nf in zip(CONTROLLERS, paper_objs, paper_failed,
                                            strict=True)},
-            warm_up_s=round(pa.warm_up(sc, space, seeds_opt, population), 1) if todo else 0.0)
+            warm_up_s=round(pa.warm_up(sc, space, seeds_opt, population,
+                                       {m for m, _, _ in todo}), 1) if todo else 0.0)
     for i, (method, b, seed) in enumerate(todo):
         prog = pa._Progress(False, b)
         o = pa.optimise_and_evaluate(sc, space, seeds_opt, seeds_eval, method, b, population,

@@ -349,16 +349,19 @@ _DRIVERS = {"nsga2": _run_nsga2, "cmaes": _run_cmaes, "random": _run_random,
             "gradient": _run_gradient, "hybrid": _run_hybrid, "pymoo-nsga2": _run_pymoo_nsga2}
 
 
-def warm_up(sc, space, seeds, population: int) -> float:
-    """Compile every batch shape the drivers fly (so that timed runs measure search, not
-    compilation): forward batches of ``population`` points (NSGA-II, random, CMA-ES, pymoo)
-    and of the gradient method's weights, gradients of those weights and of the hybrid's
-    polish points. Returns the seconds it took."""
+def warm_up(sc, space, seeds, population: int, methods=METHODS) -> float:
+    """Compile every batch shape that the drivers of ``methods`` fly (so that timed runs
+    measure search, not compilation): forward batches of ``population`` points (NSGA-II,
+    random, CMA-ES, pymoo, hybrid) and of the gradient method's weights, gradients of those
+    weights and of the hybrid's polish points. Returns the seconds it took."""
     t0 = time.perf_counter()
     w_grad = max(2, population // 4)
     key = jax.random.key(0)
     fly = op.simulator_objective(sc, space, seeds)  # the drivers' own call
-    for n in (population, w_grad):
+    sizes = {population} if set(methods) - {"gradient"} else set()
+    grads = ({w_grad} if "gradient" in methods else set()) | \
+        ({POLISH_POINTS} if "hybrid" in methods else set())
+    for n in sorted(sizes | ({w_grad} if "gradient" in methods else set())):
         jax.block_until_ready(fly(op.sample(space, key, n)))
 
     def synthetic(z):  # the generation pieces of NSGA-II and CMA-ES, without flights
@@ -371,7 +374,7 @@ def warm_up(sc, space, seeds, population: int) -> float:
     w = max(1, population // 8)
     op.run_cmaes(synthetic, space.n_free, op.CMAESConfig(
         n_weights=w, population_size=population // w, generations=2), (1e9, 1e9))
-    for w in (w_grad, POLISH_POINTS):
+    for w in sorted(grads):
         z = op.sample(space, key, w)
         cfg = op.GradientConfig(n_weights=w, steps=1)
         state = gr.init(space, key, cfg, z)

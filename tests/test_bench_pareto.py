@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from sims import bench_pareto as bp
-from sims import pareto
 
 
 def _rec(method, hv, wall, budget=100, seed=0, dominates=True):
@@ -64,6 +63,8 @@ def test_tiny_comparison_writes_record_table_and_figure(tmp_path):
         assert len(r["hv_history"]) == len(r["flights_history"])
         assert np.all(np.diff(r["hv_history"]) >= 0) and r["hv_heldout"] >= 0
         assert r["opt_wall_s"] > 0 and len(r["front_heldout"]) == r["n_front_heldout"]
+        # pymoo's NSGA-II ran as many generations as ours, each flight archived once
+        assert r["driver"]["generations"] == r["budget"] // 16 - 1
     assert set(saved["summary"]) == {"nsga2", "pymoo-nsga2"}
     assert list(saved["summary_long"]) == ["64"] and set(saved["summary_long"]["64"]) == {"nsga2"}
     t = saved["targets"]
@@ -87,16 +88,6 @@ def test_tiny_comparison_writes_record_table_and_figure(tmp_path):
     with pytest.raises(ValueError, match="another configuration"):
         bp.run(out_json, out_md, **{**kwargs, "opt_seeds": 3})
     assert json.loads(out_json.read_text()) == json.loads(json.dumps(again))
-
-
-def test_pymoo_driver_keeps_every_evaluation(tmp_path):
-    """pymoo's NSGA-II as an ``fpid pareto`` method: population x generations flights,
-    each archived once."""
-    summary = pareto.run(tmp_path, budget=48, method="pymoo-nsga2", opt_seeds=2,
-                         eval_seeds=2, seconds=2.0, population=8,
-                         calibration=tmp_path / "none.json", progress=False)
-    assert summary["flights_used"] == 48 and summary["generations"] == 2
-    assert summary["hv_heldout_front"] >= 0
 
 
 @pytest.mark.parametrize("kwargs, text", [
