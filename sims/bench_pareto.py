@@ -53,7 +53,7 @@ import numpy as np
 
 from . import pareto as pa
 from .paper import CONTROLLERS, load_calibration
-from .records import machine_info, write_json_atomic, write_text_atomic
+from .records import machine_info, write_json_atomic, write_png_atomic, write_text_atomic
 
 __all__ = ["DEFAULT_LONG_METHODS", "DEFAULT_METHODS", "run"]
 
@@ -223,7 +223,6 @@ def _markdown(record: dict) -> str:
 
 
 def _figure(path: Path, record: dict) -> None:
-    from .pareto import _save_figure
     from .plots import pyplot
 
     plt = pyplot()
@@ -260,7 +259,7 @@ def _figure(path: Path, record: dict) -> None:
     ax2.grid(alpha=0.3, which="both")
     ax2.legend(fontsize=7)
     fig.tight_layout()
-    _save_figure(fig, path)
+    write_png_atomic(path, fig)
     plt.close(fig)
 
 
@@ -286,6 +285,8 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
     """
     methods, long_methods = tuple(methods), tuple(long_methods)
     default_method = pa.DEFAULT_METHOD if default_method is None else default_method
+    if not methods:
+        raise ValueError(f"methods is empty; allowed: one or more of {', '.join(pa.METHODS)}")
     for m in (*methods, *long_methods, default_method):
         if m not in pa.METHODS:
             raise ValueError(f"method {m!r} is not allowed; allowed: {', '.join(pa.METHODS)}")
@@ -293,9 +294,8 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
     long_runs = pa._check_int("long_runs", long_runs, 1, 100)
     long_factor = pa._check_int("long_factor", long_factor, 1, 1000)
     for m in dict.fromkeys((*methods, *long_methods)):  # every option, before anything runs
-        pa._validate(budget, m, opt_seeds, eval_seeds, seconds, None, population)
-    _, opt_seeds, eval_seeds, population, space = pa._validate(
-        budget, "nsga2", opt_seeds, eval_seeds, seconds, None, population)
+        _, opt_seeds, eval_seeds, population, space = pa._validate(
+            budget, m, opt_seeds, eval_seeds, seconds, None, population)
     out_json, out_md = Path(out_json), Path(out_md)
     t0 = time.perf_counter()
     calib_path = Path(calibration) if calibration is not None else pa.DEFAULT_CALIBRATION

@@ -69,7 +69,7 @@ from fpid_jax.fuzzy import curve_class
 from optimise import gradient as gr
 
 from .paper import CONTROLLERS, apply_calibration, load_calibration, paper_controllers
-from .records import write_json_atomic, write_text_atomic
+from .records import write_json_atomic, write_png_atomic, write_text_atomic
 
 __all__ = ["DEFAULT_BUDGET", "DEFAULT_CALIBRATION", "EVAL_SEED_BASE", "METHODS", "run"]
 
@@ -288,6 +288,11 @@ def _run_hybrid(sc, space, seeds, budget, population, seed, ref, progress):
     return phases + [("polish", archive)], info
 
 
+def _pad_rows(a: np.ndarray, size: int) -> np.ndarray:
+    """``a`` with its last row repeated up to ``size`` rows (one compiled batch shape)."""
+    return np.concatenate([a, np.repeat(a[-1:], size - a.shape[0], axis=0)])
+
+
 def _pymoo():
     try:
         from pymoo.algorithms.moo.nsga2 import NSGA2
@@ -317,8 +322,7 @@ def _run_pymoo_nsga2(sc, space, seeds, budget, population, seed, ref, progress):
         objs, n_failed = [], []
         for lo in range(0, n, population):  # pymoo asks for at most one population at a time
             part = u[lo:lo + population]
-            pad = np.concatenate([part, np.repeat(part[-1:], population - part.shape[0], 0)])
-            z = op.unit_to_z(jnp.asarray(pad))
+            z = op.unit_to_z(jnp.asarray(_pad_rows(part, population)))
             o, f = jax.block_until_ready(objective(z))
             k = part.shape[0]
             objs.append(np.asarray(o)[:k])
@@ -358,10 +362,12 @@ def warm_up(sc, space, seeds, population: int, methods=METHODS) -> float:
     w_grad = max(2, population // 4)
     key = jax.random.key(0)
     fly = op.simulator_objective(sc, space, seeds)  # the drivers' own call
-    sizes = {population} if set(methods) - {"gradient"} else set()
-    grads = ({w_grad} if "gradient" in methods else set()) | \
-        ({POLISH_POINTS} if "hybrid" in methods else set())
-    for n in sorted(sizes | ({w_grad} if "gradient" in methods else set())):
+    forward = {population} if set(methods) - {"gradient"} else set()
+    grads = {w_grad} if "gradient" in methods else set()
+    forward |= grads  # the gradient method starts with a forward evaluation of its points
+    if "hybrid" in methods:
+        grads.add(POLISH_POINTS)
+    for n in sorted(forward):
         jax.block_until_ready(fly(op.sample(space, key, n)))
 
     def synthetic(z):  # the generation pieces of NSGA-II and CMA-ES, without flights
@@ -450,9 +456,8 @@ def evaluate_bucketed(sc, space, z, seeds):
     points (repeating the last), so that fronts of different sizes share compiled programs."""
     z = np.asarray(z, np.float32)
     n = z.shape[0]
-    size = -(-n // EVAL_BUCKET) * EVAL_BUCKET
-    pad = np.concatenate([z, np.repeat(z[-1:], size - n, axis=0)])
-    objs, n_failed = op.evaluate(sc, space, jnp.asarray(pad), seeds)
+    objs, n_failed = op.evaluate(sc, space, jnp.asarray(_pad_rows(z, -(-n // EVAL_BUCKET)
+                                                                  * EVAL_BUCKET)), seeds)
     return np.asarray(objs, np.float64)[:n], np.asarray(n_failed)[:n]
 
 
@@ -510,15 +515,6 @@ def _csv(header, rows) -> str:
     return buf.getvalue()
 
 
-def _save_figure(fig, path: Path) -> Path:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(buf.getvalue())
-    tmp.replace(path)
-    return path
-
-
 def _pareto_figure(path, all_objs, front_opt, front_eval, eval_mask, paper_objs, chosen,
                    title):
     from .plots import pyplot
@@ -564,7 +560,7 @@ def _pareto_figure(path, all_objs, front_opt, front_eval, eval_mask, paper_objs,
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
-    _save_figure(fig, path)
+    write_png_atomic(path, fig)
     plt.close(fig)
     return path
 
@@ -585,7 +581,7 @@ def _hv_figure(path, hv, flights, phases, ref, hv_paper, hv_eval):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
-    _save_figure(fig, path)
+    write_png_atomic(path, fig)
     plt.close(fig)
     return path
 

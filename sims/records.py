@@ -19,6 +19,20 @@ def write_text_atomic(path: Path, text: str) -> Path:
     return path
 
 
+def write_png_atomic(path: Path, fig, dpi: int = 120) -> Path:
+    """Save a matplotlib figure as PNG to ``path`` atomically (rendered in memory first)."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(buf.getvalue())
+    tmp.replace(path)
+    return path
+
+
 def write_json_atomic(path: Path, record) -> Path:
     """Write ``record`` as indented JSON, atomically."""
     return write_text_atomic(path, json.dumps(record, indent=2) + "\n")
