@@ -41,9 +41,10 @@ def _frozen_pairs(text: str) -> dict[str, float]:
     return out
 
 
-PARETO_METHODS = ("hybrid", "nsga2", "cmaes", "gradient", "random", "pymoo-nsga2")
-BENCH_METHODS = ("random", "gradient", "cmaes", "nsga2", "hybrid", "pymoo-nsga2")
-BENCH_LONG = ("nsga2", "hybrid", "cmaes", "pymoo-nsga2")
+PARETO_METHODS = ("hybrid", "nsga2", "sms-emoa", "cmaes", "gradient", "random", "pymoo-nsga2")
+PARETO_DEFAULT = "sms-emoa"
+BENCH_METHODS = ("random", "gradient", "cmaes", "nsga2", "sms-emoa", "hybrid", "pymoo-nsga2")
+BENCH_LONG = ("nsga2", "sms-emoa", "hybrid", "cmaes", "pymoo-nsga2")
 
 
 def _methods(text: str) -> tuple[str, ...]:
@@ -134,7 +135,8 @@ def build_parser() -> argparse.ArgumentParser:
         "pareto.png, hv_history.png, controllers.yaml/.json (knee, lowest RMSE, lowest TV) and "
         "summary.json into --out.")
     p.add_argument("--method", choices=PARETO_METHODS,
-                   default="hybrid", help="optimiser (default: hybrid = NSGA-II + gradient polish)")
+                   default=PARETO_DEFAULT,
+                   help=f"optimiser (default: {PARETO_DEFAULT}, chosen by fpid bench pareto)")
     p.add_argument("--budget", type=int, default=None,
                    help="simulated flights of the optimisation (default: 16384; 2048 for gradient)")
     p.add_argument("--population", type=int, default=None,

@@ -3,7 +3,7 @@
 Foundation layer: the search space (:mod:`optimise.space`), objectives over wind seeds and
 their scalarisations (:mod:`optimise.objectives`), and Pareto utilities with an archive of
 every evaluation (:mod:`optimise.pareto`). Drivers: many Chebyshev scalarisations by gradient
-descent through the simulator (:mod:`optimise.gradient`), by CMA-ES, and NSGA-II
+descent through the simulator (:mod:`optimise.gradient`), by CMA-ES, NSGA-II and SMS-EMOA
 (:mod:`optimise.evolution`). Space and objectives are JAX (jittable, vmappable,
 differentiable); the Pareto utilities are NumPy, outside the jitted loop.
 """
@@ -14,6 +14,7 @@ from .evolution import (
     NSGA2Config,
     NSGA2State,
     crowding_distance,
+    hv_contribution,
     non_dominated_rank,
     nsga2_ask,
     nsga2_init,
@@ -65,6 +66,7 @@ __all__ = [
     "crowding_distance",
     "evaluate",
     "from_params",
+    "hv_contribution",
     "hv_history",
     "hypervolume_2d",
     "ideal_nadir",

@@ -16,6 +16,13 @@ n_failed (...))`` that evaluates a whole batch in one call (for the simulator,
   ``[0, 1]^n``. :func:`nsga2_step` (survival of parents plus offspring, then variation) is one
   jitted function; :func:`run_nsga2` is the host loop. For the simulator the unit box is
   mapped to ``z`` by ``logit`` (:func:`unit_to_z`), i.e. uniform in each parameter's box.
+- The same loop with SMS-EMOA's survival (Beume, Naujoks & Emmerich 2007), selected by
+  ``NSGA2Config(survival="hypervolume")``: the last front that does not fit is truncated by
+  removing, one point at a time, the point of least exclusive hypervolume contribution
+  against the driver's reference point (:func:`hv_contribution`, exact for two objectives),
+  and tournaments compare (rank, contribution). SMS-EMOA proper is steady-state (one
+  offspring per generation); this is its batched (mu + mu) form, so that a generation is one
+  batched objective call.
 
 Failed evaluations (any non-finite objective) rank behind every finite point in NSGA-II and
 score ``inf`` in CMA-ES (evosax ranks them last).
@@ -38,9 +45,10 @@ from .objectives import SCALARISATIONS, evaluate, scalarise, weights_on_simplex
 from .pareto import Archive, hv_history
 from .space import SearchSpace
 
-__all__ = ["CMAESConfig", "EvolutionResult", "NSGA2Config", "NSGA2State", "crowding_distance",
-           "non_dominated_rank", "nsga2_ask", "nsga2_init", "nsga2_step", "nsga2_tell",
-           "run_cmaes", "run_nsga2", "simulator_objective", "unit_to_z"]
+__all__ = ["CMAESConfig", "EvolutionResult", "NSGA2Config", "NSGA2State", "SURVIVALS",
+           "crowding_distance", "hv_contribution", "non_dominated_rank", "nsga2_ask",
+           "nsga2_init", "nsga2_step", "nsga2_tell", "run_cmaes", "run_nsga2",
+           "simulator_objective", "unit_to_z"]
 
 
 class EvolutionResult(NamedTuple):
@@ -182,6 +190,9 @@ def run_cmaes(objective_fn: Callable, n_dims: int, config: CMAESConfig, ref, mea
     return EvolutionResult(archive, hv_history(archive, ref))
 
 
+SURVIVALS = ("crowding", "hypervolume")
+
+
 # --- NSGA-II --------------------------------------------------------------------------------
 
 @dataclasses.dataclass(frozen=True)
@@ -195,6 +206,8 @@ class NSGA2Config:
       eta_m: distribution index of polynomial mutation.
       p_crossover: probability that a pair of parents is crossed.
       p_mutation: per-coordinate mutation probability (``None``: ``1 / n_dims``).
+      survival: ``"crowding"`` (NSGA-II: the last front is cut by crowding distance) or
+        ``"hypervolume"`` (SMS-EMOA: cut by least hypervolume contribution, two objectives).
       seed: PRNG seed.
     """
 
@@ -204,6 +217,7 @@ class NSGA2Config:
     eta_m: float = 20.0
     p_crossover: float = 0.9
     p_mutation: float | None = None
+    survival: str = "crowding"
     seed: int = 0
 
     def __post_init__(self):
@@ -212,6 +226,8 @@ class NSGA2Config:
             raise ValueError(f"population_size={n!r} must be an even integer >= 4")
         if not (isinstance(self.generations, int) and self.generations >= 0):
             raise ValueError(f"generations={self.generations!r} must be an integer >= 0")
+        if self.survival not in SURVIVALS:
+            raise ValueError(f"survival={self.survival!r} is not one of {SURVIVALS}")
 
     def operators(self) -> NSGA2Config:
         """This configuration with the seed and the generation count normalised out: the
@@ -227,7 +243,9 @@ class NSGA2State(NamedTuple):
       x: ``(N, n)`` parents in the unit box.
       f: ``(N, M)`` their objectives (minimised; inf for failures).
       rank: ``(N,)`` int32 non-domination rank (0 = first front; failures rank ``N``).
-      crowding: ``(N,)`` crowding distance within the rank (inf at a front's extremes).
+      crowding: ``(N,)`` the diversity score within the rank, larger is better: crowding
+        distance, or the hypervolume contribution under ``survival="hypervolume"`` (inf at a
+        front's extremes either way).
       key: PRNG key.
     """
 
@@ -307,6 +325,77 @@ def crowding_distance(f, rank):
     return jnp.where(finite, dist, 0.0)
 
 
+def hv_contribution(f, rank, ref=None):
+    """Exclusive hypervolume contribution of every point to its own front (two objectives).
+
+    Within a front sorted by the first objective (so the second decreases), a point's
+    contribution is the rectangle between it and its two neighbours,
+    ``(f1[next] - f1[i]) * (f2[prev] - f2[i])``; a duplicate gets 0. Without ``ref`` the two
+    extremes of a front get ``inf``. With a reference point ``ref`` the contribution is the
+    exact one to the front's hypervolume against ``ref`` (a missing neighbour is the
+    reference point, a neighbour beyond it is cut at it), and a point outside the box
+    ``f < ref`` gets minus its relative excess ``sum(max(f / ref - 1, 0))`` (the farther out,
+    the lower). Non-finite rows get 0.
+
+    Args:
+      f: ``(N, 2)`` objectives.
+      rank: ``(N,)`` int front indices (:func:`non_dominated_rank`); any integer labels
+        work, points are compared only with points of the same label.
+      ref: optional ``(2,)`` positive reference point.
+
+    Returns:
+      ``(N,)`` contributions.
+    """
+    f = jnp.asarray(f)
+    if f.shape[-1] != 2:
+        raise ValueError(f"hv_contribution needs two objectives, got f of shape {f.shape}")
+    finite = jnp.all(jnp.isfinite(f), axis=-1)
+    g = jnp.where(finite[:, None], f, 0.0)
+    order = jnp.lexsort((-g[:, 1], g[:, 0], rank))
+    r, v = rank[order], g[order]
+    same_prev = jnp.r_[False, r[1:] == r[:-1]]
+    same_next = jnp.r_[r[1:] == r[:-1], False]
+    prev = jnp.concatenate([v[:1], v[:-1]])
+    nxt = jnp.concatenate([v[1:], v[-1:]])
+    if ref is None:
+        c = jnp.where(same_prev & same_next,
+                      (nxt[:, 0] - v[:, 0]) * (prev[:, 1] - v[:, 1]), jnp.inf)
+    else:
+        ref = jnp.asarray(ref, f.dtype)
+        right = jnp.where(same_next, jnp.minimum(nxt[:, 0], ref[0]), ref[0])
+        up = jnp.where(same_prev, jnp.minimum(prev[:, 1], ref[1]), ref[1])
+        inside = (v[:, 0] < ref[0]) & (v[:, 1] < ref[1])
+        excess = jnp.sum(jnp.maximum(v / jnp.abs(ref) - 1.0, 0.0), axis=-1)
+        c = jnp.where(inside, (right - v[:, 0]) * (up - v[:, 1]), -excess)
+    out = jnp.zeros(f.shape[0], f.dtype).at[order].set(c.astype(f.dtype))
+    return jnp.where(finite, out, 0.0)
+
+
+def _hv_truncate(f, rank, n, ref):
+    """Indices of the ``n`` survivors of SMS-EMOA's selection from ``f (2n, 2)``: every front
+    that fits whole, then the critical front cut by removing its least contributor (its
+    contributions recomputed after each removal)."""
+    m = f.shape[0]
+    crit = jnp.sort(rank)[n - 1]
+    n_remove = jnp.sum(rank <= crit) - n
+    removed_label = jnp.int32(m + 1)  # removed points leave the front (their own label)
+
+    def body(i, label):
+        contrib = hv_contribution(f, label, ref)
+        cand = jnp.where(label == crit, contrib, jnp.inf)
+        worst = jnp.argmin(cand)
+        return jnp.where((i < n_remove) & (jnp.arange(m) == worst), removed_label, label)
+
+    label = jax.lax.fori_loop(0, m - n, body, rank.astype(jnp.int32))
+    return jnp.argsort(label, stable=True)[:n]
+
+
+def _diversity(f, rank, survival: str, ref):
+    if survival == "hypervolume":
+        return hv_contribution(f, rank, ref)
+    return crowding_distance(f, rank)
+
+
 def _better(rank, crowd, i, j):
     return (rank[i] < rank[j]) | ((rank[i] == rank[j]) & (crowd[i] > crowd[j]))
 
@@ -348,12 +437,13 @@ def _host(state: NSGA2State) -> NSGA2State:
                              for k in ("x", "f", "rank", "crowding")})
 
 
-@jax.jit
-def nsga2_init(key, x, f) -> NSGA2State:
-    """State of an evaluated initial population ``x (N, n)`` with objectives ``f (N, M)``."""
+@partial(jax.jit, static_argnames=("survival",))
+def nsga2_init(key, x, f, survival: str = "crowding", ref=None) -> NSGA2State:
+    """State of an evaluated initial population ``x (N, n)`` with objectives ``f (N, M)``
+    (``ref``: the reference point of the hypervolume survival, see :func:`nsga2_tell`)."""
     f = jnp.asarray(f, x.dtype)
     rank = non_dominated_rank(f)
-    return NSGA2State(x, f, rank, crowding_distance(f, rank), key)
+    return NSGA2State(x, f, rank, _diversity(f, rank, survival, ref), key)
 
 
 @partial(jax.jit, static_argnames=("config",))
@@ -374,22 +464,28 @@ def nsga2_ask(state: NSGA2State, config: NSGA2Config):
     return children.astype(state.x.dtype), state._replace(key=key)
 
 
-@jax.jit
-def nsga2_tell(state: NSGA2State, x, f) -> NSGA2State:
-    """Elitist survival: the best ``N`` of parents and offspring by (rank, -crowding)."""
+@partial(jax.jit, static_argnames=("survival",))
+def nsga2_tell(state: NSGA2State, x, f, survival: str = "crowding", ref=None) -> NSGA2State:
+    """Elitist survival of the best ``N`` of parents and offspring: by (rank, -crowding), or
+    under ``survival="hypervolume"`` by SMS-EMOA's least-contributor truncation
+    (:func:`hv_contribution`; against the reference point ``ref`` when given, so that the
+    population gathers inside the box ``f < ref``; without it a front's extremes are kept)."""
     n = state.x.shape[0]
     x_all = jnp.concatenate([state.x, x.astype(state.x.dtype)])
     f_all = jnp.concatenate([state.f, jnp.asarray(f, state.f.dtype)])
     rank = non_dominated_rank(f_all)
-    crowd = crowding_distance(f_all, rank)
-    keep = jnp.lexsort((-crowd, rank))[:n]
+    if survival == "hypervolume":
+        keep = _hv_truncate(f_all, rank, n, ref)
+    else:
+        keep = jnp.lexsort((-crowding_distance(f_all, rank), rank))[:n]
     x_new, f_new = x_all[keep], f_all[keep]
-    rank_new = non_dominated_rank(f_new)  # ranks and crowding among the survivors
-    return NSGA2State(x_new, f_new, rank_new, crowding_distance(f_new, rank_new), state.key)
+    rank_new = non_dominated_rank(f_new)  # ranks and diversity among the survivors
+    return NSGA2State(x_new, f_new, rank_new, _diversity(f_new, rank_new, survival, ref),
+                      state.key)
 
 
 @partial(jax.jit, static_argnames=("config",))
-def nsga2_step(state: NSGA2State, x, f, config: NSGA2Config):
+def nsga2_step(state: NSGA2State, x, f, config: NSGA2Config, ref=None):
     """One generation: survival of parents plus evaluated offspring, then new offspring.
 
     Args:
@@ -397,11 +493,12 @@ def nsga2_step(state: NSGA2State, x, f, config: NSGA2Config):
       x: ``(N, n)`` evaluated offspring (unit box).
       f: ``(N, M)`` their objectives.
       config: the configuration (static).
+      ref: optional ``(M,)`` reference point of the hypervolume survival.
 
     Returns:
       ``(state, offspring (N, n))``: the survivors and the next offspring to evaluate.
     """
-    state = nsga2_tell(state, x, f)
+    state = nsga2_tell(state, x, f, config.survival, ref)
     children, state = nsga2_ask(state, config)
     return state, children
 
@@ -415,7 +512,9 @@ def run_nsga2(objective_fn: Callable, n_dims: int, config: NSGA2Config, ref,
         ``y = decode(u)`` (e.g. :func:`simulator_objective` with ``decode=unit_to_z``).
       n_dims: number of searched coordinates.
       config: the configuration.
-      ref: ``(M,)`` reference point of the hypervolume history.
+      ref: ``(M,)`` reference point of the hypervolume history; under
+        ``survival="hypervolume"`` also the reference point of the selection (the search
+        gathers inside the box it bounds, the region the hypervolume measures).
       decode: map from the unit box to the objective's input (default: identity); the
         archive stores the decoded vectors.
       dtype: float dtype of the population.
@@ -431,7 +530,8 @@ def run_nsga2(objective_fn: Callable, n_dims: int, config: NSGA2Config, ref,
     y = decode(u)
     objs, n_failed = objective_fn(y)
     archive = _append(Archive(), y, objs, n_failed, 0)
-    state = nsga2_init(key, u, np.asarray(objs))
+    sel_ref = np.asarray(ref, np.dtype(dtype)) if config.survival == "hypervolume" else None
+    state = nsga2_init(key, u, np.asarray(objs), config.survival, sel_ref)
     children, state = nsga2_ask(state, operators)
     for g in range(1, config.generations + 1):
         y = decode(children)
@@ -439,5 +539,5 @@ def run_nsga2(objective_fn: Callable, n_dims: int, config: NSGA2Config, ref,
         archive = _append(archive, y, objs, n_failed, g)
         # host copies: sharded objectives would be a new cache key of the jitted step
         state, children = nsga2_step(_host(state), np.asarray(children), np.asarray(objs),
-                                     operators)
+                                     operators, sel_ref)
     return EvolutionResult(archive, hv_history(archive, ref))

@@ -31,7 +31,10 @@ The targets of the issue, checked here and written to the record:
 - against pymoo's NSGA-II at equal budget, it is better on hypervolume or on wall time, and
   not worse on the other. "Better on hypervolume": the mean difference exceeds twice its
   standard error over the runs; "not worse": the mean is not lower by more than that. "Better
-  on wall time": median wall time below 0.95x pymoo's; "not worse": at most 1.05x.
+  on wall time": the median wall-time ratio below 0.95; "not worse": at most 1.05. The ratio
+  is the median over the seeds whose two runs were made side by side (one after the other,
+  so under the same load of this shared machine: a record kept over days mixes loads); only
+  when there is no such pair is it the ratio of the two medians.
 
 Outputs (each written atomically, the JSON after every run so that a long comparison that is
 stopped keeps what it measured): the record ``out_json`` (default
@@ -57,11 +60,12 @@ from .records import machine_info, write_json_atomic, write_png_atomic, write_te
 
 __all__ = ["DEFAULT_LONG_METHODS", "DEFAULT_METHODS", "run"]
 
-DEFAULT_METHODS = ("random", "gradient", "cmaes", "nsga2", "hybrid", "pymoo-nsga2")
-DEFAULT_LONG_METHODS = ("nsga2", "hybrid", "cmaes", "pymoo-nsga2")
+DEFAULT_METHODS = ("random", "gradient", "cmaes", "nsga2", "sms-emoa", "hybrid", "pymoo-nsga2")
+DEFAULT_LONG_METHODS = ("nsga2", "sms-emoa", "hybrid", "cmaes", "pymoo-nsga2")
 BASELINE = "pymoo-nsga2"
 HV_TARGET = 0.99
 WALL_BETTER, WALL_NOT_WORSE = 0.95, 1.05
+PAIR_WINDOW_S = 900  # runs of one seed at most this far apart were measured side by side
 
 
 def _stats(values) -> dict:
@@ -106,6 +110,27 @@ def _summarise(records: list[dict], budget: int) -> dict:
     return out
 
 
+def _side_by_side(ours: list[dict], base: list[dict]) -> list[tuple[dict, dict]]:
+    """Runs of the same optimiser seed made one after the other (dates within
+    ``PAIR_WINDOW_S``; two records without dates, as in hand-made ones, pair by seed alone):
+    their wall times were measured under the same load of the machine."""
+    def when(r):
+        d = r.get("date_utc")
+        return None if d is None else time.mktime(time.strptime(d, "%Y-%m-%dT%H:%M:%SZ"))
+
+    by_seed = {r["seed"]: r for r in base}
+    out = []
+    for a in ours:
+        b = by_seed.get(a["seed"])
+        if b is None:
+            continue
+        ta, tb = when(a), when(b)
+        if (ta is None and tb is None) or (ta is not None and tb is not None
+                                             and abs(ta - tb) <= PAIR_WINDOW_S):
+            out.append((a, b))
+    return out
+
+
 def _versus(ours: list[dict], base: list[dict]) -> dict:
     """The comparison rule of the module docstring, ``ours`` against ``base``."""
     a = np.array([r["hv_heldout"] for r in ours])
@@ -113,12 +138,16 @@ def _versus(ours: list[dict], base: list[dict]) -> dict:
     diff = float(a.mean() - b.mean())
     se = math.sqrt((a.var(ddof=1) / a.size if a.size > 1 else 0.0)
                    + (b.var(ddof=1) / b.size if b.size > 1 else 0.0))
-    wall = float(np.median([r["opt_wall_s"] for r in ours])
-                 / np.median([r["opt_wall_s"] for r in base]))
+    pairs = _side_by_side(ours, base)
+    if pairs:
+        wall = float(np.median([a["opt_wall_s"] / b["opt_wall_s"] for a, b in pairs]))
+    else:
+        wall = float(np.median([r["opt_wall_s"] for r in ours])
+                     / np.median([r["opt_wall_s"] for r in base]))
     hv_better, hv_not_worse = diff > 2 * se, diff >= -2 * se
     wall_better, wall_not_worse = wall < WALL_BETTER, wall <= WALL_NOT_WORSE
     return {"hv_mean_difference": diff, "hv_difference_se": se,
-            "wall_median_ratio": wall, "hv_better": bool(hv_better),
+            "wall_median_ratio": wall, "wall_pairs": len(pairs), "hv_better": bool(hv_better),
             "hv_not_worse": bool(hv_not_worse), "wall_better": bool(wall_better),
             "wall_not_worse": bool(wall_not_worse),
             "met": bool((hv_better and wall_not_worse) or (wall_better and hv_not_worse))}
@@ -165,6 +194,12 @@ def _gradient_cost(summary: dict) -> str:
              / summary["gradient"]["flights_per_s"]["median"])
     return (f" Measured here, one costs {ratio:.1f} forward flights of wall time (flights/s of "
             "random search over those of the gradient method).")
+
+
+def _pairs_text(v: dict) -> str:
+    n = v.get("wall_pairs", 0)
+    return (f"over {n} seeds run side by side" if n else
+            "of the medians; no seed was run side by side")
 
 
 def _markdown(record: dict) -> str:
@@ -215,7 +250,8 @@ def _markdown(record: dict) -> str:
         lines.append(
             f"- Against pymoo's NSGA-II at equal budget: HV difference "
             f"{v['hv_mean_difference']:+.2f} (standard error {v['hv_difference_se']:.2f}), "
-            f"median wall-time ratio {v['wall_median_ratio']:.2f}: "
+            f"median wall-time ratio {v['wall_median_ratio']:.2f} "
+            f"({_pairs_text(v)}): "
             f"{'met' if v['met'] else 'NOT met'} (better on one, not worse on the other; the "
             "rule is in `sims/bench_pareto.py`).")
     lines += ["", "![hypervolume and fronts per method](compare.png)", ""]
@@ -290,11 +326,11 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
     for m in (*methods, *long_methods, default_method):
         if m not in pa.METHODS:
             raise ValueError(f"method {m!r} is not allowed; allowed: {', '.join(pa.METHODS)}")
-    runs = pa._check_int("runs", runs, 1, 100)
-    long_runs = pa._check_int("long_runs", long_runs, 1, 100)
-    long_factor = pa._check_int("long_factor", long_factor, 1, 1000)
+    runs = pa.check_int("runs", runs, 1, 100)
+    long_runs = pa.check_int("long_runs", long_runs, 1, 100)
+    long_factor = pa.check_int("long_factor", long_factor, 1, 1000)
     for m in dict.fromkeys((*methods, *long_methods)):  # every option, before anything runs
-        _, opt_seeds, eval_seeds, population, space = pa._validate(
+        _, opt_seeds, eval_seeds, population, space = pa.validate(
             budget, m, opt_seeds, eval_seeds, seconds, None, population)
     out_json, out_md = Path(out_json), Path(out_md)
     t0 = time.perf_counter()
@@ -330,7 +366,7 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
         record["commands"].append(command)
     record["command"] = record["commands"][-1]
     if todo or "hv_reference" not in record:
-        sc = pa._scenario(calib, seconds)
+        sc = pa.pareto_scenario(calib, seconds)
         seeds_opt = jnp.arange(opt_seeds)
         seeds_eval = jnp.arange(pa.EVAL_SEED_BASE, pa.EVAL_SEED_BASE + eval_seeds)
         paper_objs, paper_failed, ref = pa.paper_reference(sc, seeds_eval)
@@ -349,7 +385,7 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
             warm_up_s=round(pa.warm_up(sc, space, seeds_opt, population,
                                        {m for m, _, _ in todo}), 1) if todo else 0.0)
     for i, (method, b, seed) in enumerate(todo):
-        prog = pa._Progress(False, b)
+        prog = pa.Progress(False, b)
         o = pa.optimise_and_evaluate(sc, space, seeds_opt, seeds_eval, method, b, population,
                                      seed, ref, prog)
         dom = pa.dominance_of(o.eval_objs[o.eval_mask], paper_objs)

@@ -19,7 +19,15 @@ forward flight). Methods:
 
 - ``'nsga2'``: NSGA-II (:func:`optimise.run_nsga2`), population ``population`` (default 64),
   ``budget // (population * opt_seeds) - 1`` generations after the initial population.
-- ``'hybrid'`` (default): NSGA-II on 15/16 of the budget, then a gradient polish
+- ``'sms-emoa'`` (default): the same generational loop with SMS-EMOA's hypervolume survival
+  (``NSGA2Config(survival="hypervolume")``): the last front is cut by least exclusive
+  hypervolume contribution against the run's reference point (below), and tournaments
+  compare contributions. The reference point bounds the region of interest (controllers at
+  most 1.1 x worse than the worst of the paper's in RMSE or in TV), so the population
+  gathers inside it instead of spreading over controllers of 1.5 m RMSE that the
+  hypervolume ignores. The reference point comes from the paper's configurations only; no
+  candidate is flown on a held-out seed during the search.
+- ``'hybrid'``: NSGA-II on 15/16 of the budget, then a gradient polish
   (:mod:`optimise.gradient`, augmented Chebyshev scalarisations) of up to 8 points spread along
   the NSGA-II front, one weight vector each, on the remaining 1/16. The polish is skipped
   (and the summary says so) when that share does not pay for one step.
@@ -31,11 +39,11 @@ forward flight). Methods:
   evaluator as ``'nsga2'`` (a cross-check and the baseline of ``fpid bench pareto``; needs the
   optional pymoo, ``pip install -e '.[compare]'``).
 
-The default budget (16384 flights; 2048 for ``'gradient'``) runs the whole job in under two
-minutes on two CPU cores (measured 86 s for ``'hybrid'``: NSGA-II at about 650 flights of 80 s
-per second, the polish at about 50 gradient flights per second, plus about 10 s of
-compilation per new batch shape and 20 s for the gradient). ``fpid bench pareto``
-(``results/pareto/compare.md``) measures every method at equal budgets.
+The default budget (16384 flights; 2048 for ``'gradient'``) runs the whole job in about a
+minute on two CPU cores (measured 60 s for ``'sms-emoa'``: 39 s of search at about 650 flights
+of 80 s per second, the rest compilation, the held-out flights and the figures; ``'hybrid'``
+takes about 90 s, its polish flying about 50 gradient flights per second).
+``fpid bench pareto`` (``results/pareto/compare.md``) measures every method at equal budgets.
 
 Hypervolume reference point: 1.1 times the worst finite RMSE and the worst finite TV of the
 paper's eleven configurations on the held-out seeds (or of the optimisation front where none
@@ -71,12 +79,14 @@ from optimise import gradient as gr
 from .paper import CONTROLLERS, apply_calibration, load_calibration, paper_controllers
 from .records import write_json_atomic, write_png_atomic, write_text_atomic
 
-__all__ = ["DEFAULT_BUDGET", "DEFAULT_CALIBRATION", "EVAL_SEED_BASE", "METHODS", "run"]
+__all__ = ["DEFAULT_BUDGET", "DEFAULT_CALIBRATION", "EVAL_SEED_BASE", "METHODS", "Outcome",
+           "Progress", "check_int", "dominance_of", "evaluate_bucketed", "optimise_and_evaluate",
+           "paper_reference", "pareto_scenario", "run", "validate", "warm_up"]
 
-DEFAULT_METHOD = "hybrid"  # chosen by measurement: results/pareto/compare.md
-METHODS = ("hybrid", "nsga2", "cmaes", "gradient", "random", "pymoo-nsga2")
-DEFAULT_BUDGET = {"hybrid": 16384, "nsga2": 16384, "cmaes": 16384, "random": 16384,
-                  "gradient": 2048, "pymoo-nsga2": 16384}
+DEFAULT_METHOD = "sms-emoa"  # chosen by measurement: results/pareto/compare.md
+METHODS = ("hybrid", "nsga2", "sms-emoa", "cmaes", "gradient", "random", "pymoo-nsga2")
+DEFAULT_BUDGET = {"hybrid": 16384, "nsga2": 16384, "sms-emoa": 16384, "cmaes": 16384,
+                  "random": 16384, "gradient": 2048, "pymoo-nsga2": 16384}
 DEFAULT_POPULATION = 64
 DEFAULT_CALIBRATION = Path("results/paper/calibration.json")
 EVAL_SEED_BASE = 1000  # held-out seeds are EVAL_SEED_BASE .. EVAL_SEED_BASE + eval_seeds - 1
@@ -91,7 +101,7 @@ def _fail(option: str, value, allowed: str):
     raise ValueError(f"{option}={value!r} is outside the allowed range {allowed}")
 
 
-def _check_int(option: str, value, low: int, high: int | None = None) -> int:
+def check_int(option: str, value, low: int, high: int | None = None) -> int:
     ok = isinstance(value, int | np.integer) and not isinstance(value, bool)
     if not ok or value < low or (high is not None and value > high):
         _fail(option, value, f"[{low}, {'inf' if high is None else high}] (an integer)")
@@ -104,20 +114,20 @@ def _min_budget(method: str, population: int, opt_seeds: int) -> int:
     return population * opt_seeds
 
 
-def _validate(budget, method, opt_seeds, eval_seeds, seconds, frozen, population):
+def validate(budget, method, opt_seeds, eval_seeds, seconds, frozen, population):
     """All option checks, before anything is flown; returns the normalised values."""
     if method not in METHODS:
         raise ValueError(f"method={method!r} is not allowed; allowed: {', '.join(METHODS)}")
-    opt_seeds = _check_int("opt_seeds", opt_seeds, 1, 1000)
-    eval_seeds = _check_int("eval_seeds", eval_seeds, 1, 1000)
+    opt_seeds = check_int("opt_seeds", opt_seeds, 1, 1000)
+    eval_seeds = check_int("eval_seeds", eval_seeds, 1, 1000)
     population = DEFAULT_POPULATION if population is None else population
-    population = _check_int("population", population, 4, 4096)
+    population = check_int("population", population, 4, 4096)
     if population % 2:
         _fail("population", population, "[4, 4096] (an even integer)")
     if budget is None:
         budget = DEFAULT_BUDGET[method]
     low = _min_budget(method, population, opt_seeds)
-    budget = _check_int("budget", budget, low)
+    budget = check_int("budget", budget, low)
     if seconds is not None:
         n_max = traj.paper(dtype=jnp.float32).p.shape[0]
         try:
@@ -136,7 +146,7 @@ def _validate(budget, method, opt_seeds, eval_seeds, seconds, frozen, population
     return budget, opt_seeds, eval_seeds, population, space
 
 
-def _scenario(calib: dict | None, seconds: float | None) -> fj.Scenario:
+def pareto_scenario(calib: dict | None, seconds: float | None) -> fj.Scenario:
     """The paper's wind scenario (optionally its first ``seconds``), calibrated."""
     if seconds is None:
         sc = fj.paper_scenario(wind=True)
@@ -147,7 +157,7 @@ def _scenario(calib: dict | None, seconds: float | None) -> fj.Scenario:
     return apply_calibration(sc, calib)
 
 
-class _Progress:
+class Progress:
     """Counts flights and prints one line per generation/iteration to stderr."""
 
     def __init__(self, enabled: bool, budget: int):
@@ -165,7 +175,7 @@ class _Progress:
                   f"{rate:.0f} flights/s ({now - self.t0:.1f} s)", file=sys.stderr, flush=True)
 
 
-def _counting(objective_fn, progress: _Progress, phase: str, total: int, n_seeds: int):
+def _counting(objective_fn, progress: Progress, phase: str, total: int, n_seeds: int):
     state = {"it": 0}
 
     def fn(z):
@@ -180,13 +190,21 @@ def _counting(objective_fn, progress: _Progress, phase: str, total: int, n_seeds
 
 # --- the optimisers ---------------------------------------------------------------------------
 
-def _run_nsga2(sc, space, seeds, budget, population, seed, ref, progress):
+def _run_nsga2(sc, space, seeds, budget, population, seed, ref, progress,
+               survival="crowding"):
+    name = "nsga2" if survival == "crowding" else "sms-emoa"
     gens = budget // (population * len(seeds)) - 1
-    fn = _counting(op.simulator_objective(sc, space, seeds), progress, "nsga2 generation",
+    fn = _counting(op.simulator_objective(sc, space, seeds), progress, f"{name} generation",
                    gens, len(seeds))
-    cfg = op.NSGA2Config(population_size=population, generations=gens, seed=seed)
+    cfg = op.NSGA2Config(population_size=population, generations=gens, seed=seed,
+                         survival=survival)
     res = op.run_nsga2(fn, space.n_free, cfg, ref, decode=op.unit_to_z)
-    return [("nsga2", res.archive)], {"generations": gens}
+    return [(name, res.archive)], {"generations": gens}
+
+
+def _run_sms_emoa(sc, space, seeds, budget, population, seed, ref, progress):
+    return _run_nsga2(sc, space, seeds, budget, population, seed, ref, progress,
+                      survival="hypervolume")
 
 
 def _run_cmaes(sc, space, seeds, budget, population, seed, ref, progress):
@@ -349,8 +367,9 @@ def _run_pymoo_nsga2(sc, space, seeds, budget, population, seed, ref, progress):
     return [("pymoo-nsga2", state["archive"])], {"generations": gens}
 
 
-_DRIVERS = {"nsga2": _run_nsga2, "cmaes": _run_cmaes, "random": _run_random,
-            "gradient": _run_gradient, "hybrid": _run_hybrid, "pymoo-nsga2": _run_pymoo_nsga2}
+_DRIVERS = {"nsga2": _run_nsga2, "sms-emoa": _run_sms_emoa, "cmaes": _run_cmaes,
+            "random": _run_random, "gradient": _run_gradient, "hybrid": _run_hybrid,
+            "pymoo-nsga2": _run_pymoo_nsga2}
 
 
 def warm_up(sc, space, seeds, population: int, methods=METHODS) -> float:
@@ -375,8 +394,9 @@ def warm_up(sc, space, seeds, population: int, methods=METHODS) -> float:
         return np.stack([np.sum(z**2, -1), np.sum((z - 1) ** 2, -1)], -1), \
             np.zeros(z.shape[:-1], np.int32)
 
-    op.run_nsga2(synthetic, space.n_free, op.NSGA2Config(population_size=population,
-                                                         generations=2), (1e9, 1e9))
+    for survival in ("crowding", "hypervolume"):
+        op.run_nsga2(synthetic, space.n_free, op.NSGA2Config(
+            population_size=population, generations=2, survival=survival), (1e9, 1e9))
     w = max(1, population // 8)
     op.run_cmaes(synthetic, space.n_free, op.CMAESConfig(
         n_weights=w, population_size=population // w, generations=2), (1e9, 1e9))
@@ -462,7 +482,7 @@ def evaluate_bucketed(sc, space, z, seeds):
 
 
 def optimise_and_evaluate(sc, space, seeds_opt, seeds_eval, method: str, budget: int,
-                          population: int, seed: int, ref, progress: _Progress) -> Outcome:
+                          population: int, seed: int, ref, progress: Progress) -> Outcome:
     """Run one optimiser (validated options), then fly its front on the held-out seeds.
 
     ``ref`` is the hypervolume reference point, or None to take it from the archive front.
@@ -633,18 +653,18 @@ def run(out_dir: Path, budget: int | None = None, method: str = DEFAULT_METHOD, 
       ValueError: on a bad option (the message names it and its allowed range), before any
         flight.
     """
-    budget, opt_seeds, eval_seeds, population, space = _validate(
+    budget, opt_seeds, eval_seeds, population, space = validate(
         budget, method, opt_seeds, eval_seeds, seconds, frozen, population)
-    seed = _check_int("seed", seed, 0)
+    seed = check_int("seed", seed, 0)
     t_start = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     calib_path = Path(calibration) if calibration is not None else DEFAULT_CALIBRATION
     calib = load_calibration(calib_path)
-    sc = _scenario(calib, seconds)
+    sc = pareto_scenario(calib, seconds)
     seeds_opt = jnp.arange(opt_seeds)
     seeds_eval = jnp.arange(EVAL_SEED_BASE, EVAL_SEED_BASE + eval_seeds)
-    prog = _Progress(progress, budget)
+    prog = Progress(progress, budget)
 
     # The paper's eleven configurations on the held-out seeds first: they set the reference.
     paper_objs, paper_failed, ref = paper_reference(sc, seeds_eval)

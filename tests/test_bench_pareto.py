@@ -32,6 +32,22 @@ def test_versus_rule_on_hand_made_records():
     assert v["wall_median_ratio"] == pytest.approx(1.5)
 
 
+def test_wall_ratio_pairs_runs_made_side_by_side():
+    """A baseline run of another day (another load) is left out of the wall-time ratio; with
+    no side-by-side pair at all the ratio is that of the medians."""
+    def dated(rec, date):
+        return dict(rec, date_utc=date)
+
+    ours = [dated(_rec("a", 10.0, 12.0, seed=0), "2026-12-15T10:00:00Z"),
+            dated(_rec("a", 10.0, 12.0, seed=1), "2026-12-15T10:02:00Z")]
+    base = [dated(_rec("b", 9.0, 8.0, seed=0), "2026-12-12T10:00:00Z"),
+            dated(_rec("b", 9.0, 12.5, seed=1), "2026-12-15T10:03:00Z")]
+    v = bp._versus(ours, base)
+    assert v["wall_pairs"] == 1 and v["wall_median_ratio"] == pytest.approx(12.0 / 12.5)
+    v = bp._versus(ours, base[:1])
+    assert v["wall_pairs"] == 0 and v["wall_median_ratio"] == pytest.approx(12.0 / 8.0)
+
+
 def test_targets_use_the_best_run_of_any_budget():
     runs = [_rec("a", 9.0, 1.0), _rec("a", 9.5, 1.0, seed=1),
             _rec("b", 8.0, 1.0), _rec("b", 9.6, 10.0, budget=1000, dominates=False)]

@@ -62,5 +62,6 @@ def test_cli_method_lists_match_the_jobs():
     from sims import bench_pareto, pareto
 
     assert set(cli.PARETO_METHODS) == set(pareto.METHODS)
+    assert cli.PARETO_DEFAULT == pareto.DEFAULT_METHOD
     assert cli.BENCH_METHODS == bench_pareto.DEFAULT_METHODS
     assert cli.BENCH_LONG == bench_pareto.DEFAULT_LONG_METHODS

@@ -113,6 +113,82 @@ def test_crowding_distance_hand_computed():
     np.testing.assert_allclose(d[1:3], [3 / 4 + 3 / 4, 3 / 4 + 2 / 4])
 
 
+def test_hv_contribution_hand_computed_and_against_hypervolume():
+    f = jnp.asarray([[0.0, 4.0], [1.0, 2.0], [3.0, 1.0], [4.0, 0.0], [5.0, 5.0], [1.0, 2.0],
+                     [np.nan, 1.0]])
+    rank = ev.non_dominated_rank(f)
+    c = np.asarray(ev.hv_contribution(f, rank))
+    assert np.isinf(c[0]) and np.isinf(c[3]) and np.isinf(c[4])  # extremes (a lone point too)
+    assert c[1] == 0.0 or c[5] == 0.0  # one of the duplicates contributes nothing
+    np.testing.assert_allclose(c[2], (4 - 3) * (2 - 1))
+    assert c[6] == 0.0
+    # interior contributions are HV(front) - HV(front without the point), any far reference
+    rng = np.random.default_rng(0)
+    x = np.sort(rng.uniform(0, 1, 9))
+    front = np.stack([x, 1 - np.sqrt(x)], -1)
+    c = np.asarray(ev.hv_contribution(jnp.asarray(front), jnp.zeros(9, jnp.int32)))
+    ref = (10.0, 10.0)
+    full = hypervolume_2d(front, ref)
+    for i in range(1, 8):
+        np.testing.assert_allclose(c[i], full - hypervolume_2d(np.delete(front, i, 0), ref),
+                                   rtol=1e-5)
+    # against a reference point: exact for every point, extremes included; a point beyond
+    # it gets minus its relative excess
+    ref = (0.9, 0.95)
+    c = np.asarray(ev.hv_contribution(jnp.asarray(front), jnp.zeros(9, jnp.int32), ref))
+    full = hypervolume_2d(front, ref)
+    for i in range(9):
+        inside = front[i, 0] < ref[0] and front[i, 1] < ref[1]
+        expect = (full - hypervolume_2d(np.delete(front, i, 0), ref) if inside else
+                  -np.sum(np.maximum(front[i] / ref - 1, 0)))
+        np.testing.assert_allclose(c[i], expect, rtol=1e-5, atol=1e-7)
+    assert (front[:, 0] >= ref[0]).any() or (front[:, 1] >= ref[1]).any()
+
+
+def test_hypervolume_survival_is_greedy_least_contributor_removal():
+    rng = np.random.default_rng(1)
+    n = 8
+    x = rng.uniform(0, 1, (2 * n, 2))
+    f = np.stack([x[:, 0], 1 - x[:, 0] ** 0.5 + 0.05 * x[:, 1]], -1).astype(np.float32)
+    state = ev.NSGA2State(jnp.asarray(x[:n]), jnp.asarray(f[:n]), None, None, jax.random.key(0))
+    out = ev.nsga2_tell(state, jnp.asarray(x[n:]), jnp.asarray(f[n:]), "hypervolume")
+    # brute force: whole fronts while they fit, then drop the least contributor one at a time
+    rank = np.asarray(ev.non_dominated_rank(jnp.asarray(f)))
+    keep = [i for i in range(2 * n) if rank[i] < np.sort(rank)[n - 1]]
+    crit = [i for i in range(2 * n) if rank[i] == np.sort(rank)[n - 1]]
+    ref = (1e3, 1e3)
+    while len(keep) + len(crit) > n:
+        loss = [hypervolume_2d(f[crit], ref) - hypervolume_2d(np.delete(f[crit], j, 0), ref)
+                for j in range(len(crit))]
+        crit.pop(int(np.argmin(loss)))
+    expect = {tuple(r) for r in f[keep + crit]}
+    assert {tuple(r) for r in np.asarray(out.f)} == expect
+    assert np.asarray(out.crowding).shape == (n,)
+    # with a reference point: the same greedy removal of the least exact contribution, after
+    # the points beyond the reference point (farthest first)
+    ref = np.array([0.8, 1.0], np.float32)
+    out = ev.nsga2_tell(state, jnp.asarray(x[n:]), jnp.asarray(f[n:]), "hypervolume", ref)
+    crit = [i for i in range(2 * n) if rank[i] == np.sort(rank)[n - 1]]
+    removals = len(keep) + len(crit) - n
+    assert removals == 5 and np.sum(~np.all(f[crit] < ref, axis=1)) == 2  # both paths taken
+    while len(keep) + len(crit) > n:
+        fc = f[crit]
+        out_box = ~np.all(fc < ref, axis=1)
+        if out_box.any():
+            excess = np.where(out_box, np.sum(np.maximum(fc / ref - 1, 0), axis=1), -np.inf)
+            crit.pop(int(np.argmax(excess)))
+            continue
+        loss = [hypervolume_2d(fc, ref) - hypervolume_2d(np.delete(fc, j, 0), ref)
+                for j in range(len(crit))]
+        crit.pop(int(np.argmin(loss)))
+    assert {tuple(r) for r in np.asarray(out.f)} == {tuple(r) for r in f[keep + crit]}
+
+
+def test_nsga2_config_refuses_unknown_survival():
+    with pytest.raises(ValueError, match="survival='tournament'"):
+        ev.NSGA2Config(survival="tournament")
+
+
 def _zdt1(x):
     f1 = x[..., 0]
     g = 1.0 + 9.0 * jnp.mean(x[..., 1:], axis=-1)
@@ -137,6 +213,13 @@ def test_nsga2_zdt1_reaches_front_and_does_not_recompile():
     assert (ev.nsga2_step._cache_size(), ev.nsga2_ask._cache_size()) == before
     for r in (res, other):
         assert np.all((r.archive.params >= 0) & (r.archive.params <= 1))
+
+
+def test_sms_emoa_survival_reaches_zdt1_front():
+    config = ev.NSGA2Config(population_size=40, generations=60, seed=1, survival="hypervolume")
+    res = ev.run_nsga2(_zdt1, 6, config, ref=(1.1, 1.1))
+    assert np.all(np.diff(res.hv) >= 0)
+    assert res.hv[-1] > 0.98 * ZDT1_HV, res.hv[-1]
 
 
 def _quadratic(x):

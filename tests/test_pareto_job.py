@@ -15,7 +15,7 @@ FILES = ("front.csv", "archive.csv", "pareto.png", "hv_history.png", "controller
 
 def test_tiny_run_writes_every_file(tmp_path, capsys):
     out = tmp_path / "out"
-    summary = pareto.run(out, budget=48, method="nsga2", opt_seeds=2, eval_seeds=2,
+    summary = pareto.run(out, budget=48, method="sms-emoa", opt_seeds=2, eval_seeds=2,
                          seconds=2.0, population=8, calibration=tmp_path / "none.json",
                          frozen={"alpha_i": 0.5})
     for name in FILES:
@@ -53,7 +53,7 @@ def test_tiny_run_writes_every_file(tmp_path, capsys):
     assert len(saved["heldout_front_dominates"]) == 11
     assert saved["hv_paper"] >= 0 and saved["hv_heldout_front"] >= 0
     err = capsys.readouterr().err
-    assert err.count("nsga2 generation") == 3 and "flights/s" in err
+    assert err.count("sms-emoa generation") == 3 and "flights/s" in err
 
 
 @pytest.mark.parametrize("kwargs, option", [
