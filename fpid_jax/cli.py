@@ -43,6 +43,7 @@ def _frozen_pairs(text: str) -> dict[str, float]:
 
 PARETO_METHODS = ("hybrid", "nsga2", "sms-emoa", "cmaes", "gradient", "random", "pymoo-nsga2")
 PARETO_DEFAULT = "sms-emoa"
+TRAJECTORIES = ("paper", "hover", "line", "circle", "figure8")  # sims.fly.TRAJECTORIES
 BENCH_METHODS = ("random", "gradient", "cmaes", "nsga2", "sms-emoa", "hybrid", "pymoo-nsga2")
 BENCH_LONG = ("nsga2", "sms-emoa", "hybrid", "cmaes", "pymoo-nsga2")
 
@@ -62,7 +63,8 @@ def _cmd_pareto(args) -> int:
     run(args.out, budget=args.budget, method=args.method, opt_seeds=args.opt_seeds,
         eval_seeds=args.eval_seeds, seconds=args.seconds, frozen=args.frozen,
         calibration=args.calibration, seed=args.seed, progress=not args.quiet,
-        population=args.population)
+        population=args.population, trajectory=args.trajectory, waypoints=args.waypoints,
+        wind=not args.calm)
     return 0
 
 
@@ -144,7 +146,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--opt-seeds", type=int, default=4, help="optimisation seeds (default: 4)")
     p.add_argument("--eval-seeds", type=int, default=10, help="held-out seeds (default: 10)")
     p.add_argument("--seconds", type=float, default=None,
-                   help="fly only the first SECONDS of the 80 s trajectory (quick runs)")
+                   help="fly only the first SECONDS of the trajectory (quick runs)")
+    p.add_argument("--trajectory", choices=TRAJECTORIES, default="paper",
+                   help="reference trajectory (default: paper, 8 waypoints x 10 s)")
+    p.add_argument("--waypoints", type=Path, default=None,
+                   help="CSV of waypoints (x, y, z, hold seconds); overrides --trajectory")
+    p.add_argument("--calm", action="store_true",
+                   help="no wind (default: the paper-like wind, gusts to 4.5 m/s)")
     p.add_argument("--frozen", type=_frozen_pairs, default=None,
                    help="parameters held fixed, e.g. alpha_i=0.5,k_i=0.1")
     p.add_argument("--calibration", type=Path, default=None,
@@ -181,7 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     for name in ("alpha-p", "alpha-i", "alpha-d"):
         p.add_argument(f"--{name}", type=float, default=0.5,
                        help="FOU parameter in (0, 1) (default: 0.5)")
-    p.add_argument("--trajectory", choices=["paper", "hover", "line", "circle", "figure8"],
+    p.add_argument("--trajectory", choices=TRAJECTORIES,
                    default="paper", help="reference trajectory (default: paper)")
     p.add_argument("--waypoints", type=Path, default=None,
                    help="CSV of waypoints (x, y, z, hold seconds); overrides --trajectory")

@@ -76,6 +76,7 @@ from fpid_jax import trajectory as traj
 from fpid_jax.fuzzy import curve_class
 from optimise import gradient as gr
 
+from .fly import TRAJECTORIES, build_reference
 from .paper import CONTROLLERS, apply_calibration, load_calibration, paper_controllers
 from .records import write_json_atomic, write_png_atomic, write_text_atomic
 
@@ -114,8 +115,10 @@ def _min_budget(method: str, population: int, opt_seeds: int) -> int:
     return population * opt_seeds
 
 
-def validate(budget, method, opt_seeds, eval_seeds, seconds, frozen, population):
-    """All option checks, before anything is flown; returns the normalised values."""
+def validate(budget, method, opt_seeds, eval_seeds, seconds, frozen, population,
+             reference=None):
+    """All option checks, before anything is flown; returns the normalised values.
+    ``seconds`` is checked against the length of ``reference`` (default: the paper's)."""
     if method not in METHODS:
         raise ValueError(f"method={method!r} is not allowed; allowed: {', '.join(METHODS)}")
     opt_seeds = check_int("opt_seeds", opt_seeds, 1, 1000)
@@ -129,13 +132,14 @@ def validate(budget, method, opt_seeds, eval_seeds, seconds, frozen, population)
     low = _min_budget(method, population, opt_seeds)
     budget = check_int("budget", budget, low)
     if seconds is not None:
-        n_max = traj.paper(dtype=jnp.float32).p.shape[0]
+        n_max = (traj.paper(dtype=jnp.float32) if reference is None else reference).p.shape[0]
         try:
             n = int(round(float(seconds) / fj.scenario.CONTROL_DT))
         except (TypeError, ValueError):
             n = -1
         if not 8 <= n <= n_max:
-            _fail("seconds", seconds, f"[0.08, {n_max * fj.scenario.CONTROL_DT:g}]")
+            _fail("seconds", seconds, f"[0.08, {n_max * fj.scenario.CONTROL_DT:g}] (the "
+                  "trajectory's length)")
     if frozen is not None and not isinstance(frozen, Mapping):
         raise ValueError(f"frozen={frozen!r} must be a mapping {{name: value}} with names in "
                          f"{list(op.PARAM_NAMES)}")
@@ -146,15 +150,30 @@ def validate(budget, method, opt_seeds, eval_seeds, seconds, frozen, population)
     return budget, opt_seeds, eval_seeds, population, space
 
 
-def pareto_scenario(calib: dict | None, seconds: float | None) -> fj.Scenario:
-    """The paper's wind scenario (optionally its first ``seconds``), calibrated."""
-    if seconds is None:
-        sc = fj.paper_scenario(wind=True)
+def pareto_scenario(calib: dict | None, seconds: float | None, reference=None,
+                    wind: bool = True) -> fj.Scenario:
+    """The paper's wind scenario, or another ``reference`` trajectory and/or calm air
+    (optionally only the first ``seconds``), calibrated."""
+    if reference is None and seconds is None:
+        sc = fj.paper_scenario(wind=wind)
     else:
-        ref = traj.first_seconds(traj.paper(dtype=jnp.float32), seconds,
-                                 fj.scenario.CONTROL_DT)
-        sc = fj.make_scenario(ref, True, jnp.float32)
+        ref = traj.paper(dtype=jnp.float32) if reference is None else reference
+        if seconds is not None:
+            ref = traj.first_seconds(ref, seconds, fj.scenario.CONTROL_DT)
+        sc = fj.make_scenario(ref, wind, jnp.float32)
     return apply_calibration(sc, calib)
+
+
+def pareto_reference(trajectory: str = "paper", waypoints: Path | None = None):
+    """The reference trajectory of a run: None for the paper's (the default scenario), else
+    :func:`sims.fly.build_reference` of ``trajectory`` or of a waypoint CSV file (which
+    raises a one-line ``ValueError`` on a malformed file)."""
+    if waypoints is None and trajectory == "paper":
+        return None
+    if trajectory not in TRAJECTORIES:
+        raise ValueError(f"trajectory={trajectory!r} is not allowed; allowed: "
+                         f"{', '.join(TRAJECTORIES)}")
+    return build_reference(trajectory, None if waypoints is None else Path(waypoints))
 
 
 class Progress:
@@ -617,7 +636,8 @@ def _yaml(chosen: dict, header: str) -> str:
 def run(out_dir: Path, budget: int | None = None, method: str = DEFAULT_METHOD, opt_seeds: int = 4,
         eval_seeds: int = 10, seconds: float | None = None,
         frozen: Mapping[str, float] | None = None, calibration: Path | None = None,
-        seed: int = 0, progress: bool = True, population: int | None = None) -> dict:
+        seed: int = 0, progress: bool = True, population: int | None = None,
+        trajectory: str = "paper", waypoints: Path | None = None, wind: bool = True) -> dict:
     """Optimise the RMSE/TV trade-off, evaluate the front on held-out seeds, write the results.
 
     Args:
@@ -635,6 +655,10 @@ def run(out_dir: Path, budget: int | None = None, method: str = DEFAULT_METHOD, 
       progress: print one line per generation/iteration to stderr.
       population: NSGA-II/random batch size, CMA-ES and gradient weights derived from it
         (an even integer in [4, 4096], default 64).
+      trajectory: the reference, one of ``sims.fly.TRAJECTORIES`` (default ``'paper'``).
+      waypoints: a waypoint CSV file (x, y, z, hold seconds); overrides ``trajectory``.
+      wind: the paper-like wind (default) or calm air (the seeds then vary the sensor noise
+        only). The paper's eleven configurations are flown on the same scenario.
 
     Returns:
       The summary (also written to ``summary.json``).
@@ -653,15 +677,18 @@ def run(out_dir: Path, budget: int | None = None, method: str = DEFAULT_METHOD, 
       ValueError: on a bad option (the message names it and its allowed range), before any
         flight.
     """
+    if not isinstance(wind, bool):
+        raise ValueError(f"wind={wind!r} must be True or False")
+    reference = pareto_reference(trajectory, waypoints)
     budget, opt_seeds, eval_seeds, population, space = validate(
-        budget, method, opt_seeds, eval_seeds, seconds, frozen, population)
+        budget, method, opt_seeds, eval_seeds, seconds, frozen, population, reference)
     seed = check_int("seed", seed, 0)
     t_start = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     calib_path = Path(calibration) if calibration is not None else DEFAULT_CALIBRATION
     calib = load_calibration(calib_path)
-    sc = pareto_scenario(calib, seconds)
+    sc = pareto_scenario(calib, seconds, reference, wind)
     seeds_opt = jnp.arange(opt_seeds)
     seeds_eval = jnp.arange(EVAL_SEED_BASE, EVAL_SEED_BASE + eval_seeds)
     prog = Progress(progress, budget)
@@ -724,9 +751,10 @@ def run(out_dir: Path, budget: int | None = None, method: str = DEFAULT_METHOD, 
     write_json_atomic(out_dir / "controllers.json", chosen)
 
     # figures
-    length = f"{seconds:g} s" if seconds is not None else "80 s"
-    title = (f"RMSE against TV, paper's wind scenario ({length}), {method}, "
-             f"{flights_used} flights")
+    where = (f"{Path(waypoints).name}" if waypoints is not None else
+             "paper's" if trajectory == "paper" else trajectory)
+    title = (f"RMSE against TV, {where} trajectory, {'wind' if wind else 'calm'} "
+             f"({sc.duration:g} s), {method}, {flights_used} flights")
     _pareto_figure(out_dir / "pareto.png", archive.objectives, f_opt, eval_objs, eval_mask,
                    paper_objs, {k: tuple(eval_objs[i]) for k, i in picks.items()}, title)
     per_batch = np.bincount(archive.batch, minlength=archive.n_batches) * opt_seeds
@@ -740,7 +768,8 @@ def run(out_dir: Path, budget: int | None = None, method: str = DEFAULT_METHOD, 
         "command": "fpid pareto", "method": method, "budget": budget,
         "flights_used": int(flights_used), "population": population, **driver_info,
         "opt_seeds": [int(s) for s in seeds_opt], "eval_seeds": [int(s) for s in seeds_eval],
-        "seconds": float(seconds) if seconds is not None else 80.0,
+        "trajectory": str(waypoints) if waypoints is not None else trajectory,
+        "wind": wind, "seconds": float(sc.duration),
         "frozen": dict(space.frozen), "calibration": calib,
         "calibration_file": str(calib_path) if calib else None,
         "objectives": "mean over seeds of RMSE (eq. 10, m) and TV (eq. 11)",

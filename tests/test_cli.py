@@ -59,9 +59,10 @@ def test_cli_method_lists_match_the_jobs():
     """The parser's method lists are written out (it must not import the jobs to parse);
     they must stay those of the jobs."""
     from fpid_jax import cli
-    from sims import bench_pareto, pareto
+    from sims import bench_pareto, fly, pareto
 
     assert set(cli.PARETO_METHODS) == set(pareto.METHODS)
     assert cli.PARETO_DEFAULT == pareto.DEFAULT_METHOD
+    assert cli.TRAJECTORIES == fly.TRAJECTORIES
     assert cli.BENCH_METHODS == bench_pareto.DEFAULT_METHODS
     assert cli.BENCH_LONG == bench_pareto.DEFAULT_LONG_METHODS

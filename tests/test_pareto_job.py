@@ -56,7 +56,25 @@ def test_tiny_run_writes_every_file(tmp_path, capsys):
     assert err.count("sms-emoa generation") == 3 and "flights/s" in err
 
 
+def test_waypoint_file_and_calm_air(tmp_path):
+    """Another scenario: a user's waypoint file, no wind; the paper's configurations fly it
+    too, and the summary says which scenario it was."""
+    wp = tmp_path / "route.csv"
+    wp.write_text("x,y,z,hold\n0, 0, 1, 1\n0.5, 0, 1, 1\n")
+    out = tmp_path / "out"
+    summary = pareto.run(out, budget=32, method="nsga2", opt_seeds=2, eval_seeds=2,
+                         seconds=2.0, population=8, calibration=tmp_path / "none.json",
+                         waypoints=wp, wind=False, progress=False)
+    assert summary["trajectory"] == str(wp) and summary["wind"] is False
+    assert summary["seconds"] == pytest.approx(2.0)
+    assert len(summary["paper"]) == 11 and summary["hv_heldout_front"] >= 0
+
+
 @pytest.mark.parametrize("kwargs, option", [
+    (dict(trajectory="spiral"), "trajectory='spiral'"),
+    (dict(trajectory="hover", seconds=30.0), "seconds"),
+    (dict(waypoints="/nonexistent/route.csv"), "route.csv"),
+    (dict(wind="yes"), "wind"),
     (dict(budget=0), "budget"),
     (dict(budget=-5), "budget"),
     (dict(method="annealing"), "method"),
@@ -71,7 +89,7 @@ def test_tiny_run_writes_every_file(tmp_path, capsys):
     (dict(frozen=dict.fromkeys(op.PARAM_NAMES, 0.5)), "frozen"),
 ])
 def test_bad_options_raise_before_flying(tmp_path, kwargs, option):
-    with pytest.raises(ValueError, match=option) as err:
+    with pytest.raises((ValueError, FileNotFoundError), match=option) as err:
         pareto.run(tmp_path / "out", **kwargs)
     assert "\n" not in str(err.value)
     assert not (tmp_path / "out").exists()
