@@ -171,6 +171,23 @@ def _targets(records, budget, default_method) -> dict:
                                       "met": mean >= HV_TARGET * best["hv_heldout"]}
         if base:
             out["versus_pymoo"] = _versus(ours, base)
+            out["versus_pymoo_halves"] = _halves(ours, base)
+    return out
+
+
+def _halves(ours: list[dict], base: list[dict]) -> list[dict]:
+    """The comparison on the lower and the upper half of the seeds both methods ran (a
+    consistency check: a difference that holds in each half is not an artefact of a few
+    seeds); empty when there are fewer than 8 common seeds."""
+    common = sorted({r["seed"] for r in ours} & {r["seed"] for r in base})
+    if len(common) < 8:
+        return []
+    out = []
+    for part in (common[:len(common) // 2], common[len(common) // 2:]):
+        keep = set(part)
+        v = _versus([r for r in ours if r["seed"] in keep], [r for r in base if r["seed"] in keep])
+        out.append({"seeds": [part[0], part[-1]], **{k: v[k] for k in (
+            "hv_mean_difference", "hv_difference_se", "wall_median_ratio", "wall_pairs")}})
     return out
 
 
@@ -254,6 +271,11 @@ def _markdown(record: dict) -> str:
             f"({_pairs_text(v)}): "
             f"{'met' if v['met'] else 'NOT met'} (better on one, not worse on the other; the "
             "rule is in `sims/bench_pareto.py`).")
+        for hv in t.get("versus_pymoo_halves", []):
+            lines.append(
+                f"  - Seeds {hv['seeds'][0]}-{hv['seeds'][1]} alone: HV difference "
+                f"{hv['hv_mean_difference']:+.2f} (standard error {hv['hv_difference_se']:.2f}), "
+                f"wall-time ratio {hv['wall_median_ratio']:.2f} ({_pairs_text(hv)}).")
     lines += ["", "![hypervolume and fronts per method](compare.png)", ""]
     return "\n".join(lines)
 

@@ -48,6 +48,16 @@ def test_wall_ratio_pairs_runs_made_side_by_side():
     assert v["wall_pairs"] == 0 and v["wall_median_ratio"] == pytest.approx(12.0 / 8.0)
 
 
+def test_halves_compare_each_half_of_the_common_seeds():
+    ours = [_rec("a", 10.0 + 0.1 * (s % 2), 10.0, seed=s) for s in range(8)]
+    base = [_rec("b", 9.0 + (s >= 4), 10.0, seed=s) for s in range(9)]  # seed 8: ours lacks it
+    low, high = bp._halves(ours, base)
+    assert low["seeds"] == [0, 3] and high["seeds"] == [4, 7]
+    assert low["hv_mean_difference"] == pytest.approx(1.05)
+    assert high["hv_mean_difference"] == pytest.approx(0.05)
+    assert bp._halves(ours[:7], base) == []  # fewer than 8 common seeds
+
+
 def test_targets_use_the_best_run_of_any_budget():
     runs = [_rec("a", 9.0, 1.0), _rec("a", 9.5, 1.0, seed=1),
             _rec("b", 8.0, 1.0), _rec("b", 9.6, 10.0, budget=1000, dominates=False)]
