@@ -219,7 +219,11 @@ def _one_flight(sc: Scenario, gains, seed, record: bool):
     xs = (jnp.arange(n_chunks), split(sc.reference.p), split(sc.reference.v),
           split(sched.back_ticks), split(sched.frac.astype(dtype)), split(sched.new),
           split(sched.gap.astype(dtype)))
-    carry, ys = jax.lax.scan(chunk_body, carry, xs)
+    # Reverse mode through a whole flight: with checkpoint_chunks the backward pass keeps the
+    # carry at chunk boundaries only and recomputes one chunk at a time, instead of storing
+    # every tick's residuals (python -m sims.bench_gradient: less memory and faster).
+    body = jax.checkpoint(chunk_body) if sc.checkpoint_chunks else chunk_body
+    carry, ys = jax.lax.scan(body, carry, xs)
     # The state after the last tick is checked too: a flight that left the envelope during
     # the last tick is not ok.
     last = _status(carry.plant, sc.reference.p[-1], sc)

@@ -59,6 +59,8 @@ class Scenario:
       floor_z: m, crash floor (static).
       tilt_limit: rad, crash tilt (static).
       geofence_m: m, largest allowed distance from the reference (static).
+      checkpoint_chunks: reverse-mode checkpointing of each wind chunk of the flight (static;
+        no effect on the values, only on the memory and time of gradients).
     """
 
     reference: Reference
@@ -76,6 +78,7 @@ class Scenario:
     floor_z: float = FLOOR_Z_M
     tilt_limit: float = TILT_LIMIT_RAD
     geofence_m: float = GEOFENCE_M
+    checkpoint_chunks: bool = True
 
     @property
     def n_steps(self) -> int:

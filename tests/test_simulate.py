@@ -216,6 +216,30 @@ def _perturbed(g0, veh0, rel):
     return stack(rows_g), stack(rows_v), np.asarray(steps)
 
 
+@pytest.mark.slow  # two reverse-mode compiles (~30 s); the default path is checked by FD below
+def test_chunk_checkpointing_changes_no_value_or_gradient():
+    """checkpoint_chunks (the default) trades memory for recomputation in reverse mode only:
+    the metrics are bit-identical and the gradients agree to float32 rounding."""
+    sc = _line(jnp.float32, wind=True, substeps=1)
+    seeds = jnp.arange(2)
+    g0 = _fpid(jnp.float32, alpha_p=0.4, alpha_d=0.6)
+    out = {}
+    for flag in (True, False):
+        sc_f = sc.replace(checkpoint_chunks=flag)
+
+        def loss(g, sc_f=sc_f):
+            m = fj.simulate(sc_f, g, seeds)
+            return jnp.mean(m.tv), m
+
+        (_, m), g = jax.value_and_grad(loss, has_aux=True)(g0)  # one compile per flag
+        out[flag] = (np.asarray(m.rmse), np.asarray(m.tv),
+                     np.array([float(getattr(g, n)) for n in GAIN_LEAVES]))
+    np.testing.assert_array_equal(out[True][0], out[False][0])
+    np.testing.assert_array_equal(out[True][1], out[False][1])
+    np.testing.assert_allclose(out[True][2], out[False][2], rtol=1e-4)
+    assert np.all(out[True][2] != 0)
+
+
 def test_gradients_match_finite_differences(x64):
     """d mean(rmse) / d leaf by reverse mode against central differences, float64.
 
