@@ -213,6 +213,7 @@ def test_evaluate_matches_simulate():
     assert evaluate._cache_size() == before
 
 
+@pytest.mark.slow  # ~25 s of compiles; the driver's float64 check covers the same chain tighter
 def test_evaluate_gradient_matches_finite_differences():
     """d(RMSE + TV)/dz through the simulator, against central differences flown in the same
     batch (h = 0.01; float32 flights, so the comparison is to about 1%)."""
