@@ -244,8 +244,8 @@ class NSGA2State(NamedTuple):
       f: ``(N, M)`` their objectives (minimised; inf for failures).
       rank: ``(N,)`` int32 non-domination rank (0 = first front; failures rank ``N``).
       crowding: ``(N,)`` the diversity score within the rank, larger is better: crowding
-        distance, or the hypervolume contribution under ``survival="hypervolume"`` (inf at a
-        front's extremes either way).
+        distance (inf at a front's extremes), or under ``survival="hypervolume"`` the
+        hypervolume contribution (:func:`hv_contribution`).
       key: PRNG key.
     """
 
@@ -291,6 +291,28 @@ def non_dominated_rank(f):
     return rank
 
 
+class _FrontNeighbours(NamedTuple):
+    order: jax.Array  # permutation sorting the rows by front, then by the keys
+    rank: jax.Array  # the sorted rows' front labels
+    v: jax.Array  # the sorted rows
+    prev: jax.Array  # each sorted row's predecessor (itself for the first)
+    nxt: jax.Array  # each sorted row's successor (itself for the last)
+    has_prev: jax.Array  # the predecessor is in the same front
+    has_next: jax.Array  # the successor is in the same front
+
+
+def _front_neighbours(v, rank, keys) -> _FrontNeighbours:
+    """Rows of ``v`` sorted by front label, then by ``keys`` (least significant first, as
+    ``jnp.lexsort``), with their neighbours along that order and whether those are in the
+    same front: the common part of crowding distance and hypervolume contribution."""
+    order = jnp.lexsort((*keys, rank))
+    r, v = rank[order], v[order]
+    same = r[1:] == r[:-1]
+    return _FrontNeighbours(order, r, v, jnp.concatenate([v[:1], v[:-1]]),
+                            jnp.concatenate([v[1:], v[-1:]]), jnp.r_[False, same],
+                            jnp.r_[same, False])
+
+
 def crowding_distance(f, rank):
     """Crowding distance of every point within its front (Deb et al. 2002).
 
@@ -311,17 +333,12 @@ def crowding_distance(f, rank):
     g = jnp.where(finite[:, None], f, 0.0)
     dist = jnp.zeros(n, f.dtype)
     for k in range(m):
-        order = jnp.lexsort((g[:, k], rank))
-        r, v = rank[order], g[order, k]
-        same_prev = jnp.r_[False, r[1:] == r[:-1]]
-        same_next = jnp.r_[r[1:] == r[:-1], False]
-        lo = jax.ops.segment_min(v, r, num_segments=n + 1)[r]
-        hi = jax.ops.segment_max(v, r, num_segments=n + 1)[r]
+        s = _front_neighbours(g[:, k], rank, (g[:, k],))
+        lo = jax.ops.segment_min(s.v, s.rank, num_segments=n + 1)[s.rank]
+        hi = jax.ops.segment_max(s.v, s.rank, num_segments=n + 1)[s.rank]
         span = jnp.where(hi > lo, hi - lo, 1.0)
-        prev = jnp.r_[v[:1], v[:-1]]
-        nxt = jnp.r_[v[1:], v[-1:]]
-        d = jnp.where(same_prev & same_next, (nxt - prev) / span, jnp.inf)
-        dist = dist.at[order].add(d)
+        d = jnp.where(s.has_prev & s.has_next, (s.nxt - s.prev) / span, jnp.inf)
+        dist = dist.at[s.order].add(d)
     return jnp.where(finite, dist, 0.0)
 
 
@@ -351,23 +368,19 @@ def hv_contribution(f, rank, ref=None):
         raise ValueError(f"hv_contribution needs two objectives, got f of shape {f.shape}")
     finite = jnp.all(jnp.isfinite(f), axis=-1)
     g = jnp.where(finite[:, None], f, 0.0)
-    order = jnp.lexsort((-g[:, 1], g[:, 0], rank))
-    r, v = rank[order], g[order]
-    same_prev = jnp.r_[False, r[1:] == r[:-1]]
-    same_next = jnp.r_[r[1:] == r[:-1], False]
-    prev = jnp.concatenate([v[:1], v[:-1]])
-    nxt = jnp.concatenate([v[1:], v[-1:]])
+    s = _front_neighbours(g, rank, (-g[:, 1], g[:, 0]))
+    v, prev, nxt = s.v, s.prev, s.nxt
     if ref is None:
-        c = jnp.where(same_prev & same_next,
+        c = jnp.where(s.has_prev & s.has_next,
                       (nxt[:, 0] - v[:, 0]) * (prev[:, 1] - v[:, 1]), jnp.inf)
     else:
         ref = jnp.asarray(ref, f.dtype)
-        right = jnp.where(same_next, jnp.minimum(nxt[:, 0], ref[0]), ref[0])
-        up = jnp.where(same_prev, jnp.minimum(prev[:, 1], ref[1]), ref[1])
+        right = jnp.where(s.has_next, jnp.minimum(nxt[:, 0], ref[0]), ref[0])
+        up = jnp.where(s.has_prev, jnp.minimum(prev[:, 1], ref[1]), ref[1])
         inside = (v[:, 0] < ref[0]) & (v[:, 1] < ref[1])
         excess = jnp.sum(jnp.maximum(v / jnp.abs(ref) - 1.0, 0.0), axis=-1)
         c = jnp.where(inside, (right - v[:, 0]) * (up - v[:, 1]), -excess)
-    out = jnp.zeros(f.shape[0], f.dtype).at[order].set(c.astype(f.dtype))
+    out = jnp.zeros(f.shape[0], f.dtype).at[s.order].set(c.astype(f.dtype))
     return jnp.where(finite, out, 0.0)
 
 
@@ -479,7 +492,9 @@ def nsga2_tell(state: NSGA2State, x, f, survival: str = "crowding", ref=None) ->
     else:
         keep = jnp.lexsort((-crowding_distance(f_all, rank), rank))[:n]
     x_new, f_new = x_all[keep], f_all[keep]
-    rank_new = non_dominated_rank(f_new)  # ranks and diversity among the survivors
+    # Survival keeps whole fronts and part of the last one, so each survivor keeps its rank
+    # (failures are relabelled from 2N to N, as non_dominated_rank does for N rows).
+    rank_new = jnp.where(rank[keep] == rank.shape[0], n, rank[keep])
     return NSGA2State(x_new, f_new, rank_new, _diversity(f_new, rank_new, survival, ref),
                       state.key)
 

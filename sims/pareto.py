@@ -77,7 +77,7 @@ from fpid_jax import trajectory as traj
 from fpid_jax.fuzzy import curve_class
 from optimise import gradient as gr
 
-from .fly import TRAJECTORIES, build_reference
+from .fly import build_reference
 from .paper import CONTROLLERS, apply_calibration, load_calibration, paper_controllers
 from .records import write_json_atomic, write_png_atomic, write_text_atomic
 
@@ -167,13 +167,11 @@ def pareto_scenario(calib: dict | None, seconds: float | None, reference=None,
 
 def pareto_reference(trajectory: str = "paper", waypoints: Path | None = None):
     """The reference trajectory of a run: None for the paper's (the default scenario), else
-    :func:`sims.fly.build_reference` of ``trajectory`` or of a waypoint CSV file (which
-    raises a one-line ``ValueError`` on a malformed file)."""
+    :func:`sims.fly.build_reference` of ``trajectory`` or of a waypoint CSV file (it raises
+    a one-line ``ValueError`` on an unknown name or a malformed file, ``FileNotFoundError``
+    on a missing one)."""
     if waypoints is None and trajectory == "paper":
         return None
-    if trajectory not in TRAJECTORIES:
-        raise ValueError(f"trajectory={trajectory!r} is not allowed; allowed: "
-                         f"{', '.join(TRAJECTORIES)}")
     return build_reference(trajectory, None if waypoints is None else Path(waypoints))
 
 
@@ -414,7 +412,8 @@ def warm_up(sc, space, seeds, population: int, methods=METHODS) -> float:
         return np.stack([np.sum(z**2, -1), np.sum((z - 1) ** 2, -1)], -1), \
             np.zeros(z.shape[:-1], np.int32)
 
-    for survival in ("crowding", "hypervolume"):
+    survivals = {"nsga2": "crowding", "hybrid": "crowding", "sms-emoa": "hypervolume"}
+    for survival in sorted({survivals[m] for m in methods if m in survivals}):
         op.run_nsga2(synthetic, space.n_free, op.NSGA2Config(
             population_size=population, generations=2, survival=survival), (1e9, 1e9))
     w = max(1, population // 8)
