@@ -42,8 +42,7 @@ forward flight). Methods:
 
 The default budget (16384 flights; 2048 for ``'gradient'``) runs the whole job in about a
 minute on two CPU cores (measured 60 s for ``'sms-emoa'``: 39 s of search at about 650 flights
-of 80 s per second, the rest compilation, the held-out flights and the figures; ``'hybrid'``
-takes about 90 s, its polish flying about 50 gradient flights per second).
+of 80 s per second, the rest compilation, the held-out flights and the figures).
 ``fpid bench pareto`` (``results/pareto/compare.md``) measures every method at equal budgets.
 
 Hypervolume reference point: 1.1 times the worst finite RMSE and the worst finite TV of the
