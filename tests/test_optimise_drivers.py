@@ -246,6 +246,7 @@ def test_cmaes_quadratic_reaches_front():
 
 # --- tiny simulator runs ----------------------------------------------------------------------
 
+@pytest.mark.slow  # the driver is tested on a quadratic, on flights in the sharded test
 def test_cmaes_on_simulator(line_scenario):
     obj = ev.simulator_objective(line_scenario, SPACE, jnp.arange(2))
     config = ev.CMAESConfig(n_weights=2, population_size=4, generations=3)

@@ -20,6 +20,7 @@ def test_paper_tables_loaded():
     assert t[("wind", "T1-FPID")] == (0.386, 94.07)
 
 
+@pytest.mark.slow  # ~20 s of compiles; the mixed batch also flies in test_reduced_paper_run
 def test_mixed_controllers_equal_their_single_kinds():
     ref = traj.waypoints([[0, 0, 1], [0.5, -0.3, 1.2]], [1.0, 2.0])
     sc = fj.make_scenario(ref, True)

@@ -348,6 +348,7 @@ def _substep_study(substeps, finest, seconds):
     return rel
 
 
+@pytest.mark.slow  # ~20 s; the order is tested in test_dynamics, the study in sims.convergence
 def test_physics_step_is_converged():
     """The 80 s paper flight, calm, no sensor noise, float64, rk4: the metrics converge
     with 4th order in the physics step and the default substep count is converged to far
