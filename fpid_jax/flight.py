@@ -1,4 +1,5 @@
-"""One flight as one ``lax.scan``; batches of flights by vmap and sharding over devices.
+"""Flights as one ``lax.scan`` over controller ticks, the batch on every array's last axis,
+sharded over the devices.
 
 Per controller tick k (100 Hz): the motion-capture sample of this tick is taken (interpolated
 true position plus noise, see ``fpid_jax.sensing``), the controller computes the command from
@@ -67,7 +68,6 @@ class FlightState(NamedTuple):
 
 
 class _Carry(NamedTuple):
-    k: jnp.ndarray  # () int32, controller tick
     plant: FlightState
     hist_p: jnp.ndarray  # (H, 3) m, true positions at ticks k-H+1..k (oldest first)
     hist_v: jnp.ndarray  # (H, 3) m/s, true velocities at the same ticks
@@ -115,12 +115,19 @@ def _plant_init(sc: Scenario, dtype) -> FlightState:
     return FlightState(body, rotor, jnp.zeros((), dtype))
 
 
+def _components(tree):
+    """Every component of a batch-last pytree as a (B,) array: leaves are (B,) or (c, B)."""
+    for leaf in jax.tree.leaves(tree):
+        if leaf.ndim == 1:
+            yield leaf
+        else:
+            yield from (leaf[i] for i in range(leaf.shape[0]))
+
+
 def _status(x: FlightState, ref_p, sc: Scenario):
     # One sum over every component (unrolled: small reductions are slow on XLA CPU); it is
     # non-finite exactly when a component is (or when the state overflows).
-    total = sum(leaf[..., i] if leaf.ndim else leaf
-                for leaf in jax.tree.leaves(x) for i in range(max(leaf.shape[-1:] or [1])))
-    finite = jnp.isfinite(total)
+    finite = jnp.isfinite(sum(_components(x)))
     tilt = jnp.maximum(jnp.abs(x.body.euler[0]), jnp.abs(x.body.euler[1]))
     crashed = (x.body.pos[2] < sc.floor_z) | (tilt > sc.tilt_limit)
     err = ref_p - x.body.pos
@@ -140,9 +147,26 @@ def _chunking(n: int, every: int) -> tuple[int, int]:
     return chunk, e
 
 
-def _one_flight(sc: Scenario, gains, seed, record: bool):
-    """Fly one flight; returns ``Metrics`` (and a ``Trajectory`` if ``record``)."""
+def _trail(tree, size: int):
+    """Unbatched leaves broadcast to a trailing batch axis of ``size``."""
+    return jax.tree.map(lambda x: jnp.broadcast_to(x[..., None], x.shape + (size,)), tree)
+
+
+def _flight_batch(sc: Scenario, gains, seeds, record: bool):
+    """Fly ``B = len(seeds)`` flights at once, batch-last.
+
+    Every leaf of the scenario's vehicle, autopilot, wind and sensing and of ``gains`` carries
+    the flights on its trailing axis (a scalar parameter is (B,), a 3-vector (3, B)), and so
+    does every state in the scan: the per-flight formulas index components along the leading
+    axis and stay elementwise over the flights, which XLA vectorises over contiguous memory
+    (``python -m sims.bench_layout``: 2x faster than vmapped (B, 3) leaves). The reference is
+    shared by all flights. Wind and noise are drawn per flight (from its seed only) by vmap.
+
+    Returns ``Metrics`` (and a ``Trajectory`` if ``record``) with the flights on the trailing
+    axis.
+    """
     dtype = sc.reference.p.dtype
+    size = seeds.shape[0]
     n, dt = sc.n_steps, sc.dt
     sched = sample_schedule(n, dt, sc.sensor_rate_hz, sc.latency_s)
     # Shift register of the last H tick states; without latency every sample lies in the
@@ -154,22 +178,29 @@ def _one_flight(sc: Scenario, gains, seed, record: bool):
     n_chunks = n // chunk
     step_fn = INTEGRATORS[sc.integrator]
     h = dt / sc.substeps
+    per_flight = partial(jax.vmap, in_axes=-1, out_axes=-1)
 
-    key = jax.random.key(seed)
-    wind_key, noise_key = jax.random.split(key)
-    x0 = _plant_init(sc, dtype)
+    keys = jax.vmap(lambda s: jax.random.split(jax.random.key(s)))(seeds)
+    wind_key, noise_key = keys[:, 0], keys[:, 1]
+    v = sc.vehicle
+    ref0 = jnp.broadcast_to(sc.reference.p[0][:, None], (3, size))
+    vel0 = jnp.broadcast_to(sc.reference.v[0][:, None], (3, size))
+    zeros3 = jnp.zeros((3, size), dtype)
+    x0 = FlightState(RigidBodyState(ref0, vel0, zeros3, zeros3),
+                     jnp.broadcast_to(v.mass * v.gravity / 4.0, (4, size)).astype(dtype),
+                     jnp.zeros((size,), dtype))
+    wind0 = jax.vmap(lambda w, k: wind_init(w, k, sc.duration, sc.max_gusts),
+                     in_axes=(-1, 0), out_axes=-1)(sc.wind, wind_key)
     carry = _Carry(
-        k=jnp.zeros((), jnp.int32), plant=x0,
-        hist_p=jnp.broadcast_to(x0.body.pos, (h_len, 3)),
-        hist_v=jnp.broadcast_to(x0.body.vel, (h_len, 3)),
-        sensor=SensorState(x0.body.pos, x0.body.vel),
-        ctrl=controller_init(gains, dtype),
-        wind=wind_init(sc.wind, wind_key, sc.duration, sc.max_gusts),
-        acc=metrics_init(dtype))
+        plant=x0,
+        hist_p=jnp.broadcast_to(ref0, (h_len, 3, size)),
+        hist_v=jnp.broadcast_to(vel0, (h_len, 3, size)),
+        sensor=SensorState(ref0, vel0),
+        ctrl=_trail(controller_init(gains, dtype), size),
+        wind=wind0, acc=_trail(metrics_init(dtype), size))
 
     def tick(c: _Carry, xs):
-        ref_p, ref_v, back, frac, new, gap, noise, w = xs
-        k = c.k
+        k, ref_p, ref_v, back, frac, new, gap, noise, w = xs
         t = k.astype(dtype) * dt
         x = c.plant
         hist_p = jnp.concatenate([c.hist_p[1:], x.body.pos[None]])
@@ -197,28 +228,34 @@ def _one_flight(sc: Scenario, gains, seed, record: bool):
             y = step_fn(f, y, h)
         ok = acc.status == STATUS_OK
         y = jax.tree.map(lambda new_, old: jnp.where(ok, new_, old), y, x)
-        out = (Trajectory(t, x.body.pos, ref_p, sensor.pos, x.body.euler, cmd, w)
+        out = (Trajectory(jnp.broadcast_to(t, (size,)), x.body.pos,
+                          jnp.broadcast_to(ref_p, (3, size)), sensor.pos, x.body.euler, cmd, w)
                if record else None)
-        return _Carry(k + 1, y, hist_p, hist_v, sensor, ctrl, c.wind, acc), out
+        return _Carry(y, hist_p, hist_v, sensor, ctrl, c.wind, acc), out
 
-    def chunk_body(c, xs):
-        i, ref_p, ref_v, back, frac, new, gap = xs
-        k_sensor, k_wind = jax.random.split(jax.random.fold_in(noise_key, i))
+    def draws(key, i):
+        k_sensor, k_wind = jax.random.split(jax.random.fold_in(key, i))
         # Drawn in float32 and cast: a seed gives the same noise in float32 and float64.
         f32 = jnp.float32
-        noise = jax.random.normal(k_sensor, (chunk, N_SENSOR_NOISE), f32).astype(dtype)
-        wind_noise = jax.random.normal(k_wind, (chunk // every, N_WIND_NOISE), f32).astype(dtype)
-        wind_state, wind = wind_series(sc.wind, c.wind, wind_noise, c.k.astype(dtype) * dt, dt,
-                                       every)
+        return (jax.random.normal(k_sensor, (chunk, N_SENSOR_NOISE), f32).astype(dtype),
+                jax.random.normal(k_wind, (chunk // every, N_WIND_NOISE), f32).astype(dtype))
+
+    def chunk_body(c, xs):
+        i, k, ref_p, ref_v, back, frac, new, gap = xs
+        noise, wind_noise = jax.vmap(draws, in_axes=(0, None), out_axes=-1)(noise_key, i)
+        t0 = (i * chunk).astype(dtype) * dt
+        wind_state, wind = per_flight(
+            lambda p, s, z: wind_series(p, s, z, t0, dt, every))(sc.wind, c.wind, wind_noise)
         c = c._replace(wind=wind_state)
-        return jax.lax.scan(tick, c, (ref_p, ref_v, back, frac, new, gap, noise, wind))
+        return jax.lax.scan(tick, c, (k, ref_p, ref_v, back, frac, new, gap, noise, wind))
 
     def split(a):
         return jnp.reshape(jnp.asarray(a), (n_chunks, chunk) + jnp.shape(a)[1:])
 
-    xs = (jnp.arange(n_chunks), split(sc.reference.p), split(sc.reference.v),
-          split(sched.back_ticks), split(sched.frac.astype(dtype)), split(sched.new),
-          split(sched.gap.astype(dtype)))
+    xs = (jnp.arange(n_chunks), split(jnp.arange(n, dtype=jnp.int32)),
+          split(sc.reference.p)[..., None],
+          split(sc.reference.v)[..., None], split(sched.back_ticks),
+          split(sched.frac.astype(dtype)), split(sched.new), split(sched.gap.astype(dtype)))
     # Reverse mode through a whole flight: with checkpoint_chunks the backward pass keeps the
     # carry at chunk boundaries only and recomputes one chunk at a time, instead of storing
     # every tick's residuals (python -m sims.bench_gradient: less memory and faster).
@@ -226,7 +263,7 @@ def _one_flight(sc: Scenario, gains, seed, record: bool):
     carry, ys = jax.lax.scan(body, carry, xs)
     # The state after the last tick is checked too: a flight that left the envelope during
     # the last tick is not ok.
-    last = _status(carry.plant, sc.reference.p[-1], sc)
+    last = _status(carry.plant, sc.reference.p[-1][:, None], sc)
     acc = carry.acc._replace(status=jnp.where(carry.acc.status == STATUS_OK, last,
                                               carry.acc.status))
     metrics = finalise(acc, n)
@@ -299,17 +336,20 @@ def _flights(sc: Scenario, gains, seeds, record: bool):
         padf = lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)])  # noqa: E731
         phys, gains = jax.tree.map(padf, phys), jax.tree.map(padf, gains)
         flat_seeds = padf(flat_seeds)
+    # Batch-last for the flight loop (see _flight_batch): flights on every leaf's last axis.
+    last = lambda x: jnp.moveaxis(x, 0, -1)  # noqa: E731
+    phys, gains = jax.tree.map(last, (phys, gains))
     if n_dev > 1:
-        sharding = NamedSharding(Mesh(np.array(devices[:n_dev]), ("flights",)), P("flights"))
-        constrain = lambda x: jax.lax.with_sharding_constraint(x, sharding)  # noqa: E731
+        mesh = Mesh(np.array(devices[:n_dev]), ("flights",))
+        constrain = lambda x: jax.lax.with_sharding_constraint(  # noqa: E731
+            x, NamedSharding(mesh, P(*([None] * (x.ndim - 1)), "flights")))
         phys, gains, flat_seeds = jax.tree.map(constrain, (phys, gains, flat_seeds))
 
-    def one(phys_i, gains_i, seed):
-        vehicle, autopilot, wind, sensing = phys_i
-        sc_i = sc.replace(vehicle=vehicle, autopilot=autopilot, wind=wind, sensing=sensing)
-        return _one_flight(sc_i, gains_i, seed, record)
-
-    out = jax.vmap(one)(phys, gains, flat_seeds)
+    vehicle, autopilot, wind, sensing = phys
+    sc_b = sc.replace(vehicle=vehicle, autopilot=autopilot, wind=wind, sensing=sensing)
+    out = _flight_batch(sc_b, gains, flat_seeds, record)
+    # Back to batch-first: (flights, ...) for metrics, (flights, time, ...) for trajectories.
+    out = jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), out)
     return jax.tree.map(lambda a: a[:total].reshape(batch + (n_seeds,) + a.shape[1:]), out)
 
 
@@ -338,6 +378,3 @@ def fly(scenario: Scenario, controller, seeds) -> tuple[Metrics, Trajectory]:
     (leading axes ``batch_shape + (S,)``, then time); meant for the few flights one plots."""
     return _flights(scenario, controller, seeds, record=True)
 
-
-# Kept for tests that need one unbatched flight without the batching machinery.
-one_flight = partial(_one_flight, record=False)
