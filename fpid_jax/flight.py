@@ -26,7 +26,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, NamedSharding
+from jax.sharding import Mesh
 from jax.sharding import PartitionSpec as P
 
 from .autopilot import commanded_rotor_thrusts, unmix
@@ -336,20 +336,26 @@ def _flights(sc: Scenario, gains, seeds, record: bool):
         padf = lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)])  # noqa: E731
         phys, gains = jax.tree.map(padf, phys), jax.tree.map(padf, gains)
         flat_seeds = padf(flat_seeds)
-    # Batch-last for the flight loop (see _flight_batch): flights on every leaf's last axis.
-    last = lambda x: jnp.moveaxis(x, 0, -1)  # noqa: E731
-    phys, gains = jax.tree.map(last, (phys, gains))
-    if n_dev > 1:
-        mesh = Mesh(np.array(devices[:n_dev]), ("flights",))
-        constrain = lambda x: jax.lax.with_sharding_constraint(  # noqa: E731
-            x, NamedSharding(mesh, P(*([None] * (x.ndim - 1)), "flights")))
-        phys, gains, flat_seeds = jax.tree.map(constrain, (phys, gains, flat_seeds))
 
-    vehicle, autopilot, wind, sensing = phys
-    sc_b = sc.replace(vehicle=vehicle, autopilot=autopilot, wind=wind, sensing=sensing)
-    out = _flight_batch(sc_b, gains, flat_seeds, record)
-    # Back to batch-first: (flights, ...) for metrics, (flights, time, ...) for trajectories.
-    out = jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), out)
+    def run(phys, gains, seeds, reference):
+        # Batch-last for the flight loop (see _flight_batch): flights on every leaf's last
+        # axis, and back to batch-first ((flights, ...), (flights, time, ...)) after it.
+        last = lambda x: jnp.moveaxis(x, 0, -1)  # noqa: E731
+        vehicle, autopilot, wind, sensing = jax.tree.map(last, phys)
+        sc_b = sc.replace(reference=reference, vehicle=vehicle, autopilot=autopilot,
+                          wind=wind, sensing=sensing)
+        out = _flight_batch(sc_b, jax.tree.map(last, gains), seeds, record)
+        return jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), out)
+
+    # Each device flies its own block of flights (shard_map, one path for any device count):
+    # no communication, and a flight's result does not depend on the block size. XLA may
+    # still optimise the program of N > 1 devices slightly differently from the one-device
+    # program, so float32 results agree across device counts to ~1e-6 relative, not bit for
+    # bit (tests/test_sweep.py::test_sharded_equals_unsharded).
+    mesh = Mesh(np.array(devices[:n_dev]), ("flights",))
+    run = jax.shard_map(run, mesh=mesh, in_specs=(P("flights"),) * 3 + (P(),),
+                        out_specs=P("flights"), check_vma=False)
+    out = run(phys, gains, flat_seeds, sc.reference)
     return jax.tree.map(lambda a: a[:total].reshape(batch + (n_seeds,) + a.shape[1:]), out)
 
 

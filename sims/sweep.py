@@ -48,9 +48,10 @@ the last chunk is padded by repeating its last configuration and the padding is 
 every chunk has one shape and the program compiles once). ``C S`` is a multiple of
 ``LANES * local devices`` (16 flights per device): each device's share of a chunk is then a
 whole number of SIMD vectors and every flight is computed by the same vector code, so the
-results do not depend on the chunk size or the number of devices, bit for bit (XLA's CPU
-code gives the scalar tail of a batch slightly different float32 roundings; another CPU
-type may round differently). Chunk size from the memory budget: the estimated peak
+results do not depend on the chunk size, bit for bit (XLA's CPU code may give the scalar
+tail of a batch slightly different float32 roundings; another CPU type may round
+differently). Across device counts they agree to about 1e-6 relative: XLA optimises the
+program of several devices a little differently (see ``fpid_jax.flight``). Chunk size from the memory budget: the estimated peak
 ``BASE_GIB + flights * BYTES_PER_FLIGHT / 2**30`` must stay within ``memory_gib`` (default
 2), with ``BASE_GIB = 0.7`` (JAX runtime, compiled program, Python, pyarrow: measured 0.55 to
 0.65 GiB) and ``BYTES_PER_FLIGHT = 16 KiB`` (measured 8.5-11 KB of peak memory per flight at

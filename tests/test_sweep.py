@@ -77,12 +77,24 @@ def _tables(out: Path):
     return pq.read_table(out / "flights.parquet"), pq.read_table(out / "configs.parquet")
 
 
-def _assert_same(out: Path, ref: Path) -> None:
+def _assert_same(out: Path, ref: Path, rtol: float = 0.0) -> None:
+    """Same rows and columns; bit for bit, or float columns within ``rtol``."""
     for a, b in zip(_tables(out), _tables(ref), strict=True):
         assert a.schema.equals(b.schema, check_metadata=False)
         assert a.num_rows == b.num_rows
         for name in a.column_names:
-            assert a.column(name).equals(b.column(name)), name
+            x, y = a.column(name), b.column(name)
+            if rtol and pa.types.is_floating(x.type):
+                # A spread over seeds is a difference of nearly equal values: its error scales
+                # with the mean, not with itself.
+                scale = (np.abs(b.column(name[:-4] + "_mean").to_numpy())
+                         if name.endswith("_std") else np.abs(y.to_numpy()))
+                x, y = x.to_numpy(), y.to_numpy()
+                finite = np.isfinite(y)
+                np.testing.assert_array_equal(x[~finite], y[~finite], err_msg=name)
+                assert np.all(np.abs(x - y)[finite] <= rtol * scale[finite]), name
+            else:
+                assert x.equals(y), name
 
 
 @pytest.fixture(scope="module")
@@ -407,7 +419,9 @@ def test_sharded_equals_unsharded(ref, config_file, tmp_path, env):
                          timeout=120)
     assert run.returncode == 0, run.stderr
     assert json.loads((out / "manifest.json").read_text())["runs"][0]["devices"] == devices
-    _assert_same(out, ref)
+    # Same rows, same statuses; float32 metrics to ~1e-6 relative (XLA optimises the program of
+    # two devices slightly differently from that of one; see fpid_jax.flight).
+    _assert_same(out, ref, rtol=1e-5)
 
 
 def _free_port() -> int:
