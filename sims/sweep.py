@@ -51,7 +51,8 @@ whole number of SIMD vectors and every flight is computed by the same vector cod
 results do not depend on the chunk size, bit for bit (XLA's CPU code may give the scalar
 tail of a batch slightly different float32 roundings; another CPU type may round
 differently). Across device counts they agree to about 1e-6 relative: XLA optimises the
-program of several devices a little differently (see ``fpid_jax.flight``). Chunk size from the memory budget: the estimated peak
+program of several devices a little differently (see ``fpid_jax.flight``).
+Chunk size from the memory budget: the estimated peak
 ``BASE_GIB + flights * BYTES_PER_FLIGHT / 2**30`` must stay within ``memory_gib`` (default
 2), with ``BASE_GIB = 0.7`` (JAX runtime, compiled program, Python, pyarrow: measured 0.55 to
 0.65 GiB) and ``BYTES_PER_FLIGHT = 16 KiB`` (measured 8.5-11 KB of peak memory per flight at
