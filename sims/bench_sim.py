@@ -45,12 +45,14 @@ import fpid_jax  # noqa: E402
 from fpid_jax.trajectory import PAPER_HOLD_S, PAPER_WAYPOINTS, Reference, waypoints  # noqa: E402
 from sims.records import machine_info, write_json_atomic  # noqa: E402
 
-__all__ = ["bench_gains", "bench_scenario", "measure_jax", "measure_numpy", "run"]
+__all__ = ["bench_gains", "bench_scenario", "measure_jax", "measure_layouts", "measure_numpy",
+           "run", "vmapped_layout"]
 
 SMALL_BATCH = 4096  # up to here the run time is the median of >= 3 calls
 MIN_REPEAT_S = 1.0  # small batches repeat until this much time is spent (max MAX_REPS)
 MAX_REPS = 10
 NUMPY_SECONDS = 10.0
+LAYOUT_REPS = 3  # interleaved calls of each layout in measure_layouts
 TARGETS = {
     "jax_sim_s_per_s_at_4096": 200_000.0,  # >=
     "jax_over_numpy_at_4096": 10.0,  # >=
@@ -165,6 +167,65 @@ def measure_jax(batch: int, seconds: float | None = None) -> dict:
     }
 
 
+def vmapped_layout(sc, gains, seeds):
+    """The same flights as ``fpid_jax.simulate``, each a batch of one, vmapped: every leaf
+    is (flights, ..., 1), the layout ``simulate`` had before it went batch-last (flights on
+    the leading axis). Only for the side-by-side ratio of :func:`measure_layouts`; one seed,
+    gains with a (B,) batch, an unbatched scenario, B a multiple of the device count."""
+    from jax.sharding import Mesh
+    from jax.sharding import PartitionSpec as P
+
+    from fpid_jax.flight import _flight_batch
+
+    n = jnp.shape(gains.alpha_p)[0]
+    dtype = sc.reference.p.dtype
+    g = jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x, dtype), (n,)), gains)
+    s = jnp.broadcast_to(jnp.asarray(seeds)[0], (n,))
+    tail = lambda x: jnp.asarray(x)[..., None]  # noqa: E731
+
+    def one(g_i, s_i, reference):
+        sc1 = sc.replace(reference=reference, vehicle=jax.tree.map(tail, sc.vehicle),
+                         autopilot=jax.tree.map(tail, sc.autopilot),
+                         wind=jax.tree.map(tail, sc.wind),
+                         sensing=jax.tree.map(tail, sc.sensing))
+        m = _flight_batch(sc1, jax.tree.map(tail, g_i), s_i[None], False)
+        return jax.tree.map(lambda a: a[..., 0], m)
+
+    mesh = Mesh(np.array(jax.local_devices()), ("flights",))
+    f = jax.shard_map(jax.vmap(one, in_axes=(0, 0, None)), mesh=mesh,
+                      in_specs=(P("flights"), P("flights"), P()), out_specs=P("flights"),
+                      check_vma=False)
+    return f(g, s, sc.reference)
+
+
+def measure_layouts(batch: int, seconds: float | None = None, reps: int = LAYOUT_REPS
+                    ) -> dict:
+    """``fpid_jax.simulate`` (batch-last) and :func:`vmapped_layout` on the same flights,
+    called in turn ``reps`` times each (a drift of the machine's load is shared); medians,
+    their ratio, and the largest relative difference of the RMSEs."""
+    sc = bench_scenario(seconds)
+    gains = bench_gains(batch)
+    seeds = jnp.arange(1)
+    progs = {"batch_last": fpid_jax.simulate.lower(sc, gains, seeds).compile(),
+             "vmapped": jax.jit(vmapped_layout).lower(sc, gains, seeds).compile()}
+    out = {k: jax.block_until_ready(f(sc, gains, seeds)) for k, f in progs.items()}
+    times = {k: [] for k in progs}
+    for _ in range(reps):
+        for k, f in progs.items():
+            times[k].append(_timed(lambda f=f: jax.block_until_ready(f(sc, gains, seeds))))
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    a = np.asarray(out["batch_last"].rmse, np.float64).ravel()
+    b = np.asarray(out["vmapped"].rmse, np.float64).ravel()
+    ok = np.isfinite(a) & np.isfinite(b)
+    return {"batch": batch, "flight_s": sc.duration, "run_s_all": times, "median_s": med,
+            "sim_s_per_s": {k: batch * sc.duration / v for k, v in med.items()},
+            "vmapped_over_batch_last": med["vmapped"] / med["batch_last"],
+            "max_rel_rmse_difference": float(np.max(np.abs(a[ok] / b[ok] - 1)))
+            if ok.any() else None,
+            "same_status": bool(np.array_equal(np.asarray(out["batch_last"].status).ravel(),
+                                               np.asarray(out["vmapped"].status).ravel()))}
+
+
 def _measure_in_subprocess(batch: int, seconds: float | None) -> dict:
     """``measure_jax`` in a fresh interpreter so the peak resident set is this batch's."""
     cmd = [sys.executable, "-m", "sims.bench_sim", "--one", str(batch)]
@@ -236,7 +297,7 @@ def _targets(jax_rows: dict, numpy_rows: dict) -> dict:
 
 def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 4096),
         seconds=None, subprocess_from: int = 65536,
-        numpy_seconds: float = NUMPY_SECONDS) -> Path:
+        numpy_seconds: float = NUMPY_SECONDS, layout_batches=(4096,)) -> Path:
     """Measure the JAX simulator at ``batches`` and the NumPy model at ``numpy_batches``;
     write ``sim.json`` into ``out_dir`` (atomically) and return its path."""
     sc = bench_scenario(seconds)
@@ -249,6 +310,12 @@ def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 409
     for b in sorted(numpy_batches):
         numpy_rows[b] = row = measure_numpy(b, seconds, numpy_seconds)
         _progress("numpy", row)
+    layouts = []
+    for b in sorted(layout_batches):
+        layouts.append(row := measure_layouts(b, seconds))
+        print(f"layout batch={b}: batch-last {row['sim_s_per_s']['batch_last']:.3g}, vmapped "
+              f"{row['sim_s_per_s']['vmapped']:.3g} sim s/s, ratio "
+              f"{row['vmapped_over_batch_last']:.2f}", flush=True)
     ratios = {str(b): jax_rows[b]["sim_s_per_s"] / numpy_rows[b]["sim_s_per_s"]
               for b in sorted(numpy_rows) if b in jax_rows and "error" not in jax_rows[b]}
     for b, r in ratios.items():
@@ -264,7 +331,7 @@ def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 409
         "command": "fpid bench sim",
         "arguments": {"batches": list(batches), "numpy_batches": list(numpy_batches),
                       "seconds": seconds, "subprocess_from": subprocess_from,
-                      "numpy_seconds": numpy_seconds},
+                      "numpy_seconds": numpy_seconds, "layout_batches": list(layout_batches)},
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "machine": machine_info(),
         "scenario": {"name": "paper_scenario(wind=True)", "flight_s": sc.duration,
@@ -293,11 +360,17 @@ def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 409
                      f"vectorised; timed on the first {numpy_seconds:g} s of the flight only "
                      "(its cost per tick is constant, so simulated s per wall s does not "
                      "depend on the flight length); median of >= 1 call",
+            "layout": "sims.bench_sim.measure_layouts: simulate (flights on the trailing "
+                      "axis) against sims.bench_sim.vmapped_layout (the same flights vmapped "
+                      "one by one, flights on the leading axis: simulate's layout before "
+                      f"2026-12-15), both on all devices, {LAYOUT_REPS} interleaved calls "
+                      "each, medians",
         },
         "targets": targets,
         "jax": [jax_rows[b] for b in sorted(jax_rows)],
         "numpy": [numpy_rows[b] for b in sorted(numpy_rows)],
         "jax_over_numpy": ratios,
+        "layout": layouts,
     }
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
