@@ -68,11 +68,13 @@ class FlightState(NamedTuple):
 
 
 class _Carry(NamedTuple):
+    """The scan carry of a batch of B flights (every leaf ends with the flight axis B)."""
+
     plant: FlightState
-    hist_p: jnp.ndarray  # (H, 3) m, true positions at ticks k-H+1..k (oldest first)
-    hist_v: jnp.ndarray  # (H, 3) m/s, true velocities at the same ticks
+    hist_p: jnp.ndarray  # (H, 3, B) m, true positions at ticks k-H+1..k (oldest first)
+    hist_v: jnp.ndarray  # (H, 3, B) m/s, true velocities at the same ticks
     sensor: SensorState
-    ctrl: jnp.ndarray  # (3,) controller integral state
+    ctrl: jnp.ndarray  # (3, B) controller integral state
     wind: WindState
     acc: MetricsAcc
 
@@ -159,7 +161,8 @@ def _flight_batch(sc: Scenario, gains, seeds, record: bool):
     the flights on its trailing axis (a scalar parameter is (B,), a 3-vector (3, B)), and so
     does every state in the scan: the per-flight formulas index components along the leading
     axis and stay elementwise over the flights, which XLA vectorises over contiguous memory
-    (``python -m sims.bench_layout``: 2x faster than vmapped (B, 3) leaves). The reference is
+    (``fpid bench sim``, its layout entry: 2.4x faster than the same flights vmapped one by
+    one, with (B, 3) leaves). The reference is
     shared by all flights. Wind and noise are drawn per flight (from its seed only) by vmap.
 
     Returns ``Metrics`` (and a ``Trajectory`` if ``record``) with the flights on the trailing

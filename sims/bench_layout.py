@@ -1,11 +1,13 @@
 """Layout experiment for issue 3: eq. (2) with RK4, flights on the leading or trailing axis.
 
-``fpid_jax.simulate`` vmaps one flight, so every state leaf is ``(B, 3)``: the batch is the
-major axis and the three components the minor one. This measures the same rigid-body RK4
+Until 2026-12-15 ``fpid_jax.simulate`` vmapped one flight, so every state leaf was ``(B, 3)``:
+the batch the major axis, the three components the minor one. This experiment, the lead for
+the batch-last simulator (``fpid bench sim`` now measures the whole flight both ways, its
+"layout" entry), measures the same rigid-body RK4
 (``fpid_jax.dynamics.rigid_body_derivative``, the Bebop 2, hover thrust, small random
 attitudes, 1000 steps of 10 ms in one ``lax.scan``) two ways on one CPU device:
 
-- ``vmap``: a scan of one vehicle, vmapped over the batch (leaves ``(B, 3)``, as now);
+- ``vmap``: a scan of one vehicle, vmapped over the batch (leaves ``(B, 3)``);
 - ``batch_last``: one scan of the unbatched function called on ``(3, B)`` leaves (the
   vehicle's drag reshaped to ``(3, 1)``), so the flights lie along the minor axis.
 

@@ -92,7 +92,7 @@ def _assert_same(out: Path, ref: Path, rtol: float = 0.0) -> None:
                 x, y = x.to_numpy(), y.to_numpy()
                 finite = np.isfinite(y)
                 np.testing.assert_array_equal(x[~finite], y[~finite], err_msg=name)
-                assert np.all(np.abs(x - y)[finite] <= rtol * scale[finite]), name
+                assert np.all(np.abs(x[finite] - y[finite]) <= rtol * scale[finite]), name
             else:
                 assert x.equals(y), name
 
