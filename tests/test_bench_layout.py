@@ -1,5 +1,7 @@
 """The layout experiment computes the same flights both ways."""
 
+import pytest
+
 from sims import bench_layout
 
 
@@ -9,6 +11,7 @@ def test_both_layouts_agree():
     assert set(row["median_s"]) == {"vmap", "batch_last"} and row["vmap_over_batch_last"] > 0
 
 
+@pytest.mark.slow  # 20 s of compiles; each fpid bench sim record holds the same checks
 def test_vmapped_layout_flies_the_same_flights():
     """bench sim's side-by-side baseline (flights vmapped one by one, the layout before
     batch-last) gives simulate's metrics: the ratio compares the same work."""
