@@ -20,7 +20,6 @@ Public entry points (jitted here, at the API boundary):
 from __future__ import annotations
 
 import math
-from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -109,12 +108,20 @@ def plant_derivative(x: FlightState, command, wind, vehicle, autopilot) -> Fligh
     return FlightState(body_dot, (rotor_cmd - x.rotor) / vehicle.motor_tau, d_int)
 
 
-def _plant_init(sc: Scenario, dtype) -> FlightState:
+def _trail(tree, size: int):
+    """Unbatched leaves broadcast to a trailing batch axis of ``size``."""
+    return jax.tree.map(lambda x: jnp.broadcast_to(x[..., None], x.shape + (size,)), tree)
+
+
+def _plant_init(sc: Scenario, dtype, size: int) -> FlightState:
+    """``size`` flights at the reference's start, level, rotors at hover thrust (batch-last;
+    the vehicle's leaves are (B,) or (3, B))."""
     v = sc.vehicle
-    body = RigidBodyState(sc.reference.p[0], sc.reference.v[0], jnp.zeros(3, dtype),
-                          jnp.zeros(3, dtype))
-    rotor = jnp.broadcast_to(v.mass * v.gravity / 4.0, (4,)).astype(dtype)
-    return FlightState(body, rotor, jnp.zeros((), dtype))
+    zeros3 = jnp.zeros((3, size), dtype)
+    body = RigidBodyState(_trail(sc.reference.p[0], size), _trail(sc.reference.v[0], size),
+                          zeros3, zeros3)
+    rotor = jnp.broadcast_to(v.mass * v.gravity / 4.0, (4, size)).astype(dtype)
+    return FlightState(body, rotor, jnp.zeros((size,), dtype))
 
 
 def _components(tree):
@@ -149,11 +156,6 @@ def _chunking(n: int, every: int) -> tuple[int, int]:
     return chunk, e
 
 
-def _trail(tree, size: int):
-    """Unbatched leaves broadcast to a trailing batch axis of ``size``."""
-    return jax.tree.map(lambda x: jnp.broadcast_to(x[..., None], x.shape + (size,)), tree)
-
-
 def _flight_batch(sc: Scenario, gains, seeds, record: bool):
     """Fly ``B = len(seeds)`` flights at once, batch-last.
 
@@ -162,8 +164,8 @@ def _flight_batch(sc: Scenario, gains, seeds, record: bool):
     does every state in the scan: the per-flight formulas index components along the leading
     axis and stay elementwise over the flights, which XLA vectorises over contiguous memory
     (``fpid bench sim``, its layout entry: 2.4x faster than the same flights vmapped one by
-    one, with (B, 3) leaves). The reference is
-    shared by all flights. Wind and noise are drawn per flight (from its seed only) by vmap.
+    one, with (B, 3) leaves). The reference is shared by all flights. Wind and noise are
+    drawn per flight (from its seed only) by vmap.
 
     Returns ``Metrics`` (and a ``Trajectory`` if ``record``) with the flights on the trailing
     axis.
@@ -181,24 +183,17 @@ def _flight_batch(sc: Scenario, gains, seeds, record: bool):
     n_chunks = n // chunk
     step_fn = INTEGRATORS[sc.integrator]
     h = dt / sc.substeps
-    per_flight = partial(jax.vmap, in_axes=-1, out_axes=-1)
 
     keys = jax.vmap(lambda s: jax.random.split(jax.random.key(s)))(seeds)
     wind_key, noise_key = keys[:, 0], keys[:, 1]
-    v = sc.vehicle
-    ref0 = jnp.broadcast_to(sc.reference.p[0][:, None], (3, size))
-    vel0 = jnp.broadcast_to(sc.reference.v[0][:, None], (3, size))
-    zeros3 = jnp.zeros((3, size), dtype)
-    x0 = FlightState(RigidBodyState(ref0, vel0, zeros3, zeros3),
-                     jnp.broadcast_to(v.mass * v.gravity / 4.0, (4, size)).astype(dtype),
-                     jnp.zeros((size,), dtype))
+    x0 = _plant_init(sc, dtype, size)
     wind0 = jax.vmap(lambda w, k: wind_init(w, k, sc.duration, sc.max_gusts),
                      in_axes=(-1, 0), out_axes=-1)(sc.wind, wind_key)
     carry = _Carry(
         plant=x0,
-        hist_p=jnp.broadcast_to(ref0, (h_len, 3, size)),
-        hist_v=jnp.broadcast_to(vel0, (h_len, 3, size)),
-        sensor=SensorState(ref0, vel0),
+        hist_p=jnp.broadcast_to(x0.body.pos, (h_len, 3, size)),
+        hist_v=jnp.broadcast_to(x0.body.vel, (h_len, 3, size)),
+        sensor=SensorState(x0.body.pos, x0.body.vel),
         ctrl=_trail(controller_init(gains, dtype), size),
         wind=wind0, acc=_trail(metrics_init(dtype), size))
 
@@ -247,8 +242,8 @@ def _flight_batch(sc: Scenario, gains, seeds, record: bool):
         i, k, ref_p, ref_v, back, frac, new, gap = xs
         noise, wind_noise = jax.vmap(draws, in_axes=(0, None), out_axes=-1)(noise_key, i)
         t0 = (i * chunk).astype(dtype) * dt
-        wind_state, wind = per_flight(
-            lambda p, s, z: wind_series(p, s, z, t0, dt, every))(sc.wind, c.wind, wind_noise)
+        wind_state, wind = jax.vmap(lambda p, s, z: wind_series(p, s, z, t0, dt, every),
+                                    in_axes=-1, out_axes=-1)(sc.wind, c.wind, wind_noise)
         c = c._replace(wind=wind_state)
         return jax.lax.scan(tick, c, (k, ref_p, ref_v, back, frac, new, gap, noise, wind))
 

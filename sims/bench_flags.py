@@ -21,14 +21,11 @@ code generations agree to float32 rounding (the record holds the mean RMSE of ea
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 
+from .bench_sim import measure_in_subprocess
 from .records import machine_info, write_json_atomic
 
 __all__ = ["CANDIDATE_FLAGS", "VARIANTS", "run"]
@@ -41,18 +38,14 @@ VARIANTS = {
     "vector_512": (DEFAULTS[0], CANDIDATE_FLAGS[1]),
     "both (CANDIDATE_FLAGS)": CANDIDATE_FLAGS,
 }
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def _one(flags, batch: int, seconds: float, devices: int) -> dict:
-    env = dict(os.environ)
-    env["XLA_FLAGS"] = " ".join((f"--xla_force_host_platform_device_count={devices}",)
-                                + tuple(flags))
-    cmd = [sys.executable, "-m", "sims.bench_sim", "--one", str(batch), "--seconds",
-           repr(float(seconds))]
-    proc = subprocess.run(cmd, env=env, cwd=ROOT, stdout=subprocess.PIPE, text=True,
-                          check=True)
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    xla = " ".join((f"--xla_force_host_platform_device_count={devices}",) + tuple(flags))
+    row = measure_in_subprocess(batch, seconds, xla_flags=xla)
+    if "error" in row:
+        raise RuntimeError(f"XLA_FLAGS={xla!r}: {row['error']}")
+    return row
 
 
 def run(out: Path, batch: int = 4096, seconds: float = 10.0, rounds: int = 5,

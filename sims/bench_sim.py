@@ -45,8 +45,8 @@ import fpid_jax  # noqa: E402
 from fpid_jax.trajectory import PAPER_HOLD_S, PAPER_WAYPOINTS, Reference, waypoints  # noqa: E402
 from sims.records import machine_info, write_json_atomic  # noqa: E402
 
-__all__ = ["bench_gains", "bench_scenario", "measure_jax", "measure_layouts", "measure_numpy",
-           "run", "vmapped_layout"]
+__all__ = ["bench_gains", "bench_scenario", "measure_in_subprocess", "measure_jax",
+           "measure_layouts", "measure_numpy", "run", "vmapped_layout"]
 
 SMALL_BATCH = 4096  # up to here the run time is the median of >= 3 calls
 MIN_REPEAT_S = 1.0  # small batches repeat until this much time is spent (max MAX_REPS)
@@ -226,12 +226,15 @@ def measure_layouts(batch: int, seconds: float | None = None, reps: int = LAYOUT
                                                np.asarray(out["vmapped"].status).ravel()))}
 
 
-def _measure_in_subprocess(batch: int, seconds: float | None) -> dict:
-    """``measure_jax`` in a fresh interpreter so the peak resident set is this batch's."""
+def measure_in_subprocess(batch: int, seconds: float | None,
+                          xla_flags: str | None = None) -> dict:
+    """``measure_jax`` in a fresh interpreter so the peak resident set is this batch's;
+    ``xla_flags`` replaces this process's ``XLA_FLAGS`` there."""
     cmd = [sys.executable, "-m", "sims.bench_sim", "--one", str(batch)]
     if seconds is not None:
         cmd += ["--seconds", repr(float(seconds))]
-    env = dict(os.environ, XLA_FLAGS=os.environ.get("XLA_FLAGS", ""))
+    env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") if xla_flags is None
+                                      else xla_flags))
     root = Path(__file__).resolve().parent.parent
     proc = subprocess.run(cmd, env=env, cwd=root, stdout=subprocess.PIPE, text=True,
                           check=False)
@@ -303,7 +306,7 @@ def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 409
     sc = bench_scenario(seconds)
     jax_rows, numpy_rows = {}, {}
     for b in sorted(batches):
-        row = (_measure_in_subprocess(b, seconds) if b >= subprocess_from
+        row = (measure_in_subprocess(b, seconds) if b >= subprocess_from
                else measure_jax(b, seconds))
         jax_rows[b] = row
         _progress("jax", row)
