@@ -9,7 +9,8 @@ eq. 2, emulated autopilot, rotor lags) is integrated over the tick by ``substeps
 Noise and wind are generated in bulk once per chunk of ticks (cheaper than per tick; the wind
 does not depend on the vehicle), from a key derived from the flight's seed only, so flights
 with the same seed share wind and sensor noise whatever the controller (common random numbers
-for fair comparisons).
+for fair comparisons). Parameter sets that share seeds also share the work: the noise, and the
+wind when it is not batched, is drawn once per seed and copied to its flights.
 
 Public entry points (jitted here, at the API boundary):
 
@@ -180,23 +181,45 @@ def _chunking(n: int, every: int) -> tuple[int, int]:
     return chunk, e
 
 
-def _flight_batch(sc: Scenario, gains, seeds, record: bool):
-    """Fly ``B = len(seeds)`` flights at once, batch-last.
+def _flight_batch(sc: Scenario, gains, seeds, record: bool, configs: int | None = None,
+                  wind_per_seed: bool = False):
+    """Fly B flights at once, batch-last.
 
     Every leaf of the scenario's vehicle, autopilot, wind and sensing and of ``gains`` carries
     the flights on its trailing axis (a scalar parameter is (B,), a 3-vector (3, B)), and so
     does every state in the scan: the per-flight formulas index components along the leading
     axis and stay elementwise over the flights, which XLA vectorises over contiguous memory
     (``fpid bench sim``, its layout entry: 2.4x faster than the same flights vmapped one by
-    one, with (B, 3) leaves). The reference is shared by all flights. Wind and noise are
-    drawn per flight (from its seed only), batch-last too (``fpid_jax.rng``,
+    one, with (B, 3) leaves). The reference is shared by all flights. Wind and noise
+    depend on the flight's seed only and are drawn batch-last too (``fpid_jax.rng``,
     ``fpid_jax.wind.wind_series``).
+
+    Without ``configs``, flight b has seed ``seeds[b]`` (B = len(seeds)). With it, the flights
+    are the S = len(seeds) seeds times ``configs`` parameter sets, seed-major (flight b has
+    seed ``seeds[b // configs]``), and common random numbers save work: a flight's noise
+    depends on its seed only, so it is drawn once per seed and copied to the flights of that
+    seed (a contiguous block); so is the wind with ``wind_per_seed`` (the wind leaves then
+    end with the seed axis S, not B).
+    The per-seed draws of a chunk are made one chunk ahead and reach it in the scan carry: a
+    loop-carried array is stored, whereas XLA would fuse the draws into the copy and redo
+    them for every flight.
 
     Returns ``Metrics`` (and a ``Trajectory`` if ``record``) with the flights on the trailing
     axis.
     """
     dtype = sc.reference.p.dtype
-    size = seeds.shape[0]
+    n_seeds = seeds.shape[0]
+    by_seed = configs is not None
+    size = n_seeds * configs if by_seed else n_seeds
+    wind_per_seed = by_seed and wind_per_seed
+
+    def tile(a):
+        """Seed-axis arrays (..., S) to flight-axis arrays (..., B) (identity per flight)."""
+        if not by_seed:
+            return a
+        a = jnp.broadcast_to(a[..., None], a.shape + (configs,))
+        return a.reshape(a.shape[:-2] + (size,))
+
     n, dt = sc.n_steps, sc.dt
     sched = sample_schedule(n, dt, sc.sensor_rate_hz, sc.latency_s)
     # Shift register of the last H tick states; without latency every sample lies in the
@@ -210,11 +233,40 @@ def _flight_batch(sc: Scenario, gains, seeds, record: bool):
     h = dt / sc.substeps
 
     keys = jax.vmap(lambda s: jax.random.split(jax.random.key(s)))(seeds)
-    ones = jax.lax.stop_gradient(1.0 + 0.0 * seeds.astype(dtype))  # see _shared
+    ones = jax.lax.stop_gradient(1.0 + 0.0 * tile(seeds.astype(dtype)))  # see _shared
     wind_key, noise_key = keys[:, 0], keys[:, 1]
+    if by_seed and not wind_per_seed:
+        wind_key = wind_key[np.repeat(np.arange(n_seeds), configs)]
     x0 = _plant_init(sc, dtype, size)
     wind0 = jax.vmap(lambda w, k: wind_init(w, k, sc.duration, sc.max_gusts),
                      in_axes=(-1, 0), out_axes=-1)(sc.wind, wind_key)
+
+    def t_start(i):  # s, time of chunk i's first tick
+        return (i * chunk).astype(dtype) * dt
+
+    def seed_draws(i, wind_state):
+        """Chunk i's per-seed draws: its sensor normals, and its wind normals or (with
+        wind_per_seed) its wind, with the wind state advanced over the chunk then."""
+        # Per seed: its chunk key, split for the sensor and the wind (jax.random), then the
+        # chunk's normals of every seed at once (fpid_jax.rng, the same numbers as
+        # jax.random.normal). Drawn in float32 and cast: a seed gives the same noise in
+        # float32 and float64.
+        sub = jax.vmap(lambda key: jax.random.split(jax.random.fold_in(key, i)))(noise_key)
+        noise = normal_batch_last(sub[:, 0], (chunk, N_SENSOR_NOISE)).astype(dtype)
+        wind_noise = normal_batch_last(sub[:, 1], (chunk // every, N_WIND_NOISE)).astype(dtype)
+        if wind_per_seed:
+            wind_state, wind = wind_series(sc.wind, wind_state, wind_noise, t_start(i), dt, every)
+            return wind_state, (noise, wind)
+        return wind_state, (noise, wind_noise)
+
+    def flight_draws(i, wind_state, draws):
+        """Chunk i's sensor normals and wind of every flight from its per-seed draws."""
+        noise, second = draws
+        if wind_per_seed:
+            return wind_state, tile(noise), tile(second)
+        wind_state, wind = wind_series(sc.wind, wind_state, tile(second), t_start(i), dt, every)
+        return wind_state, tile(noise), wind
+
     carry = _Carry(
         plant=x0,
         hist_p=jnp.broadcast_to(x0.body.pos, (h_len, 3, size)),
@@ -222,6 +274,9 @@ def _flight_batch(sc: Scenario, gains, seeds, record: bool):
         sensor=SensorState(x0.body.pos, x0.body.vel),
         ctrl=_trail(controller_init(gains, dtype), size),
         wind=wind0, acc=_trail(metrics_init(dtype), size))
+    if by_seed:  # chunk 0's draws; each chunk makes the next one's
+        wind0, draws0 = seed_draws(jnp.asarray(0), wind0)
+        carry = (carry._replace(wind=wind0), draws0)
 
     def tick(carry, xs):
         c, (k, ref_p, ref_v, back, frac, new, gap) = carry
@@ -260,15 +315,14 @@ def _flight_batch(sc: Scenario, gains, seeds, record: bool):
 
     def chunk_body(c, xs):
         i, k, ref_p, ref_v, back, frac, new, gap = xs
-        # Per flight: its chunk key, split for the sensor and the wind (jax.random), then the
-        # chunk's normals of every flight at once (fpid_jax.rng, the same numbers as
-        # jax.random.normal). Drawn in float32 and cast: a seed gives the same noise in
-        # float32 and float64.
-        sub = jax.vmap(lambda key: jax.random.split(jax.random.fold_in(key, i)))(noise_key)
-        noise = normal_batch_last(sub[:, 0], (chunk, N_SENSOR_NOISE)).astype(dtype)
-        wind_noise = normal_batch_last(sub[:, 1], (chunk // every, N_WIND_NOISE)).astype(dtype)
-        t0 = (i * chunk).astype(dtype) * dt
-        wind_state, wind = wind_series(sc.wind, c.wind, wind_noise, t0, dt, every)
+        if by_seed:
+            c, draws = c
+            # With wind_per_seed the carried wind state is a chunk ahead, like the draws.
+            wind_state, nxt = seed_draws(i + 1, c.wind)
+            wind_state, noise, wind = flight_draws(i, wind_state, draws)
+        else:
+            wind_state, draws = seed_draws(i, c.wind)
+            wind_state, noise, wind = flight_draws(i, wind_state, draws)
         c = c._replace(wind=wind_state)
         # The tick's reference and sampling values (shared by all flights) reach the tick in
         # the carry, read one tick ahead: indexed per tick from the scanned inputs, XLA fuses
@@ -279,7 +333,7 @@ def _flight_batch(sc: Scenario, gains, seeds, record: bool):
         first = jax.tree.map(lambda a: a[0], shared)
         following = jax.tree.map(lambda a: jnp.concatenate([a[1:], a[-1:]]), shared)
         (c, _), ys = jax.lax.scan(tick, (c, first), (following, noise, wind))
-        return c, ys
+        return ((c, nxt) if by_seed else c), ys
 
     def split(a):
         return jnp.reshape(jnp.asarray(a), (n_chunks, chunk) + jnp.shape(a)[1:])
@@ -293,6 +347,8 @@ def _flight_batch(sc: Scenario, gains, seeds, record: bool):
     # every tick's residuals (python -m sims.bench_gradient: less memory and faster).
     body = jax.checkpoint(chunk_body) if sc.checkpoint_chunks else chunk_body
     carry, ys = jax.lax.scan(body, carry, xs)
+    if by_seed:
+        carry = carry[0]
     # The state after the last tick is checked too: a flight that left the envelope during
     # the last tick is not ok.
     last = _status(carry.plant, sc.reference.p[-1][:, None], sc)
@@ -353,30 +409,61 @@ def _flights(sc: Scenario, gains, seeds, record: bool):
     batch = jnp.broadcast_shapes(_batch_shape(_physical(sc), phys_nd),
                                  _batch_shape(gains, gains_nd))
     size, n_seeds = math.prod(batch), seeds.shape[0]
-    phys = _flatten(_physical(sc), phys_nd, batch, dtype)
-    gains = _flatten(gains, gains_nd, batch, dtype)
-    # One row per flight: parameter set i, seed j -> row i * n_seeds + j.
-    rep = lambda x: jnp.repeat(x, n_seeds, axis=0)  # noqa: E731
-    phys, gains = jax.tree.map(rep, phys), jax.tree.map(rep, gains)
-    flat_seeds = jnp.tile(seeds, size)
     total = size * n_seeds
     # This process's devices: under jax.distributed each process flies its own flights.
     devices = jax.local_devices()
     n_dev = len(devices) if total >= len(devices) else 1
-    pad = (-total) % n_dev
-    if pad:
-        padf = lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)])  # noqa: E731
-        phys, gains = jax.tree.map(padf, phys), jax.tree.map(padf, gains)
-        flat_seeds = padf(flat_seeds)
+    # Two layouts of the flights:
+    # - by seed, when every device gets at least two parameter sets: the parameter sets are
+    #   padded to a multiple of the devices, and each device flies its sets times all seeds
+    #   and draws the noise (and, if the wind is not batched, generates the wind) once per
+    #   seed (see _flight_batch);
+    # - by flight otherwise: the (parameter set, seed) rows, parameter set i and seed j in
+    #   row i * n_seeds + j, are padded to a multiple of the devices, and each flight draws
+    #   its own.
+    by_seed = size >= 2 * n_dev
+    wind_per_seed = by_seed and _batch_shape(sc.wind, phys_nd[2]) == ()
+    phys = _flatten(_physical(sc), phys_nd, batch, dtype)
+    gains = _flatten(gains, gains_nd, batch, dtype)
 
-    def run(phys, gains, seeds, reference):
+    def pad(tree, count):
+        padf = lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], count, axis=0)])  # noqa: E731
+        return jax.tree.map(padf, tree) if count else tree
+
+    if by_seed:
+        per_row, col = pad((phys, gains), (-size) % n_dev), None
+    else:
+        rep = lambda x: jnp.repeat(x, n_seeds, axis=0)  # noqa: E731
+        per_row, col = pad((jax.tree.map(rep, (phys, gains)), jnp.tile(seeds, size)),
+                           (-total) % n_dev)
+    shared = (seeds if by_seed else None, None)
+    if wind_per_seed:  # one wind per seed: the unbatched leaves, to every device
+        (vehicle, autopilot, _, sensing), gains = per_row
+        per_row = ((vehicle, autopilot, None, sensing), gains)
+        shared = (seeds, jax.tree.map(lambda x: jnp.asarray(x, dtype), sc.wind))
+
+    def run(per_row, col, shared, reference):
         # Batch-last for the flight loop (see _flight_batch): flights on every leaf's last
-        # axis, and back to batch-first ((flights, ...), (flights, time, ...)) after it.
+        # axis, and back to batch-first ((rows, ...), (rows, time, ...)) after it.
+        table, seed_wind = shared
+        if by_seed:  # this device's parameter sets, to every seed (seed-major flights)
+            configs = jax.tree.leaves(per_row)[0].shape[0]
+            per_row = jax.tree.map(
+                lambda x: jnp.broadcast_to(x, (n_seeds,) + x.shape).reshape((-1,) + x.shape[1:]),
+                per_row)
         last = lambda x: jnp.moveaxis(x, 0, -1)  # noqa: E731
-        vehicle, autopilot, wind, sensing = jax.tree.map(last, phys)
+        (vehicle, autopilot, wind, sensing), gains = jax.tree.map(last, per_row)
+        if wind_per_seed:
+            wind = _trail(seed_wind, n_seeds)
         sc_b = sc.replace(reference=reference, vehicle=vehicle, autopilot=autopilot,
                           wind=wind, sensing=sensing)
-        out = _flight_batch(sc_b, jax.tree.map(last, gains), seeds, record)
+        if by_seed:
+            out = _flight_batch(sc_b, gains, table, record, configs, wind_per_seed)
+            # (..., S * configs) seed-major -> (configs, S, ...)
+            return jax.tree.map(
+                lambda a: jnp.moveaxis(a.reshape(a.shape[:-1] + (n_seeds, configs)), (-1, -2),
+                                       (0, 1)), out)
+        out = _flight_batch(sc_b, gains, col, record)
         return jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), out)
 
     # Each device flies its own block of flights (shard_map, one path for any device count):
@@ -385,9 +472,11 @@ def _flights(sc: Scenario, gains, seeds, record: bool):
     # program, so float32 results agree across device counts to ~1e-6 relative, not bit for
     # bit (tests/test_sweep.py::test_sharded_equals_unsharded).
     mesh = Mesh(np.array(devices[:n_dev]), ("flights",))
-    run = jax.shard_map(run, mesh=mesh, in_specs=(P("flights"),) * 3 + (P(),),
+    run = jax.shard_map(run, mesh=mesh, in_specs=(P("flights"), P("flights"), P(), P()),
                         out_specs=P("flights"), check_vma=False)
-    out = run(phys, gains, flat_seeds, sc.reference)
+    out = run(per_row, col, shared, sc.reference)
+    if by_seed:  # (parameter sets, seeds, ...)
+        return jax.tree.map(lambda a: a[:size].reshape(batch + a.shape[1:]), out)
     return jax.tree.map(lambda a: a[:total].reshape(batch + (n_seeds,) + a.shape[1:]), out)
 
 

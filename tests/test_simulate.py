@@ -109,6 +109,34 @@ def test_batch_equals_loop():
     assert np.all(batched.status == STATUS_OK)
 
 
+def test_batched_wind_and_trajectories_equal_loop():
+    """Parameter sets that share their seeds draw the noise (and an unbatched wind) once per
+    seed (fpid_jax.flight): with the wind batched too (a mean wind per set, so the wind is
+    generated per flight from the shared normals), and through ``fly``, the batch equals the
+    loop over its sets."""
+    sc = _line(F32, wind=True)
+    means = jnp.asarray([[2.0, 0.0, 0.0], [0.0, 1.5, 0.0], [1.0, 1.0, 0.0]], F32)
+    alphas = jnp.asarray([0.3, 0.5, 0.7], F32)
+    seeds = jnp.asarray([5, 9])
+    sc_b = sc.replace(wind=sc.wind._replace(mean=means))
+    batched = _np(fj.simulate(sc_b, _fpid(alpha_p=alphas), seeds))
+    m_fly, trj = jax.tree.map(np.asarray, fj.fly(sc, _fpid(alpha_p=alphas), seeds))
+    for i in range(3):
+        one = sc.replace(wind=sc.wind._replace(mean=means[i]))
+        single = _np(fj.simulate(one, _fpid(alpha_p=alphas[i]), seeds))
+        m1, t1 = jax.tree.map(np.asarray, fj.fly(sc, _fpid(alpha_p=alphas[i]), seeds))
+        for name in ("rmse", "tv", "rmse_axis", "max_error", "status"):
+            np.testing.assert_allclose(getattr(batched, name)[i], getattr(single, name),
+                                       rtol=1e-5, atol=0, err_msg=name)
+            np.testing.assert_allclose(getattr(m_fly, name)[i], getattr(m1, name),
+                                       rtol=1e-5, atol=0, err_msg=name)
+        np.testing.assert_array_equal(trj.wind[i], t1.wind)  # the same wind, bit for bit
+        np.testing.assert_allclose(trj.pos[i], t1.pos, rtol=0, atol=1e-5)
+        np.testing.assert_allclose(trj.measured[i], t1.measured, rtol=0, atol=1e-5)
+    # Each set flew in its own wind.
+    assert len({round(float(x), 6) for x in batched.rmse[:, 0]}) == 3
+
+
 # --- 11. seeds --------------------------------------------------------------------------------
 
 def test_seeds_reproducible_and_distinct():
