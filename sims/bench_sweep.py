@@ -4,17 +4,20 @@ The issue's benchmark: a Sobol design of 100,000 SI-IT2-FPID configurations (alp
 alpha_i, alpha_d in [0.05, 0.95], the paper's gains) x 10 wind seeds of the paper scenario
 with wind (one million 80-s flights), run by the sweep command exactly as a user runs it
 (``python -m sims.sweep OUT --method sobol --n 100000 ...``, all CPU cores, default memory
-budget) in a fresh subprocess. Recorded: the wall time of the command (start-up,
-compilation, flights, merge), the flights per second over the whole run and in the steady
-state (chunks after the first, which includes the compilation), the peak resident memory of
-the sweep process (VmHWM from /proc, as in ``sims.bench_sim``, recorded by the sweep itself
-for its flying and its merge, and ``ru_maxrss`` of the child as a check), and the chunk
-layout. Targets: under 10 minutes, under 4 GiB.
+budget; on a CPU-only machine that is one worker process per core) in a fresh subprocess.
+Recorded: the wall time of the command (start-up, compilation, flights, merge), the flights
+per second over the whole run and in the steady state (chunks after the first, which
+includes the compilation; the workers' rates added), the peak resident memory (VmHWM from
+/proc, as in ``sims.bench_sim``, recorded by each process of the sweep for its flying and
+its merge; the workers fly at once, so their peaks and the launcher's are added; and
+``ru_maxrss`` of the children as a check), and the chunk layout. Targets: under 10 minutes,
+under 4 GiB.
 
 Sharded against single-device: a smaller sweep of the same kind (``ratio_configs`` x
-``ratio_seeds`` flights, several chunks) is run twice in fresh subprocesses, with
-``--devices 1`` and with one device per core; the ratio of their steady-state flights per
-second is recorded (target >= 1.8 on 2 cores).
+``ratio_seeds`` flights, several chunks) is run in fresh subprocesses with ``--devices 1``
+and with ``--workers 1`` (one process, one device per core); the ratio of their steady-state
+flights per second is recorded (target >= 1.8 on 2 cores). The same sweep is run a third
+time with the default (one worker per core), and its ratio to the sharded process recorded.
 
 A reduced run (``--configs``, ``--seeds``, ``--seconds``) records the same fields plus the
 projection of the full benchmark's wall time from its steady-state rate; its targets are
@@ -67,21 +70,26 @@ def _run_sweep(out: Path, n_configs: int, n_seeds: int, seconds: float | None,
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} exited with {proc.returncode}")
     m = json.loads((out / "manifest.json").read_text())
-    r = m["runs"][-1]
+    runs = m["runs"]  # a fresh folder: one run per process of this command
     flight_s = (seconds if seconds is not None else 80.0)
-    peak = max(v for v in (r["peak_rss_mib"], m.get("merge", {}).get("peak_rss_mib")) if v)
+    # The processes fly at the same time: their peaks add up (plus the --workers launcher's).
+    flying = sum(r["peak_rss_mib"] for r in runs) + m.get("launcher", {}).get("peak_rss_mib", 0)
+    peak = max(v for v in (flying, m.get("merge", {}).get("peak_rss_mib")) if v)
+    steady = [r["steady_flights_per_s"] for r in runs]
+    steady = round(sum(steady), 2) if all(steady) else None
     return {
         "command": " ".join(["python"] + cmd[1:]), "n_configs": m["n_configs"],
         "n_seeds": m["n_seeds"], "flights": m["n_flights"], "flight_s": flight_s,
-        "devices": r["devices"], "chunk_flights": m["chunk_flights"],
+        "processes": len(runs), "devices": sum(r["devices"] for r in runs),
+        "chunk_flights": m["chunk_flights"],
         "n_chunks": m["n_chunks"], "command_wall_s": round(wall, 2),
-        "flying_wall_s": r["wall_s"], "first_chunk_s": r["first_chunk_s"],
+        "flying_wall_s": max(r["wall_s"] for r in runs),
+        "first_chunk_s": max(r["first_chunk_s"] for r in runs),
         "merge_s": m.get("merge", {}).get("wall_s"),
         "flights_per_s": round(m["n_flights"] / wall, 1),
-        "steady_flights_per_s": r["steady_flights_per_s"],
-        "steady_sim_s_per_s": (round(r["steady_flights_per_s"] * flight_s, 1)
-                               if r["steady_flights_per_s"] else None),
-        "peak_rss_mib": round(peak, 1), "peak_rss_flying_mib": r["peak_rss_mib"],
+        "steady_flights_per_s": steady,
+        "steady_sim_s_per_s": round(steady * flight_s, 1) if steady else None,
+        "peak_rss_mib": round(peak, 1), "peak_rss_flying_mib": round(flying, 1),
         "peak_rss_merge_mib": m.get("merge", {}).get("peak_rss_mib"),
         "estimated_peak_gib": m["estimated_peak_gib"],
     }
@@ -101,7 +109,7 @@ def run(out_dir=Path("results/bench"), n_configs: int = FULL["n_configs"],
     work = Path(work_dir) if work_dir else Path(tempfile.mkdtemp(prefix="fpid_bench_sweep_"))
     work.mkdir(parents=True, exist_ok=True)
     try:
-        for sub in ("main", "single", "sharded"):
+        for sub in ("main", "single", "sharded", "workers"):
             shutil.rmtree(work / sub, ignore_errors=True)
         print(f"bench sweep: {n_configs:,} configurations x {n_seeds} seeds", flush=True)
         main = _run_sweep(work / "main", n_configs, n_seeds, seconds,
@@ -116,12 +124,18 @@ def run(out_dir=Path("results/bench"), n_configs: int = FULL["n_configs"],
         single = _run_sweep(work / "single", ratio_configs, ratio_seeds, ratio_seconds,
                             extra + ["--devices", "1"], quiet=True)
         sharded = _run_sweep(work / "sharded", ratio_configs, ratio_seeds, ratio_seconds,
+                             extra + ["--workers", "1"], quiet=True)
+        print("bench sweep: the default (one worker per core) against one process sharded "
+              "over every core, same sweep", flush=True)
+        workers = _run_sweep(work / "workers", ratio_configs, ratio_seeds, ratio_seconds,
                              extra, quiet=True)
     finally:
         if not keep:
             shutil.rmtree(work, ignore_errors=True)
     s1, s2 = single["steady_flights_per_s"], sharded["steady_flights_per_s"]
     ratio = s2 / s1 if s1 and s2 else None
+    s3 = workers["steady_flights_per_s"]
+    workers_ratio = s3 / s2 if s2 and s3 else None
     full = (n_configs, n_seeds, seconds) == tuple(FULL.values())
     flights_full = FULL["n_configs"] * FULL["n_seeds"]
     rate = main["steady_flights_per_s"]
@@ -158,6 +172,10 @@ def run(out_dir=Path("results/bench"), n_configs: int = FULL["n_configs"],
         "main": main,
         "sharding": {"single_device": single, "all_devices": sharded,
                      "ratio_steady_flights_per_s": None if ratio is None else round(ratio, 3)},
+        "workers": {"one_process_all_devices": "sharding.all_devices (--workers 1)",
+                    "default": workers,
+                    "ratio_steady_flights_per_s": None if workers_ratio is None
+                    else round(workers_ratio, 3)},
         "projected_full_wall_s": None if projected is None else round(projected, 1),
         "projection": "1e6 flights of 80 s at the main run's steady flights per second "
                       "(scaled by flight length) plus its first chunk",
@@ -175,6 +193,9 @@ def run(out_dir=Path("results/bench"), n_configs: int = FULL["n_configs"],
     print(f"sharded/single: {ratio if ratio is None else round(ratio, 2)} "
           f"({s2} / {s1} flights/s); projected full benchmark: "
           f"{record['projected_full_wall_s']} s", flush=True)
+    print(f"default (workers) / one sharded process: "
+          f"{workers_ratio if workers_ratio is None else round(workers_ratio, 2)} "
+          f"({s3} / {s2} flights/s)", flush=True)
     print(f"wrote {path}", flush=True)
     return path
 

@@ -101,6 +101,16 @@ or by hand, one line per machine::
 
 Each process shards its chunks over its own local devices (all CPU cores by default; a GPU
 where present). Run ``python -m sims.sweep --help`` for every option.
+
+Local workers: on a CPU-only machine the command starts, by default, one worker process per
+CPU core (``--workers N`` to choose; ``--workers 1`` for one process sharding over one XLA
+device per core). Worker P is process P of N as above, pinned to its own core with one
+device and ``memory_gib / N`` of the budget; the command shows the progress of all of them,
+and a worker dies with the command (Linux ``PR_SET_PDEATHSIG``), so a killed sweep resumes
+like any other. Pinned processes fly faster than one process with a device per core, whose
+devices share XLA's thread pool (``python -m sims.bench_sweep`` records the ratio). With an
+accelerator plugin installed, or when ``--devices``, the many-process options or
+``XLA_FLAGS``' device count are given, the default is one process.
 """
 
 from __future__ import annotations
@@ -706,33 +716,45 @@ _OURS = {"manifest.json", ".lock", ".merge.lock", "chunks", "flights.parquet",
          "configs.parquet"}
 
 
+def _check_folder(out_dir: Path, cfg: SweepConfig, version: str) -> dict | None:
+    """The manifest of ``out_dir`` if it holds this sweep, None if the folder is new or
+    empty; ValueError if it holds another sweep, another version's, or other files."""
+    if not out_dir.is_dir():
+        return None
+    m = _read_manifest(out_dir)
+    if m is not None:
+        if m.get("config_hash") != cfg.hash:
+            raise ValueError(
+                f"{out_dir} holds a sweep of a different config (hash "
+                f"{str(m.get('config_hash'))[:12]}, this config {cfg.hash[:12]}); use "
+                f"another output folder or delete {out_dir}")
+        if m.get("fpid_jax_version") != version:
+            raise ValueError(
+                f"{out_dir} was started with fpid-jax {m.get('fpid_jax_version')}, this is "
+                f"{version}: the chunks would not be comparable; finish it with that "
+                "version, or use another output folder")
+        return m
+    stray = [p.name for p in out_dir.iterdir() if p.name not in _OURS
+             and ".tmp-" not in p.name]
+    chunks_dir = out_dir / "chunks"
+    if not stray and chunks_dir.is_dir():
+        stray = [f"chunks/{p.name}" for p in chunks_dir.iterdir() if ".tmp-" not in p.name]
+    if stray:
+        raise ValueError(f"{out_dir} is not empty and holds no sweep manifest "
+                         f"({stray[0]}, ...); use an empty or new folder")
+    return None
+
+
 def _open_folder(out_dir: Path, cfg: SweepConfig, memory_gib, chunk_flights,
                  n_devices: int, version: str, max_flights) -> tuple[dict, bool]:
     """Create the manifest, or check the existing one against ``cfg``; returns it and
     whether it was created now."""
     out_dir.mkdir(parents=True, exist_ok=True)
     with _locked(out_dir):
-        m = _read_manifest(out_dir)
+        m = _check_folder(out_dir, cfg, version)
         if m is not None:
-            if m.get("config_hash") != cfg.hash:
-                raise ValueError(
-                    f"{out_dir} holds a sweep of a different config (hash "
-                    f"{str(m.get('config_hash'))[:12]}, this config {cfg.hash[:12]}); use "
-                    f"another output folder or delete {out_dir}")
-            if m.get("fpid_jax_version") != version:
-                raise ValueError(
-                    f"{out_dir} was started with fpid-jax {m.get('fpid_jax_version')}, this is "
-                    f"{version}: the chunks would not be comparable; finish it with that "
-                    "version, or use another output folder")
             return m, False
-        stray = [p.name for p in out_dir.iterdir() if p.name not in _OURS
-                 and ".tmp-" not in p.name]
         chunks_dir = out_dir / "chunks"
-        if not stray and chunks_dir.is_dir():
-            stray = [f"chunks/{p.name}" for p in chunks_dir.iterdir() if ".tmp-" not in p.name]
-        if stray:
-            raise ValueError(f"{out_dir} is not empty and holds no sweep manifest "
-                             f"({stray[0]}, ...); use an empty or new folder")
         chunks_dir.mkdir(exist_ok=True)
         per = chunk_plan(cfg.n_configs, cfg.seeds, n_devices, memory_gib, chunk_flights,
                          max_flights)
@@ -1240,7 +1262,14 @@ def build_parser(prog: str = "python -m sims.sweep") -> argparse.ArgumentParser:
                    help="flights per chunk instead of the budget's")
     r.add_argument("--devices", type=int, default=None,
                    help="CPU devices to shard over (default: one per core)")
+    r.add_argument("--workers", type=int, default=None,
+                   help="fly with N local processes, each pinned to its own CPU core with one "
+                   "device and 1/N of the memory budget (default on a CPU-only machine: one "
+                   "per core; 1 (one process sharding over --devices) with an accelerator "
+                   "or when --devices, the many-process options or XLA_FLAGS' device count "
+                   "are given)")
     r.add_argument("--no-progress", action="store_true", help="no progress line")
+    r.add_argument("--worker-core", type=int, default=None, help=argparse.SUPPRESS)
     r.add_argument("--pause-after-chunk", type=float, default=0.0, metavar="S",
                    help=argparse.SUPPRESS)
     d = p.add_argument_group("many processes")
@@ -1330,6 +1359,161 @@ def _distribution(args) -> tuple[int, int, bool]:
     return n, pid, False
 
 
+def _cores() -> list[int]:
+    """The CPU cores this process may run on."""
+    try:
+        return sorted(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return list(range(os.cpu_count() or 1))
+
+
+def _become_worker(core: int) -> None:
+    """For a ``--workers`` process, before JAX starts: run on ``core`` only, and die with the
+    command that started it (Linux ``PR_SET_PDEATHSIG``, kept across exec), so a killed sweep
+    leaves no worker flying on."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {core})
+    parent = os.getppid()
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        return
+    if os.getppid() != parent:  # the command died before the tie was made
+        os._exit(137)
+
+
+def _explicit_layout(args) -> str | None:
+    """The option (or environment variable) that already says how to split the work."""
+    for name, v in (("--devices", args.devices), ("--num-processes", args.num_processes),
+                    ("--process-id", args.process_id), ("--coordinator", args.coordinator)):
+        if v is not None:
+            return name
+    if args.distributed:
+        return "--distributed"
+    for key in ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID"):
+        if key in os.environ:
+            return key
+    if "--xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
+        return "XLA_FLAGS (its device count)"
+    return None
+
+
+def _has_accelerator_plugin() -> bool:
+    """Whether a JAX accelerator plugin (CUDA, ROCm, TPU, ...) is installed."""
+    import importlib.metadata
+    import importlib.util
+
+    try:
+        if importlib.metadata.entry_points(group="jax_plugins"):
+            return True
+    except Exception:  # noqa: BLE001 - broken metadata: assume none
+        pass
+    return importlib.util.find_spec("jax_plugins") is not None or \
+        importlib.util.find_spec("libtpu") is not None
+
+
+def default_workers(args) -> int:
+    """``--workers`` when not given: one process per CPU core on a CPU-only machine (faster
+    than one process sharding over one device per core: ``python -m sims.bench_sweep``), one
+    process when the options or the environment set a layout or an accelerator is there."""
+    if _explicit_layout(args) is not None or _has_accelerator_plugin():
+        return 1
+    return len(_cores())
+
+
+def _run_workers(argv: list[str], args, prog: str, n: int) -> int:
+    """The same sweep as ``n`` independent processes (``--num-processes n --process-id P``),
+    worker P pinned to the P-th core with one XLA device and ``memory_gib / n`` of the memory
+    budget; this process shows the progress of all of them from the manifest and returns
+    when they are done (the last worker to finish merges). A worker's failure stops the
+    others."""
+    import signal
+    import subprocess
+
+    import fpid_jax
+
+    cores = _cores()
+    if not 1 <= n <= len(cores):
+        raise ValueError(f"--workers={n} must be between 1 and the {len(cores)} CPU cores "
+                         "this process may use")
+    clash = _explicit_layout(args)
+    if clash:
+        raise ValueError(f"--workers starts its own processes; it does not combine with "
+                         f"{clash}")
+    cfg = load_config(config_from_args(args))  # before anything runs
+    build_scenario(cfg)  # the trajectory-length check, once, before the workers start
+    _check_folder(args.out, cfg, fpid_jax.__version__)
+    memory = DEFAULT_MEMORY_GIB if args.memory_gib is None else args.memory_gib
+    try:
+        chunk_plan(cfg.n_configs, cfg.seeds, 1, memory / n, args.chunk_flights)
+    except ValueError as err:
+        raise ValueError(f"{err} (each of the {n} workers gets memory_gib / {n}; use fewer "
+                         "--workers or a larger --memory-gib)") from None
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID")}
+    flag = "--xla_force_host_platform_device_count"
+    env["XLA_FLAGS"] = " ".join([f for f in env.get("XLA_FLAGS", "").split()
+                                 if not f.startswith(flag)] + [f"{flag}=1"])
+    procs = []
+    for p in range(n):
+        cmd = [sys.executable, "-m", "sims.sweep", *argv, "--workers", "1", "--no-progress",
+               "--num-processes", str(n), "--process-id", str(p), "--worker-core",
+               str(cores[p]), "--memory-gib", repr(memory / n)]
+        procs.append(subprocess.Popen(cmd, env=env))
+
+    def stop(*_):
+        for q in procs:
+            if q.poll() is None:
+                q.terminate()
+
+    old = signal.signal(signal.SIGTERM, lambda *a: (stop(), sys.exit(143)))
+    pr, rc = None, 0
+    try:
+        while True:
+            codes = [q.poll() for q in procs]
+            m = _read_manifest(args.out) if (args.out / "manifest.json").exists() else None
+            if m is not None and not args.no_progress:
+                done = sum(c["rows"][1] - c["rows"][0] for c in m["chunks"]
+                           if c["status"] == "done")
+                if pr is None:
+                    pr = _Progress(m["n_flights"], done, f"sweep ({n} workers) ", True)
+                elif done > pr.done:
+                    pr.update(done - pr.done, m["n_flights"] - done)
+            failed = [c for c in codes if c not in (None, 0)]
+            if failed:
+                rc = failed[0]
+                break
+            if all(c == 0 for c in codes):
+                break
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        rc = 130
+    finally:
+        stop()
+        for q in procs:
+            q.wait()
+        signal.signal(signal.SIGTERM, old)
+    if rc == 130:
+        print(f"{prog}: interrupted; run the same command again to resume", file=sys.stderr)
+        return rc
+    if rc:
+        print(f"{prog}: error: a worker exited with status {rc}; the others were stopped; "
+              "run the same command again to resume", file=sys.stderr)
+        return rc if 0 < rc < 256 else 1
+    m = _read_manifest(args.out)
+    if m["status"] != "complete":
+        _finish(args.out, cfg, _Progress(m["n_flights"], 0, "sweep ", False), 1, 0, False)
+    m = _update_manifest(args.out, lambda man: man.update(
+        launcher={"workers": n, "peak_rss_mib": _peak_rss_mib()}))
+    if m["status"] == "complete":
+        print(f"wrote {args.out / 'flights.parquet'} ({m['n_flights']:,} flights) and "
+              f"{args.out / 'configs.parquet'} ({m['n_configs']:,} configurations)")
+    return 0
+
+
 def main(argv=None, prog: str = "python -m sims.sweep") -> int:
     """``[CONFIG] OUT [options]`` runs a sweep; ``plot OUT [options]`` plots one."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -1351,6 +1535,15 @@ def main(argv=None, prog: str = "python -m sims.sweep") -> int:
             return 2
         return 0
     args = build_parser(prog).parse_args(argv)
+    if args.worker_core is not None:
+        _become_worker(args.worker_core)
+    try:
+        workers = args.workers if args.workers is not None else default_workers(args)
+        if workers != 1:
+            return _run_workers(argv, args, prog, workers)
+    except (ValueError, FileNotFoundError, RuntimeError) as err:
+        print(f"{prog}: error: {err}", file=sys.stderr)
+        return 2
     try:
         from fpid_jax.parallel import use_all_cpu_cores
 
@@ -1372,7 +1565,7 @@ def main(argv=None, prog: str = "python -m sims.sweep") -> int:
         print(f"{prog}: error: {err}", file=sys.stderr)
         return 2
     m = _read_manifest(out)
-    if m["status"] == "complete":
+    if m["status"] == "complete" and args.worker_core is None:  # a worker's launcher says it
         print(f"wrote {out / 'flights.parquet'} ({m['n_flights']:,} flights) and "
               f"{out / 'configs.parquet'} ({m['n_configs']:,} configurations)")
     return 0

@@ -463,6 +463,62 @@ def test_independent_processes_share_chunks(ref, config_file, tmp_path):
     _assert_same(out, ref)
 
 
+def _workers_of(out: Path) -> list[int]:
+    """Pids of the worker processes flying into ``out`` (from /proc)."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        try:
+            cmd = (d / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if str(out).encode() in cmd and b"--process-id" in cmd:
+            pids.append(int(d.name))
+    return pids
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
+                    reason="needs two CPU cores (Linux)")
+def test_local_workers_die_with_the_command_and_resume_identically(ref, config_file,
+                                                                   tmp_path, env):
+    """--workers 2: two pinned one-device processes; SIGKILL of the command kills them too,
+    and the same command resumes to the result of the one-device run, bit for bit."""
+    out = tmp_path / "workers"
+    cmd = _cli(config_file, out, "--chunk-flights", CHUNK, "--workers", 2)
+    proc = subprocess.Popen(cmd + ["--pause-after-chunk", "3"], cwd=ROOT, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    first = out / "chunks" / "chunk_000000.parquet"
+    deadline = time.monotonic() + 120
+    while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert first.exists(), proc.stderr.read().decode() if proc.poll() is not None else "slow"
+    assert len(_workers_of(out)) == 2
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    proc.stderr.close()
+    deadline = time.monotonic() + 10
+    while _workers_of(out) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _workers_of(out), "a worker outlived the killed command"
+    assert json.loads((out / "manifest.json").read_text())["status"] == "running"
+    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True,
+                          timeout=180)
+    assert done.returncode == 0, done.stderr
+    assert "flights.parquet" in done.stdout
+    _assert_same(out, ref)
+    m = json.loads((out / "manifest.json").read_text())
+    assert {r["process"] for r in m["runs"]} == {0, 1}
+    assert all(r["devices"] == 1 for r in m["runs"])
+
+
+def test_workers_option_is_checked(config_file, tmp_path, capsys, quiet_env):
+    for extra, message in ((["--workers", "0"], "--workers=0 must be between 1 and"),
+                           (["--workers", "2", "--devices", "2"],
+                            "does not combine with --devices")):
+        assert sweep.main([str(config_file), str(tmp_path / "w"), *extra]) == 2
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "w").exists()
+
+
 # --- command line and plots -----------------------------------------------------------------
 
 def test_command_line_options_build_the_config(config_file, quiet_env):
