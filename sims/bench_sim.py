@@ -46,7 +46,7 @@ from fpid_jax.trajectory import PAPER_HOLD_S, PAPER_WAYPOINTS, Reference, waypoi
 from sims.records import machine_info, write_json_atomic  # noqa: E402
 
 __all__ = ["bench_gains", "bench_scenario", "measure_in_subprocess", "measure_jax",
-           "measure_layouts", "measure_numpy", "run", "vmapped_layout"]
+           "measure_layouts", "measure_numpy", "measure_seeds", "run", "vmapped_layout"]
 
 SMALL_BATCH = 4096  # up to here the run time is the median of >= 3 calls
 MIN_REPEAT_S = 1.0  # small batches repeat until this much time is spent (max MAX_REPS)
@@ -226,6 +226,31 @@ def measure_layouts(batch: int, seconds: float | None = None, reps: int = LAYOUT
                                                np.asarray(out["vmapped"].status).ravel()))}
 
 
+def measure_seeds(batch: int, seconds: float | None = None, reps: int = LAYOUT_REPS) -> dict:
+    """``fpid_jax.simulate`` on about ``batch`` flights split three ways, called in turn
+    ``reps`` times each: ``batch`` parameter sets x 1 seed (the main rows), ``batch // 10``
+    x 10 seeds (a sweep's chunk), 1 x ``batch`` seeds (every flight its own wind and noise).
+    Flights that share a seed share the drawing of their noise and wind (``fpid_jax.flight``),
+    so the first two do less work than the third; medians per layout."""
+    sc = bench_scenario(seconds)
+    layouts = {"sets_x_1_seed": (bench_gains(batch), jnp.arange(1)),
+               "sets_x_10_seeds": (bench_gains(batch // 10), jnp.arange(10)),
+               "1_set_x_seeds": (bench_gains(1), jnp.arange(batch))}
+    progs = {k: fpid_jax.simulate.lower(sc, g, s).compile() for k, (g, s) in layouts.items()}
+    for k, f in progs.items():
+        jax.block_until_ready(f(sc, *layouts[k]))
+    times = {k: [] for k in progs}
+    for _ in range(reps):
+        for k, f in progs.items():
+            times[k].append(_timed(lambda f=f, k=k: jax.block_until_ready(f(sc, *layouts[k]))))
+    flights = {k: int(np.prod(jnp.shape(g.alpha_p))) * int(s.shape[0])
+               for k, (g, s) in layouts.items()}
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    return {"batch": batch, "flight_s": sc.duration, "flights": flights, "run_s_all": times,
+            "median_s": med,
+            "sim_s_per_s": {k: flights[k] * sc.duration / v for k, v in med.items()}}
+
+
 def measure_in_subprocess(batch: int, seconds: float | None,
                           xla_flags: str | None = None) -> dict:
     """``measure_jax`` in a fresh interpreter so the peak resident set is this batch's;
@@ -319,6 +344,12 @@ def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 409
         print(f"layout batch={b}: batch-last {row['sim_s_per_s']['batch_last']:.3g}, vmapped "
               f"{row['sim_s_per_s']['vmapped']:.3g} sim s/s, ratio "
               f"{row['vmapped_over_batch_last']:.2f}", flush=True)
+    seed_rows = []
+    for b in sorted(layout_batches):
+        seed_rows.append(row := measure_seeds(b, seconds))
+        print(f"seeds batch={b}: " + ", ".join(f"{k} {v:.3g}" for k, v in
+                                                row["sim_s_per_s"].items()) + " sim s/s",
+              flush=True)
     ratios = {str(b): jax_rows[b]["sim_s_per_s"] / numpy_rows[b]["sim_s_per_s"]
               for b in sorted(numpy_rows) if b in jax_rows and "error" not in jax_rows[b]}
     for b, r in ratios.items():
@@ -368,12 +399,17 @@ def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 409
                       "one by one, flights on the leading axis: simulate's layout before "
                       f"2026-12-15), both on all devices, {LAYOUT_REPS} interleaved calls "
                       "each, medians",
+            "seeds": "sims.bench_sim.measure_seeds: the same number of flights as batch x 1 "
+                     "seed, batch // 10 x 10 seeds and 1 x batch seeds (each flight its own "
+                     "noise and wind: the most work), all devices, "
+                     f"{LAYOUT_REPS} interleaved calls each, medians",
         },
         "targets": targets,
         "jax": [jax_rows[b] for b in sorted(jax_rows)],
         "numpy": [numpy_rows[b] for b in sorted(numpy_rows)],
         "jax_over_numpy": ratios,
         "layout": layouts,
+        "seeds": seed_rows,
     }
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,107 @@
+"""Simulator speed against the number of flights per call: ``python -m sims.bench_chunk``,
+recorded in results/bench/chunk.json; it sets ``fpid sweep``'s chunk size on CPU.
+
+``fpid_jax.simulate`` on the paper wind scenario (the same eight waypoints with shorter holds,
+``--seconds`` in all; float32) for each batch of ``--flights``, as a sweep flies a chunk:
+the batch is ``flights / seeds`` parameter sets (PS-5 with ``alpha_p`` spread over [0.05,
+0.95]) times ``--seeds`` seeds, on every local device (two host devices unless
+``XLA_FLAGS`` says otherwise). Every batch is compiled first; then the calls are interleaved,
+one call of each batch per round (the order reversed every other round) for ``--rounds``
+rounds, so a slow spell of the shared machine hits every batch alike. Recorded per batch: the
+median wall time per flight-tick and the median over rounds of the first batch's time per
+flight-tick divided by this batch's (above 1: this batch is faster).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+from .records import machine_info, write_json_atomic
+
+__all__ = ["measure", "run"]
+
+DEFAULT_FLIGHTS = (1920, 2560, 3200, 4160, 5120, 8320)
+
+
+def measure(flights: list[int], n_seeds: int = 10, seconds: float = 8.0, rounds: int = 12,
+            progress: bool = True) -> dict:
+    """Interleaved timings of ``fpid_jax.simulate`` at each batch of ``flights``."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    import fpid_jax
+
+    from .bench_sim import bench_gains, bench_scenario
+
+    sc = bench_scenario(seconds)
+    seeds = jnp.arange(n_seeds)
+    calls = {}
+    for b in flights:
+        gains = bench_gains(b // n_seeds)
+        compiled = fpid_jax.simulate.lower(sc, gains, seeds).compile()
+        jax.block_until_ready(compiled(sc, gains, seeds))
+        calls[b] = (compiled, gains)
+    times = {b: [] for b in flights}
+    for r in range(rounds):
+        for b in (flights if r % 2 == 0 else flights[::-1]):
+            compiled, gains = calls[b]
+            t0 = time.perf_counter()
+            jax.block_until_ready(compiled(sc, gains, seeds))
+            times[b].append((time.perf_counter() - t0) / (sc.n_steps * b) * 1e9)
+        if progress:
+            print(f"round {r + 1}/{rounds}", flush=True)
+    first = np.asarray(times[flights[0]])
+    rows = [{"flights": b, "parameter_sets": b // n_seeds,
+             "flights_per_device": b // len(jax.local_devices()),
+             "ns_per_flight_tick_median": float(np.median(times[b])),
+             "ns_per_flight_tick": [round(t, 2) for t in times[b]],
+             "speed_over_first_median": float(np.median(first / np.asarray(times[b])))}
+            for b in flights]
+    return {"devices": len(jax.local_devices()), "seeds": n_seeds, "flight_s": seconds,
+            "ticks": sc.n_steps, "rounds": rounds, "batches": rows}
+
+
+def run(out: Path, flights: list[int], n_seeds: int, seconds: float, rounds: int) -> Path:
+    rec = measure(flights, n_seeds, seconds, rounds)
+    for r in rec["batches"]:
+        print(f"{r['flights']:6d} flights ({r['flights_per_device']} per device): "
+              f"{r['ns_per_flight_tick_median']:6.1f} ns per flight-tick, "
+              f"x{r['speed_over_first_median']:.3f} the speed of {flights[0]}")
+    record = {"benchmark": "chunk", "command": "python -m sims.bench_chunk",
+              "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+              "machine": machine_info(), "scenario": "paper_scenario(wind=True), float32",
+              "method": __doc__.split("\n\n")[1].replace("\n", " "), **rec}
+    return write_json_atomic(Path(out), record)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("results/bench/chunk.json"))
+    ap.add_argument("--flights", type=int, nargs="+", default=list(DEFAULT_FLIGHTS))
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--seconds", type=float, default=8.0)
+    ap.add_argument("--rounds", type=int, default=12)
+    args = ap.parse_args(argv)
+    if args.seeds < 1:
+        ap.error(f"--seeds {args.seeds}: must be at least 1")
+    if args.rounds < 1:
+        ap.error(f"--rounds {args.rounds}: must be at least 1")
+    if not (args.seconds >= 0.8 and args.seconds <= 80.0):
+        ap.error(f"--seconds {args.seconds}: must be in [0.8, 80]")
+    bad = [b for b in args.flights if b < args.seeds or b % args.seeds]
+    if bad:
+        ap.error(f"--flights {bad[0]}: must be a positive multiple of --seeds ({args.seeds})")
+    out_dir = args.out.resolve().parent
+    if not (out_dir.is_dir() and os.access(out_dir, os.W_OK)):
+        ap.error(f"--out {args.out}: its folder {out_dir} does not exist or is not writable")
+    os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+    print(f"wrote {run(args.out, args.flights, args.seeds, args.seconds, args.rounds)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
