@@ -1,7 +1,9 @@
 """The simulator's compiled XLA program, counted: ``python -m sims.bench_hlo``, recorded in
 results/bench/hlo.json.
 
-Compiles ``fpid_jax.simulate`` on the paper wind scenario for B flights on one device and
+Compiles ``fpid_jax.simulate`` on the paper wind scenario for B flights on one device (B
+parameter sets and one seed; the totals are also given for one set and B seeds, where each
+flight draws its own noise and wind) and
 reads XLA's optimised HLO (``compiled.as_text()``): for each while loop (the chunks of the
 flight, the ticks of a chunk, the four RK4 stages of a tick) the number of fused kernels it
 launches per iteration and the elementwise operations per flight per iteration (each
@@ -60,9 +62,11 @@ def _ops(block: str) -> tuple[int, bool]:
     return total, trig
 
 
-def census(batch: int = 2048, seconds: float = 2.0) -> dict:
+def census(batch: int = 2048, seconds: float = 2.0, own_seeds: bool = False) -> dict:
     """Loops, kernels and elementwise ops per flight of the compiled simulator (on however
-    many devices this process has: the program counted is one device's share)."""
+    many devices this process has: the program counted is one device's share): ``batch``
+    parameter sets with one seed (they share the drawing of their noise and wind), or with
+    ``own_seeds`` one parameter set with ``batch`` seeds (each flight draws its own)."""
     # Imported here: importing this module sets no XLA flags and starts no JAX backend
     # (``main`` asks for one device before JAX starts; a caller such as the tests keeps its own).
     import jax
@@ -73,8 +77,8 @@ def census(batch: int = 2048, seconds: float = 2.0) -> dict:
     from .bench_sim import bench_gains, bench_scenario
 
     sc = bench_scenario(seconds)
-    gains = bench_gains(batch)
-    seeds = jnp.arange(1)
+    gains = bench_gains(1 if own_seeds else batch)
+    seeds = jnp.arange(batch if own_seeds else 1)
     text = fpid_jax.simulate.lower(sc, gains, seeds).compile().as_text()
     comps = _computations(text)
     per_device = batch / jax.device_count()
@@ -121,6 +125,12 @@ def run(out: Path, batch: int = 2048) -> Path:
                   f"  sincos fusions {r['sincos_fusions_per_iteration']}")
     print(f"ops per flight-tick {rec['ops_per_flight_tick']:.0f}, "
           f"kernels per tick {rec['kernels_per_tick']:.1f}")
+    own = census(batch, own_seeds=True)
+    print(f"each flight its own seed: ops per flight-tick {own['ops_per_flight_tick']:.0f}, "
+          f"kernels per tick {own['kernels_per_tick']:.1f}")
+    rec["own_seeds"] = {"flights": own["flights"], "parameter_sets": 1,
+                        "ops_per_flight_tick": own["ops_per_flight_tick"],
+                        "kernels_per_tick": own["kernels_per_tick"]}
     record = {"benchmark": "hlo", "command": "python -m sims.bench_hlo",
               "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
               "machine": machine_info(), "scenario": "paper_scenario(wind=True), float32",
