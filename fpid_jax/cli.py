@@ -273,13 +273,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     from fpid_jax.parallel import use_all_cpu_cores
 
-    use_all_cpu_cores()
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["sweep"]:
-        # The sweep has its own parser (options before and after the config, 'plot').
+        # The sweep has its own parser (options before and after the config, 'plot') and
+        # chooses its own layout (worker processes, or one process with a device per core).
         from sims.sweep import main as sweep_main
 
         return sweep_main(argv[1:], prog="fpid sweep")
+    use_all_cpu_cores()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -519,6 +519,31 @@ def test_workers_option_is_checked(config_file, tmp_path, capsys, quiet_env):
     assert not (tmp_path / "w").exists()
 
 
+def test_default_layout_is_one_worker_per_core(monkeypatch):
+    """On this CPU-only machine the sweep defaults to one worker per core; an explicit layout
+    keeps one process. ``fpid sweep`` leaves XLA_FLAGS to the sweep (it used to set the
+    device count first, which made every ``fpid sweep`` a one-process run)."""
+    import fpid_jax.cli
+
+    monkeypatch.setenv("XLA_FLAGS", "")
+    for key in ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID"):
+        monkeypatch.delenv(key, raising=False)
+    p = sweep.build_parser()
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    assert sweep.default_workers(p.parse_args(["out"])) == cores
+    assert sweep.default_workers(p.parse_args(["out", "--devices", "2"])) == 1
+    assert sweep.default_workers(p.parse_args(["out", "--num-processes", "2",
+                                               "--process-id", "0"])) == 1
+    monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+    assert sweep.default_workers(p.parse_args(["out"])) == 1
+    monkeypatch.setenv("XLA_FLAGS", "")
+    seen = {}
+    monkeypatch.setattr(sweep, "main", lambda argv, prog: seen.update(
+        argv=argv, flags=os.environ.get("XLA_FLAGS")) or 0)
+    assert fpid_jax.cli.main(["sweep", "out"]) == 0
+    assert seen == {"argv": ["out"], "flags": ""}
+
+
 # --- command line and plots -----------------------------------------------------------------
 
 def test_command_line_options_build_the_config(config_file, quiet_env):
