@@ -589,11 +589,12 @@ def test_non_dominated_and_heatmap_grid():
     assert grid.shape == (2, 3) and np.isnan(grid[1, 1]) and np.isnan(grid[0, 2])
 
 
-@pytest.mark.slow
-def test_benchmark_reduced(tmp_path):
-    """The benchmark's reduced version (a few thousand short flights)."""
+def test_benchmark_reduced(tmp_path, monkeypatch):
+    """The benchmark's reduced version (a few thousand short flights), in CI: its four sweeps
+    share a persistent compilation cache (two distinct programs)."""
     from sims.bench_sweep import run
 
+    monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "jax_cache"))
     path = run(tmp_path, n_configs=1024, n_seeds=2, seconds=2.0, ratio_configs=1024,
                ratio_seeds=2, ratio_chunk_flights=512, chunk_flights=512)
     rec = json.loads(path.read_text())
@@ -601,3 +602,6 @@ def test_benchmark_reduced(tmp_path):
     assert rec["main"]["peak_rss_mib"] > 0 and rec["projected_full_wall_s"] > 0
     assert rec["sharding"]["ratio_steady_flights_per_s"] > 0
     assert rec["targets"]["wall_s"]["met"] is None  # reduced: not the full benchmark
+    assert rec["main"]["processes"] == rec["workers"]["default"]["processes"]
+    assert rec["sharding"]["all_devices"]["processes"] == 1
+    assert rec["workers"]["ratio_steady_flights_per_s"] > 0
