@@ -315,14 +315,13 @@ def _flight_batch(sc: Scenario, gains, seeds, record: bool, configs: int | None 
 
     def chunk_body(c, xs):
         i, k, ref_p, ref_v, back, frac, new, gap = xs
-        if by_seed:
-            c, draws = c
+        if by_seed:  # this chunk's draws were carried; make the next one's
             # With wind_per_seed the carried wind state is a chunk ahead, like the draws.
+            c, draws = c
             wind_state, nxt = seed_draws(i + 1, c.wind)
-            wind_state, noise, wind = flight_draws(i, wind_state, draws)
         else:
             wind_state, draws = seed_draws(i, c.wind)
-            wind_state, noise, wind = flight_draws(i, wind_state, draws)
+        wind_state, noise, wind = flight_draws(i, wind_state, draws)
         c = c._replace(wind=wind_state)
         # The tick's reference and sampling values (shared by all flights) reach the tick in
         # the carry, read one tick ahead: indexed per tick from the scanned inputs, XLA fuses
@@ -436,11 +435,12 @@ def _flights(sc: Scenario, gains, seeds, record: bool):
         rep = lambda x: jnp.repeat(x, n_seeds, axis=0)  # noqa: E731
         per_row, col = pad((jax.tree.map(rep, (phys, gains)), jnp.tile(seeds, size)),
                            (-total) % n_dev)
-    shared = (seeds if by_seed else None, None)
+    seed_wind = None
     if wind_per_seed:  # one wind per seed: the unbatched leaves, to every device
         (vehicle, autopilot, _, sensing), gains = per_row
         per_row = ((vehicle, autopilot, None, sensing), gains)
-        shared = (seeds, jax.tree.map(lambda x: jnp.asarray(x, dtype), sc.wind))
+        seed_wind = jax.tree.map(lambda x: jnp.asarray(x, dtype), sc.wind)
+    shared = (seeds if by_seed else None, seed_wind)
 
     def run(per_row, col, shared, reference):
         # Batch-last for the flight loop (see _flight_batch): flights on every leaf's last

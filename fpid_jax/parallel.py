@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 import warnings
 
-__all__ = ["use_all_cpu_cores"]
+__all__ = ["use_all_cpu_cores", "with_device_count"]
 
 _FLAG = "--xla_force_host_platform_device_count"
 
@@ -39,3 +39,10 @@ def use_all_cpu_cores(n: int | None = None) -> int:
                       f"{_FLAG}={n} in the environment instead", stacklevel=2)
     os.environ["XLA_FLAGS"] = f"{flags} {_FLAG}={n}".strip()
     return n
+
+
+def with_device_count(flags: str, n: int) -> str:
+    """``flags`` (an ``XLA_FLAGS`` string) asking for ``n`` CPU devices, any earlier device
+    count dropped."""
+    kept = [f for f in flags.split() if not f.startswith(_FLAG)]
+    return " ".join(kept + [f"{_FLAG}={int(n)}"])

@@ -19,7 +19,7 @@ import os
 import time
 from pathlib import Path
 
-from .records import machine_info, write_json_atomic
+from .records import bench_record, out_file_error, write_json_atomic
 
 __all__ = ["measure", "run"]
 
@@ -71,10 +71,8 @@ def run(out: Path, flights: list[int], n_seeds: int, seconds: float, rounds: int
         print(f"{r['flights']:6d} flights ({r['flights_per_device']} per device): "
               f"{r['ns_per_flight_tick_median']:6.1f} ns per flight-tick, "
               f"x{r['speed_over_first_median']:.3f} the speed of {flights[0]}")
-    record = {"benchmark": "chunk", "command": "python -m sims.bench_chunk",
-              "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-              "machine": machine_info(), "scenario": "paper_scenario(wind=True), float32",
-              "method": __doc__.split("\n\n")[1].replace("\n", " "), **rec}
+    record = bench_record("chunk", __doc__.split("\n\n")[1].replace("\n", " "),
+                          scenario="paper_scenario(wind=True), float32", **rec)
     return write_json_atomic(Path(out), record)
 
 
@@ -95,9 +93,8 @@ def main(argv=None) -> int:
     bad = [b for b in args.flights if b < args.seeds or b % args.seeds]
     if bad:
         ap.error(f"--flights {bad[0]}: must be a positive multiple of --seeds ({args.seeds})")
-    out_dir = args.out.resolve().parent
-    if not (out_dir.is_dir() and os.access(out_dir, os.W_OK)):
-        ap.error(f"--out {args.out}: its folder {out_dir} does not exist or is not writable")
+    if (why := out_file_error(args.out)) is not None:
+        ap.error(f"--out {args.out}: {why}")
     os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
     print(f"wrote {run(args.out, args.flights, args.seeds, args.seconds, args.rounds)}")
     return 0

@@ -21,10 +21,9 @@ from __future__ import annotations
 import argparse
 import os
 import re
-import time
 from pathlib import Path
 
-from .records import machine_info, write_json_atomic
+from .records import bench_record, out_file_error, write_json_atomic
 
 __all__ = ["census", "run"]
 
@@ -131,10 +130,8 @@ def run(out: Path, batch: int = 2048) -> Path:
     rec["own_seeds"] = {"flights": own["flights"], "parameter_sets": 1,
                         "ops_per_flight_tick": own["ops_per_flight_tick"],
                         "kernels_per_tick": own["kernels_per_tick"]}
-    record = {"benchmark": "hlo", "command": "python -m sims.bench_hlo",
-              "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-              "machine": machine_info(), "scenario": "paper_scenario(wind=True), float32",
-              "method": __doc__.split("\n\n")[1].replace("\n", " "), **rec}
+    record = bench_record("hlo", __doc__.split("\n\n")[1].replace("\n", " "),
+                          scenario="paper_scenario(wind=True), float32", **rec)
     return write_json_atomic(Path(out), record)
 
 
@@ -145,6 +142,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.batch < 1:
         ap.error(f"--batch {args.batch}: must be at least 1 flight")
+    if (why := out_file_error(args.out)) is not None:
+        ap.error(f"--out {args.out}: {why}")
     os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=1")
     print(f"wrote {run(args.out, args.batch)}")
     return 0

@@ -20,7 +20,7 @@ import numpy as np
 
 from fpid_jax.rng import normal_batch_last
 
-from .records import machine_info, write_json_atomic
+from .records import bench_record, write_json_atomic
 
 SHAPE = (100, 3)
 
@@ -61,13 +61,10 @@ def run(out: Path, batches=(256, 4096)) -> Path:
         print(f"B={r['flights']}: {r['ns_per_normal']['vmap_jax_random_normal']:.2f} -> "
               f"{r['ns_per_normal']['normal_batch_last']:.2f} ns/normal "
               f"(x{r['speedup']:.2f}), bit identical: {r['bit_identical']}")
-    record = {"benchmark": "rng", "command": "python -m sims.bench_rng",
-              "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-              "machine": machine_info(),
-              "method": f"one jitted call draws a {SHAPE} block of float32 standard normals for "
-                        "each of B flights (own key each, flights on the trailing axis); "
-                        "the two cases interleaved, 15 rounds, median wall time; one device",
-              "rows": rows}
+    record = bench_record(
+        "rng", f"one jitted call draws a {SHAPE} block of float32 standard normals for each "
+        "of B flights (own key each, flights on the trailing axis); the two cases "
+        "interleaved, 15 rounds, median wall time; one device", rows=rows)
     return write_json_atomic(Path(out), record)
 
 

@@ -116,6 +116,16 @@ def _timed(call) -> float:
     return time.perf_counter() - t0
 
 
+def _interleaved(calls: dict, reps: int) -> dict[str, list[float]]:
+    """Wall times of ``reps`` rounds of each call in turn (a drift of the machine's load is
+    shared by all)."""
+    times = {k: [] for k in calls}
+    for _ in range(reps):
+        for k, call in calls.items():
+            times[k].append(_timed(call))
+    return times
+
+
 def _repeat(call, min_reps: int, min_total: float) -> list[float]:
     times = []
     while len(times) < min_reps or (sum(times) < min_total and len(times) < MAX_REPS):
@@ -209,10 +219,8 @@ def measure_layouts(batch: int, seconds: float | None = None, reps: int = LAYOUT
     progs = {"batch_last": fpid_jax.simulate.lower(sc, gains, seeds).compile(),
              "vmapped": jax.jit(vmapped_layout).lower(sc, gains, seeds).compile()}
     out = {k: jax.block_until_ready(f(sc, gains, seeds)) for k, f in progs.items()}
-    times = {k: [] for k in progs}
-    for _ in range(reps):
-        for k, f in progs.items():
-            times[k].append(_timed(lambda f=f: jax.block_until_ready(f(sc, gains, seeds))))
+    times = _interleaved({k: lambda f=f: jax.block_until_ready(f(sc, gains, seeds))
+                          for k, f in progs.items()}, reps)
     med = {k: float(np.median(v)) for k, v in times.items()}
     a = np.asarray(out["batch_last"].rmse, np.float64).ravel()
     b = np.asarray(out["vmapped"].rmse, np.float64).ravel()
@@ -237,12 +245,11 @@ def measure_seeds(batch: int, seconds: float | None = None, reps: int = LAYOUT_R
                "sets_x_10_seeds": (bench_gains(batch // 10), jnp.arange(10)),
                "1_set_x_seeds": (bench_gains(1), jnp.arange(batch))}
     progs = {k: fpid_jax.simulate.lower(sc, g, s).compile() for k, (g, s) in layouts.items()}
-    for k, f in progs.items():
-        jax.block_until_ready(f(sc, *layouts[k]))
-    times = {k: [] for k in progs}
-    for _ in range(reps):
-        for k, f in progs.items():
-            times[k].append(_timed(lambda f=f, k=k: jax.block_until_ready(f(sc, *layouts[k]))))
+    calls = {k: lambda f=f, k=k: jax.block_until_ready(f(sc, *layouts[k]))
+             for k, f in progs.items()}
+    for call in calls.values():
+        call()
+    times = _interleaved(calls, reps)
     flights = {k: int(np.prod(jnp.shape(g.alpha_p))) * int(s.shape[0])
                for k, (g, s) in layouts.items()}
     med = {k: float(np.median(v)) for k, v in times.items()}

@@ -6,6 +6,7 @@ import json
 import os
 import platform
 import sys
+import time
 from pathlib import Path
 
 
@@ -47,3 +48,20 @@ def machine_info() -> dict:
             "python": sys.version.split()[0], "jax": jax.__version__, "numpy": np.__version__,
             "devices": [str(d) for d in jax.devices()],
             "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")}
+
+
+def bench_record(name: str, method: str, **fields) -> dict:
+    """The head of a results/bench record of ``python -m sims.bench_<name>`` (what, when, on
+    which machine, how), then ``fields``."""
+    return {"benchmark": name, "command": f"python -m sims.bench_{name}",
+            "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "machine": machine_info(), "method": method, **fields}
+
+
+def out_file_error(path: Path) -> str | None:
+    """Why a record cannot be written to ``path`` (its folder is missing or not writable),
+    or None; for a benchmark to check before it measures."""
+    folder = Path(path).resolve().parent
+    if folder.is_dir() and os.access(folder, os.W_OK):
+        return None
+    return f"its folder {folder} does not exist or is not writable"

@@ -1386,6 +1386,9 @@ def _become_worker(core: int) -> None:
         os._exit(137)
 
 
+_DISTRIBUTED_ENV = ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID")
+
+
 def _explicit_layout(args) -> str | None:
     """The option (or environment variable) that already says how to split the work."""
     for name, v in (("--devices", args.devices), ("--num-processes", args.num_processes),
@@ -1394,7 +1397,7 @@ def _explicit_layout(args) -> str | None:
             return name
     if args.distributed:
         return "--distributed"
-    for key in ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID"):
+    for key in _DISTRIBUTED_ENV:
         if key in os.environ:
             return key
     if "--xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
@@ -1435,6 +1438,7 @@ def _run_workers(argv: list[str], args, prog: str, n: int) -> int:
     import subprocess
 
     import fpid_jax
+    from fpid_jax.parallel import with_device_count
 
     cores = _cores()
     if not 1 <= n <= len(cores):
@@ -1453,11 +1457,8 @@ def _run_workers(argv: list[str], args, prog: str, n: int) -> int:
     except ValueError as err:
         raise ValueError(f"{err} (each of the {n} workers gets memory_gib / {n}; use fewer "
                          "--workers or a larger --memory-gib)") from None
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID")}
-    flag = "--xla_force_host_platform_device_count"
-    env["XLA_FLAGS"] = " ".join([f for f in env.get("XLA_FLAGS", "").split()
-                                 if not f.startswith(flag)] + [f"{flag}=1"])
+    env = {k: v for k, v in os.environ.items() if k not in _DISTRIBUTED_ENV}
+    env["XLA_FLAGS"] = with_device_count(env.get("XLA_FLAGS", ""), 1)
     procs = []
     for p in range(n):
         cmd = [sys.executable, "-m", "sims.sweep", *argv, "--workers", "1", "--no-progress",
@@ -1507,12 +1508,16 @@ def _run_workers(argv: list[str], args, prog: str, n: int) -> int:
     m = _read_manifest(args.out)
     if m["status"] != "complete":
         _finish(args.out, cfg, _Progress(m["n_flights"], 0, "sweep ", False), 1, 0, False)
-    m = _update_manifest(args.out, lambda man: man.update(
-        launcher={"workers": n, "peak_rss_mib": _peak_rss_mib()}))
-    if m["status"] == "complete":
-        print(f"wrote {args.out / 'flights.parquet'} ({m['n_flights']:,} flights) and "
-              f"{args.out / 'configs.parquet'} ({m['n_configs']:,} configurations)")
+    _report(args.out, _update_manifest(args.out, lambda man: man.update(
+        launcher={"workers": n, "peak_rss_mib": _peak_rss_mib()})))
     return 0
+
+
+def _report(out: Path, m: dict) -> None:
+    """The closing line of a complete sweep."""
+    if m["status"] == "complete":
+        print(f"wrote {out / 'flights.parquet'} ({m['n_flights']:,} flights) and "
+              f"{out / 'configs.parquet'} ({m['n_configs']:,} configurations)")
 
 
 def main(argv=None, prog: str = "python -m sims.sweep") -> int:
@@ -1546,15 +1551,13 @@ def main(argv=None, prog: str = "python -m sims.sweep") -> int:
         print(f"{prog}: error: {err}", file=sys.stderr)
         return 2
     try:
-        from fpid_jax.parallel import use_all_cpu_cores
+        from fpid_jax.parallel import use_all_cpu_cores, with_device_count
 
         if args.devices is not None:
             if args.devices < 1:
                 raise ValueError(f"--devices={args.devices} must be >= 1")
-            flag = "--xla_force_host_platform_device_count"
-            kept = [f for f in os.environ.get("XLA_FLAGS", "").split()
-                    if not f.startswith(flag)]
-            os.environ["XLA_FLAGS"] = " ".join(kept + [f"{flag}={args.devices}"])
+            os.environ["XLA_FLAGS"] = with_device_count(os.environ.get("XLA_FLAGS", ""),
+                                                        args.devices)
         else:
             use_all_cpu_cores()
         cfg = load_config(config_from_args(args))  # before anything runs
@@ -1565,10 +1568,8 @@ def main(argv=None, prog: str = "python -m sims.sweep") -> int:
     except (ValueError, FileNotFoundError, RuntimeError) as err:
         print(f"{prog}: error: {err}", file=sys.stderr)
         return 2
-    m = _read_manifest(out)
-    if m["status"] == "complete" and args.worker_core is None:  # a worker's launcher says it
-        print(f"wrote {out / 'flights.parquet'} ({m['n_flights']:,} flights) and "
-              f"{out / 'configs.parquet'} ({m['n_configs']:,} configurations)")
+    if args.worker_core is None:  # a worker's launcher reports for it
+        _report(out, _read_manifest(out))
     return 0
 
 

@@ -386,19 +386,27 @@ def test_complete_folder_is_not_flown_again(ref):
 
 # --- subprocesses: kill, sharding, distributed ----------------------------------------------
 
-def test_resume_after_sigkill_is_identical(ref, config_file, tmp_path, env):
-    out = tmp_path / "killed"
-    cmd = _cli(config_file, out, "--chunk-flights", CHUNK, "--devices", 1)
+def _kill_after_first_chunk(cmd, out: Path, env, wait_s: float, before_kill=None) -> None:
+    """Start ``cmd`` (pausing after each chunk), SIGKILL it once its first chunk is written
+    (``before_kill()`` runs just before)."""
     proc = subprocess.Popen(cmd + ["--pause-after-chunk", "3"], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     first = out / "chunks" / "chunk_000000.parquet"
-    deadline = time.monotonic() + 90
+    deadline = time.monotonic() + wait_s
     while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
     assert first.exists(), proc.stderr.read().decode() if proc.poll() is not None else "slow"
+    if before_kill is not None:
+        before_kill()
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     proc.stderr.close()
+
+
+def test_resume_after_sigkill_is_identical(ref, config_file, tmp_path, env):
+    out = tmp_path / "killed"
+    cmd = _cli(config_file, out, "--chunk-flights", CHUNK, "--devices", 1)
+    _kill_after_first_chunk(cmd, out, env, 90)
     m = json.loads((out / "manifest.json").read_text())
     assert m["status"] == "running" and not (out / "flights.parquet").exists()
     assert sum(c["status"] == "done" for c in m["chunks"]) < 4
@@ -484,17 +492,11 @@ def test_local_workers_die_with_the_command_and_resume_identically(ref, config_f
     and the same command resumes to the result of the one-device run, bit for bit."""
     out = tmp_path / "workers"
     cmd = _cli(config_file, out, "--chunk-flights", CHUNK, "--workers", 2)
-    proc = subprocess.Popen(cmd + ["--pause-after-chunk", "3"], cwd=ROOT, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    first = out / "chunks" / "chunk_000000.parquet"
-    deadline = time.monotonic() + 120
-    while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.02)
-    assert first.exists(), proc.stderr.read().decode() if proc.poll() is not None else "slow"
-    assert len(_workers_of(out)) == 2
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    proc.stderr.close()
+
+    def two_workers():
+        assert len(_workers_of(out)) == 2
+
+    _kill_after_first_chunk(cmd, out, env, 120, two_workers)
     deadline = time.monotonic() + 10
     while _workers_of(out) and time.monotonic() < deadline:
         time.sleep(0.05)
