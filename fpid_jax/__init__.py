@@ -1,6 +1,12 @@
-"""fpid-jax: batched JAX simulator and optimiser for SI-IT2 fuzzy PID quadcopter control."""
+"""fpid-jax: batched JAX simulator of SI-IT2 fuzzy PID quadcopter control.
 
-from . import fuzzy
+Importing it changes nothing in the process; scripts that want every CPU core and the
+simulator's code generation flags call :func:`fpid_jax.parallel.use_all_cpu_cores` before
+JAX's first computation (the ``fpid`` command does).
+"""
+
+from . import fuzzy, parallel, params, trajectory
+from .calibration import apply_calibration, load_calibration
 from .autopilot import Autopilot, bebop2_autopilot
 from .controllers import (
     FPIDGains,
@@ -14,15 +20,10 @@ from .controllers import (
 )
 from .flight import Trajectory, fly, simulate
 from .metrics import STATUS_NAMES, Metrics
-from .parallel import use_codegen_flags
 from .scenario import Scenario, make_scenario, paper_scenario
 from .sensing import Sensing, default_sensing
 from .vehicle import Vehicle, bebop2
 from .wind import WindParams, no_wind, paper_wind
-
-# XLA's code generation flags, before JAX starts its backend (importing the modules above
-# does not start it; see fpid_jax.parallel).
-use_codegen_flags()
 
 __version__ = "0.1.0"
 
@@ -40,11 +41,13 @@ __all__ = [
     "Vehicle",
     "WindParams",
     "__version__",
+    "apply_calibration",
     "bebop2",
     "bebop2_autopilot",
     "default_sensing",
     "fly",
     "fuzzy",
+    "load_calibration",
     "make_scenario",
     "mix_controllers",
     "no_wind",
@@ -53,5 +56,8 @@ __all__ = [
     "paper_scenario",
     "paper_t1",
     "paper_wind",
+    "parallel",
+    "params",
     "simulate",
+    "trajectory",
 ]

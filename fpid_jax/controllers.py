@@ -24,8 +24,9 @@ import jax.numpy as jnp
 
 from .fuzzy.mapping import clip_unit, phi
 
-__all__ = ["KIND_PID", "KIND_SIT2", "KIND_T1", "KINDS", "FPIDGains", "MixedGains", "PIDGains",
-           "T1Gains", "controller_init", "controller_step", "mix_controllers", "paper_fpid",
+__all__ = ["KIND_PID", "KIND_SIT2", "KIND_T1", "KINDS", "PAPER_ALPHAS", "PAPER_CELLS",
+           "FPIDGains", "MixedGains", "PIDGains", "T1Gains", "controller_init",
+           "controller_step", "mix_controllers", "paper_cell", "paper_cells", "paper_fpid",
            "paper_pid", "paper_t1"]
 
 KIND_SIT2, KIND_T1, KIND_PID = 0, 1, 2
@@ -35,6 +36,10 @@ PAPER_K_P, PAPER_K_I, PAPER_K_D = 2.0, 0.1, 0.6  # Section IV.B
 PAPER_K_E = 0.5  # 1 / (maximum position error of 2 m), Section IV.B
 PAPER_K_DE = 0.5  # velocity-error scaling of the deployed code (reference notes)
 PAPER_ALPHA_I = 0.5  # Section IV.C
+PAPER_ALPHAS = (0.25, 0.5, 0.75)  # alpha_p and alpha_d of PS-1..PS-9, Section IV.C
+# The eleven configurations of Tables I-IV: PS-n has alpha_p = PAPER_ALPHAS[(n - 1) // 3] and
+# alpha_d = PAPER_ALPHAS[(n - 1) % 3] (Fig. 6's panels, row-major).
+PAPER_CELLS = tuple(f"PS-{i + 1}" for i in range(9)) + ("PID", "T1-FPID")
 
 
 class FPIDGains(NamedTuple):
@@ -129,6 +134,24 @@ def paper_t1() -> T1Gains:
 def paper_pid() -> PIDGains:
     """The PID with the paper's gains (the paper tuned them 'properly' but gives none)."""
     return PIDGains(PAPER_K_P, PAPER_K_I, PAPER_K_D)
+
+
+def paper_cell(label: str):
+    """The controller of one of ``PAPER_CELLS`` with the paper's gains."""
+    if label == "PID":
+        return paper_pid()
+    if label == "T1-FPID":
+        return paper_t1()
+    if label not in PAPER_CELLS:
+        raise ValueError(f"{label!r} is not one of the paper's configurations "
+                         f"{', '.join(PAPER_CELLS)}")
+    n = int(label[3:]) - 1
+    return paper_fpid(PAPER_ALPHAS[n // 3], PAPER_ALPHAS[n % 3])
+
+
+def paper_cells() -> MixedGains:
+    """The eleven controllers of Tables I-IV as one (11,) batch, in ``PAPER_CELLS`` order."""
+    return mix_controllers([paper_cell(label) for label in PAPER_CELLS])
 
 
 def controller_init(gains, dtype=jnp.float32):

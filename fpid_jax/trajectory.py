@@ -37,7 +37,10 @@ __all__ = [
     "Reference",
     "circle",
     "figure_eight",
+    "NAMED",
+    "first_seconds",
     "hover",
+    "named",
     "paper",
     "start_state",
     "straight_line",
@@ -466,3 +469,28 @@ def start_state(ref: Reference) -> tuple[Array, Array]:
         in ``ref``'s dtype.
     """
     return ref.p[0], ref.v[0]
+
+
+#: The named trajectories of the command line and the sweep config (see :func:`named`).
+NAMED = ("paper", "hover", "line", "circle", "figure8")
+
+
+def named(name: str, dt: float = 0.01, *, dtype=jnp.float32) -> Reference:
+    """One of ``NAMED``: the paper's eight waypoints (80 s); a 20 s hover at 1 m; a line from
+    (-1, -1, 1) to (1, 1, 1.2) m at 0.5 m/s with 2 s holds; two laps of a 1 m circle in 10 s
+    each; two 12 s figure eights of half-width 1 m, at 1 m altitude.
+
+    Raises:
+        ValueError: if ``name`` is not one of ``NAMED``.
+    """
+    if name == "paper":
+        return paper(dt, dtype=dtype)
+    if name == "hover":
+        return hover([0.0, 0.0, 1.0], 20.0, dt, dtype=dtype)
+    if name == "line":
+        return straight_line([-1.0, -1.0, 1.0], [1.0, 1.0, 1.2], 0.5, dt=dt, dtype=dtype)
+    if name == "circle":
+        return circle([0.0, 0.0, 1.0], 1.0, 10.0, laps=2.0, dt=dt, dtype=dtype)
+    if name == "figure8":
+        return figure_eight([0.0, 0.0, 1.0], 1.0, 12.0, laps=2.0, dt=dt, dtype=dtype)
+    raise ValueError(f"trajectory={name!r} is not one of {', '.join(NAMED)}")

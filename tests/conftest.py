@@ -24,3 +24,11 @@ def x64():
     """Run a test with float64 enabled."""
     with jax.enable_x64(True):
         yield
+
+
+def pytest_configure(config):
+    """Compile with the flags the ``fpid`` command uses (fpid_jax.parallel), before JAX
+    starts in this test process."""
+    from fpid_jax.parallel import use_codegen_flags
+
+    use_codegen_flags()

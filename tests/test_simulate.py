@@ -176,7 +176,7 @@ def _options(flags):
 
 
 def test_codegen_flags_change_no_result():
-    """fpid_jax.parallel.CODEGEN_FLAGS (set at import) change how XLA compiles the flight loop,
+    """fpid_jax.parallel.CODEGEN_FLAGS change how XLA compiles the flight loop,
     not a bit of what it computes: the metrics and the recorded trajectories compiled with
     them equal those compiled with XLA's defaults."""
     from fpid_jax import flight
@@ -199,34 +199,28 @@ def test_codegen_flags_change_no_result():
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
-@pytest.mark.parametrize("env, expected", [
-    ({}, "fpid"),
-    ({"XLA_FLAGS": "--xla_cpu_prefer_vector_width=256"}, "user"),
-    ({"FPID_JAX_XLA_DEFAULTS": "1"}, "none"),
-], ids=["default", "user-flag-kept", "opt-out"])
-def test_import_sets_codegen_flags(env, expected):
-    """Importing fpid_jax adds the flags to XLA_FLAGS before JAX starts; a flag the user set
-    is kept as set, and FPID_JAX_XLA_DEFAULTS=1 leaves XLA_FLAGS alone."""
+def test_import_changes_nothing_and_one_call_sets_up_the_cpu():
+    """Importing fpid_jax leaves XLA_FLAGS alone; use_all_cpu_cores() adds one device per
+    core and the code generation flags, keeping a flag the user set (one process)."""
     import os
     import subprocess
     import sys
 
     from fpid_jax.parallel import CODEGEN_FLAGS
 
-    clean = {k: v for k, v in os.environ.items()
-             if k not in ("XLA_FLAGS", "FPID_JAX_XLA_DEFAULTS")}
-    out = subprocess.run(
-        [sys.executable, "-c", "import os, fpid_jax, jax.numpy as jnp; jnp.ones(1); "
-         "print(os.environ.get('XLA_FLAGS', ''))"],
-        env={**clean, **env}, capture_output=True, text=True, check=True).stdout.split()
-    if expected == "none":
-        assert out == []
-    elif expected == "user":
-        assert "--xla_cpu_prefer_vector_width=256" in out
-        assert "--xla_cpu_prefer_vector_width=512" not in out
-        assert CODEGEN_FLAGS[0] in out
-    else:
-        assert sorted(out) == sorted(CODEGEN_FLAGS)
+    clean = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    code = ("import os; before = os.environ.get('XLA_FLAGS', ''); import fpid_jax; "
+            "assert os.environ.get('XLA_FLAGS', '') == before, 'import changed XLA_FLAGS'; "
+            "n = fpid_jax.parallel.use_all_cpu_cores(3); print(n); "
+            "print(os.environ['XLA_FLAGS'])")
+    user = "--xla_cpu_prefer_vector_width=256"
+    out = subprocess.run([sys.executable, "-c", code], env={**clean, "XLA_FLAGS": user},
+                         capture_output=True, text=True, check=True).stdout.splitlines()
+    assert out[0] == "3"
+    flags = out[1].split()
+    assert user in flags and "--xla_cpu_prefer_vector_width=512" not in flags
+    assert CODEGEN_FLAGS[0] in flags
+    assert "--xla_force_host_platform_device_count=3" in flags
 
 
 # --- 11. seeds --------------------------------------------------------------------------------
