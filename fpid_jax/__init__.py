@@ -6,8 +6,8 @@ JAX's first computation (the ``fpid`` command does).
 """
 
 from . import fuzzy, parallel, params, trajectory
-from .calibration import apply_calibration, load_calibration
 from .autopilot import Autopilot, bebop2_autopilot
+from .calibration import apply_calibration, load_calibration
 from .controllers import (
     FPIDGains,
     MixedGains,

@@ -27,8 +27,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .controllers import PAPER_ALPHA_I, PAPER_K_D, PAPER_K_DE, PAPER_K_E, PAPER_K_I, PAPER_K_P
 from .autopilot import ATT_OMEGA, TILT_MAX_DEG
+from .controllers import PAPER_ALPHA_I, PAPER_K_D, PAPER_K_DE, PAPER_K_E, PAPER_K_I, PAPER_K_P
 from .sensing import POS_NOISE_STD_M, VEL_CUTOFF_HZ
 from .vehicle import BEBOP2_MASS_KG
 
