@@ -5,7 +5,7 @@ constant over the step (zero-order-held commands, wind) are closed over by the c
 
 With ``scratch`` (any pytree of arrays): ``step(f, y, dt, scratch) -> (y(t + dt), scratch)``
 where ``f(y, scratch) -> (dy/dt, scratch)``. The scratch is working memory the derivative may
-overwrite (``fpid_jax.flight`` stores each stage's sines and cosines there): it is carried
+overwrite (``fpid_jax.plant`` stores each stage's sines and cosines there): it is carried
 through the stages, so XLA updates it in place instead of allocating it per stage.
 """
 

@@ -20,8 +20,9 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["SENSOR_RATE_HZ", "SampleSchedule", "SensorState", "Sensing", "default_sensing",
-           "hermite", "sample_schedule", "sensor_update"]
+__all__ = ["SENSOR_RATE_HZ", "History", "SampleSchedule", "SensorState", "Sensing",
+           "default_sensing", "hermite", "history_init", "history_length", "history_push",
+           "sample_position", "sample_schedule", "sensor_update"]
 
 SENSOR_RATE_HZ = 120.0  # OptiTrack Prime 13 rate used in the paper (Section IV.B)
 POS_NOISE_STD_M = 3e-4  # m; OptiTrack's stated sub-millimetre precision (assumption)
@@ -92,6 +93,47 @@ def hermite(p0, v0, p1, v1, s, h):
     s2, s3 = s * s, s * s * s
     return ((2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * h * v0
             + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * h * v1)
+
+
+class History(NamedTuple):
+    """The true states of the last H controller ticks, oldest first: what the motion capture
+    interpolates its samples from.
+
+    Attributes:
+      pos: (H, 3) m, true positions at ticks k - H + 1 .. k.
+      vel: (H, 3) m/s, true velocities at the same ticks.
+    """
+
+    pos: jnp.ndarray
+    vel: jnp.ndarray
+
+
+def history_init(pos, vel, length: int) -> History:
+    """A history of ``length`` ticks all at ``(pos, vel)`` (the flight's start)."""
+    return History(jnp.broadcast_to(pos, (length,) + jnp.shape(pos)),
+                   jnp.broadcast_to(vel, (length,) + jnp.shape(vel)))
+
+
+def history_push(h: History, pos, vel) -> History:
+    """The history one tick later: the oldest state dropped, ``(pos, vel)`` appended."""
+    return History(jnp.concatenate([h.pos[1:], pos[None]]),
+                   jnp.concatenate([h.vel[1:], vel[None]]))
+
+
+def sample_position(h: History, back, frac, dt, static: bool):
+    """True position at the sample instant: the Hermite interpolation on the tick interval
+    ``back`` intervals before the newest, at fraction ``frac`` of it.
+
+    ``static``: every sample of the flight lies in the newest interval (no latency), so the
+    two states are static slices; a per-tick index into the history would be a gather in
+    the flight loop.
+    """
+    if static:
+        a, b = -2, -1
+    else:
+        n = h.pos.shape[0]
+        a, b = n - 2 - back, n - 1 - back
+    return hermite(h.pos[a], h.vel[a], h.pos[b], h.vel[b], frac, dt)
 
 
 class SensorState(NamedTuple):

@@ -1,7 +1,7 @@
 """Objectives over wind seeds: [RMSE, TV] statistics, failures, and scalarisations.
 
 A parameter set is flown with every seed of a batch (common random numbers: a seed fixes the
-wind and the sensor noise whatever the controller, see :mod:`fpid_jax.flight`). Its two
+wind and the sensor noise whatever the controller, see :mod:`fpid_jax.streams`). Its two
 objectives, both minimised, are a statistic over the seeds of the RMSE (eq. 10, metres) and of
 the total variation of the command (eq. 11, dimensionless):
 

@@ -30,12 +30,8 @@ from fpid_jax.autopilot import (
     unmix,
 )
 from fpid_jax.dynamics import RigidBodyState, hover_state, rigid_body_derivative
+from fpid_jax.plant import FlightState, plant_derivative
 from fpid_jax.vehicle import GRAVITY, bebop2
-
-try:  # the flight module was renamed from fpid_jax.simulate (shadowed by the function)
-    from fpid_jax.flight import FlightState, plant_derivative
-except ImportError:  # pragma: no cover
-    from fpid_jax.simulate import FlightState, plant_derivative
 
 F64 = jnp.float64
 
@@ -372,7 +368,7 @@ def test_integrator_convergence_order(x64, method, order, h0):
 
 @pytest.mark.parametrize("method", ["rk4", "midpoint", "euler"])
 def test_integrator_scratch_is_carried_and_changes_nothing(x64, method):
-    # The flight loop passes a scratch buffer through the stages (fpid_jax.flight stores the
+    # The flight loop passes a scratch buffer through the stages (fpid_jax.plant stores the
     # sines and cosines there): the step is the same, and the scratch comes back as the
     # derivative left it, after one call per stage.
     step = getattr(integrators, method)

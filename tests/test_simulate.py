@@ -109,12 +109,42 @@ def test_batch_equals_loop():
     assert np.all(batched.status == STATUS_OK)
 
 
+def test_fast_rollout_equals_the_plain_oracle():
+    """fpid_jax.rollout's tricks (flights last, per-seed draws, look-ahead, per-axis gains,
+    the trig scratch) fly the flights of fpid_jax.oracle's plain loop (one flight at a time,
+    vmapped): to float64 rounding in float64, to float32 rounding in float32, trajectories
+    included, with wind, by seed and by flight."""
+    from fpid_jax import oracle
+
+    with jax.enable_x64(True):
+        sc = _line(F64, wind=True)
+        alphas = jnp.asarray([0.3, 0.6], F64)
+        seeds = jnp.arange(3)
+        fast = _np(fj.simulate(sc, _fpid(F64, alpha_p=alphas), seeds))
+        plain = _np(jax.jit(jax.vmap(lambda a: oracle.simulate_plain(
+            sc, _fpid(F64, alpha_p=a), seeds)))(alphas))
+        for name in ("rmse", "tv", "rmse_axis", "max_error", "saturated_fraction"):
+            np.testing.assert_allclose(getattr(fast, name), getattr(plain, name), rtol=1e-11,
+                                       err_msg=name)
+        np.testing.assert_array_equal(fast.status, plain.status)
+        m, trj = fj.fly(sc, _fpid(F64), seeds[:2])  # by flight: one set, its own draws
+        mp, tp = jax.jit(jax.vmap(lambda s: oracle.fly_one(sc, _fpid(F64), s, record=True))
+                         )(seeds[:2])
+        for x, y in zip(jax.tree.leaves((m, trj)), jax.tree.leaves((mp, tp)), strict=True):
+            np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-9, atol=1e-12)
+    sc = _line(F32, wind=True)
+    fast = _np(fj.simulate(sc, _fpid(), jnp.arange(2)))
+    plain = _np(jax.jit(lambda: oracle.simulate_plain(sc, _fpid(), jnp.arange(2)))())
+    np.testing.assert_allclose(fast.rmse, plain.rmse, rtol=1e-5)
+    np.testing.assert_allclose(fast.tv, plain.tv, rtol=1e-5)
+
+
 def test_blocks_equal_one_block(monkeypatch):
     """A device with more than MAX_BLOCK_FLIGHTS flights flies them in blocks one after
-    another (fpid_jax.flight); the blocks (here of 2 flights, the last one padded) give the
+    another (fpid_jax.batch); the blocks (here of 2 flights, the last one padded) give the
     flights of one block, by parameter set (5 sets x 2 seeds) and by flight (1 set x 5 seeds),
     trajectories included."""
-    from fpid_jax import flight
+    from fpid_jax import batch
 
     sc = _line(F32, wind=True)
     cases = [(_fpid(alpha_p=jnp.linspace(0.2, 0.8, 5, dtype=F32)), jnp.arange(2)),
@@ -122,11 +152,11 @@ def test_blocks_equal_one_block(monkeypatch):
 
     def fly_all():
         return [jax.tree.map(np.asarray, jax.jit(
-            lambda sc, g, s: flight._flights(sc, g, s, record=True))(sc, g, s))
+            lambda sc, g, s: batch.flights(sc, g, s, record=True))(sc, g, s))
             for g, s in cases]
 
     one = fly_all()
-    monkeypatch.setattr(flight, "MAX_BLOCK_FLIGHTS", 2)
+    monkeypatch.setattr(batch, "MAX_BLOCK_FLIGHTS", 2)
     blocks = fly_all()
     # float32 rounding differs in the last bits between programs of different batch shapes
     # (see test_batch_equals_loop); trajectories to 1e-4 (m, rad, command fractions).
@@ -139,7 +169,7 @@ def test_blocks_equal_one_block(monkeypatch):
 
 def test_batched_wind_and_trajectories_equal_loop():
     """Parameter sets that share their seeds draw the noise (and an unbatched wind) once per
-    seed (fpid_jax.flight): with the wind batched too (a mean wind per set, so the wind is
+    seed (fpid_jax.rollout): with the wind batched too (a mean wind per set, so the wind is
     generated per flight from the shared normals), and through ``fly``, the batch equals the
     loop over its sets."""
     sc = _line(F32, wind=True)
@@ -179,7 +209,7 @@ def test_codegen_flags_change_no_result():
     """fpid_jax.parallel.CODEGEN_FLAGS change how XLA compiles the flight loop,
     not a bit of what it computes: the metrics and the recorded trajectories compiled with
     them equal those compiled with XLA's defaults."""
-    from fpid_jax import flight
+    from fpid_jax import batch
     from fpid_jax.parallel import CODEGEN_FLAGS
 
     fpid = _options(CODEGEN_FLAGS)
@@ -191,7 +221,7 @@ def test_codegen_flags_change_no_result():
     seeds = jnp.asarray([3, 4])
 
     def run(sc, g, s):
-        return flight._flights(sc, g, s, record=True)
+        return batch.flights(sc, g, s, record=True)
 
     a = jax.jit(run, compiler_options=defaults)(sc, gains, seeds)
     b = jax.jit(run, compiler_options=fpid)(sc, gains, seeds)

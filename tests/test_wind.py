@@ -291,7 +291,7 @@ def test_wind_series_interpolated_statistics():
 
 
 def test_wind_series_batch_last_equals_one_flight_at_a_time():
-    """Flights on the trailing axis of every leaf (how fpid_jax.flight calls it) give each
+    """Flights on the trailing axis of every leaf (how fpid_jax.rollout calls it) give each
     flight's own series: same formulas, elementwise over the flights."""
     b = 6
     p = W.paper_wind()

@@ -1,0 +1,206 @@
+"""Many flights at once: the ticks of ``fpid_jax.tick`` as one ``lax.scan``, the flights on
+the trailing axis of every array, their wind and noise drawn a chunk at a time.
+
+The speed tricks of the flight loop live here, each measured by a command of ``sims.bench``
+(docs/performance.md tells the story); ``fpid_jax.oracle`` flies the same flights without
+them, as the test oracle.
+
+- Flights last: every leaf carries the flights on its trailing axis (a scalar parameter is
+  (B,), a 3-vector (3, B)) and the per-flight formulas index components on the leading axis,
+  so XLA's loops run elementwise over contiguous flights (``fpid bench sim``, its layout
+  entry, against the oracle vmapped).
+- Chunks: the wind and the sensor noise of ``chunk`` ticks are generated at once
+  (``fpid_jax.streams``); the normals of all flights at once by ``fpid_jax.rng``.
+- Common random numbers save work: with ``configs`` parameter sets per seed, the noise (and
+  the wind when it is not batched) is drawn once per seed, a chunk ahead in the scan carry
+  (XLA would otherwise fuse the draws into their copy and redo them per flight), and each
+  tick copies its (3, S) rows to the flights (a copy XLA fuses into the loops that read it).
+- Look-ahead: the tick's reference and sampling values reach the tick in the carry, read one
+  tick ahead; indexed per tick from the scanned inputs, XLA fused each lookup into the (B,)
+  loops, and LLVM does not vectorise a loop that loads the tick index on every element.
+- Per-axis gains: the controller reads its gains as (3, B) arrays carried in the scan, which
+  makes its fusions I/O-bound in XLA's cost model (never split over the thread pool, see
+  ``fpid_jax.plant``) and stops XLA recomputing the controller in every fusion reading it.
+- Checkpoints: reverse mode keeps the carry at chunk boundaries only and recomputes one
+  chunk at a time (``Scenario.checkpoint_chunks``; ``python -m sims.bench.gradient``).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .controllers import controller_init
+from .metrics import STATUS_OK, finalise, metrics_init
+from .plant import N_TRIG, plant_init
+from .rng import normal_batch_last
+from .sensing import SensorState, history_init, history_length, sample_schedule
+from .streams import N_SENSOR_NOISE, chunk_keys, chunking, flight_keys
+from .tick import LoopState, TickInput, flight_status, tick
+from .wind import N_WIND_NOISE, WindState, wind_init, wind_series
+
+__all__ = ["fly_batch", "loop_setup"]
+
+
+class _Carry(NamedTuple):
+    """The scan carry of B flights (every leaf ends with the flight axis B)."""
+
+    loop: LoopState
+    wind: WindState
+    gains: object  # the controller's parameters per axis, (3, B) each (unchanged)
+    trig: jnp.ndarray  # (N_TRIG + 1, B) the RK4 stages' scratch (fpid_jax.plant)
+
+
+def _trail(tree, size: int):
+    """Unbatched leaves broadcast to a trailing batch axis of ``size``."""
+    return jax.tree.map(lambda x: jnp.broadcast_to(x[..., None], x.shape + (size,)), tree)
+
+
+def loop_setup(sc):
+    """What every flight of ``sc`` shares: ``(sample schedule, history length, static_read,
+    chunk, every)`` (see :func:`fpid_jax.tick.tick` and ``fpid_jax.streams``)."""
+    n, dt = sc.n_steps, sc.dt
+    sched = sample_schedule(n, dt, sc.sensor_rate_hz, sc.latency_s)
+    # Without latency every sample lies in the newest tick interval (static reads).
+    h_len = max(history_length(dt, sc.sensor_rate_hz, sc.latency_s),
+                int(sched.back_ticks.max()) + 2)
+    static_read = int(sched.back_ticks.max()) == 0
+    chunk, every = chunking(n, sc.turbulence_every)
+    return sched, h_len, static_read, chunk, every
+
+
+def tick_inputs(sc, sched, chunk: int, dtype, trailing: bool):
+    """The scanned (n_chunks, chunk, ...) per-tick inputs: ``(chunk index, TickInput)``;
+    with ``trailing`` the reference rows end with a flight axis of 1."""
+    n = sc.n_steps
+    n_chunks = n // chunk
+
+    def split(a):
+        return jnp.reshape(jnp.asarray(a), (n_chunks, chunk) + jnp.shape(a)[1:])
+
+    ref_p, ref_v = split(sc.reference.p), split(sc.reference.v)
+    if trailing:
+        ref_p, ref_v = ref_p[..., None], ref_v[..., None]
+    inp = TickInput(split(jnp.arange(n, dtype=jnp.int32)), ref_p, ref_v,
+                    split(sched.back_ticks), split(sched.frac.astype(dtype)), split(sched.new),
+                    split(sched.gap.astype(dtype)))
+    return jnp.arange(n_chunks), inp
+
+
+def fly_batch(sc, gains, seeds, record: bool, configs: int | None = None,
+              wind_per_seed: bool = False):
+    """Fly B flights at once, batch-last.
+
+    Every leaf of the scenario's vehicle, autopilot, wind and sensing and of ``gains`` carries
+    the flights on its trailing axis; the reference is shared by all flights. Without
+    ``configs``, flight b has seed ``seeds[b]`` (B = len(seeds)). With it, the flights are the
+    S = len(seeds) seeds times ``configs`` parameter sets, seed-major (flight b has seed
+    ``seeds[b // configs]``), and the noise is drawn once per seed; so is the wind with
+    ``wind_per_seed`` (the wind leaves then end with the seed axis S, not B).
+
+    Returns ``Metrics`` (and a ``Trajectory`` if ``record``) with the flights on the trailing
+    axis.
+    """
+    dtype = sc.reference.p.dtype
+    n_seeds = seeds.shape[0]
+    by_seed = configs is not None
+    size = n_seeds * configs if by_seed else n_seeds
+    wind_per_seed = by_seed and wind_per_seed
+
+    def tile(a):
+        """Seed-axis arrays (..., S) to flight-axis arrays (..., B)."""
+        if not by_seed:
+            return a
+        a = jnp.broadcast_to(a[..., None], a.shape + (configs,))
+        return a.reshape(a.shape[:-2] + (size,))
+
+    dt = sc.dt
+    sched, h_len, static_read, chunk, every = loop_setup(sc)
+    wind_key, noise_key = jax.vmap(flight_keys)(seeds)
+    if by_seed and not wind_per_seed:
+        wind_key = wind_key[np.repeat(np.arange(n_seeds), configs)]
+    x0 = plant_init(_trail(sc.reference.p[0], size), _trail(sc.reference.v[0], size),
+                    sc.vehicle, dtype)
+    wind0 = jax.vmap(lambda w, k: wind_init(w, k, sc.duration, sc.max_gusts),
+                     in_axes=(-1, 0), out_axes=-1)(sc.wind, wind_key)
+
+    def t_start(i):  # s, time of chunk i's first tick
+        return (i * chunk).astype(dtype) * dt
+
+    def seed_draws(i, wind_state):
+        """Chunk i's per-seed draws: its sensor normals, and its wind normals or (with
+        wind_per_seed) its wind, the wind state advanced over the chunk then."""
+        sensor_key, turb_key = jax.vmap(chunk_keys, in_axes=(0, None))(noise_key, i)
+        noise = normal_batch_last(sensor_key, (chunk, N_SENSOR_NOISE)).astype(dtype)
+        wind_noise = normal_batch_last(turb_key, (chunk // every, N_WIND_NOISE)).astype(dtype)
+        if wind_per_seed:
+            wind_state, wind = wind_series(sc.wind, wind_state, wind_noise, t_start(i), dt, every)
+            return wind_state, (noise, wind)
+        return wind_state, (noise, wind_noise)
+
+    def flight_draws(i, wind_state, draws):
+        """Chunk i's sensor normals (per seed, as drawn) and wind (per seed with
+        ``wind_per_seed``, else per flight, generated here from the copied normals)."""
+        noise, second = draws
+        if wind_per_seed:
+            return wind_state, noise, second
+        wind_state, wind = wind_series(sc.wind, wind_state, tile(second), t_start(i), dt, every)
+        return wind_state, noise, wind
+
+    loop = LoopState(
+        plant=x0, history=history_init(x0.body.pos, x0.body.vel, h_len),
+        sensor=SensorState(x0.body.pos, x0.body.vel),
+        integral=_trail(controller_init(gains, dtype), size),
+        acc=_trail(metrics_init(dtype), size))
+    carry = _Carry(loop, wind0, jax.tree.map(lambda a: jnp.broadcast_to(a, (3, size)), gains),
+                   jnp.zeros((N_TRIG + 1, size), dtype))
+    if by_seed:  # chunk 0's draws; each chunk makes the next one's
+        wind0, draws0 = seed_draws(jnp.asarray(0), wind0)
+        carry = (carry._replace(wind=wind0), draws0)
+
+    def tick_body(carry, xs):
+        c, inp = carry
+        following, noise, w = xs
+        noise = tile(noise)
+        if wind_per_seed:
+            w = tile(w)
+        loop, trig, row = tick(sc, c.gains, c.loop, inp, noise, w, static_read, c.trig,
+                               record)
+        return (c._replace(loop=loop, trig=trig), following), row
+
+    def chunk_body(c, xs):
+        i, inp = xs
+        if by_seed:  # this chunk's draws were carried; make the next one's
+            c, draws = c
+            wind_state, nxt = seed_draws(i + 1, c.wind)
+        else:
+            wind_state, draws = seed_draws(i, c.wind)
+        wind_state, noise, wind = flight_draws(i, wind_state, draws)
+        c = c._replace(wind=wind_state)
+        first = jax.tree.map(lambda a: a[0], inp)
+        following = jax.tree.map(lambda a: jnp.concatenate([a[1:], a[-1:]]), inp)
+        (c, _), rows = jax.lax.scan(tick_body, (c, first), (following, noise, wind))
+        return ((c, nxt) if by_seed else c), rows
+
+    body = jax.checkpoint(chunk_body) if sc.checkpoint_chunks else chunk_body
+    carry, rows = jax.lax.scan(body, carry, tick_inputs(sc, sched, chunk, dtype, True))
+    if by_seed:
+        carry = carry[0]
+    return finish(sc, carry.loop, rows, record)
+
+
+def finish(sc, loop: LoopState, rows, record: bool):
+    """Metrics (and the trajectory) of flights after their last tick: the state after it is
+    checked too, so a flight that left the envelope during the last tick is not ok."""
+    acc = loop.acc
+    ref_last = sc.reference.p[-1].reshape((3,) + (1,) * (loop.plant.vz_int.ndim))
+    last = flight_status(loop.plant, ref_last, sc)
+    acc = acc._replace(status=jnp.where(acc.status == STATUS_OK, last, acc.status))
+    metrics = finalise(acc, sc.n_steps)
+    if record:
+        rows = jax.tree.map(lambda a: a.reshape((sc.n_steps,) + a.shape[2:]), rows)
+        return metrics, rows
+    return metrics
