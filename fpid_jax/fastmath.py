@@ -1,6 +1,6 @@
 """Fast, accurate sine and cosine for the simulator's inner loop.
 
-XLA's CPU sine and cosine dominated the cost of eq. (2); ``sims/bench_sim.py`` records the
+XLA's CPU sine and cosine dominated the cost of eq. (2); ``sims/bench/sim.py`` records the
 speed of this function against jnp.sin and jnp.cos. :func:`sincos` computes both with one
 Cody-Waite range reduction to ``|r| <= pi/2`` and two odd/even Taylor polynomials in ``r^2``
 whose length is chosen for the dtype (the first neglected term is below the dtype's

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["load_waypoints_csv"]
+__all__ = ["load_reference", "load_waypoints_csv"]
 
 _HEADER = ("x", "y", "z", "hold")
 
@@ -111,3 +111,11 @@ def load_waypoints_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]
         )
     table = np.asarray(rows, dtype=np.float64)
     return table[:, :3].copy(), table[:, 3].copy()
+
+
+def load_reference(path: str | os.PathLike, dt: float = 0.01):
+    """The step reference (:func:`fpid_jax.trajectory.waypoints`) of a waypoint CSV file."""
+    from .trajectory import waypoints
+
+    points, hold = load_waypoints_csv(path)
+    return waypoints(points, hold, dt)

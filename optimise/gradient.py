@@ -35,12 +35,13 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from .archive import Archive, hv_history
+from .indicators import non_dominated
 from .objectives import SCALARISATIONS, evaluate, scalarise, weights_on_simplex
-from .pareto import Archive, hv_history, non_dominated
 from .space import SearchSpace, sample
 
-__all__ = ["GradientConfig", "GradientResult", "GradientState", "ideal_nadir", "init",
-           "make_optimizer", "run", "scalarised_value_and_grad", "step"]
+__all__ = ["GradientConfig", "GradientResult", "GradientState", "descend", "drive",
+           "ideal_nadir", "init", "make_optimizer", "run", "scalarised_value_and_grad", "step"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -300,3 +301,47 @@ def run(scenario, space: SearchSpace, seeds, config: GradientConfig, z0=None, re
     archive = _append(archive, evaluated(state), config.steps)
     hv = None if ref is None else hv_history(archive, ref)
     return GradientResult(state, archive, hv)
+
+
+def descend(problem, z0, steps: int, seed: int, phase: str, learning_rate: float = 0.05,
+            base_objs=None) -> Archive:
+    """``steps`` masked Adam steps of ``W = len(z0)`` Chebyshev scalarisations on
+    ``problem``, every evaluation archived (info ``n_failed``, ``generation``).
+
+    The ideal and nadir are recomputed before every step from everything evaluated so far,
+    including ``base_objs`` (the objectives of an earlier phase, e.g. an NSGA-II archive);
+    without them the initial points are evaluated first (generation -1).
+    """
+    w = z0.shape[0]
+    seeds = problem.seeds
+    cfg = GradientConfig(n_weights=w, steps=steps, learning_rate=learning_rate, seed=seed)
+    state = init(problem.space, jax.random.key(seed), cfg, z0)
+    archive = Archive()
+    if base_objs is None:  # a cold start: a forward evaluation of the initial points first
+        objs, n_failed = problem.objective(phase, steps)(state.z)
+        archive = archive.append(np.asarray(state.z), np.asarray(objs),
+                                 {"n_failed": np.asarray(n_failed),
+                                  "generation": np.full(w, -1)})
+    base = np.zeros((0, 2)) if base_objs is None else np.asarray(base_objs)
+    for k in range(steps):
+        seen = base if archive.objectives is None else np.concatenate([base, archive.objectives])
+        ideal, nadir = ideal_nadir(seen)
+        state = state._replace(ideal=jnp.asarray(ideal, state.z.dtype),
+                               nadir=jnp.asarray(nadir, state.z.dtype))
+        state, info = step(state, problem.scenario, problem.space, seeds, cfg)
+        info = jax.block_until_ready(info)
+        archive = archive.append(np.asarray(info["z"]), np.asarray(info["objectives"]),
+                                 {"n_failed": np.asarray(info["n_failed"]),
+                                  "generation": np.full(w, k)})
+        problem.report(phase, k + 1, steps, w * problem.n_seeds)
+    return archive
+
+
+def drive(problem, budget: int, population: int, seed: int):
+    """The ``'gradient'`` driver: ``population // 4`` (at least 2) scalarisations from random
+    points, as many steps as ``budget`` pays for after the first evaluation."""
+    w = max(2, population // 4)
+    steps = budget // (w * problem.n_seeds) - 1  # the first batch is a forward evaluation
+    z0 = sample(problem.space, jax.random.key(seed), w)
+    archive = descend(problem, z0, steps, seed, "gradient step")
+    return [("gradient", archive)], {"steps": steps, "n_weights": w}

@@ -22,6 +22,7 @@ ones are masked before the statistic), so they stay finite wherever the objectiv
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from functools import partial
 
 import jax
@@ -34,7 +35,7 @@ from fpid_jax.metrics import STATUS_OK, Metrics
 from .space import SearchSpace, to_params
 
 __all__ = ["OBJECTIVE_NAMES", "SCALARISATIONS", "evaluate", "objectives_from_metrics",
-           "scalarise", "seed_statistic", "weights_on_simplex"]
+           "scalarise", "seed_statistic", "simulator_objective", "weights_on_simplex"]
 
 OBJECTIVE_NAMES = ("rmse", "tv")
 SCALARISATIONS = ("chebyshev", "weighted_sum")
@@ -135,6 +136,22 @@ def evaluate(scenario, space: SearchSpace, z, seeds, tail=None):
     """
     metrics = simulate(scenario, to_params(space, z), seeds)
     return objectives_from_metrics(metrics, tail)
+
+
+def simulator_objective(scenario, space: SearchSpace, seeds, tail=None) -> Callable:
+    """``z -> (objectives, n_failed)`` flying every point with every seed (one batched call).
+
+    Batches of any shape are flattened to ``(n, n_free)`` first, so drivers with different
+    batch shapes but the same number of points share one compiled simulation.
+    """
+    seeds = jnp.asarray(seeds)
+
+    def fn(z):
+        z = jnp.asarray(z)
+        objs, n_failed = evaluate(scenario, space, z.reshape(-1, z.shape[-1]), seeds, tail)
+        return objs.reshape(z.shape[:-1] + (2,)), n_failed.reshape(z.shape[:-1])
+
+    return fn
 
 
 def _float_dtype(x):

@@ -14,16 +14,10 @@ finite ``z`` (|z| <= 16 in float32, 36 in float64). The round trip ``to_params(f
 returns ``x`` to a few ulp of ``max(|x|, |low|)`` on a linear scale (relative 1e-6 in float32,
 1e-12 in float64), and to a few ulp times ``ln(high / low)`` relative on a log scale.
 
-Bounds and their sources:
-
-- ``k_p, k_i, k_d``: ``[0, 10]`` by default, the range the authors' ROS
-  ``dynamic_reconfigure`` configuration allows for the three gains (the paper's gains are
-  2, 0.1, 0.6, Section IV.B). Any ``0 <= low < high < inf`` is accepted (log scale: low > 0).
-- ``alpha_p, alpha_i, alpha_d``: the FOU parameters must lie in the open interval (0, 1)
-  (eqs. 8-9 are singular at 0 and 1). The default box is ``[0.01, 0.99]``: it keeps the slope
-  of ``phi`` at 0, ``k(0) = (1/alpha + 1 - alpha) / 2``, at most 50.5 and its gradients finite in
-  float32, and holds all of Remark 2's classes (aggressive up to 0.382, smooth from 0.618).
-  Any ``0 < low < high < 1`` is accepted.
+Bounds: by default each parameter's ``box`` in the registry :mod:`fpid_jax.params` (gains
+``[0, 10]``, the authors' ROS range; FOU parameters ``[0.01, 0.99]``, inside the open (0, 1) of
+eqs. 8-9; the registry gives each source). Any ``0 <= low < high < inf`` is accepted for a
+gain (log scale: low > 0) and any ``0 < low < high < 1`` for a FOU parameter.
 
 Frozen parameters are held at given values (which must lie in their bounds) and are not part
 of ``z``. ``k_e`` and ``k_de`` (input scalings) are fixed at the paper's 1/2 unless given.
@@ -42,15 +36,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from fpid_jax.controllers import PAPER_K_DE, PAPER_K_E, FPIDGains
+from fpid_jax.controllers import FPIDGains
+from fpid_jax.params import CONTROLLER, GAIN_NAMES, SEARCH_NAMES
 
 __all__ = ["ALPHA_BOUNDS", "GAIN_BOUNDS", "PARAM_NAMES", "SearchSpace", "from_params",
-           "n_free", "sample", "to_params"]
+           "n_free", "sample", "to_params", "unit_to_z"]
 
-PARAM_NAMES = ("k_p", "k_i", "k_d", "alpha_p", "alpha_i", "alpha_d")
-GAIN_BOUNDS = (0.0, 10.0)  # the authors' ROS dynamic_reconfigure range for k_p, k_i, k_d
-ALPHA_BOUNDS = (0.01, 0.99)  # inside the open (0, 1) of eqs. (8)-(9); see the module docstring
-_GAINS = PARAM_NAMES[:3]
+PARAM_NAMES = SEARCH_NAMES
+GAIN_BOUNDS = CONTROLLER["k_p"].box
+ALPHA_BOUNDS = CONTROLLER["alpha_p"].box
 
 
 def _fmt(x: float) -> str:
@@ -85,13 +79,13 @@ class SearchSpace:
     alpha_d: tuple[float, float] = ALPHA_BOUNDS
     frozen: Mapping[str, float] | tuple[tuple[str, float], ...] = ()
     log_scale: tuple[str, ...] = ()
-    k_e: float = PAPER_K_E
-    k_de: float = PAPER_K_DE
+    k_e: float = CONTROLLER["k_e"].default
+    k_de: float = CONTROLLER["k_de"].default
 
     def __post_init__(self):
         for name in PARAM_NAMES:
             lo, hi = _pair(name, getattr(self, name))
-            if name in _GAINS:
+            if name in GAIN_NAMES:
                 ok, allowed = 0.0 <= lo < hi < math.inf, "0 <= low < high < inf"
             else:
                 ok, allowed = 0.0 < lo < hi < 1.0, "0 < low < high < 1"
@@ -292,3 +286,12 @@ def sample(space: SearchSpace, key, n, dtype=jnp.float32):
     shape = (n,) if isinstance(n, int) else tuple(n)
     u = jax.random.uniform(key, shape + (space.n_free,), dtype)
     return _logit(u)
+
+
+def unit_to_z(u):
+    """The unit box to unconstrained coordinates: ``logit(u)``, ``u`` clipped to [eps, 1-eps]
+    (uniform ``u`` is uniform in each parameter's own scale)."""
+    u = jnp.asarray(u)
+    eps = jnp.finfo(u.dtype).eps
+    u = jnp.clip(u, eps, 1.0 - eps)
+    return jnp.log(u) - jnp.log1p(-u)

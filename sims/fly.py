@@ -10,42 +10,30 @@ import numpy as np
 
 import fpid_jax as fj
 from fpid_jax import trajectory as traj
-from fpid_jax.fuzzy import check_alpha
-from fpid_jax.waypoints_io import load_waypoints_csv
+from fpid_jax.params import CONTROLLER
+from fpid_jax.waypoints_io import load_reference
 
+from .files import write_json_atomic
 from .plots import path3d_figure, xyz_figure
-from .records import write_json_atomic
-
-TRAJECTORIES = ("paper", "hover", "line", "circle", "figure8")
 
 
 def build_reference(name: str, waypoints: Path | None = None) -> traj.Reference:
-    """The named reference trajectory, or the one in a waypoint CSV file."""
+    """The named reference trajectory (``fpid_jax.trajectory.named``), or the one of a
+    waypoint CSV file."""
     if waypoints is not None:
-        points, hold = load_waypoints_csv(waypoints)
-        return traj.waypoints(points, hold)
-    if name == "paper":
-        return traj.paper()
-    if name == "hover":
-        return traj.hover([0.0, 0.0, 1.0], 20.0)
-    if name == "line":
-        return traj.straight_line([-1.0, -1.0, 1.0], [1.0, 1.0, 1.2], 0.5)
-    if name == "circle":
-        return traj.circle([0.0, 0.0, 1.0], 1.0, 10.0, laps=2.0)
-    if name == "figure8":
-        return traj.figure_eight([0.0, 0.0, 1.0], 1.0, 12.0, laps=2.0)
-    raise ValueError(f"trajectory={name!r} is not one of {', '.join(TRAJECTORIES)}")
+        return load_reference(waypoints)
+    return traj.named(name)
 
 
 def build_controller(kind: str, k_p: float, k_i: float, k_d: float, alpha_p: float,
                      alpha_i: float, alpha_d: float):
-    """Controller parameters from command-line values (validated)."""
-    for name, v in (("k_p", k_p), ("k_i", k_i), ("k_d", k_d)):
-        if not (np.isfinite(v) and 0.0 <= v <= 10.0):
-            raise ValueError(f"{name}={v!r} is outside the allowed range [0, 10]")
+    """Controller parameters from command-line values, checked against their ranges
+    (``fpid_jax.params``)."""
+    gains = {"k_p": k_p, "k_i": k_i, "k_d": k_d}
+    alphas = {"alpha_p": alpha_p, "alpha_i": alpha_i, "alpha_d": alpha_d}
+    for name, v in (gains | (alphas if kind == "sit2" else {})).items():
+        CONTROLLER[name].check(v)
     if kind == "sit2":
-        for name, v in (("alpha_p", alpha_p), ("alpha_i", alpha_i), ("alpha_d", alpha_d)):
-            check_alpha(v, name)
         return fj.FPIDGains(k_p, k_i, k_d, alpha_p, alpha_i, alpha_d)
     if kind == "t1":
         return fj.T1Gains(k_p, k_i, k_d)
@@ -71,7 +59,6 @@ def run(out_dir: Path, controller, reference: traj.Reference, wind: bool, seed: 
         "saturated_fraction": float(metrics.saturated_fraction),
     }
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     title = f"{label}, {'wind' if wind else 'no wind'}, seed {seed}: RMSE {record['rmse_m']:.3f} m"
     xyz_figure({label: tr}, out_dir / "xyz.png", title)
     path3d_figure({label: tr}, out_dir / "path3d.png", title)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import time
 from pathlib import Path
 
@@ -24,12 +23,12 @@ import numpy as np
 
 import fpid_jax as fj
 from fpid_jax import trajectory as traj
+from fpid_jax.controllers import PAPER_ALPHAS, PAPER_CELLS, paper_cells
 
-from .records import write_json_atomic, write_text_atomic
+from .files import write_json_atomic, write_png_atomic, write_text_atomic
+from .inputs import resolve_calibration
 
 PAPER_TABLES_CSV = Path(__file__).parent / "data" / "paper_tables.csv"
-ALPHAS = (0.25, 0.5, 0.75)
-CONTROLLERS = tuple(f"PS-{i + 1}" for i in range(9)) + ("PID", "T1-FPID")
 WINDS = ("none", "wind")
 
 
@@ -51,7 +50,7 @@ def _label(controller: str, alpha_p: str, alpha_d: str) -> str:
         return "PID"
     if controller == "t1":
         return "T1-FPID"
-    i, j = ALPHAS.index(float(alpha_p)), ALPHAS.index(float(alpha_d))
+    i, j = PAPER_ALPHAS.index(float(alpha_p)), PAPER_ALPHAS.index(float(alpha_d))
     return f"PS-{3 * i + j + 1}"
 
 
@@ -60,43 +59,10 @@ def ps_alphas(label: str) -> tuple[float, float] | tuple[None, None]:
     if not label.startswith("PS-"):
         return None, None
     n = int(label[3:]) - 1
-    return ALPHAS[n // 3], ALPHAS[n % 3]
-
-
-def paper_controllers() -> fj.MixedGains:
-    """The eleven controllers of Tables I-IV as one (11,) batch, in ``CONTROLLERS`` order."""
-    rows = [fj.paper_fpid(*ps_alphas(label)) for label in CONTROLLERS[:9]]
-    return fj.mix_controllers(rows + [fj.paper_pid(), fj.paper_t1()])
+    return PAPER_ALPHAS[n // 3], PAPER_ALPHAS[n % 3]
 
 
 # --- the calibrated simulator ---------------------------------------------------------------
-
-def apply_calibration(sc: fj.Scenario, params: dict | None) -> fj.Scenario:
-    """The scenario with calibrated global parameters (names as in ``sims.calibration``)."""
-    if not params:
-        return sc
-    from .calibration import PARAMETERS
-
-    unknown = set(params) - set(PARAMETERS)
-    if unknown:
-        raise ValueError(f"calibration has unknown parameter(s) {sorted(unknown)}; allowed: "
-                         f"{sorted(PARAMETERS)}")
-    for name, value in params.items():
-        sc = PARAMETERS[name].apply(sc, value)
-    return sc
-
-
-def load_calibration(path: Path) -> dict | None:
-    """The ``best`` parameters of a calibration JSON, or None if the file does not exist."""
-    path = Path(path)
-    if not path.exists():
-        return None
-    try:
-        record = json.loads(path.read_text())
-        return {k: float(v) for k, v in record["best"].items()}
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as err:
-        raise ValueError(f"{path}: not a calibration file ({err})") from None
-
 
 def paired_scenario(calib: dict | None, seconds: float | None = None,
                     dtype=jnp.float32) -> fj.Scenario:
@@ -104,7 +70,7 @@ def paired_scenario(calib: dict | None, seconds: float | None = None,
     ref = traj.paper(dtype=dtype)
     if seconds is not None:
         ref = traj.first_seconds(ref, seconds, fj.scenario.CONTROL_DT)
-    sc = apply_calibration(fj.make_scenario(ref, False, dtype), calib)
+    sc = fj.apply_calibration(fj.make_scenario(ref, False, dtype), calib)
     wind = jax.tree.map(lambda a, b: jnp.stack([a, b])[:, None], fj.no_wind(dtype),
                         _calibrated_wind(sc, dtype))
     return sc.replace(wind=wind)
@@ -121,7 +87,7 @@ def run_experiment(calib: dict | None, n_seeds: int = 10, seconds: float | None 
                    base_seed: int = 0) -> tuple[fj.Metrics, float]:
     """All 2 x 11 x n_seeds flights in one call; returns (metrics (2, 11, S), wall seconds)."""
     sc = paired_scenario(calib, seconds)
-    ctrl = paper_controllers()
+    ctrl = paper_cells()
     seeds = jnp.arange(base_seed, base_seed + n_seeds)
     t0 = time.perf_counter()
     m = jax.block_until_ready(fj.simulate(sc, ctrl, seeds))
@@ -151,7 +117,7 @@ def summarise(m: fj.Metrics) -> list[dict]:
     """One row per (wind, controller): means and spreads over the seeds that ended ok."""
     rows = []
     for w, wind in enumerate(WINDS):
-        for c, label in enumerate(CONTROLLERS):
+        for c, label in enumerate(PAPER_CELLS):
             ok = m.status[w, c] == 0
             rm, tv = m.rmse[w, c][ok], m.tv[w, c][ok]
             a_p, a_d = ps_alphas(label)
@@ -173,10 +139,10 @@ def agreement(rows: list[dict], paper: dict) -> dict:
     out = {}
     for wind in WINDS:
         sub = {r["label"]: r for r in rows if r["wind"] == wind}
-        sim_rm = np.array([sub[label]["rmse_m"] for label in CONTROLLERS])
-        sim_tv = np.array([sub[label]["tv"] for label in CONTROLLERS])
-        pap_rm = np.array([paper[(wind, label)][0] for label in CONTROLLERS])
-        pap_tv = np.array([paper[(wind, label)][1] for label in CONTROLLERS])
+        sim_rm = np.array([sub[label]["rmse_m"] for label in PAPER_CELLS])
+        sim_tv = np.array([sub[label]["tv"] for label in PAPER_CELLS])
+        pap_rm = np.array([paper[(wind, label)][0] for label in PAPER_CELLS])
+        pap_tv = np.array([paper[(wind, label)][1] for label in PAPER_CELLS])
         grid_rm, grid_tv = sim_rm[:9].reshape(3, 3), sim_tv[:9].reshape(3, 3)
         best = int(np.argmin(sim_rm[:9]))
         findings = {
@@ -198,7 +164,7 @@ def agreement(rows: list[dict], paper: dict) -> dict:
             "spearman_rmse_9": spearman(sim_rm[:9], pap_rm[:9]),
             "spearman_tv_11": spearman(sim_tv, pap_tv),
             "spearman_tv_9": spearman(sim_tv[:9], pap_tv[:9]),
-            "best_sit2": CONTROLLERS[best],
+            "best_sit2": PAPER_CELLS[best],
             "findings": findings,
         }
     return out
@@ -223,7 +189,7 @@ def _table_md(rows, paper, wind: str, metric: str, title: str, fmt: str) -> list
              "columns alpha_d.", "",
              "| alpha_p \\ alpha_d | 0.25 | 0.5 | 0.75 | PID | T1-FPID |",
              "|---|---|---|---|---|---|"]
-    for i, a_p in enumerate(ALPHAS):
+    for i, a_p in enumerate(PAPER_ALPHAS):
         cells = []
         for j in range(3):
             label = f"PS-{3 * i + j + 1}"
@@ -292,18 +258,18 @@ def write_tables_md(rows, paper, agree, calib_note: str, path: Path) -> None:
 
 # --- figures ------------------------------------------------------------------------------------
 
-FIG_CONTROLLERS = ("PS-1", "PS-3", "PS-5", "PS-7", "PS-9", "PID", "T1-FPID")
+FIG_PAPER_CELLS = ("PS-1", "PS-3", "PS-5", "PS-7", "PS-9", "PID", "T1-FPID")
 
 
 def fly_for_figures(calib: dict | None, seconds: float | None = None, seed: int = 0):
-    """Trajectories of FIG_CONTROLLERS with and without wind (one ``fly`` call)."""
+    """Trajectories of FIG_PAPER_CELLS with and without wind (one ``fly`` call)."""
     sc = paired_scenario(calib, seconds)
-    idx = np.array([CONTROLLERS.index(c) for c in FIG_CONTROLLERS])
-    ctrl = jax.tree.map(lambda a: a[idx], paper_controllers())
+    idx = np.array([PAPER_CELLS.index(c) for c in FIG_PAPER_CELLS])
+    ctrl = jax.tree.map(lambda a: a[idx], paper_cells())
     _, tr = fj.fly(sc, ctrl, jnp.asarray([seed]))
     tr = jax.tree.map(np.asarray, tr)  # leaves (2, 7, 1, n, ...)
     return {wind: {c: jax.tree.map(lambda a, w=w, i=i: a[w, i, 0], tr)
-                   for i, c in enumerate(FIG_CONTROLLERS)} for w, wind in enumerate(WINDS)}
+                   for i, c in enumerate(FIG_PAPER_CELLS)} for w, wind in enumerate(WINDS)}
 
 
 def spread_figure(rows: list[dict], paper: dict, path: Path) -> Path:
@@ -312,28 +278,28 @@ def spread_figure(rows: list[dict], paper: dict, path: Path) -> Path:
 
     plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharex=True)
-    x = np.arange(len(CONTROLLERS))
+    x = np.arange(len(PAPER_CELLS))
     for col, wind in enumerate(WINDS):
         sub = {r["label"]: r for r in rows if r["wind"] == wind}
         for row, (key, std, idx, name) in enumerate((("rmse_m", "rmse_std", 0, "RMSE [m]"),
                                                      ("tv", "tv_std", 1, "TV (eq. 11)"))):
             ax = axes[row, col]
-            mean = [sub[c][key] for c in CONTROLLERS]
-            err = [sub[c][std] for c in CONTROLLERS]
+            mean = [sub[c][key] for c in PAPER_CELLS]
+            err = [sub[c][std] for c in PAPER_CELLS]
             ax.errorbar(x - 0.1, mean, yerr=err, fmt="o", capsize=3,
                         label="simulation (mean, 1 sd)")
-            ax.plot(x + 0.1, [paper[(wind, c)][idx] for c in CONTROLLERS], "s", color="C3",
+            ax.plot(x + 0.1, [paper[(wind, c)][idx] for c in PAPER_CELLS], "s", color="C3",
                     label="paper (mean of 10 flights)")
             ax.set_ylabel(name)
             ax.grid(alpha=0.3)
             if row == 0:
                 ax.set_title("no wind" if wind == "none" else "wind")
             if row == 1:
-                ax.set_xticks(x, CONTROLLERS, rotation=45)
+                ax.set_xticks(x, PAPER_CELLS, rotation=45)
     axes[0, 0].legend(fontsize=8)
     fig.suptitle("Per-cell RMSE and TV over ten seeded flights, against the paper's tables")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    write_png_atomic(path, fig)
     plt.close(fig)
     return path
 
@@ -344,7 +310,7 @@ def write_figures(trajs: dict, rows: list[dict], paper: dict, out: Path) -> list
     paths = []
     for wind, n8, n9 in (("none", 8, 9), ("wind", 10, 11)):
         cond = "without wind" if wind == "none" else "with wind"
-        ps = {c: trajs[wind][c] for c in FIG_CONTROLLERS[:5]}
+        ps = {c: trajs[wind][c] for c in FIG_PAPER_CELLS[:5]}
         paths.append(xyz_figure(ps, out / f"fig{n8}_xyz_{wind}.png",
                                 f"Fig. {n8}: SI-IT2-FPID PS-1, 3, 5, 7, 9 {cond} (seed 0)"))
         cmp = {"SI-IT2-FPID PS-5": trajs[wind]["PS-5"], "PID": trajs[wind]["PID"],
@@ -363,9 +329,7 @@ def run(out_dir: Path, calibration: Path | None = None, n_seeds: int = 10,
     if not isinstance(n_seeds, int) or not 2 <= n_seeds <= 1000:
         raise ValueError(f"seeds={n_seeds!r} is outside the allowed range [2, 1000]")
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    calibration = Path(calibration) if calibration else out_dir / "calibration.json"
-    calib = load_calibration(calibration)
+    calib, calibration = resolve_calibration(calibration, out_dir / "calibration.json")
     paper = load_paper_tables()
     t_start = time.perf_counter()
     m, wall_first = run_experiment(calib, n_seeds, seconds)

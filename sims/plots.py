@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import write_png_atomic
+
 
 def pyplot():
     """matplotlib.pyplot on the non-interactive Agg backend."""
@@ -39,7 +41,7 @@ def xyz_figure(series: dict, path: Path, title: str = "") -> Path:
     if title:
         axes[0].set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    write_png_atomic(path, fig)
     plt.close(fig)
     return path
 
@@ -60,6 +62,6 @@ def path3d_figure(series: dict, path: Path, title: str = "") -> Path:
     if title:
         ax.set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    write_png_atomic(path, fig)
     plt.close(fig)
     return path

@@ -6,23 +6,16 @@ from pathlib import Path
 
 import numpy as np
 
+from fpid_jax.controllers import PAPER_ALPHAS
 from fpid_jax.fuzzy import ALPHA_C1, ALPHA_C2, check_alpha, curve_class, phi
 
-PAPER_CURVE_ALPHAS = (0.25, 0.5, 0.75)
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from .files import write_png_atomic
+from .plots import pyplot
 
 
 def control_curves_figure(alphas, path: Path, n: int = 401) -> Path:
     """Fig. 5: phi(sigma; alpha) for each alpha against the identity (type-1) line."""
-    plt = _pyplot()
+    plt = pyplot()
     s = np.linspace(-1.0, 1.0, n)
     fig, (ax, ax_err) = plt.subplots(1, 2, figsize=(9.5, 4.2))
     ax.plot(s, s, "k--", lw=1, label="identity (T1, phi = sigma)")
@@ -41,7 +34,7 @@ def control_curves_figure(alphas, path: Path, n: int = 401) -> Path:
                title=f"Remark 2 (alpha_c1 = {ALPHA_C1:.3f}, alpha_c2 = {ALPHA_C2:.3f})")
     ax_err.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    write_png_atomic(path, fig, dpi=130)
     plt.close(fig)
     return path
 
@@ -51,7 +44,7 @@ def control_surfaces_figure(alphas, path: Path, n: int = 41) -> Path:
 
     Panels are numbered PS-1.. row-major over (alpha_p, alpha_d) as in the paper.
     """
-    plt = _pyplot()
+    plt = pyplot()
     s = np.linspace(-1.0, 1.0, n)
     sp, sd = np.meshgrid(s, s, indexing="ij")
     k = len(alphas)
@@ -71,19 +64,18 @@ def control_surfaces_figure(alphas, path: Path, n: int = 41) -> Path:
             ax.view_init(elev=25, azim=-125)
     fig.suptitle("Control surfaces u = phi_p(sigma_p) + phi_d(sigma_d) (Fig. 6)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    write_png_atomic(path, fig, dpi=110)
     plt.close(fig)
     return path
 
 
-def write_surfaces(out_dir: Path, alphas=PAPER_CURVE_ALPHAS) -> list[Path]:
+def write_surfaces(out_dir: Path, alphas=PAPER_ALPHAS) -> list[Path]:
     """Write Fig. 5 and Fig. 6 as PNG under ``out_dir``; returns the paths written."""
     alphas = tuple(float(a) for a in alphas)
     if not alphas:
         raise ValueError("alphas is empty: give at least one value in (0, 1)")
     check_alpha(np.asarray(alphas), "alphas")
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     return [
         control_curves_figure(alphas, out_dir / "fig5_control_curves.png"),
         control_surfaces_figure(alphas, out_dir / "fig6_control_surfaces.png"),

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import pytest
 
 from fpid_jax.fastmath import sincos
-from sims.bench_hlo import _SPLIT, census
+from sims.bench.hlo import _SPLIT, census
 
 
 @pytest.fixture(scope="module")

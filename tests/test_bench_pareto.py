@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from sims import bench_pareto as bp
+from sims.bench import pareto as bp
 
 
 def _rec(method, hv, wall, budget=100, seed=0, dominates=True):
@@ -74,7 +74,7 @@ def test_tiny_comparison_writes_record_table_and_figure(tmp_path):
     out_json, out_md = tmp_path / "bench" / "pareto.json", tmp_path / "pareto" / "compare.md"
     kwargs = dict(budget=32, runs=2, methods=("nsga2", "pymoo-nsga2"), long_factor=2,
                   long_methods=("nsga2",), opt_seeds=2, eval_seeds=2, seconds=2.0,
-                  population=8, calibration=tmp_path / "none.json", default_method="nsga2",
+                  population=8, calibration="none", default_method="nsga2",
                   progress=False)
     record = bp.run(out_json, out_md, **kwargs)
     saved = json.loads(out_json.read_text())
@@ -123,7 +123,7 @@ def test_tiny_comparison_writes_record_table_and_figure(tmp_path):
     (dict(budget=3), "budget=3"),
 ])
 def test_bad_options_raise_before_flying(tmp_path, kwargs, text):
-    args = dict(seconds=2.0, population=8, opt_seeds=2, calibration=tmp_path / "none.json",
+    args = dict(seconds=2.0, population=8, opt_seeds=2, calibration="none",
                 progress=False)
     with pytest.raises(ValueError, match=text.replace("(", r"\(")):
         bp.run(tmp_path / "p.json", tmp_path / "c.md", **{**args, **kwargs})

@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from fpid_jax.cli import build_parser, main
+from sims.cli import build_parser, main
 
 
 @pytest.fixture(autouse=True)
@@ -41,7 +41,7 @@ def test_parser_lists_subcommands():
     (["fly", "--waypoints", "/nonexistent/wp.csv"], "not found"),
 ])
 def test_bad_input_is_one_clear_line(argv, needle):
-    proc = subprocess.run([sys.executable, "-m", "fpid_jax", *argv], capture_output=True,
+    proc = subprocess.run([sys.executable, "-m", "sims", *argv], capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 2
     err = proc.stderr.strip().splitlines()
@@ -53,16 +53,3 @@ def test_surfaces_writes_figures(tmp_path):
     assert main(["surfaces", "--alphas", "0.3,0.7", "--out", str(tmp_path)]) == 0
     for name in ("fig5_control_curves.png", "fig6_control_surfaces.png"):
         assert (tmp_path / name).stat().st_size > 10_000
-
-
-def test_cli_method_lists_match_the_jobs():
-    """The parser's method lists are written out (it must not import the jobs to parse);
-    they must stay those of the jobs."""
-    from fpid_jax import cli
-    from sims import bench_pareto, fly, pareto
-
-    assert set(cli.PARETO_METHODS) == set(pareto.METHODS)
-    assert cli.PARETO_DEFAULT == pareto.DEFAULT_METHOD
-    assert cli.TRAJECTORIES == fly.TRAJECTORIES
-    assert cli.BENCH_METHODS == bench_pareto.DEFAULT_METHODS
-    assert cli.BENCH_LONG == bench_pareto.DEFAULT_LONG_METHODS

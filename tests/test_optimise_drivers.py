@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import fpid_jax as fj
+import optimise as ev
 from fpid_jax import trajectory as tr
 from optimise import SearchSpace, from_params, hypervolume_2d, non_dominated
-from optimise import evolution as ev
 from optimise import gradient as gd
 
 SPACE = SearchSpace(frozen={"alpha_i": 0.5})
@@ -270,8 +270,9 @@ _TWO_DEVICE_LOOP = """
 import jax, jax.numpy as jnp
 import fpid_jax as fj
 from fpid_jax import trajectory as tr
-from optimise import SearchSpace, evolution as ev, gradient as gd
-from optimise.evolution import simulator_objective, unit_to_z
+import optimise as ev
+from optimise import SearchSpace, gradient as gd
+from optimise import simulator_objective, unit_to_z
 assert jax.device_count() == 2
 sc = fj.make_scenario(tr.hover([0.0, 0.0, 1.0], 0.3), True)
 space, seeds = SearchSpace(), jnp.arange(2)

@@ -44,7 +44,7 @@ def test_spearman():
 
 
 def test_reduced_paper_run(tmp_path):
-    out = paper.run(tmp_path, calibration=tmp_path / "none.json", n_seeds=2, seconds=12.0)
+    out = paper.run(tmp_path, calibration="none", n_seeds=2, seconds=12.0)
     assert out["n_flights"] == 2 * 11 * 2
     rows = list(csv.DictReader(open(tmp_path / "tables.csv")))
     assert len(rows) == 22
@@ -70,13 +70,13 @@ def test_bad_inputs(tmp_path):
     bad = tmp_path / "calibration.json"
     bad.write_text("{not json")
     with pytest.raises(ValueError, match="calibration"):
-        paper.load_calibration(bad)
+        fj.load_calibration(bad)
     with pytest.raises(ValueError, match="unknown parameter"):
-        paper.apply_calibration(fj.paper_scenario(), {"gravity": 3.0})
+        fj.apply_calibration(fj.paper_scenario(), {"gravity": 3.0})
 
 
 def test_calibration_objective_prefers_the_paper():
-    from sims import calibration
+    from sims import calibrate as calibration
 
     # The objective is zero for a perfect match and grows with the log-ratio.
     class M:
@@ -84,8 +84,8 @@ def test_calibration_objective_prefers_the_paper():
 
     m = M()
     t = paper.load_paper_tables()
-    rm = np.array([t[("none", c)][0] for c in paper.CONTROLLERS])
-    tv = np.array([t[("none", c)][1] for c in paper.CONTROLLERS])
+    rm = np.array([t[("none", c)][0] for c in fj.controllers.PAPER_CELLS])
+    tv = np.array([t[("none", c)][1] for c in fj.controllers.PAPER_CELLS])
     m.rmse = np.stack([rm, 2 * rm])[:, :, None]
     m.tv = np.stack([tv, tv])[:, :, None]
     m.status = np.zeros_like(m.rmse, dtype=np.int32)

@@ -16,7 +16,7 @@ FILES = ("front.csv", "archive.csv", "pareto.png", "hv_history.png", "controller
 def test_tiny_run_writes_every_file(tmp_path, capsys):
     out = tmp_path / "out"
     summary = pareto.run(out, budget=48, method="sms-emoa", opt_seeds=2, eval_seeds=2,
-                         seconds=2.0, population=8, calibration=tmp_path / "none.json",
+                         seconds=2.0, population=8, calibration="none",
                          frozen={"alpha_i": 0.5})
     for name in FILES:
         assert (out / name).stat().st_size > 0, name
@@ -52,8 +52,9 @@ def test_tiny_run_writes_every_file(tmp_path, capsys):
     assert saved["flights_used"] <= 48
     assert len(saved["heldout_front_dominates"]) == 11
     assert saved["hv_paper"] >= 0 and saved["hv_heldout_front"] >= 0
-    err = capsys.readouterr().err
-    assert err.count("sms-emoa generation") == 3 and "flights/s" in err
+    # Off a terminal the progress bar is silent; the closing line says what was done.
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("[fpid pareto] 48 flights in")
 
 
 def test_waypoint_file_and_calm_air(tmp_path):
@@ -63,7 +64,7 @@ def test_waypoint_file_and_calm_air(tmp_path):
     wp.write_text("x,y,z,hold\n0, 0, 1, 1\n0.5, 0, 1, 1\n")
     out = tmp_path / "out"
     summary = pareto.run(out, budget=32, method="nsga2", opt_seeds=2, eval_seeds=2,
-                         seconds=2.0, population=8, calibration=tmp_path / "none.json",
+                         seconds=2.0, population=8, calibration="none",
                          waypoints=wp, wind=False, progress=False)
     assert summary["trajectory"] == str(wp) and summary["wind"] is False
     assert summary["seconds"] == pytest.approx(2.0)

@@ -1,4 +1,4 @@
-"""The simulator's compiled XLA program, counted: ``python -m sims.bench_hlo``, recorded in
+"""The simulator's compiled XLA program, counted: ``python -m sims.bench.hlo``, recorded in
 results/bench/hlo.json.
 
 Compiles ``fpid_jax.simulate`` on the paper wind scenario for B flights on one device (B
@@ -76,7 +76,7 @@ def census(batch: int = 2048, seconds: float = 2.0, own_seeds: bool = False) -> 
 
     import fpid_jax
 
-    from .bench_sim import bench_gains, bench_scenario
+    from .sim import bench_gains, bench_scenario
 
     sc = bench_scenario(seconds)
     gains = bench_gains(1 if own_seeds else batch)
@@ -123,7 +123,7 @@ def census(batch: int = 2048, seconds: float = 2.0, own_seeds: bool = False) -> 
 
 
 def run(out: Path, batch: int = 2048) -> Path:
-    from .bench_sim import SCENARIO
+    from .sim import SCENARIO
 
     rec = census(batch)
     for r in rec["loops"]:

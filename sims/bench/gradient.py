@@ -8,20 +8,21 @@ recomputed during the backward pass.
 
 Measured: ``optimise.gradient.scalarised_value_and_grad`` (the gradient driver's call) on the
 paper's wind scenario, ``W`` random points x 4 seeds, both CPU devices. Each (W, variant)
-runs in a fresh process (``python -m sims.bench_gradient --one W CHECKPOINT``) so that its
+runs in a fresh process (``python -m sims.bench.gradient --one W CHECKPOINT``) so that its
 peak resident memory is its own. Recorded per run: compile plus first call, the best of two
 further calls, peak RSS, and the sum of |gradient| (the two variants must agree).
 
-``python -m sims.bench_gradient`` writes ``results/bench/gradient.json``.
+``python -m sims.bench.gradient`` writes ``results/bench/gradient.json``.
 """
 
 from __future__ import annotations
 
-import os
 import sys
 
-if __name__ == "__main__" and "jax" not in sys.modules:
-    os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+if __name__ == "__main__":  # two host devices and the codegen flags, before JAX starts
+    from fpid_jax.parallel import use_all_cpu_cores
+
+    use_all_cpu_cores(2)
 
 import argparse  # noqa: E402
 import json  # noqa: E402
@@ -44,7 +45,7 @@ def measure(n_weights: int, checkpoint: bool, seconds: float | None = None) -> d
     import optimise as op
     from optimise import gradient as gr
 
-    from .pareto import pareto_scenario
+    from ..pareto import pareto_scenario
 
     sc = pareto_scenario(None, seconds).replace(checkpoint_chunks=checkpoint)
     space, seeds = op.SearchSpace(), jnp.arange(SEEDS)
@@ -73,12 +74,13 @@ def measure(n_weights: int, checkpoint: bool, seconds: float | None = None) -> d
 
 
 def run(out: Path = Path("results/bench/gradient.json"), n_weights=(16, 64)) -> dict:
-    from .records import machine_info, write_json_atomic
+    from ..files import write_json_atomic
+    from .records import machine_info
 
     rows = []
     for w in n_weights:
         for checkpoint in (False, True):
-            proc = subprocess.run([sys.executable, "-m", "sims.bench_gradient", "--one", str(w),
+            proc = subprocess.run([sys.executable, "-m", "sims.bench.gradient", "--one", str(w),
                                    str(int(checkpoint))], capture_output=True, text=True,
                                   check=True)
             row = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -96,14 +98,14 @@ def run(out: Path = Path("results/bench/gradient.json"), n_weights=(16, 64)) -> 
                         "grad_sum_relative_difference": abs(a["sum_abs_grad"]
                                                             - b["sum_abs_grad"])
                         / max(a["sum_abs_grad"], 1e-30)})
-    record = {"command": "python -m sims.bench_gradient", "machine": machine_info(),
+    record = {"command": "python -m sims.bench.gradient", "machine": machine_info(),
               "rows": rows, "compare": compare}
     write_json_atomic(out, record)
     return record
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sims.bench_gradient", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m sims.bench.gradient", description=__doc__)
     p.add_argument("--one", nargs=2, type=int, metavar=("W", "CHECKPOINT"), default=None,
                    help="measure one configuration in this process and print a JSON line")
     p.add_argument("--out", type=Path, default=Path("results/bench/gradient.json"))

@@ -1,43 +1,16 @@
-"""Writing result records: atomic file writes, the machine a measurement ran on, and the
-plumbing the side-by-side benchmarks share (interleaved timing, argument checks)."""
+"""What every benchmark record shares: its head (what, when, on which machine, how), the
+interleaved timing loop of the side-by-side benchmarks, and their argument checks. Files are
+written by ``sims.files``."""
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import sys
 import time
 from pathlib import Path
 
-
-def write_text_atomic(path: Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file and a rename (never half a file)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-    return path
-
-
-def write_png_atomic(path: Path, fig, dpi: int = 120) -> Path:
-    """Save a matplotlib figure as PNG to ``path`` atomically (rendered in memory first)."""
-    import io
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(buf.getvalue())
-    tmp.replace(path)
-    return path
-
-
-def write_json_atomic(path: Path, record) -> Path:
-    """Write ``record`` as indented JSON, atomically."""
-    return write_text_atomic(path, json.dumps(record, indent=2) + "\n")
+from ..files import write_json_atomic
 
 
 def machine_info() -> dict:
@@ -52,15 +25,15 @@ def machine_info() -> dict:
 
 
 def bench_record(name: str, method: str, **fields) -> dict:
-    """The head of a results/bench record of ``python -m sims.bench_<name>`` (what, when, on
+    """The head of a results/bench record of ``python -m sims.bench.<name>`` (what, when, on
     which machine, how), then ``fields``."""
-    return {"benchmark": name, "command": f"python -m sims.bench_{name}",
+    return {"benchmark": name, "command": f"python -m sims.bench.{name}",
             "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "machine": machine_info(), "method": method, **fields}
 
 
 def write_bench_record(out: Path, name: str, module_doc: str, **fields) -> Path:
-    """Write the record of ``python -m sims.bench_<name>`` to ``out`` (atomically): the head
+    """Write the record of ``python -m sims.bench.<name>`` to ``out`` (atomically): the head
     of :func:`bench_record`, its method being the second paragraph of the benchmark module's
     docstring ``module_doc`` on one line, then ``fields``."""
     method = module_doc.split("\n\n")[1].replace("\n", " ")

@@ -8,7 +8,7 @@ budget; on a CPU-only machine that is one worker process per core) in a fresh su
 Recorded: the wall time of the command (start-up, compilation, flights, merge), the flights
 per second over the whole run and in the steady state (chunks after the first, which
 includes the compilation; the workers' rates added), the peak resident memory (VmHWM from
-/proc, as in ``sims.bench_sim``, recorded by each process of the sweep for its flying and
+/proc, as in ``sims.bench.sim``, recorded by each process of the sweep for its flying and
 its merge; the workers fly at once, so their peaks and the launcher's are added; and
 ``ru_maxrss`` of the children as a check), and the chunk layout. Targets: under 10 minutes,
 under 4 GiB.
@@ -21,7 +21,7 @@ time with the default (one worker per core), and its ratio to the sharded proces
 
 A reduced run (``--configs``, ``--seeds``, ``--seconds``) records the same fields plus the
 projection of the full benchmark's wall time from its steady-state rate; its targets are
-reported as not measured. Command line: ``python -m sims.bench_sweep [--configs N]
+reported as not measured. Command line: ``python -m sims.bench.sweep [--configs N]
 [--seeds S] [--seconds T] [--ratio-configs M] [--out results/bench]``.
 """
 
@@ -158,7 +158,7 @@ def run(out_dir=Path("results/bench"), n_configs: int = FULL["n_configs"],
 
     record = {
         "benchmark": "sweep",
-        "command": "python -m sims.bench_sweep" + ("" if full else
+        "command": "python -m sims.bench.sweep" + ("" if full else
                                                    f" --configs {n_configs} --seeds {n_seeds}"
                                                    + (f" --seconds {seconds:g}"
                                                       if seconds else "")),
@@ -201,7 +201,7 @@ def run(out_dir=Path("results/bench"), n_configs: int = FULL["n_configs"],
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sims.bench_sweep",
+    p = argparse.ArgumentParser(prog="python -m sims.bench.sweep",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("--configs", type=int, default=FULL["n_configs"])
     p.add_argument("--seeds", type=int, default=FULL["n_seeds"])

@@ -1,37 +1,26 @@
-"""Evolutionary drivers: CMA-ES on many scalarisations at once, and NSGA-II.
+"""NSGA-II (Deb et al. 2002) and its SMS-EMOA selection, in JAX.
 
-Both drivers take an objective function ``objective_fn(x) -> (objectives (..., M),
-n_failed (...))`` that evaluates a whole batch in one call (for the simulator,
-:func:`simulator_objective` wraps :func:`optimise.evaluate`), and return the
-:class:`optimise.Archive` of every evaluation with its per-generation hypervolume history.
+Fast non-dominated sorting, crowding distance, binary tournament on (rank, crowding), SBX
+crossover and polynomial mutation in the unit box ``[0, 1]^n``. :func:`nsga2_step` (survival
+of parents plus offspring, then variation) is one jitted function; :func:`run_nsga2` is the
+host loop, one batched objective call per generation. For the simulator the unit box is
+mapped to ``z`` by ``logit`` (:func:`optimise.unit_to_z`), i.e. uniform in each parameter's
+box.
 
-- :func:`run_cmaes`: one evosax CMA-ES (its ask/tell API) per weight vector of
-  :func:`optimise.weights_on_simplex`, vmapped over the weights, each minimising the augmented
-  Chebyshev scalarisation (:func:`optimise.scalarise`) of the unconstrained ``z``. Ideal and
-  nadir come from the first generation and are updated from the archive after each one
-  (:func:`optimise.gradient.ideal_nadir`). The ``W x P`` candidates of a generation are one
-  objective call.
-- NSGA-II (Deb et al. 2002), in JAX: fast non-dominated sorting, crowding distance, binary
-  tournament on (rank, crowding), SBX crossover and polynomial mutation in the unit box
-  ``[0, 1]^n``. :func:`nsga2_step` (survival of parents plus offspring, then variation) is one
-  jitted function; :func:`run_nsga2` is the host loop. For the simulator the unit box is
-  mapped to ``z`` by ``logit`` (:func:`unit_to_z`), i.e. uniform in each parameter's box.
-- The same loop with SMS-EMOA's survival (Beume, Naujoks & Emmerich 2007), selected by
-  ``NSGA2Config(survival="hypervolume")``: the last front that does not fit is truncated by
-  removing, one point at a time, the point of least exclusive hypervolume contribution
-  against the driver's reference point (:func:`hv_contribution`, exact for two objectives),
-  and tournaments compare (rank, contribution). SMS-EMOA proper is steady-state (one
-  offspring per generation); this is its batched (mu + mu) form, so that a generation is one
-  batched objective call.
+The same loop with SMS-EMOA's survival (Beume, Naujoks & Emmerich 2007), selected by
+``NSGA2Config(survival="hypervolume")``: the last front that does not fit is truncated by
+removing, one point at a time, the point of least exclusive hypervolume contribution against
+the driver's reference point (:func:`hv_contribution`, exact for two objectives), and
+tournaments compare (rank, contribution). SMS-EMOA proper is steady-state (one offspring per
+generation); this is its batched (mu + mu) form, so that a generation is one batched objective
+call.
 
-Failed evaluations (any non-finite objective) rank behind every finite point in NSGA-II and
-score ``inf`` in CMA-ES (evosax ranks them last).
+Failed evaluations (any non-finite objective) rank behind every finite point.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 from collections.abc import Callable
 from functools import partial
 from typing import NamedTuple
@@ -40,154 +29,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .gradient import ideal_nadir
-from .objectives import SCALARISATIONS, evaluate, scalarise, weights_on_simplex
-from .pareto import Archive, hv_history
-from .space import SearchSpace
+from .archive import Archive, EvolutionResult, append_generation, hv_history
+from .space import unit_to_z
 
-__all__ = ["CMAESConfig", "EvolutionResult", "NSGA2Config", "NSGA2State", "SURVIVALS",
-           "crowding_distance", "hv_contribution", "non_dominated_rank", "nsga2_ask",
-           "nsga2_init", "nsga2_step", "nsga2_tell", "run_cmaes", "run_nsga2",
-           "simulator_objective", "unit_to_z"]
-
-
-class EvolutionResult(NamedTuple):
-    """What the evolutionary drivers return.
-
-    Attributes:
-      archive: every evaluation in order, one batch per generation (params: the searched
-        vectors ``(n, n_dims)``; info: ``n_failed`` and ``generation``).
-      hv: ``(n_batches,)`` hypervolume of the archive front after each generation
-        (NSGA-II: ``generations + 1`` entries, entry 0 the initial population; CMA-ES:
-        ``generations`` entries); non-decreasing.
-    """
-
-    archive: Archive
-    hv: np.ndarray
-
-
-def simulator_objective(scenario, space: SearchSpace, seeds, tail=None) -> Callable:
-    """``z -> (objectives, n_failed)`` flying every point with every seed (one batched call).
-
-    Batches of any shape are flattened to ``(n, n_free)`` first, so drivers with different
-    batch shapes but the same number of points share one compiled simulation.
-    """
-    seeds = jnp.asarray(seeds)
-
-    def fn(z):
-        z = jnp.asarray(z)
-        objs, n_failed = evaluate(scenario, space, z.reshape(-1, z.shape[-1]), seeds, tail)
-        return objs.reshape(z.shape[:-1] + (2,)), n_failed.reshape(z.shape[:-1])
-
-    return fn
-
-
-def unit_to_z(u):
-    """The unit box to unconstrained coordinates: ``logit(u)``, ``u`` clipped to [eps, 1-eps]."""
-    u = jnp.asarray(u)
-    eps = jnp.finfo(u.dtype).eps
-    u = jnp.clip(u, eps, 1.0 - eps)
-    return jnp.log(u) - jnp.log1p(-u)
-
-
-def _append(archive: Archive, x, objs, n_failed, gen: int) -> Archive:
-    x, objs = np.asarray(x), np.asarray(objs)
-    batch = objs.shape[:-1]
-    return archive.append(x, objs, {"n_failed": np.broadcast_to(np.asarray(n_failed), batch),
-                                    "generation": np.full(batch, gen)})
-
-
-# --- CMA-ES on scalarisations ---------------------------------------------------------------
-
-@dataclasses.dataclass(frozen=True)
-class CMAESConfig:
-    """Hyperparameters of :func:`run_cmaes`.
-
-    Attributes:
-      n_weights: number ``W`` of weight vectors (one CMA-ES each).
-      population_size: candidates per CMA-ES per generation (``P``).
-      generations: number of ask/tell generations.
-      std_init: initial step size in ``z`` (dimensionless).
-      seed: PRNG seed.
-      method: ``'chebyshev'`` or ``'weighted_sum'``.
-    """
-
-    n_weights: int = 8
-    population_size: int = 8
-    generations: int = 30
-    std_init: float = 1.0
-    seed: int = 0
-    method: str = "chebyshev"
-
-    def __post_init__(self):
-        for name, low in (("n_weights", 1), ("population_size", 2), ("generations", 0)):
-            v = getattr(self, name)
-            if not (isinstance(v, int) and v >= low):
-                raise ValueError(f"{name}={v!r} must be an integer >= {low}")
-        if not float(self.std_init) > 0.0:
-            raise ValueError(f"std_init={self.std_init!r} must be > 0")
-        if self.method not in SCALARISATIONS:
-            raise ValueError(f"method={self.method!r} is not one of {', '.join(SCALARISATIONS)}")
-
-
-@functools.lru_cache(maxsize=16)
-def _cmaes_fns(population_size: int, n_dims: int, method: str):
-    """Vmapped, jitted init/ask/tell of one evosax CMA-ES per weight (cached per shape)."""
-    from evosax.algorithms import CMA_ES  # imported here: evosax pulls in flax
-
-    es = CMA_ES(population_size=population_size, solution=jnp.zeros(n_dims))
-    init = jax.jit(jax.vmap(es.init, in_axes=(0, 0, None)))
-    ask = jax.jit(jax.vmap(es.ask, in_axes=(0, 0, None)))
-
-    @jax.jit
-    def tell(keys, population, objs, weights, ideal, nadir, state, params):
-        # (W, P, M) objectives -> (W, P) fitness of each weight's own scalarisation
-        fitness = scalarise(objs, weights[:, None, :], ideal, nadir, method)
-        return jax.vmap(es.tell, in_axes=(0, 0, 0, 0, None))(keys, population, fitness,
-                                                             state, params)[0]
-
-    return es, init, ask, tell
-
-
-def run_cmaes(objective_fn: Callable, n_dims: int, config: CMAESConfig, ref, mean0=None,
-              dtype=jnp.float32) -> EvolutionResult:
-    """``W`` CMA-ES runs, one per Chebyshev scalarisation, vmapped over the weights.
-
-    Args:
-      objective_fn: ``x (W, P, n_dims) -> (objectives (W, P, M), n_failed (W, P))``.
-      n_dims: length of the searched vector (``space.n_free`` for the simulator).
-      config: the configuration.
-      ref: ``(M,)`` reference point of the hypervolume history (M = 2).
-      mean0: optional initial mean(s), ``(n_dims,)`` or ``(W, n_dims)`` (default 0, i.e. the
-        middle of every box for the simulator's ``z``).
-      dtype: float dtype of the searched vectors.
-
-    Returns:
-      :class:`EvolutionResult` with ``generations`` batches of ``W * P`` rows (params ``z``
-      ``(n, n_dims)``; ``info['weight']`` the weight index of each row).
-    """
-    w, p = config.n_weights, config.population_size
-    es, init, ask, tell = _cmaes_fns(p, n_dims, config.method)
-    params = es.default_params.replace(std_init=jnp.asarray(config.std_init, dtype))
-    weights = jnp.asarray(weights_on_simplex(w), dtype)
-    mean0 = jnp.zeros(n_dims, dtype) if mean0 is None else jnp.asarray(mean0, dtype)
-    mean0 = jnp.broadcast_to(mean0, (w, n_dims))
-    key = jax.random.key(config.seed)
-    key, sub = jax.random.split(key)
-    state = init(jax.random.split(sub, w), mean0, params)
-    archive = Archive()
-    for g in range(config.generations):
-        key, k_ask, k_tell = jax.random.split(key, 3)
-        population, state = ask(jax.random.split(k_ask, w), state, params)
-        objs, n_failed = objective_fn(population)
-        archive = archive.append(
-            np.asarray(population), np.asarray(objs),
-            {"n_failed": np.asarray(n_failed), "generation": np.full((w, p), g),
-             "weight": np.broadcast_to(np.arange(w)[:, None], (w, p))})
-        ideal, nadir = ideal_nadir(archive.objectives)
-        state = tell(jax.random.split(k_tell, w), population, np.asarray(objs, dtype), weights,
-                     jnp.asarray(ideal, dtype), jnp.asarray(nadir, dtype), state, params)
-    return EvolutionResult(archive, hv_history(archive, ref))
+__all__ = ["NSGA2Config", "NSGA2State", "SURVIVALS", "crowding_distance", "drive_nsga2",
+           "drive_sms_emoa", "hv_contribution", "non_dominated_rank", "nsga2_ask",
+           "nsga2_init", "nsga2_step", "nsga2_tell", "run_nsga2"]
 
 
 SURVIVALS = ("crowding", "hypervolume")
@@ -544,15 +391,32 @@ def run_nsga2(objective_fn: Callable, n_dims: int, config: NSGA2Config, ref,
     u = jax.random.uniform(sub, (config.population_size, n_dims), dtype)
     y = decode(u)
     objs, n_failed = objective_fn(y)
-    archive = _append(Archive(), y, objs, n_failed, 0)
+    archive = append_generation(Archive(), y, objs, n_failed, 0)
     sel_ref = np.asarray(ref, np.dtype(dtype)) if config.survival == "hypervolume" else None
     state = nsga2_init(key, u, np.asarray(objs), config.survival, sel_ref)
     children, state = nsga2_ask(state, operators)
     for g in range(1, config.generations + 1):
         y = decode(children)
         objs, n_failed = objective_fn(y)
-        archive = _append(archive, y, objs, n_failed, g)
+        archive = append_generation(archive, y, objs, n_failed, g)
         # host copies: sharded objectives would be a new cache key of the jitted step
         state, children = nsga2_step(_host(state), np.asarray(children), np.asarray(objs),
                                      operators, sel_ref)
     return EvolutionResult(archive, hv_history(archive, ref))
+
+
+def drive_nsga2(problem, budget: int, population: int, seed: int, survival: str = "crowding"):
+    """The ``'nsga2'`` driver (``'sms-emoa'`` with ``survival="hypervolume"``): a population
+    of ``population``, ``budget // (population * S) - 1`` generations after the first."""
+    name = "nsga2" if survival == "crowding" else "sms-emoa"
+    gens = budget // (population * problem.n_seeds) - 1
+    cfg = NSGA2Config(population_size=population, generations=gens, seed=seed,
+                      survival=survival)
+    res = run_nsga2(problem.objective(f"{name} generation", gens), problem.space.n_free, cfg,
+                    problem.ref, decode=unit_to_z)
+    return [(name, res.archive)], {"generations": gens}
+
+
+def drive_sms_emoa(problem, budget: int, population: int, seed: int):
+    """The ``'sms-emoa'`` driver: :func:`drive_nsga2` with the hypervolume survival."""
+    return drive_nsga2(problem, budget, population, seed, survival="hypervolume")

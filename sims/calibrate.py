@@ -1,10 +1,11 @@
-"""Calibration of at most five global physical parameters on the paper's no-wind tables.
+"""``fpid paper --calibrate``: fit at most five global physical parameters on the paper's
+no-wind tables.
 
 The real Bebop 2's autopilot and the lab are not fully known, so five global parameters of
 the simulator (the same for every controller) are fitted, each inside a documented plausible
-range, to the paper's Tables I and II (no wind) only; Tables III and IV (wind) stay held-out
-validation. The objective is the mean over the 11 no-wind cells of
-``log(rmse_sim / rmse_paper)^2 + log(tv_sim / tv_paper)^2`` (scale-free, RMSE and TV weighted
+range (their ``box`` in ``fpid_jax.params``), to the paper's Tables I and II (no wind)
+only; Tables III and IV (wind) stay held-out validation. The objective is the mean over the
+11 no-wind cells of ``log(rmse_sim / rmse_paper)^2 + log(tv_sim / tv_paper)^2`` (scale-free, RMSE and TV weighted
 equally; a cell with a flight that is not ok costs inf). The search is a seeded random design
 over the box (log-uniform for the scale parameters) followed by a local refinement around the
 best point, every candidate flown in one batched call: the candidates are a batch axis of the
@@ -17,8 +18,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 import jax
@@ -27,63 +26,13 @@ import numpy as np
 
 import fpid_jax as fj
 from fpid_jax import trajectory as traj
+from fpid_jax.calibration import CALIBRATED
+from fpid_jax.controllers import PAPER_CELLS, paper_cells
+from fpid_jax.params import SCENARIO
 
-from .records import write_json_atomic
+from .files import write_json_atomic
 
-
-@dataclass(frozen=True)
-class Parameter:
-    """A calibratable global parameter: its plausible range and how it enters the model."""
-
-    name: str
-    low: float
-    high: float
-    unit: str
-    log: bool
-    why: str
-    apply: Callable  # (scenario, value array) -> scenario
-
-
-def _ap(field):
-    def apply(sc, v):
-        return sc.replace(autopilot=sc.autopilot._replace(
-            **{field: jnp.asarray(v, sc.reference.p.dtype)}))
-    return apply
-
-
-def _tilt(sc, v):
-    return _ap("tilt_max")(sc, jnp.radians(jnp.asarray(v)))
-
-
-def _sensing(field):
-    def apply(sc, v):
-        return sc.replace(sensing=sc.sensing._replace(
-            **{field: jnp.asarray(v, sc.reference.p.dtype)}))
-    return apply
-
-
-def _drag(sc, v):
-    v = jnp.asarray(v, sc.reference.p.dtype)
-    return sc.replace(vehicle=sc.vehicle._replace(drag=v[..., None] * sc.vehicle.drag))
-
-
-PARAMETERS = {p.name: p for p in (
-    Parameter("tilt_max_deg", 5.0, 30.0, "deg", False,
-              "the Bebop driver's configurable maximum tilt (5-30 deg); the paper does not say "
-              "which it used", _tilt),
-    Parameter("att_omega", 5.0, 20.0, "rad/s", True,
-              "closed attitude-loop bandwidth; identified at 7.8 rad/s [Diep19], first-order "
-              "fits with 0.23 s [Zhu19]; firmware versions and payloads differ", _ap("att_omega")),
-    Parameter("drag_scale", 0.2, 2.0, "x", True,
-              "scale on the linear drag (0.25/0.33/0.35 1/s); published Bebop 2 values span "
-              "0.02-0.35 1/s", _drag),
-    Parameter("pos_noise_mm", 0.05, 2.0, "mm", True,
-              "motion-capture position noise per axis (OptiTrack sub-mm; lab-dependent)",
-              lambda sc, v: _sensing("pos_noise_std")(sc, jnp.asarray(v) * 1e-3)),
-    Parameter("vel_cutoff_hz", 1.0, 30.0, "Hz", True,
-              "cutoff of the velocity estimate's low-pass (not stated in the paper)",
-              _sensing("vel_cutoff_hz")),
-)}
+PARAMETERS = {name: SCENARIO[name] for name in CALIBRATED}
 
 
 def _sample(rng, n: int, box: dict) -> dict:
@@ -109,18 +58,18 @@ def _objective(m: fj.Metrics, paper_rm: np.ndarray, paper_tv: np.ndarray) -> np.
 
 def evaluate(points: dict, n_seeds: int, seconds: float | None = None) -> np.ndarray:
     """Objective of every candidate (dict of (P,) arrays), all flown in one batched call."""
-    from .paper import CONTROLLERS, load_paper_tables, paper_controllers
+    from .paper import load_paper_tables
 
     paper = load_paper_tables()
-    paper_rm = np.array([paper[("none", c)][0] for c in CONTROLLERS])
-    paper_tv = np.array([paper[("none", c)][1] for c in CONTROLLERS])
+    paper_rm = np.array([paper[("none", c)][0] for c in PAPER_CELLS])
+    paper_tv = np.array([paper[("none", c)][1] for c in PAPER_CELLS])
     ref = traj.paper()
     if seconds is not None:
         ref = traj.first_seconds(ref, seconds, fj.scenario.CONTROL_DT)
     sc = fj.make_scenario(ref, False)
     for name, values in points.items():
         sc = PARAMETERS[name].apply(sc, np.asarray(values)[:, None])
-    m = fj.simulate(sc, paper_controllers(), jnp.arange(n_seeds))
+    m = fj.simulate(sc, paper_cells(), jnp.arange(n_seeds))
     return _objective(jax.tree.map(np.asarray, m), paper_rm, paper_tv)
 
 
@@ -132,7 +81,7 @@ def calibrate(out: Path, n_global: int = 192, n_local: int = 96, n_seeds: int = 
         if not isinstance(value, int) or value < lo:
             raise ValueError(f"{name}={value!r} must be an integer >= {lo}")
     rng = np.random.default_rng(seed)
-    box = {k: (p.low, p.high) for k, p in PARAMETERS.items()}
+    box = {k: p.box for k, p in PARAMETERS.items()}
     t0 = time.perf_counter()
     pts = _sample(rng, n_global, box)
     loss = evaluate(pts, n_seeds, seconds)
@@ -144,13 +93,14 @@ def calibrate(out: Path, n_global: int = 192, n_local: int = 96, n_seeds: int = 
         # Local box: a quarter of the range (in log space for log parameters) around the best.
         local = {}
         for k, p in PARAMETERS.items():
+            lo, hi = p.box
             if p.log:
-                span = 0.125 * (math.log(p.high) - math.log(p.low))
+                span = 0.125 * (math.log(hi) - math.log(lo))
                 c = math.log(best_pt[k])
-                local[k] = (max(p.low, math.exp(c - span)), min(p.high, math.exp(c + span)))
+                local[k] = (max(lo, math.exp(c - span)), min(hi, math.exp(c + span)))
             else:
-                span = 0.125 * (p.high - p.low)
-                local[k] = (max(p.low, best_pt[k] - span), min(p.high, best_pt[k] + span))
+                span = 0.125 * (hi - lo)
+                local[k] = (max(lo, best_pt[k] - span), min(hi, best_pt[k] + span))
         pts2 = _sample(rng, n_local, local)
         loss2 = evaluate(pts2, n_seeds, seconds)
         b2 = int(np.argmin(loss2))
@@ -165,8 +115,8 @@ def calibrate(out: Path, n_global: int = 192, n_local: int = 96, n_seeds: int = 
         "objective": "mean over cells of log(rmse_sim/rmse_paper)^2 + log(tv_sim/tv_paper)^2",
         "n_seeds": n_seeds, "seed": seed, "seconds": seconds,
         "wall_s": round(time.perf_counter() - t0, 1),
-        "parameters": {k: {"low": p.low, "high": p.high, "unit": p.unit, "log": p.log,
-                           "why": p.why} for k, p in PARAMETERS.items()},
+        "parameters": {k: {"low": p.box[0], "high": p.box[1], "unit": p.unit, "log": p.log,
+                           "why": p.source} for k, p in PARAMETERS.items()},
         "best": best_pt, "best_objective": best_loss, "history": history,
         "uncalibrated_objective": float(evaluate(
             {k: np.asarray([v]) for k, v in defaults().items()}, n_seeds, seconds)[0]),
@@ -180,8 +130,4 @@ def calibrate(out: Path, n_global: int = 192, n_local: int = 96, n_seeds: int = 
 
 def defaults() -> dict:
     """The literature values of the calibrated parameters (the uncalibrated simulator)."""
-    sc = fj.paper_scenario()
-    return {"tilt_max_deg": float(np.degrees(sc.autopilot.tilt_max)),
-            "att_omega": float(sc.autopilot.att_omega), "drag_scale": 1.0,
-            "pos_noise_mm": float(sc.sensing.pos_noise_std) * 1e3,
-            "vel_cutoff_hz": float(sc.sensing.vel_cutoff_hz)}
+    return {k: p.default for k, p in PARAMETERS.items()}

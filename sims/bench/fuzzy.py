@@ -17,7 +17,8 @@ import numpy as np
 
 from fpid_jax.fuzzy import paper_rule_base, phi, rule_base_output
 
-from .records import machine_info, write_json_atomic
+from ..files import write_json_atomic
+from .records import machine_info
 
 
 def numpy_phi(sigma: np.ndarray, alpha: np.ndarray) -> np.ndarray:

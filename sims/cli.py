@@ -1,7 +1,7 @@
 """The ``fpid`` command line: one entry point, one subcommand per job.
 
-Subcommands import their (plotting, I/O) modules lazily, so the numerical core never loads
-matplotlib and ``fpid --help`` is fast.
+It sets up the CPU first (one XLA device per core and the code generation flags,
+``fpid_jax.parallel``); subcommands import their jobs lazily, so ``fpid --help`` is fast.
 """
 
 from __future__ import annotations
@@ -10,8 +10,16 @@ import argparse
 import sys
 from pathlib import Path
 
+from fpid_jax.params import CONTROLLER, parse_assignments
+from fpid_jax.trajectory import NAMED as TRAJECTORIES
+from optimise.drivers import DEFAULT_METHOD as PARETO_DEFAULT
+from optimise.drivers import METHODS as PARETO_METHODS
 
-def _floats_in_unit_interval(text: str) -> list[float]:
+from .bench.pareto import DEFAULT_LONG_METHODS as BENCH_LONG
+from .bench.pareto import DEFAULT_METHODS as BENCH_METHODS
+
+
+def _alphas(text: str) -> list[float]:
     try:
         values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
@@ -19,33 +27,40 @@ def _floats_in_unit_interval(text: str) -> list[float]:
             f"{text!r} is not a comma-separated list of numbers") from None
     if not values:
         raise argparse.ArgumentTypeError("give at least one alpha in (0, 1)")
-    for v in values:
-        if not 0.0 < v < 1.0:
-            raise argparse.ArgumentTypeError(
-                f"alpha={v!r} is outside the allowed open interval (0, 1)")
+    if len(values) > MAX_ALPHAS:
+        raise argparse.ArgumentTypeError(
+            f"{len(values)} alphas: at most {MAX_ALPHAS} (Fig. 6 has len(alphas)^2 panels)")
+    try:
+        for v in values:
+            CONTROLLER["alpha_p"].check(v, "alpha")
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
     return values
 
 
 def _frozen_pairs(text: str) -> dict[str, float]:
-    out = {}
-    for item in (s.strip() for s in text.split(",")):
-        if not item:
-            continue
-        name, sep, value = item.partition("=")
-        if not sep:
-            raise argparse.ArgumentTypeError(f"{item!r} is not NAME=VALUE")
-        try:
-            out[name.strip()] = float(value)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{item!r} is not NAME=VALUE") from None
+    try:
+        return parse_assignments(text, "--frozen")
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+MAX_ALPHAS = 8  # Fig. 6 draws len(alphas)^2 3-D panels
+
+
+def _merged(frozen: list[dict] | None) -> dict | None:
+    """The ``--frozen`` options given (repeatable) as one mapping; a name given twice is
+    refused."""
+    if frozen is None:
+        return None
+    out: dict[str, float] = {}
+    for pairs in frozen:
+        for name, value in pairs.items():
+            if name in out:
+                raise ValueError(f"--frozen gives {name} twice ({out[name]:g} and {value:g}); "
+                                 "give each name once")
+            out[name] = value
     return out
-
-
-PARETO_METHODS = ("hybrid", "nsga2", "sms-emoa", "cmaes", "gradient", "random", "pymoo-nsga2")
-PARETO_DEFAULT = "sms-emoa"
-TRAJECTORIES = ("paper", "hover", "line", "circle", "figure8")  # sims.fly.TRAJECTORIES
-BENCH_METHODS = ("random", "gradient", "cmaes", "nsga2", "sms-emoa", "hybrid", "pymoo-nsga2")
-BENCH_LONG = ("nsga2", "sms-emoa", "hybrid", "cmaes", "pymoo-nsga2")
 
 
 def _methods(text: str) -> tuple[str, ...]:
@@ -58,10 +73,10 @@ def _methods(text: str) -> tuple[str, ...]:
 
 
 def _cmd_pareto(args) -> int:
-    from sims.pareto import run
+    from .pareto import run
 
     run(args.out, budget=args.budget, method=args.method, opt_seeds=args.opt_seeds,
-        eval_seeds=args.eval_seeds, seconds=args.seconds, frozen=args.frozen,
+        eval_seeds=args.eval_seeds, seconds=args.seconds, frozen=_merged(args.frozen),
         calibration=args.calibration, seed=args.seed, progress=not args.quiet,
         population=args.population, trajectory=args.trajectory, waypoints=args.waypoints,
         wind=not args.calm)
@@ -69,7 +84,7 @@ def _cmd_pareto(args) -> int:
 
 
 def _cmd_surfaces(args) -> int:
-    from sims.surfaces import write_surfaces
+    from .surfaces import write_surfaces
 
     for path in write_surfaces(args.out, args.alphas):
         print(f"wrote {path}")
@@ -78,15 +93,15 @@ def _cmd_surfaces(args) -> int:
 
 def _cmd_bench(args) -> int:
     if args.what == "fuzzy":
-        from sims.bench_fuzzy import run
+        from .bench.fuzzy import run
 
         run(args.out, max_exp=args.max_exp)
     elif args.what == "sim":
-        from sims.bench_sim import run
+        from .bench.sim import run
 
         run(args.out, seconds=args.seconds)
     elif args.what == "pareto":
-        from sims.bench_pareto import run
+        from .bench.pareto import run
 
         run(args.out / "pareto.json", args.compare, budget=args.budget, runs=args.runs,
             methods=args.methods, long_factor=args.long_factor, long_methods=args.long_methods,
@@ -95,7 +110,7 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_fly(args) -> int:
-    from sims.fly import build_controller, build_reference, run
+    from .fly import build_controller, build_reference, run
 
     controller = build_controller(args.controller, args.k_p, args.k_i, args.k_d, args.alpha_p,
                                   args.alpha_i, args.alpha_d)
@@ -108,7 +123,7 @@ def _cmd_fly(args) -> int:
 
 def _cmd_paper(args) -> int:
     if args.calibrate:
-        from sims.calibration import calibrate
+        from .calibrate import calibrate
 
         record = calibrate(args.out / "calibration.json", n_global=args.global_points,
                            n_local=args.local_points, n_seeds=args.calibration_seeds)
@@ -116,7 +131,7 @@ def _cmd_paper(args) -> int:
               f"values) -> {record['best_objective']:.3f}; best "
               + ", ".join(f"{k} = {v:.4g}" for k, v in record["best"].items()))
         print(f"wrote {args.out / 'calibration.json'}")
-    from sims.paper import run
+    from .paper import run
 
     run(args.out, args.calibration, n_seeds=args.seeds, seconds=args.seconds)
     return 0
@@ -153,10 +168,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="CSV of waypoints (x, y, z, hold seconds); overrides --trajectory")
     p.add_argument("--calm", action="store_true",
                    help="no wind (default: the paper-like wind, gusts to 4.5 m/s)")
-    p.add_argument("--frozen", type=_frozen_pairs, default=None,
+    p.add_argument("--frozen", type=_frozen_pairs, action="append", default=None,
                    help="parameters held fixed, e.g. alpha_i=0.5,k_i=0.1")
     p.add_argument("--calibration", type=Path, default=None,
-                   help="calibration JSON (default: results/paper/calibration.json if present)")
+                   help="calibration JSON (default: results/paper/calibration.json if present; "
+                   "'none': the literature values)")
     p.add_argument("--seed", type=int, default=0, help="optimiser seed (default: 0)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("--out", type=Path, default=Path("results/pareto"),
@@ -169,7 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(Fig. 5) and the control surfaces phi(sigma_p; alpha_p) + phi(sigma_d; alpha_d) for "
         "every pair of alphas (Fig. 6, panels PS-1..PS-n^2). Writes fig5_control_curves.png and "
         "fig6_control_surfaces.png into --out.")
-    p.add_argument("--alphas", type=_floats_in_unit_interval, default=[0.25, 0.5, 0.75],
+    p.add_argument("--alphas", type=_alphas, default=[0.25, 0.5, 0.75],
                    help="comma-separated FOU parameters in (0, 1) (default: 0.25,0.5,0.75)")
     p.add_argument("--out", type=Path, default=Path("results/figures"),
                    help="output folder (default: results/figures)")
@@ -214,8 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("results/paper"),
                    help="output folder (default: results/paper)")
     p.add_argument("--calibration", type=Path, default=None,
-                   help="calibration JSON (default: OUT/calibration.json; none: literature "
-                   "values)")
+                   help="calibration JSON (default: OUT/calibration.json if present; 'none': the "
+                   "literature values)")
     p.add_argument("--calibrate", action="store_true",
                    help="fit the calibration on Tables I-II first (writes OUT/calibration.json)")
     p.add_argument("--global-points", type=int, default=192,
@@ -277,7 +293,7 @@ def main(argv=None) -> int:
     if argv[:1] == ["sweep"]:
         # The sweep has its own parser (options before and after the config, 'plot') and
         # chooses its own layout (worker processes, or one process with a device per core).
-        from sims.sweep import main as sweep_main
+        from .sweep import main as sweep_main
 
         return sweep_main(argv[1:], prog="fpid sweep")
     use_all_cpu_cores()

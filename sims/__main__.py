@@ -1,3 +1,5 @@
+"""``python -m sims``: the ``fpid`` command."""
+
 import sys
 
 from .cli import main

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from sims.records import write_json_atomic
+from ..files import write_json_atomic
 
 
 def study(substeps=(1, 2, 4, 8), reference: int = 16, seed: int = 0) -> dict:

@@ -4,9 +4,9 @@ Measured: the jitted ``fpid_jax.simulate`` on the paper's wind scenario
 (``paper_scenario(wind=True)``: 80 s, eight waypoints, Dryden turbulence, gusts, sensor noise,
 all on; float32) with the paper's PS-5 SI-IT2-FPID gains whose ``alpha_p`` is spread over
 [0.05, 0.95] across the batch (every flight differs; one seed, so all share the wind), on all
-JAX devices (run with ``XLA_FLAGS=--xla_force_host_platform_device_count=2`` set before JAX
-is imported to shard over two host devices); and the independent float64 NumPy model
-(``sims.numpy_model``) on the same scenario as the baseline.
+JAX devices (``fpid bench sim`` and ``python -m sims.bench.sim`` ask for one host device
+per core); and the independent float64 NumPy model (``sims.numpy_model``) on the same
+scenario as the baseline.
 
 Per JAX batch size: compile time (ahead-of-time lower + compile of the jitted call),
 run time (median of >= 5 calls and >= 5 s of calls for batches <= 4096, of >= 1 call
@@ -14,12 +14,12 @@ above), simulated flight-seconds per wall-second, and the peak resident set over
 measurement (VmHWM reset just before it on Linux; ``ru_maxrss`` before and after is recorded
 too).
 Batches of ``subprocess_from`` flights and more are measured in a fresh process
-(``python -m sims.bench_sim --one BATCH``) so their peak memory is theirs alone. The NumPy
+(``python -m sims.bench.sim --one BATCH``) so their peak memory is theirs alone. The NumPy
 model's cost per tick does not depend on the flight length, so it is timed on the first
 ``numpy_seconds`` of the flight only (default 10 s = 1000 ticks) and reported as simulated
 seconds per second, and as the JAX/NumPy ratio at equal batch.
 
-Command line: ``python -m sims.bench_sim`` (everything), ``python -m sims.bench_sim --one
+Command line: ``python -m sims.bench.sim`` (everything), ``python -m sims.bench.sim --one
 BATCH [--seconds S]`` (one JAX batch size, prints one JSON line).
 """
 
@@ -28,8 +28,10 @@ from __future__ import annotations
 import os
 import sys
 
-if __name__ == "__main__" and "jax" not in sys.modules:  # python -m sims.bench_sim
-    os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+if __name__ == "__main__":  # python -m sims.bench.sim: two host devices, codegen flags
+    from fpid_jax.parallel import use_all_cpu_cores
+
+    use_all_cpu_cores()
 
 import argparse  # noqa: E402
 import json  # noqa: E402
@@ -44,10 +46,11 @@ import numpy as np  # noqa: E402
 
 import fpid_jax  # noqa: E402
 from fpid_jax.trajectory import PAPER_HOLD_S, PAPER_WAYPOINTS, Reference, waypoints  # noqa: E402
-from sims.records import interleaved, machine_info, write_json_atomic  # noqa: E402
+from sims.bench.records import interleaved, machine_info
+from sims.files import write_json_atomic  # noqa: E402
 
 __all__ = ["SCENARIO", "bench_gains", "bench_scenario", "measure_in_subprocess", "measure_jax",
-           "measure_layouts", "measure_numpy", "measure_seeds", "run", "vmapped_layout"]
+           "measure_layouts", "measure_numpy", "measure_seeds", "plain_layout", "run"]
 
 SMALL_BATCH = 4096  # up to here the run time is the median of >= JAX_MIN_REPS calls
 JAX_MIN_REPS = 5  # the shared machine's speed wanders by +-20 % within a minute
@@ -173,29 +176,23 @@ def measure_jax(batch: int, seconds: float | None = None) -> dict:
     }
 
 
-def vmapped_layout(sc, gains, seeds):
-    """The same flights as ``fpid_jax.simulate``, each a batch of one, vmapped: every leaf
-    is (flights, ..., 1), the layout ``simulate`` had before it went batch-last (flights on
-    the leading axis). Only for the side-by-side ratio of :func:`measure_layouts`; one seed,
+def plain_layout(sc, gains, seeds):
+    """The same flights as ``fpid_jax.simulate`` flown by ``fpid_jax.oracle`` (one flight's
+    scan, vmapped over the flights, none of the rollout's tricks), sharded over the devices
+    like ``simulate``. Only for the side-by-side ratio of :func:`measure_layouts`; one seed,
     gains with a (B,) batch, an unbatched scenario, B a multiple of the device count."""
     from jax.sharding import Mesh
     from jax.sharding import PartitionSpec as P
 
-    from fpid_jax.flight import _flight_batch
+    from fpid_jax.oracle import fly_one
 
     n = jnp.shape(gains.alpha_p)[0]
     dtype = sc.reference.p.dtype
     g = jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x, dtype), (n,)), gains)
     s = jnp.broadcast_to(jnp.asarray(seeds)[0], (n,))
-    tail = lambda x: jnp.asarray(x)[..., None]  # noqa: E731
 
     def one(g_i, s_i, reference):
-        sc1 = sc.replace(reference=reference, vehicle=jax.tree.map(tail, sc.vehicle),
-                         autopilot=jax.tree.map(tail, sc.autopilot),
-                         wind=jax.tree.map(tail, sc.wind),
-                         sensing=jax.tree.map(tail, sc.sensing))
-        m = _flight_batch(sc1, jax.tree.map(tail, g_i), s_i[None], False)
-        return jax.tree.map(lambda a: a[..., 0], m)
+        return fly_one(sc.replace(reference=reference), g_i, s_i)
 
     mesh = Mesh(np.array(jax.local_devices()), ("flights",))
     f = jax.shard_map(jax.vmap(one, in_axes=(0, 0, None)), mesh=mesh,
@@ -206,35 +203,35 @@ def vmapped_layout(sc, gains, seeds):
 
 def measure_layouts(batch: int, seconds: float | None = None, reps: int = LAYOUT_REPS
                     ) -> dict:
-    """``fpid_jax.simulate`` (batch-last) and :func:`vmapped_layout` on the same flights,
+    """``fpid_jax.simulate`` (batch-last) and :func:`plain_layout` on the same flights,
     called in turn ``reps`` times each (a drift of the machine's load is shared); medians,
     their ratio, and the largest relative difference of the RMSEs."""
     sc = bench_scenario(seconds)
     gains = bench_gains(batch)
     seeds = jnp.arange(1)
     progs = {"batch_last": fpid_jax.simulate.lower(sc, gains, seeds).compile(),
-             "vmapped": jax.jit(vmapped_layout).lower(sc, gains, seeds).compile()}
+             "plain": jax.jit(plain_layout).lower(sc, gains, seeds).compile()}
     out = {k: jax.block_until_ready(f(sc, gains, seeds)) for k, f in progs.items()}
     times = interleaved({k: lambda f=f: jax.block_until_ready(f(sc, gains, seeds))
                           for k, f in progs.items()}, reps)
     med = {k: float(np.median(v)) for k, v in times.items()}
     a = np.asarray(out["batch_last"].rmse, np.float64).ravel()
-    b = np.asarray(out["vmapped"].rmse, np.float64).ravel()
+    b = np.asarray(out["plain"].rmse, np.float64).ravel()
     ok = np.isfinite(a) & np.isfinite(b)
     return {"batch": batch, "flight_s": sc.duration, "run_s_all": times, "median_s": med,
             "sim_s_per_s": {k: batch * sc.duration / v for k, v in med.items()},
-            "vmapped_over_batch_last": med["vmapped"] / med["batch_last"],
+            "plain_over_batch_last": med["plain"] / med["batch_last"],
             "max_rel_rmse_difference": float(np.max(np.abs(a[ok] / b[ok] - 1)))
             if ok.any() else None,
             "same_status": bool(np.array_equal(np.asarray(out["batch_last"].status).ravel(),
-                                               np.asarray(out["vmapped"].status).ravel()))}
+                                               np.asarray(out["plain"].status).ravel()))}
 
 
 def measure_seeds(batch: int, seconds: float | None = None, reps: int = LAYOUT_REPS) -> dict:
     """``fpid_jax.simulate`` on about ``batch`` flights split three ways, called in turn
     ``reps`` times each: ``batch`` parameter sets x 1 seed (the main rows), ``batch // 10``
     x 10 seeds (a sweep's chunk), 1 x ``batch`` seeds (every flight its own wind and noise).
-    Flights that share a seed share the drawing of their noise and wind (``fpid_jax.flight``),
+    Flights that share a seed share the drawing of their noise and wind (``fpid_jax.rollout``),
     so the first two do less work than the third; medians per layout."""
     sc = bench_scenario(seconds)
     layouts = {"sets_x_1_seed": (bench_gains(batch), jnp.arange(1)),
@@ -258,7 +255,7 @@ def measure_in_subprocess(batch: int, seconds: float | None,
                           xla_flags: str | None = None) -> dict:
     """``measure_jax`` in a fresh interpreter so the peak resident set is this batch's;
     ``xla_flags`` replaces this process's ``XLA_FLAGS`` there."""
-    cmd = [sys.executable, "-m", "sims.bench_sim", "--one", str(batch)]
+    cmd = [sys.executable, "-m", "sims.bench.sim", "--one", str(batch)]
     if seconds is not None:
         cmd += ["--seconds", repr(float(seconds))]
     env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") if xla_flags is None
@@ -392,17 +389,17 @@ def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 409
                    "(Linux: the larger of VmHWM and, in a subprocess, the parent's RSS at "
                    "fork, which the child inherits at exec, hence VmHWM); batch >= "
                    f"{subprocess_from} runs alone in a fresh subprocess "
-"(python -m sims.bench_sim --one BATCH)",
+"(python -m sims.bench.sim --one BATCH)",
             "numpy": "sims.numpy_model.simulate_numpy, float64, time loop in Python, batch "
                      f"vectorised; timed on the first {numpy_seconds:g} s of the flight only "
                      "(its cost per tick is constant, so simulated s per wall s does not "
                      "depend on the flight length); median of >= 1 call",
-            "layout": "sims.bench_sim.measure_layouts: simulate (flights on the trailing "
-                      "axis) against sims.bench_sim.vmapped_layout (the same flights vmapped "
-                      "one by one, flights on the leading axis: simulate's layout before "
-                      f"2026-12-15), both on all devices, {LAYOUT_REPS} interleaved calls "
-                      "each, medians",
-            "seeds": "sims.bench_sim.measure_seeds: the same number of flights as batch x 1 "
+            "layout": "sims.bench.sim.measure_layouts: simulate (fpid_jax.rollout: flights "
+                      "on the trailing axis, per-seed draws, look-ahead, trig scratch) "
+                      "against sims.bench.sim.plain_layout (fpid_jax.oracle: the same "
+                      "flights one flight's scan vmapped, none of those tricks), both on all "
+                      f"devices, {LAYOUT_REPS} interleaved calls each, medians",
+            "seeds": "sims.bench.sim.measure_seeds: the same number of flights as batch x 1 "
                      "seed, batch // 10 x 10 seeds and 1 x batch seeds (each flight its own "
                      "noise and wind: the most work), all devices, "
                      f"{LAYOUT_REPS} interleaved calls each, medians",
@@ -427,7 +424,7 @@ def _int_list(text: str) -> tuple[int, ...]:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sims.bench_sim", description=__doc__.split(
+    p = argparse.ArgumentParser(prog="python -m sims.bench.sim", description=__doc__.split(
         "\n\n")[0])
     p.add_argument("--one", type=int, metavar="BATCH",
                    help="measure one JAX batch size and print its JSON row")

@@ -1,4 +1,4 @@
-"""Benchmark of the simulator's noise draws: ``python -m sims.bench_rng``, recorded in
+"""Benchmark of the simulator's noise draws: ``python -m sims.bench.rng``, recorded in
 results/bench/rng.json.
 
 Side by side in one process, interleaved: one chunk of sensor noise for B flights (a
@@ -20,7 +20,8 @@ import numpy as np
 
 from fpid_jax.rng import normal_batch_last
 
-from .records import bench_record, write_json_atomic
+from ..files import write_json_atomic
+from .records import bench_record
 
 SHAPE = (100, 3)
 

@@ -1,4 +1,4 @@
-"""Simulator speed against the number of flights per call: ``python -m sims.bench_chunk``,
+"""Simulator speed against the number of flights per call: ``python -m sims.bench.chunk``,
 recorded in results/bench/chunk.json; it sets ``fpid sweep``'s chunk size on CPU.
 
 ``fpid_jax.simulate`` on the paper wind scenario (the same eight waypoints with shorter holds,
@@ -33,7 +33,7 @@ def measure(flights: list[int], n_seeds: int = 10, seconds: float = 8.0, rounds:
 
     import fpid_jax
 
-    from .bench_sim import bench_gains, bench_scenario
+    from .sim import bench_gains, bench_scenario
 
     sc = bench_scenario(seconds)
     seeds = jnp.arange(n_seeds)
@@ -58,7 +58,7 @@ def measure(flights: list[int], n_seeds: int = 10, seconds: float = 8.0, rounds:
 
 
 def run(out: Path, flights: list[int], n_seeds: int, seconds: float, rounds: int) -> Path:
-    from .bench_sim import SCENARIO
+    from .sim import SCENARIO
 
     rec = measure(flights, n_seeds, seconds, rounds)
     for r in rec["batches"]:

@@ -54,9 +54,13 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
-from . import pareto as pa
-from .paper import CONTROLLERS, load_calibration
-from .records import machine_info, write_json_atomic, write_png_atomic, write_text_atomic
+import optimise as op
+from fpid_jax.controllers import PAPER_CELLS
+
+from .. import pareto as pa
+from ..files import write_json_atomic, write_png_atomic, write_text_atomic
+from ..inputs import resolve_calibration
+from .records import machine_info
 
 __all__ = ["DEFAULT_LONG_METHODS", "DEFAULT_METHODS", "run"]
 
@@ -270,7 +274,7 @@ def _markdown(record: dict) -> str:
             f"median wall-time ratio {v['wall_median_ratio']:.2f} "
             f"({_pairs_text(v)}): "
             f"{'met' if v['met'] else 'NOT met'} (better on one, not worse on the other; the "
-            "rule is in `sims/bench_pareto.py`).")
+            "rule is in `sims/bench/pareto.py`).")
         for hv in t.get("versus_pymoo_halves", []):
             lines.append(
                 f"  - Seeds {hv['seeds'][0]}-{hv['seeds'][1]} alone: HV difference "
@@ -281,7 +285,7 @@ def _markdown(record: dict) -> str:
 
 
 def _figure(path: Path, record: dict) -> None:
-    from .plots import pyplot
+    from ..plots import pyplot
 
     plt = pyplot()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 5))
@@ -342,12 +346,12 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
       ValueError: on a bad option (named, with its allowed range), before any flight.
     """
     methods, long_methods = tuple(methods), tuple(long_methods)
-    default_method = pa.DEFAULT_METHOD if default_method is None else default_method
+    default_method = op.DEFAULT_METHOD if default_method is None else default_method
     if not methods:
-        raise ValueError(f"methods is empty; allowed: one or more of {', '.join(pa.METHODS)}")
+        raise ValueError(f"methods is empty; allowed: one or more of {', '.join(op.METHODS)}")
     for m in (*methods, *long_methods, default_method):
-        if m not in pa.METHODS:
-            raise ValueError(f"method {m!r} is not allowed; allowed: {', '.join(pa.METHODS)}")
+        if m not in op.METHODS:
+            raise ValueError(f"method {m!r} is not allowed; allowed: {', '.join(op.METHODS)}")
     runs = pa.check_int("runs", runs, 1, 100)
     long_runs = pa.check_int("long_runs", long_runs, 1, 100)
     long_factor = pa.check_int("long_factor", long_factor, 1, 1000)
@@ -356,8 +360,7 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
             budget, m, opt_seeds, eval_seeds, seconds, None, population)
     out_json, out_md = Path(out_json), Path(out_md)
     t0 = time.perf_counter()
-    calib_path = Path(calibration) if calibration is not None else pa.DEFAULT_CALIBRATION
-    calib = load_calibration(calib_path)
+    calib, calib_path = resolve_calibration(calibration, pa.DEFAULT_CALIBRATION)
     config = {"budget": budget, "opt_seeds": opt_seeds, "eval_seeds": eval_seeds,
               "seconds": float(seconds) if seconds is not None else 80.0,
               "population": population, "calibration": calib,
@@ -400,16 +403,15 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
                                f"{record['hv_reference']} (now {list(ref)}): move it away")
         record.update(
             machine=machine_info(), hv_reference=[float(r) for r in ref],
-            hv_paper=pa.op.hypervolume_2d(paper_objs, ref),
+            hv_paper=op.hypervolume_2d(paper_objs, ref),
             paper={label: {"rmse": float(p[0]), "tv": float(p[1]), "n_failed": int(nf)}
-                   for label, p, nf in zip(CONTROLLERS, paper_objs, paper_failed,
+                   for label, p, nf in zip(PAPER_CELLS, paper_objs, paper_failed,
                                            strict=True)},
-            warm_up_s=round(pa.warm_up(sc, space, seeds_opt, population,
+            warm_up_s=round(op.warm_up(op.Problem(sc, space, seeds_opt, ref), population,
                                        {m for m, _, _ in todo}), 1) if todo else 0.0)
     for i, (method, b, seed) in enumerate(todo):
-        prog = pa.Progress(False, b)
         o = pa.optimise_and_evaluate(sc, space, seeds_opt, seeds_eval, method, b, population,
-                                     seed, ref, prog)
+                                     seed, ref)
         dom = pa.dominance_of(o.eval_objs[o.eval_mask], paper_objs)
         rec = {"method": method, "budget": b, "seed": seed,
                "flights_used": int(o.archive.size * opt_seeds),

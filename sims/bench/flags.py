@@ -1,4 +1,4 @@
-"""XLA's CPU code generation flags for the simulator, side by side: ``python -m sims.bench_flags``,
+"""XLA's CPU code generation flags for the simulator, side by side: ``python -m sims.bench.flags``,
 recorded in results/bench/flags.json; it is the evidence for ``fpid_jax.parallel.CODEGEN_FLAGS``.
 
 ``fpid_jax.simulate`` on the paper wind scenario (float32; the same eight waypoints with
@@ -44,7 +44,7 @@ def measure(batch: int = 4096, seconds: float = 4.0, rounds: int = 12,
     import fpid_jax
     from fpid_jax.parallel import CODEGEN_FLAGS
 
-    from .bench_sim import bench_gains, bench_scenario
+    from .sim import bench_gains, bench_scenario
 
     fpid = {f.lstrip("-").split("=")[0]: f.split("=")[1] for f in CODEGEN_FLAGS}
     if fpid != {k: str(v).lower() for k, v in VARIANTS["fpid (CODEGEN_FLAGS)"].items()}:
@@ -78,7 +78,7 @@ def measure(batch: int = 4096, seconds: float = 4.0, rounds: int = 12,
 
 
 def run(out: Path, batch: int, seconds: float, rounds: int) -> Path:
-    from .bench_sim import SCENARIO
+    from .sim import SCENARIO
 
     rec = measure(batch, seconds, rounds)
     for name, r in rec["variants"].items():

@@ -1,0 +1,84 @@
+"""``fpid pareto``: the trade-off between tracking error and control effort, robust over wind.
+
+The two objectives, both minimised, are the mean over wind seeds of the RMSE (eq. 10, metres)
+and of the total variation of the command (eq. 11, dimensionless) of the SI-IT2-FPID on the
+paper's wind scenario by default (:func:`fpid_jax.paper_scenario` with ``wind=True``,
+calibrated by ``results/paper/calibration.json`` when that file exists; ``trajectory``,
+``waypoints`` and ``wind`` choose another trajectory, a waypoint file or calm air). The
+search is over the three gains and the three FOU parameters (:class:`optimise.SearchSpace`,
+some of them optionally frozen).
+
+Seeds. The optimiser sees ``opt_seeds`` wind seeds ``0 .. opt_seeds - 1`` (common random
+numbers: every candidate flies the same gusts). The front it finds is then flown again on
+``eval_seeds`` held-out seeds ``1000 .. 1000 + eval_seeds - 1``, and so are the paper's eleven
+configurations (PS-1..PS-9, PID, T1-FPID, with the paper's gains), so that the front and the
+paper are compared on seeds neither was chosen on.
+
+Budget. ``budget`` counts simulated flights of the optimisation (one candidate on S seeds is S
+flights; a gradient evaluation is one flight with its adjoint, about four times the cost of a
+forward flight). Methods:
+
+- ``'nsga2'``: NSGA-II (:mod:`optimise.nsga2`), population ``population`` (default 64),
+  ``budget // (population * opt_seeds) - 1`` generations after the initial population.
+- ``'sms-emoa'`` (default): the same generational loop with SMS-EMOA's hypervolume survival
+  (``NSGA2Config(survival="hypervolume")``): the last front is cut by least exclusive
+  hypervolume contribution against the run's reference point (below), and tournaments
+  compare contributions. The reference point bounds the region of interest (controllers at
+  most 1.1 x worse than the worst of the paper's in RMSE or in TV), so the population
+  gathers inside it instead of spreading over controllers of 1.5 m RMSE that the
+  hypervolume ignores. The reference point comes from the paper's configurations only; no
+  candidate is flown on a held-out seed during the search.
+- ``'hybrid'``: NSGA-II on 15/16 of the budget, then a gradient polish
+  (:mod:`optimise.hybrid`, augmented Chebyshev scalarisations) of up to 8 points spread along
+  the NSGA-II front, one weight vector each, on the remaining 1/16. The polish is skipped
+  (and the summary says so) when that share does not pay for one step.
+- ``'cmaes'``: CMA-ES on ``population // 8`` Chebyshev scalarisations at once
+  (:mod:`optimise.cmaes`).
+- ``'gradient'``: gradient descent on ``population // 4`` scalarisations from random points.
+- ``'random'``: uniform random points of the box, in batches of ``population``.
+- ``'pymoo-nsga2'``: pymoo's NSGA-II with the same population, generations, box and batched
+  evaluator as ``'nsga2'`` (a cross-check and the baseline of ``fpid bench pareto``; needs the
+  optional pymoo, ``pip install -e '.[compare]'``).
+
+The default budget is 16384 flights (2048 for ``'gradient'``); ``fpid bench pareto``
+(``results/pareto/compare.md``) measures every method at equal budgets, and the README quotes
+the default job's wall time.
+
+Hypervolume reference point: 1.1 times the worst finite RMSE and the worst finite TV of the
+paper's eleven configurations on the held-out seeds (or of the optimisation front where none
+is finite); it is written to ``summary.json``. The same point is used for the history (on the
+optimisation seeds) and for the held-out comparison.
+
+Outputs in ``out_dir`` (each written atomically): ``front.csv``, ``archive.csv``,
+``pareto.png``, ``hv_history.png``, ``controllers.yaml``, ``controllers.json`` and
+``summary.json`` (see :func:`sims.pareto.job.run`). The package: ``setup`` (options and
+scenario), ``search`` (one search and its held-out front), ``outputs`` (tables and figures),
+``job`` (the command).
+"""
+
+from __future__ import annotations
+
+from .job import run
+from .search import (
+    EVAL_BUCKET,
+    HV_SCALE,
+    Outcome,
+    dominance_of,
+    evaluate_bucketed,
+    optimise_and_evaluate,
+    paper_reference,
+    reference_point,
+)
+from .setup import (
+    DEFAULT_CALIBRATION,
+    EVAL_SEED_BASE,
+    check_int,
+    pareto_reference,
+    pareto_scenario,
+    validate,
+)
+
+__all__ = ["DEFAULT_CALIBRATION", "EVAL_BUCKET", "EVAL_SEED_BASE", "HV_SCALE", "Outcome",
+           "check_int", "dominance_of", "evaluate_bucketed", "optimise_and_evaluate",
+           "paper_reference", "pareto_reference", "pareto_scenario", "reference_point", "run",
+           "validate"]

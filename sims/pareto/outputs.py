@@ -1,0 +1,112 @@
+"""``fpid pareto``'s files: the front and archive tables, the chosen controllers, figures."""
+
+from __future__ import annotations
+
+import csv
+import io
+
+import jax.numpy as jnp
+import numpy as np
+
+import optimise as op
+from fpid_jax.controllers import PAPER_CELLS
+
+from ..files import write_png_atomic
+
+__all__ = ["csv_text", "gains_table", "hv_figure", "pareto_figure", "yaml_text"]
+
+
+def gains_table(space, z) -> np.ndarray:
+    """``(n, 6)`` float64 parameters in ``PARAM_NAMES`` order of ``z (n, n_free)``."""
+    g = op.to_params(space, jnp.asarray(z, jnp.float32))
+    return np.stack([np.asarray(getattr(g, k), np.float64) for k in op.PARAM_NAMES], axis=-1)
+
+
+def csv_text(header, rows) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for r in rows:
+        w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in r])
+    return buf.getvalue()
+
+
+def pareto_figure(path, all_objs, front_opt, front_eval, eval_mask, paper_objs, chosen,
+                   title):
+    from ..plots import pyplot
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(9, 6.5))
+    fin = np.all(np.isfinite(all_objs), axis=1)
+    ax.scatter(all_objs[fin, 0], all_objs[fin, 1], s=4, c="0.75", lw=0,
+               label=f"all evaluations, optimisation seeds ({fin.sum()})")
+    o = np.argsort(front_opt[:, 0])
+    ax.plot(front_opt[o, 0], front_opt[o, 1], "-o", c="C0", ms=3, lw=1,
+            label="front, optimisation seeds")
+    fe = front_eval[eval_mask]
+    o = np.argsort(fe[:, 0])
+    ax.plot(fe[o, 0], fe[o, 1], "-s", c="C3", ms=4, lw=1.4, label="front, held-out seeds")
+    pf = np.all(np.isfinite(paper_objs), axis=1)
+    ax.scatter(paper_objs[pf, 0], paper_objs[pf, 1], marker="^", s=45, c="k", zorder=5,
+               label="paper's configurations, held-out seeds")
+    labels: dict = {}  # configurations flying identically (PID and T1-FPID) share a label
+    for label, (x, y) in zip(PAPER_CELLS, paper_objs, strict=True):
+        if np.isfinite(x) and np.isfinite(y):
+            labels.setdefault((f"{x:.4g}", f"{y:.4g}"), []).append((label, x, y))
+    for group in labels.values():
+        _, x, y = group[0]
+        ax.annotate(" = ".join(g[0] for g in group), (x, y), textcoords="offset points",
+                    xytext=(4, 4), fontsize=8)
+    for name, (x, y) in chosen.items():
+        if np.isfinite(x) and np.isfinite(y):
+            ax.scatter([x], [y], marker="*", s=160, c="C2", zorder=6, edgecolors="k", lw=0.5)
+            ax.annotate(name, (x, y), textcoords="offset points", xytext=(6, -12), fontsize=8,
+                        color="C2")
+    focus = np.concatenate([front_opt, fe, paper_objs[pf]])
+    focus = focus[np.all(np.isfinite(focus), axis=1)]
+    focus = focus[np.all(focus > 0, axis=1)]
+    if focus.shape[0]:  # log axes around the fronts and the paper's points
+        lo, hi = focus.min(axis=0), focus.max(axis=0)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlim(lo[0] / 1.1, hi[0] * 1.4)
+        ax.set_ylim(lo[1] / 1.2, hi[1] * 1.6)
+    ax.set(xlabel="RMSE [m] (eq. 10), mean over seeds", ylabel="TV (eq. 11), mean over seeds",
+           title=title)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    write_png_atomic(path, fig)
+    plt.close(fig)
+    return path
+
+
+def hv_figure(path, hv, flights, phases, ref, hv_paper, hv_eval):
+    from ..plots import pyplot
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ax.plot(flights, hv, "-o", ms=2.5, label="archive front, optimisation seeds")
+    for p in np.unique(phases)[1:]:
+        ax.axvline(flights[np.argmax(phases == p)], c="0.5", ls=":", lw=1)
+    ax.axhline(hv_paper, c="k", ls="--", lw=1, label="paper's 11 configurations, held-out")
+    ax.axhline(hv_eval, c="C3", ls="--", lw=1, label="front, held-out seeds")
+    ax.set(xlabel="simulated flights", ylabel="hypervolume [m x TV]",
+           title=f"Hypervolume per iteration, reference point (RMSE {ref[0]:.4g} m, "
+           f"TV {ref[1]:.4g})")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    write_png_atomic(path, fig)
+    plt.close(fig)
+    return path
+
+
+def yaml_text(chosen: dict, header: str) -> str:
+    lines = [f"# {line}" for line in header.splitlines()]
+    for name, params in chosen.items():
+        lines.append(f"{name}:")
+        lines += [f"  {k}: {v:.6g}" for k, v in params.items()]
+    return "\n".join(lines) + "\n"
+
+

@@ -1,0 +1,83 @@
+"""``fpid pareto``'s options and scenario, checked before anything flies."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import jax.numpy as jnp
+
+import fpid_jax as fj
+import optimise as op
+from fpid_jax import trajectory as traj
+from fpid_jax.waypoints_io import load_reference
+
+from ..inputs import check_int, fail
+
+__all__ = ["DEFAULT_CALIBRATION", "EVAL_SEED_BASE", "check_int", "pareto_reference",
+           "pareto_scenario", "validate"]
+
+DEFAULT_CALIBRATION = Path("results/paper/calibration.json")
+EVAL_SEED_BASE = 1000  # held-out seeds are EVAL_SEED_BASE .. EVAL_SEED_BASE + eval_seeds - 1
+
+
+def validate(budget, method, opt_seeds, eval_seeds, seconds, frozen, population,
+             reference=None):
+    """All option checks, before anything is flown; returns the normalised values.
+    ``seconds`` is checked against the length of ``reference`` (default: the paper's)."""
+    if method not in op.METHODS:
+        raise ValueError(f"method={method!r} is not allowed; allowed: {', '.join(op.METHODS)}")
+    opt_seeds = check_int("opt_seeds", opt_seeds, 1, 1000)
+    eval_seeds = check_int("eval_seeds", eval_seeds, 1, 1000)
+    population = op.DEFAULT_POPULATION if population is None else population
+    population = check_int("population", population, 4, 4096)
+    if population % 2:
+        fail("population", population, "[4, 4096] (an even integer)")
+    if budget is None:
+        budget = op.DEFAULT_BUDGET[method]
+    low = op.min_budget(method, population, opt_seeds)
+    budget = check_int("budget", budget, low)
+    if seconds is not None:
+        n_max = (traj.paper(dtype=jnp.float32) if reference is None else reference).p.shape[0]
+        try:
+            n = int(round(float(seconds) / fj.scenario.CONTROL_DT))
+        except (TypeError, ValueError):
+            n = -1
+        if not 8 <= n <= n_max:
+            fail("seconds", seconds, f"[0.08, {n_max * fj.scenario.CONTROL_DT:g}] (the "
+                  "trajectory's length)")
+    if frozen is not None and not isinstance(frozen, Mapping):
+        raise ValueError(f"frozen={frozen!r} must be a mapping {{name: value}} with names in "
+                         f"{list(op.PARAM_NAMES)}")
+    space = op.SearchSpace(frozen=dict(frozen or {}))  # raises on bad names and values
+    if space.n_free == 0:
+        raise ValueError("frozen freezes all six parameters; leave at least one of "
+                         f"{list(op.PARAM_NAMES)} free")
+    return budget, opt_seeds, eval_seeds, population, space
+
+
+def pareto_scenario(calib: dict | None, seconds: float | None, reference=None,
+                    wind: bool = True) -> fj.Scenario:
+    """The paper's wind scenario, or another ``reference`` trajectory and/or calm air
+    (optionally only the first ``seconds``), calibrated."""
+    if reference is None and seconds is None:
+        sc = fj.paper_scenario(wind=wind)
+    else:
+        ref = traj.paper(dtype=jnp.float32) if reference is None else reference
+        if seconds is not None:
+            ref = traj.first_seconds(ref, seconds, fj.scenario.CONTROL_DT)
+        sc = fj.make_scenario(ref, wind, jnp.float32)
+    return fj.apply_calibration(sc, calib)
+
+
+def pareto_reference(trajectory: str = "paper", waypoints: Path | None = None):
+    """The reference trajectory of a run: None for the paper's (the default scenario), else
+    the named trajectory or the one of a waypoint CSV file (a one-line ``ValueError`` on an
+    unknown name or a malformed file, ``FileNotFoundError`` on a missing one)."""
+    if waypoints is not None:
+        return load_reference(Path(waypoints))
+    if trajectory == "paper":
+        return None
+    return traj.named(trajectory)
+
+
