@@ -132,7 +132,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["BASE_GIB", "BYTES_PER_FLIGHT", "LANES", "MAX_CHUNK_FLIGHTS", "METHODS",
-           "PARAMETERS", "ParamSpec", "SweepConfig", "build_parser", "chunk_plan", "design",
+           "ParamSpec", "SWEEPABLE", "SweepConfig", "build_parser", "chunk_plan", "design",
            "load_config", "load_results", "main", "run_sweep"]
 
 LANES = 16  # flights per device per chunk come in multiples of this (16 float32 = AVX-512)
@@ -144,66 +144,20 @@ MAX_FLIGHTS = 10**9
 FORMAT = "fpid-sweep/1"
 METHODS = ("grid", "random", "sobol", "lhs")
 CONTROLLERS = ("sit2", "t1", "pid")
-TRAJECTORIES = ("paper", "hover", "line", "circle", "figure8")
 WINDS = ("none", "paper")
 METRIC_COLUMNS = ("rmse", "tv", "rmse_x", "rmse_y", "rmse_z", "max_error",
                   "saturated_fraction")
 
 
-@dataclasses.dataclass(frozen=True)
-class ParamInfo:
-    """A sweepable parameter: where it enters the simulation and its allowed range."""
-
-    name: str
-    target: str  # "controller" | "vehicle" | "wind"
-    low: float
-    high: float
-    open_interval: bool
-    default: float
-    unit: str
-    doc: str
-
-    def inside(self, v: float) -> bool:
-        if self.open_interval:
-            return self.low < v < self.high
-        return self.low <= v <= self.high
-
-    @property
-    def range_text(self) -> str:
-        a, b = ("(", ")") if self.open_interval else ("[", "]")
-        return f"{a}{self.low:g}, {self.high:g}{b}" + (f" {self.unit}" if self.unit else "")
-
-
-def _params() -> dict[str, ParamInfo]:
-    from fpid_jax.controllers import PAPER_ALPHA_I, PAPER_K_D, PAPER_K_I, PAPER_K_P
-    from fpid_jax.vehicle import BEBOP2_MASS_KG
-
-    rows = [
-        ParamInfo("alpha_p", "controller", 0.0, 1.0, True, 0.5, "",
-                  "FOU parameter of the proportional mapping (sit2 only)"),
-        ParamInfo("alpha_i", "controller", 0.0, 1.0, True, PAPER_ALPHA_I, "",
-                  "FOU parameter of the integral mapping (sit2 only)"),
-        ParamInfo("alpha_d", "controller", 0.0, 1.0, True, 0.5, "",
-                  "FOU parameter of the derivative mapping (sit2 only)"),
-        ParamInfo("k_p", "controller", 0.0, 10.0, False, PAPER_K_P, "", "proportional gain"),
-        ParamInfo("k_i", "controller", 0.0, 10.0, False, PAPER_K_I, "", "integral gain"),
-        ParamInfo("k_d", "controller", 0.0, 10.0, False, PAPER_K_D, "", "derivative gain"),
-        ParamInfo("mass", "vehicle", 0.3, 1.0, False, BEBOP2_MASS_KG, "kg",
-                  "simulated vehicle mass (the autopilot assumes 0.5 kg)"),
-        ParamInfo("drag_scale", "vehicle", 0.1, 3.0, False, 1.0, "",
-                  "scale on the linear drag"),
-        ParamInfo("wind_scale", "wind", 0.0, 3.0, False, 1.0, "",
-                  "scale on the mean wind, turbulence sigmas and gust peak"),
-    ]
-    return {p.name: p for p in rows}
-
-
-PARAMETERS = _params()
-ALPHAS = ("alpha_p", "alpha_i", "alpha_d")
+# The sweepable parameters of fpid_jax.params, in the grid's axis order (first slowest).
+SWEEPABLE = ("alpha_p", "alpha_i", "alpha_d", "k_p", "k_i", "k_d", "mass", "drag_scale",
+             "wind_scale")
 
 
 def _allowed_params(controller: str) -> tuple[str, ...]:
-    return tuple(n for n in PARAMETERS if controller == "sit2" or n not in ALPHAS)
+    from fpid_jax.params import ALPHA_NAMES
+
+    return tuple(n for n in SWEEPABLE if controller == "sit2" or n not in ALPHA_NAMES)
 
 
 # --- the config -----------------------------------------------------------------------------
@@ -245,7 +199,7 @@ class SweepConfig:
     method: str
     n: int | None
     parameters: tuple[ParamSpec, ...]
-    trajectory: str  # a name of TRAJECTORIES, or "waypoints"
+    trajectory: str  # a name of fpid_jax.trajectory.NAMED, or "waypoints"
     waypoints: tuple[tuple[float, float, float, float], ...] | None
     wind: str
     seconds: float | None
@@ -337,15 +291,17 @@ def _choice(key: str, v, allowed) -> str:
     return v
 
 
-def _in_range(key: str, v: float, info: ParamInfo) -> float:
-    if not info.inside(v):
-        raise _err(key, f"{v:g} is outside the allowed range {info.range_text}")
+def _in_range(key: str, v: float, param) -> float:
+    if not param.inside(v):
+        raise _err(key, f"{v:g} is outside the allowed range {param.range_text}")
     return v
 
 
 def _param_spec(name: str, raw, method: str) -> ParamSpec:
+    from fpid_jax.params import PARAMS
+
     key = f"parameters.{name}"
-    info = PARAMETERS[name]
+    info = PARAMS[name]
     if not isinstance(raw, dict):
         return ParamSpec(name, fixed=_in_range(key, _number(key, raw), info))
     _unknown(raw, _SPEC_KEYS, key)
@@ -463,7 +419,9 @@ def load_config(path_or_dict) -> SweepConfig:
         waypoints = tuple((*map(float, p), float(h)) for p, h in zip(points, hold, strict=True))
         trajectory = "waypoints"
     else:
-        trajectory = _choice("scenario.trajectory", sc.get("trajectory", "paper"), TRAJECTORIES)
+        from fpid_jax.trajectory import NAMED
+
+        trajectory = _choice("scenario.trajectory", sc.get("trajectory", "paper"), NAMED)
     seconds = None
     if "seconds" in sc:
         seconds = _number("scenario.seconds", sc["seconds"])
@@ -474,12 +432,14 @@ def load_config(path_or_dict) -> SweepConfig:
     if "calibration" in sc:
         calibration = _calibration(sc["calibration"])
 
+    from fpid_jax.params import PARAMS
+
     params = src.get("parameters", {})
     if not isinstance(params, dict):
         raise _err("parameters", "must be a table of parameter = number or {low, high, ...}")
     allowed = _allowed_params(controller)
     for name in params:
-        if name not in PARAMETERS:
+        if name not in SWEEPABLE:
             raise _err(f"parameters.{name}", f"unknown parameter; allowed: {', '.join(allowed)}")
         if name not in allowed:
             raise _err(f"parameters.{name}", f"not a parameter of controller {controller!r} "
@@ -492,7 +452,7 @@ def load_config(path_or_dict) -> SweepConfig:
         if name in params:
             specs.append(_param_spec(name, params[name], method))
         elif not (name == "wind_scale" and wind == "none"):
-            specs.append(ParamSpec(name, fixed=PARAMETERS[name].default))
+            specs.append(ParamSpec(name, fixed=PARAMS[name].default))
     if not any(s.swept for s in specs):
         raise _err("parameters", "nothing is swept: the design is empty; give at least one "
                    "parameter a range, e.g. alpha_p = { low = 0.1, high = 0.9, count = 9 }")
@@ -506,35 +466,26 @@ def load_config(path_or_dict) -> SweepConfig:
 
 
 def _calibration(raw) -> tuple[tuple[str, float], ...]:
-    from .calibration import PARAMETERS as CALIB
+    from fpid_jax.calibration import check_calibration, load_calibration
 
     key = "scenario.calibration"
     if isinstance(raw, str):
-        from .paper import load_calibration
-
-        path = Path(raw)
-        if not path.exists():
-            raise FileNotFoundError(f"sweep config: {key}: file not found: {raw}")
         try:
-            values = load_calibration(path)
+            values = load_calibration(raw)
+        except FileNotFoundError:
+            raise FileNotFoundError(f"sweep config: {key}: file not found: {raw}") from None
         except ValueError as e:
             raise _err(key, str(e)) from None
     elif isinstance(raw, dict):
         values = raw
     else:
         raise _err(key, f"{raw!r} is neither a calibration JSON file name nor a table")
-    out = []
-    for name, v in values.items():
-        if name not in CALIB:
-            raise _err(f"{key}.{name}", f"unknown calibration parameter; allowed: "
-                       f"{', '.join(CALIB)}")
-        v = _number(f"{key}.{name}", v)
-        p = CALIB[name]
-        if not p.low <= v <= p.high:
-            raise _err(f"{key}.{name}", f"{v:g} is outside the allowed range [{p.low:g}, "
-                       f"{p.high:g}] {p.unit}")
-        out.append((name, v))
-    return tuple(sorted(out))
+    try:
+        check_calibration(values, key)
+    except ValueError as e:
+        raise ValueError(f"sweep config: {e}") from None
+    # Strictly numbers (the registry's check also takes numeric strings and arrays).
+    return tuple(sorted((name, _number(f"{key}.{name}", v)) for name, v in values.items()))
 
 
 # --- the design -----------------------------------------------------------------------------
@@ -789,22 +740,20 @@ def build_scenario(cfg: SweepConfig):
 
     import fpid_jax as fj
     from fpid_jax import trajectory as traj
-
-    from .fly import build_reference
-    from .paper import apply_calibration
+    from fpid_jax.calibration import apply_calibration
 
     if cfg.trajectory == "waypoints":
         w = np.asarray(cfg.waypoints, np.float64)
         ref = traj.waypoints(w[:, :3], w[:, 3])
     else:
-        ref = build_reference(cfg.trajectory)
+        ref = traj.named(cfg.trajectory)
     if cfg.seconds is not None:
-        n = int(round(cfg.seconds / fj.scenario.CONTROL_DT))
-        total = int(ref.p.shape[0])
-        if n > total:
+        try:
+            ref = traj.first_seconds(ref, cfg.seconds, fj.scenario.CONTROL_DT)
+        except ValueError:  # load_config has checked the lower bound: it is too long
+            total = int(ref.p.shape[0]) * fj.scenario.CONTROL_DT
             raise _err("scenario.seconds", f"{cfg.seconds:g} is longer than the trajectory "
-                       f"({total * fj.scenario.CONTROL_DT:g} s)")
-        ref = traj.Reference(ref.p[:n], ref.v[:n])
+                       f"({total:g} s)") from None
     sc = fj.make_scenario(ref, cfg.wind == "paper", jnp.float32)
     return apply_calibration(sc, dict(cfg.calibration) if cfg.calibration else None)
 
@@ -815,6 +764,7 @@ def chunk_inputs(cfg: SweepConfig, sc, values: dict[str, np.ndarray], idx: np.nd
     import jax.numpy as jnp
 
     import fpid_jax as fj
+    from fpid_jax.params import SCENARIO
 
     dtype = sc.reference.p.dtype
 
@@ -830,14 +780,8 @@ def chunk_inputs(cfg: SweepConfig, sc, values: dict[str, np.ndarray], idx: np.nd
         ctrl = fj.T1Gains(*k)
     else:
         ctrl = fj.PIDGains(*k)
-    veh = sc.vehicle._replace(mass=val("mass"),
-                              drag=val("drag_scale")[..., None] * sc.vehicle.drag)
-    sc = sc.replace(vehicle=veh)
-    if cfg.wind != "none":
-        s, w = val("wind_scale"), sc.wind
-        sc = sc.replace(wind=w._replace(mean=s[..., None] * w.mean,
-                                        turb_sigma=s[..., None] * w.turb_sigma,
-                                        gust_peak=s * w.gust_peak))
+    for name in ("mass", "drag_scale") + (("wind_scale",) if cfg.wind != "none" else ()):
+        sc = SCENARIO[name].apply(sc, val(name))
     return sc, ctrl
 
 
@@ -1227,6 +1171,8 @@ def _param_arg(text: str) -> tuple[str, object]:
 
 
 def build_parser(prog: str = "python -m sims.sweep") -> argparse.ArgumentParser:
+    from fpid_jax.trajectory import NAMED
+
     p = argparse.ArgumentParser(
         prog=prog, description="Fly a parameter sweep in chunks into OUT (resumable: run the same "
         "command again after an interruption). Writes OUT/manifest.json, OUT/chunks/, and at "
@@ -1249,8 +1195,8 @@ def build_parser(prog: str = "python -m sims.sweep") -> argparse.ArgumentParser:
                    metavar="NAME=SPEC",
                    help="NAME=V fixes, NAME=LOW:HIGH:COUNT is a grid axis, NAME=LOW:HIGH a "
                    "range (random/sobol/lhs), NAME=V1,V2,... grid values; repeatable. Names: "
-                   + ", ".join(PARAMETERS))
-    g.add_argument("--trajectory", choices=TRAJECTORIES)
+                   + ", ".join(SWEEPABLE))
+    g.add_argument("--trajectory", choices=NAMED)
     g.add_argument("--waypoints", type=str, help="CSV of waypoints x,y,z,hold")
     g.add_argument("--wind", choices=WINDS)
     g.add_argument("--seconds", type=float, help="fly only the first SECONDS")

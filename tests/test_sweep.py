@@ -166,7 +166,7 @@ BAD = [
     (lambda r: r.update(seeds=True), "seeds: True is not an integer"),
     (lambda r: r["parameters"].update(k_d="high"), "parameters.k_d: 'high' is not a number"),
     (lambda r: r["scenario"].update(calibration={"drag_scale": 9.0}),
-     "scenario.calibration.drag_scale: 9 is outside the allowed range [0.2, 2]"),
+     "scenario.calibration.drag_scale=9.0 is outside the allowed range [0.1, 3] x"),
 ]
 
 
