@@ -131,6 +131,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import write_json_atomic, write_parquet_atomic
+
 __all__ = ["BASE_GIB", "BYTES_PER_FLIGHT", "LANES", "MAX_CHUNK_FLIGHTS", "METHODS",
            "ParamSpec", "SWEEPABLE", "SweepConfig", "build_parser", "chunk_plan", "design",
            "load_config", "load_results", "main", "run_sweep"]
@@ -573,27 +575,9 @@ def _utc() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
 
 
-def _write_atomic_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _write_json(path: Path, record) -> None:
-    _write_atomic_bytes(path, (json.dumps(record, indent=1, allow_nan=False) + "\n").encode())
-
-
-def _write_parquet(path: Path, table) -> None:
-    import pyarrow.parquet as pq
-
-    tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
-    pq.write_table(table, tmp)
-    with open(tmp, "rb+") as f:
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+def _is_temporary(name: str) -> bool:
+    """Whether ``name`` is a writer's temporary file (``sims.files``: ``.NAME.tmp-PID-HEX``)."""
+    return ".tmp-" in name
 
 
 @contextlib.contextmanager
@@ -647,7 +631,7 @@ def _update_manifest(out_dir: Path, change) -> dict:
         m = _read_manifest(out_dir)
         change(m)
         m["updated_utc"] = _utc()
-        _write_json(out_dir / "manifest.json", m)
+        write_json_atomic(out_dir / "manifest.json", m, indent=1)
     return m
 
 
@@ -687,10 +671,11 @@ def _check_folder(out_dir: Path, cfg: SweepConfig, version: str) -> dict | None:
                 "version, or use another output folder")
         return m
     stray = [p.name for p in out_dir.iterdir() if p.name not in _OURS
-             and ".tmp-" not in p.name]
+             and not _is_temporary(p.name)]
     chunks_dir = out_dir / "chunks"
     if not stray and chunks_dir.is_dir():
-        stray = [f"chunks/{p.name}" for p in chunks_dir.iterdir() if ".tmp-" not in p.name]
+        stray = [f"chunks/{p.name}" for p in chunks_dir.iterdir()
+                 if not _is_temporary(p.name)]
     if stray:
         raise ValueError(f"{out_dir} is not empty and holds no sweep manifest "
                          f"({stray[0]}, ...); use an empty or new folder")
@@ -728,7 +713,7 @@ def _open_folder(out_dir: Path, cfg: SweepConfig, memory_gib, chunk_flights,
             "chunks": chunks, "runs": [],
             "results": {"flights": "flights.parquet", "configs": "configs.parquet"},
         }
-        _write_json(out_dir / "manifest.json", m)
+        write_json_atomic(out_dir / "manifest.json", m, indent=1)
         return m, True
 
 
@@ -923,12 +908,13 @@ def _merge(out_dir: Path, m: dict, cfg: SweepConfig) -> None:
         raise RuntimeError(f"{out_dir}: the chunks do not cover every flight exactly once; "
                            "delete the folder and run again")
     meta = {"fpid_sweep_config_hash": cfg.hash, "fpid_sweep_manifest": "manifest.json"}
-    _write_parquet(out_dir / "flights.parquet", flights.replace_schema_metadata(meta))
+    write_parquet_atomic(out_dir / "flights.parquet", flights.replace_schema_metadata(meta))
     configs = aggregate(flights, s, cfg.swept)
-    _write_parquet(out_dir / "configs.parquet", configs.replace_schema_metadata(meta))
-    for p in (out_dir / "chunks").glob("*.tmp-*"):
-        with contextlib.suppress(OSError):
-            p.unlink()
+    write_parquet_atomic(out_dir / "configs.parquet", configs.replace_schema_metadata(meta))
+    for p in (out_dir / "chunks").iterdir():
+        if _is_temporary(p.name):
+            with contextlib.suppress(OSError):
+                p.unlink()
 
     merge = {"wall_s": round(time.perf_counter() - t0, 3), "peak_rss_mib": _peak_rss_mib()}
 
@@ -1034,7 +1020,7 @@ def run_sweep(config, out_dir, memory_gib: float | None = None,
     for c in mine:
         t0 = time.perf_counter()
         table = _fly_chunk(cfg, sc, values, c, per, seeds)
-        _write_parquet(out_dir / c["file"], table)
+        write_parquet_atomic(out_dir / c["file"], table)
         wall = time.perf_counter() - t0
         t_first = wall if t_first is None else t_first
 

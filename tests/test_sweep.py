@@ -345,7 +345,8 @@ def test_resume_repairs_any_interrupted_state(ref, config_file, tmp_path):
     data = (out / m["chunks"][3]["file"]).read_bytes()
     (out / m["chunks"][3]["file"]).write_bytes(data[: len(data) // 2])  # unreadable
     (out / "manifest.json").write_text(json.dumps(m))
-    (out / "chunks" / "chunk_000001.parquet.tmp-999").write_bytes(b"half a chunk")
+    # what a writer killed mid-file leaves (sims.files' temporary name)
+    (out / "chunks" / ".chunk_000001.parquet.tmp-999-0badc0de").write_bytes(b"half a chunk")
     sweep.run_sweep(config_file, out, chunk_flights=CHUNK, progress=False)
     _assert_same(out, ref)
     assert not list((out / "chunks").glob("*.tmp-*"))
