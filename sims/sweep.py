@@ -132,6 +132,7 @@ from pathlib import Path
 import numpy as np
 
 from .files import write_json_atomic, write_parquet_atomic
+from .progress import Progress
 
 __all__ = ["BASE_GIB", "BYTES_PER_FLIGHT", "LANES", "MAX_CHUNK_FLIGHTS", "METHODS",
            "ParamSpec", "SWEEPABLE", "SweepConfig", "build_parser", "chunk_plan", "design",
@@ -802,50 +803,6 @@ def _fly_chunk(cfg, sc, values, chunk, per, seeds):
         "fpid_sweep_rows": f"{chunk['rows'][0]}:{chunk['rows'][1]}"})
 
 
-class _Progress:
-    """A plain-text progress line on stderr, one update per chunk: flights done, flights per
-    second (after the first chunk, which includes the compilation) and time left."""
-
-    def __init__(self, total: int, done: int, label: str, enabled: bool):
-        self.total, self.done0, self.done, self.label = total, done, done, label
-        self.enabled, self.t0 = enabled, time.perf_counter()
-        self.tty = enabled and sys.stderr.isatty()
-        self.first: tuple[float, int] | None = None  # (time, flights) after the first chunk
-
-    def update(self, flights: int, remaining_mine: int) -> None:
-        self.done += flights
-        now = time.perf_counter()
-        if self.first is None:
-            self.first = (now, self.done)
-            rate = (self.done - self.done0) / max(now - self.t0, 1e-9)
-        else:
-            rate = (self.done - self.first[1]) / max(now - self.first[0], 1e-9)
-        if not self.enabled:
-            return
-        eta = remaining_mine / rate if rate > 0 else float("inf")
-        frac = self.done / self.total
-        bar = "#" * int(frac * 24)
-        line = (f"{self.label}[{bar:<24}] {100 * frac:5.1f} % {self.done:,}/{self.total:,} "
-                f"flights, {rate:,.0f} flights/s, {_duration(eta)} left")
-        end = "\r" if self.tty and remaining_mine else "\n"
-        print(line + ("\033[K" if self.tty else ""), end=end, file=sys.stderr, flush=True)
-
-    def note(self, text: str) -> None:
-        if self.enabled:
-            print(f"{self.label}{text}", file=sys.stderr, flush=True)
-
-
-def _duration(s: float) -> str:
-    if not math.isfinite(s):
-        return "?"
-    s = int(round(s))
-    if s < 60:
-        return f"{s} s"
-    if s < 3600:
-        return f"{s // 60} min {s % 60:02d} s"
-    return f"{s // 3600} h {s % 3600 // 60:02d} min"
-
-
 def _peak_rss_mib() -> float | None:
     try:
         with open("/proc/self/status") as f:
@@ -953,7 +910,7 @@ def run_sweep(config, out_dir, memory_gib: float | None = None,
         size when the folder is created.
       chunk_flights: flights per chunk instead of the budget's (rounded down to a multiple
         of ``LANES * devices`` flights and of the seeds).
-      progress: print a progress line per chunk to stderr.
+      progress: show a progress bar (on a terminal) and notes (resuming, waiting) on stderr.
       num_processes, process_id: this process flies the chunks ``c % num_processes ==
         process_id`` (``jax.process_count()`` / ``jax.process_index()`` under
         ``jax.distributed``).
@@ -966,7 +923,6 @@ def run_sweep(config, out_dir, memory_gib: float | None = None,
       ValueError: bad config, or ``out_dir`` holds a different sweep.
     """
     import jax
-    import jax.numpy as jnp
 
     import fpid_jax
 
@@ -981,25 +937,49 @@ def run_sweep(config, out_dir, memory_gib: float | None = None,
     cap = MAX_CHUNK_FLIGHTS if jax.default_backend() == "cpu" else None
     m, created = _open_folder(out_dir, cfg, memory_gib, chunk_flights, n_dev,
                               fpid_jax.__version__, cap)
-    label = f"sweep [{process_id}/{num_processes}] " if num_processes > 1 else "sweep "
-    pr = _Progress(m["n_flights"], 0, label, progress)
+    label = f"sweep [{process_id}/{num_processes}]" if num_processes > 1 else "sweep"
     if m["status"] == "complete" and _results_ok(out_dir, cfg):
-        pr.note(f"{out_dir} is complete ({m['n_flights']:,} flights)")
+        with Progress(m["n_flights"], label, "flight", progress, m["n_flights"]) as pr:
+            pr.note(f"{label} {out_dir} is complete ({m['n_flights']:,} flights)")
         return out_dir
+    layout_kept = not created and (chunk_flights is not None or memory_gib is not None)
+    m, done, notes = _resume(out_dir, m, cfg, layout_kept, n_dev)
+    mine = [c for c in m["chunks"] if c["index"] not in done
+            and c["index"] % num_processes == process_id]
+    initial = sum(c["rows"][1] - c["rows"][0] for c in m["chunks"] if c["index"] in done)
+    with Progress(m["n_flights"], label, "flight", progress, initial) as pr:
+
+        def note(text: str) -> None:
+            pr.note(f"{label} {text}")
+
+        for text in notes:
+            note(text)
+        run = {"process": process_id, "num_processes": num_processes, "devices": n_dev,
+               "platform": jax.default_backend()}
+        if _fly_chunks(out_dir, cfg, sc, m["chunk_configs"], mine, run, pr, pause_s):
+            _update_manifest(out_dir, lambda man: man["runs"].append(run))
+        return _finish(out_dir, cfg, note, num_processes, process_id, coordinated)
+
+
+def _resume(out_dir: Path, m: dict, cfg: SweepConfig, layout_kept: bool,
+            n_dev: int) -> tuple[dict, set[int], list[str]]:
+    """The manifest with stale chunks reset to pending, the indices of the chunks that are
+    done (listed done, and their files check out), and the notes to show."""
+    notes = []
     per = m["chunk_configs"]
-    if not created and (chunk_flights is not None or memory_gib is not None):
-        pr.note(f"note: {out_dir} was created with chunks of {m['chunk_flights']} flights; "
-                "the folder's chunk layout is kept")
+    if layout_kept:
+        notes.append(f"note: {out_dir} was created with chunks of {m['chunk_flights']} "
+                     "flights; the folder's chunk layout is kept")
     if per * cfg.seeds % (LANES * n_dev):
-        pr.note(f"note: chunks of {per * cfg.seeds} flights do not split into whole "
-                f"{LANES}-flight blocks on {n_dev} devices; flights run now may differ from "
-                "an uninterrupted run in the last float32 bits")
+        notes.append(f"note: chunks of {per * cfg.seeds} flights do not split into whole "
+                     f"{LANES}-flight blocks on {n_dev} devices; flights run now may differ "
+                     "from an uninterrupted run in the last float32 bits")
     done = {c["index"] for c in m["chunks"]
             if c["status"] == "done" and _chunk_ok(out_dir, c, cfg.hash)}
     stale = [c["index"] for c in m["chunks"] if c["status"] == "done" and c["index"] not in done]
     if stale:
-        pr.note(f"chunks {stale[:5]}{'...' if len(stale) > 5 else ''} were listed as done but "
-                "their files are missing or unreadable: flying them again")
+        notes.append(f"chunks {stale[:5]}{'...' if len(stale) > 5 else ''} were listed as done "
+                     "but their files are missing or unreadable: flying them again")
 
         def reset(man):
             for c in man["chunks"]:
@@ -1007,15 +987,21 @@ def run_sweep(config, out_dir, memory_gib: float | None = None,
                     c["status"] = "pending"
 
         m = _update_manifest(out_dir, reset)
-    pr.done = pr.done0 = sum(c["rows"][1] - c["rows"][0] for c in m["chunks"]
-                             if c["index"] in done)
-    mine = [c for c in m["chunks"] if c["index"] not in done
-            and c["index"] % num_processes == process_id]
     if done:
-        pr.note(f"resuming {out_dir}: {len(done)}/{m['n_chunks']} chunks done")
+        notes.append(f"resuming {out_dir}: {len(done)}/{m['n_chunks']} chunks done")
+    return m, done, notes
+
+
+def _fly_chunks(out_dir: Path, cfg: SweepConfig, sc, per: int, mine: list[dict], run: dict,
+                pr: Progress, pause_s: float) -> bool:
+    """Fly ``mine`` (chunks of ``per`` configurations), writing each chunk's file and marking
+    it done in the manifest; adds the timings to ``run``. False if there was nothing to fly."""
+    import jax.numpy as jnp
+
+    if not mine:
+        return False
     values = design(cfg)
     seeds = jnp.arange(cfg.base_seed, cfg.base_seed + cfg.seeds, dtype=jnp.int32)
-    remaining = sum(c["rows"][1] - c["rows"][0] for c in mine)
     t_start, t_first, flights_run = time.perf_counter(), None, 0
     for c in mine:
         t0 = time.perf_counter()
@@ -1025,45 +1011,40 @@ def run_sweep(config, out_dir, memory_gib: float | None = None,
         t_first = wall if t_first is None else t_first
 
         def mark(man, i=c["index"], wall=wall):
-            ch = man["chunks"][i]
-            ch.update(status="done", process=process_id, wall_s=round(wall, 3),
-                      finished_utc=_utc())
+            man["chunks"][i].update(status="done", process=run["process"],
+                                    wall_s=round(wall, 3), finished_utc=_utc())
 
         _update_manifest(out_dir, mark)
         n = c["rows"][1] - c["rows"][0]
         flights_run += n
-        remaining -= n
-        pr.update(n, remaining)
+        pr.update(n)
         if pause_s:
             time.sleep(pause_s)
     wall = time.perf_counter() - t_start
-    if mine:
-        first = mine[0]["rows"][1] - mine[0]["rows"][0]
-        steady = ((flights_run - first) / (wall - t_first)
-                  if len(mine) > 1 and wall > t_first else None)
-        run = {"process": process_id, "num_processes": num_processes, "devices": n_dev,
-               "platform": jax.default_backend(), "started_utc": time.strftime(
-                   "%Y-%m-%dT%H:%M:%SZ", time.gmtime(time.time() - wall)),
-               "chunks": len(mine), "flights": flights_run, "wall_s": round(wall, 3),
-               "first_chunk_s": round(t_first, 3),
-               "flights_per_s": round(flights_run / wall, 2),
-               "steady_flights_per_s": None if steady is None else round(steady, 2),
-               "peak_rss_mib": _peak_rss_mib()}
-        _update_manifest(out_dir, lambda man: man["runs"].append(run))
-    return _finish(out_dir, cfg, pr, num_processes, process_id, coordinated)
+    first = mine[0]["rows"][1] - mine[0]["rows"][0]
+    steady = ((flights_run - first) / (wall - t_first)
+              if len(mine) > 1 and wall > t_first else None)
+    run.update(started_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(time.time() - wall)),
+               chunks=len(mine), flights=flights_run, wall_s=round(wall, 3),
+               first_chunk_s=round(t_first, 3), flights_per_s=round(flights_run / wall, 2),
+               steady_flights_per_s=None if steady is None else round(steady, 2),
+               peak_rss_mib=_peak_rss_mib())
+    return True
 
 
 def _all_done(out_dir: Path, m: dict) -> bool:
     return all(c["status"] == "done" for c in m["chunks"])
 
 
-def _finish(out_dir, cfg, pr, num_processes, process_id, coordinated) -> Path:
+def _finish(out_dir, cfg, note, num_processes, process_id, coordinated) -> Path:
+    """Merge when this process is the one to (see the module docstring); ``note(text)``
+    shows what it waits for."""
     if coordinated and num_processes > 1:
         if process_id == 0:
             waited = False
             while not _all_done(out_dir, m := _read_manifest(out_dir)):
                 if not waited:
-                    pr.note("waiting for the other processes' chunks")
+                    note("waiting for the other processes' chunks")
                     waited = True
                 time.sleep(0.5)
             _merge_checked(out_dir, m, cfg)
@@ -1084,12 +1065,12 @@ def _finish(out_dir, cfg, pr, num_processes, process_id, coordinated) -> Path:
         return out_dir
     if not ready:
         left = sum(c["status"] != "done" for c in m["chunks"])
-        pr.note(f"{left} chunks remain for the other processes; the last one to finish "
+        note(f"{left} chunks remain for the other processes; the last one to finish "
                 "merges the results")
         return out_dir
     with _try_merge_lock(out_dir) as mine:
         if not mine:
-            pr.note("another process is merging the results")
+            note("another process is merging the results")
             return out_dir
         m = _read_manifest(out_dir)
         if not (m["status"] == "complete" and _results_ok(out_dir, cfg)):
@@ -1409,13 +1390,14 @@ def _run_workers(argv: list[str], args, prog: str, n: int) -> int:
         while True:
             codes = [q.poll() for q in procs]
             m = _read_manifest(args.out) if (args.out / "manifest.json").exists() else None
-            if m is not None and not args.no_progress:
+            if m is not None:
                 done = sum(c["rows"][1] - c["rows"][0] for c in m["chunks"]
                            if c["status"] == "done")
                 if pr is None:
-                    pr = _Progress(m["n_flights"], done, f"sweep ({n} workers) ", True)
+                    pr = Progress(m["n_flights"], f"sweep ({n} workers)", "flight",
+                                  not args.no_progress, done)
                 elif done > pr.done:
-                    pr.update(done - pr.done, m["n_flights"] - done)
+                    pr.update(done - pr.done)
             failed = [c for c in codes if c not in (None, 0)]
             if failed:
                 rc = failed[0]
@@ -1430,6 +1412,8 @@ def _run_workers(argv: list[str], args, prog: str, n: int) -> int:
         for q in procs:
             q.wait()
         signal.signal(signal.SIGTERM, old)
+        if pr is not None:
+            pr.close()
     if rc == 130:
         print(f"{prog}: interrupted; run the same command again to resume", file=sys.stderr)
         return rc
@@ -1439,7 +1423,7 @@ def _run_workers(argv: list[str], args, prog: str, n: int) -> int:
         return rc if 0 < rc < 256 else 1
     m = _read_manifest(args.out)
     if m["status"] != "complete":
-        _finish(args.out, cfg, _Progress(m["n_flights"], 0, "sweep ", False), 1, 0, False)
+        _finish(args.out, cfg, lambda text: None, 1, 0, False)
     _report(args.out, _update_manifest(args.out, lambda man: man.update(
         launcher={"workers": n, "peak_rss_mib": _peak_rss_mib()})))
     return 0
