@@ -1,4 +1,4 @@
-"""Tests of ``fpid sweep`` (sims/sweep.py): config validation, designs, chunking, resume after
+"""Tests of ``fpid sweep`` (sims/sweep/): config validation, designs, chunking, resume after
 SIGKILL, chunk-size and sharding invariance, two-process jax.distributed, refusal of a
 conflicting folder, the result tables and the plots.
 
@@ -26,7 +26,10 @@ import pyarrow.parquet as pq
 import pytest
 
 from sims import sweep
-from sims.sweep_plot import heatmap_grid, non_dominated, plot_sweep
+from sims.sweep.config import config_from_args
+from sims.sweep.merge import aggregate
+from sims.sweep.plot import heatmap_grid, non_dominated, plot_sweep
+from sims.sweep.workers import default_workers
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "sims" / "data" / "sweep_example.toml"
@@ -318,7 +321,7 @@ def test_aggregate_marks_failed_seeds():
                         "max_error": [0.2, 0.4, 0.3, np.inf],
                         "saturated_fraction": [0.0, 0.5, 0.1, 0.3],
                         "status": ["ok", "ok", "ok", "diverged"]})
-    c = sweep.aggregate(flights, 2, ["k_p"]).to_pydict()
+    c = aggregate(flights, 2, ["k_p"]).to_pydict()
     assert c["n_ok"] == [2, 1]
     assert c["rmse_mean"][0] == pytest.approx(0.2) and c["rmse_mean"][1] == np.inf
     assert c["tv_std"][0] == pytest.approx(np.std([1, 3], ddof=1)) and c["tv_std"][1] == np.inf
@@ -533,12 +536,12 @@ def test_default_layout_is_one_worker_per_core(monkeypatch):
         monkeypatch.delenv(key, raising=False)
     p = sweep.build_parser()
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    assert sweep.default_workers(p.parse_args(["out"])) == cores
-    assert sweep.default_workers(p.parse_args(["out", "--devices", "2"])) == 1
-    assert sweep.default_workers(p.parse_args(["out", "--num-processes", "2",
+    assert default_workers(p.parse_args(["out"])) == cores
+    assert default_workers(p.parse_args(["out", "--devices", "2"])) == 1
+    assert default_workers(p.parse_args(["out", "--num-processes", "2",
                                                "--process-id", "0"])) == 1
     monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
-    assert sweep.default_workers(p.parse_args(["out"])) == 1
+    assert default_workers(p.parse_args(["out"])) == 1
     monkeypatch.setenv("XLA_FLAGS", "")
     seen = {}
     monkeypatch.setattr(sweep, "main", lambda argv, prog: seen.update(
@@ -554,12 +557,12 @@ def test_command_line_options_build_the_config(config_file, quiet_env):
     args = p.parse_args([str(config_file), "out", "--seeds", "3", "--param",
                          "alpha_d=0.1:0.9:5", "--param", "k_p=2.5", "--param",
                          "mass=0.4,0.6", "--wind", "none"])
-    cfg = sweep.load_config(sweep.config_from_args(args))
+    cfg = sweep.load_config(config_from_args(args))
     assert cfg.seeds == 3 and cfg.fixed["k_p"] == 2.5 and cfg.wind == "none"
     assert cfg.swept == ("alpha_p", "alpha_d", "mass") and cfg.n_configs == 4 * 5 * 2
     only = p.parse_args(["out", "--method", "sobol", "--n", "16", "--param",
                          "alpha_p=0.1:0.9", "--controller", "sit2"])
-    cfg = sweep.load_config(sweep.config_from_args(only))
+    cfg = sweep.load_config(config_from_args(only))
     assert cfg.method == "sobol" and cfg.n_configs == 16 and cfg.seeds == 10
     assert sweep.main(["out", "--param", "alpha_p=0:0.5:3", "--no-progress"]) == 2
 

@@ -11,7 +11,7 @@
   non-dominated ones (no other configuration has both a lower-or-equal RMSE and TV, one of
   them strictly lower; both minimised) highlighted and joined.
 
-matplotlib lives here only (Agg backend).
+matplotlib lives here only (Agg backend); the PNGs are written atomically (:mod:`sims.files`).
 """
 
 from __future__ import annotations
@@ -19,6 +19,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
+from ..files import write_png_atomic
+from .merge import load_results
+from .store import read_manifest
 
 __all__ = ["BINS", "MAX_LEVELS", "heatmap_grid", "non_dominated", "plot_sweep"]
 
@@ -121,13 +125,16 @@ def plot_sweep(out_dir, x: str | None = None, y: str | None = None, fixed: dict 
         one parameter gets no heatmap).
       fixed: ``{name: value}`` holds other swept parameters at the nearest design value
         instead of averaging over them.
-    """
-    from .sweep import _read_manifest, load_results
 
+    Raises:
+      FileNotFoundError, ValueError: no complete sweep in ``out_dir`` (:func:`load_results`).
+      ValueError: ``x``, ``y`` or a ``fixed`` name is not swept, ``x == y``, or an axis is
+        fixed too.
+    """
     out_dir = Path(out_dir)
     _, configs = load_results(out_dir)
     cols = {name: configs.column(name).to_numpy() for name in configs.column_names}
-    swept = list(_read_manifest(out_dir)["swept"])
+    swept = list(read_manifest(out_dir)["swept"])
     fixed = dict(fixed or {})
     for name in fixed:
         if name not in swept:
@@ -165,7 +172,7 @@ def plot_sweep(out_dir, x: str | None = None, y: str | None = None, fixed: dict 
                      + (f" ({how})" if how else ""), fontsize=10)
         fig.tight_layout()
         path = out / f"sweep_heatmap_{x}_{y}.png"
-        fig.savefig(path, dpi=120)
+        write_png_atomic(path, fig, dpi=120)
         plt.close(fig)
         paths.append(path)
 
@@ -187,7 +194,7 @@ def plot_sweep(out_dir, x: str | None = None, y: str | None = None, fixed: dict 
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = out / "sweep_pareto.png"
-    fig.savefig(path, dpi=120)
+    write_png_atomic(path, fig, dpi=120)
     plt.close(fig)
     paths.append(path)
     return paths
