@@ -3,15 +3,15 @@ no-wind tables.
 
 The real Bebop 2's autopilot and the lab are not fully known, so five global parameters of
 the simulator (the same for every controller) are fitted, each inside a documented plausible
-range (their ``box`` in ``fpid_jax.params``), to the paper's Tables I and II (no wind)
-only; Tables III and IV (wind) stay held-out validation. The objective is the mean over the
-11 no-wind cells of ``log(rmse_sim / rmse_paper)^2 + log(tv_sim / tv_paper)^2`` (scale-free, RMSE and TV weighted
-equally; a cell with a flight that is not ok costs inf). The search is a seeded random design
-over the box (log-uniform for the scale parameters) followed by a local refinement around the
-best point, every candidate flown in one batched call: the candidates are a batch axis of the
-scenario.
+range (their ``box`` in ``fpid_jax.params``), to the paper's Tables I and II (no wind) only;
+Tables III and IV (wind) stay held-out validation. The objective is the mean over the 11
+no-wind cells of ``log(rmse_sim / rmse_paper)^2 + log(tv_sim / tv_paper)^2`` (scale-free,
+RMSE and TV weighted equally; a cell with a flight that is not ok costs inf). The search is a
+seeded random design over the box (log-uniform for the scale parameters) followed by a local
+refinement around the best point, every candidate flown in one batched call: the
+candidates are a batch axis of the scenario.
 
-Run: ``fpid paper --calibrate`` (writes ``results/paper/calibration.json``).
+Run: ``fpid paper --calibrate`` (writes ``OUT/calibration.json``).
 """
 
 from __future__ import annotations

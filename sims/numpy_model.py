@@ -1,7 +1,7 @@
 """An independent NumPy implementation of the flight model, batch-vectorised (the oracle).
 
-The same model as ``fpid_jax.simulate`` (see ``fpid_jax/flight.py`` and the modules it uses),
-written again from the model's documentation in plain float64 NumPy so that the two can be
+The same model as ``fpid_jax.simulate`` (one tick is ``fpid_jax/tick.py``), written again
+from the model's documentation in plain float64 NumPy so that the two can be
 compared: the time loop is a Python loop over the 100 Hz controller ticks, and every quantity
 is a NumPy array over the batch of flights, one ``(B,)`` row per scalar component
 (structure of arrays). Per tick k, as in the JAX simulator:
@@ -13,8 +13,7 @@ is a NumPy array over the batch of flights, one ``(B,)`` row per scalar componen
    estimate is the finite difference of successive samples through a first-order low-pass;
 3. the controller (SI-IT2-FPID, T1-FPID or PID) computes the raw command from the measured
    position and estimated velocity; the command is clipped to [-1, 1] and held for the tick;
-4. status (diverged: non-finite or outside the geofence / crashed / ok) of the true state,
-   then the metrics are accumulated;
+4. status (diverged: non-finite or outside the geofence / crashed / ok), then the metrics;
 5. the wind at time ``t_k`` is evaluated (mean + rotated Dryden turbulence + 1-cosine gusts)
    and its state advanced by the exact discretisation;
 6. the plant (eq. 2 + linear drag, emulated autopilot with X mixer and rotor clipping, first
@@ -23,8 +22,7 @@ is a NumPy array over the batch of flights, one ``(B,)`` row per scalar componen
    is no longer ok is frozen.
 
 After the last tick the final state's status is checked too. The metrics follow
-``fpid_jax/metrics.py``: rmse (eq. 10), tv (eq. 11, on the sent commands), per-axis rmse, max
-error norm (all inf when not ok), the saturated fraction and the status code.
+``fpid_jax/metrics.py`` (eqs. 10-11, per-axis rmse, max error, saturation, status).
 
 Random numbers. ``jax.random`` cannot be reproduced here; noise comes from
 ``numpy.random.default_rng(seed)`` (standard normals, ``(B, 8)`` per tick: 3 sensor, then 5
@@ -32,9 +30,7 @@ wind ``[n_u, n_v1, n_v2, n_w1, n_w2]``), or is given explicitly through ``noise`
 ``(n_steps, B, 8)`` (zeros make the flight deterministic). The initial turbulence state and
 the gust schedule are drawn from the same generator, or are exactly zero / no gusts when the
 wind has no turbulence and no gusts (every ``turb_sigma`` and ``gust_peak`` 0), or are given
-through ``wind0``.
-
-Public entry point: :func:`simulate_numpy`.
+through ``wind0``. Entry point: :func:`simulate_numpy`.
 """
 
 from __future__ import annotations

@@ -598,7 +598,7 @@ def test_non_dominated_and_heatmap_grid():
 def test_benchmark_reduced(tmp_path, monkeypatch):
     """The benchmark's reduced version (a few thousand short flights), in CI: its four sweeps
     share a persistent compilation cache (two distinct programs)."""
-    from sims.bench_sweep import run
+    from sims.bench.sweep import run
 
     monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "jax_cache"))
     path = run(tmp_path, n_configs=1024, n_seeds=2, seconds=2.0, ratio_configs=1024,

@@ -1,0 +1,35 @@
+"""The house's shape: imports point one way (sims -> optimise -> fpid_jax), the core never
+loads plotting or file formats, no import cycle inside a package, no module over 500 lines,
+no side effect at import."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("fpid_jax", "optimise", "sims")
+
+
+def test_import_linter_contracts_are_kept():
+    """The contracts in pyproject.toml ([tool.importlinter]), checked by import-linter."""
+    lint = Path(sys.executable).parent / "lint-imports"  # import-linter's command
+    proc = subprocess.run([str(lint)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]
+    assert "3 kept, 0 broken" in proc.stdout
+
+
+def test_no_module_over_500_lines():
+    long = {str(p.relative_to(ROOT)): n for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")
+            if (n := len(p.read_text().splitlines())) > 500}
+    assert not long, long
+
+
+def test_importing_the_packages_changes_no_environment():
+    """No XLA flag, no device count, no JAX backend started by an import."""
+    code = ("import os; before = dict(os.environ); import fpid_jax, optimise, sims.cli; "
+            "import jax._src.xla_bridge as xb; "
+            "assert dict(os.environ) == before, 'environment changed'; "
+            "assert not xb._backends, 'a JAX backend started'")
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=120)
