@@ -1,12 +1,11 @@
 """Fast, accurate sine and cosine for the simulator's inner loop.
 
-XLA's CPU sine and cosine dominated the cost of eq. (2); ``sims/bench/sim.py`` records the
-speed of this function against jnp.sin and jnp.cos. :func:`sincos` computes both with one
+:func:`sincos` computes both with one
 Cody-Waite range reduction to ``|r| <= pi/2`` and two odd/even Taylor polynomials in ``r^2``
 whose length is chosen for the dtype (the first neglected term is below the dtype's
-rounding), then a sign flip. It is accurate to a few ulps over |x| < 1e4 rad (tested against
-NumPy), vectorises to
-plain multiply-adds, and has the derivative rule d sin = cos, d cos = -sin (custom JVP).
+rounding), then a sign flip: one reduction serves both, and the polynomials vectorise to
+plain multiply-adds in the flight loop. It is accurate to a few ulps over |x| < 1e4 rad
+(tested against NumPy) and has the derivative rule d sin = cos, d cos = -sin (custom JVP).
 """
 
 from __future__ import annotations

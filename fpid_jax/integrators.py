@@ -55,8 +55,8 @@ def rk4(f, y, dt, scratch):
     The four stages run as one loop (``fori_loop``), so each stage's derivative is computed
     once into memory and read by the next stage and by the weighted sum. Written out in full,
     XLA fuses the last stage's derivative into the final sum: on the CPU that fusion mixes
-    (3, B) arithmetic with the per-row formulas of eq. (2) and compiles to a scalar loop,
-    which was a third of the simulator's time. Same operations in the same order (the same
+    (3, B) arithmetic with the per-row formulas of eq. (2) and compiles to a scalar loop.
+    Same operations in the same order (the same
     values, up to the sign of a zero); the derivative is also compiled once, not four times.
     """
     def stage(i, carry):

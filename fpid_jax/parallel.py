@@ -29,40 +29,50 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["CODEGEN_FLAGS", "DEVICE_COUNT_FLAG", "use_all_cpu_cores", "use_codegen_flags",
-           "with_device_count"]
+__all__ = ["CODEGEN_FLAGS", "DEVICE_COUNT_FLAG", "cpu_flags", "use_all_cpu_cores",
+           "use_codegen_flags", "with_device_count"]
 
 DEVICE_COUNT_FLAG = "--xla_force_host_platform_device_count"
 CODEGEN_FLAGS = ("--xla_cpu_copy_insertion_use_region_analysis=true",
                  "--xla_cpu_prefer_vector_width=512")
 
 
+def cpu_flags(flags: str, n: int | None = None, codegen: bool = True) -> str:
+    """``flags`` (an ``XLA_FLAGS`` string) with each of ``CODEGEN_FLAGS`` it does not set
+    (with ``codegen``) and, unless it sets one already, a count of ``n`` CPU devices (default:
+    one per core this process may use)."""
+    if codegen:
+        flags = _with_codegen(flags)
+    if _device_count(flags) is None:
+        flags = with_device_count(flags, int(n or _usable_cores()))
+    return flags
+
+
 def use_codegen_flags() -> str:
     """Add each of ``CODEGEN_FLAGS`` the user has not set to ``XLA_FLAGS``; returns it."""
-    flags = os.environ.get("XLA_FLAGS", "")
-    missing = [f for f in CODEGEN_FLAGS if f.split("=")[0] not in flags]
-    if missing:
-        flags = " ".join([flags, *missing]).strip()
-        os.environ["XLA_FLAGS"] = flags
-    return flags
+    os.environ["XLA_FLAGS"] = _with_codegen(os.environ.get("XLA_FLAGS", ""))
+    return os.environ["XLA_FLAGS"]
 
 
 def use_all_cpu_cores(n: int | None = None, codegen: bool = True) -> int:
     """Ask XLA for ``n`` CPU devices (default: one per core this process may use) and, with
-    ``codegen``, for ``CODEGEN_FLAGS``; returns the device count asked for.
+    ``codegen``, for ``CODEGEN_FLAGS`` (:func:`cpu_flags` of ``XLA_FLAGS``); returns the
+    device count. A device count already in ``XLA_FLAGS`` is kept (and returned). Call it
+    before JAX's first computation; afterwards it changes nothing in this process."""
+    os.environ["XLA_FLAGS"] = cpu_flags(os.environ.get("XLA_FLAGS", ""), n, codegen)
+    return _device_count(os.environ["XLA_FLAGS"])
 
-    A device count already in ``XLA_FLAGS`` is kept (and returned). Call it before JAX's first
-    computation; afterwards it changes nothing in this process.
-    """
-    if codegen:
-        use_codegen_flags()
-    flags = os.environ.get("XLA_FLAGS", "")
+
+def _with_codegen(flags: str) -> str:
+    missing = [f for f in CODEGEN_FLAGS if f.split("=")[0] not in flags]
+    return " ".join([flags, *missing]).strip()
+
+
+def _device_count(flags: str) -> int | None:
     for f in flags.split():
         if f.startswith(DEVICE_COUNT_FLAG + "="):
             return int(f.split("=", 1)[1])
-    n = int(n or _usable_cores())
-    os.environ["XLA_FLAGS"] = with_device_count(flags, n)
-    return n
+    return None
 
 
 def with_device_count(flags: str, n: int) -> str:

@@ -24,11 +24,9 @@ from .wind import WindParams, no_wind, paper_wind
 __all__ = ["CONTROL_DT", "PHYSICS_SUBSTEPS", "Scenario", "make_scenario", "paper_scenario"]
 
 CONTROL_DT = 0.01  # s, the 100 Hz command rate of the paper (Section IV.B)
-PHYSICS_SUBSTEPS = 1  # RK4 steps per controller tick. Chosen by the convergence study
-# ``python -m sims.convergence`` (results/bench/physics_step.json): on the paper scenario with
-# wind, one RK4 step per 10 ms tick stays within 0.16 mm and 0.12 mrad of the 16-step solution
-# over 80 s (half the motion-capture noise) and moves RMSE/TV by < 2e-5 relative, 5x inside
-# the float32-float64 agreement; the deviations fall 12-16x per halving (fourth order).
+PHYSICS_SUBSTEPS = 1  # RK4 steps per controller tick: the convergence study (python -m
+# sims.bench.convergence, results/bench/physics_step.json; docs/model.md) finds one step per
+# tick well inside the motion-capture noise and the float32-float64 agreement.
 TURBULENCE_EVERY = 5  # ticks: the Dryden filter is stepped at 20 Hz; its shortest time
 #                       constant in the paper preset is L_w / V = 1.5 s (variance loss 0.6 %)
 FLOOR_Z_M = 0.0  # m, the ground: a flight below it has crashed

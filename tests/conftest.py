@@ -1,4 +1,9 @@
-"""Shared test fixtures: run numerics in float32 and in float64."""
+"""Shared test fixtures (float32 and float64), and the test session's setup: the code
+generation flags of the ``fpid`` command and one persistent compilation cache for every test
+process and subprocess (the suite is compile-bound; each program compiles once per run)."""
+
+import os
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -27,8 +32,14 @@ def x64():
 
 
 def pytest_configure(config):
-    """Compile with the flags the ``fpid`` command uses (fpid_jax.parallel), before JAX
-    starts in this test process."""
+    """Before JAX starts in this test process (xdist's workers inherit the environment of the
+    process that starts them): the flags the ``fpid`` command compiles with
+    (``fpid_jax.parallel``), and a persistent compilation cache shared by the workers and
+    every subprocess (``JAX_COMPILATION_CACHE_DIR``, default ``.pytest_cache/jax``)."""
     from fpid_jax.parallel import use_codegen_flags
 
     use_codegen_flags()
+    cache = os.environ.setdefault(
+        "JAX_COMPILATION_CACHE_DIR", str(Path(config.rootpath) / ".pytest_cache" / "jax"))
+    jax.config.update("jax_compilation_cache_dir", cache)
+

@@ -1,4 +1,5 @@
-"""sims.bench_hlo: the census of the compiled simulator, and the structure it guards."""
+"""sims.bench.hlo: the census of the compiled simulator, and the structure it guards (the
+documented speed property that no fusion of the flight loop is split over XLA's threads)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,8 @@ import pytest
 
 from fpid_jax.fastmath import sincos
 from sims.bench.hlo import _SPLIT, census
+
+pytestmark = pytest.mark.perf  # asserts on XLA's compiled program: its own group
 
 
 @pytest.fixture(scope="module")

@@ -70,6 +70,7 @@ def test_targets_use_the_best_run_of_any_budget():
     assert "versus_pymoo" not in t  # no pymoo run in these records
 
 
+@pytest.mark.slow  # a comparison of seven methods (~35 s); its job is tested in test_pareto_job
 def test_tiny_comparison_writes_record_table_and_figure(tmp_path):
     out_json, out_md = tmp_path / "bench" / "pareto.json", tmp_path / "pareto" / "compare.md"
     kwargs = dict(budget=32, runs=2, methods=("nsga2", "pymoo-nsga2"), long_factor=2,

@@ -56,11 +56,13 @@ def _compare(sc, gains, expect_status=None):
     return ref
 
 
+@pytest.mark.slow  # ~11 s; the FPID also flies test_fpid_and_t1_agree_with_mean_wind
 def test_fpid_batch_agrees_without_wind(x64):
     ref = _compare(_scenario(wind=False), _fpid_batch(), expect_status=[STATUS_OK] * 3)
     assert ref["rmse"].shape == (3,) and np.all(ref["saturated_fraction"] > 0)
 
 
+@pytest.mark.slow  # ~10 s; the FPID and T1 cases cover the shared loop
 def test_pid_agrees_without_wind(x64):
     _compare(_scenario(wind=False), PIDGains(2.0, 0.1, 0.6), expect_status=STATUS_OK)
 
@@ -136,7 +138,7 @@ def test_wind_step_agrees_with_turbulence_and_gusts(x64):
         np.testing.assert_allclose(turb.T, np.asarray(state.turb), rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("latency_s", [0.0, 0.03])
+@pytest.mark.parametrize("latency_s", [pytest.param(0.0, marks=pytest.mark.slow), 0.03])
 def test_sensor_latency_agrees_with_numpy(latency_s):
     """With motion-capture latency the sample instants reach back several ticks (a dynamic
     read of the simulator's shift register); both implementations agree."""

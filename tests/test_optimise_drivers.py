@@ -27,6 +27,7 @@ def line_scenario():
 
 # --- gradient driver ------------------------------------------------------------------------
 
+@pytest.mark.slow  # float64 reverse mode, 11 calls (~50 s); simulate's FD test: default suite
 def test_gradient_matches_finite_differences_and_driver_runs():
     """Gradient of each weight's Chebyshev value against central differences on a 1 s hover
     (float64, h = 1e-5); then the driver, which reuses the same compiled function, runs."""
@@ -256,6 +257,7 @@ def test_cmaes_on_simulator(line_scenario):
     assert np.all(np.diff(res.hv) >= 0)
 
 
+@pytest.mark.slow  # ~20 s; the pareto job flies SMS-EMOA on the simulator in the default suite
 def test_nsga2_on_simulator(line_scenario):
     obj = ev.simulator_objective(line_scenario, SPACE, jnp.arange(2))
     config = ev.NSGA2Config(population_size=8, generations=3)
@@ -290,6 +292,7 @@ print(gd.scalarised_value_and_grad._cache_size(), gd._update._cache_size(),
 """
 
 
+@pytest.mark.slow  # a two-device subprocess compiling three drivers (~50 s)
 def test_driver_loops_compile_once_when_sharded():
     """With the flights sharded over two devices, the outputs of one step come back sharded;
     feeding them to the next step must not compile the jitted pieces a second time."""

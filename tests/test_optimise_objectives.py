@@ -188,6 +188,7 @@ def test_weights_on_simplex():
 
 # --- one tiny real simulation ---------------------------------------------------------------
 
+@pytest.mark.slow  # ~20 s; the pareto job flies the same chain in the default suite
 def test_evaluate_matches_simulate():
     """Evaluate two parameter sets on a 1 s hover in wind with three seeds."""
     sc = fj.make_scenario(tr.hover([0.0, 0.0, 1.0], 1.0), True)

@@ -57,6 +57,7 @@ def test_tiny_run_writes_every_file(tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith("[fpid pareto] 48 flights in")
 
 
+@pytest.mark.slow  # a second whole job (~35 s); test_tiny_run_writes_every_file: default
 def test_waypoint_file_and_calm_air(tmp_path):
     """Another scenario: a user's waypoint file, no wind; the paper's configurations fly it
     too, and the summary says which scenario it was."""

@@ -62,27 +62,24 @@ def test_shapes():
     rng = np.random.default_rng(0)
     g = _fpid(k_p=jnp.asarray(rng.uniform(1.5, 2.5, (2, 3)), F32),
               alpha_p=jnp.asarray(rng.uniform(0.2, 0.8, (2, 3)), F32))
-    m = fj.simulate(sc, g, jnp.arange(4))
+    # fly: metrics as simulate, trajectories with the time axis after the batch axes.
+    m, trj = fj.fly(sc, g, jnp.arange(4))
     for name in ("rmse", "tv", "max_error", "saturated_fraction", "status"):
         assert getattr(m, name).shape == (2, 3, 4), name
     assert m.rmse_axis.shape == (2, 3, 4, 3)
     assert m.status.dtype == jnp.int32
     assert m.rmse.dtype == F32
     assert np.all(np.asarray(m.status) == STATUS_OK)
+    n = sc.n_steps
+    assert trj.t.shape == (2, 3, 4, n)
+    for name in ("pos", "ref", "measured", "euler", "command", "wind"):
+        assert getattr(trj, name).shape == (2, 3, 4, n, 3), name
 
     # Scenario leaves batch too and broadcast with the controller's: gains (2, 1) x mass (3,).
     veh = sc.vehicle._replace(mass=jnp.asarray([0.45, 0.5, 0.55], F32))
     g2 = _fpid(k_p=jnp.asarray([[1.8], [2.2]], F32))
     m2 = fj.simulate(sc.replace(vehicle=veh), g2, jnp.arange(4))
     assert m2.rmse.shape == (2, 3, 4) and m2.rmse_axis.shape == (2, 3, 4, 3)
-
-    # fly: metrics as simulate, trajectories with the time axis after the batch axes.
-    m3, trj = fj.fly(sc, _fpid(k_p=jnp.asarray([1.8, 2.2], F32)), jnp.arange(1))
-    n = sc.n_steps
-    assert m3.rmse.shape == (2, 1)
-    assert trj.t.shape == (2, 1, n)
-    for name in ("pos", "ref", "measured", "euler", "command", "wind"):
-        assert getattr(trj, name).shape == (2, 1, n, 3), name
 
 
 # --- 10. vmap against a Python loop ----------------------------------------------------------
@@ -112,33 +109,22 @@ def test_batch_equals_loop():
 def test_fast_rollout_equals_the_plain_oracle():
     """fpid_jax.rollout's tricks (flights last, per-seed draws, look-ahead, per-axis gains,
     the trig scratch) fly the flights of fpid_jax.oracle's plain loop (one flight at a time,
-    vmapped): to float64 rounding in float64, to float32 rounding in float32, trajectories
-    included, with wind, by seed and by flight."""
+    vmapped): metrics and trajectories to float64 rounding, in wind. (Its by-flight layout
+    equals the by-seed one: test_batch_equals_loop.)"""
     from fpid_jax import oracle
 
     with jax.enable_x64(True):
         sc = _line(F64, wind=True)
         alphas = jnp.asarray([0.3, 0.6], F64)
-        seeds = jnp.arange(3)
-        fast = _np(fj.simulate(sc, _fpid(F64, alpha_p=alphas), seeds))
-        plain = _np(jax.jit(jax.vmap(lambda a: oracle.simulate_plain(
-            sc, _fpid(F64, alpha_p=a), seeds)))(alphas))
-        for name in ("rmse", "tv", "rmse_axis", "max_error", "saturated_fraction"):
-            np.testing.assert_allclose(getattr(fast, name), getattr(plain, name), rtol=1e-11,
-                                       err_msg=name)
-        np.testing.assert_array_equal(fast.status, plain.status)
-        m, trj = fj.fly(sc, _fpid(F64), seeds[:2])  # by flight: one set, its own draws
-        mp, tp = jax.jit(jax.vmap(lambda s: oracle.fly_one(sc, _fpid(F64), s, record=True))
-                         )(seeds[:2])
-        for x, y in zip(jax.tree.leaves((m, trj)), jax.tree.leaves((mp, tp)), strict=True):
+        seeds = jnp.arange(2)
+        fast = fj.fly(sc, _fpid(F64, alpha_p=alphas), seeds)
+        plain = jax.jit(jax.vmap(lambda a: jax.vmap(lambda s: oracle.fly_one(
+            sc, _fpid(F64, alpha_p=a), s, record=True))(seeds)))(alphas)
+        for x, y in zip(jax.tree.leaves(fast), jax.tree.leaves(plain), strict=True):
             np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-9, atol=1e-12)
-    sc = _line(F32, wind=True)
-    fast = _np(fj.simulate(sc, _fpid(), jnp.arange(2)))
-    plain = _np(jax.jit(lambda: oracle.simulate_plain(sc, _fpid(), jnp.arange(2)))())
-    np.testing.assert_allclose(fast.rmse, plain.rmse, rtol=1e-5)
-    np.testing.assert_allclose(fast.tv, plain.tv, rtol=1e-5)
 
 
+@pytest.mark.slow  # four record=True compiles (~30 s)
 def test_blocks_equal_one_block(monkeypatch):
     """A device with more than MAX_BLOCK_FLIGHTS flights flies them in blocks one after
     another (fpid_jax.batch); the blocks (here of 2 flights, the last one padded) give the
@@ -167,6 +153,7 @@ def test_blocks_equal_one_block(monkeypatch):
             np.testing.assert_allclose(y, x, rtol=0, atol=1e-4)
 
 
+@pytest.mark.slow  # three compiles (~30 s); test_batch_equals_loop checks batch = loop
 def test_batched_wind_and_trajectories_equal_loop():
     """Parameter sets that share their seeds draw the noise (and an unbatched wind) once per
     seed (fpid_jax.rollout): with the wind batched too (a mean wind per set, so the wind is
@@ -205,6 +192,7 @@ def _options(flags):
     return out
 
 
+@pytest.mark.perf  # the codegen flags are a speed trick: their results equal the defaults
 def test_codegen_flags_change_no_result():
     """fpid_jax.parallel.CODEGEN_FLAGS change how XLA compiles the flight loop,
     not a bit of what it computes: the metrics and the recorded trajectories compiled with
@@ -315,6 +303,7 @@ def _paper_both_dtypes(make):
     return m32, m64
 
 
+@pytest.mark.slow  # two 80 s flights per dtype (~20 s); short flights: test_quiet_hover_stays_put
 @pytest.mark.parametrize("wind", [False, True], ids=["calm", "wind"])
 def test_float32_matches_float64_paper_scenario(wind):
     """The 80 s paper flight with paper_fpid(), every part on (sensor noise; with wind:

@@ -421,6 +421,7 @@ def test_resume_after_sigkill_is_identical(ref, config_file, tmp_path, env):
     assert json.loads((out / "manifest.json").read_text())["status"] == "complete"
 
 
+@pytest.mark.slow  # two sweeps in subprocesses (~17 s)
 def test_sharded_equals_unsharded(ref, config_file, tmp_path, env):
     import jax
 
@@ -442,6 +443,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow  # two jax.distributed processes (~15 s)
 def test_two_process_distributed_equals_single(ref, config_file, tmp_path, env):
     out = tmp_path / "dist"
     port = _free_port()
@@ -490,6 +492,7 @@ def _workers_of(out: Path) -> list[int]:
 
 @pytest.mark.skipif(not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
                     reason="needs two CPU cores (Linux)")
+@pytest.mark.slow  # kills and resumes two workers (~35 s); one process's kill -9: default suite
 def test_local_workers_die_with_the_command_and_resume_identically(ref, config_file,
                                                                    tmp_path, env):
     """--workers 2: two pinned one-device processes; SIGKILL of the command kills them too,
@@ -529,7 +532,7 @@ def test_default_layout_is_one_worker_per_core(monkeypatch):
     """On this CPU-only machine the sweep defaults to one worker per core; an explicit layout
     keeps one process. ``fpid sweep`` leaves XLA_FLAGS to the sweep (it used to set the
     device count first, which made every ``fpid sweep`` a one-process run)."""
-    import fpid_jax.cli
+    import sims.cli
 
     monkeypatch.setenv("XLA_FLAGS", "")
     for key in ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID"):
@@ -546,7 +549,7 @@ def test_default_layout_is_one_worker_per_core(monkeypatch):
     seen = {}
     monkeypatch.setattr(sweep, "main", lambda argv, prog: seen.update(
         argv=argv, flags=os.environ.get("XLA_FLAGS")) or 0)
-    assert fpid_jax.cli.main(["sweep", "out"]) == 0
+    assert sims.cli.main(["sweep", "out"]) == 0
     assert seen == {"argv": ["out"], "flags": ""}
 
 
@@ -595,6 +598,7 @@ def test_non_dominated_and_heatmap_grid():
     assert grid.shape == (2, 3) and np.isnan(grid[1, 1]) and np.isnan(grid[0, 2])
 
 
+@pytest.mark.slow  # four sweeps of the benchmark (~50 s)
 def test_benchmark_reduced(tmp_path, monkeypatch):
     """The benchmark's reduced version (a few thousand short flights), in CI: its four sweeps
     share a persistent compilation cache (two distinct programs)."""

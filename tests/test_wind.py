@@ -61,7 +61,7 @@ def _autocorr(x, max_lag):
     return c / c[0]
 
 
-@pytest.mark.parametrize("dt", [0.01, 0.05])
+@pytest.mark.parametrize("dt", [pytest.param(0.01, marks=pytest.mark.slow), 0.05])
 def test_dryden_statistics(dt):
     params = _params()
     keys = jax.random.split(jax.random.key(0), 64)
@@ -159,9 +159,10 @@ def test_gust_schedule_seeding():
     for a, b in zip(jax.tree.leaves(s1), jax.tree.leaves(s1b), strict=True):
         np.testing.assert_array_equal(a, b)
     assert not np.array_equal(s1.gusts.start, s2.gusts.start)
-    w1 = _rollout(params, jax.random.key(7), 300, 0.01)
-    np.testing.assert_array_equal(w1, _rollout(params, jax.random.key(7), 300, 0.01))
-    assert not np.array_equal(w1, _rollout(params, jax.random.key(8), 300, 0.01))
+    rollout = jax.jit(_rollout, static_argnums=(2,))
+    w1 = rollout(params, jax.random.key(7), 300, 0.01)
+    np.testing.assert_array_equal(w1, rollout(params, jax.random.key(7), 300, 0.01))
+    assert not np.array_equal(w1, rollout(params, jax.random.key(8), 300, 0.01))
     # Poisson counts, bounds and ordering over many flights.
     params = _params(peak=2.0, rate=0.2)
     init = jax.jit(jax.vmap(lambda k: W.wind_init(params, k, 20.0, 32)))
@@ -190,8 +191,9 @@ def test_float32_float64_agree_and_no_promotion():
         s64 = W.wind_init(p64, jax.random.key(11), 10.0, 8)
         s32 = jax.tree.map(lambda x: x.astype(jnp.float32), s64)
         noise = jax.random.normal(jax.random.key(12), (1000, W.N_WIND_NOISE), jnp.float64)
-        w64 = _rollout_from(p64, s64, noise, 0.01)
-        w32 = _rollout_from(p32, s32, noise.astype(jnp.float32), 0.01)
+        rollout = jax.jit(_rollout_from)
+        w64 = rollout(p64, s64, noise, 0.01)
+        w32 = rollout(p32, s32, noise.astype(jnp.float32), 0.01)
         assert w64.dtype == jnp.float64 and w32.dtype == jnp.float32
         np.testing.assert_allclose(w32, w64, rtol=0, atol=2e-5)
         # float32 inputs stay float32 with x64 enabled (no float64 constants sneak in).
@@ -266,13 +268,15 @@ def test_wind_series_equals_stepping(x64):
     noise = jax.random.normal(jax.random.key(1), (100, W.N_WIND_NOISE), jnp.float64)
     s_series, w_series = W.wind_series(p, st, noise, 3.0, 0.01, 1)
     s, ws = st, []
+    step = jax.jit(W.wind_step)
     for i in range(100):
-        s, w = W.wind_step(p, s, noise[i], 3.0 + 0.01 * i, 0.01)
+        s, w = step(p, s, noise[i], 3.0 + 0.01 * i, 0.01)
         ws.append(w)
     np.testing.assert_allclose(w_series, np.stack(ws), atol=1e-13)
     np.testing.assert_allclose(s_series.turb, s.turb, atol=1e-13)
 
 
+@pytest.mark.slow  # ~15 s of statistics; test_wind_series_equals_stepping checks the series
 def test_wind_series_interpolated_statistics():
     p = W.paper_wind()._replace(mean=jnp.array([2.0, 0.0, 0.0]), gust_peak=jnp.asarray(0.0),
                               turb_length=jnp.array([1.0, 1.0, 1.0]))  # T = 0.5 s

@@ -4,7 +4,7 @@ results/bench/rng.json.
 Side by side in one process, interleaved: one chunk of sensor noise for B flights (a
 ``(100, 3)`` block of standard normals per flight, each flight with its own key, flights on
 the trailing axis) drawn (a) by ``jax.vmap`` of ``jax.random.normal`` (the simulator's draw
-before 2026-12-16) and (b) by ``fpid_jax.rng.normal_batch_last``; the record also says
+before ``fpid_jax.rng``) and (b) by ``fpid_jax.rng.normal_batch_last``; the record also says
 whether the two are equal bit for bit. Medians of the wall time of one jitted call.
 """
 
