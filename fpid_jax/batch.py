@@ -31,6 +31,7 @@ from jax.sharding import Mesh
 from jax.sharding import PartitionSpec as P
 
 from .autopilot import bebop2_autopilot
+from .bridge import safebebop
 from .rollout import fly_batch
 from .scenario import BLOCK_FLIGHTS
 from .sensing import default_sensing
@@ -43,14 +44,16 @@ __all__ = ["MAX_BLOCK_FLIGHTS", "flights"]
 MAX_BLOCK_FLIGHTS = BLOCK_FLIGHTS
 
 
-def _base_ndims():
-    """Leaf ranks of an unbatched scenario's vehicle, autopilot, wind and sensing."""
+def _base_ndims(sc):
+    """Leaf ranks of an unbatched scenario's vehicle, autopilot, wind, sensing and bridge."""
+    bridge = None if sc.bridge is None else jax.tree.map(jnp.ndim, safebebop())
     return (jax.tree.map(jnp.ndim, bebop2()), jax.tree.map(jnp.ndim, bebop2_autopilot()),
-            jax.tree.map(jnp.ndim, no_wind()), jax.tree.map(jnp.ndim, default_sensing()))
+            jax.tree.map(jnp.ndim, no_wind()), jax.tree.map(jnp.ndim, default_sensing()),
+            bridge)
 
 
 def _physical(sc):
-    return (sc.vehicle, sc.autopilot, sc.wind, sc.sensing)
+    return (sc.vehicle, sc.autopilot, sc.wind, sc.sensing, sc.bridge)
 
 
 def _batch_shape(tree, base_ndims):
@@ -94,7 +97,7 @@ def flights(sc, gains, seeds, record: bool):
     if sc.n_steps < 1:
         raise ValueError(f"the scenario's reference has {sc.n_steps} ticks; a flight needs at "
                          "least one")
-    phys_nd = _base_ndims()
+    phys_nd = _base_ndims(sc)
     gains_nd = jax.tree.map(lambda _: 0, gains)
     batch = jnp.broadcast_shapes(_batch_shape(_physical(sc), phys_nd),
                                  _batch_shape(gains, gains_nd))
@@ -116,8 +119,8 @@ def flights(sc, gains, seeds, record: bool):
                             (-total) % n_dev)
     seed_wind = None
     if wind_per_seed:  # one wind per seed: the unbatched leaves, to every device
-        (vehicle, autopilot, _, sensing), gains = per_row
-        per_row = ((vehicle, autopilot, None, sensing), gains)
+        (vehicle, autopilot, _, sensing, bridge), gains = per_row
+        per_row = ((vehicle, autopilot, None, sensing, bridge), gains)
         seed_wind = jax.tree.map(lambda x: jnp.asarray(x, dtype), sc.wind)
     shared = (seeds if by_seed else None, seed_wind)
 
@@ -131,12 +134,12 @@ def flights(sc, gains, seeds, record: bool):
                 lambda x: jnp.broadcast_to(x, (n_seeds,) + x.shape).reshape((-1,) + x.shape[1:]),
                 per_row)
         last = lambda x: jnp.moveaxis(x, 0, -1)  # noqa: E731
-        (vehicle, autopilot, wind, sensing), gains = jax.tree.map(last, per_row)
+        (vehicle, autopilot, wind, sensing, bridge), gains = jax.tree.map(last, per_row)
         if wind_per_seed:
             wind = jax.tree.map(lambda x: jnp.broadcast_to(x[..., None], x.shape + (n_seeds,)),
                                 seed_wind)
         sc_b = sc.replace(reference=reference, vehicle=vehicle, autopilot=autopilot,
-                          wind=wind, sensing=sensing)
+                          wind=wind, sensing=sensing, bridge=bridge)
         if by_seed:
             out = fly_batch(sc_b, gains, table, record, configs, wind_per_seed)
             # (..., S * configs) seed-major -> (configs, S, ...)

@@ -1,10 +1,16 @@
-"""Calibration as data: global physical parameters fitted to the lab, applied to a scenario.
+"""Calibration as data: the control chain and global physical parameters fitted to the lab,
+applied to a scenario.
 
-A calibration is a mapping ``{name: value}`` over the scenario parameters of
-:mod:`fpid_jax.params` named in ``CALIBRATED`` (the same for every controller; ``fpid paper
---calibrate`` fits them on the paper's no-wind tables). On disk it is the JSON record the
-fit writes, whose ``best`` entry holds the values; :func:`load_calibration` reads and checks
-it, :func:`apply_calibration` sets the values on a scenario.
+A calibration is a mapping ``{name: value}``: optionally ``"chain"``, a name of
+``fpid_jax.bridge.CHAINS``, and values of the scenario parameters of :mod:`fpid_jax.params`
+named in ``CALIBRATED`` (the same for every controller; ``fpid paper --calibrate`` fits the
+ones ``FITTED`` lists for its chain on the paper's no-wind tables). On disk it is the JSON
+record the fit writes, whose ``best`` entry holds the values; :func:`load_calibration` reads
+and checks it, :func:`apply_calibration` sets them on a scenario.
+
+The package ships one record, ``fpid_jax/data/calibration.json`` (:data:`SHIPPED`, versioned
+with the package, its ``version`` entry); :func:`fpid_jax.paper_scenario` applies it unless
+told ``calibrated=False``.
 """
 
 from __future__ import annotations
@@ -13,11 +19,27 @@ import json
 from collections.abc import Mapping
 from pathlib import Path
 
+from .bridge import CHAINS, with_chain
 from .params import SCENARIO
 
-__all__ = ["CALIBRATED", "apply_calibration", "check_calibration", "load_calibration"]
+__all__ = ["CALIBRATED", "FITTED", "SHIPPED", "apply_calibration", "check_calibration",
+           "load_calibration", "shipped_calibration"]
 
-CALIBRATED = ("tilt_max_deg", "att_omega", "drag_scale", "pos_noise_mm", "vel_cutoff_hz")
+CALIBRATED = ("tilt_max_deg", "att_omega", "drag_scale", "pos_noise_mm", "vel_cutoff_hz",
+              "vz_max_mps", "bridge_max_v")
+# What the fit frees per chain, at most six: the low-pass cutoff only where the chain uses
+# it, the bridge's bound only where there is a bridge.
+FITTED = {
+    "direct": ("tilt_max_deg", "att_omega", "drag_scale", "pos_noise_mm", "vel_cutoff_hz",
+               "vz_max_mps"),
+    "safebebop-2017": ("tilt_max_deg", "att_omega", "drag_scale", "pos_noise_mm", "vz_max_mps",
+                       "bridge_max_v"),
+    "safebebop-2017-feedback": ("tilt_max_deg", "att_omega", "drag_scale", "pos_noise_mm",
+                                "vz_max_mps", "bridge_max_v"),
+    "safebebop-2019": ("tilt_max_deg", "att_omega", "drag_scale", "pos_noise_mm", "vz_max_mps",
+                       "bridge_max_v"),
+}
+SHIPPED = Path(__file__).parent / "data" / "calibration.json"
 
 
 def check_calibration(values: Mapping, where: str = "calibration") -> dict[str, float]:
@@ -29,6 +51,11 @@ def check_calibration(values: Mapping, where: str = "calibration") -> dict[str, 
                          f"{', '.join(CALIBRATED)}")
     out = {}
     for name, v in values.items():
+        if name == "chain":
+            if v not in CHAINS:
+                raise ValueError(f"{where}.chain={v!r} is not one of {', '.join(CHAINS)}")
+            out[name] = v
+            continue
         if name not in CALIBRATED:
             raise ValueError(f"{where}: unknown parameter {name!r}; allowed: "
                              f"{', '.join(CALIBRATED)}")
@@ -41,13 +68,21 @@ def apply_calibration(scenario, values: Mapping | None):
     Values may be arrays with a leading batch shape (a batch axis of the scenario)."""
     if not values:
         return scenario
-    unknown = sorted(set(values) - set(CALIBRATED))
+    unknown = sorted(set(values) - set(CALIBRATED) - {"chain"})
     if unknown:
         raise ValueError(f"calibration has unknown parameter(s) {unknown}; allowed: "
-                         f"{sorted(CALIBRATED)}")
+                         f"{sorted(CALIBRATED)} and chain")
+    if "chain" in values:
+        scenario = with_chain(scenario, values["chain"])
     for name, value in values.items():
-        scenario = SCENARIO[name].apply(scenario, value)
+        if name != "chain":
+            scenario = SCENARIO[name].apply(scenario, value)
     return scenario
+
+
+def shipped_calibration() -> dict:
+    """The calibration shipped with the package (:data:`SHIPPED`)."""
+    return load_calibration(SHIPPED)
 
 
 def load_calibration(path) -> dict[str, float]:

@@ -17,10 +17,9 @@ import jax.numpy as jnp
 from .controllers import controller_init, controller_valid
 from .metrics import Metrics, metrics_init
 from .plant import plant_init
-from .rollout import finish, loop_setup, tick_inputs
-from .sensing import SensorState, history_init
+from .rollout import finish, loop_init, loop_setup, tick_inputs
 from .streams import N_SENSOR_NOISE, chunk_keys, flight_keys
-from .tick import LoopState, tick
+from .tick import tick
 from .wind import N_WIND_NOISE, wind_init, wind_series
 
 __all__ = ["fly_one", "simulate_plain"]
@@ -34,8 +33,7 @@ def fly_one(sc, gains, seed, record: bool = False):
     sched, h_len, static_read, chunk, every = loop_setup(sc)
     wind_key, noise_key = flight_keys(seed)
     x0 = plant_init(sc.reference.p[0], sc.reference.v[0], sc.vehicle, dtype)
-    state = LoopState(x0, history_init(x0.body.pos, x0.body.vel, h_len),
-                      SensorState(x0.body.pos, x0.body.vel), controller_init(gains, dtype),
+    state = loop_init(sc, x0, h_len, controller_init(gains, dtype),
                       metrics_init(dtype, controller_valid(gains)))
     wind0 = wind_init(sc.wind, wind_key, sc.duration, sc.max_gusts)
 

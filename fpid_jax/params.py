@@ -27,7 +27,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .autopilot import ATT_OMEGA, TILT_MAX_DEG
+from .autopilot import ATT_OMEGA, TILT_MAX_DEG, VZ_MAX_MPS
+from .bridge import MAX_V
 from .controllers import PAPER_ALPHA_I, PAPER_K_D, PAPER_K_DE, PAPER_K_E, PAPER_K_I, PAPER_K_P
 from .sensing import POS_NOISE_STD_M, VEL_CUTOFF_HZ
 from .vehicle import BEBOP2_MASS_KG
@@ -154,6 +155,15 @@ def _set_sensing(field: str, convert=None):
     return apply
 
 
+def _set_bridge(field: str):
+    def apply(sc, v):
+        if sc.bridge is None:
+            raise ValueError(f"bridge_{field} needs a scenario whose chain has a bridge "
+                             f"(chain {sc.chain!r} has none)")
+        return sc.replace(bridge=sc.bridge._replace(**{field: jnp.asarray(v, _dtype(sc))}))
+    return apply
+
+
 def _set_mass(sc, v):
     return sc.replace(vehicle=sc.vehicle._replace(mass=jnp.asarray(v, _dtype(sc))))
 
@@ -223,6 +233,14 @@ SCENARIO: dict[str, Param] = {p.name: p for p in (
           "give 0.23 s [Zhu19]); firmware versions and payloads differ",
           "natural frequency of the closed roll/pitch loop", log=True,
           setter=_set_autopilot("att_omega")),
+    Param("vz_max_mps", 0.5, 2.5, "m/s", VZ_MAX_MPS, (0.5, 2.5),
+          "the Bebop driver's configurable maximum vertical speed (0.5-2.5 m/s); 1 m/s in "
+          "[Zhu19]; the paper does not say which it used", "maximum vertical speed of the "
+          "driver", setter=_set_autopilot("vz_max")),
+    Param("bridge_max_v", 0.05, 5.0, "", MAX_V, (0.1, 3.0),
+          "MAX_V of the authors' bridge: 0.3 in the 2019 header (andriyukr/controllers "
+          "safeBebop.h); the 2017 header is not published", "bound on the controller's "
+          "output in the bridge", log=True, setter=_set_bridge("max_v")),
     Param("pos_noise_mm", 0.05, 2.0, "mm", POS_NOISE_STD_M * 1e3, (0.05, 2.0),
           "OptiTrack's stated sub-millimetre precision; lab-dependent",
           "motion-capture position noise per axis", log=True,

@@ -33,16 +33,24 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .bridge import bridge_init
 from .controllers import controller_init, controller_valid
 from .metrics import STATUS_OK, finalise, metrics_init
 from .plant import N_TRIG, plant_init
 from .rng import normal_batch_last
-from .sensing import SensorState, history_init, history_length, sample_schedule
+from .sensing import (
+    history_init,
+    history_length,
+    ma_window_ticks,
+    sample_schedule,
+    sensor_init,
+    window_spans,
+)
 from .streams import N_SENSOR_NOISE, chunk_keys, chunking, flight_keys
 from .tick import LoopState, TickInput, flight_status, tick
 from .wind import N_WIND_NOISE, WindState, wind_init, wind_series
 
-__all__ = ["fly_batch", "loop_setup"]
+__all__ = ["fly_batch", "loop_init", "loop_setup"]
 
 
 class _Carry(NamedTuple):
@@ -84,10 +92,24 @@ def tick_inputs(sc, sched, chunk: int, dtype, trailing: bool):
     ref_p, ref_v = split(sc.reference.p), split(sc.reference.v)
     if trailing:
         ref_p, ref_v = ref_p[..., None], ref_v[..., None]
+    span = None
+    if sc.velocity_estimate == "moving_average":
+        span = split(window_spans(n, sc.dt, sc.sensor_rate_hz, sc.latency_s).astype(dtype))
     inp = TickInput(split(jnp.arange(n, dtype=jnp.int32)), ref_p, ref_v,
                     split(sched.back_ticks), split(sched.frac.astype(dtype)), split(sched.new),
-                    split(sched.gap.astype(dtype)))
+                    split(sched.gap.astype(dtype)), span)
     return jnp.arange(n_chunks), inp
+
+
+def loop_init(sc, x0, h_len: int, integral, acc) -> LoopState:
+    """A flight's loop state at its start, from the plant state ``x0`` (any trailing batch
+    axes), the controller's initial integral and the metrics' initial sums."""
+    window = ma_window_ticks(sc.dt, sc.sensor_rate_hz) if (
+        sc.velocity_estimate == "moving_average") else 0
+    sensor = sensor_init(x0.body.pos, x0.body.vel, window, keep_raw=sc.bridge is not None)
+    bridge = None if sc.bridge is None else bridge_init(x0.body.pos)
+    return LoopState(x0, history_init(x0.body.pos, x0.body.vel, h_len), sensor, integral, acc,
+                     bridge)
 
 
 def fly_batch(sc, gains, seeds, record: bool, configs: int | None = None,
@@ -153,11 +175,8 @@ def fly_batch(sc, gains, seeds, record: bool, configs: int | None = None,
     # A flight whose controller is out of its domain starts (and stays) invalid: unflown.
     valid = jnp.broadcast_to(controller_valid(gains), (size,))
     acc = _trail(metrics_init(dtype), size)
-    loop = LoopState(
-        plant=x0, history=history_init(x0.body.pos, x0.body.vel, h_len),
-        sensor=SensorState(x0.body.pos, x0.body.vel),
-        integral=_trail(controller_init(gains, dtype), size),
-        acc=acc._replace(status=metrics_init(dtype, valid).status))
+    loop = loop_init(sc, x0, h_len, _trail(controller_init(gains, dtype), size),
+                     acc._replace(status=metrics_init(dtype, valid).status))
     carry = _Carry(loop, wind0, jax.tree.map(lambda a: jnp.broadcast_to(a, (3, size)), gains),
                    jnp.zeros((N_TRIG + 1, size), dtype))
     if by_seed:  # chunk 0's draws; each chunk makes the next one's

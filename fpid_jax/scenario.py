@@ -16,7 +16,9 @@ import jax.numpy as jnp
 
 from . import trajectory as traj
 from .autopilot import Autopilot, bebop2_autopilot
-from .sensing import SENSOR_RATE_HZ, Sensing, default_sensing
+from .bridge import Bridge, with_chain
+from .calibration import apply_calibration, shipped_calibration
+from .sensing import SENSOR_RATE_HZ, VELOCITY_ESTIMATES, Sensing, default_sensing
 from .trajectory import Reference
 from .vehicle import Vehicle, bebop2
 from .wind import WindParams, no_wind, paper_wind
@@ -49,6 +51,9 @@ class Scenario:
       autopilot: emulated onboard autopilot parameters.
       wind: wind-field parameters.
       sensing: sensing-noise and estimator parameters.
+      bridge: the authors' ROS bridge between the controller and the drone
+        (``fpid_jax.bridge``), or None for the paper's Fig. 2 (the clipped output is the
+        command); None or not changes the program, like a static field.
       dt: s, controller period (static).
       substeps: physics steps per controller tick (static).
       integrator: ``'rk4'``, ``'midpoint'`` or ``'euler'`` (static).
@@ -64,6 +69,13 @@ class Scenario:
       block_flights: flights one device flies at once; more fly in blocks one after another
         (static; ``BLOCK_FLIGHTS`` by default, ``fpid_jax.sensitivity.GRADIENT_BLOCK_FLIGHTS``
         for derivatives, whose working set per flight is several times larger).
+      velocity_estimate: ``'lowpass'`` or ``'moving_average'`` (static,
+        ``fpid_jax.sensing``).
+      tv_signal: the signal whose total variation eq. (11) sums (static): ``'command'``, the
+        command sent to the drone, or ``'controller'``, the position controller's output
+        (before the bridge and the clip). The same without a bridge, up to the clip.
+      chain: the name of the control chain the scenario was built with (static; a record for
+        outputs, :func:`fpid_jax.bridge.with_chain` sets it with the parts it names).
       checkpoint_chunks: reverse-mode checkpointing of each wind chunk of the flight (static;
         no effect on the values, only on the memory and time of gradients).
     """
@@ -73,6 +85,7 @@ class Scenario:
     autopilot: Autopilot
     wind: WindParams
     sensing: Sensing
+    bridge: Bridge | None = None
     dt: float = CONTROL_DT
     substeps: int = PHYSICS_SUBSTEPS
     integrator: str = "rk4"
@@ -85,6 +98,9 @@ class Scenario:
     geofence_m: float = GEOFENCE_M
     checkpoint_chunks: bool = True
     block_flights: int = BLOCK_FLIGHTS
+    velocity_estimate: str = "lowpass"
+    tv_signal: str = "command"
+    chain: str = "direct"
 
     @property
     def n_steps(self) -> int:
@@ -98,13 +114,13 @@ class Scenario:
         return dataclasses.replace(self, **changes)
 
 
-_DATA = ["reference", "vehicle", "autopilot", "wind", "sensing"]
+_DATA = ["reference", "vehicle", "autopilot", "wind", "sensing", "bridge"]
 _META = [f.name for f in dataclasses.fields(Scenario) if f.name not in _DATA]
 jax.tree_util.register_dataclass(Scenario, data_fields=_DATA, meta_fields=_META)
 
 
 def make_scenario(reference: Reference, wind: bool | WindParams = False, dtype=None,
-                  **static) -> Scenario:
+                  chain: str = "direct", **static) -> Scenario:
     """A Bebop 2 scenario flying ``reference``, with the paper-like wind or none.
 
     Args:
@@ -112,9 +128,18 @@ def make_scenario(reference: Reference, wind: bool | WindParams = False, dtype=N
       wind: ``True`` for :func:`fpid_jax.wind.paper_wind`, ``False`` for no wind, or explicit
         ``WindParams``.
       dtype: float dtype of the leaves (default: that of the reference).
+      chain: the control chain between controller and drone, a name of
+        ``fpid_jax.bridge.CHAINS`` (``'direct'``: the paper's Fig. 2; ``'safebebop-2017'``,
+        ``'safebebop-2019'``: the authors' bridge of that code version, with its velocity
+        estimate and gain).
       **static: overrides of the static fields (``substeps``, ``latency_s``, ...).
     """
     dtype = dtype or reference.p.dtype
+    if "velocity_estimate" in static and static["velocity_estimate"] not in VELOCITY_ESTIMATES:
+        raise ValueError(f"velocity_estimate={static['velocity_estimate']!r} is not one of "
+                         f"{', '.join(VELOCITY_ESTIMATES)}")
+    if static.get("tv_signal", "command") not in ("command", "controller"):
+        raise ValueError(f"tv_signal={static['tv_signal']!r} is not one of command, controller")
     if isinstance(wind, bool):
         wind = paper_wind(dtype) if wind else no_wind(dtype)
     if "integrator" in static and static["integrator"] not in ("rk4", "midpoint", "euler"):
@@ -130,12 +155,26 @@ def make_scenario(reference: Reference, wind: bool | WindParams = False, dtype=N
     if "substeps" in static and not (isinstance(static["substeps"], int)
                                      and static["substeps"] >= 1):
         raise ValueError(f"substeps={static['substeps']!r} must be an integer >= 1")
-    return Scenario(reference=reference, vehicle=bebop2(dtype), autopilot=bebop2_autopilot(dtype),
-                    wind=wind, sensing=default_sensing(dtype), **static)
+    # The chain sets these two; an explicit value overrides it.
+    chosen = {k: static.pop(k) for k in ("velocity_estimate", "tv_signal") if k in static}
+    sc = Scenario(reference=reference, vehicle=bebop2(dtype), autopilot=bebop2_autopilot(dtype),
+                  wind=wind, sensing=default_sensing(dtype), **static)
+    return with_chain(sc, chain).replace(**chosen)
 
 
-def paper_scenario(wind: bool = False, dtype=jnp.float32, **static) -> Scenario:
+def paper_scenario(wind: bool = False, dtype=jnp.float32, calibrated: bool = True,
+                   **static) -> Scenario:
     """The paper's experiment (Section IV): eight waypoints, 10 s each (80 s at 100 Hz),
     Bebop 2 with its emulated autopilot, 120 Hz motion capture, and the paper-like wind
-    (gusts up to 4.5 m/s) if ``wind`` else calm air."""
-    return make_scenario(traj.paper(CONTROL_DT, dtype=dtype), wind, dtype, **static)
+    (gusts up to 4.5 m/s) if ``wind`` else calm air.
+
+    ``calibrated`` (default): with the calibration shipped in the package
+    (``fpid_jax.calibration.SHIPPED``: the control chain and the global parameters fitted on
+    the paper's no-wind tables); ``False``: the literature values on the paper's Fig. 2 chain
+    (``'direct'``). ``static`` fields given explicitly win over the calibration's chain.
+    """
+    sc = make_scenario(traj.paper(CONTROL_DT, dtype=dtype), wind, dtype, **static)
+    if not calibrated:
+        return sc
+    chosen = {k: getattr(sc, k) for k in ("velocity_estimate", "tv_signal") if k in static}
+    return apply_calibration(sc, shipped_calibration()).replace(**chosen)

@@ -9,8 +9,20 @@ velocities), exact to O(dt^4). Which sample is the latest at each tick depends o
 rates and the latency, so the schedule is computed once, in NumPy, as static arrays.
 
 The derivative input of the controller needs the velocity, which motion capture does not
-measure: it is estimated by differencing successive samples and smoothing with a first-order
-low-pass filter (cutoff ``vel_cutoff_hz``), as ROS motion-capture pipelines do.
+measure: it is estimated by differencing successive samples and smoothing them, in one of two
+ways (``Scenario.velocity_estimate``):
+
+- ``'lowpass'``: a first-order low-pass of the differences (cutoff ``vel_cutoff_hz``);
+- ``'moving_average'``: the mean of the last 10 differences, as the authors' bridge computes
+  it (``fpid_jax.bridge``). A mean of successive differences telescopes to the difference of
+  two samples over the window, so it is computed from the measured position ``W``
+  (:func:`ma_window_ticks`) controller ticks back (8 ticks: 9 or 10 samples at 120 Hz, 9.6 on
+  average, against the bridge's 10; the lag is 40 ms against 42 ms) over the sample times
+  between them. This is an approximation of ours: the simulator keeps the samples the
+  controller reads, one per tick, not every 120 Hz sample.
+
+``vel_gain`` scales the estimate the controller reads: 2 reproduces the 2017 odometry topic
+that adds the velocity to itself.
 """
 
 from __future__ import annotations
@@ -22,11 +34,14 @@ import numpy as np
 
 __all__ = ["SENSOR_RATE_HZ", "History", "SampleSchedule", "SensorState", "Sensing",
            "default_sensing", "hermite", "history_init", "history_length", "history_push",
-           "sample_position", "sample_schedule", "sensor_update"]
+           "ma_window_ticks", "sample_position", "sample_schedule", "sensor_init",
+           "sensor_update", "window_spans"]
 
 SENSOR_RATE_HZ = 120.0  # OptiTrack Prime 13 rate used in the paper (Section IV.B)
 POS_NOISE_STD_M = 3e-4  # m; OptiTrack's stated sub-millimetre precision (assumption)
 VEL_CUTOFF_HZ = 15.0  # Hz; low-pass of the differenced velocity (assumption, calibratable)
+MA_SAMPLES = 10  # the bridge's moving average of differenced samples (safeBebop.cpp)
+VELOCITY_ESTIMATES = ("lowpass", "moving_average")
 
 
 class Sensing(NamedTuple):
@@ -35,15 +50,35 @@ class Sensing(NamedTuple):
     Attributes:
       pos_noise_std: () m, standard deviation of the position noise per axis and sample.
       vel_cutoff_hz: () Hz, cutoff of the low-pass on the differenced velocity.
+      vel_gain: () factor on the velocity estimate the controller reads (1; 2 in the 2017
+        code).
     """
 
     pos_noise_std: jnp.ndarray
     vel_cutoff_hz: jnp.ndarray
+    vel_gain: jnp.ndarray
 
 
-def default_sensing(dtype=jnp.float32) -> Sensing:
+def default_sensing(dtype=jnp.float32, vel_gain: float = 1.0) -> Sensing:
     """Motion capture as in the paper's lab (see the module constants)."""
-    return Sensing(jnp.asarray(POS_NOISE_STD_M, dtype), jnp.asarray(VEL_CUTOFF_HZ, dtype))
+    return Sensing(jnp.asarray(POS_NOISE_STD_M, dtype), jnp.asarray(VEL_CUTOFF_HZ, dtype),
+                   jnp.asarray(vel_gain, dtype))
+
+
+def ma_window_ticks(dt: float, rate_hz: float) -> int:
+    """Controller ticks spanned by the bridge's moving average (at least 1)."""
+    return max(1, round(MA_SAMPLES / (rate_hz * dt)))
+
+
+def window_spans(n_steps: int, dt: float, rate_hz: float, latency_s: float) -> np.ndarray:
+    """(n,) s, per tick the time between the sample the controller reads and the one it read
+    ``ma_window_ticks`` ticks earlier (the nominal window before the flight's first ticks)."""
+    w = ma_window_ticks(dt, rate_hz)
+    k = np.arange(n_steps)
+    j = np.maximum(np.floor((k * dt - latency_s) * rate_hz + 1e-9), 0)
+    span = np.full(n_steps, MA_SAMPLES / rate_hz)
+    span[w:] = (j[w:] - j[:-w]) / rate_hz
+    return np.where(span > 0, span, MA_SAMPLES / rate_hz)
 
 
 class SampleSchedule(NamedTuple):
@@ -141,14 +176,28 @@ class SensorState(NamedTuple):
 
     Attributes:
       pos: (3,) m, the latest delivered (noisy) position sample.
-      vel: (3,) m/s, the filtered velocity estimate.
+      vel: (3,) m/s, the velocity estimate (before ``vel_gain``).
+      raw: (3,) m/s, the last single-sample difference (what the 2019 bridge feeds back), or
+        None when nothing reads it.
+      past: (W, 3) m, the positions read at the last W ticks, oldest first (the moving
+        average's window), or None with the low-pass estimate.
     """
 
     pos: jnp.ndarray
     vel: jnp.ndarray
+    raw: jnp.ndarray | None = None
+    past: jnp.ndarray | None = None
 
 
-def sensor_update(sensing: Sensing, state: SensorState, true_pos_at_sample, noise, new, gap):
+def sensor_init(pos, vel, window: int = 0, keep_raw: bool = False) -> SensorState:
+    """The sensor at the flight's start: at ``pos`` moving at ``vel``; a moving-average
+    window of ``window`` ticks (0: the low-pass) filled with ``pos``."""
+    past = jnp.broadcast_to(pos, (window,) + jnp.shape(pos)) if window else None
+    return SensorState(pos, vel, vel if keep_raw else None, past)
+
+
+def sensor_update(sensing: Sensing, state: SensorState, true_pos_at_sample, noise, new, gap,
+                  span=None):
     """Take in the sample of this tick (if a new one arrived) and update the estimate.
 
     Args:
@@ -158,9 +207,17 @@ def sensor_update(sensing: Sensing, state: SensorState, true_pos_at_sample, nois
       noise: (3,) standard normals for this sample.
       new: () bool, whether a new sample arrived.
       gap: () s, time since the previously used sample.
+      span: () s, the moving average's window (:func:`window_spans`); used when the state
+        has a window.
     """
     meas = true_pos_at_sample + sensing.pos_noise_std * noise
     v_fd = (meas - state.pos) / gap
-    beta = 1.0 - jnp.exp(-2.0 * jnp.pi * sensing.vel_cutoff_hz * gap)
-    vel = state.vel + beta * (v_fd - state.vel)
-    return SensorState(jnp.where(new, meas, state.pos), jnp.where(new, vel, state.vel))
+    pos = jnp.where(new, meas, state.pos)
+    raw = None if state.raw is None else jnp.where(new, v_fd, state.raw)
+    if state.past is None:
+        beta = 1.0 - jnp.exp(-2.0 * jnp.pi * sensing.vel_cutoff_hz * gap)
+        vel = jnp.where(new, state.vel + beta * (v_fd - state.vel), state.vel)
+        return SensorState(pos, vel, raw)
+    vel = (pos - state.past[0]) / span
+    past = jnp.concatenate([state.past[1:], pos[None]])
+    return SensorState(pos, vel, raw, past)

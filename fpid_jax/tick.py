@@ -3,7 +3,8 @@
 Per 10 ms tick k: the motion capture's latest sample of the true position (interpolated
 between tick states, plus seeded noise) updates the position and velocity the controller
 knows; the position controller maps the errors to a command (eqs. 3-9); the driver clips it to
-[-1, 1]; the metrics (eqs. 10-11) accumulate on the true position and the sent command; the
+[-1, 1], or the authors' bridge (``fpid_jax.bridge``, when the scenario has one) turns it into
+the command; the metrics (eqs. 10-11) accumulate on the true position and the sent command; the
 plant (autopilot, rotors, eq. 2) is integrated over the tick under the held command. A flight
 that has crashed or diverged stops moving and keeps its status.
 
@@ -19,6 +20,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from .bridge import bridge_step
 from .controllers import controller_step
 from .metrics import STATUS_CRASHED, STATUS_DIVERGED, STATUS_OK, MetricsAcc, accumulate
 from .plant import FlightState, advance
@@ -36,6 +38,7 @@ class LoopState(NamedTuple):
       sensor: the position and velocity the controller knows.
       integral: (3,) the controller's integral state.
       acc: the running sums of the metrics.
+      bridge: (3,) the bridge's integral state, or None without a bridge.
     """
 
     plant: FlightState
@@ -43,6 +46,7 @@ class LoopState(NamedTuple):
     sensor: SensorState
     integral: jnp.ndarray
     acc: MetricsAcc
+    bridge: jnp.ndarray | None = None
 
 
 class TickInput(NamedTuple):
@@ -54,6 +58,8 @@ class TickInput(NamedTuple):
       ref_v: (3,) m/s, desired velocity at the tick.
       back, frac, new, gap: the motion-capture schedule of the tick
         (``fpid_jax.sensing.SampleSchedule``).
+      span: s, the moving average's window at the tick (``fpid_jax.sensing.window_spans``),
+        or None with the low-pass velocity estimate.
     """
 
     k: jnp.ndarray
@@ -63,6 +69,7 @@ class TickInput(NamedTuple):
     frac: jnp.ndarray
     new: jnp.ndarray
     gap: jnp.ndarray
+    span: jnp.ndarray | None = None
 
 
 class Trajectory(NamedTuple):
@@ -110,16 +117,21 @@ def tick(sc, gains, state: LoopState, inp: TickInput, noise, wind, static_read: 
     # Sense: the motion capture's latest sample and the velocity estimate.
     history = history_push(state.history, x.body.pos, x.body.vel)
     p_sample = sample_position(history, inp.back, inp.frac, sc.dt, static_read)
-    sensor = sensor_update(sc.sensing, state.sensor, p_sample, noise, inp.new, inp.gap)
+    sensor = sensor_update(sc.sensing, state.sensor, p_sample, noise, inp.new, inp.gap,
+                           inp.span)
     # Control: the position controller on the errors the controller sees.
     integral, u_raw = controller_step(gains, state.integral, inp.ref_p - sensor.pos,
-                                      inp.ref_v - sensor.vel, sc.dt)
-    # Clip: the driver's [-1, 1].
-    cmd = jnp.clip(u_raw, -1.0, 1.0)
-    mag = jnp.abs(u_raw)
-    saturated = (mag[0] > 1.0) | (mag[1] > 1.0) | (mag[2] > 1.0)
-    # Metrics on the true position and the sent command.
-    acc = accumulate(state.acc, inp.ref_p - x.body.pos, cmd, saturated, inp.k == 0,
+                                      inp.ref_v - sc.sensing.vel_gain * sensor.vel, sc.dt)
+    if sc.bridge is None:  # the driver's [-1, 1]
+        bridge = None
+        cmd = jnp.clip(u_raw, -1.0, 1.0)
+        mag = jnp.abs(u_raw)
+        saturated = (mag[0] > 1.0) | (mag[1] > 1.0) | (mag[2] > 1.0)
+    else:
+        bridge, cmd, saturated = bridge_step(sc.bridge, state.bridge, u_raw, sensor.raw, sc.dt)
+    # Metrics on the true position and the sent command (or the controller's output).
+    acc = accumulate(state.acc, inp.ref_p - x.body.pos,
+                     cmd if sc.tv_signal == "command" else u_raw, saturated, inp.k == 0,
                      flight_status(x, inp.ref_p, sc))
     # Integrate the plant over the tick; a flight that has ended stays where it ended.
     if scratch is None:
@@ -134,7 +146,7 @@ def tick(sc, gains, state: LoopState, inp: TickInput, noise, wind, static_read: 
         row = Trajectory(jnp.broadcast_to(t, x.vz_int.shape), x.body.pos,
                          jnp.broadcast_to(inp.ref_p, x.body.pos.shape), sensor.pos,
                          x.body.euler, cmd, wind)
-    return LoopState(y, history, sensor, integral, acc), scratch, row
+    return LoopState(y, history, sensor, integral, acc, bridge), scratch, row
 
 
 def _components(tree, rank: int):

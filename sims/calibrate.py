@@ -1,15 +1,21 @@
-"""``fpid paper --calibrate``: fit at most five global physical parameters on the paper's
-no-wind tables.
+"""``fpid paper --calibrate``: choose the control chain and fit at most six global parameters
+on the paper's no-wind tables.
 
-The real Bebop 2's autopilot and the lab are not fully known, so five global parameters of
-the simulator (the same for every controller) are fitted, each inside a documented plausible
-range (their ``box`` in ``fpid_jax.params``), to the paper's Tables I and II (no wind) only;
-Tables III and IV (wind) stay held-out validation. The objective is the mean over the 11
-no-wind cells of ``log(rmse_sim / rmse_paper)^2 + log(tv_sim / tv_paper)^2`` (scale-free,
-RMSE and TV weighted equally; a cell with a flight that is not ok costs inf). The search is a
-seeded random design over the box (log-uniform for the scale parameters) followed by a local
-refinement around the best point, every candidate flown in one batched call: the
-candidates are a batch axis of the scenario.
+The real Bebop 2's autopilot, the authors' bridge settings and the lab are not fully known,
+so for each control chain of ``fpid_jax.bridge.CHAINS`` the global parameters that chain
+leaves open (``fpid_jax.calibration.FITTED``, at most six, the same for every controller) are
+fitted, each inside a documented plausible range (its ``box`` in ``fpid_jax.params``), to the
+paper's Tables I and II (no wind) only; Tables III and IV (wind) stay held-out validation.
+The chain with the lowest objective is the calibration.
+
+The objective weighs magnitude and rank: the mean over the 11 no-wind cells of
+``log(rmse_sim / rmse_lab)^2 + log(tv_sim / tv_lab)^2`` (scale-free) plus ``RANK_WEIGHT x
+((1 - rho_rmse) + (1 - rho_tv))``, rho the Spearman rank correlation of the cells' means
+with the lab's. With ``RANK_WEIGHT = 0.1`` a rank correlation 0.2 short of 1 costs as much as
+a 15 % error in both metrics of every cell. A candidate with a flight that is not ok costs
+inf. The search is a seeded random design over the box (log-uniform for the scale parameters)
+followed by a local refinement around the best point; every candidate of a round flies in one
+batched call (the candidates are a batch axis of the scenario).
 
 Run: ``fpid paper --calibrate`` (writes ``OUT/calibration.json``).
 """
@@ -26,52 +32,91 @@ import numpy as np
 
 import fpid_jax as fj
 from fpid_jax import trajectory as traj
-from fpid_jax.calibration import CALIBRATED
+from fpid_jax.bridge import CHAINS
+from fpid_jax.calibration import FITTED
 from fpid_jax.controllers import PAPER_CELLS, paper_cells
 from fpid_jax.params import SCENARIO
 
 from .files import write_json_atomic
 from .inputs import BYTES_PER_FLIGHT, check_fits, check_int
 
-PARAMETERS = {name: SCENARIO[name] for name in CALIBRATED}
+RANK_WEIGHT = 0.1
+TV_MAGNITUDE_WEIGHT = 0.25  # the TV's magnitude counts a quarter of the RMSE's (see above)
+# The local rounds after the global design: candidates within these fractions of each range
+# (log range for log parameters) around the best point so far.
+LOCAL_HALF_WIDTHS = (0.125, 0.05)
+OBJECTIVE = ("mean over the 11 no-wind cells of log(rmse_sim/rmse_lab)^2 + "
+             f"{TV_MAGNITUDE_WEIGHT} log(tv_sim/tv_lab)^2, plus {RANK_WEIGHT} x "
+             "((1 - Spearman rho of RMSE) + (1 - Spearman rho of TV)) over the cells")
 
 
 def _sample(rng, n: int, box: dict) -> dict:
     out = {}
     for name, (lo, hi) in box.items():
         u = rng.uniform(size=n)
-        if PARAMETERS[name].log:
+        if SCENARIO[name].log:
             out[name] = np.exp(np.log(lo) + u * (np.log(hi) - np.log(lo)))
         else:
             out[name] = lo + u * (hi - lo)
     return out
 
 
-def _objective(m: fj.Metrics, paper_rm: np.ndarray, paper_tv: np.ndarray) -> np.ndarray:
+def _ranks(x: np.ndarray) -> np.ndarray:
+    """Ranks along the last axis (ties broken by order; the cells' means rarely tie)."""
+    return np.argsort(np.argsort(x, axis=-1, kind="stable"), axis=-1).astype(float)
+
+
+def spearman_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Spearman rho of every row of ``a`` (P, C) with ``b`` (C,)."""
+    ra, rb = _ranks(a), _ranks(b)
+    ra = ra - ra.mean(-1, keepdims=True)
+    rb = rb - rb.mean()
+    return (ra * rb).sum(-1) / np.sqrt((ra * ra).sum(-1) * (rb * rb).sum())
+
+
+def objective(m: fj.Metrics, lab_rm: np.ndarray, lab_tv: np.ndarray) -> np.ndarray:
     """(P,) objective of P candidates from metrics of shape (P, 11, S)."""
-    ok = np.all(np.asarray(m.status) == 0, axis=-1)
+    ok = np.all(np.asarray(m.status) == 0, axis=(-1, -2))
     rm = np.asarray(m.rmse).mean(-1)
     tv = np.asarray(m.tv).mean(-1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        loss = np.mean(np.log(rm / paper_rm) ** 2 + np.log(tv / paper_tv) ** 2, axis=-1)
-    return np.where(np.all(ok, axis=-1) & np.isfinite(loss), loss, np.inf)
+        mag = np.mean(np.log(rm / lab_rm) ** 2
+                      + TV_MAGNITUDE_WEIGHT * np.log(tv / lab_tv) ** 2, axis=-1)
+        rank = (1 - spearman_rows(rm, lab_rm)) + (1 - spearman_rows(tv, lab_tv))
+    loss = mag + RANK_WEIGHT * rank
+    return np.where(ok & np.isfinite(loss), loss, np.inf)
 
 
-def evaluate(points: dict, n_seeds: int, seconds: float | None = None) -> np.ndarray:
-    """Objective of every candidate (dict of (P,) arrays), all flown in one batched call."""
+def lab_tables(wind: str = "none") -> tuple[np.ndarray, np.ndarray]:
+    """The lab's (RMSE, TV) of the 11 cells, PAPER_CELLS order."""
     from .paper import load_paper_tables
 
     paper = load_paper_tables()
-    paper_rm = np.array([paper[("none", c)][0] for c in PAPER_CELLS])
-    paper_tv = np.array([paper[("none", c)][1] for c in PAPER_CELLS])
+    return (np.array([paper[(wind, c)][0] for c in PAPER_CELLS]),
+            np.array([paper[(wind, c)][1] for c in PAPER_CELLS]))
+
+
+def candidates_scenario(chain: str, points: dict, seconds: float | None = None,
+                        wind: bool = False, **static) -> fj.Scenario:
+    """The paper scenario on ``chain`` with the candidates (dict of (P,) arrays) as its
+    leading batch axis (P, 1): one row per candidate, broadcast over the 11 cells."""
     ref = traj.paper()
     if seconds is not None:
         ref = traj.first_seconds(ref, seconds, fj.scenario.CONTROL_DT)
-    sc = fj.make_scenario(ref, False)
+    sc = fj.make_scenario(ref, wind, chain=chain, **static)
     for name, values in points.items():
-        sc = PARAMETERS[name].apply(sc, np.asarray(values)[:, None])
+        sc = SCENARIO[name].apply(sc, np.asarray(values)[:, None])
+    return sc
+
+
+def evaluate(chain: str, points: dict, n_seeds: int, seconds: float | None = None,
+             **static) -> np.ndarray:
+    """Objective of every candidate, all flown in one batched call (``static``: fields of
+    the scenario, e.g. ``tv_signal``)."""
+    lab_rm, lab_tv = lab_tables()
+    sc = candidates_scenario(chain, points, seconds, **static)
     m = fj.simulate(sc, paper_cells(), jnp.arange(n_seeds))
-    return _objective(jax.tree.map(np.asarray, m), paper_rm, paper_tv)
+    return objective(jax.tree.map(np.asarray, m), lab_rm, lab_tv)
 
 
 def check_options(n_global: int, n_local: int, n_seeds: int) -> None:
@@ -85,58 +130,97 @@ def check_options(n_global: int, n_local: int, n_seeds: int) -> None:
         check_fits(name, n, flights * BYTES_PER_FLIGHT, f"{flights} flights in one call")
 
 
-def calibrate(out: Path, n_global: int = 192, n_local: int = 96, n_seeds: int = 3,
-              seed: int = 0, seconds: float | None = None) -> dict:
-    """Fit the parameters; writes the record (ranges, best, objective, history) to ``out``."""
-    check_options(n_global, n_local, n_seeds)
+def _local_box(best: dict, box: dict, half: float) -> dict:
+    """``2 half`` of each range (in log space for log parameters) around the best point."""
+    local = {}
+    for k, (lo, hi) in box.items():
+        if SCENARIO[k].log:
+            span, c = half * (math.log(hi) - math.log(lo)), math.log(best[k])
+            local[k] = (max(lo, math.exp(c - span)), min(hi, math.exp(c + span)))
+        else:
+            span = half * (hi - lo)
+            local[k] = (max(lo, best[k] - span), min(hi, best[k] + span))
+    return local
+
+
+def fit_chain(chain: str, n_global: int, n_local: int, n_seeds: int, seed: int,
+              seconds: float | None = None, fixed: dict | None = None, **static) -> dict:
+    """The best values of ``chain``'s free parameters (those of ``FITTED`` not in ``fixed``,
+    which holds values kept as given) and the objective there."""
+    fixed = dict(fixed or {})
     rng = np.random.default_rng(seed)
-    box = {k: p.box for k, p in PARAMETERS.items()}
-    t0 = time.perf_counter()
+    box = {k: SCENARIO[k].box for k in FITTED[chain] if k not in fixed}
+
+    def with_fixed(pts, n):
+        return {**pts, **{k: np.full(n, v) for k, v in fixed.items()}}
+
     pts = _sample(rng, n_global, box)
-    loss = evaluate(pts, n_seeds, seconds)
-    best = int(np.argmin(loss))
-    history = [{"round": "global", "n": n_global, "best_objective": float(loss[best])}]
-    best_pt = {k: float(v[best]) for k, v in pts.items()}
-    best_loss = float(loss[best])
-    if n_local:
-        # Local box: a quarter of the range (in log space for log parameters) around the best.
-        local = {}
-        for k, p in PARAMETERS.items():
-            lo, hi = p.box
-            if p.log:
-                span = 0.125 * (math.log(hi) - math.log(lo))
-                c = math.log(best_pt[k])
-                local[k] = (max(lo, math.exp(c - span)), min(hi, math.exp(c + span)))
-            else:
-                span = 0.125 * (hi - lo)
-                local[k] = (max(lo, best_pt[k] - span), min(hi, best_pt[k] + span))
-        pts2 = _sample(rng, n_local, local)
-        loss2 = evaluate(pts2, n_seeds, seconds)
+    loss = evaluate(chain, with_fixed(pts, n_global), n_seeds, seconds, **static)
+    b = int(np.argmin(loss))
+    best, best_loss = {k: float(v[b]) for k, v in pts.items()}, float(loss[b])
+    history = [{"round": "global", "n": n_global, "best_objective": best_loss}]
+    for half in LOCAL_HALF_WIDTHS:
+        if not (n_local and math.isfinite(best_loss)):
+            break
+        pts2 = _sample(rng, n_local, _local_box(best, box, half))
+        loss2 = evaluate(chain, with_fixed(pts2, n_local), n_seeds, seconds, **static)
         b2 = int(np.argmin(loss2))
-        history.append({"round": "local", "n": n_local, "best_objective": float(loss2[b2])})
+        history.append({"round": f"local +-{half:g}", "n": n_local,
+                        "best_objective": float(loss2[b2])})
         if loss2[b2] < best_loss:
-            best_pt, best_loss = {k: float(v[b2]) for k, v in pts2.items()}, float(loss2[b2])
-    if not math.isfinite(best_loss):
+            best, best_loss = {k: float(v[b2]) for k, v in pts2.items()}, float(loss2[b2])
+    return {"chain": chain, "best": {"chain": chain, **best, **fixed}, "objective": best_loss,
+            "history": history}
+
+
+def defaults(chain: str) -> dict:
+    """The literature values of ``chain``'s fitted parameters (the uncalibrated simulator)."""
+    return {k: SCENARIO[k].default for k in FITTED[chain]}
+
+
+def calibrate(out: Path, n_global: int = 384, n_local: int = 128, n_seeds: int = 6,
+              seed: int = 0, seconds: float | None = None, chains=tuple(CHAINS),
+              sensitivity: bool = True) -> dict:
+    """Fit every chain of ``chains`` and (with ``sensitivity``) refit the best chain with
+    each of its parameters fixed at the literature value; the record (ranges, per-chain fits,
+    the best, the refits) goes to ``out``."""
+    check_options(n_global, n_local, n_seeds)
+    t0 = time.perf_counter()
+    fits = {}
+    for chain in chains:
+        fit = fit_chain(chain, n_global, n_local, n_seeds, seed, seconds)
+        lit = defaults(chain)
+        fit["uncalibrated_objective"] = float(evaluate(
+            chain, {k: np.asarray([v]) for k, v in lit.items()}, n_seeds, seconds)[0])
+        fit["defaults"] = lit
+        fits[chain] = fit
+    winner = min(fits, key=lambda c: fits[c]["objective"])
+    if not math.isfinite(fits[winner]["objective"]):
         raise ValueError("calibration found no candidate whose flights all ended ok")
+    # How much the fit leans on each parameter: refit the winning chain with it fixed at its
+    # literature value.
+    fixed_at_literature = {}
+    for name in FITTED[winner] if sensitivity else ():
+        fit = fit_chain(winner, n_global, n_local, n_seeds, seed, seconds,
+                        fixed={name: SCENARIO[name].default})
+        fixed_at_literature[name] = {"value": SCENARIO[name].default,
+                                     "objective": fit["objective"], "best": fit["best"]}
+    names = sorted({k for c in chains for k in FITTED[c]})
     record = {
         "command": "fpid paper --calibrate",
+        "version": 2,
         "fitted_on": "paper Tables I and II (no wind), 11 cells; Tables III-IV are held out",
-        "objective": "mean over cells of log(rmse_sim/rmse_paper)^2 + log(tv_sim/tv_paper)^2",
+        "objective": OBJECTIVE,
         "n_seeds": n_seeds, "seed": seed, "seconds": seconds,
         "wall_s": round(time.perf_counter() - t0, 1),
-        "parameters": {k: {"low": p.box[0], "high": p.box[1], "unit": p.unit, "log": p.log,
-                           "why": p.source} for k, p in PARAMETERS.items()},
-        "best": best_pt, "best_objective": best_loss, "history": history,
-        "uncalibrated_objective": float(evaluate(
-            {k: np.asarray([v]) for k, v in defaults().items()}, n_seeds, seconds)[0]),
-        "defaults": defaults(),
+        "parameters": {k: {"low": SCENARIO[k].box[0], "high": SCENARIO[k].box[1],
+                           "unit": SCENARIO[k].unit, "log": SCENARIO[k].log,
+                           "why": SCENARIO[k].source} for k in names},
+        "chains": fits,
+        "best": fits[winner]["best"], "best_objective": fits[winner]["objective"],
+        "fixed_at_literature": fixed_at_literature,
     }
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out, record)
     return record
-
-
-def defaults() -> dict:
-    """The literature values of the calibrated parameters (the uncalibrated simulator)."""
-    return {k: p.default for k, p in PARAMETERS.items()}

@@ -160,7 +160,9 @@ def _cmd_fly(args) -> int:
     label = (f"SI-IT2-FPID (a_p={args.alpha_p:g}, a_i={args.alpha_i:g}, a_d={args.alpha_d:g})"
              if args.controller == "sit2" else {"t1": "T1-FPID", "pid": "PID"}[args.controller])
     reference = build_reference(args.trajectory, args.waypoints, args.seconds)
-    record = run(args.out, controller, reference, args.wind, args.seed, label)
+    if args.calibration is not None:
+        resolve_calibration(args.calibration)
+    record = run(args.out, controller, reference, args.wind, args.seed, label, args.calibration)
     if record["status"] != "ok":
         print(f"fpid fly: warning: the flight {record['status']} (metrics are inf); see "
               f"{args.out / 'xyz.png'}", file=sys.stderr)
@@ -172,7 +174,8 @@ def _cmd_paper(args) -> int:
 
     check_options(args.out, args.seeds, args.seconds)
     if args.calibration is not None:  # a named file is checked before the fit too
-        resolve_calibration(args.calibration, args.out / "calibration.json")
+        resolve_calibration(args.calibration)
+    calibration = args.calibration
     if args.calibrate:
         from .calibrate import calibrate
         from .calibrate import check_options as check_fit
@@ -180,11 +183,14 @@ def _cmd_paper(args) -> int:
         check_fit(args.global_points, args.local_points, args.calibration_seeds)
         record = calibrate(args.out / "calibration.json", n_global=args.global_points,
                            n_local=args.local_points, n_seeds=args.calibration_seeds)
-        print(f"calibration: objective {record['uncalibrated_objective']:.3f} (literature "
-              f"values) -> {record['best_objective']:.3f}; best "
-              + ", ".join(f"{k} = {v:.4g}" for k, v in record["best"].items()))
+        for chain, fit in record["chains"].items():
+            print(f"calibration {chain}: objective {fit['uncalibrated_objective']:.3f} "
+                  f"(literature values) -> {fit['objective']:.3f}")
+        print("best: " + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
+                                   for k, v in record["best"].items()))
         print(f"wrote {args.out / 'calibration.json'}")
-    run(args.out, args.calibration, n_seeds=args.seeds, seconds=args.seconds)
+        calibration = args.out / "calibration.json"
+    run(args.out, calibration, n_seeds=args.seeds, seconds=args.seconds)
     return 0
 
 
@@ -232,7 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frozen", type=_frozen_pairs, action="append", default=None,
                    help="parameters held fixed, e.g. alpha_i=0.5,k_i=0.1")
     p.add_argument("--calibration", type=Path, default=None,
-                   help="calibration JSON (default: results/paper/calibration.json if present; "
+                   help="calibration JSON (default: the one shipped in the package; "
                    "'none': the literature values)")
     p.add_argument("--seed", type=int, default=0, help="optimiser seed (default: 0)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
@@ -272,7 +278,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="parameters held fixed: NAME (at the start's value) or NAME=VALUE, "
                    "e.g. alpha_i,k_i=0.1")
     p.add_argument("--calibration", type=Path, default=None,
-                   help="calibration JSON (default: results/paper/calibration.json if present; "
+                   help="calibration JSON (default: the one shipped in the package; "
                    "'none': the literature values)")
     p.add_argument("--mode", choices=["forward", "reverse", "smoothed"], default=None,
                    help="gradient: exact in forward or reverse mode, or smoothed central "
@@ -317,6 +323,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="wind and sensor-noise seed (default: 0)")
     p.add_argument("--seconds", type=float, default=None,
                    help="fly only the first SECONDS of the trajectory")
+    p.add_argument("--calibration", type=Path, default=None,
+                   help="calibration JSON (default: the one shipped in the package; 'none': the "
+                   "literature values on the paper's Fig. 2 chain)")
     p.add_argument("--out", type=out_path, default=Path("results/fly"),
                    help="output folder (default: results/fly)")
     p.set_defaults(func=_cmd_fly)
@@ -328,24 +337,24 @@ def build_parser() -> argparse.ArgumentParser:
         "compare with the paper's tables. Writes tables.csv, tables.md (Tables I-IV side by "
         "side with the paper, Spearman agreement, the paper's findings checked), summary.json, "
         "fig8/fig10 (x, y, z), fig9/fig11 (3-D) and cells_spread.png into --out. With "
-        "--calibrate it first fits five global simulator parameters to Tables I-II and writes "
-        "calibration.json.")
+        "--calibrate it first chooses the control chain and fits at most six global simulator "
+        "parameters to Tables I-II, and writes calibration.json.")
     p.add_argument("--seeds", type=int, default=10, help="flights per cell (default: 10)")
     p.add_argument("--seconds", type=float, default=None,
                    help="fly only the first SECONDS of the 80 s trajectory (quick runs)")
     p.add_argument("--out", type=out_path, default=Path("results/paper"),
                    help="output folder (default: results/paper)")
     p.add_argument("--calibration", type=Path, default=None,
-                   help="calibration JSON (default: OUT/calibration.json if present; 'none': the "
-                   "literature values)")
+                   help="calibration JSON (default: the one shipped in the package, or with "
+                   "--calibrate the fresh OUT/calibration.json; 'none': the literature values)")
     p.add_argument("--calibrate", action="store_true",
                    help="fit the calibration on Tables I-II first (writes OUT/calibration.json)")
-    p.add_argument("--global-points", type=int, default=192,
-                   help="calibration: random candidates over the whole box (default: 192)")
-    p.add_argument("--local-points", type=int, default=96,
-                   help="calibration: candidates around the best one (default: 96)")
-    p.add_argument("--calibration-seeds", type=int, default=3,
-                   help="calibration: seeds per candidate and cell (default: 3)")
+    p.add_argument("--global-points", type=int, default=384,
+                   help="calibration: random candidates over the whole box (default: 384)")
+    p.add_argument("--local-points", type=int, default=128,
+                   help="calibration: candidates per round around the best one (default: 128)")
+    p.add_argument("--calibration-seeds", type=int, default=6,
+                   help="calibration: seeds per candidate and cell (default: 6)")
     p.set_defaults(func=_cmd_paper)
 
     sub.add_parser(

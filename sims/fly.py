@@ -10,12 +10,20 @@ import numpy as np
 
 import fpid_jax as fj
 from fpid_jax import trajectory as traj
+from fpid_jax.calibration import SHIPPED
 from fpid_jax.params import CONTROLLER
 from fpid_jax.scenario import CONTROL_DT
 from fpid_jax.waypoints_io import load_reference
 
 from .files import write_json_atomic
-from .inputs import check_float, check_out, check_reachable, check_seed
+from .inputs import (
+    calibration_label,
+    check_float,
+    check_out,
+    check_reachable,
+    check_seed,
+    resolve_calibration,
+)
 from .plots import path3d_figure, xyz_figure
 
 
@@ -50,12 +58,14 @@ def build_controller(kind: str, k_p: float, k_i: float, k_d: float, alpha_p: flo
 
 
 def run(out_dir: Path, controller, reference: traj.Reference, wind: bool, seed: int,
-        label: str) -> dict:
+        label: str, calibration=None) -> dict:
     """Fly once, print and return the metrics, write ``xyz.png``, ``path3d.png`` and
-    ``metrics.json`` into ``out_dir``."""
+    ``metrics.json`` into ``out_dir``. ``calibration``: None for the shipped one, ``'none'``
+    for the literature values, or a calibration file."""
     out_dir = check_out("out", out_dir)
     seed = check_seed("seed", seed)
-    sc = fj.make_scenario(reference, wind)
+    calib, calib_path = resolve_calibration(calibration, SHIPPED)
+    sc = fj.apply_calibration(fj.make_scenario(reference, wind), calib)
     metrics, tr = fj.fly(sc, controller, jnp.asarray([seed]))
     metrics = jax.tree.map(lambda a: np.asarray(a)[0], metrics)
     tr = jax.tree.map(lambda a: np.asarray(a)[0], tr)
@@ -66,6 +76,7 @@ def run(out_dir: Path, controller, reference: traj.Reference, wind: bool, seed: 
         "rmse_axis_m": [float(v) for v in metrics.rmse_axis],
         "max_error_m": float(metrics.max_error),
         "saturated_fraction": float(metrics.saturated_fraction),
+        "calibration": calibration_label(calib_path), "chain": sc.chain,
     }
     out_dir = Path(out_dir)
     title = f"{label}, {'wind' if wind else 'no wind'}, seed {seed}: RMSE {record['rmse_m']:.3f} m"

@@ -7,6 +7,7 @@ into that line on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 from pathlib import Path
@@ -17,7 +18,7 @@ import fpid_jax as fj
 
 __all__ = ["BYTES_PER_FLIGHT", "MAX_SEED", "NO_CALIBRATION", "check_fits", "check_float",
            "check_int", "check_out", "check_reachable", "check_seed", "fail", "out_path",
-           "resolve_calibration", "usable_memory_bytes"]
+           "calibration_label", "resolve_calibration", "usable_memory_bytes"]
 
 NO_CALIBRATION = "none"  # the calibration option's value for the literature values
 MAX_SEED = 2**31 - 1  # seeds are int32 keys (jax.random.key)
@@ -119,10 +120,23 @@ def check_fits(option: str, value, need_bytes: float, what: str) -> None:
                          f"({have / 2**30:.3g} GiB)")
 
 
-def resolve_calibration(calibration, default: Path) -> tuple[dict | None, Path | None]:
+def calibration_label(path: Path | None) -> str:
+    """How outputs name a calibration file: the shipped one by its place in the package and
+    version, another by its path, none as the literature values."""
+    if path is None:
+        return "none (literature values, chain 'direct')"
+    if Path(path).resolve() == fj.calibration.SHIPPED.resolve():
+        version = json.loads(fj.calibration.SHIPPED.read_text()).get("version", 1)
+        return f"shipped (fpid_jax/data/calibration.json, version {version})"
+    return str(path)
+
+
+def resolve_calibration(calibration, default: Path = fj.calibration.SHIPPED
+                        ) -> tuple[dict | None, Path | None]:
     """The calibration a job flies with, and its file: ``calibration`` None means ``default``
-    if that file exists (else the literature values), ``'none'`` the literature values, and
-    a path that file, which must exist and be a valid calibration record."""
+    (the shipped calibration unless told otherwise) if that file exists (else the literature
+    values), ``'none'`` the literature values, and a path that file, which must exist and be
+    a valid calibration record."""
     if calibration is None:
         default = Path(default)
         return (fj.load_calibration(default), default) if default.exists() else (None, None)

@@ -10,9 +10,16 @@ is a NumPy array over the batch of flights, one ``(B,)`` row per scalar componen
 2. the motion-capture sample of this tick (``fpid_jax.sensing.sample_schedule``, 120 Hz) is
    the cubic Hermite interpolation of the stored tick states at the sample instant, plus
    ``pos_noise_std`` times a standard normal; when a new sample arrived, the velocity
-   estimate is the finite difference of successive samples through a first-order low-pass;
+   estimate is the finite difference of successive samples through a first-order low-pass,
+   or (``velocity_estimate = 'moving_average'``) the mean of the last 10 sample differences,
+   i.e. the measured position now minus the one read W = round(10 / (rate dt)) ticks ago
+   over the time between those two samples;
 3. the controller (SI-IT2-FPID, T1-FPID or PID) computes the raw command from the measured
-   position and estimated velocity; the command is clipped to [-1, 1] and held for the tick;
+   position and ``vel_gain`` times the estimated velocity; the command is clipped to [-1, 1]
+   and held for the tick, or, with the authors' bridge, bounded to +-max_v, x/y divided by the
+   tilt reference, fed to the bridge's PI on (that minus vel_feedback times the last sample
+   difference) with its bounded integral, clipped to [-1, 1] and truncated toward zero to the
+   driver's quantum;
 4. status (diverged: non-finite or outside the geofence / crashed / ok), then the metrics;
 5. the wind at time ``t_k`` is evaluated (mean + rotated Dryden turbulence + 1-cosine gusts)
    and its state advanced by the exact discretisation;
@@ -42,6 +49,7 @@ import jax
 import numpy as np
 
 from fpid_jax.autopilot import VZ_INT_LIMIT, bebop2_autopilot
+from fpid_jax.bridge import safebebop
 from fpid_jax.controllers import FPIDGains, PIDGains, T1Gains
 from fpid_jax.metrics import STATUS_CRASHED, STATUS_DIVERGED, STATUS_OK
 from fpid_jax.sensing import default_sensing, history_length, sample_schedule
@@ -88,7 +96,7 @@ class _Params:
 def _base_ndims():
     nd = lambda tree: [np.ndim(x) for x in jax.tree.leaves(tree)]  # noqa: E731
     return {"vehicle": nd(bebop2()), "autopilot": nd(bebop2_autopilot()),
-            "wind": nd(no_wind()), "sensing": nd(default_sensing())}
+            "wind": nd(no_wind()), "sensing": nd(default_sensing()), "bridge": nd(safebebop())}
 
 
 def _to_numpy(tree, base_ndims):
@@ -114,6 +122,8 @@ def _params(sc, gains, batch=None):
     nd = _base_ndims()
     groups = {"vehicle": sc.vehicle, "autopilot": sc.autopilot, "wind": sc.wind,
               "sensing": sc.sensing}
+    if sc.bridge is not None:
+        groups["bridge"] = sc.bridge
     conv = {k: _to_numpy(v, nd[k]) for k, v in groups.items()}
     if not isinstance(gains, FPIDGains | T1Gains | PIDGains):
         raise TypeError(f"controller={type(gains).__name__} is not one of FPIDGains, T1Gains, "
@@ -257,6 +267,21 @@ def _controller(g, integral, err_p, err_v, dt):
         integral = integral + err_p * dt
         u = g.k_p * err_p + g.k_i * integral + g.k_d * err_v
     return integral, u
+
+
+def _bridge(P, integral, u, v_raw, dt):
+    """The authors' bridge and the driver's truncation: (integral, command, saturated)."""
+    max_v, tilt = P.bridge_max_v, P.bridge_tilt_ref
+    u_b = np.minimum(np.maximum(u, -max_v), max_v)
+    desired = np.stack([u_b[0] / tilt, u_b[1] / tilt, u_b[2]])
+    err = desired - P.bridge_vel_feedback * v_raw
+    integral = np.minimum(np.maximum(integral + err * dt, -P.bridge_max_i), P.bridge_max_i)
+    out = P.bridge_kp * err + P.bridge_ki * integral
+    cmd = np.clip(out, -1.0, 1.0)
+    q = P.bridge_quantum
+    cmd = np.where(q > 0, np.trunc(cmd / np.where(q > 0, q, 1.0)) * q, cmd)
+    saturated = np.any(np.abs(u) > max_v, axis=0) | np.any(np.abs(out) > 1.0, axis=0)
+    return integral, cmd, saturated
 
 
 # --- wind ---------------------------------------------------------------------------------
@@ -419,6 +444,15 @@ def simulate_numpy(scenario, controller, seed: int = 0, noise=None, wind0: WindI
     std = P.sensing_pos_noise_std
     fc = P.sensing_vel_cutoff_hz
     g = P.gains
+    moving = sc.velocity_estimate == "moving_average"
+    if moving:
+        # The window: W ticks back, the sample index of each tick from its instant.
+        w_ticks = max(1, round(10 / (sc.sensor_rate_hz * dt)))
+        j = np.maximum(np.floor((np.arange(n) * dt - sc.latency_s) * sc.sensor_rate_hz + 1e-9), 0)
+        past = np.empty((w_ticks, 3, B))
+        past[:] = s_pos
+    s_raw = s_vel.copy()
+    bridge_i = np.zeros((3, B))
 
     sq_err = np.zeros(B)
     sq_axis = np.zeros((3, B))
@@ -448,13 +482,24 @@ def simulate_numpy(scenario, controller, seed: int = 0, noise=None, wind0: WindI
         if new_sample[k]:
             meas = p_sample + std * nz[0:3]
             v_fd = (meas - s_pos) / gap[k]
-            beta = 1.0 - np.exp(-2.0 * math.pi * fc * gap[k])
-            s_vel = s_vel + beta * (v_fd - s_vel)
+            s_raw = v_fd
+            if not moving:
+                beta = 1.0 - np.exp(-2.0 * math.pi * fc * gap[k])
+                s_vel = s_vel + beta * (v_fd - s_vel)
             s_pos = meas
+        if moving:
+            span = (j[k] - j[k - w_ticks]) / sc.sensor_rate_hz if k >= w_ticks else 0.0
+            span = span if span > 0 else 10 / sc.sensor_rate_hz
+            s_vel = (s_pos - past[k % w_ticks]) / span
+            past[k % w_ticks] = s_pos
         rp, rv = ref_p[k][:, None], ref_v[k][:, None]
-        ctrl, u_raw = _controller(g, ctrl, rp - s_pos, rv - s_vel, dt)
-        cmd = np.clip(u_raw, -1.0, 1.0)
-        saturated = np.any(np.abs(u_raw) > 1.0, axis=0)
+        ctrl, u_raw = _controller(g, ctrl, rp - s_pos, rv - P.sensing_vel_gain * s_vel, dt)
+        if sc.bridge is None:
+            cmd = np.clip(u_raw, -1.0, 1.0)
+            saturated = np.any(np.abs(u_raw) > 1.0, axis=0)
+        else:
+            bridge_i, cmd, saturated = _bridge(P, bridge_i, u_raw, s_raw, dt)
+        tv_signal = cmd if sc.tv_signal == "command" else u_raw
 
         st = _status(Y, rp, sc)
         err = rp - Y[POS]
@@ -464,10 +509,10 @@ def simulate_numpy(scenario, controller, seed: int = 0, noise=None, wind0: WindI
         sq_axis += sq
         max_sq = np.maximum(max_sq, sq_sum)
         if k > 0:
-            incr = np.abs(cmd - prev_cmd)
+            incr = np.abs(tv_signal - prev_cmd)
             tv += incr[0] + incr[1] + incr[2]
         n_sat += saturated
-        prev_cmd = cmd
+        prev_cmd = tv_signal
         status = np.where(status == STATUS_OK, st, status)
 
         w, turb = wind.step(turb, g_start, g_amp, nz[N_SENSOR_NOISE:], t)

@@ -4,16 +4,19 @@ The nine SI-IT2-FPID settings PS-1..PS-9 (alpha_p, alpha_d in {0.25, 0.5, 0.75},
 0.5), the PID and the T1-FPID, all with the paper's gains, fly the paper's trajectory without
 wind and with the paper-like wind, ten seeded flights each: 2 x 11 x 10 flights in one
 batched call of :func:`fpid_jax.simulate` (wind is a batch axis of the scenario, the eleven
-controllers one ``MixedGains`` batch). The simulator runs with the calibration of
-``results/paper/calibration.json`` (made by ``fpid paper --calibrate``; see
-:mod:`sims.calibration`), which fits at most five global physical parameters on the no-wind
-tables only; the wind tables are held-out validation.
+controllers one ``MixedGains`` batch). The simulator runs with the calibration shipped in
+the package (``fpid_jax/data/calibration.json``, a copy of ``results/paper/calibration.json``
+made by ``fpid paper --calibrate``, :mod:`sims.calibrate`), which chooses the control chain
+and fits at most six global parameters on the no-wind tables only; the wind tables are
+held-out validation. ``tables.md`` also holds the side-by-side report of
+:mod:`sims.paper_report`.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import json
 import time
 from pathlib import Path
 
@@ -26,7 +29,13 @@ from fpid_jax import trajectory as traj
 from fpid_jax.controllers import PAPER_ALPHAS, PAPER_CELLS, paper_cells
 
 from .files import write_json_atomic, write_png_atomic, write_text_atomic
-from .inputs import check_float, check_int, check_out, resolve_calibration
+from .inputs import (
+    calibration_label,
+    check_float,
+    check_int,
+    check_out,
+    resolve_calibration,
+)
 
 PAPER_TABLES_CSV = Path(__file__).parent / "data" / "paper_tables.csv"
 WINDS = ("none", "wind")
@@ -204,30 +213,44 @@ def _table_md(rows, paper, wind: str, metric: str, title: str, fmt: str) -> list
 
 DISCUSSION = """## Where the simulation and the lab differ
 
-- **Total variation** is reproduced in rank (Spearman about 0.9 over the 11 and the 9 cells,
-  with and without wind): the proportional curve's slope at zero error (2.4, 1.25, 0.79 for
-  alpha_p = 0.25, 0.5, 0.75) sets how hard the controller reacts to small errors and noise,
-  in the simulator as in the lab. The simulated TV of the aggressive row is lower than the
-  lab's: the lab's aggressive settings oscillated more.
-- **RMSE** is not reproduced in rank, and the tables show in which direction. In the lab,
-  for the smooth row (alpha_p = 0.75) the RMSE *falls* as alpha_d grows (0.401, 0.390,
-  0.372: less derivative action helped, so those responses were over-damped, "relatively
-  slow in converging", Section IV.C). In the simulator it *rises* (less derivative action
-  hurts: the simulated responses are under-damped), so the smooth row, which overshoots
-  least, has the lowest RMSE. The calibration pushes the drag scale to 1.9, next to the top
-  of its range (2x the published Bebop 2 drag): the fit asks for more damping of the
-  horizontal motion than the published model gives, and the remaining gap is damping the
-  simulator does not have. Where it comes from on the real vehicle is not identified (the
-  Bebop firmware's own braking near hover, a variable Wi-Fi command latency and trim biases
-  are candidates); we did not widen the drag range or add an unidentified term to force the
-  ranking.
-- With the paper's gains and errors below 2 m and 2 m/s the T1-FPID and the PID are the
-  same controller (the normalisation cancels), so their simulated cells are identical; the
-  lab's differ because the paper tuned them separately and does not give their gains.
+Read from the tables above (the command that made them: `fpid paper --calibrate`, then
+`fpid paper`); what is known, what is inferred and what is not met.
+
+- **The chain decides the RMSE ranking.** Fitted with the same six parameters, the paper's
+  Fig. 2 chain (`direct`) and the authors' 2019 bridge rank the no-wind RMSE at about +0.4,
+  the 2017 bridge as published at +0.65, and the 2017 bridge without the line marked "FOR
+  DEMO" (doubled velocity and the bridge's velocity feedback, `safebebop-2017-feedback`) at
+  +0.9: the lab's smooth settings were slow because the derivative action saw twice the
+  velocity and the bridge fed the velocity back after its bound, where saturation cannot
+  remove the damping. That variant is the default; it is inferred (no published version has
+  it), chosen by this measurement. Its fitted bound on the controller's output (0.42) sits
+  next to the published 0.3, and holding it at 0.3 costs almost nothing.
+- **Not met**: the held-out wind RMSE ranking (about +0.56, bootstrap interval reaching
+  +0.2 to +0.8), the no-wind TV ranking (+0.84 against a target of 0.85) and the wind RMSE
+  magnitudes (mean error about 20 %). The lab's aggressive settings lost much more in wind
+  (PS-3: 0.44 m to 0.60 m) than the simulated ones; the wind model (a mean, Dryden
+  turbulence and gusts peaking near 4.5 m/s) is a guess at a fan in a lab, not fitted, and
+  is the first thing to measure. The T1-FPID and the PID are one controller with the paper's
+  gains (the normalisation cancels), so their cells tie; the lab tuned them separately.
+- **The shape of the responses** moved toward the paper's description but does not follow
+  it everywhere: the rise time now grows from aggressive to smooth alpha_p and the aggressive
+  settings swing most, but the moderate and smooth rows overshoot alike (8-15 %, once) and
+  PS-7 is not the least overshooting; many steps do not settle into +-5 cm within the 10 s
+  hold, because the controller's integral, wound up during the step, unwinds slowly through
+  the bridge's bound (a slow tail the paper calls "relatively slow in converging" for the
+  smooth settings, but here PS-5 has it too). The previous calibration (v1) reproduced the
+  ordering of the shapes but with overshoots of 25-68 %, unlike the lab's.
+- **Magnitudes against ranks.** Without wind the fit reaches both (14 % mean RMSE error,
+  rank +0.93). The RMSE magnitude was reachable alone (7 % on the direct chain) but only
+  with a 6 deg tilt limit that loses the held-out wind flights' accuracy (66 %) and ranks
+  nothing: the wind tables reject it. What would settle the rest: the lab's logs of one
+  flight (the reference as flown, the command, the odometry topic's velocity) or the Bebop
+  settings used (maximum tilt and vertical speed).
 """
 
 
-def write_tables_md(rows, paper, agree, calib_note: str, path: Path) -> None:
+def write_tables_md(rows, paper, agree, calib_note: str, path: Path,
+                    report: list[str] = ()) -> None:
     names = {("none", "rmse"): "Table I: average RMSE without wind (m)",
              ("none", "tv"): "Table II: total variation of the control signal without wind",
              ("wind", "rmse"): "Table III: average RMSE with wind (m)",
@@ -252,6 +275,7 @@ def write_tables_md(rows, paper, agree, calib_note: str, path: Path) -> None:
         for text, held in agree[wind]["findings"].items():
             lines.append(f"- {text}: **{'holds' if held else 'does not hold'}**")
         lines.append("")
+    lines += list(report)
     lines.append(DISCUSSION)
     write_text_atomic(path, "\n".join(lines) + "\n")
 
@@ -321,6 +345,68 @@ def write_figures(trajs: dict, rows: list[dict], paper: dict, out: Path) -> list
     return paths
 
 
+# --- the side-by-side report ------------------------------------------------------------------
+
+PREVIOUS_CALIBRATION = Path(fj.calibration.__file__).parent / "data" / "calibration_v1.json"
+
+
+def _record(path: Path | None) -> dict:
+    return json.loads(Path(path).read_text()) if path is not None else {}
+
+
+def side_by_side(calib: dict | None, calibration: Path | None, n_seeds: int,
+                 seconds: float | None) -> tuple[list[str], dict]:
+    """The report's sections (markdown lines) and their numbers: the literature model, the
+    previous shipped calibration, every chain's fit of the calibration record in use (the
+    one in use marked) and, if it has them, the refits with a parameter held at its
+    literature value; then the response shapes of the model in use and the previous one."""
+    from .paper_report import (
+        agreement_stats,
+        fidelity_markdown,
+        response_markdown,
+        response_table,
+        shape_checks,
+    )
+
+    paper = load_paper_tables()
+    record = _record(calibration)
+    models = [("literature values, chain direct", None),
+              ("previous calibration (v1: chain direct, 5 parameters)",
+               fj.load_calibration(PREVIOUS_CALIBRATION))]
+    for chain, fit in record.get("chains", {}).items():
+        in_use = calib is not None and fit["best"] == calib
+        models.append((f"fit on chain {chain}" + (" (in use)" if in_use else ""), fit["best"]))
+    if calib is not None and not any(c == calib for _, c in models):
+        models.append(("calibration in use", calib))
+    stats = []
+    for label, values in models:
+        m, _ = run_experiment(values, n_seeds, seconds)
+        agree_m = agreement(summarise(m), paper)
+        stats.append({"label": label, "calibration": values, "stats": agreement_stats(m),
+                      "findings": {w: agree_m[w]["findings"] for w in WINDS}})
+    lines = fidelity_markdown(stats)
+    fixed = record.get("fixed_at_literature", {})
+    if fixed:
+        best = record["best"]
+        lines += ["## How much the fit leans on each parameter", "",
+                  f"The chain {best['chain']} refitted with one parameter held at its literature "
+                  f"value (objective in use: {record['best_objective']:.3f}; the objective is "
+                  "`sims.calibrate.OBJECTIVE`).", "",
+                  "| held | at | objective | the others move to |", "|---|---|---|---|"]
+        for name, f in fixed.items():
+            moves = ", ".join(f"{k} {best[k]:.3g} -> {v:.3g}" for k, v in f["best"].items()
+                              if k not in ("chain", name))
+            lines.append(f"| {name} | {f['value']:.3g} | {f['objective']:.3f} | {moves} |")
+        lines.append("")
+    tables = {"the model in use": response_table(calib, n_seeds, seconds),
+              "previous calibration (v1)": response_table(models[1][1], n_seeds, seconds)}
+    lines += response_markdown(tables)
+    extra = {"models": stats, "response": tables,
+             "response_checks": {k: shape_checks(t) for k, t in tables.items()},
+             "fixed_at_literature": fixed}
+    return lines, extra
+
+
 # --- the job ------------------------------------------------------------------------------------
 
 def check_options(out_dir: Path, n_seeds: int, seconds: float | None) -> Path:
@@ -335,29 +421,32 @@ def run(out_dir: Path, calibration: Path | None = None, n_seeds: int = 10,
         seconds: float | None = None) -> dict:
     """Fly the experiment, write tables.csv, tables.md, summary.json and the figures."""
     out_dir = check_options(out_dir, n_seeds, seconds)
-    calib, calibration = resolve_calibration(calibration, out_dir / "calibration.json")
+    calib, calibration = resolve_calibration(calibration, fj.calibration.SHIPPED)
     paper = load_paper_tables()
     t_start = time.perf_counter()
     m, wall_first = run_experiment(calib, n_seeds, seconds)
     m, wall = run_experiment(calib, n_seeds, seconds)  # compiled: the batched call itself
     rows = summarise(m)
     agree = agreement(rows, paper)
-    note = (f"Simulator calibrated by `fpid paper --calibrate` ({calibration.name}: "
-            + ", ".join(f"{k} = {v:.4g}" for k, v in calib.items()) + ") on Tables I-II only; "
-            "Tables III-IV are held-out validation." if calib else
-            "Uncalibrated simulator (literature values; no calibration file found).")
+    note = (f"Simulator calibrated by `fpid paper --calibrate` ({calibration_label(calibration)}"
+            ": " + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
+                             for k, v in calib.items())
+            + ") on Tables I-II only; Tables III-IV are held-out validation." if calib else
+            "Uncalibrated simulator (literature values, chain 'direct').")
     n_flights = int(np.prod(m.rmse.shape))
     note += (f" {n_flights} flights of {(seconds or 80):g} s in one batched call: "
              f"{wall:.1f} s compiled ({wall_first:.1f} s with compilation).")
+    report, extra = side_by_side(calib, calibration, n_seeds, seconds)
     write_tables_csv(rows, out_dir / "tables.csv")
-    write_tables_md(rows, paper, agree, note, out_dir / "tables.md")
+    write_tables_md(rows, paper, agree, note, out_dir / "tables.md", report)
     trajs = fly_for_figures(calib, seconds)
     figs = write_figures(trajs, rows, paper, out_dir)
     summary = {"command": "fpid paper", "n_seeds": n_seeds, "seconds": seconds or 80.0,
                "n_flights": n_flights, "batched_call_s": round(wall, 2),
                "batched_call_with_compile_s": round(wall_first, 2),
                "total_s": round(time.perf_counter() - t_start, 1), "calibration": calib,
-               "agreement": agree, "figures": [p.name for p in figs]}
+               "calibration_file": calibration_label(calibration),
+               "agreement": agree, **extra, "figures": [p.name for p in figs]}
     write_json_atomic(out_dir / "summary.json", summary)
     print(note)
     for wind in WINDS:

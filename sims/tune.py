@@ -24,7 +24,7 @@ from fpid_jax.controllers import PAPER_CELLS, mix_controllers, paper_cell
 from optimise.tune import Goal, TuneConfig, tune
 
 from .files import write_json_atomic, write_png_atomic, write_text_atomic
-from .inputs import check_int, check_out, resolve_calibration
+from .inputs import calibration_label, check_int, check_out, resolve_calibration
 from .pareto.outputs import yaml_text
 from .pareto.setup import (
     DEFAULT_CALIBRATION,
@@ -38,7 +38,9 @@ from .progress import Progress
 __all__ = ["COMMITTED_FRONT", "SIT2_CELLS", "resolve_start", "run"]
 
 SIT2_CELLS = tuple(c for c in PAPER_CELLS if c.startswith("PS-"))
-COMMITTED_FRONT = Path("results/pareto/front.csv")
+# The front fpid pareto committed in this checkout (found from the package, not the working
+# directory, so the comparison is the same from any folder; absent in an installed wheel).
+COMMITTED_FRONT = Path(__file__).resolve().parents[1] / "results" / "pareto" / "front.csv"
 MAX_STEPS = 10_000
 
 
@@ -249,7 +251,7 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
         "eval_seeds": [int(s) for s in seeds_eval],
         "trajectory": str(waypoints) if waypoints is not None else trajectory, "wind": wind,
         "seconds": float(sc.duration), "calibration": calib,
-        "calibration_file": str(calib_path) if calib else None,
+        "calibration_file": calibration_label(calib_path),
         "chosen_step": result.best, "tuned": params,
         "optimisation": {"start": result.objectives[0].tolist(),
                          "tuned": result.objectives[result.best].tolist()},

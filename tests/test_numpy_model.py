@@ -154,3 +154,18 @@ def test_sensor_latency_agrees_with_numpy(latency_s):
                                    rtol=1e-9)
         np.testing.assert_allclose(np.asarray(m.tv).ravel(), np.asarray(r["tv"]).ravel(),
                                    rtol=1e-9)
+
+
+@pytest.mark.parametrize("chain", ["direct", "safebebop-2017", "safebebop-2019"])
+def test_control_chains_agree(x64, chain):
+    """The chains between controller and drone, written twice: the velocity estimate (low
+    pass or moving average, doubled or not), the bridge's bound, PI, feedback and the
+    driver's truncation, the total variation of the command or the controller's output."""
+    from fpid_jax.bridge import with_chain
+
+    sc = with_chain(_scenario(wind=True), chain)
+    sc = fpid_jax.params.SCENARIO["tilt_max_deg"].apply(sc, 25.0)
+    if sc.bridge is not None:
+        sc = fpid_jax.params.SCENARIO["bridge_max_v"].apply(sc, 0.6)
+    ref = _compare(sc, _fpid_batch(), expect_status=[STATUS_OK] * 3)
+    assert np.all(ref["tv"] > 0)

@@ -89,8 +89,17 @@ def test_calibration_objective_prefers_the_paper():
     m.rmse = np.stack([rm, 2 * rm])[:, :, None]
     m.tv = np.stack([tv, tv])[:, :, None]
     m.status = np.zeros_like(m.rmse, dtype=np.int32)
-    loss = calibration._objective(m, rm, tv)
-    assert loss[0] == 0.0 and loss[1] == pytest.approx(np.log(2.0) ** 2)
+    loss = calibration.objective(m, rm, tv)
+    assert loss[0] == 0.0 and loss[1] == pytest.approx(np.log(2.0) ** 2)  # ranks intact
+    # Reversed ranks at the lab's magnitudes cost the rank terms: 0.1 x (2 + 2).
+    order = np.argsort(rm)
+    flipped = rm.copy()
+    flipped[order] = rm[order[::-1]]
+    m.rmse = np.stack([flipped, rm])[:, :, None]
+    lab_rho = calibration.spearman_rows(flipped[None], rm)[0]
+    assert lab_rho == pytest.approx(paper.spearman(flipped, rm))
+    expect = np.mean(np.log(flipped / rm) ** 2) + calibration.RANK_WEIGHT * (1 - lab_rho)
+    assert calibration.objective(m, rm, tv)[0] == pytest.approx(expect)
     m.status[1, 3, 0] = 2
-    assert calibration._objective(m, rm, tv)[1] == np.inf
+    assert calibration.objective(m, rm, tv)[1] == np.inf
     jax.clear_caches()

@@ -83,7 +83,7 @@ def measure(n_typical: int = 32, n_aggressive: int = 16, lengths=LENGTHS,
     from fpid_jax.batch import flights
     from fpid_jax.metrics import STATUS_OK
 
-    from ..inputs import resolve_calibration
+    from ..inputs import calibration_label, resolve_calibration
     from ..pareto.setup import DEFAULT_CALIBRATION, pareto_scenario
 
     calib, calib_path = resolve_calibration(calibration, DEFAULT_CALIBRATION)
@@ -158,7 +158,7 @@ def measure(n_typical: int = 32, n_aggressive: int = 16, lengths=LENGTHS,
                         "cosine_median": float(np.median(_cos(est, ref[None, :, j])))})
         print(f"{length:g} s done", file=sys.stderr, flush=True)
     return {"points": {"typical": n_typical, "aggressive": n_aggressive}, "seeds": SEEDS,
-            "calibration": calib, "calibration_file": str(calib_path) if calib else None,
+            "calibration": calib, "calibration_file": calibration_label(calib_path),
             "excluded_points": excluded, "agreement": rows, "seed_spread": spread,
             "forward_gradient": forward_gradient}
 

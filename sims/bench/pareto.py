@@ -59,7 +59,7 @@ from fpid_jax.controllers import PAPER_CELLS
 
 from .. import pareto as pa
 from ..files import write_json_atomic, write_png_atomic, write_text_atomic
-from ..inputs import resolve_calibration
+from ..inputs import calibration_label, resolve_calibration
 from .records import machine_info
 
 __all__ = ["DEFAULT_LONG_METHODS", "DEFAULT_METHODS", "run"]
@@ -364,7 +364,7 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
     config = {"budget": budget, "opt_seeds": opt_seeds, "eval_seeds": eval_seeds,
               "seconds": float(seconds) if seconds is not None else 80.0,
               "population": population, "calibration": calib,
-              "calibration_file": str(calib_path) if calib else None}
+              "calibration_file": calibration_label(calib_path)}
     # seed-major, so that the methods alternate and a drift of the machine's load is shared
     plan = [(m, budget, s) for s in range(runs) for m in methods]
     if long_factor > 1:

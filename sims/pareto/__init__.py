@@ -2,8 +2,8 @@
 
 The two objectives, both minimised, are the mean over wind seeds of the RMSE (eq. 10, metres)
 and of the total variation of the command (eq. 11, dimensionless) of the SI-IT2-FPID on the
-paper's wind scenario by default (:func:`fpid_jax.paper_scenario` with ``wind=True``,
-calibrated by ``results/paper/calibration.json`` when that file exists; ``trajectory``,
+paper's wind scenario by default (:func:`fpid_jax.paper_scenario` with ``wind=True``, with
+the calibration shipped in the package, ``fpid_jax/data/calibration.json``; ``trajectory``,
 ``waypoints`` and ``wind`` choose another trajectory, a waypoint file or calm air). The
 search is over the three gains and the three FOU parameters (:class:`optimise.SearchSpace`,
 some of them optionally frozen).

@@ -16,7 +16,7 @@ from fpid_jax.controllers import PAPER_CELLS
 from fpid_jax.fuzzy import curve_class
 
 from ..files import write_json_atomic, write_text_atomic
-from ..inputs import check_out, check_seed, resolve_calibration
+from ..inputs import calibration_label, check_out, check_seed, resolve_calibration
 from ..progress import Progress
 from .outputs import csv_text, gains_table, hv_figure, pareto_figure, yaml_text
 from .search import HV_SCALE, dominance_of, optimise_and_evaluate, paper_reference
@@ -56,7 +56,7 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
       seconds: fly only the first ``seconds`` of the 80 s trajectory, in [0.08, 80].
       frozen: parameters held fixed, ``{name: value}`` (names in ``optimise.PARAM_NAMES``,
         values in their bounds: gains [0, 10], alphas [0.01, 0.99]).
-      calibration: calibration JSON (default ``results/paper/calibration.json`` if it exists),
+      calibration: calibration JSON (default: the one shipped in the package),
         or ``'none'`` for the literature values; a named file must exist.
       seed: seed of the optimiser.
       progress: a progress bar on stderr (on a terminal) and the closing line.
@@ -177,7 +177,7 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
         "trajectory": str(waypoints) if waypoints is not None else trajectory,
         "wind": wind, "seconds": float(sc.duration),
         "frozen": dict(space.frozen), "calibration": calib,
-        "calibration_file": str(calib_path) if calib else None,
+        "calibration_file": calibration_label(calib_path),
         "objectives": "mean over seeds of RMSE (eq. 10, m) and TV (eq. 11)",
         "hv_reference": {"rmse": float(ref[0]), "tv": float(ref[1]),
                          "rule": f"{HV_SCALE} x the worst finite objective of the paper's 11 "

@@ -18,7 +18,7 @@ __all__ = ["DEFAULT_CALIBRATION", "EVAL_SEED_BASE", "check_flights", "check_int"
            "pareto_reference",
            "pareto_scenario", "validate"]
 
-DEFAULT_CALIBRATION = Path("results/paper/calibration.json")
+DEFAULT_CALIBRATION = fj.calibration.SHIPPED  # the package's, the same from any folder
 EVAL_SEED_BASE = 1000  # held-out seeds are EVAL_SEED_BASE .. EVAL_SEED_BASE + eval_seeds - 1
 ARCHIVE_ROW_BYTES = 512  # one evaluation in the archive, its CSV row and the figures' copies
 
@@ -68,7 +68,7 @@ def pareto_scenario(calib: dict | None, seconds: float | None, reference=None,
     """The paper's wind scenario, or another ``reference`` trajectory and/or calm air
     (optionally only the first ``seconds``), calibrated."""
     if reference is None and seconds is None:
-        sc = fj.paper_scenario(wind=wind)
+        sc = fj.paper_scenario(wind=wind, calibrated=False)
     else:
         ref = traj.paper(dtype=jnp.float32) if reference is None else reference
         if seconds is not None:
