@@ -39,6 +39,7 @@ from fpid_jax.params import SCENARIO
 
 from .files import write_json_atomic
 from .inputs import BYTES_PER_FLIGHT, check_fits, check_int
+from .lab import lab_tables
 
 RANK_WEIGHT = 0.1
 TV_MAGNITUDE_WEIGHT = 0.25  # the TV's magnitude counts a quarter of the RMSE's (see above)
@@ -85,15 +86,6 @@ def objective(m: fj.Metrics, lab_rm: np.ndarray, lab_tv: np.ndarray) -> np.ndarr
         rank = (1 - spearman_rows(rm, lab_rm)) + (1 - spearman_rows(tv, lab_tv))
     loss = mag + RANK_WEIGHT * rank
     return np.where(ok & np.isfinite(loss), loss, np.inf)
-
-
-def lab_tables(wind: str = "none") -> tuple[np.ndarray, np.ndarray]:
-    """The lab's (RMSE, TV) of the 11 cells, PAPER_CELLS order."""
-    from .paper import load_paper_tables
-
-    paper = load_paper_tables()
-    return (np.array([paper[(wind, c)][0] for c in PAPER_CELLS]),
-            np.array([paper[(wind, c)][1] for c in PAPER_CELLS]))
 
 
 def candidates_scenario(chain: str, points: dict, seconds: float | None = None,

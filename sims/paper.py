@@ -36,31 +36,9 @@ from .inputs import (
     check_out,
     resolve_calibration,
 )
+from .lab import load_paper_tables
 
-PAPER_TABLES_CSV = Path(__file__).parent / "data" / "paper_tables.csv"
 WINDS = ("none", "wind")
-
-
-def load_paper_tables(path: Path = PAPER_TABLES_CSV) -> dict:
-    """The paper's Tables I-IV: ``{(wind, controller label): (rmse_m, tv)}``."""
-    out = {}
-    with open(path, newline="") as f:
-        rows = [r for r in csv.reader(line for line in f if not line.startswith("#"))]
-    header, body = rows[0], rows[1:]
-    for r in body:
-        d = dict(zip(header, r, strict=True))
-        out[(d["wind"], _label(d["controller"], d["alpha_p"], d["alpha_d"]))] = (
-            float(d["rmse_m"]), float(d["tv"]))
-    return out
-
-
-def _label(controller: str, alpha_p: str, alpha_d: str) -> str:
-    if controller == "pid":
-        return "PID"
-    if controller == "t1":
-        return "T1-FPID"
-    i, j = PAPER_ALPHAS.index(float(alpha_p)), PAPER_ALPHAS.index(float(alpha_d))
-    return f"PS-{3 * i + j + 1}"
 
 
 def ps_alphas(label: str) -> tuple[float, float] | tuple[None, None]:

@@ -17,7 +17,8 @@ import fpid_jax as fj
 from fpid_jax import trajectory as traj
 from fpid_jax.controllers import PAPER_CELLS, paper_cells
 
-from .calibrate import lab_tables, spearman_rows
+from .calibrate import spearman_rows
+from .lab import lab_tables
 from .response import step_responses
 
 __all__ = ["BOOTSTRAP", "agreement_stats", "fidelity_markdown", "response_markdown",

@@ -59,8 +59,9 @@ def test_surfaces_writes_figures(tmp_path):
 def test_fly_warns_when_the_flight_is_not_ok(tmp_path, capsys):
     """A valid controller that loses the vehicle still writes its plots and metrics (they
     show what happened), exits 0, and says on stderr that the flight is not ok."""
+    # On the paper's Fig. 2 chain (no bridge bounding the output) this PID loses the vehicle.
     argv = ["fly", "--controller", "pid", "--k-p", "10", "--k-i", "10", "--k-d", "0",
-            "--seconds", "20", "--out", str(tmp_path)]
+            "--seconds", "20", "--calibration", "none", "--out", str(tmp_path)]
     assert main(argv) == 0
     assert "warning: the flight diverged" in capsys.readouterr().err
     record = json.loads((tmp_path / "metrics.json").read_text())

@@ -26,7 +26,7 @@ Config (TOML; the same options exist on the command line, where they override th
     # waypoints = "route.csv"    # x, y, z, hold CSV (instead of trajectory)
     wind = "paper"               # none | paper
     # seconds = 10.0             # fly only the first SECONDS of the trajectory
-    # calibration = "results/paper/calibration.json"  # from `fpid paper --calibrate`
+    # calibration = "results/paper/calibration.json"  # default: the shipped one; "none"
 
 Parameters (``SWEEPABLE``; ranges, units and defaults are those of :mod:`fpid_jax.params`):
 ``alpha_p, alpha_i, alpha_d`` in the open interval (0, 1) (``sit2`` only); ``k_p, k_i, k_d``
@@ -35,7 +35,8 @@ nominal 0.5 kg, so this is a model mismatch); ``drag_scale`` in [0.1, 3] (multip
 scenario's linear drag, calibrated or not); ``wind_scale`` in [0, 3] (multiplies the mean
 wind, the turbulence sigmas and the gust peak; needs ``wind = "paper"``). Unspecified
 parameters keep the paper's values (k_p 2, k_i 0.1, k_d 0.6, alphas 0.5, Bebop 2 mass,
-scales 1). A calibration (a file or a table) sets the parameters of
+scales 1). A calibration (a file or a table; without one the calibration shipped in the
+package, ``"none"`` for the literature values) sets the control chain and the parameters of
 :data:`fpid_jax.calibration.CALIBRATED` within their ranges. Relative file paths (waypoints,
 calibration) are taken from the current directory. Every problem is one ``ValueError`` line
 naming the key and the allowed values, raised by :func:`load_config` before anything runs.

@@ -74,7 +74,8 @@ def build_parser(prog: str = "python -m sims.sweep") -> argparse.ArgumentParser:
     g.add_argument("--waypoints", type=str, help="CSV of waypoints x,y,z,hold")
     g.add_argument("--wind", choices=WINDS)
     g.add_argument("--seconds", type=float, help="fly only the first SECONDS")
-    g.add_argument("--calibration", type=str, help="calibration JSON (fpid paper --calibrate)")
+    g.add_argument("--calibration", type=str, help="calibration JSON (default: the shipped "
+                   "one; 'none': the literature values)")
     r = p.add_argument_group("running")
     r.add_argument("--memory-gib", type=float, default=None,
                    help=f"memory budget that sets the chunk size (default "

@@ -15,7 +15,7 @@ import math
 import tomllib
 from pathlib import Path
 
-from fpid_jax.calibration import check_calibration, load_calibration
+from fpid_jax.calibration import SHIPPED, check_calibration, load_calibration
 from fpid_jax.params import ALPHA_NAMES, PARAMS
 from fpid_jax.trajectory import NAMED
 from fpid_jax.waypoints_io import load_waypoints_csv
@@ -80,7 +80,7 @@ class SweepConfig:
     waypoints: tuple[tuple[float, float, float, float], ...] | None
     wind: str
     seconds: float | None
-    calibration: tuple[tuple[str, float], ...] | None
+    calibration: tuple[tuple[str, float | str], ...] | None
     source: dict = dataclasses.field(compare=False, repr=False)
 
     @property
@@ -308,9 +308,9 @@ def load_config(path_or_dict) -> SweepConfig:
         if seconds < 0.08:
             raise _err("scenario.seconds", f"{seconds:g} is below the allowed minimum 0.08 s "
                        "(8 controller ticks)")
-    calibration = None
-    if "calibration" in sc:
-        calibration = _calibration(sc["calibration"])
+    # No calibration key: the shipped calibration, as every other command (its values are
+    # written into the config, so the manifest records what flew); "none": the literature.
+    calibration = _calibration(sc.get("calibration", str(SHIPPED)))
 
     params = src.get("parameters", {})
     if not isinstance(params, dict):
@@ -348,8 +348,10 @@ def load_config(path_or_dict) -> SweepConfig:
     return cfg
 
 
-def _calibration(raw) -> tuple[tuple[str, float], ...]:
+def _calibration(raw) -> tuple[tuple[str, float | str], ...] | None:
     key = "scenario.calibration"
+    if raw == "none":
+        return None
     if isinstance(raw, str):
         try:
             values = load_calibration(raw)
@@ -365,8 +367,10 @@ def _calibration(raw) -> tuple[tuple[str, float], ...]:
         check_calibration(values, key)
     except ValueError as e:
         raise ValueError(f"sweep config: {e}") from None
-    # Strictly numbers (the registry's check also takes numeric strings and arrays).
-    return tuple(sorted((name, _number(f"{key}.{name}", v)) for name, v in values.items()))
+    # Strictly numbers (the registry's check also takes numeric strings and arrays), and the
+    # chain's name.
+    return tuple(sorted((name, v if name == "chain" else _number(f"{key}.{name}", v))
+                        for name, v in values.items()))
 
 
 def config_from_args(args) -> dict:
