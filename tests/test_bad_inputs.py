@@ -47,6 +47,7 @@ def _materials(d: Path) -> None:
     (d / "cal_nan.json").write_text('{"best": {"drag_scale": NaN}}')
     (d / "cal_range.json").write_text('{"best": {"drag_scale": 50}}')
     (d / "cal_key.json").write_text('{"best": {"gravity": 3.0}}')
+    (d / "cal_chain.json").write_text('{"best": {"chain": "wifi-magic"}}')
     (d / "cal_bad.json").write_text("{not json")
     (d / "cal_nobest.json").write_text('{"x": 1}')
     (d / "cal_list.json").write_text('{"best": [1, 2]}')
@@ -180,6 +181,7 @@ CASES = [
     (["paper", "--calibration", "missing.json"], "missing.json"),
     (["paper", "--calibration", "cal_nan.json"], "drag_scale"),
     (["paper", "--calibration", "cal_dir"], "cal_dir"),
+    (["paper", "--calibration", "cal_chain.json"], "chain"),
     (["paper", "--out", "a_file"], "--out"),
     (["paper", "--out", ""], "--out"),
     (["paper", "--calibrate", "--global-points", "0"], "global"),
@@ -207,6 +209,8 @@ CASES = [
     (F + ["--waypoints", "wp_dir"], "wp_dir"),
     (["fly", "--waypoints", "wp_far.csv"], "wp_far.csv"),
     (["fly", "--waypoints", "wp_under.csv"], "below the floor"),
+    (F + ["--calibration", "cal_chain.json"], "chain"),
+    (F + ["--calibration", "missing.json"], "missing.json"),
     (P + ["--waypoints", "wp_under.csv"], "below the floor"),
     (F + ["--seed", "-1"], "seed"),
     (F + ["--seed", "4294967296"], "seed"),

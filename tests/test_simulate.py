@@ -302,21 +302,37 @@ def _paper_both_dtypes(make):
     return m32, m64
 
 
-@pytest.mark.slow  # two 80 s flights per dtype (~20 s); short flights: test_quiet_hover_stays_put
+def _no_truncation(sc):
+    return sc.replace(bridge=sc.bridge._replace(quantum=jnp.zeros((), sc.reference.p.dtype)))
+
+
+# The driver's percent truncation (fpid_jax.bridge) turns a rounding difference at a command
+# that sits on a percent boundary into a whole percent, and the flight then differs a little:
+# with it the two dtypes' RMSE differ by 5.4e-4 (calm) and 1.4e-4 (wind) relative, without it
+# (the rest of the chain) by at most 5e-6, on the Fig. 2 chain by 2e-6 (measured).
+CHAINS_F32_F64 = {"direct": (lambda sc: sc, 1e-4), "bridge-untruncated": (_no_truncation, 1e-4),
+                  "bridge-calibrated": (lambda sc: sc, 2e-3)}
+
+
+@pytest.mark.slow  # two 80 s flights per dtype and case (~60 s in all)
 @pytest.mark.parametrize("wind", [False, True], ids=["calm", "wind"])
-def test_float32_matches_float64_paper_scenario(wind):
+@pytest.mark.parametrize("case", list(CHAINS_F32_F64))
+def test_float32_matches_float64_paper_scenario(wind, case):
     """The 80 s paper flight with paper_fpid(), every part on (sensor noise; with wind:
-    turbulence, gusts): float32 and float64 agree to 1e-4 relative. The random draws are
-    made in float32 and cast, so both dtypes fly the same noise and wind."""
-    m32, m64 = _paper_both_dtypes(lambda dtype: fj.paper_scenario(wind, dtype=dtype))
+    turbulence, gusts): float32 and float64 agree to 1e-4 relative on the paper's Fig. 2
+    chain and on the calibrated chain without the driver's truncation, 2e-3 with it. The
+    random draws are made in float32 and cast, so both dtypes fly the same noise and wind."""
+    change, tol = CHAINS_F32_F64[case]
+    m32, m64 = _paper_both_dtypes(lambda dtype: change(
+        fj.paper_scenario(wind, dtype=dtype, calibrated=case != "direct")))
     assert m32.status[0] == m64.status[0] == STATUS_OK
     d_rmse = abs(float(m32.rmse[0]) / float(m64.rmse[0]) - 1)
     d_tv = abs(float(m32.tv[0]) / float(m64.tv[0]) - 1)
-    print(f"float32 vs float64 ({'wind' if wind else 'calm'}): rmse {m64.rmse[0]:.6f} m "
+    print(f"float32 vs float64 ({case}, {'wind' if wind else 'calm'}): rmse {m64.rmse[0]:.6f} m "
           f"rel diff {d_rmse:.1e}; tv {m64.tv[0]:.4f} rel diff {d_tv:.1e}")
-    assert d_rmse < 1e-4
-    assert d_tv < 1e-4
-    np.testing.assert_allclose(m32.rmse_axis[0], m64.rmse_axis[0], rtol=1e-4)
+    assert d_rmse < tol
+    assert d_tv < tol
+    np.testing.assert_allclose(m32.rmse_axis[0], m64.rmse_axis[0], rtol=tol)
 
 
 # --- 14. gradients ----------------------------------------------------------------------------
