@@ -5,7 +5,7 @@ simulator's code generation flags call :func:`fpid_jax.parallel.use_all_cpu_core
 JAX's first computation (the ``fpid`` command does).
 """
 
-from . import fuzzy, parallel, params, sensitivity, trajectory
+from . import bridge, fuzzy, parallel, params, sensitivity, trajectory
 from .autopilot import Autopilot, bebop2_autopilot
 from .calibration import apply_calibration, load_calibration
 from .controllers import (
@@ -44,6 +44,7 @@ __all__ = [
     "apply_calibration",
     "bebop2",
     "bebop2_autopilot",
+    "bridge",
     "default_sensing",
     "fly",
     "fuzzy",

@@ -214,10 +214,13 @@ Read from the tables above (the command that made them: `fpid paper --calibrate`
   it everywhere: the rise time now grows from aggressive to smooth alpha_p and the aggressive
   settings swing most, but the moderate and smooth rows overshoot alike (8-15 %, once) and
   PS-7 is not the least overshooting; many steps do not settle into +-5 cm within the 10 s
-  hold, because the controller's integral, wound up during the step, unwinds slowly through
-  the bridge's bound (a slow tail the paper calls "relatively slow in converging" for the
-  smooth settings, but here PS-5 has it too). The previous calibration (v1) reproduced the
-  ordering of the shapes but with overshoots of 25-68 %, unlike the lab's.
+  hold. The integral is the cause: wound up during the 1 m step, it pushes the vehicle 5-10 cm
+  past the target and unwinds slowly (measured in the table with k_i = 0: every step of
+  PS-5 then settles, PS-7 overshoots least and rises slowest, as Section III describes it).
+  The lab's integral must have acted less than k_i = 0.1 does here; how is not known (the
+  published code integrates the mapped error from the controller's start, as here). The
+  previous calibration (v1) reproduced the ordering of the shapes but with overshoots of
+  25-68 %, unlike the lab's.
 - **Magnitudes against ranks.** Without wind the fit reaches both (14 % mean RMSE error,
   rank +0.93). The RMSE magnitude was reachable alone (7 % on the direct chain) but only
   with a 6 deg tilt limit that loses the held-out wind flights' accuracy (66 %) and ranks
@@ -377,6 +380,8 @@ def side_by_side(calib: dict | None, calibration: Path | None, n_seeds: int,
             lines.append(f"| {name} | {f['value']:.3g} | {f['objective']:.3f} | {moves} |")
         lines.append("")
     tables = {"the model in use": response_table(calib, n_seeds, seconds),
+              "the model in use, every cell with k_i = 0 (what the integral does)":
+                  response_table(calib, n_seeds, seconds, k_i=0.0),
               "previous calibration (v1)": response_table(models[1][1], n_seeds, seconds)}
     lines += response_markdown(tables)
     extra = {"models": stats, "response": tables,

@@ -103,14 +103,18 @@ def fidelity_markdown(models: list[dict]) -> list[str]:
 
 
 def response_table(calib: dict | None, n_seeds: int = 10, seconds: float | None = None,
-                   base_seed: int = 0) -> dict:
+                   base_seed: int = 0, k_i: float | None = None) -> dict:
     """Per paper cell, the step-response shape of its no-wind flights on the model
-    ``calib``: medians over the horizontal steps of every flight (``sims.response``)."""
+    ``calib``: medians over the horizontal steps of every flight (``sims.response``);
+    ``k_i`` replaces every cell's integral gain (to show what the integral does)."""
     ref = traj.paper()
     if seconds is not None:
         ref = traj.first_seconds(ref, seconds, fj.scenario.CONTROL_DT)
     sc = fj.apply_calibration(fj.make_scenario(ref, False), calib)
-    _, tr = fj.fly(sc, paper_cells(), jnp.arange(base_seed, base_seed + n_seeds))
+    cells = paper_cells()
+    if k_i is not None:
+        cells = cells._replace(k_i=jnp.full_like(cells.k_i, k_i))
+    _, tr = fj.fly(sc, cells, jnp.arange(base_seed, base_seed + n_seeds))
     pos = np.asarray(jax.device_get(tr.pos))  # (11, S, n, 3)
     shape = step_responses(pos, np.asarray(ref.p), sc.dt)
     horizontal = shape.axis < 2
