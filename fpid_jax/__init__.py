@@ -9,14 +9,17 @@ from . import bridge, fuzzy, parallel, params, sensitivity, trajectory
 from .autopilot import Autopilot, bebop2_autopilot
 from .calibration import apply_calibration, load_calibration
 from .controllers import (
+    AxisFPIDGains,
     FPIDGains,
     MixedGains,
     PIDGains,
     T1Gains,
+    horizontal_vertical,
     mix_controllers,
     paper_fpid,
     paper_pid,
     paper_t1,
+    per_axis,
 )
 from .flight import Trajectory, fly, simulate
 from .metrics import STATUS_NAMES, Metrics
@@ -29,6 +32,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Autopilot",
+    "AxisFPIDGains",
     "FPIDGains",
     "Metrics",
     "MixedGains",
@@ -48,6 +52,7 @@ __all__ = [
     "default_sensing",
     "fly",
     "fuzzy",
+    "horizontal_vertical",
     "load_calibration",
     "make_scenario",
     "mix_controllers",
@@ -57,6 +62,7 @@ __all__ = [
     "paper_scenario",
     "paper_t1",
     "paper_wind",
+    "per_axis",
     "parallel",
     "params",
     "sensitivity",

@@ -2,7 +2,9 @@
 
 Each controller is a NamedTuple of gains (the pytree one sweeps, vmaps and differentiates;
 every leaf may carry any leading batch shape) and pure functions ``init`` / ``step`` written
-for one vehicle. The same gains act on the three axes x, y, z independently, as in the paper.
+for one vehicle. The same gains act on the three axes x, y, z independently, as in the paper;
+:class:`AxisFPIDGains` gives each axis its own gains and FOUs (the vehicle is symmetric in x
+and y, so :func:`horizontal_vertical` builds the 12-parameter controller that shares them).
 
 SI-IT2-FPID, as deployed by the authors (reference notes), per axis at the controller step dt:
 
@@ -25,7 +27,9 @@ import jax.numpy as jnp
 from .fuzzy.mapping import clip_unit, phi
 
 __all__ = ["KIND_PID", "KIND_SIT2", "KIND_T1", "KINDS", "PAPER_ALPHAS", "PAPER_CELLS",
-           "FPIDGains", "MixedGains", "PIDGains", "T1Gains", "controller_init",
+           "AxisFPIDGains", "FPIDGains", "MixedGains", "PIDGains", "T1Gains",
+           "axis_ndims", "check_axis_gains", "controller_init", "horizontal_vertical",
+           "per_axis",
            "controller_step", "controller_valid", "mix_controllers", "paper_cell",
            "paper_cells", "paper_fpid", "paper_pid", "paper_t1"]
 
@@ -64,6 +68,61 @@ class FPIDGains(NamedTuple):
     alpha_d: jnp.ndarray
     k_e: jnp.ndarray = PAPER_K_E
     k_de: jnp.ndarray = PAPER_K_DE
+
+
+class AxisFPIDGains(NamedTuple):
+    """SI-IT2-FPID parameters per axis: the fields of :class:`FPIDGains`, each leaf ending
+    with an axis of 3 (x, y, z) after any leading batch shape. Inside the flight loop the axis
+    comes first (``(3,)`` for one flight, ``(3, B)`` for B flights), as the errors' axes do;
+    ``fpid_jax.simulate`` moves it there. Build it with :func:`per_axis` or
+    :func:`horizontal_vertical`."""
+
+    k_p: jnp.ndarray
+    k_i: jnp.ndarray
+    k_d: jnp.ndarray
+    alpha_p: jnp.ndarray
+    alpha_i: jnp.ndarray
+    alpha_d: jnp.ndarray
+    k_e: jnp.ndarray
+    k_de: jnp.ndarray
+
+
+def per_axis(gains: FPIDGains) -> AxisFPIDGains:
+    """The same controller with its gains written per axis (every leaf broadcast to
+    ``(..., 3)``): it flies the same flights."""
+    return AxisFPIDGains(*(jnp.broadcast_to(jnp.asarray(x)[..., None],
+                                            jnp.shape(x) + (3,)) for x in gains))
+
+
+def horizontal_vertical(horizontal: FPIDGains, vertical: FPIDGains) -> AxisFPIDGains:
+    """The 12-parameter controller: ``horizontal`` on x and y, ``vertical`` on z (leaves of
+    the two broadcast together)."""
+    def stack(h, v):
+        h, v = jnp.broadcast_arrays(jnp.asarray(h), jnp.asarray(v))
+        return jnp.stack([h, h, v], axis=-1)
+
+    return AxisFPIDGains(*(stack(h, v) for h, v in zip(horizontal, vertical, strict=True)))
+
+
+def check_axis_gains(gains: AxisFPIDGains) -> AxisFPIDGains:
+    """``gains`` with scalar leaves broadcast to the three axes; a one-line ``ValueError``
+    for a leaf whose last axis is not the 3 axes x, y, z."""
+    out = []
+    for name, x in zip(AxisFPIDGains._fields, gains, strict=True):
+        shape = jnp.shape(x)
+        if not shape:
+            x = jnp.broadcast_to(jnp.asarray(x), (3,))
+        elif shape[-1] != 3:
+            raise ValueError(f"AxisFPIDGains.{name} has shape {shape}; its last axis must be "
+                             "the 3 axes x, y, z (a scalar is taken for all three)")
+        out.append(x)
+    return AxisFPIDGains(*out)
+
+
+def axis_ndims(gains):
+    """The rank of one controller's leaves: 1 (the axis) for :class:`AxisFPIDGains`, else 0
+    (a batch of controllers adds its shape in front)."""
+    return 1 if isinstance(gains, AxisFPIDGains) else 0
 
 
 class T1Gains(NamedTuple):
@@ -157,7 +216,8 @@ def paper_cells() -> MixedGains:
 def controller_valid(gains):
     """Whether each controller's parameters lie in their domain (works on traced values, any
     batch shape): every gain finite, the input scalings k_e, k_de finite and > 0, and for the
-    SI-IT2-FPID every alpha in the open (0, 1), where eqs. (8)-(9) are defined."""
+    SI-IT2-FPID every alpha in the open (0, 1), where eqs. (8)-(9) are defined. Per-axis
+    gains are taken in the flight loop's layout (axis first) and valid when every axis is."""
     def finite(*xs):
         ok = True
         for x in xs:
@@ -174,6 +234,9 @@ def controller_valid(gains):
         return ok
 
     gains_ok = finite(gains.k_p, gains.k_i, gains.k_d)
+    if isinstance(gains, AxisFPIDGains):
+        ok = gains_ok & scaling(gains) & alphas(gains)
+        return ok[0] & ok[1] & ok[2]
     if isinstance(gains, FPIDGains):
         return gains_ok & scaling(gains) & alphas(gains)
     if isinstance(gains, T1Gains):
@@ -195,7 +258,8 @@ def controller_step(gains, integral, err_p, err_v, dt):
     """One controller update for the three axes.
 
     Args:
-      gains: ``FPIDGains``, ``T1Gains`` or ``PIDGains`` for one controller.
+      gains: ``FPIDGains``, ``AxisFPIDGains``, ``T1Gains``, ``PIDGains`` or ``MixedGains``
+        for one controller (per-axis leaves (3,)).
       integral: (3,) the controller state from the previous step.
       err_p: (3,) m, position error ``p_ref - p_measured``.
       err_v: (3,) m/s, velocity error ``v_ref - v_estimated``.
@@ -204,7 +268,7 @@ def controller_step(gains, integral, err_p, err_v, dt):
     Returns:
       ``(integral (3,), u (3,))``: the new state and the raw (unclipped) command.
     """
-    if isinstance(gains, FPIDGains):
+    if isinstance(gains, FPIDGains | AxisFPIDGains):
         s = clip_unit(gains.k_e * err_p)
         sd = clip_unit(gains.k_de * err_v)
         integral = integral + phi(s, gains.alpha_i) * dt
@@ -234,6 +298,6 @@ def controller_step(gains, integral, err_p, err_v, dt):
         u_pid = gains.k_p * err_p + gains.k_i * integral + gains.k_d * err_v
         u = jnp.where(fuzzy, u_fuzzy, u_pid)
     else:
-        raise TypeError(f"controller={type(gains).__name__} is not one of FPIDGains, T1Gains, "
-                        "PIDGains, MixedGains")
+        raise TypeError(f"controller={type(gains).__name__} is not one of FPIDGains, "
+                        "AxisFPIDGains, T1Gains, PIDGains, MixedGains")
     return integral, u

@@ -49,7 +49,7 @@ import numpy as np
 
 from fpid_jax.autopilot import VZ_INT_LIMIT, bebop2_autopilot
 from fpid_jax.bridge import safebebop
-from fpid_jax.controllers import FPIDGains, PIDGains, T1Gains
+from fpid_jax.controllers import AxisFPIDGains, FPIDGains, PIDGains, T1Gains
 from fpid_jax.metrics import STATUS_CRASHED, STATUS_DIVERGED, STATUS_OK
 from fpid_jax.sensing import default_sensing, history_length, sample_schedule
 from fpid_jax.vehicle import bebop2
@@ -106,11 +106,13 @@ def _params(sc, gains, batch=None):
     if sc.bridge is not None:
         groups["bridge"] = sc.bridge
     conv = {k: _to_numpy(v, nd[k]) for k, v in groups.items()}
-    if not isinstance(gains, FPIDGains | T1Gains | PIDGains):
-        raise TypeError(f"controller={type(gains).__name__} is not one of FPIDGains, T1Gains, "
-                        "PIDGains")
+    if not isinstance(gains, FPIDGains | AxisFPIDGains | T1Gains | PIDGains):
+        raise TypeError(f"controller={type(gains).__name__} is not one of FPIDGains, "
+                        "AxisFPIDGains, T1Gains, PIDGains")
     g_leaves = [np.asarray(x, np.float64) for x in gains]
-    shapes = [s for _, ss in conv.values() for s in ss] + [x.shape for x in g_leaves]
+    g_nd = 1 if isinstance(gains, AxisFPIDGains) else 0  # per-axis leaves end with (3,)
+    shapes = [s for _, ss in conv.values() for s in ss] + [x.shape[:x.ndim - g_nd]
+                                                           for x in g_leaves]
     if batch is not None:
         shapes.append(tuple(batch))
     batch_shape = np.broadcast_shapes(*shapes) if shapes else ()
@@ -121,7 +123,7 @@ def _params(sc, gains, batch=None):
         names = type(groups[key])._fields
         for name, x, d in zip(names, leaves, nd[key], strict=True):
             setattr(P, f"{key}_{name}", _flat(x, d, batch_shape))
-    P.gains = type(gains)(*[_flat(x, 0, batch_shape) for x in g_leaves])
+    P.gains = type(gains)(*[_flat(x, g_nd, batch_shape) for x in g_leaves])
     # Short names for the plant.
     P.mass, P.g = P.vehicle_mass, P.vehicle_gravity
     P.ix, P.iy, P.iz = P.vehicle_inertia
@@ -232,8 +234,8 @@ def _phi(s, a):
 
 
 def _controller(g, integral, err_p, err_v, dt):
-    """(integral (3, B), raw command (3, B)); ``g`` holds (B,) gains."""
-    if isinstance(g, FPIDGains):
+    """(integral (3, B), raw command (3, B)); ``g`` holds (B,) gains, or (3, B) per axis."""
+    if isinstance(g, FPIDGains | AxisFPIDGains):
         s = _clip_unit(g.k_e * err_p)
         sd = _clip_unit(g.k_de * err_v)
         integral = integral + _phi(s, g.alpha_i) * dt

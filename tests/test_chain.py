@@ -162,3 +162,34 @@ def test_default_is_the_same_from_any_folder(tmp_path):
     assert json.loads(out.strip().splitlines()[-1]) == [
         sc.chain, float(sc.autopilot.tilt_max), float(sc.vehicle.drag[0]),
         float(np.asarray(sc.bridge.max_v))]
+
+
+def test_forward_derivatives_through_the_bridge_match_differences(x64):
+    """Forward-mode derivatives of RMSE and TV through the calibrated chain (bound, PI,
+    moving average, doubled velocity; the truncation off, whose derivative is a surrogate)
+    against central differences in float64, on a 2 s flight with wind."""
+    import optimise as op
+    from fpid_jax import sensitivity as sens
+    from fpid_jax.batch import flights
+    from optimise.objectives import objectives_from_metrics
+
+    space = op.SearchSpace()
+    seeds = jnp.arange(2)
+
+    def objectives(z, sc):
+        return objectives_from_metrics(flights(sc, op.to_params(space, z), seeds, False))[0]
+
+    ref = first_seconds(paper(dtype=jnp.float64), 2.0, 0.01)
+    sc = fj.apply_calibration(fj.make_scenario(ref, True, jnp.float64), load_calibration(SHIPPED))
+    sc = sens.for_gradients(sc.replace(bridge=sc.bridge._replace(
+        quantum=jnp.zeros((), jnp.float64))))
+    z = op.from_params(space, fj.paper_fpid(0.5, 0.5), jnp.float64)[None]
+    values, jac = jax.jit(lambda z, sc: sens.value_and_jacobian(objectives, z, sc))(z, sc)
+    h = 1e-6
+    n = space.n_free
+    shifted = jnp.concatenate([z + h * jnp.eye(n), z - h * jnp.eye(n)])
+    f = np.asarray(jax.jit(objectives)(shifted, sc))
+    fd = ((f[:n] - f[n:]) / (2 * h)).T  # (2 objectives, n)
+    for j in range(2):
+        np.testing.assert_allclose(np.asarray(jac)[0, j], fd[j], rtol=1e-4,
+                                   atol=1e-6 * np.abs(fd[j]).max(), err_msg=f"objective {j}")

@@ -2,6 +2,7 @@
 mixed-controller batch that flies all eleven controllers in one call."""
 
 import csv
+import json
 
 import jax
 import jax.numpy as jnp
@@ -103,3 +104,26 @@ def test_calibration_objective_prefers_the_paper():
     m.status[1, 3, 0] = 2
     assert calibration.objective(m, rm, tv)[1] == np.inf
     jax.clear_caches()
+
+
+@pytest.mark.slow  # four chains and six refits, a few candidates each (~1.5 min of compiles)
+def test_calibrate_command_writes_a_record_the_commands_accept(tmp_path, capsys):
+    """`fpid paper --calibrate` on a tiny design: it fits every chain, refits the best with
+    each parameter at its literature value, writes OUT/calibration.json, flies the tables with
+    it, and the file is accepted by another command (--calibration)."""
+    from sims.cli import main
+
+    out = tmp_path / "paper"
+    assert main(["paper", "--calibrate", "--global-points", "4", "--local-points", "2",
+                 "--calibration-seeds", "1", "--seeds", "2", "--seconds", "3",
+                 "--out", str(out)]) == 0
+    record = json.loads((out / "calibration.json").read_text())
+    assert set(record["chains"]) == set(fj.bridge.CHAINS)
+    assert record["best"]["chain"] in fj.bridge.CHAINS
+    assert set(record["fixed_at_literature"]) == set(
+        fj.calibration.FITTED[record["best"]["chain"]])
+    text = capsys.readouterr().out
+    assert "calibration safebebop-2019:" in text and str(out / "calibration.json") in text
+    assert str(out / "calibration.json") in (out / "tables.md").read_text()
+    assert main(["fly", "--seconds", "1", "--calibration", str(out / "calibration.json"),
+                 "--out", str(tmp_path / "fly")]) == 0
