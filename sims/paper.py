@@ -385,7 +385,7 @@ def side_by_side(calib: dict | None, calibration: Path | None, n_seeds: int,
               "previous calibration (v1)": response_table(models[1][1], n_seeds, seconds)}
     lines += response_markdown(tables)
     extra = {"models": stats, "response": tables,
-             "response_checks": {k: shape_checks(t) for k, t in tables.items()},
+             "response_checks": {k: shape_checks(t) for k, t in tables.items() if t},
              "fixed_at_literature": fixed}
     return lines, extra
 

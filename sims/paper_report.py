@@ -19,7 +19,7 @@ from fpid_jax.controllers import PAPER_CELLS, paper_cells
 
 from .calibrate import spearman_rows
 from .lab import lab_tables
-from .response import step_responses
+from .response import step_responses, steps_of
 
 __all__ = ["BOOTSTRAP", "agreement_stats", "fidelity_markdown", "response_markdown",
            "response_table", "shape_checks"]
@@ -106,10 +106,13 @@ def response_table(calib: dict | None, n_seeds: int = 10, seconds: float | None 
                    base_seed: int = 0, k_i: float | None = None) -> dict:
     """Per paper cell, the step-response shape of its no-wind flights on the model
     ``calib``: medians over the horizontal steps of every flight (``sims.response``);
-    ``k_i`` replaces every cell's integral gain (to show what the integral does)."""
+    ``k_i`` replaces every cell's integral gain (to show what the integral does). Empty when
+    the flown part of the trajectory (``seconds``) holds no step."""
     ref = traj.paper()
     if seconds is not None:
         ref = traj.first_seconds(ref, seconds, fj.scenario.CONTROL_DT)
+    if not steps_of(np.asarray(ref.p)):
+        return {}
     sc = fj.apply_calibration(fj.make_scenario(ref, False), calib)
     cells = paper_cells()
     if k_i is not None:
@@ -162,6 +165,9 @@ def response_markdown(tables: dict[str, dict]) -> list[str]:
              "of the +-5 % band to the other (0: no overshoot beyond the band). Made by "
              "`sims.paper_report.response_table` (definitions in `sims/response.py`).", ""]
     for label, table in tables.items():
+        if not table:
+            lines += [f"### {label}", "", "No set-point step in the flown seconds.", ""]
+            continue
         lines += [f"### {label}", "",
                   "| cell | overshoot | rise | settling (settled) | swings | the paper |",
                   "|---|---|---|---|---|---|"]
