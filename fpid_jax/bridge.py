@@ -22,8 +22,8 @@ Not modelled, each for a stated reason: the bridge's 3 m geofence (the paper's f
 inside it), the zero command when the controller's output is exactly zero and the driver's
 hover flag below 0.001 (both are the zero command the truncation already gives; what the
 firmware does in hover mode is not published), the SDK resending the latest command at 40 Hz
-(an earlier experiment found that a 40 Hz hold does not change the agreement with the lab),
-and the yaw channel (held at 0).
+(the reference notes record an experiment in which a 40 Hz hold did not improve the
+agreement with the lab), and the yaw channel (held at 0).
 
 The velocity the controller sees (a moving average of the last 10 differenced samples,
 doubled by the 2017 odometry topic) belongs to the sensing chain: ``fpid_jax.sensing``
