@@ -39,6 +39,7 @@ def _batch():
     return fj.horizontal_vertical(h, v)
 
 
+@pytest.mark.slow  # four programs; the NumPy model checks the batch in the default suite
 def test_batch_equals_members_flown_one_by_one():
     sc = _short()
     g = _batch()
@@ -90,6 +91,7 @@ def test_one_axis_out_of_its_domain_is_invalid():
     assert np.all(np.asarray(m.status[1]) == STATUS_INVALID)
 
 
+@pytest.mark.slow  # a float64 jvp and a difference: two programs
 def test_derivative_of_one_axis_gain_matches_differences(x64):
     sc = _short(jnp.float64, seconds=2.0)
     g0 = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), fj.per_axis(fj.paper_fpid()))

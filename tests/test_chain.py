@@ -88,7 +88,8 @@ def _short(chain: str, **static):
     return fj.make_scenario(ref, True, jnp.float64, chain=chain, **static)
 
 
-@pytest.mark.parametrize("chain", ["direct", "safebebop-2017"])
+@pytest.mark.parametrize("chain", [pytest.param("direct", marks=pytest.mark.slow),
+                                   "safebebop-2017"])
 def test_doubled_velocity_is_doubled_derivative_gain_and_scaling(x64, chain):
     """With v_ref = 0 (the paper's trajectory), the derivative input k_de (0 - 2 v) and
     output k_d phi(.) / k_de equal those of k_de' = 2 k_de, k_d' = 2 k_d on the true
@@ -107,6 +108,7 @@ def test_doubled_velocity_is_doubled_derivative_gain_and_scaling(x64, chain):
     assert np.all(np.abs(np.asarray(a.rmse) - np.asarray(c.rmse)) > 1e-4)  # it acts
 
 
+@pytest.mark.slow  # two recorded 20 s flights, each its own program
 def test_bridge_feedback_damps_the_step():
     """The 2019 bridge feeds the velocity back after the bound: the same controller
     overshoots less than on the 2017 bridge without it (formula: the error the bridge's PI
@@ -164,6 +166,7 @@ def test_default_is_the_same_from_any_folder(tmp_path):
         float(np.asarray(sc.bridge.max_v))]
 
 
+@pytest.mark.slow  # a float64 forward-mode Jacobian and its differences: two programs
 def test_forward_derivatives_through_the_bridge_match_differences(x64):
     """Forward-mode derivatives of RMSE and TV through the calibrated chain (bound, PI,
     moving average, doubled velocity; the truncation off, whose derivative is a surrogate)
