@@ -15,6 +15,7 @@ told ``calibrated=False``.
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Mapping
 from pathlib import Path
@@ -80,9 +81,14 @@ def apply_calibration(scenario, values: Mapping | None):
     return scenario
 
 
+@functools.cache
+def _shipped() -> tuple:
+    return tuple(load_calibration(SHIPPED).items())
+
+
 def shipped_calibration() -> dict:
-    """The calibration shipped with the package (:data:`SHIPPED`)."""
-    return load_calibration(SHIPPED)
+    """The calibration shipped with the package (:data:`SHIPPED`), read once per process."""
+    return dict(_shipped())
 
 
 def load_calibration(path) -> dict[str, float]:

@@ -131,7 +131,8 @@ def make_scenario(reference: Reference, wind: bool | WindParams = False, dtype=N
       chain: the control chain between controller and drone, a name of
         ``fpid_jax.bridge.CHAINS`` (``'direct'``: the paper's Fig. 2; ``'safebebop-2017'``,
         ``'safebebop-2019'``: the authors' bridge of that code version, with its velocity
-        estimate and gain).
+        estimate and gain; ``'safebebop-2017-feedback'``: the 2017 code without its demo
+        line, the shipped calibration's chain).
       **static: overrides of the static fields (``substeps``, ``latency_s``, ...).
     """
     dtype = dtype or reference.p.dtype
