@@ -70,21 +70,13 @@ class FPIDGains(NamedTuple):
     k_de: jnp.ndarray = PAPER_K_DE
 
 
-class AxisFPIDGains(NamedTuple):
-    """SI-IT2-FPID parameters per axis: the fields of :class:`FPIDGains`, each leaf ending
-    with an axis of 3 (x, y, z) after any leading batch shape. Inside the flight loop the axis
-    comes first (``(3,)`` for one flight, ``(3, B)`` for B flights), as the errors' axes do;
-    ``fpid_jax.simulate`` moves it there. Build it with :func:`per_axis` or
-    :func:`horizontal_vertical`."""
-
-    k_p: jnp.ndarray
-    k_i: jnp.ndarray
-    k_d: jnp.ndarray
-    alpha_p: jnp.ndarray
-    alpha_i: jnp.ndarray
-    alpha_d: jnp.ndarray
-    k_e: jnp.ndarray
-    k_de: jnp.ndarray
+# The fields of FPIDGains, without defaults: a per-axis leaf has no scalar default.
+AxisFPIDGains = NamedTuple("AxisFPIDGains", [(f, jnp.ndarray) for f in FPIDGains._fields])
+AxisFPIDGains.__doc__ = """SI-IT2-FPID parameters per axis: the fields of :class:`FPIDGains`,
+each leaf ending with an axis of 3 (x, y, z) after any leading batch shape. Inside the flight
+loop the axis comes first (``(3,)`` for one flight, ``(3, B)`` for B flights), as the errors'
+axes do; ``fpid_jax.simulate`` moves it there. Build it with :func:`per_axis` or
+:func:`horizontal_vertical`."""
 
 
 def per_axis(gains: FPIDGains) -> AxisFPIDGains:

@@ -174,8 +174,7 @@ def paper_scenario(wind: bool = False, dtype=jnp.float32, calibrated: bool = Tru
     the paper's no-wind tables); ``False``: the literature values on the paper's Fig. 2 chain
     (``'direct'``). ``static`` fields given explicitly win over the calibration's chain.
     """
-    sc = make_scenario(traj.paper(CONTROL_DT, dtype=dtype), wind, dtype, **static)
-    if not calibrated:
-        return sc
-    chosen = {k: getattr(sc, k) for k in ("velocity_estimate", "tv_signal") if k in static}
-    return apply_calibration(sc, shipped_calibration()).replace(**chosen)
+    values = shipped_calibration() if calibrated else {}
+    chain = values.pop("chain", "direct")
+    sc = make_scenario(traj.paper(CONTROL_DT, dtype=dtype), wind, dtype, chain=chain, **static)
+    return apply_calibration(sc, values)

@@ -9,7 +9,9 @@ import numpy as np
 
 from fpid_jax.controllers import PAPER_ALPHAS, PAPER_CELLS
 
-__all__ = ["PAPER_TABLES_CSV", "lab_tables", "load_paper_tables"]
+__all__ = ["PAPER_TABLES_CSV", "WINDS", "lab_tables", "load_paper_tables"]
+
+WINDS = ("none", "wind")  # the tables' two conditions, in their order
 
 PAPER_TABLES_CSV = Path(__file__).parent / "data" / "paper_tables.csv"
 

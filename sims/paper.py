@@ -36,9 +36,7 @@ from .inputs import (
     check_out,
     resolve_calibration,
 )
-from .lab import load_paper_tables
-
-WINDS = ("none", "wind")
+from .lab import WINDS, load_paper_tables
 
 
 def ps_alphas(label: str) -> tuple[float, float] | tuple[None, None]:

@@ -18,14 +18,13 @@ from fpid_jax import trajectory as traj
 from fpid_jax.controllers import PAPER_CELLS, paper_cells
 
 from .calibrate import spearman_rows
-from .lab import lab_tables
+from .lab import WINDS, lab_tables
 from .response import step_responses, steps_of
 
 __all__ = ["BOOTSTRAP", "agreement_stats", "fidelity_markdown", "response_markdown",
            "response_table", "shape_checks"]
 
 BOOTSTRAP = 2000  # resamples of the flights per cell for the rank correlations' intervals
-WINDS = ("none", "wind")
 
 # Section IV.C of the paper on Fig. 8 (no wind) and Section III's expectations, in short.
 PAPER_SHAPE = {
