@@ -61,6 +61,9 @@ def check_calibration(values: Mapping, where: str = "calibration") -> dict[str, 
             raise ValueError(f"{where}: unknown parameter {name!r}; allowed: "
                              f"{', '.join(CALIBRATED)}")
         out[name] = SCENARIO[name].check(v, f"{where}.{name}")
+    if "chain" in out and CHAINS[out["chain"]][0] is None and "bridge_max_v" in out:
+        raise ValueError(f"{where}.bridge_max_v is given but chain {out['chain']!r} has no "
+                         "bridge; drop it or name a safebebop chain")
     return out
 
 

@@ -48,6 +48,7 @@ def _materials(d: Path) -> None:
     (d / "cal_range.json").write_text('{"best": {"drag_scale": 50}}')
     (d / "cal_key.json").write_text('{"best": {"gravity": 3.0}}')
     (d / "cal_chain.json").write_text('{"best": {"chain": "wifi-magic"}}')
+    (d / "cal_nobridge.json").write_text('{"best": {"chain": "direct", "bridge_max_v": 0.5}}')
     (d / "cal_bad.json").write_text("{not json")
     (d / "cal_nobest.json").write_text('{"x": 1}')
     (d / "cal_list.json").write_text('{"best": [1, 2]}')
@@ -210,6 +211,7 @@ CASES = [
     (["fly", "--waypoints", "wp_far.csv"], "wp_far.csv"),
     (["fly", "--waypoints", "wp_under.csv"], "below the floor"),
     (F + ["--calibration", "cal_chain.json"], "chain"),
+    (F + ["--calibration", "cal_nobridge.json"], "cal_nobridge.json"),
     (F + ["--calibration", "missing.json"], "missing.json"),
     (P + ["--waypoints", "wp_under.csv"], "below the floor"),
     (F + ["--seed", "-1"], "seed"),
