@@ -10,10 +10,12 @@ from .autopilot import Autopilot, bebop2_autopilot
 from .calibration import apply_calibration, load_calibration
 from .controllers import (
     AxisFPIDGains,
+    FOUGains,
     FPIDGains,
     MixedGains,
     PIDGains,
     T1Gains,
+    fou_gains,
     horizontal_vertical,
     mix_controllers,
     paper_fpid,
@@ -33,6 +35,7 @@ __version__ = "0.1.0"
 __all__ = [
     "Autopilot",
     "AxisFPIDGains",
+    "FOUGains",
     "FPIDGains",
     "Metrics",
     "MixedGains",
@@ -51,6 +54,7 @@ __all__ = [
     "bridge",
     "default_sensing",
     "fly",
+    "fou_gains",
     "fuzzy",
     "horizontal_vertical",
     "load_calibration",

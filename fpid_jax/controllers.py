@@ -24,10 +24,12 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
+from .fuzzy.fou import FOUTerm, paper_term, term_output, term_valid
 from .fuzzy.mapping import clip_unit, phi
 
 __all__ = ["KIND_PID", "KIND_SIT2", "KIND_T1", "KINDS", "PAPER_ALPHAS", "PAPER_CELLS",
-           "AxisFPIDGains", "FPIDGains", "MixedGains", "PIDGains", "T1Gains",
+           "AxisFPIDGains", "FOUGains", "FPIDGains", "MixedGains", "PIDGains", "T1Gains",
+           "fou_gains",
            "axis_ndims", "check_axis_gains", "controller_init", "horizontal_vertical",
            "per_axis",
            "controller_step", "controller_valid", "mix_controllers", "paper_cell",
@@ -115,6 +117,37 @@ def axis_ndims(gains):
     """The rank of one controller's leaves: 1 (the axis) for :class:`AxisFPIDGains`, else 0
     (a batch of controllers adds its shape in front)."""
     return 1 if isinstance(gains, AxisFPIDGains) else 0
+
+
+class FOUGains(NamedTuple):
+    """The SI-IT2-FPID with a generalised IT2 term per input (``fpid_jax.fuzzy.fou``): the
+    law of :class:`FPIDGains` with ``phi(.; alpha_x)`` replaced by ``term_output(., term_x)``.
+    Every leaf (gains, each term's heights and apexes) may have a leading batch shape; the
+    terms' set counts are the pytree's structure (static).
+
+    Attributes:
+      k_p, k_i, k_d: gains as in :class:`FPIDGains`.
+      term_p, term_i, term_d: :class:`fpid_jax.fuzzy.FOUTerm` of the proportional, integral
+        and derivative mappings.
+      k_e, k_de: input scalings as in :class:`FPIDGains`.
+    """
+
+    k_p: jnp.ndarray
+    k_i: jnp.ndarray
+    k_d: jnp.ndarray
+    term_p: FOUTerm
+    term_i: FOUTerm
+    term_d: FOUTerm
+    k_e: jnp.ndarray = PAPER_K_E
+    k_de: jnp.ndarray = PAPER_K_DE
+
+
+def fou_gains(gains: FPIDGains) -> FOUGains:
+    """The paper's controller written with three-set generalised terms: it flies the same
+    flights (eq. 9 is the term's special case)."""
+    return FOUGains(gains.k_p, gains.k_i, gains.k_d, paper_term(gains.alpha_p),
+                    paper_term(gains.alpha_i), paper_term(gains.alpha_d), gains.k_e,
+                    gains.k_de)
 
 
 class T1Gains(NamedTuple):
@@ -231,6 +264,9 @@ def controller_valid(gains):
         return ok[0] & ok[1] & ok[2]
     if isinstance(gains, FPIDGains):
         return gains_ok & scaling(gains) & alphas(gains)
+    if isinstance(gains, FOUGains):
+        return (gains_ok & scaling(gains) & term_valid(gains.term_p)
+                & term_valid(gains.term_i) & term_valid(gains.term_d))
     if isinstance(gains, T1Gains):
         return gains_ok & scaling(gains)
     if isinstance(gains, MixedGains):
@@ -250,7 +286,8 @@ def controller_step(gains, integral, err_p, err_v, dt):
     """One controller update for the three axes.
 
     Args:
-      gains: ``FPIDGains``, ``AxisFPIDGains``, ``T1Gains``, ``PIDGains`` or ``MixedGains``
+      gains: ``FPIDGains``, ``AxisFPIDGains``, ``FOUGains``, ``T1Gains``, ``PIDGains`` or
+        ``MixedGains``
         for one controller (per-axis leaves (3,)).
       integral: (3,) the controller state from the previous step.
       err_p: (3,) m, position error ``p_ref - p_measured``.
@@ -266,6 +303,12 @@ def controller_step(gains, integral, err_p, err_v, dt):
         integral = integral + phi(s, gains.alpha_i) * dt
         u = ((gains.k_p * phi(s, gains.alpha_p) + gains.k_i * integral) / gains.k_e
              + gains.k_d * phi(sd, gains.alpha_d) / gains.k_de)
+    elif isinstance(gains, FOUGains):
+        s = clip_unit(gains.k_e * err_p)
+        sd = clip_unit(gains.k_de * err_v)
+        integral = integral + term_output(s, gains.term_i) * dt
+        u = ((gains.k_p * term_output(s, gains.term_p) + gains.k_i * integral) / gains.k_e
+             + gains.k_d * term_output(sd, gains.term_d) / gains.k_de)
     elif isinstance(gains, T1Gains):
         s = clip_unit(gains.k_e * err_p)
         sd = clip_unit(gains.k_de * err_v)
@@ -291,5 +334,5 @@ def controller_step(gains, integral, err_p, err_v, dt):
         u = jnp.where(fuzzy, u_fuzzy, u_pid)
     else:
         raise TypeError(f"controller={type(gains).__name__} is not one of FPIDGains, "
-                        "AxisFPIDGains, T1Gains, PIDGains, MixedGains")
+                        "AxisFPIDGains, FOUGains, T1Gains, PIDGains, MixedGains")
     return integral, u

@@ -49,7 +49,7 @@ import numpy as np
 
 from fpid_jax.autopilot import VZ_INT_LIMIT, bebop2_autopilot
 from fpid_jax.bridge import safebebop
-from fpid_jax.controllers import AxisFPIDGains, FPIDGains, PIDGains, T1Gains
+from fpid_jax.controllers import AxisFPIDGains, FOUGains, FPIDGains, PIDGains, T1Gains
 from fpid_jax.metrics import STATUS_CRASHED, STATUS_DIVERGED, STATUS_OK
 from fpid_jax.sensing import default_sensing, history_length, sample_schedule
 from fpid_jax.vehicle import bebop2
@@ -106,10 +106,11 @@ def _params(sc, gains, batch=None):
     if sc.bridge is not None:
         groups["bridge"] = sc.bridge
     conv = {k: _to_numpy(v, nd[k]) for k, v in groups.items()}
-    if not isinstance(gains, FPIDGains | AxisFPIDGains | T1Gains | PIDGains):
+    if not isinstance(gains, FPIDGains | AxisFPIDGains | FOUGains | T1Gains | PIDGains):
         raise TypeError(f"controller={type(gains).__name__} is not one of FPIDGains, "
-                        "AxisFPIDGains, T1Gains, PIDGains")
-    g_leaves = [np.asarray(x, np.float64) for x in gains]
+                        "AxisFPIDGains, FOUGains, T1Gains, PIDGains")
+    g_leaves, g_def = jax.tree.flatten(gains)
+    g_leaves = [np.asarray(x, np.float64) for x in g_leaves]
     g_nd = 1 if isinstance(gains, AxisFPIDGains) else 0  # per-axis leaves end with (3,)
     shapes = [s for _, ss in conv.values() for s in ss] + [x.shape[:x.ndim - g_nd]
                                                            for x in g_leaves]
@@ -123,7 +124,7 @@ def _params(sc, gains, batch=None):
         names = type(groups[key])._fields
         for name, x, d in zip(names, leaves, nd[key], strict=True):
             setattr(P, f"{key}_{name}", _flat(x, d, batch_shape))
-    P.gains = type(gains)(*[_flat(x, g_nd, batch_shape) for x in g_leaves])
+    P.gains = jax.tree.unflatten(g_def, [_flat(x, g_nd, batch_shape) for x in g_leaves])
     # Short names for the plant.
     P.mass, P.g = P.vehicle_mass, P.vehicle_gravity
     P.ix, P.iy, P.iz = P.vehicle_inertia
@@ -233,9 +234,42 @@ def _phi(s, a):
     return s * (0.5 * (1.0 / (a + b * x) + b / (b + a * (1.0 - x))))
 
 
+def _term(s, term):
+    """The generalised IT2 term by its full rule base: every set's triangle and the exact
+    centre-of-sets type reduction as the minimum / maximum over all N + 1 switch points (no
+    use of the two-rule closed form of ``fpid_jax.fuzzy.fou``)."""
+    m = len(term.heights) - 1
+    c = [np.zeros_like(term.heights[0])] + list(term.apexes) + [np.ones_like(term.heights[0])]
+    centres = [-x for x in c[:0:-1]] + c
+    heights = list(term.heights[:0:-1]) + list(term.heights)
+    cons = [-(j / m) for j in range(m, 0, -1)] + [j / m for j in range(m + 1)]
+    n = len(centres)
+    up, lo = [], []
+    for i in range(n):
+        left = centres[i - 1] if i > 0 else centres[0] - 1.0
+        right = centres[i + 1] if i < n - 1 else centres[-1] + 1.0
+        mu = np.clip(np.minimum((s - left) / (centres[i] - left),
+                                (right - s) / (right - centres[i])), 0.0, 1.0)
+        up.append(mu)
+        lo.append(heights[i] * mu)
+    y_l, y_r = np.inf, -np.inf
+    for k in range(n + 1):
+        w_l = up[:k] + lo[k:]
+        w_r = lo[:k] + up[k:]
+        y_l = np.minimum(y_l, sum(w * b for w, b in zip(w_l, cons, strict=True)) / sum(w_l))
+        y_r = np.maximum(y_r, sum(w * b for w, b in zip(w_r, cons, strict=True)) / sum(w_r))
+    return 0.5 * (y_l + y_r)
+
+
 def _controller(g, integral, err_p, err_v, dt):
     """(integral (3, B), raw command (3, B)); ``g`` holds (B,) gains, or (3, B) per axis."""
-    if isinstance(g, FPIDGains | AxisFPIDGains):
+    if isinstance(g, FOUGains):
+        s = _clip_unit(g.k_e * err_p)
+        sd = _clip_unit(g.k_de * err_v)
+        integral = integral + _term(s, g.term_i) * dt
+        u = ((g.k_p * _term(s, g.term_p) + g.k_i * integral) / g.k_e
+             + g.k_d * _term(sd, g.term_d) / g.k_de)
+    elif isinstance(g, FPIDGains | AxisFPIDGains):
         s = _clip_unit(g.k_e * err_p)
         sd = _clip_unit(g.k_de * err_v)
         integral = integral + _phi(s, g.alpha_i) * dt

@@ -1,5 +1,15 @@
-"""The fuzzy core: the closed-form SI-IT2-FLC mapping and the IT2 rule base it comes from."""
+"""The fuzzy core: the closed-form SI-IT2-FLC mapping, the IT2 rule base it comes from, and
+the generalised N-set term."""
 
+from .fou import (
+    FOUTerm,
+    check_term,
+    paper_term,
+    term_output,
+    term_rule_base,
+    term_valid,
+    uniform_term,
+)
 from .mapping import (
     ALPHA_C1,
     ALPHA_C2,
@@ -22,6 +32,13 @@ from .rulebase import (
 )
 
 __all__ = [
+    "FOUTerm",
+    "check_term",
+    "paper_term",
+    "term_output",
+    "term_rule_base",
+    "term_valid",
+    "uniform_term",
     "ALPHA_C1",
     "ALPHA_C2",
     "CURVE_CLASSES",
