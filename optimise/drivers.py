@@ -12,12 +12,13 @@ import time
 import jax
 import numpy as np
 
-from . import cmaes, gradient, hybrid, nsga2, pymoo_nsga2, random_search
+from . import cmaes, gradient, hybrid, nsga2, psl, pymoo_nsga2, random_search
 from .archive import Archive
 from .objectives import simulator_objective
 from .space import sample
 
-__all__ = ["DEFAULT_BUDGET", "DEFAULT_METHOD", "DEFAULT_POPULATION", "DRIVERS", "METHODS",
+__all__ = ["DEFAULT_BUDGET", "DEFAULT_METHOD", "DEFAULT_POPULATION", "DRIVERS",
+           "GRADIENT_METHODS", "METHODS",
            "combine", "min_budget", "optimise", "warm_up"]
 
 DRIVERS = {
@@ -26,19 +27,23 @@ DRIVERS = {
     "sms-emoa": nsga2.drive_sms_emoa,
     "cmaes": cmaes.drive,
     "gradient": gradient.drive,
+    "psl": psl.drive,
     "random": random_search.drive,
     "pymoo-nsga2": pymoo_nsga2.drive,
 }
 METHODS = tuple(DRIVERS)
 DEFAULT_METHOD = "sms-emoa"  # chosen by measurement: fpid bench pareto, results/pareto/compare.md
-DEFAULT_BUDGET = {m: 2048 if m == "gradient" else 16384 for m in METHODS}  # flights
+GRADIENT_METHODS = ("gradient", "psl")  # flights cost a derivative each
+DEFAULT_BUDGET = {m: 2048 if m in GRADIENT_METHODS else 16384 for m in METHODS}  # flights
 DEFAULT_POPULATION = 64
 
 
 def min_budget(method: str, population: int, n_seeds: int) -> int:
     """The fewest flights ``method`` can spend: one generation (two gradient batches)."""
     if method == "gradient":
-        return 2 * max(2, population // 4) * n_seeds
+        return 2 * gradient.n_weights(population) * n_seeds
+    if method == "psl":
+        return 2 * population * n_seeds
     return population * n_seeds
 
 
@@ -74,11 +79,13 @@ def warm_up(problem, population: int, methods=METHODS) -> float:
     generation pieces of NSGA-II and CMA-ES. Returns the seconds it took."""
     t0 = time.perf_counter()
     space = problem.space
-    w_grad = max(2, population // 4)
+    w_grad = gradient.n_weights(population)
     key = jax.random.key(0)
     fly = simulator_objective(problem.scenario, space, problem.seeds)  # the drivers' call
     forward = {population} if set(methods) - {"gradient"} else set()
     grads = {w_grad} if "gradient" in methods else set()
+    if "psl" in methods:
+        grads.add(population)
     forward |= grads  # the gradient method starts with a forward evaluation of its points
     if "hybrid" in methods:
         grads.add(hybrid.POLISH_POINTS)

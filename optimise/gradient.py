@@ -44,7 +44,7 @@ from .space import SearchSpace, sample
 
 __all__ = ["EXACT_MAX_FLIGHT_S", "FORWARD_MAX_PARAMS", "GradientConfig", "GradientResult",
            "GradientState", "descend", "drive", "ideal_nadir", "init", "make_optimizer",
-           "pick_mode", "run", "scalarised_value_and_grad", "step"]
+           "n_weights", "pick_mode", "run", "scalarised_value_and_grad", "step"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,8 +60,9 @@ class GradientConfig:
       method: ``'chebyshev'`` (default) or ``'weighted_sum'``.
       tail: ``None`` (mean over seeds) or the CVaR level in [0, 1).
       backtrack: fraction of the way back to ``z_ok`` taken after a failed evaluation.
-      mode: ``'forward'`` or ``'reverse'`` differentiation (``fpid_jax.sensitivity``);
-        ``None`` picks by the number of free parameters (:func:`pick_mode`).
+      mode: ``'forward'``, ``'reverse'`` or ``'smoothed'`` derivatives
+        (``fpid_jax.sensitivity``); ``None`` picks by the number of free parameters and the
+        flight's length (:func:`pick_mode`: smoothed differences beyond 30 s).
     """
 
     n_weights: int = 8
@@ -189,7 +190,8 @@ def scalarised_value_and_grad(z, weights, ideal, nadir, scenario, seeds, space: 
       space: the search space.
       method: the scalarisation (see :func:`optimise.scalarise`).
       tail: ``None`` or the CVaR level.
-      mode: ``'forward'``, ``'reverse'`` or ``None`` (:func:`pick_mode`).
+      mode: ``'forward'``, ``'reverse'``, ``'smoothed'`` or ``None`` (:func:`pick_mode` of the
+        free parameters and the flight's length).
 
     Returns:
       ``(values (W,), grads (W, n_free), objectives (W, 2), n_failed (W,) int32)``; ``values``
@@ -203,7 +205,7 @@ def scalarised_value_and_grad(z, weights, ideal, nadir, scenario, seeds, space: 
         return scalarise(objs, weights, ideal, nadir, method)[:, None], (objs, n_failed)
 
     values, jac, (objs, n_failed) = value_and_jacobian(
-        scalar, z, mode=pick_mode(space.n_free, mode), has_aux=True)
+        scalar, z, mode=pick_mode(space.n_free, mode, scenario.duration), has_aux=True)
     grads = jac[:, 0]
     grads = jnp.where(jnp.all(jnp.isfinite(grads), -1, keepdims=True), grads, 0.0)
     return values[:, 0], grads, objs, n_failed
@@ -366,10 +368,16 @@ def descend(problem, z0, steps: int, seed: int, phase: str, learning_rate: float
     return archive
 
 
+def n_weights(population: int) -> int:
+    """The ``'gradient'`` driver's scalarisations: one per member of the population (at least
+    2), all flown and differentiated in one batched call."""
+    return max(2, population)
+
+
 def drive(problem, budget: int, population: int, seed: int):
-    """The ``'gradient'`` driver: ``population // 4`` (at least 2) scalarisations from random
+    """The ``'gradient'`` driver: ``n_weights(population)`` scalarisations from random
     points, as many steps as ``budget`` pays for after the first evaluation."""
-    w = max(2, population // 4)
+    w = n_weights(population)
     steps = budget // (w * problem.n_seeds) - 1  # the first batch is a forward evaluation
     z0 = sample(problem.space, jax.random.key(seed), w)
     archive = descend(problem, z0, steps, seed, "gradient step")

@@ -1,5 +1,8 @@
 """The search space of the SI-IT2-FPID: box bounds, frozen parameters, unconstrained coordinates.
 
+A space searches one controller family (:mod:`fpid_jax.families`): the paper's six
+parameters (default), the 12 per-axis ones, or the gains and generalised N-set terms.
+
 An optimiser works on an unconstrained vector ``z`` of shape ``(..., n_free)``; the gains are
 ``to_params(space, z)``. Each free parameter ``x`` with bounds ``[low, high]`` is
 
@@ -36,7 +39,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from fpid_jax.controllers import FPIDGains
+from fpid_jax.families import APEX_BOX, HEIGHT_BOX, Family
+from fpid_jax.families import family as family_of
 from fpid_jax.params import CONTROLLER, GAIN_NAMES, SEARCH_NAMES
 
 __all__ = ["ALPHA_BOUNDS", "GAIN_BOUNDS", "PARAM_NAMES", "SearchSpace", "from_params",
@@ -51,16 +55,33 @@ def _fmt(x: float) -> str:
     return f"{x:g}"
 
 
+ALLOWED = {"gain": "0 <= low < high < inf", "alpha": "0 < low < high < 1",
+           "height": "0 < low < high <= 1", "apex": "0 < low < high < 1"}
+
+
+def _allowed(role, lo, hi) -> bool:
+    if role == "gain":
+        return 0.0 <= lo < hi < math.inf
+    if role == "height":
+        return 0.0 < lo < hi <= 1.0
+    return 0.0 < lo < hi < 1.0
+
+
 @dataclasses.dataclass(frozen=True)
 class SearchSpace:
-    """Box bounds of the six SI-IT2-FPID parameters, some of them frozen.
+    """Box bounds of a controller family's parameters, some of them frozen.
 
     Attributes:
-      k_p, k_i, k_d: ``(low, high)`` bounds of the gains (default ``GAIN_BOUNDS``).
+      k_p, k_i, k_d: ``(low, high)`` bounds of the gains (default ``GAIN_BOUNDS``); in the
+        ``per-axis`` family the default of both axes' copies (``k_p_xy``, ``k_p_z``).
       alpha_p, alpha_i, alpha_d: ``(low, high)`` bounds of the FOU parameters, inside (0, 1)
-        (default ``ALPHA_BOUNDS``).
-      frozen: parameters held fixed, ``{name: value}`` (stored as a tuple of pairs in
-        ``PARAM_NAMES`` order); each value must lie in that parameter's bounds.
+        (default ``ALPHA_BOUNDS``), likewise.
+      family: the controller family (:mod:`fpid_jax.families`): ``'paper'`` (the six
+        parameters, default), ``'per-axis'`` (12) or ``'fou<N>'`` (the gains and N-set terms).
+      box: bounds of any of the family's parameters by name, ``{name: (low, high)}``, over
+        the defaults (heights ``HEIGHT_BOX``, apex fractions ``APEX_BOX``).
+      frozen: parameters held fixed, ``{name: value}`` (stored as a tuple of pairs in the
+        family's order); each value must lie in that parameter's bounds.
       log_scale: names of free parameters mapped on a log scale (their low must be > 0).
       k_e: 1/m, input scaling of the position error (not searched).
       k_de: s/m, input scaling of the velocity error (not searched).
@@ -81,28 +102,43 @@ class SearchSpace:
     log_scale: tuple[str, ...] = ()
     k_e: float = CONTROLLER["k_e"].default
     k_de: float = CONTROLLER["k_de"].default
+    family: str = "paper"
+    box: Mapping[str, tuple[float, float]] | tuple[tuple[str, tuple[float, float]], ...] = ()
 
     def __post_init__(self):
+        fam = family_of(self.family)  # raises on an unknown family
         for name in PARAM_NAMES:
             lo, hi = _pair(name, getattr(self, name))
-            if name in GAIN_NAMES:
-                ok, allowed = 0.0 <= lo < hi < math.inf, "0 <= low < high < inf"
-            else:
-                ok, allowed = 0.0 < lo < hi < 1.0, "0 < low < high < 1"
-            if not ok:
+            role = "gain" if name in GAIN_NAMES else "alpha"
+            if not _allowed(role, lo, hi):
                 raise ValueError(f"{name} bounds ({_fmt(lo)}, {_fmt(hi)}) are not allowed: "
-                                 f"they must satisfy {allowed}")
+                                 f"they must satisfy {ALLOWED[role]}")
             object.__setattr__(self, name, (lo, hi))
+        box = dict(self.box)
+        unknown = sorted(set(box) - set(fam.names))
+        if unknown:
+            raise ValueError(f"box names {unknown} are not parameters of the {fam.name} "
+                             f"family; allowed: {list(fam.names)}")
+        pairs = []
+        for name in fam.names:
+            if name in box:
+                lo, hi = _pair(name, box[name])
+                role = fam.role(name)
+                if not _allowed(role, lo, hi):
+                    raise ValueError(f"{name} bounds ({_fmt(lo)}, {_fmt(hi)}) are not "
+                                     f"allowed: they must satisfy {ALLOWED[role]}")
+                pairs.append((name, (lo, hi)))
+        object.__setattr__(self, "box", tuple(pairs))
         frozen = dict(self.frozen)
-        unknown = sorted(set(frozen) - set(PARAM_NAMES))
+        unknown = sorted(set(frozen) - set(fam.names))
         if unknown:
             raise ValueError(f"frozen names {unknown} are not parameters; allowed: "
-                             f"{list(PARAM_NAMES)}")
+                             f"{list(fam.names)}")
         pairs = []
-        for name in PARAM_NAMES:
+        for name in fam.names:
             if name in frozen:
                 value = float(frozen[name])
-                lo, hi = getattr(self, name)
+                lo, hi = self.bounds(name)
                 if not lo <= value <= hi:  # also rejects nan
                     raise ValueError(f"frozen {name}={_fmt(value)} is outside its range "
                                      f"[{_fmt(lo)}, {_fmt(hi)}]")
@@ -110,16 +146,16 @@ class SearchSpace:
         object.__setattr__(self, "frozen", tuple(pairs))
         log_scale = (self.log_scale,) if isinstance(self.log_scale, str) else self.log_scale
         log_scale = set(log_scale)
-        unknown = sorted(log_scale - set(PARAM_NAMES))
+        unknown = sorted(log_scale - set(fam.names))
         if unknown:
             raise ValueError(f"log_scale names {unknown} are not parameters; allowed: "
-                             f"{list(PARAM_NAMES)}")
+                             f"{list(fam.names)}")
         for name in log_scale:
-            lo, hi = getattr(self, name)
+            lo, hi = self.bounds(name)
             if lo <= 0.0:
                 raise ValueError(f"{name} is on a log scale, so its bounds ({_fmt(lo)}, "
                                  f"{_fmt(hi)}) must have low > 0")
-        object.__setattr__(self, "log_scale", tuple(n for n in PARAM_NAMES if n in log_scale))
+        object.__setattr__(self, "log_scale", tuple(n for n in fam.names if n in log_scale))
         for name in ("k_e", "k_de"):
             value = float(getattr(self, name))
             if not 0.0 < value < math.inf:
@@ -127,10 +163,20 @@ class SearchSpace:
             object.__setattr__(self, name, value)
 
     @property
+    def controller_family(self) -> Family:
+        """The :class:`fpid_jax.families.Family` of ``family``."""
+        return family_of(self.family)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every parameter of the family (free and frozen), in its order."""
+        return self.controller_family.names
+
+    @property
     def free_names(self) -> tuple[str, ...]:
         """Names of the free parameters, in the order of the last axis of ``z``."""
         frozen = dict(self.frozen)
-        return tuple(n for n in PARAM_NAMES if n not in frozen)
+        return tuple(n for n in self.names if n not in frozen)
 
     @property
     def n_free(self) -> int:
@@ -139,9 +185,16 @@ class SearchSpace:
 
     def bounds(self, name: str) -> tuple[float, float]:
         """``(low, high)`` of a parameter."""
-        if name not in PARAM_NAMES:
-            raise ValueError(f"{name!r} is not a parameter; allowed: {list(PARAM_NAMES)}")
-        return getattr(self, name)
+        fam = self.controller_family
+        if name not in fam.names:
+            raise ValueError(f"{name!r} is not a parameter; allowed: {list(fam.names)}")
+        box = dict(self.box)
+        if name in box:
+            return box[name]
+        role = fam.role(name)
+        if role in ("gain", "alpha"):
+            return getattr(self, fam.base(name))
+        return HEIGHT_BOX if role == "height" else APEX_BOX
 
 
 jax.tree_util.register_dataclass(
@@ -198,8 +251,8 @@ def _logit(u):
     return jnp.log(u) - jnp.log1p(-u)
 
 
-def to_params(space: SearchSpace, z) -> FPIDGains:
-    """Gains of the unconstrained coordinates ``z``.
+def to_params(space: SearchSpace, z):
+    """The controller of the unconstrained coordinates ``z``.
 
     Jittable, vmappable and differentiable (the gradient is finite for every finite ``z``;
     it vanishes where the bound clip is active, i.e. where ``sigmoid(z)`` has rounded to 0 or
@@ -210,8 +263,9 @@ def to_params(space: SearchSpace, z) -> FPIDGains:
       z: ``(..., n_free)`` unconstrained coordinates, in ``space.free_names`` order.
 
     Returns:
-      ``FPIDGains`` whose every leaf (free, frozen, ``k_e``, ``k_de``) has shape ``(...)`` and
-      the float dtype of ``z``; free parameters lie in their closed bounds.
+      The family's controller (``FPIDGains`` for ``paper``) whose every parameter (free,
+      frozen, ``k_e``, ``k_de``) has shape ``(...)`` (per-axis leaves ``(..., 3)``) and the
+      float dtype of ``z``; free parameters lie in their closed bounds.
 
     Raises:
       ValueError: if the last axis of ``z`` is not ``n_free``.
@@ -219,15 +273,14 @@ def to_params(space: SearchSpace, z) -> FPIDGains:
     z = _check_z(space, z)
     batch, dtype = z.shape[:-1], z.dtype
     u = jax.nn.sigmoid(z)
-    values = dict(space.frozen)
-    values.update(k_e=space.k_e, k_de=space.k_de)
-    out = {name: jnp.full(batch, v, dtype) for name, v in values.items()}
+    out = {name: jnp.full(batch, v, dtype) for name, v in space.frozen}
     for i, name in enumerate(space.free_names):
         out[name] = _from_unit(space, name, u[..., i]).astype(dtype)
-    return FPIDGains(**out)
+    return space.controller_family.build(out, jnp.full(batch, space.k_e, dtype),
+                                         jnp.full(batch, space.k_de, dtype))
 
 
-def from_params(space: SearchSpace, gains: FPIDGains, dtype=None):
+def from_params(space: SearchSpace, gains, dtype=None):
     """Unconstrained coordinates of ``gains`` (the inverse of :func:`to_params`).
 
     Frozen parameters, ``k_e`` and ``k_de`` of ``gains`` are ignored. Values at a bound map to
@@ -237,7 +290,8 @@ def from_params(space: SearchSpace, gains: FPIDGains, dtype=None):
 
     Args:
       space: the search space.
-      gains: ``FPIDGains`` (or any object with the parameter attributes); the free leaves
+      gains: a controller of the space's family (``FPIDGains`` for ``paper``,
+        ``AxisFPIDGains`` for ``per-axis``, ``FOUGains`` for ``fou<N>``); the free values
         broadcast together to a batch shape ``(...)``.
       dtype: float dtype of the result (default: that of the free leaves).
 
@@ -248,14 +302,18 @@ def from_params(space: SearchSpace, gains: FPIDGains, dtype=None):
       ValueError: if a concrete (non-traced) free value lies outside its bounds (the message
         names the parameter and its range). Traced values are clipped into the bounds.
     """
-    leaves = [jnp.asarray(getattr(gains, name)) for name in space.free_names]
+    values = space.controller_family.values(gains)
+    leaves = [jnp.asarray(values[name]) for name in space.free_names]
     if dtype is None:
         dtype = _float_dtype(jnp.result_type(*leaves)) if leaves else jnp.result_type(float)
     for name, x in zip(space.free_names, leaves, strict=True):
         if not isinstance(x, jax.core.Tracer):
             lo, hi = space.bounds(name)
             a = np.asarray(x)  # compared in its own dtype (float32 0.99 is in range)
-            bad = ~((a >= lo) & (a <= hi))
+            # Apex fractions are computed from apexes: a few ulp of rounding are not an error.
+            tol = (8 * np.finfo(a.dtype).eps if space.controller_family.role(name) == "apex"
+                   and np.issubdtype(a.dtype, np.floating) else 0.0)
+            bad = ~((a >= lo - tol) & (a <= hi + tol))
             if np.any(bad):
                 raise ValueError(f"{name}={_fmt(a[bad].flat[0])} is outside its range "
                                  f"[{_fmt(lo)}, {_fmt(hi)}]")

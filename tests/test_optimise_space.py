@@ -247,3 +247,63 @@ def test_bad_inputs_raise():
         from_params(space, fj.paper_fpid()._replace(k_i=jnp.array([1.0, 11.0])))
     with pytest.raises(ValueError, match=r"alpha_p=1 is outside its range \[0.01, 0.99\]"):
         from_params(space, fj.paper_fpid(alpha_p=1.0))
+
+
+# --- the richer families -------------------------------------------------------------------
+
+FAMILY_SPACES = {"per-axis": SearchSpace(family="per-axis"),
+                 "fou5": SearchSpace(family="fou5"),
+                 "fou7_frozen": SearchSpace(family="fou7", frozen={"h0_i": 0.5},
+                                            box={"h1_p": (0.2, 0.9)})}
+
+
+@pytest.mark.parametrize("name", sorted(FAMILY_SPACES))
+def test_family_round_trip_and_domain(name, dtype):
+    space = FAMILY_SPACES[name]
+    rng = np.random.default_rng(1)
+    z = jnp.asarray(np.concatenate([rng.normal(0, 3, (64, space.n_free)),
+                                    np.full((1, space.n_free), 40.0),
+                                    np.full((1, space.n_free), -40.0)]), dtype)
+    g = to_params(space, z)
+    assert bool(np.all(fj.controllers.controller_valid(
+        jax.tree.map(lambda x: jnp.moveaxis(x, -1, 0) if name == "per-axis" else x, g))))
+    back = to_params(space, from_params(space, g))
+    for a, b in zip(jax.tree.leaves(g), jax.tree.leaves(back), strict=True):
+        np.testing.assert_allclose(b, a, rtol=0, atol=20 * TOL[jnp.dtype(dtype).name])
+    for n in space.free_names:
+        lo, hi = space.bounds(n)
+        v = np.asarray(space.controller_family.values(g)[n])
+        # An apex fraction is recomputed from the apexes: a few ulp of rounding.
+        tol = 8 * np.finfo(v.dtype).eps if n.startswith("a") else 0.0
+        assert np.all((v >= lo - tol) & (v <= hi + tol)), n
+
+
+def test_family_sizes_and_layout():
+    assert SearchSpace(family="per-axis").n_free == 12
+    assert SearchSpace(family="fou5").n_free == 15  # 3 gains + 3 x (3 heights + 1 apex)
+    assert SearchSpace(family="fou3").n_free == 9
+    space = SearchSpace(family="per-axis", frozen={"k_p_z": 1.5})
+    g = to_params(space, jnp.zeros((2, space.n_free)))
+    assert g.k_p.shape == (2, 3)
+    np.testing.assert_array_equal(g.k_p[:, 0], g.k_p[:, 1])  # x and y share
+    np.testing.assert_array_equal(g.k_p[:, 2], 1.5)
+    five = to_params(SearchSpace(family="fou5"), jnp.zeros((3, 15)))
+    assert len(five.term_p.heights) == 3 and len(five.term_p.apexes) == 1
+    np.testing.assert_allclose(five.term_p.apexes[0], 0.5, atol=1e-6)  # the box's middle
+    seven = fj.families.family("fou7")
+    d = seven.defaults()
+    c = seven.build({k: jnp.asarray(v) for k, v in d.items()}, 0.5, 0.5).term_p.apexes
+    np.testing.assert_allclose([float(x) for x in c], [1 / 3, 2 / 3], atol=1e-12)
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"family": "fou4"}, r"space='fou4' is not allowed; allowed: paper, per-axis, fou<N>"),
+    ({"family": "fou5", "frozen": {"alpha_p": 0.5}}, r"frozen names \['alpha_p'\]"),
+    ({"family": "fou5", "box": {"h0_p": (0.0, 1.0)}},
+     r"h0_p bounds \(0, 1\) are not allowed: they must satisfy 0 < low < high <= 1"),
+    ({"family": "fou5", "box": {"a1_d": (0.1, 1.0)}}, r"a1_d bounds \(0.1, 1\)"),
+    ({"family": "per-axis", "frozen": {"k_p": 1.0}}, r"frozen names \['k_p'\]"),
+])
+def test_bad_family_space_raises(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        SearchSpace(**kwargs)
