@@ -32,7 +32,7 @@ from jax.sharding import PartitionSpec as P
 
 from .autopilot import bebop2_autopilot
 from .bridge import safebebop
-from .controllers import AxisFPIDGains, axis_ndims, check_axis_gains
+from .controllers import axis_ndims, check_axis_gains
 from .rollout import fly_batch
 from .scenario import BLOCK_FLIGHTS
 from .sensing import default_sensing
@@ -99,7 +99,7 @@ def flights(sc, gains, seeds, record: bool):
         raise ValueError(f"the scenario's reference has {sc.n_steps} ticks; a flight needs at "
                          "least one")
     phys_nd = _base_ndims(sc)
-    if isinstance(gains, AxisFPIDGains):
+    if axis_ndims(gains):
         gains = check_axis_gains(gains)
     gains_nd = jax.tree.map(lambda _: axis_ndims(gains), gains)
     batch = jnp.broadcast_shapes(_batch_shape(_physical(sc), phys_nd),

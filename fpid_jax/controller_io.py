@@ -1,5 +1,6 @@
 """Controller files: the ``controllers.yaml`` / ``controllers.json`` that ``fpid pareto`` and
-``fpid tune`` write, read back into SI-IT2-FPID parameters.
+``fpid tune`` write, read back into SI-IT2-FPID parameters; and the curves files
+(``curves.yaml`` / ``curves.json``, any fuzzy PID as tables, :func:`load_curves`).
 
 A file maps entry names to parameter tables, keys as in the authors' ROS dynamic_reconfigure
 (``k_p, k_i, k_d, alpha_p, alpha_i, alpha_d``, optionally ``k_e, k_de``)::
@@ -8,8 +9,7 @@ A file maps entry names to parameter tables, keys as in the authors' ROS dynamic
       k_p: 0.58985
       ...
 
-The YAML read here is that subset only (two levels, numbers, ``#`` comments), so no YAML
-library is needed; anything else is refused with the file and line. Every value is checked
+The controllers YAML read here is that subset only (two levels, numbers, ``#`` comments); anything else is refused with the file and line. Every value is checked
 against its range in ``fpid_jax.params``.
 """
 
@@ -20,10 +20,13 @@ import os
 import re
 from pathlib import Path
 
+import numpy as np
+
 from .controllers import FPIDGains
 from .params import CONTROLLER
 
-__all__ = ["REQUIRED_KEYS", "controller_from_entry", "load_controllers", "parse_spec"]
+__all__ = ["REQUIRED_KEYS", "controller_from_entry", "load_controllers", "load_curves",
+           "parse_spec"]
 
 REQUIRED_KEYS = ("k_p", "k_i", "k_d", "alpha_p", "alpha_i", "alpha_d")
 OPTIONAL_KEYS = ("k_e", "k_de")
@@ -130,3 +133,107 @@ def parse_spec(spec: str) -> tuple[Path, str]:
     if not sep or not path or not name:
         raise ValueError(f"{spec!r} is not FILE:NAME (e.g. results/pareto/controllers.yaml:knee)")
     return Path(path), name
+
+
+MAX_CURVES_BYTES = 16 << 20  # a few controllers of three 401-point tables per axis: < 1 MiB
+
+
+def _curves_text(path: Path) -> dict:
+    if not path.exists():
+        raise FileNotFoundError(f"curves file {path} not found")
+    if not path.is_file():
+        raise ValueError(f"curves file {path}: not a regular file")
+    if path.stat().st_size > MAX_CURVES_BYTES:
+        raise ValueError(f"curves file {path}: larger than {MAX_CURVES_BYTES} bytes")
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError:
+        raise ValueError(f"curves file {path}: not UTF-8 text") from None
+    suffix = path.suffix.lower()
+    if suffix == ".json":
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError as err:
+            raise ValueError(f"curves file {path}: not JSON ({err.msg}, line {err.lineno})"
+                             ) from None
+    if suffix in (".yaml", ".yml"):
+        import yaml  # only the curves files need a YAML library
+        try:
+            return yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            mark = getattr(err, "problem_mark", None)
+            line = f", line {mark.line + 1}" if mark is not None else ""
+            raise ValueError(f"curves file {path}: not YAML{line}") from None
+    raise ValueError(f"curves file {path}: the name must end in .yaml, .yml or .json")
+
+
+def _numbers(x, where: str, n: int | None = None) -> np.ndarray:
+    if not isinstance(x, list) or not all(isinstance(v, int | float) and
+                                          not isinstance(v, bool) for v in x):
+        raise ValueError(f"{where} is not a list of numbers")
+    a = np.asarray(x, np.float64)
+    if n is not None and a.shape != (n,):
+        raise ValueError(f"{where} has {a.size} values; the grid sigma has {n}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{where} holds a value that is not finite")
+    return a
+
+
+def load_curves(path: str | os.PathLike) -> dict[str, dict]:
+    """Every controller of a curves file (schema ``fpid-jax-curves/1``, see
+    ``fpid_jax.curves.curves_document``), checked, in the form of
+    ``fpid_jax.curves.control_curves`` (``curves_controller`` flies it).
+
+    Checks: the schema line; ``sigma`` strictly increasing from -1 to 1; every axis's gains
+    in their ranges (``fpid_jax.params``); every table as long as ``sigma``, finite, inside
+    [-1, 1], non-decreasing (the curve's reading by Remark 2 needs a monotone curve) and
+    through (-1, -1) and (1, 1).
+
+    Raises:
+      FileNotFoundError: no such file.
+      ValueError: one line naming the file, the entry and what is wrong.
+    """
+    from .curves import AXES, SCHEMA  # curves imports this module's neighbours only
+
+    path = Path(path)
+    doc = _curves_text(path)
+    if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
+        raise ValueError(f"curves file {path}: not a curves file (schema must be {SCHEMA!r})")
+    sigma = _numbers(doc.get("sigma"), f"curves file {path}: sigma")
+    if sigma.size < 3 or sigma[0] != -1.0 or sigma[-1] != 1.0 or np.any(np.diff(sigma) <= 0):
+        raise ValueError(f"curves file {path}: sigma must rise strictly from -1 to 1 (at "
+                         "least 3 points)")
+    entries = doc.get("controllers")
+    if not isinstance(entries, dict) or not entries:
+        raise ValueError(f"curves file {path}: no controllers")
+    out = {}
+    for name, entry in entries.items():
+        where = f"curves file {path}: {name}"
+        axes = entry.get("axes") if isinstance(entry, dict) else None
+        if not isinstance(axes, dict) or sorted(axes) != sorted(AXES):
+            raise ValueError(f"{where}: axes must hold x, y and z")
+        c = {"sigma": sigma}
+        for axis in AXES:
+            table = axes[axis]
+            if not isinstance(table, dict):
+                raise ValueError(f"{where}.{axis} is not a table")
+            row = {}
+            for k in ("k_p", "k_i", "k_d", "k_e", "k_de"):
+                if k not in table:
+                    raise ValueError(f"{where}.{axis}: missing {k}")
+                row[k] = CONTROLLER[k].check(table[k], f"{where}.{axis}: {k}")
+            for t in ("p", "i", "d"):
+                key = f"phi_{t}"
+                if key not in table:
+                    raise ValueError(f"{where}.{axis}: missing {key}")
+                v = _numbers(table[key], f"{where}.{axis}.{key}", sigma.size)
+                if np.any(np.abs(v) > 1.0) or np.any(np.diff(v) < 0):
+                    raise ValueError(f"{where}.{axis}.{key}: the curve must stay in [-1, 1] "
+                                     "and never decrease")
+                if abs(v[0] + 1.0) > 1e-9 or abs(v[-1] - 1.0) > 1e-9:
+                    raise ValueError(f"{where}.{axis}.{key}: the curve must pass through "
+                                     "(-1, -1) and (1, 1)")
+                row[key] = v
+            c[axis] = row
+        out[str(name)] = c
+    return out

@@ -20,16 +20,18 @@ the raw command; the simulator clips it to [-1, 1] as the Bebop driver does.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 
 from .fuzzy.fou import FOUTerm, paper_term, term_output, term_valid
 from .fuzzy.mapping import clip_unit, phi
 
 __all__ = ["KIND_PID", "KIND_SIT2", "KIND_T1", "KINDS", "PAPER_ALPHAS", "PAPER_CELLS",
-           "AxisFPIDGains", "FOUGains", "FPIDGains", "MixedGains", "PIDGains", "T1Gains",
-           "fou_gains",
+           "AxisFPIDGains", "CurveGains", "FOUGains", "FPIDGains", "MixedGains", "PIDGains",
+           "T1Gains", "fou_gains",
            "axis_ndims", "check_axis_gains", "controller_init", "horizontal_vertical",
            "per_axis",
            "controller_step", "controller_valid", "mix_controllers", "paper_cell",
@@ -98,25 +100,33 @@ def horizontal_vertical(horizontal: FPIDGains, vertical: FPIDGains) -> AxisFPIDG
     return AxisFPIDGains(*(stack(h, v) for h, v in zip(horizontal, vertical, strict=True)))
 
 
-def check_axis_gains(gains: AxisFPIDGains) -> AxisFPIDGains:
-    """``gains`` with scalar leaves broadcast to the three axes; a one-line ``ValueError``
-    for a leaf whose last axis is not the 3 axes x, y, z."""
+def check_axis_gains(gains):
+    """``gains`` (``AxisFPIDGains`` or ``CurveGains``) with scalar leaves broadcast to the
+    three axes; a one-line ``ValueError`` for a leaf whose last axis is not the 3 axes."""
+    kind = type(gains).__name__
+    if isinstance(gains, CurveGains):
+        fields = CURVE_GAINS
+    else:
+        fields = AxisFPIDGains._fields
     out = []
-    for name, x in zip(AxisFPIDGains._fields, gains, strict=True):
+    for name in fields:
+        x = getattr(gains, name)
         shape = jnp.shape(x)
         if not shape:
             x = jnp.broadcast_to(jnp.asarray(x), (3,))
         elif shape[-1] != 3:
-            raise ValueError(f"AxisFPIDGains.{name} has shape {shape}; its last axis must be "
+            raise ValueError(f"{kind}.{name} has shape {shape}; its last axis must be "
                              "the 3 axes x, y, z (a scalar is taken for all three)")
         out.append(x)
+    if isinstance(gains, CurveGains):
+        return dataclasses.replace(gains, **dict(zip(fields, out, strict=True)))
     return AxisFPIDGains(*out)
 
 
 def axis_ndims(gains):
-    """The rank of one controller's leaves: 1 (the axis) for :class:`AxisFPIDGains`, else 0
-    (a batch of controllers adds its shape in front)."""
-    return 1 if isinstance(gains, AxisFPIDGains) else 0
+    """The rank of one controller's leaves: 1 (the axis) for :class:`AxisFPIDGains` and
+    ``CurveGains``, else 0 (a batch of controllers adds its shape in front)."""
+    return 1 if isinstance(gains, AxisFPIDGains | CurveGains) else 0
 
 
 class FOUGains(NamedTuple):
@@ -148,6 +158,40 @@ def fou_gains(gains: FPIDGains) -> FOUGains:
     return FOUGains(gains.k_p, gains.k_i, gains.k_d, paper_term(gains.alpha_p),
                     paper_term(gains.alpha_i), paper_term(gains.alpha_d), gains.k_e,
                     gains.k_de)
+
+
+CURVE_TERMS = ("p", "i", "d")
+CURVE_GAINS = ("k_p", "k_i", "k_d", "k_e", "k_de")
+
+
+@dataclasses.dataclass(frozen=True)
+class CurveGains:
+    """A fuzzy PID given by tables (``fpid_jax.curves`` makes them from any fuzzy PID):
+    per-axis gains (leaves ``(..., 3)``) and, per axis and term, a table of the curve on
+    ``sigma`` (static, a tuple of floats: part of the compiled program).
+
+    The law is that of :class:`fpid_jax.FPIDGains` with ``phi(.; alpha_t)`` replaced by the
+    linear interpolation of ``tables[axis][t]`` (the grid's end values outside it).
+    """
+
+    k_p: jax.Array
+    k_i: jax.Array
+    k_d: jax.Array
+    k_e: jax.Array
+    k_de: jax.Array
+    sigma: tuple = ()
+    tables: tuple = ()  # ((phi_p, phi_i, phi_d) per axis x, y, z), each a tuple of floats
+
+    def curve(self, term: str, s):
+        """The interpolated curve ``term`` ('p', 'i', 'd') of every axis at ``s (3, ...)``."""
+        j = CURVE_TERMS.index(term)
+        grid = jnp.asarray(self.sigma, s.dtype)
+        return jnp.stack([jnp.interp(s[a], grid, jnp.asarray(self.tables[a][j], s.dtype))
+                          for a in range(3)])
+
+
+jax.tree_util.register_dataclass(CurveGains, data_fields=list(CURVE_GAINS),
+                                 meta_fields=["sigma", "tables"])
 
 
 class T1Gains(NamedTuple):
@@ -259,6 +303,9 @@ def controller_valid(gains):
         return ok
 
     gains_ok = finite(gains.k_p, gains.k_i, gains.k_d)
+    if isinstance(gains, CurveGains):
+        ok = gains_ok & scaling(gains)
+        return ok[0] & ok[1] & ok[2]
     if isinstance(gains, AxisFPIDGains):
         ok = gains_ok & scaling(gains) & alphas(gains)
         return ok[0] & ok[1] & ok[2]
@@ -286,8 +333,8 @@ def controller_step(gains, integral, err_p, err_v, dt):
     """One controller update for the three axes.
 
     Args:
-      gains: ``FPIDGains``, ``AxisFPIDGains``, ``FOUGains``, ``T1Gains``, ``PIDGains`` or
-        ``MixedGains``
+      gains: ``FPIDGains``, ``AxisFPIDGains``, ``FOUGains``, ``CurveGains``, ``T1Gains``,
+        ``PIDGains`` or ``MixedGains``
         for one controller (per-axis leaves (3,)).
       integral: (3,) the controller state from the previous step.
       err_p: (3,) m, position error ``p_ref - p_measured``.
@@ -309,6 +356,12 @@ def controller_step(gains, integral, err_p, err_v, dt):
         integral = integral + term_output(s, gains.term_i) * dt
         u = ((gains.k_p * term_output(s, gains.term_p) + gains.k_i * integral) / gains.k_e
              + gains.k_d * term_output(sd, gains.term_d) / gains.k_de)
+    elif isinstance(gains, CurveGains):
+        s = clip_unit(gains.k_e * err_p)
+        sd = clip_unit(gains.k_de * err_v)
+        integral = integral + gains.curve("i", s) * dt
+        u = ((gains.k_p * gains.curve("p", s) + gains.k_i * integral) / gains.k_e
+             + gains.k_d * gains.curve("d", sd) / gains.k_de)
     elif isinstance(gains, T1Gains):
         s = clip_unit(gains.k_e * err_p)
         sd = clip_unit(gains.k_de * err_v)
@@ -334,5 +387,5 @@ def controller_step(gains, integral, err_p, err_v, dt):
         u = jnp.where(fuzzy, u_fuzzy, u_pid)
     else:
         raise TypeError(f"controller={type(gains).__name__} is not one of FPIDGains, "
-                        "AxisFPIDGains, FOUGains, T1Gains, PIDGains, MixedGains")
+                        "AxisFPIDGains, FOUGains, CurveGains, T1Gains, PIDGains, MixedGains")
     return integral, u

@@ -1,0 +1,133 @@
+"""Control curves as tables (fpid_jax.curves, fpid_jax.controller_io.load_curves): the
+interpolation error stays inside its bound, a table flies its controller's flights, files
+round-trip in JSON and YAML, and a malformed file is refused in one line."""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import yaml
+
+import fpid_jax as fj
+from fpid_jax.controller_io import load_curves
+from fpid_jax.curves import control_curves, curve_grid, curves_controller, curves_document
+from fpid_jax.fuzzy import FOUTerm, phi, term_output
+from fpid_jax.trajectory import first_seconds, paper
+
+SEEDS = jnp.arange(2)
+
+
+def _five(dtype=jnp.float64):
+    v = lambda x: jnp.asarray(x, dtype)  # noqa: E731
+    return fj.FOUGains(v(1.8), v(0.2), v(0.7), FOUTerm((v(0.3), v(0.8), v(0.6)), (v(0.35),)),
+                       FOUTerm((v(0.5), v(0.5), v(0.5)), (v(0.5),)),
+                       FOUTerm((v(0.9), v(0.2), v(0.7)), (v(0.6),)))
+
+
+def _bound(f, grid, kinks=()):
+    """Linear interpolation's error bound, the largest over the cells: h^2/8 max|f''| on the
+    cell (f'' on a fine grid), plus h/4 |jump of f'| on a cell holding a kink."""
+    d = 1e-6
+    worst = 0.0
+    for lo, hi in zip(grid[:-1], grid[1:], strict=True):
+        x = np.linspace(lo, hi, 41)[1:-1]
+        kink = [k for c in kinks for k in (c, -c) if lo <= k <= hi]
+        x = x[np.all([np.abs(x - k) > 3 * d for k in kink], axis=0)] if kink else x
+        second = np.abs((f(x + d) - 2 * f(x) + f(x - d)) / d**2).max() if x.size else 0.0
+        bound = (hi - lo) ** 2 / 8 * second
+        for k in kink:
+            jump = abs(float((f(np.array([k + 3 * d])) - f(np.array([k + 2 * d])))[0] / d
+                             - (f(np.array([k - 2 * d])) - f(np.array([k - 3 * d])))[0] / d))
+            bound += (hi - lo) / 4 * jump
+        worst = max(worst, bound)
+    return worst
+
+
+@pytest.mark.parametrize("points", [101, 401])
+def test_interpolation_error_is_inside_its_bound(x64, points):
+    grid = curve_grid(points)
+    test = np.linspace(-1, 1, 100003)
+    cases = [(lambda s, a=a: np.asarray(phi(jnp.asarray(s), a)), ()) for a in (0.1, 0.5, 0.8)]
+    t = _five().term_p
+    cases.append((lambda s: np.asarray(term_output(jnp.asarray(s), t)), (0.35,)))
+    for f, kinks in cases:
+        err = np.abs(np.interp(test, grid, f(grid)) - f(test)).max()
+        bound = _bound(f, grid, kinks)
+        assert err <= bound * 1.05 + 1e-14
+        assert err > bound / 100  # the bound is not vacuous
+
+
+@pytest.mark.parametrize("chain", ["direct", "safebebop-2017-feedback"])
+def test_tables_fly_their_controllers_flights(x64, chain):
+    """401-point tables fly their controller's flights to 3e-4 (on the calibrated chain the
+    whole-percent truncation turns the tables' small command differences into steps now and
+    then); on the direct chain the difference falls with the cell squared (second order)."""
+    sc = fj.make_scenario(first_seconds(paper(dtype=jnp.float64), 10.0, 0.01), True,
+                          jnp.float64, chain=chain)
+    for g in (jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), fj.paper_fpid(0.25, 0.75)),
+              _five()):
+        a = fj.simulate(sc, g, SEEDS)
+        b = fj.simulate(sc, curves_controller(control_curves(g)), SEEDS)
+        np.testing.assert_allclose(b.rmse, a.rmse, rtol=3e-4)
+        np.testing.assert_allclose(b.tv, a.tv, rtol=3e-4)
+        if chain == "direct":
+            coarse = fj.simulate(sc, curves_controller(control_curves(g, 201)), SEEDS)
+            ratio = (np.abs(coarse.tv - a.tv).max() / np.abs(b.tv - a.tv).max())
+            assert ratio > 2.5  # about 4 for a second-order error
+
+
+def test_per_axis_curves_differ_by_axis():
+    g = fj.horizontal_vertical(fj.paper_fpid(0.2, 0.3), fj.paper_fpid(0.7, 0.8)._replace(k_p=1.0))
+    c = control_curves(g)
+    np.testing.assert_array_equal(c["x"]["phi_p"], c["y"]["phi_p"])
+    assert c["z"]["k_p"] == 1.0 and c["x"]["k_p"] == 2.0
+    np.testing.assert_allclose(c["z"]["phi_d"], np.asarray(phi(jnp.asarray(c["sigma"]), 0.8)),
+                               atol=1e-6)
+
+
+@pytest.mark.parametrize("suffix", [".json", ".yaml"])
+def test_file_round_trip_flies_the_same(tmp_path, suffix):
+    g = fj.paper_fpid(0.25, 0.75)
+    doc = curves_document({"knee": g, "five": jax.tree.map(lambda x: x, _five(jnp.float32))},
+                          note="test", family=None)
+    path = tmp_path / f"curves{suffix}"
+    path.write_text(json.dumps(doc) if suffix == ".json" else yaml.safe_dump(doc))
+    back = load_curves(path)
+    assert sorted(back) == ["five", "knee"]
+    assert doc["controllers"]["knee"]["ros"]["z"]["alpha_d"] == 0.75
+    assert "ros" not in doc["controllers"]["five"]
+    sc = fj.make_scenario(first_seconds(paper(dtype=jnp.float32), 3.0, 0.01), True,
+                          jnp.float32)
+    want = fj.simulate(sc, curves_controller(control_curves(g)), SEEDS)
+    got = fj.simulate(sc, curves_controller(back["knee"]), SEEDS)
+    np.testing.assert_array_equal(got.rmse, want.rmse)  # the file holds the tables exactly
+
+
+def _write(tmp_path, doc):
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+@pytest.mark.parametrize("mutate,match", [
+    (lambda d: d.update(schema="x"), r"not a curves file \(schema must be"),
+    (lambda d: d["sigma"].reverse(), r"sigma must rise strictly from -1 to 1"),
+    (lambda d: d["controllers"]["a"]["axes"]["x"].update(k_p=11.0), r"a\.x: k_p=11"),
+    (lambda d: d["controllers"]["a"]["axes"]["y"]["phi_d"].pop(), r"a\.y\.phi_d has 100 values"),
+    (lambda d: d["controllers"]["a"]["axes"]["z"]["phi_p"].__setitem__(60, -0.5),
+     r"a\.z\.phi_p: the curve must stay in \[-1, 1\] and never decrease"),
+    (lambda d: d["controllers"]["a"]["axes"]["z"]["phi_i"].__setitem__(3, float("nan")),
+     r"a\.z\.phi_i holds a value that is not finite"),
+    (lambda d: d["controllers"]["a"]["axes"].pop("y"), r"a: axes must hold x, y and z"),
+])
+def test_bad_curves_files_are_refused(tmp_path, mutate, match):
+    doc = curves_document({"a": fj.paper_fpid()}, points=101)
+    mutate(doc)
+    with pytest.raises(ValueError, match=match):
+        load_curves(_write(tmp_path, doc))
+    with pytest.raises(FileNotFoundError, match="not found"):
+        load_curves(tmp_path / "missing.json")
