@@ -9,8 +9,9 @@ A file maps entry names to parameter tables, keys as in the authors' ROS dynamic
       k_p: 0.58985
       ...
 
-The controllers YAML read here is that subset only (two levels, numbers, ``#`` comments); anything else is refused with the file and line. Every value is checked
-against its range in ``fpid_jax.params``.
+The controllers YAML read here is that subset only (two levels, numbers, ``#`` comments);
+anything else is refused with the file and line. Every value is checked against its range
+in ``fpid_jax.params``.
 """
 
 from __future__ import annotations
