@@ -5,7 +5,17 @@ simulator's code generation flags call :func:`fpid_jax.parallel.use_all_cpu_core
 JAX's first computation (the ``fpid`` command does).
 """
 
-from . import bridge, fuzzy, parallel, params, sensitivity, trajectory
+from . import (
+    bridge,
+    controller_io,
+    curves,
+    families,
+    fuzzy,
+    parallel,
+    params,
+    sensitivity,
+    trajectory,
+)
 from .autopilot import Autopilot, bebop2_autopilot
 from .calibration import apply_calibration, load_calibration
 from .controllers import (
@@ -52,7 +62,10 @@ __all__ = [
     "bebop2",
     "bebop2_autopilot",
     "bridge",
+    "controller_io",
+    "curves",
     "default_sensing",
+    "families",
     "fly",
     "fou_gains",
     "fuzzy",

@@ -55,7 +55,7 @@ def curve_grid(points: int = DEFAULT_POINTS) -> np.ndarray:
     if not (isinstance(points, int) and points >= 3 and points % 2 == 1):
         raise ValueError(f"points={points!r} must be an odd integer >= 3 (0 on the grid)")
     u = np.linspace(-1.0, 1.0, points)
-    return u * np.abs(u)
+    return np.round(u * np.abs(u), 12)  # short decimals in the files; still exact at 0, +-1
 
 
 def _per_axis(x):

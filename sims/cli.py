@@ -99,7 +99,7 @@ def _cmd_pareto(args) -> int:
         eval_seeds=args.eval_seeds, seconds=args.seconds, frozen=_merged(args.frozen),
         calibration=args.calibration, seed=args.seed, progress=not args.quiet,
         population=args.population, trajectory=args.trajectory, waypoints=args.waypoints,
-        wind=not args.calm)
+        wind=not args.calm, space=args.space, export_knob=args.export_knob)
     return 0
 
 
@@ -155,10 +155,15 @@ def _cmd_fly(args) -> int:
     from .fly import build_controller, build_reference, run
 
     check_seed("--seed", args.seed)
-    controller = build_controller(args.controller, args.k_p, args.k_i, args.k_d, args.alpha_p,
-                                  args.alpha_i, args.alpha_d)
-    label = (f"SI-IT2-FPID (a_p={args.alpha_p:g}, a_i={args.alpha_i:g}, a_d={args.alpha_d:g})"
-             if args.controller == "sit2" else {"t1": "T1-FPID", "pid": "PID"}[args.controller])
+    if args.curves is not None:
+        from .fly import curves_controller_of
+        controller, label = curves_controller_of(args.curves)
+    else:
+        controller = build_controller(args.controller, args.k_p, args.k_i, args.k_d,
+                                      args.alpha_p, args.alpha_i, args.alpha_d)
+        label = (f"SI-IT2-FPID (a_p={args.alpha_p:g}, a_i={args.alpha_i:g}, "
+                 f"a_d={args.alpha_d:g})" if args.controller == "sit2"
+                 else {"t1": "T1-FPID", "pid": "PID"}[args.controller])
     reference = build_reference(args.trajectory, args.waypoints, args.seconds)
     if args.calibration is not None:
         resolve_calibration(args.calibration)
@@ -235,6 +240,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--opt-seeds", type=int, default=4, help="optimisation seeds (default: 4)")
     p.add_argument("--eval-seeds", type=int, default=10, help="held-out seeds (default: 10)")
     _add_flight_options(p)
+    p.add_argument("--space", default="paper",
+                   help="controller family searched: paper (the six parameters, default), "
+                   "per-axis (12: x/y and z apart) or fou<N> (gains and N-set IT2 terms, odd N, "
+                   "e.g. fou5)")
+    p.add_argument("--export-knob", type=int, default=None, metavar="N",
+                   help="with --method psl: the learnt front's controllers at N trade-offs "
+                   "(knob.yaml/.json, knob.csv)")
     p.add_argument("--frozen", type=_frozen_pairs, action="append", default=None,
                    help="parameters held fixed, e.g. alpha_i=0.5,k_i=0.1")
     p.add_argument("--calibration", type=Path, default=None,
@@ -315,6 +327,9 @@ def build_parser() -> argparse.ArgumentParser:
     for name in ("alpha-p", "alpha-i", "alpha-d"):
         p.add_argument(f"--{name}", type=float, default=0.5,
                        help="FOU parameter in (0, 1) (default: 0.5)")
+    p.add_argument("--curves", default=None, metavar="FILE:NAME",
+                   help="fly an entry of a curves file (curves.yaml/.json or knob.yaml/.json "
+                   "of fpid pareto: control-curve tables and gains) instead of the options above")
     p.add_argument("--trajectory", choices=TRAJECTORIES,
                    default="paper", help="reference trajectory (default: paper)")
     p.add_argument("--waypoints", type=Path, default=None,

@@ -11,6 +11,8 @@ import numpy as np
 import fpid_jax as fj
 from fpid_jax import trajectory as traj
 from fpid_jax.calibration import SHIPPED
+from fpid_jax.controller_io import load_curves, parse_spec
+from fpid_jax.curves import curves_controller
 from fpid_jax.params import CONTROLLER
 from fpid_jax.scenario import CONTROL_DT
 from fpid_jax.waypoints_io import load_reference
@@ -55,6 +57,17 @@ def build_controller(kind: str, k_p: float, k_i: float, k_d: float, alpha_p: flo
     if kind == "pid":
         return fj.PIDGains(k_p, k_i, k_d)
     raise ValueError(f"controller={kind!r} is not one of sit2, t1, pid")
+
+
+def curves_controller_of(spec: str):
+    """``(controller, label)`` of ``FILE:NAME``, an entry of a curves file (checked by
+    ``fpid_jax.controller_io.load_curves``; a one-line ``ValueError`` on an unknown name)."""
+    path, name = parse_spec(spec)
+    entries = load_curves(path)
+    if name not in entries:
+        raise ValueError(f"curves file {path}: no entry {name!r}; entries: "
+                         f"{', '.join(entries)}")
+    return curves_controller(entries[name]), f"{name} ({path.name}, tables)"
 
 
 def run(out_dir: Path, controller, reference: traj.Reference, wind: bool, seed: int,

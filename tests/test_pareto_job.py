@@ -10,7 +10,7 @@ import optimise as op
 from sims import pareto
 
 FILES = ("front.csv", "archive.csv", "pareto.png", "hv_history.png", "controllers.yaml",
-         "controllers.json", "summary.json")
+         "controllers.json", "curves.yaml", "curves.json", "summary.json")
 
 
 def test_tiny_run_writes_every_file(tmp_path, capsys):
@@ -89,9 +89,50 @@ def test_waypoint_file_and_calm_air(tmp_path):
     (dict(frozen={"k_p": 11.0}), "frozen k_p"),
     (dict(frozen={"alpha_p": 1.0}), "frozen alpha_p"),
     (dict(frozen=dict.fromkeys(op.PARAM_NAMES, 0.5)), "frozen"),
+    (dict(space="fou4"), "space='fou4'"),
+    (dict(space="fou5", frozen={"alpha_p": 0.5}), "frozen names"),
+    (dict(export_knob=5), "export_knob needs the method that learns the front, psl"),
+    (dict(method="psl", export_knob=1), "export_knob"),
 ])
 def test_bad_options_raise_before_flying(tmp_path, kwargs, option):
     with pytest.raises((ValueError, FileNotFoundError), match=option) as err:
         pareto.run(tmp_path / "out", **kwargs)
     assert "\n" not in str(err.value)
     assert not (tmp_path / "out").exists()
+
+
+def test_richer_space_and_knob_fly_back_from_their_files(tmp_path):
+    """A five-set FOU search by Pareto set learning: curves files in place of the ROS file,
+    the knob's controllers flown on the held-out seeds, and a curves entry read back flies
+    the flights of the controller it was made from (to the tables' accuracy)."""
+    import jax.numpy as jnp
+
+    import fpid_jax as fj
+    from fpid_jax.controller_io import load_curves
+    from fpid_jax.curves import curves_controller
+
+    out = tmp_path / "out"
+    summary = pareto.run(out, budget=64, method="psl", opt_seeds=2, eval_seeds=2, seconds=2.0,
+                         population=8, calibration="none", space="fou5", export_knob=3,
+                         progress=False)
+    assert summary["space"] == "fou5" and len(summary["parameters"]) == 15
+    assert not (out / "controllers.yaml").exists()  # no ROS keys for a five-set term
+    front = list(csv.DictReader(open(out / "front.csv")))
+    assert "h2_d" in front[0] and "class_p" not in front[0]
+    knob = list(csv.DictReader(open(out / "knob.csv")))
+    assert [float(r["t"]) for r in knob] == [0.0, 0.5, 1.0]
+    assert len(summary["knob"]["rmse_eval"]) == 3
+    entries = load_curves(out / "curves.yaml")
+    assert set(entries) == {"knee", "lowest_rmse", "lowest_tv"} and set(load_curves(
+        out / "knob.json")) == {"t=0.000", "t=0.500", "t=1.000"}
+    params = json.loads((out / "curves.json").read_text())["controllers"]["knee"]["parameters"]
+    space = op.SearchSpace(family="fou5")
+    g = space.controller_family.build({k: jnp.asarray(v, jnp.float32)
+                                       for k, v in params.items()}, 0.5, 0.5)
+    sc = pareto.pareto_scenario(None, 2.0)
+    seeds = jnp.arange(1000, 1002)
+    a = fj.simulate(sc, g, seeds)
+    b = fj.simulate(sc, curves_controller(entries["knee"]), seeds)
+    np.testing.assert_allclose(b.rmse, a.rmse, rtol=2e-3)
+    want = summary["chosen"]["knee"]
+    assert float(jnp.mean(a.rmse)) == pytest.approx(want["rmse_eval"], rel=1e-5)

@@ -13,13 +13,35 @@ import numpy as np
 
 import optimise as op
 from fpid_jax.controllers import PAPER_CELLS
+from fpid_jax.curves import curves_document
 from fpid_jax.fuzzy import curve_class
+from optimise.psl import knob_points
 
 from ..files import write_json_atomic, write_text_atomic
-from ..inputs import calibration_label, check_out, check_seed, resolve_calibration
+from ..inputs import (
+    calibration_label,
+    check_int,
+    check_out,
+    check_seed,
+    resolve_calibration,
+)
 from ..progress import Progress
-from .outputs import csv_text, gains_table, hv_figure, pareto_figure, yaml_text
-from .search import HV_SCALE, dominance_of, optimise_and_evaluate, paper_reference
+from .outputs import (
+    controllers_of,
+    csv_text,
+    curves_text,
+    gains_table,
+    hv_figure,
+    pareto_figure,
+    yaml_text,
+)
+from .search import (
+    HV_SCALE,
+    dominance_of,
+    evaluate_bucketed,
+    optimise_and_evaluate,
+    paper_reference,
+)
 from .setup import (
     DEFAULT_CALIBRATION,
     EVAL_SEED_BASE,
@@ -40,11 +62,44 @@ def progress_report(progress: Progress):
     return report
 
 
+def write_knob(out_dir: Path, sc, space, theta, n: int, seeds_eval, which: str, ref) -> dict:
+    """The learnt front's controllers at ``n`` evenly spaced trade-offs: ``knob.yaml`` /
+    ``knob.json`` (curves documents with the model) and ``knob.csv`` (each flown on the
+    held-out seeds). Returns the summary's ``knob`` entry."""
+    t = np.linspace(0.0, 1.0, n)
+    z = knob_points(theta, t).astype(np.float32)
+    objs, failed = evaluate_bucketed(sc, space, z, seeds_eval)
+    params = gains_table(space, z)
+    names = [f"t={v:.3f}" for v in t]
+    table = {name: {k: float(params[i, j]) for j, k in enumerate(space.names)}
+             for i, name in enumerate(names)}
+    doc = curves_document(dict(zip(names, controllers_of(space, z), strict=True)),
+                          note=which.replace("three points of the optimisation front (knee, "
+                                             "lowest RMSE, lowest TV, among those with no "
+                                             "failed held-out flight)",
+                                             f"the learnt front at {n} trade-offs t (0: "
+                                             "lowest TV, 1: lowest RMSE)"),
+                          parameters=table, family=space.family)
+    doc["knob"] = {"model": "cubic Bezier curve in the search space's unconstrained "
+                            "coordinates (optimise.psl.knob_points; optimise.to_params)",
+                   "control_points_z": [list(map(float, row)) for row in theta]}
+    for suffix in (".yaml", ".json"):
+        write_text_atomic(out_dir / f"knob{suffix}", curves_text(doc, suffix))
+    rows = [[float(t[i]), *map(float, params[i]), float(objs[i, 0]), float(objs[i, 1]),
+             int(failed[i])] for i in range(n)]
+    write_text_atomic(out_dir / "knob.csv", csv_text(["t", *space.names, "rmse_eval",
+                                                      "tv_eval", "n_failed"], rows))
+    return {"points": n, "rmse_eval": [float(v) for v in objs[:, 0]],
+            "tv_eval": [float(v) for v in objs[:, 1]], "n_failed": [int(v) for v in failed],
+            "hv_heldout": float(op.hypervolume_2d(objs[op.non_dominated(objs)], ref))}
+
+
 def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHOD,
         opt_seeds: int = 4, eval_seeds: int = 10, seconds: float | None = None,
         frozen: Mapping[str, float] | None = None, calibration: Path | None = None,
         seed: int = 0, progress: bool = True, population: int | None = None,
-        trajectory: str = "paper", waypoints: Path | None = None, wind: bool = True) -> dict:
+        trajectory: str = "paper", waypoints: Path | None = None, wind: bool = True,
+        space: str = "paper", export_knob: int | None = None) -> dict:
     """Optimise the RMSE/TV trade-off, evaluate the front on held-out seeds, write the results.
 
     Args:
@@ -54,8 +109,9 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
       opt_seeds: wind seeds ``0 .. opt_seeds - 1`` of the optimisation, in [1, 1000].
       eval_seeds: held-out seeds ``1000 .. 1000 + eval_seeds - 1``, in [1, 1000].
       seconds: fly only the first ``seconds`` of the 80 s trajectory, in [0.08, 80].
-      frozen: parameters held fixed, ``{name: value}`` (names in ``optimise.PARAM_NAMES``,
-        values in their bounds: gains [0, 10], alphas [0.01, 0.99]).
+      frozen: parameters held fixed, ``{name: value}`` (names of the space's family, values
+        in their bounds: gains [0, 10], alphas [0.01, 0.99], heights [0.01, 1], apex
+        fractions [0.05, 0.95]).
       calibration: calibration JSON (default: the one shipped in the package),
         or ``'none'`` for the literature values; a named file must exist.
       seed: seed of the optimiser.
@@ -66,6 +122,11 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
       waypoints: a waypoint CSV file (x, y, z, hold seconds); overrides ``trajectory``.
       wind: the paper-like wind (default) or calm air (the seeds then vary the sensor noise
         only). The paper's eleven configurations are flown on the same scenario.
+      space: the controller family searched (``fpid_jax.families``): ``'paper'`` (the six
+        parameters), ``'per-axis'`` (12) or ``'fou<N>'`` (gains and N-set terms).
+      export_knob: with ``method='psl'``, write the learnt front's controllers at this many
+        evenly spaced trade-offs (an integer in [2, 101]) to ``knob.yaml``/``knob.json``,
+        flown on the held-out seeds in ``knob.csv``.
 
     Returns:
       The summary (also written to ``summary.json``).
@@ -75,10 +136,13 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
       Remark 2's curve class of each alpha, mean RMSE and TV on the optimisation and the
       held-out seeds, held-out failures, whether it is on the held-out front),
       ``archive.csv`` (every evaluation), ``pareto.png``, ``hv_history.png``,
-      ``controllers.yaml``/``controllers.json`` (knee, lowest RMSE and lowest TV points of the
+      ``curves.yaml``/``curves.json`` (knee, lowest RMSE and lowest TV points of the
       optimisation front, ranked on the optimisation seeds among the points with no failed
-      held-out flight; keys ``k_p, k_i, k_d, alpha_p, alpha_i, alpha_d`` as in the
-      authors' ROS dynamic_reconfigure) and ``summary.json``.
+      held-out flight, as control-curve tables with their gains and the family's parameters:
+      ``fpid_jax.curves.curves_document``), for the paper's space also
+      ``controllers.yaml``/``controllers.json`` (the same three, keys ``k_p, k_i, k_d,
+      alpha_p, alpha_i, alpha_d`` as in the authors' ROS dynamic_reconfigure) and
+      ``summary.json``.
 
     Raises:
       ValueError: on a bad option (the message names it and its allowed range), before any
@@ -87,8 +151,15 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
     if not isinstance(wind, bool):
         raise ValueError(f"wind={wind!r} must be True or False")
     reference = pareto_reference(trajectory, waypoints)
+    space_name = space
     budget, opt_seeds, eval_seeds, population, space = validate(
-        budget, method, opt_seeds, eval_seeds, seconds, frozen, population, reference)
+        budget, method, opt_seeds, eval_seeds, seconds, frozen, population, reference,
+        space_name)
+    if export_knob is not None:
+        if method != "psl":
+            raise ValueError(f"export_knob needs the method that learns the front, psl; the "
+                             f"method is {method}")
+        export_knob = check_int("export_knob", export_knob, 2, 101)
     seed = check_seed("seed", seed)
     out_dir = check_out("out", out_dir)
     t_start = time.perf_counter()
@@ -120,7 +191,7 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
     f_ok = f_opt[ok]
     picks = {"knee": int(ok[op.knee_point(f_ok)]), "lowest_rmse": int(ok[np.argmin(f_ok[:, 0])]),
              "lowest_tv": int(ok[np.argmin(f_ok[:, 1])])}
-    chosen = {name: {k: float(gains_front[i, j]) for j, k in enumerate(op.PARAM_NAMES)}
+    chosen = {name: {k: float(gains_front[i, j]) for j, k in enumerate(space.names)}
               for name, i in picks.items()}
     chosen_metrics = {name: {"row_in_front_csv": i, "rmse_opt": float(f_opt[i, 0]),
                              "tv_opt": float(f_opt[i, 1]), "rmse_eval": float(eval_objs[i, 0]),
@@ -128,33 +199,45 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
                              "n_failed_eval": int(eval_failed[i])}
                       for name, i in picks.items()}
 
-    # front.csv and archive.csv
-    classes = [curve_class(gains_front[:, j]) for j in (3, 4, 5)]
-    header = list(op.PARAM_NAMES) + ["class_p", "class_i", "class_d", "rmse_opt", "tv_opt",
-                                     "rmse_eval", "tv_eval", "n_failed", "heldout_front",
-                                     "phase", "iteration"]
-    rows = [[*map(float, gains_front[i]), classes[0][i], classes[1][i], classes[2][i],
+    # front.csv and archive.csv; Remark 2's classes where the curves are eq. (9)'s
+    paper_space = space.family == "paper"
+    classes = [curve_class(gains_front[:, j]) for j in (3, 4, 5)] if paper_space else []
+    header = (list(space.names) + (["class_p", "class_i", "class_d"] if paper_space else [])
+              + ["rmse_opt", "tv_opt", "rmse_eval", "tv_eval", "n_failed", "heldout_front",
+                 "phase", "iteration"])
+    rows = [[*map(float, gains_front[i]), *(c[i] for c in classes),
              float(f_opt[i, 0]), float(f_opt[i, 1]), float(eval_objs[i, 0]),
              float(eval_objs[i, 1]), int(eval_failed[i]), int(eval_mask[i]),
              phase_names[int(front.info["phase"][i])], int(front.batch[i])]
             for i in range(front.size)]
     write_text_atomic(out_dir / "front.csv", csv_text(header, rows))
     gains_all = gains_table(space, archive.params)
-    header = ["iteration", "phase", "generation"] + list(op.PARAM_NAMES) + ["rmse", "tv",
-                                                                           "n_failed"]
+    header = ["iteration", "phase", "generation"] + list(space.names) + ["rmse", "tv",
+                                                                         "n_failed"]
     rows = [[int(archive.batch[i]), phase_names[int(archive.info["phase"][i])],
              int(archive.info["generation"][i]), *map(float, gains_all[i]),
              float(archive.objectives[i, 0]), float(archive.objectives[i, 1]),
              int(archive.info["n_failed"][i])] for i in range(archive.size)]
     write_text_atomic(out_dir / "archive.csv", csv_text(header, rows))
 
-    # controllers.yaml / controllers.json
-    note = (f"fpid pareto ({method}, budget {budget} flights, {opt_seeds} optimisation seeds): "
-            "three points of the optimisation front\n(knee, lowest RMSE, lowest TV, among those "
-            "with no failed held-out flight); keys as in the\nauthors' ROS "
-            "dynamic_reconfigure; k_e = k_de = 0.5.")
-    write_text_atomic(out_dir / "controllers.yaml", yaml_text(chosen, note))
-    write_json_atomic(out_dir / "controllers.json", chosen)
+    # curves.yaml / curves.json, and for the paper's space controllers.yaml / .json
+    which = (f"fpid pareto ({method}, space {space.family}, budget {budget} flights, "
+             f"{opt_seeds} optimisation seeds): three points of the optimisation front (knee, "
+             "lowest RMSE, lowest TV, among those with no failed held-out flight)")
+    ctrl = controllers_of(space, front.params[list(picks.values())])
+    doc = curves_document(dict(zip(picks, ctrl, strict=True)), note=which,
+                          parameters=chosen, family=space.family)
+    for suffix in (".yaml", ".json"):
+        write_text_atomic(out_dir / f"curves{suffix}", curves_text(doc, suffix))
+    if paper_space:
+        note = (which.replace(": three", ":\nthree") + "; keys as in the\nauthors' ROS "
+                "dynamic_reconfigure; k_e = k_de = 0.5.")
+        write_text_atomic(out_dir / "controllers.yaml", yaml_text(chosen, note))
+        write_json_atomic(out_dir / "controllers.json", chosen)
+    knob = None
+    if export_knob is not None:
+        knob = write_knob(out_dir, sc, space, driver_info["knob"], export_knob, seeds_eval,
+                          which, ref)
 
     # figures
     where = (f"{Path(waypoints).name}" if waypoints is not None else
@@ -176,6 +259,7 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
         "opt_seeds": [int(s) for s in seeds_opt], "eval_seeds": [int(s) for s in seeds_eval],
         "trajectory": str(waypoints) if waypoints is not None else trajectory,
         "wind": wind, "seconds": float(sc.duration),
+        "space": space.family, "parameters": list(space.names),
         "frozen": dict(space.frozen), "calibration": calib,
         "calibration_file": calibration_label(calib_path),
         "objectives": "mean over seeds of RMSE (eq. 10, m) and TV (eq. 11)",
@@ -195,6 +279,8 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
                        "among the front points with no failed held-out flight",
         "optimisation_wall_s": round(opt_wall, 1), "wall_s": round(wall, 1),
     }
+    if knob is not None:
+        summary["knob"] = knob
     write_json_atomic(out_dir / "summary.json", summary)
     if progress:
         n_dom = sum(d["strictly"] for d in dominance.values())

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -13,13 +15,31 @@ from fpid_jax.controllers import PAPER_CELLS
 
 from ..files import write_png_atomic
 
-__all__ = ["csv_text", "gains_table", "hv_figure", "pareto_figure", "yaml_text"]
+__all__ = ["controllers_of", "csv_text", "curves_text", "gains_table", "hv_figure",
+           "pareto_figure", "yaml_text"]
 
 
 def gains_table(space, z) -> np.ndarray:
-    """``(n, 6)`` float64 parameters in ``PARAM_NAMES`` order of ``z (n, n_free)``."""
+    """``(n, len(space.names))`` float64 parameters, in the family's order, of ``z (n,
+    n_free)``."""
+    values = space.controller_family.values(op.to_params(space, jnp.asarray(z, jnp.float32)))
+    return np.stack([np.asarray(values[k], np.float64) for k in space.names], axis=-1)
+
+
+def controllers_of(space, z) -> list:
+    """The unbatched controllers (float32) of ``z (n, n_free)``, one per row."""
     g = op.to_params(space, jnp.asarray(z, jnp.float32))
-    return np.stack([np.asarray(getattr(g, k), np.float64) for k in op.PARAM_NAMES], axis=-1)
+    n = np.shape(z)[0]
+    return [jax.tree.map(lambda x, i=i: x[i], g) for i in range(n)]
+
+
+def curves_text(doc: dict, suffix: str) -> str:
+    """A curves document (``fpid_jax.curves.curves_document``) as JSON or YAML text (every
+    float written exactly: JSON and YAML both use its shortest repr)."""
+    if suffix == ".json":
+        return json.dumps(doc, indent=1) + "\n"
+    import yaml
+    return yaml.safe_dump(doc, default_flow_style=None, sort_keys=False, width=100)
 
 
 def csv_text(header, rows) -> str:

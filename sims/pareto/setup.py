@@ -36,7 +36,7 @@ def check_flights(opt_seeds, eval_seeds, seconds, reference=None):
 
 
 def validate(budget, method, opt_seeds, eval_seeds, seconds, frozen, population,
-             reference=None):
+             reference=None, space_name: str = "paper"):
     """All option checks, before anything is flown; returns the normalised values.
     ``seconds`` is checked against the length of ``reference`` (default: the paper's)."""
     if method not in op.METHODS:
@@ -53,13 +53,15 @@ def validate(budget, method, opt_seeds, eval_seeds, seconds, frozen, population,
     # The archive keeps every evaluation (and archive.csv writes it): it must fit in memory.
     check_fits("budget", budget, budget / opt_seeds * ARCHIVE_ROW_BYTES,
                f"the archive of {budget / opt_seeds:.3g} evaluations")
+    names = fj.families.family(space_name).names  # raises on an unknown space
     if frozen is not None and not isinstance(frozen, Mapping):
         raise ValueError(f"frozen={frozen!r} must be a mapping {{name: value}} with names in "
-                         f"{list(op.PARAM_NAMES)}")
-    space = op.SearchSpace(frozen=dict(frozen or {}))  # raises on bad names and values
+                         f"{list(names)}")
+    # raises on bad names and values
+    space = op.SearchSpace(frozen=dict(frozen or {}), family=space_name)
     if space.n_free == 0:
-        raise ValueError("frozen freezes all six parameters; leave at least one of "
-                         f"{list(op.PARAM_NAMES)} free")
+        raise ValueError(f"frozen freezes all {len(names)} parameters; leave at least one of "
+                         f"{list(names)} free")
     return budget, opt_seeds, eval_seeds, population, space
 
 
