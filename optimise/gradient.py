@@ -359,8 +359,7 @@ def descend(problem, z0, steps: int, seed: int, phase: str, learning_rate: float
         ideal, nadir = ideal_nadir(seen)
         state = state._replace(ideal=jnp.asarray(ideal, state.z.dtype),
                                nadir=jnp.asarray(nadir, state.z.dtype))
-        state, info = step(state, problem.scenario, problem.space, seeds, cfg)
-        info = jax.block_until_ready(info)
+        state, info = problem.timed(step, state, problem.scenario, problem.space, seeds, cfg)
         archive = archive.append(np.asarray(info["z"]), np.asarray(info["objectives"]),
                                  {"n_failed": np.asarray(info["n_failed"]),
                                   "generation": np.full(w, k)})

@@ -11,6 +11,7 @@ details (generations, steps, ...). Each optimiser module (``optimise.nsga2``,
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Callable
 
 import jax
@@ -37,6 +38,9 @@ class Problem:
       ref: (2,) hypervolume reference point (SMS-EMOA's selection and the histories).
       report: ``(phase, iteration, total, flights)`` called after every batch of flights
         (progress bars; the optimisers themselves print nothing).
+      clock: ``{"sim_s": seconds, "calls": n}`` spent inside simulator calls (flights and
+        their derivatives, waited for) by the drivers, for the share of a search's wall time
+        the simulator gets (``fpid bench spaces``).
     """
 
     scenario: object
@@ -44,6 +48,15 @@ class Problem:
     seeds: object
     ref: np.ndarray
     report: Callable = no_report
+    clock: dict = dataclasses.field(default_factory=lambda: {"sim_s": 0.0, "calls": 0})
+
+    def timed(self, fn: Callable, *args):
+        """``fn(*args)`` waited for, its seconds added to ``clock``."""
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(fn(*args))
+        self.clock["sim_s"] += time.perf_counter() - t0
+        self.clock["calls"] += 1
+        return out
 
     @property
     def n_seeds(self) -> int:
@@ -56,7 +69,7 @@ class Problem:
         count = {"it": 0}
 
         def counted(z):
-            objs, n_failed = jax.block_until_ready(fn(z))
+            objs, n_failed = self.timed(fn, z)
             self.report(phase, count["it"], total, int(np.prod(objs.shape[:-1])) * self.n_seeds)
             count["it"] += 1
             return objs, n_failed

@@ -93,6 +93,12 @@ def _optimizer():
     return optax.chain(optax.clip_by_global_norm(CLIP_NORM), optax.adam(LEARNING_RATE))
 
 
+@jax.jit
+def _adam_step(theta, state, g_theta):
+    updates, state = _optimizer().update(g_theta, state, theta)
+    return optax.apply_updates(theta, updates), state
+
+
 def drive(problem, budget: int, population: int, seed: int):
     """The ``'psl'`` driver: the start (``population`` random points), then steps of
     ``W = population`` trade-offs each, as many as ``budget`` pays for."""
@@ -108,23 +114,22 @@ def drive(problem, budget: int, population: int, seed: int):
     mask = archive.front_mask()
     theta = fit_curve(z0[mask], objs0[mask]) if mask.sum() >= 2 else \
         z0[rng.choice(population, CONTROL_POINTS, replace=False)]
-    opt = _optimizer()
-    state = opt.init(jnp.asarray(theta, jnp.float32))
     theta = jnp.asarray(theta, jnp.float32)
+    state = _optimizer().init(theta)
     for k in range(steps):
         t = (np.arange(w) + rng.uniform(size=w)) / w
         basis = bernstein(t)
         z = np.asarray(basis @ np.asarray(theta, np.float64), np.float32)
         ideal, nadir = ideal_nadir(archive.objectives)
-        values, grads, objs, n_failed = scalarised_value_and_grad(
-            jnp.asarray(z), jnp.asarray(trade_off_weights(t), jnp.float32),
-            jnp.asarray(ideal, jnp.float32), jnp.asarray(nadir, jnp.float32),
-            problem.scenario, problem.seeds, space)
+        values, grads, objs, n_failed = problem.timed(
+            scalarised_value_and_grad, jnp.asarray(z),
+            jnp.asarray(trade_off_weights(t), jnp.float32), jnp.asarray(ideal, jnp.float32),
+            jnp.asarray(nadir, jnp.float32), problem.scenario, problem.seeds, space,
+            "chebyshev", None, None)  # as gradient.step passes them: one compiled program
         values, grads = np.asarray(values), np.asarray(grads, np.float64)
         ok = np.isfinite(values)
         g_theta = basis[ok].T @ grads[ok] / max(1, int(ok.sum()))
-        updates, state = opt.update(jnp.asarray(g_theta, jnp.float32), state, theta)
-        theta = optax.apply_updates(theta, updates)
+        theta, state = _adam_step(theta, state, jnp.asarray(g_theta, jnp.float32))
         archive = archive.append(z, np.asarray(objs, np.float64),
                                  {"n_failed": np.asarray(n_failed),
                                   "generation": np.full(w, k)})

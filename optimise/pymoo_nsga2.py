@@ -11,7 +11,6 @@ padding is neither counted nor archived.
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -53,7 +52,7 @@ def drive(problem, budget: int, population: int, seed: int):
         for lo in range(0, n, population):  # pymoo asks for at most one population at a time
             part = u[lo:lo + population]
             z = unit_to_z(jnp.asarray(pad_rows(part, population)))
-            o, f = jax.block_until_ready(objective(z))
+            o, f = problem.timed(objective, z)
             k = part.shape[0]
             objs.append(np.asarray(o)[:k])
             n_failed.append(np.asarray(f)[:k])

@@ -40,6 +40,20 @@ def _alphas(text: str) -> list[float]:
     return values
 
 
+def _spaces(text: str) -> tuple[str, ...]:
+    from fpid_jax.families import family
+
+    names = tuple(t.strip() for t in text.split(",") if t.strip())
+    try:
+        for name in names:
+            family(name)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    if not names:
+        raise argparse.ArgumentTypeError("give at least one space, e.g. paper,fou5")
+    return names
+
+
 def _frozen_pairs(text: str) -> dict[str, float]:
     try:
         return parse_assignments(text, "--frozen")
@@ -145,8 +159,16 @@ def _cmd_bench(args) -> int:
     elif args.what == "pareto":
         from .bench.pareto import run
 
-        run(args.out / "pareto.json", args.compare, budget=args.budget, runs=args.runs,
-            methods=args.methods, long_factor=args.long_factor, long_methods=args.long_methods,
+        run(args.out / "pareto.json", args.compare, budget=args.budget,
+            runs=3 if args.runs is None else args.runs, methods=args.methods,
+            long_factor=args.long_factor, long_methods=args.long_methods,
+            seconds=args.seconds, progress=not args.quiet)
+    elif args.what == "spaces":
+        from .bench.spaces import DEFAULT_METHODS, run
+
+        run(args.out / "spaces.json", args.spaces_out, spaces=args.spaces,
+            methods=DEFAULT_METHODS if args.methods is BENCH_METHODS else args.methods,
+            runs=8 if args.runs is None else args.runs, wall_s=args.wall,
             seconds=args.seconds, progress=not args.quiet)
     return 0
 
@@ -392,8 +414,12 @@ def build_parser() -> argparse.ArgumentParser:
         "into --out. 'pareto': every optimiser of fpid pareto "
         "(pymoo's NSGA-II included) at equal budgets over --runs optimiser seeds, and some at "
         "--long-factor times the budget: held-out hypervolume and wall time; writes "
-        "pareto.json into --out and the table --compare (with compare.png beside it).")
-    p.add_argument("what", choices=["fuzzy", "sim", "gradient", "pareto"],
+        "pareto.json into --out and the table --compare (with compare.png beside it). "
+        "'spaces': every optimiser in each controller family (paper, per-axis, fou5) at equal "
+        "wall time (--wall seconds of search per run), --runs seeds: held-out hypervolume, the "
+        "share of time inside the simulator; writes spaces.json into --out and compare.md, "
+        "fronts.png, curves.png into --spaces-out.")
+    p.add_argument("what", choices=["fuzzy", "sim", "gradient", "pareto", "spaces"],
                    help="which benchmark")
     p.add_argument("--out", type=out_path, default=Path("results/bench"),
                    help="output folder (default: results/bench)")
@@ -404,8 +430,17 @@ def build_parser() -> argparse.ArgumentParser:
                    "(quick runs); gradient: the flight length of its main table (default 20)")
     p.add_argument("--budget", type=int, default=16384,
                    help="pareto: simulated flights per run (default: 16384)")
-    p.add_argument("--runs", type=int, default=3,
-                   help="pareto: optimiser seeds per method (default: 3)")
+    p.add_argument("--runs", type=int, default=None,
+                   help="pareto, spaces: optimiser seeds per method (default: 3; spaces: 8)")
+    p.add_argument("--spaces", type=_spaces, default=("paper", "per-axis", "fou5"),
+                   help="spaces: comma-separated controller families (default: "
+                   "paper,per-axis,fou5)")
+    p.add_argument("--wall", type=float, default=15.0,
+                   help="spaces: seconds of search per run, the same for every method "
+                   "(default: 15)")
+    p.add_argument("--spaces-out", type=Path, default=Path("results/spaces"),
+                   help="spaces: folder of compare.md, fronts.png, curves.png (default: "
+                   "results/spaces)")
     p.add_argument("--methods", type=_methods, default=BENCH_METHODS,
                    help=f"pareto: comma-separated methods (default: {','.join(BENCH_METHODS)})")
     p.add_argument("--long-methods", type=_methods, default=BENCH_LONG,

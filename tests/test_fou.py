@@ -159,7 +159,7 @@ def test_five_sets_agree_with_the_numpy_rule_base(x64):
 
 
 def test_a_term_out_of_its_domain_makes_the_flight_invalid():
-    g = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), _five_set_batch())
+    g = _five_set_batch(jnp.float32)
     bad = g._replace(term_d=g.term_d._replace(apexes=(jnp.asarray([0.7, 1.2], jnp.float32),)))
     m = fj.simulate(_short(seconds=1.0), bad, SEEDS)
     assert np.all(np.asarray(m.status[0]) == STATUS_OK)

@@ -278,6 +278,7 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
         "chosen_rule": "knee, lowest RMSE and lowest TV of the optimisation-seed objectives, "
                        "among the front points with no failed held-out flight",
         "optimisation_wall_s": round(opt_wall, 1), "wall_s": round(wall, 1),
+        "simulator_share": round(out.sim_s / opt_wall, 3) if opt_wall > 0 else 0.0,
     }
     if knob is not None:
         summary["knob"] = knob

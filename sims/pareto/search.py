@@ -30,6 +30,7 @@ class Outcome(NamedTuple):
     eval_failed: np.ndarray  # (n,) failed held-out flights per point
     eval_mask: np.ndarray  # (n,) bool: on the front of the held-out objectives
     hv_eval: float  # hypervolume of that held-out front
+    sim_s: float  # seconds of opt_wall spent inside simulator calls (Problem.clock)
 
 
 def paper_reference(sc, seeds_eval):
@@ -97,7 +98,7 @@ def optimise_and_evaluate(sc, space, seeds_opt, seeds_eval, method: str, budget:
     eval_mask = op.non_dominated(eval_objs)
     hv_eval = op.hypervolume_2d(eval_objs[eval_mask], ref)
     return Outcome(archive, phase_names, driver_info, opt_wall, np.asarray(ref), hv, front,
-                   eval_objs, eval_failed, eval_mask, hv_eval)
+                   eval_objs, eval_failed, eval_mask, hv_eval, problem.clock["sim_s"])
 
 
 def reference_point(paper_objs, fallback_objs) -> np.ndarray:
