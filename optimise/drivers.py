@@ -17,8 +17,8 @@ from .archive import Archive
 from .objectives import simulator_objective
 from .space import sample
 
-__all__ = ["DEFAULT_BUDGET", "DEFAULT_METHOD", "DEFAULT_POPULATION", "DRIVERS",
-           "GRADIENT_METHODS", "METHODS",
+__all__ = ["DEFAULT_BUDGET", "DEFAULT_METHOD", "DEFAULT_POPULATION", "DEFAULT_SPACE",
+           "DRIVERS", "GRADIENT_METHODS", "METHODS",
            "combine", "min_budget", "optimise", "warm_up"]
 
 DRIVERS = {
@@ -33,6 +33,9 @@ DRIVERS = {
 }
 METHODS = tuple(DRIVERS)
 DEFAULT_METHOD = "sms-emoa"  # chosen by measurement: fpid bench pareto, results/pareto/compare.md
+# The controller family fpid pareto searches unless told: chosen by measurement, fpid bench
+# spaces (results/spaces/compare.md).
+DEFAULT_SPACE = "paper"
 GRADIENT_METHODS = ("gradient", "psl")  # flights cost a derivative each
 DEFAULT_BUDGET = {m: 2048 if m in GRADIENT_METHODS else 16384 for m in METHODS}  # flights
 DEFAULT_POPULATION = 64

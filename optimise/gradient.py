@@ -200,9 +200,12 @@ def scalarised_value_and_grad(z, weights, ideal, nadir, scenario, seeds, space: 
     scenario = for_gradients(scenario)
 
     def scalar(z):
-        # Each value depends on its own row of z only (row-wise Jacobians).
+        # Each value depends on its own row of z only (row-wise Jacobians). Smoothed
+        # differences fly each point's 2n + 1 copies as consecutive rows: each copy takes its
+        # point's weights.
         objs, n_failed = evaluate(scenario, space, z, seeds, tail)
-        return scalarise(objs, weights, ideal, nadir, method)[:, None], (objs, n_failed)
+        w = jnp.repeat(weights, z.shape[0] // weights.shape[0], axis=0)
+        return scalarise(objs, w, ideal, nadir, method)[:, None], (objs, n_failed)
 
     values, jac, (objs, n_failed) = value_and_jacobian(
         scalar, z, mode=pick_mode(space.n_free, mode, scenario.duration), has_aux=True)

@@ -13,6 +13,7 @@ from pathlib import Path
 from fpid_jax.params import CONTROLLER, parse_assignments
 from fpid_jax.trajectory import NAMED as TRAJECTORIES
 from optimise.drivers import DEFAULT_METHOD as PARETO_DEFAULT
+from optimise.drivers import DEFAULT_SPACE as PARETO_SPACE
 from optimise.drivers import METHODS as PARETO_METHODS
 
 from .bench.pareto import DEFAULT_LONG_METHODS as BENCH_LONG
@@ -169,7 +170,7 @@ def _cmd_bench(args) -> int:
         run(args.out / "spaces.json", args.spaces_out, spaces=args.spaces,
             methods=DEFAULT_METHODS if args.methods is BENCH_METHODS else args.methods,
             runs=8 if args.runs is None else args.runs, wall_s=args.wall,
-            seconds=args.seconds, progress=not args.quiet)
+            seconds=args.seconds, population=args.population, progress=not args.quiet)
     return 0
 
 
@@ -248,10 +249,12 @@ def build_parser() -> argparse.ArgumentParser:
         "pareto", help="the RMSE/TV trade-off over gains and FOU parameters, robust over wind",
         description="Optimise the trade-off between tracking error (RMSE, eq. 10) and control "
         "effort (TV, eq. 11), mean over --opt-seeds wind seeds of the paper's wind scenario, "
-        "over k_p, k_i, k_d, alpha_p, alpha_i, alpha_d; fly the front and the paper's PS-1..PS-9, "
-        "PID and T1-FPID on --eval-seeds held-out seeds. Writes front.csv, archive.csv, "
-        "pareto.png, hv_history.png, controllers.yaml/.json (knee, lowest RMSE, lowest TV) and "
-        "summary.json into --out.")
+        "over a controller family (--space; the paper's k_p, k_i, k_d, alpha_p, alpha_i, alpha_d "
+        "by default); fly the front and the paper's PS-1..PS-9, PID and T1-FPID on --eval-seeds "
+        "held-out seeds. Writes front.csv, archive.csv, pareto.png, hv_history.png, "
+        "curves.yaml/.json (knee, lowest RMSE, lowest TV as control-curve tables), for the "
+        "paper's space controllers.yaml/.json (ROS keys), and summary.json into --out; with "
+        "--method psl --export-knob N also knob.yaml/.json/.csv.")
     p.add_argument("--method", choices=PARETO_METHODS,
                    default=PARETO_DEFAULT,
                    help=f"optimiser (default: {PARETO_DEFAULT}, chosen by fpid bench pareto)")
@@ -262,10 +265,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--opt-seeds", type=int, default=4, help="optimisation seeds (default: 4)")
     p.add_argument("--eval-seeds", type=int, default=10, help="held-out seeds (default: 10)")
     _add_flight_options(p)
-    p.add_argument("--space", default="paper",
-                   help="controller family searched: paper (the six parameters, default), "
-                   "per-axis (12: x/y and z apart) or fou<N> (gains and N-set IT2 terms, odd N, "
-                   "e.g. fou5)")
+    p.add_argument("--space", default=PARETO_SPACE,
+                   help="controller family searched: paper (the six parameters), per-axis (12: "
+                   "x/y and z apart) or fou<N> (gains and N-set IT2 terms, odd N, e.g. fou5); "
+                   f"default {PARETO_SPACE}, chosen by fpid bench spaces")
     p.add_argument("--export-knob", type=int, default=None, metavar="N",
                    help="with --method psl: the learnt front's controllers at N trade-offs "
                    "(knob.yaml/.json, knob.csv)")
@@ -438,6 +441,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wall", type=float, default=15.0,
                    help="spaces: seconds of search per run, the same for every method "
                    "(default: 15)")
+    p.add_argument("--population", type=int, default=64,
+                   help="spaces: the optimisers' population (default: 64)")
     p.add_argument("--spaces-out", type=Path, default=Path("results/spaces"),
                    help="spaces: folder of compare.md, fronts.png, curves.png (default: "
                    "results/spaces)")

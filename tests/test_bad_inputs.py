@@ -74,6 +74,17 @@ def _materials(d: Path) -> None:
     (d / "ctl.txt").write_text("knee:\n  k_p: 1\n")
     (d / "sw_foreign").mkdir()
     (d / "sw_foreign" / "notes.txt").write_text("mine")
+    from fpid_jax.controllers import paper_fpid
+    from fpid_jax.curves import curves_document
+
+    doc = curves_document({"a": paper_fpid()}, points=5)
+    (d / "curves.json").write_text(json.dumps(doc))
+    (d / "curves_schema.json").write_text(json.dumps(dict(doc, schema="other")))
+    doc["controllers"]["a"]["axes"]["y"]["phi_i"][1] = float("nan")
+    (d / "curves_nan.json").write_text(json.dumps(doc))  # json writes NaN, reads it back
+    doc["controllers"]["a"]["axes"]["y"]["phi_i"][1] = 0.9
+    (d / "curves_down.json").write_text(json.dumps(doc))
+    (d / "curves_bad.yaml").write_text("schema: [unclosed\n")
 
 
 P = ["pareto", "--budget", "64", "--population", "8", "--opt-seeds", "1", "--eval-seeds", "1",
@@ -281,6 +292,21 @@ CASES = [
     (["bench", "sim", "--seconds", "nan"], "seconds"),
     (["bench", "sim", "--seconds", "0"], "seconds"),
     (["bench", "sim", "--out", "a_file"], "--out"),
+    (P + ["--space", "fou4"], "space='fou4'"),
+    (P + ["--space", "fou5", "--frozen", "alpha_p=0.5"], "frozen names"),
+    (P + ["--export-knob", "5"], "export_knob needs the method that learns the front"),
+    (P + ["--method", "psl", "--export-knob", "1"], "export_knob"),
+    (F + ["--curves", "missing.yaml:knee"], "not found"),
+    (F + ["--curves", "curves.json"], "is not FILE:NAME"),
+    (F + ["--curves", "curves.json:knee"], "no entry 'knee'"),
+    (F + ["--curves", "curves_schema.json:a"], "schema must be"),
+    (F + ["--curves", "curves_nan.json:a"], "a.y.phi_i holds a value that is not finite"),
+    (F + ["--curves", "curves_down.json:a"], "a.y.phi_i: the curve must stay in [-1, 1]"),
+    (F + ["--curves", "curves_bad.yaml:a"], "not YAML"),
+    (["bench", "spaces", "--spaces", "fou4"], "--spaces"),
+    (["bench", "spaces", "--wall", "0"], "wall_s"),
+    (["bench", "spaces", "--runs", "0"], "runs"),
+    (["bench", "spaces", "--methods", "magic"], "--methods"),
     (["bench", "pareto", "--runs", "0"], "runs"),
     (["bench", "pareto", "--runs", "1000"], "runs"),
     (["bench", "pareto", "--methods", "magic"], "--methods"),

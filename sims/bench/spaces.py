@@ -226,11 +226,12 @@ def _figures(out_dir: Path, record: dict) -> None:
                 ax.plot(sig[sig >= 0], y[sig >= 0], c=f"C{i}", lw=1.6,
                         ls="-" if axis == "x" else ":",
                         label=f"{space}{' ' + axis if space == 'per-axis' else ''}")
-        ax.set(xlabel="sigma", title=f"phi_{term}: knees (colour), Fig. 5's alpha = 0.25, "
-               "0.5, 0.75 (grey)")
+        ax.set(xlabel="sigma", title=f"phi_{term}")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("phi(sigma)")
     axes[0].legend(fontsize=8)
+    fig.suptitle("The knee of each space's best run (colour) against Fig. 5's curves, alpha = "
+                 "0.25, 0.5, 0.75 (grey dashed), and the identity", fontsize=10)
     fig.tight_layout()
     write_png_atomic(out_dir / "curves.png", fig)
     plt.close(fig)

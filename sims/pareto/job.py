@@ -99,7 +99,7 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
         frozen: Mapping[str, float] | None = None, calibration: Path | None = None,
         seed: int = 0, progress: bool = True, population: int | None = None,
         trajectory: str = "paper", waypoints: Path | None = None, wind: bool = True,
-        space: str = "paper", export_knob: int | None = None) -> dict:
+        space: str = op.DEFAULT_SPACE, export_knob: int | None = None) -> dict:
     """Optimise the RMSE/TV trade-off, evaluate the front on held-out seeds, write the results.
 
     Args:
