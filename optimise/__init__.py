@@ -68,7 +68,8 @@ from .space import (
 
 __all__ = [
     "ALPHA_BOUNDS", "Archive", "CMAESConfig", "DEFAULT_BUDGET", "DEFAULT_METHOD",
-    "DEFAULT_POPULATION", "DEFAULT_SPACE", "DRIVERS", "EvolutionResult", "GAIN_BOUNDS", "GradientConfig",
+    "DEFAULT_POPULATION", "DEFAULT_SPACE", "DRIVERS", "EvolutionResult", "GAIN_BOUNDS",
+    "GradientConfig",
     "GradientResult", "GradientState", "METHODS", "NSGA2Config", "NSGA2State",
     "OBJECTIVE_NAMES", "PARAM_NAMES", "Problem", "SCALARISATIONS", "SearchSpace", "combine",
     "crowding_distance", "evaluate", "from_params", "hv_contribution", "hv_history",

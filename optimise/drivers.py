@@ -33,8 +33,10 @@ DRIVERS = {
 }
 METHODS = tuple(DRIVERS)
 DEFAULT_METHOD = "sms-emoa"  # chosen by measurement: fpid bench pareto, results/pareto/compare.md
-# The controller family fpid pareto searches unless told: chosen by measurement, fpid bench
-# spaces (results/spaces/compare.md).
+# The controller family fpid pareto searches unless told, chosen by measurement (fpid bench
+# spaces, results/spaces/compare.md): no richer family's held-out hypervolume beat the paper's
+# beyond two standard errors at equal wall time, and the paper's front is the one the lab's ROS
+# parameters can carry.
 DEFAULT_SPACE = "paper"
 GRADIENT_METHODS = ("gradient", "psl")  # flights cost a derivative each
 DEFAULT_BUDGET = {m: 2048 if m in GRADIENT_METHODS else 16384 for m in METHODS}  # flights

@@ -5,8 +5,11 @@ and of the total variation of the command (eq. 11, dimensionless) of the SI-IT2-
 paper's wind scenario by default (:func:`fpid_jax.paper_scenario` with ``wind=True``, with
 the calibration shipped in the package, ``fpid_jax/data/calibration.json``; ``trajectory``,
 ``waypoints`` and ``wind`` choose another trajectory, a waypoint file or calm air). The
-search is over the three gains and the three FOU parameters (:class:`optimise.SearchSpace`,
-some of them optionally frozen).
+search is over a controller family (``space``, :mod:`fpid_jax.families`): by default the
+three gains and the three FOU parameters, or the 12 per-axis ones, or the gains and the
+generalised N-set IT2 terms (:class:`optimise.SearchSpace`, some parameters optionally
+frozen). The default space and method are those ``fpid bench spaces`` measured best at equal
+wall time (``results/spaces/compare.md``).
 
 Seeds. The optimiser sees ``opt_seeds`` wind seeds ``0 .. opt_seeds - 1`` (common random
 numbers: every candidate flies the same gusts). The front it finds is then flown again on
@@ -15,8 +18,8 @@ configurations (PS-1..PS-9, PID, T1-FPID, with the paper's gains), so that the f
 paper are compared on seeds neither was chosen on.
 
 Budget. ``budget`` counts simulated flights of the optimisation (one candidate on S seeds is S
-flights; a gradient evaluation is one flight with its adjoint, about four times the cost of a
-forward flight). Methods:
+flights; a gradient evaluation counts as one flight, though it costs 10 or more: its tangents,
+or on flights beyond 30 s the ``2 n + 1`` copies of its smoothed differences). Methods:
 
 - ``'nsga2'``: NSGA-II (:mod:`optimise.nsga2`), population ``population`` (default 64),
   ``budget // (population * opt_seeds) - 1`` generations after the initial population.
@@ -34,13 +37,17 @@ forward flight). Methods:
   (and the summary says so) when that share does not pay for one step.
 - ``'cmaes'``: CMA-ES on ``population // 8`` Chebyshev scalarisations at once
   (:mod:`optimise.cmaes`).
-- ``'gradient'``: gradient descent on ``population // 4`` scalarisations from random points.
+- ``'gradient'``: gradient descent on ``population`` scalarisations from random points, all
+  differentiated in one batched call.
+- ``'psl'``: Pareto set learning (:mod:`optimise.psl`): a Bezier curve from a trade-off knob
+  to controllers, trained by gradients through the simulator on ``population`` trade-offs a
+  step; with ``export_knob`` its controllers at any trade-off are written.
 - ``'random'``: uniform random points of the box, in batches of ``population``.
 - ``'pymoo-nsga2'``: pymoo's NSGA-II with the same population, generations, box and batched
   evaluator as ``'nsga2'`` (a cross-check and the baseline of ``fpid bench pareto``; needs the
   optional pymoo, ``pip install -e '.[compare]'``).
 
-The default budget is 16384 flights (2048 for ``'gradient'``); ``fpid bench pareto``
+The default budget is 16384 flights (2048 for ``'gradient'`` and ``'psl'``); ``fpid bench pareto``
 (``results/pareto/compare.md``) measures every method at equal budgets, and the README quotes
 the default job's wall time.
 
@@ -50,8 +57,9 @@ is finite); it is written to ``summary.json``. The same point is used for the hi
 optimisation seeds) and for the held-out comparison.
 
 Outputs in ``out_dir`` (each written atomically): ``front.csv``, ``archive.csv``,
-``pareto.png``, ``hv_history.png``, ``controllers.yaml``, ``controllers.json`` and
-``summary.json`` (see :func:`sims.pareto.job.run`). The package: ``setup`` (options and
+``pareto.png``, ``hv_history.png``, ``curves.yaml``/``curves.json``, for the paper's space
+``controllers.yaml``/``controllers.json``, with ``export_knob`` ``knob.yaml``/``.json``/``.csv``,
+and ``summary.json`` (see :func:`sims.pareto.job.run`). The package: ``setup`` (options and
 scenario), ``search`` (one search and its held-out front), ``outputs`` (tables and figures),
 ``job`` (the command).
 """
