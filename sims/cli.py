@@ -7,6 +7,7 @@ It sets up the CPU first (one XLA device per core and the code generation flags,
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -460,6 +461,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _use_compilation_cache() -> None:
+    """A persistent XLA compilation cache for every ``fpid`` run (``JAX_COMPILATION_CACHE_DIR``
+    if set, else ``$XDG_CACHE_HOME/fpid-jax/xla``): a second run of a command skips the
+    compilations of the first (``fpid pareto``: 74 % of the search's wall time in the
+    simulator in a cold process, 99 % warm, docs/performance.md)."""
+    import jax
+
+    cache = os.environ.get("JAX_COMPILATION_CACHE_DIR") or str(
+        Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "fpid-jax" / "xla")
+    jax.config.update("jax_compilation_cache_dir", cache)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+
+
 def main(argv=None) -> int:
     from fpid_jax.parallel import use_all_cpu_cores
 
@@ -471,6 +485,7 @@ def main(argv=None) -> int:
 
         return sweep_main(argv[1:], prog="fpid sweep")
     use_all_cpu_cores()
+    _use_compilation_cache()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

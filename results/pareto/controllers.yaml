@@ -1,5 +1,5 @@
-# fpid pareto (sms-emoa, budget 16384 flights, 4 optimisation seeds): three points of the optimisation front
-# (knee, lowest RMSE, lowest TV, among those with no failed held-out flight); keys as in the
+# fpid pareto (sms-emoa, space paper, budget 16384 flights, 4 optimisation seeds):
+# three points of the optimisation front (knee, lowest RMSE, lowest TV, among those with no failed held-out flight); keys as in the
 # authors' ROS dynamic_reconfigure; k_e = k_de = 0.5.
 knee:
   k_p: 0.513509
