@@ -36,8 +36,8 @@ def controllers_of(space, z) -> list:
 def curves_text(doc: dict, suffix: str) -> str:
     """A curves document (``fpid_jax.curves.curves_document``) as JSON or YAML text (every
     float written exactly: JSON and YAML both use its shortest repr)."""
-    if suffix == ".json":
-        return json.dumps(doc, indent=1) + "\n"
+    if suffix == ".json":  # compact: the YAML twin is the one for reading
+        return json.dumps(doc, separators=(",", ":")) + "\n"
     import yaml
     return yaml.safe_dump(doc, default_flow_style=None, sort_keys=False, width=100)
 
