@@ -462,10 +462,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _use_compilation_cache() -> None:
-    """A persistent XLA compilation cache for every ``fpid`` run (``JAX_COMPILATION_CACHE_DIR``
-    if set, else ``$XDG_CACHE_HOME/fpid-jax/xla``): a second run of a command skips the
-    compilations of the first (``fpid pareto``: 74 % of the search's wall time in the
-    simulator in a cold process, 99 % warm, docs/performance.md)."""
+    """A persistent XLA compilation cache for every run (``JAX_COMPILATION_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/fpid-jax/xla``): a second run skips the first's compilations."""
     import jax
 
     cache = os.environ.get("JAX_COMPILATION_CACHE_DIR") or str(

@@ -30,21 +30,22 @@ def _five(dtype=jnp.float64):
 
 def _bound(f, grid, kinks=()):
     """Linear interpolation's error bound, the largest over the cells: h^2/8 max|f''| on the
-    cell (f'' on a fine grid), plus h/4 |jump of f'| on a cell holding a kink."""
+    cell (f'' on 39 points inside it, away from a kink), plus h/4 |jump of f'| on a cell
+    holding a kink."""
     d = 1e-6
-    worst = 0.0
-    for lo, hi in zip(grid[:-1], grid[1:], strict=True):
-        x = np.linspace(lo, hi, 41)[1:-1]
-        kink = [k for c in kinks for k in (c, -c) if lo <= k <= hi]
-        x = x[np.all([np.abs(x - k) > 3 * d for k in kink], axis=0)] if kink else x
-        second = np.abs((f(x + d) - 2 * f(x) + f(x - d)) / d**2).max() if x.size else 0.0
-        bound = (hi - lo) ** 2 / 8 * second
-        for k in kink:
-            jump = abs(float((f(np.array([k + 3 * d])) - f(np.array([k + 2 * d])))[0] / d
-                             - (f(np.array([k - 2 * d])) - f(np.array([k - 3 * d])))[0] / d))
-            bound += (hi - lo) / 4 * jump
-        worst = max(worst, bound)
-    return worst
+    lo, hi = grid[:-1, None], grid[1:, None]
+    x = lo + (hi - lo) * np.linspace(0, 1, 41)[None, 1:-1]
+    near = np.zeros_like(x, bool)
+    bound = np.zeros(lo.shape[0])
+    for k in [k for c in kinks for k in (c, -c)]:
+        near |= np.abs(x - k) <= 3 * d
+        jump = abs((f(np.array([k + 3 * d])) - f(np.array([k + 2 * d])))[0] / d
+                   - (f(np.array([k - 2 * d])) - f(np.array([k - 3 * d])))[0] / d)
+        holds = ((lo <= k) & (k <= hi))[:, 0]
+        bound += np.where(holds, (hi - lo)[:, 0] / 4 * jump, 0.0)
+    second = np.abs((f(x + d) - 2 * f(x) + f(x - d)) / d**2)
+    second = np.where(near, 0.0, second).max(axis=1)
+    return float(np.max(bound + (hi - lo)[:, 0] ** 2 / 8 * second))
 
 
 @pytest.mark.parametrize("points", [101, 401])
@@ -61,7 +62,8 @@ def test_interpolation_error_is_inside_its_bound(x64, points):
         assert err > bound / 100  # the bound is not vacuous
 
 
-@pytest.mark.parametrize("chain", ["direct", "safebebop-2017-feedback"])
+@pytest.mark.parametrize("chain", [pytest.param("direct", marks=pytest.mark.slow),
+                                   "safebebop-2017-feedback"])  # the default chain by default
 def test_tables_fly_their_controllers_flights(x64, chain):
     """401-point tables fly their controller's flights to 3e-4 (on the calibrated chain the
     whole-percent truncation turns the tables' small command differences into steps now and

@@ -101,6 +101,7 @@ def test_bad_options_raise_before_flying(tmp_path, kwargs, option):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow  # a psl search of the five-set space (~30 s cold); curves: test_curves.py
 def test_richer_space_and_knob_fly_back_from_their_files(tmp_path):
     """A five-set FOU search by Pareto set learning: curves files in place of the ROS file,
     the knob's controllers flown on the held-out seeds, and a curves entry read back flies

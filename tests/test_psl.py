@@ -47,6 +47,7 @@ def test_the_start_fits_points_on_a_curve():
     np.testing.assert_allclose(psl.fit_curve(z, objs), theta, atol=1e-2)
 
 
+@pytest.mark.slow  # compiles forward-mode derivatives of a flight (~15 s cold)
 def test_a_tiny_run_learns_and_times_its_simulator_calls():
     sc = fj.make_scenario(first_seconds(paper(dtype=jnp.float32), 2.0, 0.01), True)
     space = op.SearchSpace(frozen={"alpha_i": 0.5, "k_i": 0.1})
