@@ -10,6 +10,7 @@ limit. Files the cases read (waypoints, calibrations, configs, sweep folders) ar
 
 from __future__ import annotations
 
+import functools
 import json
 import signal
 from pathlib import Path
@@ -28,6 +29,19 @@ alpha_p = { low = 0.2, high = 0.8, count = 2 }
 [scenario]
 seconds = 0.5
 """
+
+
+@functools.cache
+def _curves_text() -> str:
+    from fpid_jax.controllers import paper_fpid
+    from fpid_jax.curves import curves_document
+
+    return json.dumps(curves_document({"a": paper_fpid()}, points=5))
+
+
+def _curves_doc() -> dict:
+    """A small valid curves document (made once: every case gets its own copy)."""
+    return json.loads(_curves_text())
 
 
 def _materials(d: Path) -> None:
@@ -74,10 +88,7 @@ def _materials(d: Path) -> None:
     (d / "ctl.txt").write_text("knee:\n  k_p: 1\n")
     (d / "sw_foreign").mkdir()
     (d / "sw_foreign" / "notes.txt").write_text("mine")
-    from fpid_jax.controllers import paper_fpid
-    from fpid_jax.curves import curves_document
-
-    doc = curves_document({"a": paper_fpid()}, points=5)
+    doc = _curves_doc()
     (d / "curves.json").write_text(json.dumps(doc))
     (d / "curves_schema.json").write_text(json.dumps(dict(doc, schema="other")))
     doc["controllers"]["a"]["axes"]["y"]["phi_i"][1] = float("nan")

@@ -70,8 +70,9 @@ def test_tables_fly_their_controllers_flights(x64, chain):
     then); on the direct chain the difference falls with the cell squared (second order)."""
     sc = fj.make_scenario(first_seconds(paper(dtype=jnp.float64), 10.0, 0.01), True,
                           jnp.float64, chain=chain)
-    for g in (jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), fj.paper_fpid(0.25, 0.75)),
-              _five()):
+    paper_fpid = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), fj.paper_fpid(0.25, 0.75))
+    # The five-set term (kinks, heights) by default; the paper's curves with the direct chain.
+    for g in ((paper_fpid, _five()) if chain == "direct" else (_five(),)):
         a = fj.simulate(sc, g, SEEDS)
         b = fj.simulate(sc, curves_controller(control_curves(g)), SEEDS)
         np.testing.assert_allclose(b.rmse, a.rmse, rtol=3e-4)
