@@ -160,7 +160,7 @@ def _curves_text(path: Path) -> dict:
     if suffix in (".yaml", ".yml"):
         import yaml  # only the curves files need a YAML library
         try:
-            return yaml.safe_load(text)
+            return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
         except yaml.YAMLError as err:
             mark = getattr(err, "problem_mark", None)
             line = f", line {mark.line + 1}" if mark is not None else ""

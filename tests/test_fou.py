@@ -119,6 +119,7 @@ def _short(dtype=jnp.float32, seconds=4.0, wind=True):
     return fj.make_scenario(first_seconds(paper(dtype=dtype), seconds, 0.01), wind, dtype)
 
 
+@pytest.mark.slow  # two float64 programs; the term equals phi to 1e-15 in the default suite
 def test_paper_terms_fly_the_papers_flights(x64):
     # float64: in float32 an ulp of the mapping can flip the driver's percent truncation.
     sc = _short(jnp.float64)

@@ -39,7 +39,8 @@ def curves_text(doc: dict, suffix: str) -> str:
     if suffix == ".json":  # compact: the YAML twin is the one for reading
         return json.dumps(doc, separators=(",", ":")) + "\n"
     import yaml
-    return yaml.safe_dump(doc, default_flow_style=None, sort_keys=False, width=100)
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml's, where built: 4x faster
+    return yaml.dump(doc, Dumper=dumper, default_flow_style=None, sort_keys=False, width=100)
 
 
 def csv_text(header, rows) -> str:
