@@ -329,6 +329,17 @@ def controller_init(gains, dtype=jnp.float32):
     return jnp.zeros(3, dtype)
 
 
+def _fuzzy_pid(gains, integral, err_p, err_v, dt, curve):
+    """The normalised fuzzy PID law of every fuzzy controller, ``curve(term, sigma)`` its
+    proportional ('p'), integral ('i') and derivative ('d') mappings (the module docstring)."""
+    s = clip_unit(gains.k_e * err_p)
+    sd = clip_unit(gains.k_de * err_v)
+    integral = integral + curve("i", s) * dt
+    u = ((gains.k_p * curve("p", s) + gains.k_i * integral) / gains.k_e
+         + gains.k_d * curve("d", sd) / gains.k_de)
+    return integral, u
+
+
 def controller_step(gains, integral, err_p, err_v, dt):
     """One controller update for the three axes.
 
@@ -345,29 +356,16 @@ def controller_step(gains, integral, err_p, err_v, dt):
       ``(integral (3,), u (3,))``: the new state and the raw (unclipped) command.
     """
     if isinstance(gains, FPIDGains | AxisFPIDGains):
-        s = clip_unit(gains.k_e * err_p)
-        sd = clip_unit(gains.k_de * err_v)
-        integral = integral + phi(s, gains.alpha_i) * dt
-        u = ((gains.k_p * phi(s, gains.alpha_p) + gains.k_i * integral) / gains.k_e
-             + gains.k_d * phi(sd, gains.alpha_d) / gains.k_de)
-    elif isinstance(gains, FOUGains):
-        s = clip_unit(gains.k_e * err_p)
-        sd = clip_unit(gains.k_de * err_v)
-        integral = integral + term_output(s, gains.term_i) * dt
-        u = ((gains.k_p * term_output(s, gains.term_p) + gains.k_i * integral) / gains.k_e
-             + gains.k_d * term_output(sd, gains.term_d) / gains.k_de)
-    elif isinstance(gains, CurveGains):
-        s = clip_unit(gains.k_e * err_p)
-        sd = clip_unit(gains.k_de * err_v)
-        integral = integral + gains.curve("i", s) * dt
-        u = ((gains.k_p * gains.curve("p", s) + gains.k_i * integral) / gains.k_e
-             + gains.k_d * gains.curve("d", sd) / gains.k_de)
-    elif isinstance(gains, T1Gains):
-        s = clip_unit(gains.k_e * err_p)
-        sd = clip_unit(gains.k_de * err_v)
-        integral = integral + s * dt
-        u = (gains.k_p * s + gains.k_i * integral) / gains.k_e + gains.k_d * sd / gains.k_de
-    elif isinstance(gains, PIDGains):
+        return _fuzzy_pid(gains, integral, err_p, err_v, dt,
+                          lambda t, x: phi(x, getattr(gains, f"alpha_{t}")))
+    if isinstance(gains, FOUGains):
+        return _fuzzy_pid(gains, integral, err_p, err_v, dt,
+                          lambda t, x: term_output(x, getattr(gains, f"term_{t}")))
+    if isinstance(gains, CurveGains):
+        return _fuzzy_pid(gains, integral, err_p, err_v, dt, gains.curve)
+    if isinstance(gains, T1Gains):
+        return _fuzzy_pid(gains, integral, err_p, err_v, dt, lambda t, x: x)
+    if isinstance(gains, PIDGains):
         integral = integral + err_p * dt
         u = gains.k_p * err_p + gains.k_i * integral + gains.k_d * err_v
     elif isinstance(gains, MixedGains):
