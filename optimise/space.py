@@ -108,12 +108,8 @@ class SearchSpace:
     def __post_init__(self):
         fam = family_of(self.family)  # raises on an unknown family
         for name in PARAM_NAMES:
-            lo, hi = _pair(name, getattr(self, name))
             role = "gain" if name in GAIN_NAMES else "alpha"
-            if not _allowed(role, lo, hi):
-                raise ValueError(f"{name} bounds ({_fmt(lo)}, {_fmt(hi)}) are not allowed: "
-                                 f"they must satisfy {ALLOWED[role]}")
-            object.__setattr__(self, name, (lo, hi))
+            object.__setattr__(self, name, _checked(name, role, getattr(self, name)))
         box = dict(self.box)
         unknown = sorted(set(box) - set(fam.names))
         if unknown:
@@ -122,12 +118,7 @@ class SearchSpace:
         pairs = []
         for name in fam.names:
             if name in box:
-                lo, hi = _pair(name, box[name])
-                role = fam.role(name)
-                if not _allowed(role, lo, hi):
-                    raise ValueError(f"{name} bounds ({_fmt(lo)}, {_fmt(hi)}) are not "
-                                     f"allowed: they must satisfy {ALLOWED[role]}")
-                pairs.append((name, (lo, hi)))
+                pairs.append((name, _checked(name, fam.role(name), box[name])))
         object.__setattr__(self, "box", tuple(pairs))
         frozen = dict(self.frozen)
         unknown = sorted(set(frozen) - set(fam.names))
@@ -200,6 +191,15 @@ class SearchSpace:
 jax.tree_util.register_dataclass(
     SearchSpace, data_fields=[],
     meta_fields=[f.name for f in dataclasses.fields(SearchSpace)])
+
+
+def _checked(name, role, bounds) -> tuple[float, float]:
+    """``bounds`` as a float pair, refused in one line unless allowed for ``role``."""
+    lo, hi = _pair(name, bounds)
+    if not _allowed(role, lo, hi):
+        raise ValueError(f"{name} bounds ({_fmt(lo)}, {_fmt(hi)}) are not allowed: they must "
+                         f"satisfy {ALLOWED[role]}")
+    return lo, hi
 
 
 def _pair(name, bounds) -> tuple[float, float]:
