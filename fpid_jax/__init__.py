@@ -10,11 +10,14 @@ from . import (
     controller_io,
     curves,
     families,
+    fan,
     fuzzy,
     parallel,
     params,
     sensitivity,
     trajectory,
+    wind,
+    wind_models,
 )
 from .autopilot import Autopilot, bebop2_autopilot
 from .calibration import apply_calibration, load_calibration
@@ -35,7 +38,7 @@ from .controllers import (
 )
 from .flight import Trajectory, fly, simulate
 from .metrics import STATUS_NAMES, Metrics
-from .scenario import Scenario, make_scenario, paper_scenario
+from .scenario import Scenario, lab_scenario, make_scenario, paper_scenario
 from .sensing import Sensing, default_sensing
 from .vehicle import Vehicle, bebop2
 from .wind import WindParams, no_wind, paper_wind
@@ -65,12 +68,14 @@ __all__ = [
     "controller_io",
     "curves",
     "default_sensing",
+    "fan",
     "families",
     "fly",
     "fou_gains",
     "fuzzy",
     "horizontal_vertical",
     "load_calibration",
+    "lab_scenario",
     "make_scenario",
     "mix_controllers",
     "no_wind",
@@ -85,4 +90,6 @@ __all__ = [
     "sensitivity",
     "simulate",
     "trajectory",
+    "wind",
+    "wind_models",
 ]

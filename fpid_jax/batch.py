@@ -33,6 +33,7 @@ from jax.sharding import PartitionSpec as P
 from .autopilot import bebop2_autopilot
 from .bridge import safebebop
 from .controllers import axis_ndims, check_axis_gains
+from .fan import FanJet
 from .rollout import fly_batch
 from .scenario import BLOCK_FLIGHTS
 from .sensing import default_sensing
@@ -49,8 +50,17 @@ def _base_ndims(sc):
     """Leaf ranks of an unbatched scenario's vehicle, autopilot, wind, sensing and bridge."""
     bridge = None if sc.bridge is None else jax.tree.map(jnp.ndim, safebebop())
     return (jax.tree.map(jnp.ndim, bebop2()), jax.tree.map(jnp.ndim, bebop2_autopilot()),
-            jax.tree.map(jnp.ndim, no_wind()), jax.tree.map(jnp.ndim, default_sensing()),
+            jax.tree.map(jnp.ndim, _wind_template(sc.wind)),
+            jax.tree.map(jnp.ndim, default_sensing()),
             bridge)
+
+
+def _wind_template(wind):
+    """An unbatched wind of the same structure as ``wind`` (with a jet where it has one)."""
+    calm = no_wind()
+    if wind.jet is None:
+        return calm
+    return calm._replace(jet=FanJet(calm.mean, calm.mean, calm.gust_peak, calm.gust_peak))
 
 
 def _physical(sc):

@@ -2,15 +2,19 @@
 applied to a scenario.
 
 A calibration is a mapping ``{name: value}``: optionally ``"chain"``, a name of
-``fpid_jax.bridge.CHAINS``, and values of the scenario parameters of :mod:`fpid_jax.params`
+``fpid_jax.bridge.CHAINS``, values of the scenario parameters of :mod:`fpid_jax.params`
 named in ``CALIBRATED`` (the same for every controller; ``fpid paper --calibrate`` fits the
-ones ``FITTED`` lists for its chain on the paper's no-wind tables). On disk it is the JSON
-record the fit writes, whose ``best`` entry holds the values; :func:`load_calibration` reads
-and checks it, :func:`apply_calibration` sets them on a scenario.
+ones ``FITTED`` lists for its chain on the paper's no-wind tables), and optionally ``"wind"``,
+the lab's wind as a model of ``fpid_jax.wind_models`` and its values (``fpid paper
+--calibrate-wind`` fits it on the wind tables). On disk it is the JSON record the fit writes,
+whose ``best`` entry holds the values; :func:`load_calibration` reads and checks it,
+:func:`apply_calibration` sets the chain and the parameters on a scenario and
+:func:`calibrated_wind` builds its wind.
 
 The package ships one record, ``fpid_jax/data/calibration.json`` (:data:`SHIPPED`, versioned
-with the package, its ``version`` entry); :func:`fpid_jax.paper_scenario` applies it unless
-told ``calibrated=False``.
+with the package, its ``version`` entry; earlier versions stay loadable beside it as
+``calibration_v<N>.json``); :func:`fpid_jax.paper_scenario` applies it unless told
+``calibrated=False``.
 """
 
 from __future__ import annotations
@@ -22,9 +26,10 @@ from pathlib import Path
 
 from .bridge import CHAINS, with_chain
 from .params import SCENARIO
+from .wind_models import build_wind, check_wind
 
-__all__ = ["CALIBRATED", "FITTED", "SHIPPED", "apply_calibration", "check_calibration",
-           "load_calibration", "shipped_calibration"]
+__all__ = ["CALIBRATED", "FITTED", "SHIPPED", "apply_calibration", "calibrated_wind",
+           "check_calibration", "load_calibration", "shipped_calibration"]
 
 CALIBRATED = ("tilt_max_deg", "att_omega", "drag_scale", "pos_noise_mm", "vel_cutoff_hz",
               "vz_max_mps", "bridge_max_v")
@@ -52,6 +57,9 @@ def check_calibration(values: Mapping, where: str = "calibration") -> dict[str, 
                          f"{', '.join(CALIBRATED)}")
     out = {}
     for name, v in values.items():
+        if name == "wind":
+            out[name] = check_wind(v, f"{where}.wind")
+            continue
         if name == "chain":
             if v not in CHAINS:
                 raise ValueError(f"{where}.chain={v!r} is not one of {', '.join(CHAINS)}")
@@ -68,20 +76,29 @@ def check_calibration(values: Mapping, where: str = "calibration") -> dict[str, 
 
 
 def apply_calibration(scenario, values: Mapping | None):
-    """The scenario with the calibrated parameters set (``values`` None or empty: unchanged).
-    Values may be arrays with a leading batch shape (a batch axis of the scenario)."""
+    """The scenario with the calibrated chain and parameters set (``values`` None or empty:
+    unchanged). Values may be arrays with a leading batch shape (a batch axis of the
+    scenario). The calibration's wind is not applied: a calm scenario stays calm
+    (:func:`calibrated_wind` gives it)."""
     if not values:
         return scenario
-    unknown = sorted(set(values) - set(CALIBRATED) - {"chain"})
+    unknown = sorted(set(values) - set(CALIBRATED) - {"chain", "wind"})
     if unknown:
         raise ValueError(f"calibration has unknown parameter(s) {unknown}; allowed: "
-                         f"{sorted(CALIBRATED)} and chain")
+                         f"{sorted(CALIBRATED)}, chain and wind")
     if "chain" in values:
         scenario = with_chain(scenario, values["chain"])
     for name, value in values.items():
-        if name != "chain":
+        if name not in ("chain", "wind"):
             scenario = SCENARIO[name].apply(scenario, value)
     return scenario
+
+
+def calibrated_wind(values: Mapping | None, dtype=None):
+    """The lab's wind of a calibration (``fpid_jax.wind_models``), or None if it has none."""
+    if not values or "wind" not in values:
+        return None
+    return build_wind(values["wind"], dtype or "float32")
 
 
 @functools.cache

@@ -49,7 +49,7 @@ def fly_one(sc, gains, seed, record: bool = False):
         def tick_body(state, xs):
             inp_k, noise_k, wind_k = xs
             state, _, row = tick(sc, gains, state, inp_k, noise_k.astype(dtype), wind_k,
-                                 static_read, record=record)
+                                 static_read, record=record, jet=sc.wind.jet)
             return state, row
 
         state, rows = jax.lax.scan(tick_body, state, (inp, noise, wind))

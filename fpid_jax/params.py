@@ -33,7 +33,7 @@ from .controllers import PAPER_ALPHA_I, PAPER_K_D, PAPER_K_DE, PAPER_K_E, PAPER_
 from .sensing import POS_NOISE_STD_M, VEL_CUTOFF_HZ
 from .vehicle import BEBOP2_MASS_KG
 
-__all__ = ["ALPHA_NAMES", "CONTROLLER", "GAIN_NAMES", "PARAMS", "SCENARIO", "SEARCH_NAMES",
+__all__ = ["ALPHA_NAMES", "CONTROLLER", "GAIN_NAMES", "PARAMS", "SCENARIO", "SEARCH_NAMES", "WIND",
            "Param", "check_value", "parse_assignments"]
 
 
@@ -249,6 +249,39 @@ SCENARIO: dict[str, Param] = {p.name: p for p in (
           "not stated in the paper; ROS motion-capture pipelines low-pass the differenced "
           "position", "cutoff of the velocity estimate's low-pass", log=True,
           setter=_set_sensing("vel_cutoff_hz")),
+)}
+
+# The wind models' parameters (``fpid_jax.wind_models``): a model builds its wind from all of
+# them at once, so they have no setter of their own.
+_FAN_SRC = ("the paper: induced wind, at most 4.5 m/s (Section IV.D); no fan position, size "
+            "or direction is given")
+WIND: dict[str, Param] = {p.name: p for p in (
+    Param("wind_mean_mps", 0.0, 4.5, "m/s", 2.0, (0.0, 3.0), _FAN_SRC + "; preset 2 m/s",
+          "mean wind along +x (dryden-gusts)"),
+    Param("wind_turb_mps", 0.0, 1.5, "m/s", 0.5, (0.0, 1.5), _FAN_SRC + "; preset 0.5 m/s",
+          "std of the Dryden turbulence along the mean (dryden-gusts)"),
+    Param("wind_gust_mps", 0.0, 4.5, "m/s", 2.0, (0.0, 3.0), _FAN_SRC + "; preset 2 m/s",
+          "largest 1-cosine gust (dryden-gusts)"),
+    Param("wind_gust_rate_hz", 0.0, 1.0, "1/s", 1.0 / 15.0, (0.0, 0.5),
+          _FAN_SRC + "; preset one gust per 15 s", "mean number of gusts a second "
+          "(dryden-gusts)"),
+    Param("fan_peak_mps", 0.0, 4.5, "m/s", 4.5, (1.0, 4.5), _FAN_SRC,
+          "the jet's highest mean speed along the paper's legs (fan-jet)", open=False),
+    Param("fan_distance_m", 1.6, 10.0, "m", 3.0, (1.6, 6.0),
+          "outside the 2 m x 2 m square of waypoints (corners 1.41 m from its centre), inside "
+          "a lab a few metres across", "horizontal distance from the square's centre to the "
+          "fan (fan-jet)", log=True),
+    Param("fan_azimuth_deg", 0.0, 360.0, "deg", 180.0, (0.0, 360.0),
+          "any side of the square; the paper does not say", "direction from the square's "
+          "centre to the fan, 0 along +x (fan-jet)"),
+    Param("fan_intensity", 0.0, 0.6, "", 0.25, (0.05, 0.5),
+          "axial fluctuations about 0.25 of the centreline speed in a round jet [Pope ch. 5, "
+          "Hussein et al. 1994]; an axial fan's near field is more turbulent",
+          "turbulence std over the local mean speed, along the jet (fan-jet)"),
+    Param("fan_buffet_mm_per_mps", 0.0, 2.0, "mm/(m/s)", 0.0, (0.0, 0.3),
+          "not measured for the Bebop 2; 0.1 mm of jitter at 1 m/s of turbulence is a tenth "
+          "of the airframe's rotor-arm deflection scale", "the airframe's buffeting as the "
+          "motion capture sees it, per m/s of local turbulence std (fan-jet-buffet)"),
 )}
 
 PARAMS: dict[str, Param] = {**CONTROLLER, **SCENARIO}

@@ -59,6 +59,7 @@ class _Carry(NamedTuple):
     loop: LoopState
     wind: WindState
     gains: object  # the controller's parameters per axis, (3, B) each (unchanged)
+    jet: object  # None, or the fan's jet of every flight (fpid_jax.fan.FanJet, B last)
     trig: jnp.ndarray  # (N_TRIG + 1, B) the RK4 stages' scratch (fpid_jax.plant)
 
 
@@ -177,8 +178,13 @@ def fly_batch(sc, gains, seeds, record: bool, configs: int | None = None,
     acc = _trail(metrics_init(dtype), size)
     loop = loop_init(sc, x0, h_len, _trail(controller_init(gains, dtype), size),
                      acc._replace(status=metrics_init(dtype, valid).status))
+    # A jet is read per flight in the tick (its profile where each vehicle is), so its leaves
+    # end with the flights even when the wind is drawn per seed.
+    jet = sc.wind.jet
+    if jet is not None and wind_per_seed:
+        jet = jax.tree.map(tile, jet)
     carry = _Carry(loop, wind0, jax.tree.map(lambda a: jnp.broadcast_to(a, (3, size)), gains),
-                   jnp.zeros((N_TRIG + 1, size), dtype))
+                   jet, jnp.zeros((N_TRIG + 1, size), dtype))
     if by_seed:  # chunk 0's draws; each chunk makes the next one's
         wind0, draws0 = seed_draws(jnp.asarray(0), wind0)
         carry = (carry._replace(wind=wind0), draws0)
@@ -190,7 +196,7 @@ def fly_batch(sc, gains, seeds, record: bool, configs: int | None = None,
         if wind_per_seed:
             w = tile(w)
         loop, trig, row = tick(sc, c.gains, c.loop, inp, noise, w, static_read, c.trig,
-                               record)
+                               record, c.jet)
         return (c._replace(loop=loop, trig=trig), following), row
 
     def chunk_body(c, xs):

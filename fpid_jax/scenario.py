@@ -17,13 +17,14 @@ import jax.numpy as jnp
 from . import trajectory as traj
 from .autopilot import Autopilot, bebop2_autopilot
 from .bridge import Bridge, with_chain
-from .calibration import apply_calibration, shipped_calibration
+from .calibration import apply_calibration, calibrated_wind, shipped_calibration
 from .sensing import SENSOR_RATE_HZ, VELOCITY_ESTIMATES, Sensing, default_sensing
 from .trajectory import Reference
 from .vehicle import Vehicle, bebop2
 from .wind import WindParams, no_wind, paper_wind
 
-__all__ = ["CONTROL_DT", "PHYSICS_SUBSTEPS", "Scenario", "make_scenario", "paper_scenario"]
+__all__ = ["CONTROL_DT", "JET_TURBULENCE_EVERY", "PHYSICS_SUBSTEPS", "Scenario", "lab_scenario",
+           "make_scenario", "paper_scenario", "with_wind"]
 
 CONTROL_DT = 0.01  # s, the 100 Hz command rate of the paper (Section IV.B)
 PHYSICS_SUBSTEPS = 1  # RK4 steps per controller tick: the convergence study (python -m
@@ -31,6 +32,9 @@ PHYSICS_SUBSTEPS = 1  # RK4 steps per controller tick: the convergence study (py
 # tick well inside the motion-capture noise and the float32-float64 agreement.
 TURBULENCE_EVERY = 5  # ticks: the Dryden filter is stepped at 20 Hz; its shortest time
 #                       constant in the paper preset is L_w / V = 1.5 s (variance loss 0.6 %)
+# A fan's jet has eddies of a few hundredths of a second where the drone meets it
+# (fpid_jax.fan): its turbulence is stepped every tick, which costs 3 % of a flight.
+JET_TURBULENCE_EVERY = 1
 # Flights one device flies at once by default: past a few thousand flights a tick's working
 # set outgrows the core's L2 cache (python -m sims.bench.chunk measures the time per
 # flight-tick against the batch).
@@ -126,7 +130,8 @@ def make_scenario(reference: Reference, wind: bool | WindParams = False, dtype=N
     Args:
       reference: the trajectory.
       wind: ``True`` for :func:`fpid_jax.wind.paper_wind`, ``False`` for no wind, or explicit
-        ``WindParams``.
+        ``WindParams`` (a fan's jet steps its turbulence every tick unless ``turbulence_every``
+        says otherwise).
       dtype: float dtype of the leaves (default: that of the reference).
       chain: the control chain between controller and drone, a name of
         ``fpid_jax.bridge.CHAINS`` (``'direct'``: the paper's Fig. 2; ``'safebebop-2017'``,
@@ -143,6 +148,8 @@ def make_scenario(reference: Reference, wind: bool | WindParams = False, dtype=N
         raise ValueError(f"tv_signal={static['tv_signal']!r} is not one of command, controller")
     if isinstance(wind, bool):
         wind = paper_wind(dtype) if wind else no_wind(dtype)
+    if wind.jet is not None:
+        static.setdefault("turbulence_every", JET_TURBULENCE_EVERY)
     if "integrator" in static and static["integrator"] not in ("rk4", "midpoint", "euler"):
         raise ValueError(f"integrator={static['integrator']!r} is not one of rk4, midpoint, "
                          "euler")
@@ -163,18 +170,39 @@ def make_scenario(reference: Reference, wind: bool | WindParams = False, dtype=N
     return with_chain(sc, chain).replace(**chosen)
 
 
+def with_wind(sc: Scenario, wind: WindParams) -> Scenario:
+    """``sc`` flying ``wind``, its turbulence stepped every tick if ``wind`` is a fan's jet."""
+    every = JET_TURBULENCE_EVERY if wind.jet is not None else sc.turbulence_every
+    return sc.replace(wind=wind, turbulence_every=every)
+
+
+def lab_scenario(reference: Reference, wind: bool = False, calibration: dict | None = None,
+                 dtype=None, **static) -> Scenario:
+    """``reference`` flown in the lab a calibration describes: its chain and parameters, and
+    with ``wind`` its wind (``fpid_jax.calibration.calibrated_wind``; the literature preset
+    :func:`fpid_jax.wind.paper_wind` where it has none). ``calibration`` None: the literature
+    values on the paper's Fig. 2 chain. ``static`` fields given explicitly win."""
+    dtype = dtype or reference.p.dtype
+    values = dict(calibration or {})
+    chain = values.pop("chain", "direct")
+    if wind:
+        wind = calibrated_wind(values, dtype) or True
+    sc = make_scenario(reference, wind, dtype, chain=chain, **static)
+    return apply_calibration(sc, values)
+
+
 def paper_scenario(wind: bool = False, dtype=jnp.float32, calibrated: bool = True,
                    **static) -> Scenario:
     """The paper's experiment (Section IV): eight waypoints, 10 s each (80 s at 100 Hz),
-    Bebop 2 with its emulated autopilot, 120 Hz motion capture, and the paper-like wind
-    (gusts up to 4.5 m/s) if ``wind`` else calm air.
+    Bebop 2 with its emulated autopilot, 120 Hz motion capture, and the lab's wind (at most
+    4.5 m/s) if ``wind`` else calm air.
 
     ``calibrated`` (default): with the calibration shipped in the package
     (``fpid_jax.calibration.SHIPPED``: the control chain and the global parameters fitted on
-    the paper's no-wind tables); ``False``: the literature values on the paper's Fig. 2 chain
-    (``'direct'``). ``static`` fields given explicitly win over the calibration's chain.
+    the paper's no-wind tables, and the wind fitted on its wind tables); ``False``: the
+    literature values on the paper's Fig. 2 chain (``'direct'``) and the literature wind
+    preset (:func:`fpid_jax.wind.paper_wind`). ``static`` fields given explicitly win over
+    the calibration's.
     """
-    values = shipped_calibration() if calibrated else {}
-    chain = values.pop("chain", "direct")
-    sc = make_scenario(traj.paper(CONTROL_DT, dtype=dtype), wind, dtype, chain=chain, **static)
-    return apply_calibration(sc, values)
+    return lab_scenario(traj.paper(CONTROL_DT, dtype=dtype), wind,
+                        shipped_calibration() if calibrated else None, dtype, **static)

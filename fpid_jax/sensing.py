@@ -197,7 +197,7 @@ def sensor_init(pos, vel, window: int = 0, keep_raw: bool = False) -> SensorStat
 
 
 def sensor_update(sensing: Sensing, state: SensorState, true_pos_at_sample, noise, new, gap,
-                  span=None):
+                  span=None, jitter=None):
     """Take in the sample of this tick (if a new one arrived) and update the estimate.
 
     Args:
@@ -209,8 +209,14 @@ def sensor_update(sensing: Sensing, state: SensorState, true_pos_at_sample, nois
       gap: () s, time since the previously used sample.
       span: () s, the moving average's window (:func:`window_spans`); used when the state
         has a window.
+      jitter: None, or () m, the std of the airframe's buffeting at the sample
+        (``fpid_jax.fan``), added in quadrature to the motion capture's noise.
     """
-    meas = true_pos_at_sample + sensing.pos_noise_std * noise
+    std = sensing.pos_noise_std
+    if jitter is not None:  # the inner where keeps sqrt's derivative finite at 0 jitter
+        j2 = jitter * jitter
+        std = jnp.where(j2 > 0.0, jnp.sqrt(jnp.where(j2 > 0.0, std * std + j2, 1.0)), std)
+    meas = true_pos_at_sample + std * noise
     v_fd = (meas - state.pos) / gap
     pos = jnp.where(new, meas, state.pos)
     raw = None if state.raw is None else jnp.where(new, v_fd, state.raw)

@@ -22,6 +22,7 @@ import jax.numpy as jnp
 
 from .bridge import bridge_step
 from .controllers import controller_step
+from .fan import jet_factor
 from .metrics import STATUS_CRASHED, STATUS_DIVERGED, STATUS_OK, MetricsAcc, accumulate
 from .plant import FlightState, advance
 from .sensing import History, SensorState, history_push, sample_position, sensor_update
@@ -95,7 +96,7 @@ class Trajectory(NamedTuple):
 
 
 def tick(sc, gains, state: LoopState, inp: TickInput, noise, wind, static_read: bool,
-         scratch=None, record: bool = False):
+         scratch=None, record: bool = False, jet=None):
     """One tick of a flight.
 
     Args:
@@ -104,10 +105,13 @@ def tick(sc, gains, state: LoopState, inp: TickInput, noise, wind, static_read: 
       state: the flight at the start of the tick.
       inp: the tick's reference and sampling schedule.
       noise: (3,) standard normals of this tick's motion-capture sample.
-      wind: (3,) m/s, the wind at the vehicle during the tick.
+      wind: (3,) m/s, the wind during the tick (with ``jet``, the fan's exit air).
       static_read: every sample lies in the newest tick interval (no latency).
       scratch: None, or the stages' trig buffer (``fpid_jax.plant.advance``).
       record: also return the tick's row of the :class:`Trajectory`.
+      jet: None, or the fan's ``fpid_jax.fan.FanJet`` of this flight: the wind and the
+        buffeting are then scaled by the jet's profile where the vehicle is at the start of
+        the tick.
 
     Returns:
       ``(state, scratch, row)``: the flight at the end of the tick, the buffer (None
@@ -117,8 +121,10 @@ def tick(sc, gains, state: LoopState, inp: TickInput, noise, wind, static_read: 
     # Sense: the motion capture's latest sample and the velocity estimate.
     history = history_push(state.history, x.body.pos, x.body.vel)
     p_sample = sample_position(history, inp.back, inp.frac, sc.dt, static_read)
+    # A fan's jet where the vehicle is: its profile scales the air and the buffeting.
+    g = None if jet is None else jet_factor(jet, x.body.pos)
     sensor = sensor_update(sc.sensing, state.sensor, p_sample, noise, inp.new, inp.gap,
-                           inp.span)
+                           inp.span, None if jet is None else jet.jitter * g)
     # Control: the position controller on the errors the controller sees.
     integral, u_raw = controller_step(gains, state.integral, inp.ref_p - sensor.pos,
                                       inp.ref_v - sc.sensing.vel_gain * sensor.vel, sc.dt)
@@ -133,6 +139,9 @@ def tick(sc, gains, state: LoopState, inp: TickInput, noise, wind, static_read: 
     acc = accumulate(state.acc, inp.ref_p - x.body.pos,
                      cmd if sc.tv_signal == "command" else u_raw, saturated, inp.k == 0,
                      flight_status(x, inp.ref_p, sc))
+    # The air where the vehicle is, held over the tick like the command.
+    if jet is not None:
+        wind = wind * g
     # Integrate the plant over the tick; a flight that has ended stays where it ended.
     if scratch is None:
         y = advance(sc, x, cmd, wind)

@@ -61,7 +61,7 @@ __all__ = [
     "N_WIND_NOISE", "PAPER_ALTITUDE_M", "PAPER_GUST_DURATION_S", "PAPER_GUST_PEAK_MPS",
     "PAPER_GUST_RATE_HZ", "PAPER_MEAN_WIND_MPS", "PAPER_TURB_SIGMA_U_MPS", "V_MIN_MPS",
     "GustSchedule", "WindParams", "WindState", "dryden_low_altitude", "gust_speed", "no_wind",
-    "paper_wind", "wind_init", "wind_series", "wind_step",
+    "calm", "paper_wind", "wind_init", "wind_series", "wind_step",
 ]
 
 N_WIND_NOISE = 5  # normals per step: 1 (u) + 2 (v) + 2 (w); an exact 2-state step needs 2
@@ -95,6 +95,9 @@ class WindParams(NamedTuple):
         gust_rate: ``()`` 1/s. Mean number of gusts per second (>= 0).
         gust_duration: ``()`` s. Duration of each 1-cosine gust (> 0 to have gusts).
         gust_direction: ``(3,)`` unit vector, world frame; gusts blow along it.
+        jet: None for a wind uniform in space, or a :class:`fpid_jax.fan.FanJet`: the wind
+            above is then the fan's exit air, scaled at the vehicle by the jet's profile
+            (``fpid_jax.fan.jet_factor``); None or not changes the program.
     """
 
     mean: Array  # (3,) m/s, mean wind, world frame
@@ -104,6 +107,7 @@ class WindParams(NamedTuple):
     gust_rate: Array  # () 1/s, mean number of gusts per second
     gust_duration: Array  # () s, duration of each gust
     gust_direction: Array  # (3,) unit vector, world frame
+    jet: object = None  # None (uniform) or fpid_jax.fan.FanJet
 
 
 class GustSchedule(NamedTuple):
@@ -145,6 +149,18 @@ def no_wind(dtype=jnp.float32) -> WindParams:
     zero = jnp.zeros((), dtype)
     return WindParams(z3, z3, jnp.ones(3, dtype), zero, zero, jnp.ones((), dtype),
                       jnp.asarray([1.0, 0.0, 0.0], dtype))
+
+
+def calm(params: WindParams) -> WindParams:
+    """The same wind model with no air moving: zero mean, turbulence and gusts (a jet keeps
+    its place), so a calm flight and a windy one batch together and the calm one flies
+    exactly as in :func:`no_wind`."""
+    jet = params.jet
+    if jet is not None:  # no air, no buffeting
+        jet = jet._replace(jitter=jnp.zeros_like(jet.jitter))
+    return params._replace(mean=jnp.zeros_like(params.mean),
+                           turb_sigma=jnp.zeros_like(params.turb_sigma),
+                           gust_peak=jnp.zeros_like(params.gust_peak), jet=jet)
 
 
 def dryden_low_altitude(altitude_m, wind20_mps, dtype=jnp.float32) -> tuple[Array, Array]:

@@ -51,11 +51,13 @@ OBJECTIVE = ("mean over the 11 no-wind cells of log(rmse_sim/rmse_lab)^2 + "
              "((1 - Spearman rho of RMSE) + (1 - Spearman rho of TV)) over the cells")
 
 
-def _sample(rng, n: int, box: dict) -> dict:
+def sample_box(rng, n: int, box: dict, params=SCENARIO) -> dict:
+    """``n`` random points of ``box`` ``{name: (low, high)}``, log-uniform where the parameter
+    of ``params`` is searched on a log scale."""
     out = {}
     for name, (lo, hi) in box.items():
         u = rng.uniform(size=n)
-        if SCENARIO[name].log:
+        if params[name].log:
             out[name] = np.exp(np.log(lo) + u * (np.log(hi) - np.log(lo)))
         else:
             out[name] = lo + u * (hi - lo)
@@ -122,11 +124,11 @@ def check_options(n_global: int, n_local: int, n_seeds: int) -> None:
         check_fits(name, n, flights * BYTES_PER_FLIGHT, f"{flights} flights in one call")
 
 
-def _local_box(best: dict, box: dict, half: float) -> dict:
+def local_box(best: dict, box: dict, half: float, params=SCENARIO) -> dict:
     """``2 half`` of each range (in log space for log parameters) around the best point."""
     local = {}
     for k, (lo, hi) in box.items():
-        if SCENARIO[k].log:
+        if params[k].log:
             span, c = half * (math.log(hi) - math.log(lo)), math.log(best[k])
             local[k] = (max(lo, math.exp(c - span)), min(hi, math.exp(c + span)))
         else:
@@ -146,7 +148,7 @@ def fit_chain(chain: str, n_global: int, n_local: int, n_seeds: int, seed: int,
     def with_fixed(pts, n):
         return {**pts, **{k: np.full(n, v) for k, v in fixed.items()}}
 
-    pts = _sample(rng, n_global, box)
+    pts = sample_box(rng, n_global, box)
     loss = evaluate(chain, with_fixed(pts, n_global), n_seeds, seconds, **static)
     b = int(np.argmin(loss))
     best, best_loss = {k: float(v[b]) for k, v in pts.items()}, float(loss[b])
@@ -154,7 +156,7 @@ def fit_chain(chain: str, n_global: int, n_local: int, n_seeds: int, seed: int,
     for half in LOCAL_HALF_WIDTHS:
         if not (n_local and math.isfinite(best_loss)):
             break
-        pts2 = _sample(rng, n_local, _local_box(best, box, half))
+        pts2 = sample_box(rng, n_local, local_box(best, box, half))
         loss2 = evaluate(chain, with_fixed(pts2, n_local), n_seeds, seconds, **static)
         b2 = int(np.argmin(loss2))
         history.append({"round": f"local +-{half:g}", "n": n_local,
@@ -216,3 +218,17 @@ def calibrate(out: Path, n_global: int = 384, n_local: int = 128, n_seeds: int =
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out, record)
     return record
+
+
+def fit_and_write(out: Path, n_global: int, n_local: int, n_seeds: int) -> Path:
+    """``fpid paper --calibrate``: the fit of :func:`calibrate` into ``out``, its objectives
+    printed; returns ``out``."""
+    check_options(n_global, n_local, n_seeds)
+    record = calibrate(out, n_global=n_global, n_local=n_local, n_seeds=n_seeds)
+    for chain, fit in record["chains"].items():
+        print(f"calibration {chain}: objective {fit['uncalibrated_objective']:.3f} "
+              f"(literature values) -> {fit['objective']:.3f}")
+    print("best: " + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
+                               for k, v in record["best"].items()))
+    print(f"wrote {out}")
+    return Path(out)

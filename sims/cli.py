@@ -11,7 +11,6 @@ import os
 import sys
 from pathlib import Path
 
-from fpid_jax.params import CONTROLLER, parse_assignments
 from fpid_jax.trajectory import NAMED as TRAJECTORIES
 from optimise.drivers import DEFAULT_METHOD as PARETO_DEFAULT
 from optimise.drivers import DEFAULT_SPACE as PARETO_SPACE
@@ -19,100 +18,15 @@ from optimise.drivers import METHODS as PARETO_METHODS
 
 from .bench.pareto import DEFAULT_LONG_METHODS as BENCH_LONG
 from .bench.pareto import DEFAULT_METHODS as BENCH_METHODS
+from .cli_types import alpha_list, frozen_pairs, merged_frozen, method_list, space_list, tune_frozen
 from .inputs import check_float, check_out, check_seed, out_path, resolve_calibration
-from .surfaces import MAX_ALPHAS
-
-
-def _alphas(text: str) -> list[float]:
-    try:
-        values = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not a comma-separated list of numbers") from None
-    if not values:
-        raise argparse.ArgumentTypeError("give at least one alpha in (0, 1)")
-    if len(values) > MAX_ALPHAS:
-        raise argparse.ArgumentTypeError(
-            f"{len(values)} alphas: at most {MAX_ALPHAS} (Fig. 6 has len(alphas)^2 panels)")
-    try:
-        for v in values:
-            CONTROLLER["alpha_p"].check(v, "alpha")
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-    return values
-
-
-def _spaces(text: str) -> tuple[str, ...]:
-    from fpid_jax.families import family
-
-    names = tuple(t.strip() for t in text.split(",") if t.strip())
-    try:
-        for name in names:
-            family(name)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-    if not names:
-        raise argparse.ArgumentTypeError("give at least one space, e.g. paper,fou5")
-    return names
-
-
-def _frozen_pairs(text: str) -> dict[str, float]:
-    try:
-        return parse_assignments(text, "--frozen")
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-
-
-def _merged(frozen: list[dict] | None) -> dict | None:
-    """The ``--frozen`` options given (repeatable) as one mapping; a name given twice is
-    refused."""
-    if frozen is None:
-        return None
-    out: dict[str, float] = {}
-    for pairs in frozen:
-        for name, value in pairs.items():
-            if name in out:
-                shown = ["the start's value" if v is None else f"{v:g}" for v in (out[name], value)]
-                raise ValueError(f"--frozen gives {name} twice ({shown[0]} and {shown[1]}); "
-                                 "give each name once")
-            out[name] = value
-    return out
-
-
-def _tune_frozen(text: str) -> dict[str, float | None]:
-    """``--frozen`` of fpid tune: names (held at the start's value) or NAME=VALUE pairs."""
-    out: dict[str, float | None] = {}
-    for item in (i.strip() for i in text.split(",")):
-        if not item:
-            continue
-        if "=" in item:
-            pairs = _frozen_pairs(item)
-        else:
-            pairs = {item: None}
-        for name, value in pairs.items():
-            if name in out:
-                raise argparse.ArgumentTypeError(f"--frozen gives {name} twice; give each "
-                                                 "name once")
-            out[name] = value
-    if not out:
-        raise argparse.ArgumentTypeError("--frozen: give NAME or NAME=VALUE")
-    return out
-
-
-def _methods(text: str) -> tuple[str, ...]:
-    out = tuple(m.strip() for m in text.split(",") if m.strip())
-    bad = [m for m in out if m not in PARETO_METHODS]
-    if bad or not out:
-        raise argparse.ArgumentTypeError(
-            f"{text!r}: methods must be a comma-separated list of {', '.join(PARETO_METHODS)}")
-    return out
 
 
 def _cmd_pareto(args) -> int:
     from .pareto import run
 
     run(args.out, budget=args.budget, method=args.method, opt_seeds=args.opt_seeds,
-        eval_seeds=args.eval_seeds, seconds=args.seconds, frozen=_merged(args.frozen),
+        eval_seeds=args.eval_seeds, seconds=args.seconds, frozen=merged_frozen(args.frozen),
         calibration=args.calibration, seed=args.seed, progress=not args.quiet,
         population=args.population, trajectory=args.trajectory, waypoints=args.waypoints,
         wind=not args.calm, space=args.space, export_knob=args.export_knob)
@@ -129,7 +43,7 @@ def _cmd_tune(args) -> int:
     kind, value = given[0] if given else ("weight", 0.5)
     run(args.out, start=args.start, goal=Goal(kind, value), steps=args.steps,
         learning_rate=args.learning_rate, opt_seeds=args.opt_seeds, eval_seeds=args.eval_seeds,
-        seconds=args.seconds, frozen=_merged(args.frozen), calibration=args.calibration,
+        seconds=args.seconds, frozen=merged_frozen(args.frozen), calibration=args.calibration,
         trajectory=args.trajectory, waypoints=args.waypoints, wind=not args.calm,
         mode=args.mode, progress=not args.quiet)
     return 0
@@ -204,23 +118,46 @@ def _cmd_paper(args) -> int:
     check_options(args.out, args.seeds, args.seconds)
     if args.calibration is not None:  # a named file is checked before the fit too
         resolve_calibration(args.calibration)
+    if args.calibrate_wind:
+        from .calibrate_wind import check_options as check_wind_fit
+
+        check_wind_fit(args.wind_global_points, args.wind_local_points, args.calibration_seeds)
+        if str(args.calibration) == "none" and not args.calibrate:
+            raise ValueError("--calibrate-wind fits the wind on a calibration; --calibration "
+                             "none has none (give a file or leave the default)")
     calibration = args.calibration
     if args.calibrate:
-        from .calibrate import calibrate
-        from .calibrate import check_options as check_fit
+        from .calibrate import fit_and_write as fit_vehicle
 
-        check_fit(args.global_points, args.local_points, args.calibration_seeds)
-        record = calibrate(args.out / "calibration.json", n_global=args.global_points,
-                           n_local=args.local_points, n_seeds=args.calibration_seeds)
-        for chain, fit in record["chains"].items():
-            print(f"calibration {chain}: objective {fit['uncalibrated_objective']:.3f} "
-                  f"(literature values) -> {fit['objective']:.3f}")
-        print("best: " + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
-                                   for k, v in record["best"].items()))
-        print(f"wrote {args.out / 'calibration.json'}")
-        calibration = args.out / "calibration.json"
+        calibration = fit_vehicle(args.out / "calibration.json", args.global_points,
+                                  args.local_points, args.calibration_seeds)
+    if args.calibrate_wind:
+        from .calibrate_wind import fit_and_write
+
+        calibration = fit_and_write(args.out / "calibration.json", calibration,
+                                    args.wind_global_points, args.wind_local_points,
+                                    args.calibration_seeds, args.seconds)
     run(args.out, calibration, n_seeds=args.seeds, seconds=args.seconds)
     return 0
+
+
+# fpid paper's fits: (flag, type, default, help).
+_FIT_OPTIONS = (
+    ("--calibrate", bool, None,
+     "fit the calibration on Tables I-II first (writes OUT/calibration.json)"),
+    ("--global-points", int, 384, "calibration: random candidates over the whole box "
+     "(default: 384)"),
+    ("--local-points", int, 128, "calibration: candidates per round around the best one "
+     "(default: 128)"),
+    ("--calibration-seeds", int, 6, "calibration: seeds per candidate and cell (default: 6)"),
+    ("--calibrate-wind", bool, None, "then fit the lab's wind on Tables III-IV with "
+     "cross-validation over the cells, choose the wind model by its out-of-fold score (writes "
+     "OUT/calibration.json with the wind added)"),
+    ("--wind-global-points", int, 512, "wind fit: random candidates per model over its box "
+     "(default: 512)"),
+    ("--wind-local-points", int, 96, "wind fit: candidates per local round of each fold "
+     "(default: 96)"),
+)
 
 
 def _add_flight_options(p) -> None:
@@ -273,7 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--export-knob", type=int, default=None, metavar="N",
                    help="with --method psl: the learnt front's controllers at N trade-offs "
                    "(knob.yaml/.json, knob.csv)")
-    p.add_argument("--frozen", type=_frozen_pairs, action="append", default=None,
+    p.add_argument("--frozen", type=frozen_pairs, action="append", default=None,
                    help="parameters held fixed, e.g. alpha_i=0.5,k_i=0.1")
     p.add_argument("--calibration", type=Path, default=None,
                    help="calibration JSON (default: the one shipped in the package; "
@@ -312,7 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--opt-seeds", type=int, default=8, help="optimisation seeds (default: 8)")
     p.add_argument("--eval-seeds", type=int, default=10, help="held-out seeds (default: 10)")
     _add_flight_options(p)
-    p.add_argument("--frozen", type=_tune_frozen, action="append", default=None,
+    p.add_argument("--frozen", type=tune_frozen, action="append", default=None,
                    help="parameters held fixed: NAME (at the start's value) or NAME=VALUE, "
                    "e.g. alpha_i,k_i=0.1")
     p.add_argument("--calibration", type=Path, default=None,
@@ -333,7 +270,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(Fig. 5) and the control surfaces phi(sigma_p; alpha_p) + phi(sigma_d; alpha_d) for "
         "every pair of alphas (Fig. 6, panels PS-1..PS-n^2). Writes fig5_control_curves.png and "
         "fig6_control_surfaces.png into --out.")
-    p.add_argument("--alphas", type=_alphas, default=[0.25, 0.5, 0.75],
+    p.add_argument("--alphas", type=alpha_list, default=[0.25, 0.5, 0.75],
                    help="comma-separated FOU parameters in (0, 1) (default: 0.25,0.5,0.75)")
     p.add_argument("--out", type=out_path, default=Path("results/figures"),
                    help="output folder (default: results/figures)")
@@ -388,14 +325,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--calibration", type=Path, default=None,
                    help="calibration JSON (default: the one shipped in the package, or with "
                    "--calibrate the fresh OUT/calibration.json; 'none': the literature values)")
-    p.add_argument("--calibrate", action="store_true",
-                   help="fit the calibration on Tables I-II first (writes OUT/calibration.json)")
-    p.add_argument("--global-points", type=int, default=384,
-                   help="calibration: random candidates over the whole box (default: 384)")
-    p.add_argument("--local-points", type=int, default=128,
-                   help="calibration: candidates per round around the best one (default: 128)")
-    p.add_argument("--calibration-seeds", type=int, default=6,
-                   help="calibration: seeds per candidate and cell (default: 6)")
+    for flag, kind, default, text in _FIT_OPTIONS:
+        p.add_argument(flag, **({"action": "store_true"} if kind is bool else
+                                {"type": kind, "default": default}), help=text)
     p.set_defaults(func=_cmd_paper)
 
     sub.add_parser(
@@ -436,7 +368,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="pareto: simulated flights per run (default: 16384)")
     p.add_argument("--runs", type=int, default=None,
                    help="pareto, spaces: optimiser seeds per method (default: 3; spaces: 8)")
-    p.add_argument("--spaces", type=_spaces, default=("paper", "per-axis", "fou5"),
+    p.add_argument("--spaces", type=space_list, default=("paper", "per-axis", "fou5"),
                    help="spaces: comma-separated controller families (default: "
                    "paper,per-axis,fou5)")
     p.add_argument("--wall", type=float, default=15.0,
@@ -447,9 +379,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--spaces-out", type=Path, default=Path("results/spaces"),
                    help="spaces: folder of compare.md, fronts.png, curves.png (default: "
                    "results/spaces)")
-    p.add_argument("--methods", type=_methods, default=BENCH_METHODS,
+    p.add_argument("--methods", type=method_list, default=BENCH_METHODS,
                    help=f"pareto: comma-separated methods (default: {','.join(BENCH_METHODS)})")
-    p.add_argument("--long-methods", type=_methods, default=BENCH_LONG,
+    p.add_argument("--long-methods", type=method_list, default=BENCH_LONG,
                    help="pareto: methods also run at --long-factor x the budget, one seed "
                    f"(default: {','.join(BENCH_LONG)})")
     p.add_argument("--long-factor", type=int, default=10,

@@ -78,7 +78,7 @@ def run(out_dir: Path, controller, reference: traj.Reference, wind: bool, seed: 
     out_dir = check_out("out", out_dir)
     seed = check_seed("seed", seed)
     calib, calib_path = resolve_calibration(calibration, SHIPPED)
-    sc = fj.apply_calibration(fj.make_scenario(reference, wind), calib)
+    sc = fj.lab_scenario(reference, wind, calib)
     metrics, tr = fj.fly(sc, controller, jnp.asarray([seed]))
     metrics = jax.tree.map(lambda a: np.asarray(a)[0], metrics)
     tr = jax.tree.map(lambda a: np.asarray(a)[0], tr)

@@ -122,13 +122,17 @@ def check_fits(option: str, value, need_bytes: float, what: str) -> None:
 
 def calibration_label(path: Path | None) -> str:
     """How outputs name a calibration file: the shipped one by its place in the package and
-    version, another by its path, none as the literature values."""
+    version, another by its path, none as the literature values; each with the model it
+    flies (its chain and its wind)."""
     if path is None:
-        return "none (literature values, chain 'direct')"
+        return "none (literature values: chain 'direct', wind the dryden-gusts preset)"
+    values = fj.load_calibration(path)
+    wind = values.get("wind", {}).get("model", "the dryden-gusts preset")
+    model = f"chain '{values.get('chain', 'direct')}', wind {wind}"
     if Path(path).resolve() == fj.calibration.SHIPPED.resolve():
         version = json.loads(fj.calibration.SHIPPED.read_text()).get("version", 1)
-        return f"shipped (fpid_jax/data/calibration.json, version {version})"
-    return str(path)
+        return f"shipped (fpid_jax/data/calibration.json, version {version}: {model})"
+    return f"{path} ({model})"
 
 
 def resolve_calibration(calibration, default: Path = fj.calibration.SHIPPED

@@ -55,7 +55,7 @@ from fpid_jax.sensing import default_sensing, history_length, sample_schedule
 from fpid_jax.vehicle import bebop2
 from fpid_jax.wind import no_wind
 
-from .numpy_wind import WindInit, _Wind, wind_init_numpy
+from .numpy_wind import WindInit, _Wind, jet_factor_numpy, wind_init_numpy
 
 __all__ = ["N_NOISE", "WindInit", "simulate_numpy", "wind_init_numpy"]
 
@@ -77,7 +77,8 @@ class _Params:
 def _base_ndims():
     nd = lambda tree: [np.ndim(x) for x in jax.tree.leaves(tree)]  # noqa: E731
     return {"vehicle": nd(bebop2()), "autopilot": nd(bebop2_autopilot()),
-            "wind": nd(no_wind()), "sensing": nd(default_sensing()), "bridge": nd(safebebop())}
+            "wind": nd(no_wind()), "sensing": nd(default_sensing()), "bridge": nd(safebebop()),
+            "jet": [1, 1, 0, 0]}
 
 
 def _to_numpy(tree, base_ndims):
@@ -101,10 +102,12 @@ def _flat(x, base_ndim, batch_shape):
 
 def _params(sc, gains, batch=None):
     nd = _base_ndims()
-    groups = {"vehicle": sc.vehicle, "autopilot": sc.autopilot, "wind": sc.wind,
-              "sensing": sc.sensing}
+    groups = {"vehicle": sc.vehicle, "autopilot": sc.autopilot,
+              "wind": sc.wind._replace(jet=None), "sensing": sc.sensing}
     if sc.bridge is not None:
         groups["bridge"] = sc.bridge
+    if sc.wind.jet is not None:
+        groups["jet"] = sc.wind.jet
     conv = {k: _to_numpy(v, nd[k]) for k, v in groups.items()}
     if not isinstance(gains, FPIDGains | AxisFPIDGains | FOUGains | T1Gains | PIDGains):
         raise TypeError(f"controller={type(gains).__name__} is not one of FPIDGains, "
@@ -121,7 +124,7 @@ def _params(sc, gains, batch=None):
     P.batch_shape = tuple(batch_shape)
     P.B = math.prod(batch_shape)
     for key, (leaves, _) in conv.items():
-        names = type(groups[key])._fields
+        names = [f for f in type(groups[key])._fields if f != "jet"]
         for name, x, d in zip(names, leaves, nd[key], strict=True):
             setattr(P, f"{key}_{name}", _flat(x, d, batch_shape))
     P.gains = jax.tree.unflatten(g_def, [_flat(x, g_nd, batch_shape) for x in g_leaves])
@@ -394,8 +397,11 @@ def simulate_numpy(scenario, controller, seed: int = 0, noise=None, wind0: WindI
         c2, c3 = -2 * s3 + 3 * s2, (s3 - s2) * dt
         pa, pb = hist[ia], hist[ib]
         p_sample = c0 * pa[0:3] + c1 * pa[3:6] + c2 * pb[0:3] + c3 * pb[3:6]
+        # A fan's jet where the vehicle is (fpid_jax.fan): it scales the air and buffeting.
+        g_jet = None if sc.wind.jet is None else jet_factor_numpy(P, Y[POS])
         if new_sample[k]:
-            meas = p_sample + std * nz[0:3]
+            std_k = std if g_jet is None else np.sqrt(std**2 + (P.jet_jitter * g_jet) ** 2)
+            meas = p_sample + std_k * nz[0:3]
             v_fd = (meas - s_pos) / gap[k]
             s_raw = v_fd
             if not moving:
@@ -431,6 +437,8 @@ def simulate_numpy(scenario, controller, seed: int = 0, noise=None, wind0: WindI
         status = np.where(status == STATUS_OK, st, status)
 
         w, turb = wind.step(turb, g_start, g_amp, nz[N_SENSOR_NOISE:], t)
+        if g_jet is not None:
+            w = w * g_jet
 
         phi_ref, theta_ref, vz_ref = -cmd[1] * P.tilt_max, cmd[0] * P.tilt_max, cmd[2] * P.vz_max
 

@@ -9,9 +9,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from fpid_jax.fan import CORE_B, SPREAD_S
 from fpid_jax.wind import V_MIN_MPS
 
-__all__ = ["WindInit", "wind_init_numpy"]
+__all__ = ["WindInit", "jet_factor_numpy", "wind_init_numpy"]
 
 # Constants of fpid_jax.wind, restated from its documentation.
 _C1 = math.sqrt(1.5)
@@ -132,3 +133,15 @@ def wind_init_numpy(P, rng, duration, max_gusts) -> WindInit:
     used = pos & (start < duration)
     amp = P.wind_gust_peak * (0.5 + 0.5 * rng.random((max_gusts, B)))
     return WindInit(turb, np.where(used, start, float(duration)), np.where(used, amp, 0.0))
+
+
+def jet_factor_numpy(P, pos):
+    """(B,) the round jet's mean speed at ``pos`` (3, B) over its exit speed, restated from
+    ``fpid_jax.fan``: ``x`` along the axis from the exit, ``r`` from the axis,
+    ``xi = max(x, B D)``, ``(B D / xi) exp(-ln 2 (r / (S xi))^2)``, 0 for ``x <= 0``."""
+    d = pos - P.jet_exit
+    x = np.sum(d * P.jet_axis, axis=0)
+    r2 = np.maximum(np.sum(d * d, axis=0) - x * x, 0.0)
+    core = CORE_B * P.jet_diameter
+    xi = np.maximum(x, core)
+    return np.where(x > 0, core / xi * np.exp(-math.log(2.0) * r2 / (SPREAD_S * xi) ** 2), 0.0)

@@ -51,21 +51,16 @@ def ps_alphas(label: str) -> tuple[float, float] | tuple[None, None]:
 
 def paired_scenario(calib: dict | None, seconds: float | None = None,
                     dtype=jnp.float32) -> fj.Scenario:
-    """The paper scenario with a leading (2, 1) batch axis: no wind, paper wind."""
+    """The paper scenario with a leading (2, 1) batch axis: calm air, the lab's wind (the
+    calibration's, or the literature preset where it has none); the calm row is the same
+    wind model with nothing moving, which flies exactly as calm air."""
     ref = traj.paper(dtype=dtype)
     if seconds is not None:
         ref = traj.first_seconds(ref, seconds, fj.scenario.CONTROL_DT)
-    sc = fj.apply_calibration(fj.make_scenario(ref, False, dtype), calib)
-    wind = jax.tree.map(lambda a, b: jnp.stack([a, b])[:, None], fj.no_wind(dtype),
-                        _calibrated_wind(sc, dtype))
+    sc = fj.lab_scenario(ref, True, calib, dtype)
+    wind = jax.tree.map(lambda a, b: jnp.stack([a, b])[:, None], fj.wind.calm(sc.wind),
+                        sc.wind)
     return sc.replace(wind=wind)
-
-
-def _calibrated_wind(sc: fj.Scenario, dtype) -> fj.WindParams:
-    # The wind preset is not calibrated (the wind tables are validation); the calibration
-    # changes the vehicle and sensing only.
-    del sc
-    return fj.paper_wind(dtype)
 
 
 def run_experiment(calib: dict | None, n_seeds: int = 10, seconds: float | None = None,
@@ -187,45 +182,6 @@ def _table_md(rows, paper, wind: str, metric: str, title: str, fmt: str) -> list
     return lines + [""]
 
 
-DISCUSSION = """## Where the simulation and the lab differ
-
-Read from the tables above (the command that made them: `fpid paper --calibrate`, then
-`fpid paper`); what is known, what is inferred and what is not met.
-
-- **The chain decides the RMSE ranking.** Fitted with the same six parameters, the paper's
-  Fig. 2 chain (`direct`) and the authors' 2019 bridge rank the no-wind RMSE at about +0.4,
-  the 2017 bridge as published at +0.65, and the 2017 bridge without the line marked "FOR
-  DEMO" (doubled velocity and the bridge's velocity feedback, `safebebop-2017-feedback`) at
-  +0.9: the lab's smooth settings were slow because the derivative action saw twice the
-  velocity and the bridge fed the velocity back after its bound, where saturation cannot
-  remove the damping. That variant is the default; it is inferred (no published version has
-  it), chosen by this measurement. Its fitted bound on the controller's output (0.42) sits
-  next to the published 0.3, and holding it at 0.3 costs almost nothing.
-- **Not met**: the held-out wind RMSE ranking (about +0.56, bootstrap interval reaching
-  +0.2 to +0.8), the no-wind TV ranking (+0.84 against a target of 0.85) and the wind RMSE
-  magnitudes (mean error about 20 %). The lab's aggressive settings lost much more in wind
-  (PS-3: 0.44 m to 0.60 m) than the simulated ones; the wind model (a mean, Dryden
-  turbulence and gusts peaking near 4.5 m/s) is a guess at a fan in a lab, not fitted, and
-  is the first thing to measure. The T1-FPID and the PID are one controller with the paper's
-  gains (the normalisation cancels), so their cells tie; the lab tuned them separately.
-- **The shape of the responses** moved toward the paper's description but does not follow
-  it everywhere: the rise time now grows from aggressive to smooth alpha_p and the aggressive
-  settings swing most, but the moderate and smooth rows overshoot alike (8-15 %, once) and
-  PS-7 is not the least overshooting; many steps do not settle into +-5 cm within the 10 s
-  hold. The integral is the cause: wound up during the 1 m step, it pushes the vehicle 5-10 cm
-  past the target and unwinds slowly (measured in the table with k_i = 0: every step of
-  PS-5 then settles, PS-7 overshoots least and rises slowest, as Section III describes it).
-  The lab's integral must have acted less than k_i = 0.1 does here; how is not known (the
-  published code integrates the mapped error from the controller's start, as here). The
-  previous calibration (v1) reproduced the ordering of the shapes but with overshoots of
-  25-68 %, unlike the lab's.
-- **Magnitudes against ranks.** Without wind the fit reaches both (14 % mean RMSE error,
-  rank +0.93). The RMSE magnitude was reachable alone (7 % on the direct chain) but only
-  with a 6 deg tilt limit that loses the held-out wind flights' accuracy (66 %) and ranks
-  nothing: the wind tables reject it. What would settle the rest: the lab's logs of one
-  flight (the reference as flown, the command, the odometry topic's velocity) or the Bebop
-  settings used (maximum tilt and vertical speed).
-"""
 
 
 def write_tables_md(rows, paper, agree, calib_note: str, path: Path,
@@ -255,7 +211,7 @@ def write_tables_md(rows, paper, agree, calib_note: str, path: Path,
             lines.append(f"- {text}: **{'holds' if held else 'does not hold'}**")
         lines.append("")
     lines += list(report)
-    lines.append(DISCUSSION)
+    lines += ["Where the simulation and the lab differ, and why: docs/results.md."]
     write_text_atomic(path, "\n".join(lines) + "\n")
 
 
@@ -326,7 +282,13 @@ def write_figures(trajs: dict, rows: list[dict], paper: dict, out: Path) -> list
 
 # --- the side-by-side report ------------------------------------------------------------------
 
-PREVIOUS_CALIBRATION = Path(fj.calibration.__file__).parent / "data" / "calibration_v1.json"
+_DATA = Path(fj.calibration.__file__).parent / "data"
+# The earlier shipped calibrations, flown beside the one in use: v1 (chain direct) and v2 (the
+# 2017-feedback chain with the literature wind preset, the default before the wind fit).
+PREVIOUS = (("previous calibration (v1: chain direct, 5 parameters)",
+             _DATA / "calibration_v1.json"),
+            ("previous calibration (v2: no-wind fit, the dryden-gusts preset wind)",
+             _DATA / "calibration_v2.json"))
 
 
 def _record(path: Path | None) -> dict:
@@ -345,25 +307,34 @@ def side_by_side(calib: dict | None, calibration: Path | None, n_seeds: int,
         response_markdown,
         response_table,
         shape_checks,
+        wind_effect,
+        wind_effect_markdown,
+        wind_fit_markdown,
     )
 
     paper = load_paper_tables()
     record = _record(calibration)
-    models = [("literature values, chain direct", None),
-              ("previous calibration (v1: chain direct, 5 parameters)",
-               fj.load_calibration(PREVIOUS_CALIBRATION))]
+    models = [("literature values, chain direct", None)] + [
+        (label, fj.load_calibration(path)) for label, path in PREVIOUS]
     for chain, fit in record.get("chains", {}).items():
         in_use = calib is not None and fit["best"] == calib
         models.append((f"fit on chain {chain}" + (" (in use)" if in_use else ""), fit["best"]))
     if calib is not None and not any(c == calib for _, c in models):
         models.append(("calibration in use", calib))
-    stats = []
+    stats, effect = [], None
     for label, values in models:
         m, _ = run_experiment(values, n_seeds, seconds)
         agree_m = agreement(summarise(m), paper)
         stats.append({"label": label, "calibration": values, "stats": agreement_stats(m),
                       "findings": {w: agree_m[w]["findings"] for w in WINDS}})
+        if values == calib:
+            effect = wind_effect(m)
     lines = fidelity_markdown(stats)
+    if effect is None:
+        effect = wind_effect(run_experiment(calib, n_seeds, seconds)[0])
+    lines += wind_effect_markdown(effect)
+    if "wind_fit" in record:
+        lines += wind_fit_markdown(record["wind_fit"])
     fixed = record.get("fixed_at_literature", {})
     if fixed:
         best = record["best"]
@@ -382,7 +353,7 @@ def side_by_side(calib: dict | None, calibration: Path | None, n_seeds: int,
                   response_table(calib, n_seeds, seconds, k_i=0.0),
               "previous calibration (v1)": response_table(models[1][1], n_seeds, seconds)}
     lines += response_markdown(tables)
-    extra = {"models": stats, "response": tables,
+    extra = {"models": stats, "wind_effect": effect, "response": tables,
              "response_checks": {k: shape_checks(t) for k, t in tables.items() if t},
              "fixed_at_literature": fixed}
     return lines, extra
@@ -398,6 +369,13 @@ def check_options(out_dir: Path, n_seeds: int, seconds: float | None) -> Path:
     return check_out("out", out_dir)
 
 
+def _value_text(name: str, value) -> str:
+    if isinstance(value, dict):  # the wind: its model and numbers
+        return f"{name} = {value['model']} (" + ", ".join(
+            f"{k} = {v:.4g}" for k, v in value.items() if k != "model") + ")"
+    return f"{name} = {value:.4g}" if isinstance(value, float) else f"{name} = {value}"
+
+
 def run(out_dir: Path, calibration: Path | None = None, n_seeds: int = 10,
         seconds: float | None = None) -> dict:
     """Fly the experiment, write tables.csv, tables.md, summary.json and the figures."""
@@ -409,11 +387,14 @@ def run(out_dir: Path, calibration: Path | None = None, n_seeds: int = 10,
     m, wall = run_experiment(calib, n_seeds, seconds)  # compiled: the batched call itself
     rows = summarise(m)
     agree = agreement(rows, paper)
-    note = (f"Simulator calibrated by `fpid paper --calibrate` ({calibration_label(calibration)}"
-            ": " + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
-                             for k, v in calib.items())
-            + ") on Tables I-II only; Tables III-IV are held-out validation." if calib else
-            "Uncalibrated simulator (literature values, chain 'direct').")
+    note = (f"Simulator calibrated ({calibration_label(calibration)}: "
+            + ", ".join(_value_text(k, v) for k, v in calib.items())
+            + "): the vehicle and the chain by `fpid paper --calibrate` on Tables I-II only"
+            + ("; the wind by `fpid paper --calibrate-wind` on Tables III-IV, judged out of "
+               "fold below." if "wind" in calib else
+               "; Tables III-IV are held-out validation.") if calib else
+            "Uncalibrated simulator (literature values, chain 'direct', the dryden-gusts "
+            "preset wind).")
     n_flights = int(np.prod(m.rmse.shape))
     note += (f" {n_flights} flights of {(seconds or 80):g} s in one batched call: "
              f"{wall:.1f} s compiled ({wall_first:.1f} s with compilation).")

@@ -22,7 +22,8 @@ from .lab import WINDS, lab_tables
 from .response import step_responses, steps_of
 
 __all__ = ["BOOTSTRAP", "agreement_stats", "fidelity_markdown", "response_markdown",
-           "response_table", "shape_checks"]
+           "response_table", "shape_checks", "wind_effect", "wind_effect_markdown",
+           "wind_fit_markdown"]
 
 BOOTSTRAP = 2000  # resamples of the flights per cell for the rank correlations' intervals
 
@@ -80,9 +81,11 @@ def fidelity_markdown(models: list[dict]) -> list[str]:
              "rho: Spearman rank correlation of the cells' mean with the lab's, over the 11 "
              "cells (in brackets a 90 % bootstrap interval over the flights of each cell) and "
              "over the 9 SI-IT2 cells; |d|: mean (worst) |simulated - lab| / lab over the 11 "
-             "cells. Fitted on the no-wind tables only: the wind columns are held out. "
-             "Targets of the project: RMSE rho >= 0.8 and TV rho >= 0.85 over the 11 cells "
-             "with and without wind, mean |d| RMSE <= 15 %.", ""]
+             "cells. The vehicle and the chain are fitted on the no-wind tables only; a model "
+             "with a fitted wind (`fpid paper --calibrate-wind`) saw the wind tables, so its "
+             "wind rows are in-sample and its held-out fidelity is the out-of-fold table of "
+             "the wind fit below. Targets of the project: RMSE rho >= 0.8 and TV rho >= 0.85 "
+             "over the 11 cells with and without wind, mean |d| RMSE <= 15 %.", ""]
     head = ("| model | wind | RMSE rho 11 | RMSE rho 9 | TV rho 11 | TV rho 9 | RMSE |d| | "
             "TV |d| | findings held |")
     lines += [head, "|---|---|---|---|---|---|---|---|---|"]
@@ -112,7 +115,7 @@ def response_table(calib: dict | None, n_seeds: int = 10, seconds: float | None 
         ref = traj.first_seconds(ref, seconds, fj.scenario.CONTROL_DT)
     if not steps_of(np.asarray(ref.p)):
         return {}
-    sc = fj.apply_calibration(fj.make_scenario(ref, False), calib)
+    sc = fj.lab_scenario(ref, False, calib)
     cells = paper_cells()
     if k_i is not None:
         cells = cells._replace(k_i=jnp.full_like(cells.k_i, k_i))
@@ -179,4 +182,78 @@ def response_markdown(tables: dict[str, dict]) -> list[str]:
         for text, held in shape_checks(table).items():
             lines.append(f"- {text}: **{'holds' if held else 'does not hold'}**")
         lines.append("")
+    return lines
+
+
+def wind_effect(m: fj.Metrics) -> dict:
+    """What the wind does to each cell of metrics ``(2, 11, S)`` (calm, wind; common seeds):
+    the wind/calm ratio of the cells' mean RMSE and TV, beside the lab's."""
+    (lab_rm0, lab_tv0), (lab_rm1, lab_tv1) = lab_tables("none"), lab_tables("wind")
+    rm, tv = np.asarray(m.rmse).mean(-1), np.asarray(m.tv).mean(-1)
+    out = {"cells": list(PAPER_CELLS),
+           "rmse_rise": (rm[1] / rm[0]).tolist(), "tv_rise": (tv[1] / tv[0]).tolist(),
+           "lab_rmse_rise": (lab_rm1 / lab_rm0).tolist(),
+           "lab_tv_rise": (lab_tv1 / lab_tv0).tolist()}
+    for key in ("rmse_rise", "tv_rise", "lab_rmse_rise", "lab_tv_rise"):
+        out[f"mean_{key}"] = float(np.mean(out[key]))
+    return out
+
+
+def wind_effect_markdown(effect: dict) -> list[str]:
+    """Per cell, the wind's rise of RMSE and TV in simulation against the lab's, and the
+    settings it hurts most."""
+    lines = ["## What the wind does", "",
+             "Per cell, wind / no wind of the mean over the seeds (the same seeds in both, so "
+             "the ratio is the wind's own effect) against the lab's ratio of Tables III-IV to "
+             "I-II.", "", "| cell | RMSE rise | lab | TV rise | lab |", "|---|---|---|---|---|"]
+    for i, c in enumerate(effect["cells"]):
+        lines.append(f"| {c} | x{effect['rmse_rise'][i]:.2f} | x{effect['lab_rmse_rise'][i]:.2f}"
+                     f" | x{effect['tv_rise'][i]:.2f} | x{effect['lab_tv_rise'][i]:.2f} |")
+    lines.append(f"| mean | x{effect['mean_rmse_rise']:.2f} | x{effect['mean_lab_rmse_rise']:.2f}"
+                 f" | x{effect['mean_tv_rise']:.2f} | x{effect['mean_lab_tv_rise']:.2f} |")
+    lines.append("")
+    for key, name in (("rmse_rise", "RMSE"), ("tv_rise", "TV")):
+        sim = np.asarray(effect[key])
+        lab = np.asarray(effect[f"lab_{key}"])
+        top = lambda a: ", ".join(effect["cells"][i] for i in np.argsort(-a)[:3])  # noqa: E731
+        rho = float(spearman_rows(sim[None], lab)[0])
+        lines.append(f"- the wind raises the {name} most for {top(sim)} in simulation, "
+                     f"{top(lab)} in the lab (rank correlation of the rises {rho:+.2f})")
+    return lines + [""]
+
+
+def wind_fit_markdown(fit: dict) -> list[str]:
+    """The wind fit's cross-validation (``fpid paper --calibrate-wind``): each model's
+    out-of-fold figures, their spread over random splits, what the model can reach at all,
+    and the chosen one against the targets."""
+    lines = ["## The wind fit, judged out of fold", "",
+             f"Each wind model's four parameters fitted on the wind tables "
+             f"({fit['n_seeds']} seeds a cell, {fit['n_global']} global candidates, two local "
+             f"rounds of {fit['n_local']} per fold; objective: {fit['objective']}). Leave one "
+             "cell out: each cell predicted by the fit on the other ten; rho, |d| and the mean "
+             "rises over those 11 predictions. In brackets the mean and std of the same "
+             f"figures on the five held-out cells of {fit['splits']} random six/five splits. "
+             "Targets: RMSE rho >= 0.8, TV rho >= 0.85, RMSE |d| <= 15 %, mean rises RMSE "
+             "x1.07-x1.20 and TV x1.21-x1.63.", "",
+             "| model | RMSE rho | TV rho | RMSE |d| | TV |d| | RMSE rise | TV rise | "
+             "objective | largest TV rise at RMSE rise x1.07-x1.20 |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name, f in fit["models"].items():
+        o, s, r = f["out_of_fold"], f["splits_test"], f["reach"]
+        cell = lambda k, pct=False, f=o, s=s: (  # noqa: E731
+            f"{100 * f[k]:.0f} % ({100 * s[k]['mean']:.0f} +- {100 * s[k]['std']:.0f})" if pct
+            else f"{f[k]:+.2f} ({s[k]['mean']:+.2f} +- {s[k]['std']:.2f})")
+        reach = "none in the band" if r["max_tv_rise_in_band"] is None else (
+            f"x{r['max_tv_rise_in_band']:.2f} ({r['in_band']} of {r['candidates']})")
+        chosen = " (chosen)" if name == fit["chosen"] else ""
+        lines.append(f"| {name}{chosen} | {cell('rmse_rho')} | {cell('tv_rho')} | "
+                     f"{cell('rmse_error', True)} | {cell('tv_error', True)} | "
+                     f"x{o['rmse_rise']:.2f} | x{o['tv_rise']:.2f} | {o['objective']:.3f} | "
+                     f"{reach} |")
+    chosen = fit["models"][fit["chosen"]]
+    lines += ["", f"Shipped: {fit['chosen']} fitted on all 11 cells, " + ", ".join(
+        f"{k} = {v:.3g}" for k, v in chosen["all_cells"]["values"].items())
+        + "; over the leave-one-out folds the values ranged " + ", ".join(
+        f"{k} {r['min']:.3g}-{r['max']:.3g}" for k, r in chosen["fold_values_range"].items())
+        + f". Fit wall time {fit['wall_s']:.0f} s.", ""]
     return lines

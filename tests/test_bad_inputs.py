@@ -67,6 +67,14 @@ def _materials(d: Path) -> None:
     (d / "cal_nobest.json").write_text('{"x": 1}')
     (d / "cal_list.json").write_text('{"best": [1, 2]}')
     (d / "cal_dir").mkdir()
+    fan = {"model": "fan-jet", "fan_peak_mps": 4.0, "fan_distance_m": 3.0,
+           "fan_azimuth_deg": 90.0, "fan_intensity": 0.25}
+    for name, wind in (("cal_wind_peak", {**fan, "fan_peak_mps": 6.0}),
+                       ("cal_wind_model", {**fan, "model": "hurricane"}),
+                       ("cal_wind_missing", {"model": "fan-jet", "fan_peak_mps": 4.0}),
+                       ("cal_wind_key", {**fan, "fan_colour": 1}),
+                       ("cal_wind_list", [1, 2])):
+        (d / f"{name}.json").write_text(json.dumps({"best": {**GOOD_CAL["best"], "wind": wind}}))
     (d / "a_file").write_text("x")
     (d / "sweep.toml").write_text(TINY_SWEEP)
     (d / "sweep_bad.toml").write_text("seeds = [\n")
@@ -207,6 +215,17 @@ CASES = [
     (["paper", "--calibration", "cal_chain.json"], "chain"),
     (["paper", "--out", "a_file"], "--out"),
     (["paper", "--out", ""], "--out"),
+    (["paper", "--calibration", "cal_wind_peak.json"], "fan_peak_mps"),
+    (["paper", "--calibration", "cal_wind_model.json"], "wind.model"),
+    (["paper", "--calibration", "cal_wind_missing.json"], "fan_distance_m"),
+    (["paper", "--calibration", "cal_wind_key.json"], "fan_colour"),
+    (["paper", "--calibration", "cal_wind_list.json"], "wind must be a table"),
+    (P[:-2] + ["--calibration", "cal_wind_peak.json"], "fan_peak_mps"),
+    (["paper", "--calibrate-wind", "--calibration", "none"], "calibrate-wind"),
+    (["paper", "--calibrate-wind", "--wind-global-points", "0"], "wind_global_points"),
+    (["paper", "--calibrate-wind", "--wind-local-points", "-2"], "wind_local_points"),
+    (["paper", "--calibrate-wind", "--wind-global-points", "100000000"],
+     "wind_global_points"),
     (["paper", "--calibrate", "--global-points", "0"], "global"),
     (["paper", "--calibrate", "--global-points", "10000000"], "global"),
     (["paper", "--calibrate", "--local-points", "-1"], "local"),

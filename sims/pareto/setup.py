@@ -69,14 +69,10 @@ def pareto_scenario(calib: dict | None, seconds: float | None, reference=None,
                     wind: bool = True) -> fj.Scenario:
     """The paper's wind scenario, or another ``reference`` trajectory and/or calm air
     (optionally only the first ``seconds``), calibrated."""
-    if reference is None and seconds is None:
-        sc = fj.paper_scenario(wind=wind, calibrated=False)
-    else:
-        ref = traj.paper(dtype=jnp.float32) if reference is None else reference
-        if seconds is not None:
-            ref = traj.first_seconds(ref, seconds, fj.scenario.CONTROL_DT)
-        sc = fj.make_scenario(ref, wind, jnp.float32)
-    return fj.apply_calibration(sc, calib)
+    ref = traj.paper(dtype=jnp.float32) if reference is None else reference
+    if seconds is not None:
+        ref = traj.first_seconds(ref, seconds, fj.scenario.CONTROL_DT)
+    return fj.lab_scenario(ref, wind, calib, jnp.float32)
 
 
 def pareto_reference(trajectory: str = "paper", waypoints: Path | None = None):

@@ -83,6 +83,12 @@ class SweepConfig:
     calibration: tuple[tuple[str, float | str], ...] | None
     source: dict = dataclasses.field(compare=False, repr=False)
 
+    def calibration_values(self) -> dict | None:
+        """The calibration as the mapping ``fpid_jax`` takes (its wind a table again)."""
+        if not self.calibration:
+            return None
+        return {k: dict(v) if k == "wind" else v for k, v in self.calibration}
+
     @property
     def swept(self) -> tuple[str, ...]:
         """The swept parameters, in ``SWEEPABLE`` order."""
@@ -121,7 +127,7 @@ class SweepConfig:
                          "waypoints": [list(w) for w in self.waypoints] if self.waypoints
                          else None,
                          "wind": self.wind, "seconds": self.seconds,
-                         "calibration": dict(self.calibration) if self.calibration else None},
+                         "calibration": self.calibration_values()},
         }
 
     @property
@@ -367,10 +373,17 @@ def _calibration(raw) -> tuple[tuple[str, float | str], ...] | None:
         check_calibration(values, key)
     except ValueError as e:
         raise ValueError(f"sweep config: {e}") from None
-    # Strictly numbers (the registry's check also takes numeric strings and arrays), and the
-    # chain's name.
-    return tuple(sorted((name, v if name == "chain" else _number(f"{key}.{name}", v))
-                        for name, v in values.items()))
+    # Strictly numbers (the registry's check also takes numeric strings and arrays), the
+    # chain's name, and the wind's model and numbers as pairs (the config stays hashable).
+    def entry(name, v):
+        if name == "chain":
+            return v
+        if name == "wind":
+            return tuple(sorted((k, w if k == "model" else _number(f"{key}.wind.{k}", w))
+                                for k, w in v.items()))
+        return _number(f"{key}.{name}", v)
+
+    return tuple(sorted((name, entry(name, v)) for name, v in values.items()))
 
 
 def config_from_args(args) -> dict:

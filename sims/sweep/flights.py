@@ -21,8 +21,6 @@ def build_scenario(cfg: SweepConfig):
 
     import fpid_jax as fj
     from fpid_jax import trajectory as traj
-    from fpid_jax.calibration import apply_calibration
-
     if cfg.trajectory == "waypoints":
         w = np.asarray(cfg.waypoints, np.float64)
         ref = traj.waypoints(w[:, :3], w[:, 3])
@@ -35,8 +33,7 @@ def build_scenario(cfg: SweepConfig):
             total = int(ref.p.shape[0]) * fj.scenario.CONTROL_DT
             raise config_error("scenario.seconds", f"{cfg.seconds:g} is longer than the "
                                f"trajectory ({total:g} s)") from None
-    sc = fj.make_scenario(ref, cfg.wind == "paper", jnp.float32)
-    return apply_calibration(sc, dict(cfg.calibration) if cfg.calibration else None)
+    return fj.lab_scenario(ref, cfg.wind == "paper", cfg.calibration_values(), jnp.float32)
 
 
 def chunk_inputs(cfg: SweepConfig, sc, values: dict[str, np.ndarray], idx: np.ndarray):

@@ -1,0 +1,325 @@
+"""``fpid paper --calibrate-wind``: fit the lab's wind on the paper's wind tables, with the
+fidelity judged out of fold, and choose the wind model by that judgement.
+
+The no-wind calibration (``fpid paper --calibrate``, Tables I-II) stays as it is: the vehicle,
+the chain and the sensing are those of the calibration given. On top of it each wind model of
+``fpid_jax.wind_models`` (four parameters each) is fitted to the 11 cells of Tables III-IV.
+
+The objective of a set of cells C (documented in :data:`OBJECTIVE`) is that of the no-wind fit
+on the wind tables, plus the same magnitude terms on the cells' wind/no-wind ratios (what the
+wind does, apart from what the no-wind model gets wrong), flown with common seeds:
+``mean_C [log(rmse/lab)^2 + w log(tv/lab)^2] + mean_C [log(rise_rmse/lab's)^2 + w
+log(rise_tv/lab's)^2] + 0.1 ((1 - rho_rmse) + (1 - rho_tv))``, ``w = 0.25``, rho the
+Spearman rank correlation over C, ``rise`` the wind/no-wind ratio of a cell.
+
+Cross-validation over the cells: the candidates of a global random design fly all 11 cells
+once (a candidate's flights do not depend on the fold); each fold then picks its best
+candidate on its training cells and refines it by two local rounds flown for that fold alone,
+so no fold's choice sees its held-out cells. Two schemes:
+
+- leave one cell out (11 folds): each cell's prediction comes from the fit on the other ten;
+  the 11 out-of-fold predictions give the reported rank correlations, errors and rises;
+- ``SPLITS`` random splits, fit on six cells and score on five: the spread of the held-out
+  figures.
+
+The model with the lowest out-of-fold objective is chosen; its fit on all 11 cells ships.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import fpid_jax as fj
+from fpid_jax.controllers import PAPER_CELLS, paper_cells
+from fpid_jax.params import WIND
+from fpid_jax.wind_models import PEAK_MPS, WIND_MODELS, build_wind
+
+from .calibrate import RANK_WEIGHT, TV_MAGNITUDE_WEIGHT, local_box, sample_box, spearman_rows
+from .files import write_json_atomic
+from .inputs import BYTES_PER_FLIGHT, check_fits, check_int, resolve_calibration
+from .lab import lab_tables
+
+__all__ = ["CALIBRATION_VERSION", "OBJECTIVE", "SPLITS", "calibrate_wind", "check_options",
+           "fit_and_write", "wind_objective", "write_calibration"]
+
+CALIBRATION_VERSION = 3  # the shipped record's version once it holds the wind
+
+SPLITS = 5  # random splits of the cells, six to fit and five to score
+SPLIT_TRAIN = 6
+LOCAL_HALF_WIDTHS = (0.125, 0.05)  # the local rounds, as in the no-wind fit
+# The lab's mean rises (tables.csv): RMSE x1.13 and TV x1.42; the targets are these within
+# half the rise, the RMSE band below.
+RISE_BAND = (1.07, 1.20)
+OBJECTIVE = (f"mean over the cells of log(rmse_sim/rmse_lab)^2 + {TV_MAGNITUDE_WEIGHT} "
+             "log(tv_sim/tv_lab)^2 on the wind tables, plus the same on the cells' "
+             f"wind/no-wind ratios, plus {RANK_WEIGHT} x ((1 - Spearman rho of RMSE) + "
+             "(1 - Spearman rho of TV)) on the wind tables, over the cells fitted")
+
+
+class _Lab:
+    """The lab's tables and the calm flights the rises are taken against."""
+
+    def __init__(self, calm_rm, calm_tv):
+        self.rm0, self.tv0 = lab_tables("none")
+        self.rm, self.tv = lab_tables("wind")
+        self.calm_rm, self.calm_tv = np.asarray(calm_rm), np.asarray(calm_tv)
+
+
+def wind_objective(rm, tv, ok, lab: _Lab, cells) -> np.ndarray:
+    """(P,) objective of P candidates' cell means ``rm``, ``tv`` (P, 11) over ``cells``."""
+    cells = np.asarray(cells)
+    r, t = rm[:, cells], tv[:, cells]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mag = np.mean(np.log(r / lab.rm[cells]) ** 2
+                      + TV_MAGNITUDE_WEIGHT * np.log(t / lab.tv[cells]) ** 2, axis=-1)
+        rise_r = (r / lab.calm_rm[cells]) / (lab.rm[cells] / lab.rm0[cells])
+        rise_t = (t / lab.calm_tv[cells]) / (lab.tv[cells] / lab.tv0[cells])
+        rise = np.mean(np.log(rise_r) ** 2 + TV_MAGNITUDE_WEIGHT * np.log(rise_t) ** 2, axis=-1)
+        rank = (1 - spearman_rows(r, lab.rm[cells])) + (1 - spearman_rows(t, lab.tv[cells]))
+    loss = mag + rise + RANK_WEIGHT * rank
+    return np.where(ok & np.isfinite(loss), loss, np.inf)
+
+
+def _windy(base: fj.Scenario, model: str, points: dict) -> fj.Scenario:
+    """``base`` with the candidates' winds as a leading (P, 1) batch axis (over the cells)."""
+    wind = build_wind({"model": model, **{k: np.asarray(v) for k, v in points.items()}},
+                      base.reference.p.dtype)
+    wind = jax.tree.map(lambda a: a[:, None], wind)
+    return fj.scenario.with_wind(base, wind)
+
+
+def _fly(base, model, points, seeds):
+    """Cell means (P, 11) of RMSE and TV and whether all flights were ok (P,)."""
+    m = fj.simulate(_windy(base, model, points), paper_cells(), seeds)
+    m = jax.tree.map(np.asarray, m)
+    ok = np.all(m.status == 0, axis=(-1, -2))
+    return m.rmse.mean(-1), m.tv.mean(-1), ok
+
+
+def _feasible(model: str, rng, n: int, box: dict) -> dict:
+    """``n`` random candidates of ``box`` whose wind peaks at most ``PEAK_MPS``."""
+    peak = WIND_MODELS[model].peak
+    out = {k: np.empty(0) for k in box}
+    while len(next(iter(out.values()))) < n:
+        pts = sample_box(rng, n, box, WIND)
+        keep = np.asarray(peak(pts)) <= PEAK_MPS
+        out = {k: np.concatenate([out[k], pts[k][keep]]) for k in box}
+    return {k: v[:n] for k, v in out.items()}
+
+
+class _Pool:
+    """Every candidate flown so far and its cell means."""
+
+    def __init__(self, names):
+        self.points = {k: np.empty(0) for k in names}
+        self.rm = np.empty((0, len(PAPER_CELLS)))
+        self.tv = np.empty((0, len(PAPER_CELLS)))
+        self.ok = np.empty(0, bool)
+
+    def add(self, pts, rm, tv, ok):
+        self.points = {k: np.concatenate([self.points[k], pts[k]]) for k in self.points}
+        self.rm, self.tv = np.concatenate([self.rm, rm]), np.concatenate([self.tv, tv])
+        self.ok = np.concatenate([self.ok, ok])
+
+    def copy(self) -> _Pool:
+        new = _Pool(self.points)
+        new.add(self.points, self.rm, self.tv, self.ok)
+        return new
+
+    def point(self, i) -> dict:
+        return {k: float(v[i]) for k, v in self.points.items()}
+
+
+def _fit_fold(base, model, pool: _Pool, lab, cells, box, n_local, rng, seeds):
+    """This fold's pool (the global design and its own local rounds, so no fold picks among
+    candidates another fold placed) and the index of its best candidate on ``cells``."""
+    pool = pool.copy()
+    loss = wind_objective(pool.rm, pool.tv, pool.ok, lab, cells)
+    best = int(np.argmin(loss))
+    for half in LOCAL_HALF_WIDTHS:
+        if not (n_local and math.isfinite(loss[best])):
+            break
+        pts = _feasible(model, rng, n_local, local_box(pool.point(best), box, half, WIND))
+        pool.add(pts, *_fly(base, model, pts, seeds))
+        loss = wind_objective(pool.rm, pool.tv, pool.ok, lab, cells)
+        best = int(np.argmin(loss))
+    return pool, best
+
+
+def _figures(rm, tv, lab: _Lab, cells) -> dict:
+    """Fidelity of predictions ``rm``, ``tv`` (11,) on ``cells``: ranks, errors, rises."""
+    c = np.asarray(cells)
+    rho = lambda a, b: float(spearman_rows(a[None], b)[0])  # noqa: E731
+    return {
+        "rmse_rho": rho(rm[c], lab.rm[c]), "tv_rho": rho(tv[c], lab.tv[c]),
+        "rmse_error": float(np.mean(np.abs(rm[c] - lab.rm[c]) / lab.rm[c])),
+        "tv_error": float(np.mean(np.abs(tv[c] - lab.tv[c]) / lab.tv[c])),
+        "rmse_rise": float(np.mean(rm[c] / lab.calm_rm[c])),
+        "tv_rise": float(np.mean(tv[c] / lab.calm_tv[c])),
+        "objective": float(wind_objective(rm[None], tv[None], np.array([True]), lab, c)[0]),
+    }
+
+
+def _reach(pool: _Pool, lab: _Lab) -> dict:
+    """What the model can do at all, over every candidate flown (the global design and every
+    fold's rounds): the largest mean TV rise of a candidate whose mean RMSE rise lies in the
+    target's band, and how many lie in the band."""
+    ok = pool.ok
+    rm_rise = (pool.rm / lab.calm_rm).mean(-1)
+    tv_rise = (pool.tv / lab.calm_tv).mean(-1)
+    lo, hi = RISE_BAND
+    band = ok & (rm_rise >= lo) & (rm_rise <= hi)
+    return {"rmse_rise_band": list(RISE_BAND), "candidates": int(ok.sum()),
+            "in_band": int(band.sum()),
+            "max_tv_rise_in_band": float(tv_rise[band].max()) if band.any() else None,
+            "max_tv_rise": float(tv_rise[ok].max()) if ok.any() else None}
+
+
+def _cross_validate(base, model, n_global, n_local, seeds, lab, seed) -> dict:
+    """The model's folds, its out-of-fold figures and its fit on all cells."""
+    names = WIND_MODELS[model].params
+    box = {k: WIND[k].box for k in names}
+    rng = np.random.default_rng(seed)
+    pool = _Pool(names)
+    pts = _feasible(model, rng, n_global, box)
+    pool.add(pts, *_fly(base, model, pts, seeds))
+    seen = pool.copy()  # every candidate flown, for what the model can reach at all
+    n = len(PAPER_CELLS)
+    everything = list(range(n))
+
+    flown = [pool.ok.size]
+
+    def fold(train):
+        """The fold's best candidate: (its values, train objective, cell means rm, tv)."""
+        p, i = _fit_fold(base, model, pool, lab, train, box, n_local, rng, seeds)
+        flown[0] += p.ok.size - pool.ok.size
+        new = slice(pool.ok.size, None)
+        seen.add({k: v[new] for k, v in p.points.items()}, p.rm[new], p.tv[new], p.ok[new])
+        loss = wind_objective(p.rm[i:i + 1], p.tv[i:i + 1], p.ok[i:i + 1], lab, train)[0]
+        return p.point(i), float(loss), p.rm[i], p.tv[i]
+
+    loo, oof_rm, oof_tv = [], np.empty(n), np.empty(n)
+    for c in range(n):
+        values, train_loss, rm, tv = fold([k for k in everything if k != c])
+        oof_rm[c], oof_tv[c] = rm[c], tv[c]
+        loo.append({"held_out": PAPER_CELLS[c], "values": values,
+                    "train_objective": train_loss})
+    splits = []
+    split_rng = np.random.default_rng(seed + 1)
+    for _ in range(SPLITS):
+        order = split_rng.permutation(n)
+        train, test = sorted(order[:SPLIT_TRAIN].tolist()), sorted(order[SPLIT_TRAIN:].tolist())
+        values, train_loss, rm, tv = fold(train)
+        splits.append({"train": [PAPER_CELLS[k] for k in train],
+                       "test_cells": [PAPER_CELLS[k] for k in test], "values": values,
+                       "train_objective": train_loss, "test": _figures(rm, tv, lab, test)})
+    values, all_loss, rm, tv = fold(everything)
+    spread = {k: {"mean": float(np.mean([s["test"][k] for s in splits])),
+                  "std": float(np.std([s["test"][k] for s in splits], ddof=1))}
+              for k in splits[0]["test"]}
+    param_spread = {k: {"min": float(min(f["values"][k] for f in loo)),
+                        "max": float(max(f["values"][k] for f in loo))} for k in names}
+    return {
+        "model": model, "doc": WIND_MODELS[model].doc,
+        "out_of_fold": {**_figures(oof_rm, oof_tv, lab, everything),
+                        "rmse": oof_rm.tolist(), "tv": oof_tv.tolist()},
+        "splits_test": spread, "leave_one_out": loo, "splits": splits,
+        "fold_values_range": param_spread,
+        "all_cells": {"values": values, "objective": all_loss,
+                      **{k: v for k, v in _figures(rm, tv, lab, everything).items()
+                         if k != "objective"}, "rmse": rm.tolist(), "tv": tv.tolist()},
+        "candidates_flown": int(flown[0]), "reach": _reach(seen, lab),
+    }
+
+
+def check_options(n_global: int, n_local: int, n_seeds: int) -> None:
+    """The fit's sizes, before anything flies (one call flies a round's candidates x the 11
+    cells x the seeds, which must fit in memory)."""
+    check_int("wind_global_points", n_global, 1)
+    check_int("wind_local_points", n_local, 0)
+    check_int("calibration_seeds", n_seeds, 1, 100)
+    for name, n in (("wind_global_points", n_global), ("wind_local_points", n_local)):
+        flights = n * len(PAPER_CELLS) * n_seeds
+        check_fits(name, n, flights * BYTES_PER_FLIGHT, f"{flights} flights in one call")
+
+
+def calibrate_wind(calibration: dict | None, n_global: int = 512, n_local: int = 96,
+                   n_seeds: int = 6, seed: int = 0, seconds: float | None = None,
+                   models: Sequence[str] = tuple(WIND_MODELS)) -> dict:
+    """Cross-validate every wind model of ``models`` on the calibration's vehicle and chain;
+    the record of each and the chosen one (lowest out-of-fold objective), whose fit on all
+    cells is ``record["wind"]``."""
+    check_options(n_global, n_local, n_seeds)
+    t0 = time.perf_counter()
+    ref = fj.trajectory.paper()
+    if seconds is not None:
+        ref = fj.trajectory.first_seconds(ref, seconds, fj.scenario.CONTROL_DT)
+    values = dict(calibration or {})
+    values.pop("wind", None)
+    chain = values.pop("chain", "direct")
+    base = fj.apply_calibration(fj.make_scenario(ref, False, chain=chain), values)
+    seeds = jnp.arange(n_seeds)
+    fits = {}
+    for model in models:
+        # Calm flights of the same model: its wind with nothing moving, exactly the calm air.
+        calm = fj.wind.calm(build_wind({"model": model, **{
+            k: WIND[k].default for k in WIND_MODELS[model].params}}))
+        m = jax.tree.map(np.asarray,
+                         fj.simulate(fj.scenario.with_wind(base, calm), paper_cells(), seeds))
+        lab = _Lab(m.rmse.mean(-1), m.tv.mean(-1))
+        fits[model] = _cross_validate(base, model, n_global, n_local, seeds, lab, seed)
+        fits[model]["calm"] = {"rmse": lab.calm_rm.tolist(), "tv": lab.calm_tv.tolist()}
+    chosen = min(fits, key=lambda k: fits[k]["out_of_fold"]["objective"])
+    return {
+        "command": "fpid paper --calibrate-wind",
+        "fitted_on": "paper Tables III and IV (wind), 11 cells, on the no-wind calibration",
+        "objective": OBJECTIVE, "n_seeds": n_seeds, "seed": seed, "seconds": seconds,
+        "n_global": n_global, "n_local": n_local, "splits": SPLITS,
+        "parameters": {k: {"low": WIND[k].box[0], "high": WIND[k].box[1], "unit": WIND[k].unit,
+                           "log": WIND[k].log, "why": WIND[k].source}
+                       for m in models for k in WIND_MODELS[m].params},
+        "models": fits, "chosen": chosen,
+        "wind": {"model": chosen, **fits[chosen]["all_cells"]["values"]},
+        "wall_s": round(time.perf_counter() - t0, 1),
+    }
+
+
+def write_calibration(out, base: dict, wind_record: dict) -> dict:
+    """The calibration record ``base`` (the no-wind fit's JSON) with the wind fit added: its
+    ``best`` gains the chosen wind, ``wind_fit`` holds the cross-validation; written to
+    ``out`` atomically and returned."""
+    record = dict(base)
+    record["version"] = CALIBRATION_VERSION
+    record["best"] = {**base["best"], "wind": wind_record["wind"]}
+    record["wind_fit"] = wind_record
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out, record)
+    return record
+
+
+def fit_and_write(out, calibration, n_global: int, n_local: int, n_seeds: int,
+                  seconds: float | None = None) -> Path:
+    """``fpid paper --calibrate-wind``: fit every wind model on the calibration file
+    ``calibration`` (None: the shipped one), print each one's out-of-fold figures, write the
+    record with the wind added to ``out`` and return its path."""
+    import json
+
+    calib, path = resolve_calibration(calibration)
+    record = calibrate_wind(calib, n_global, n_local, n_seeds, seconds=seconds)
+    for model, fit in record["models"].items():
+        o = fit["out_of_fold"]
+        print(f"wind {model}: out of fold RMSE rho {o['rmse_rho']:+.2f}, TV rho "
+              f"{o['tv_rho']:+.2f}, RMSE error {100 * o['rmse_error']:.0f} %, rises RMSE "
+              f"x{o['rmse_rise']:.2f} TV x{o['tv_rise']:.2f}, objective {o['objective']:.3f}")
+    print(f"chosen: {record['chosen']}")
+    write_calibration(out, json.loads(Path(path).read_text()), record)
+    print(f"wrote {out}")
+    return Path(out)

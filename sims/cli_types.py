@@ -1,0 +1,99 @@
+"""The argument types of the ``fpid`` command line (argparse ``type=`` callables and the
+merging of repeated options): each refuses a bad value with a one-line message."""
+
+from __future__ import annotations
+
+import argparse
+
+from fpid_jax.params import CONTROLLER, parse_assignments
+from optimise.drivers import METHODS as PARETO_METHODS
+
+from .surfaces import MAX_ALPHAS
+
+__all__ = ["alpha_list", "frozen_pairs", "merged_frozen", "method_list", "space_list",
+           "tune_frozen"]
+
+
+def alpha_list(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a comma-separated list of numbers") from None
+    if not values:
+        raise argparse.ArgumentTypeError("give at least one alpha in (0, 1)")
+    if len(values) > MAX_ALPHAS:
+        raise argparse.ArgumentTypeError(
+            f"{len(values)} alphas: at most {MAX_ALPHAS} (Fig. 6 has len(alphas)^2 panels)")
+    try:
+        for v in values:
+            CONTROLLER["alpha_p"].check(v, "alpha")
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return values
+
+
+def space_list(text: str) -> tuple[str, ...]:
+    from fpid_jax.families import family
+
+    names = tuple(t.strip() for t in text.split(",") if t.strip())
+    try:
+        for name in names:
+            family(name)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    if not names:
+        raise argparse.ArgumentTypeError("give at least one space, e.g. paper,fou5")
+    return names
+
+
+def frozen_pairs(text: str) -> dict[str, float]:
+    try:
+        return parse_assignments(text, "--frozen")
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def merged_frozen(frozen: list[dict] | None) -> dict | None:
+    """The ``--frozen`` options given (repeatable) as one mapping; a name given twice is
+    refused."""
+    if frozen is None:
+        return None
+    out: dict[str, float] = {}
+    for pairs in frozen:
+        for name, value in pairs.items():
+            if name in out:
+                shown = ["the start's value" if v is None else f"{v:g}" for v in (out[name], value)]
+                raise ValueError(f"--frozen gives {name} twice ({shown[0]} and {shown[1]}); "
+                                 "give each name once")
+            out[name] = value
+    return out
+
+
+def tune_frozen(text: str) -> dict[str, float | None]:
+    """``--frozen`` of fpid tune: names (held at the start's value) or NAME=VALUE pairs."""
+    out: dict[str, float | None] = {}
+    for item in (i.strip() for i in text.split(",")):
+        if not item:
+            continue
+        if "=" in item:
+            pairs = frozen_pairs(item)
+        else:
+            pairs = {item: None}
+        for name, value in pairs.items():
+            if name in out:
+                raise argparse.ArgumentTypeError(f"--frozen gives {name} twice; give each "
+                                                 "name once")
+            out[name] = value
+    if not out:
+        raise argparse.ArgumentTypeError("--frozen: give NAME or NAME=VALUE")
+    return out
+
+
+def method_list(text: str) -> tuple[str, ...]:
+    out = tuple(m.strip() for m in text.split(",") if m.strip())
+    bad = [m for m in out if m not in PARETO_METHODS]
+    if bad or not out:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: methods must be a comma-separated list of {', '.join(PARETO_METHODS)}")
+    return out
