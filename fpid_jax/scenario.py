@@ -125,7 +125,7 @@ jax.tree_util.register_dataclass(Scenario, data_fields=_DATA, meta_fields=_META)
 
 def make_scenario(reference: Reference, wind: bool | WindParams = False, dtype=None,
                   chain: str = "direct", **static) -> Scenario:
-    """A Bebop 2 scenario flying ``reference``, with the paper-like wind or none.
+    """A Bebop 2 scenario flying ``reference``, with the literature wind preset or none.
 
     Args:
       reference: the trajectory.

@@ -78,9 +78,9 @@ def _fan(v: Mapping, dtype) -> WindParams:
 
 
 def _fan_buffet(v: Mapping, dtype) -> WindParams:
-    # Four numbers at most: the fan stands at the registry's default distance.
-    return fan_wind(v["fan_peak_mps"], WIND["fan_distance_m"].default, v["fan_azimuth_deg"],
-                    v["fan_intensity"], v["fan_buffet_mm_per_mps"], dtype=dtype)
+    # Four numbers at most: the turbulence intensity stays at the round jet's textbook value.
+    return fan_wind(v["fan_peak_mps"], v["fan_distance_m"], v["fan_azimuth_deg"],
+                    WIND["fan_intensity"].default, v["fan_buffet_mm_per_mps"], dtype=dtype)
 
 
 WIND_MODELS: dict[str, WindModel] = {m.name: m for m in (
@@ -91,7 +91,7 @@ WIND_MODELS: dict[str, WindModel] = {m.name: m for m in (
     WindModel("fan-jet", ("fan_peak_mps", "fan_distance_m", "fan_azimuth_deg",
                           "fan_intensity"), _fan, lambda v: v["fan_peak_mps"],
               "a fan's round free jet the drone flies in and out of (fpid_jax.fan)"),
-    WindModel("fan-jet-buffet", ("fan_peak_mps", "fan_azimuth_deg", "fan_intensity",
+    WindModel("fan-jet-buffet", ("fan_peak_mps", "fan_distance_m", "fan_azimuth_deg",
                                  "fan_buffet_mm_per_mps"), _fan_buffet,
               lambda v: v["fan_peak_mps"],
               "the fan's jet at the textbook turbulence intensity, and the airframe's "

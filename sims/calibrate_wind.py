@@ -23,6 +23,9 @@ so no fold's choice sees its held-out cells. Two schemes:
   figures.
 
 The model with the lowest out-of-fold objective is chosen; its fit on all 11 cells ships.
+The search is small on purpose: with 11 cells and six seeds a cell, a wider one fits the
+seeds' noise (a global design of 2,048 instead of 512 lowered the fan-jet's out-of-fold RMSE
+rank correlation from +0.77 to +0.59, docs/results.md).
 """
 
 from __future__ import annotations

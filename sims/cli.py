@@ -169,7 +169,7 @@ def _add_flight_options(p) -> None:
     p.add_argument("--waypoints", type=Path, default=None,
                    help="CSV of waypoints (x, y, z, hold seconds); overrides --trajectory")
     p.add_argument("--calm", action="store_true",
-                   help="no wind (default: the paper-like wind, gusts to 4.5 m/s)")
+                   help="no wind (default: the lab's wind of the calibration, at most 4.5 m/s)")
 
 
 def one_line(err: Exception) -> str:
@@ -297,7 +297,8 @@ def build_parser() -> argparse.ArgumentParser:
                    default="paper", help="reference trajectory (default: paper)")
     p.add_argument("--waypoints", type=Path, default=None,
                    help="CSV of waypoints (x, y, z, hold seconds); overrides --trajectory")
-    p.add_argument("--wind", action="store_true", help="the paper-like wind (gusts to 4.5 m/s)")
+    p.add_argument("--wind", action="store_true",
+                   help="the lab's wind of the calibration (at most 4.5 m/s)")
     p.add_argument("--seed", type=int, default=0, help="wind and sensor-noise seed (default: 0)")
     p.add_argument("--seconds", type=float, default=None,
                    help="fly only the first SECONDS of the trajectory")

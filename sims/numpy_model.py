@@ -21,7 +21,8 @@ is a NumPy array over the batch of flights, one ``(B,)`` row per scalar componen
    difference) with its bounded integral, clipped to [-1, 1] and truncated toward zero to the
    driver's quantum;
 4. status (diverged: non-finite or outside the geofence / crashed / ok), then the metrics;
-5. the wind at time ``t_k`` is evaluated (mean + rotated Dryden turbulence + 1-cosine gusts)
+5. the wind at time ``t_k`` is evaluated (mean + rotated Dryden turbulence + 1-cosine gusts,
+   scaled by a fan's jet profile at the vehicle where the scenario has one)
    and its state advanced by the exact discretisation;
 6. the plant (eq. 2 + linear drag, emulated autopilot with X mixer and rotor clipping, first
    order motor lag, vertical-speed integrator with anti-windup) is integrated over the tick

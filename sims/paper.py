@@ -2,7 +2,7 @@
 
 The nine SI-IT2-FPID settings PS-1..PS-9 (alpha_p, alpha_d in {0.25, 0.5, 0.75}, alpha_i =
 0.5), the PID and the T1-FPID, all with the paper's gains, fly the paper's trajectory without
-wind and with the paper-like wind, ten seeded flights each: 2 x 11 x 10 flights in one
+wind and in the lab's wind (the calibration's), ten seeded flights each: 2 x 11 x 10 flights in one
 batched call of :func:`fpid_jax.simulate` (wind is a batch axis of the scenario, the eleven
 controllers one ``MixedGains`` batch). The simulator runs with the calibration shipped in
 the package (``fpid_jax/data/calibration.json``, a copy of ``results/paper/calibration.json``

@@ -308,10 +308,11 @@ def _no_truncation(sc):
 
 # The driver's percent truncation (fpid_jax.bridge) turns a rounding difference at a command
 # that sits on a percent boundary into a whole percent, and the flight then differs a little:
-# with it the two dtypes' RMSE differ by 5.4e-4 (calm) and 1.4e-4 (wind) relative, without it
-# (the rest of the chain) by at most 5e-6, on the Fig. 2 chain by 2e-6 (measured).
+# with it the two dtypes' RMSE differ by 5.4e-4 (calm) and 2.9e-3 (the fan's wind, whose
+# commands cross more boundaries) relative, without it (the rest of the chain, the jet
+# included) by at most 1e-4, on the Fig. 2 chain by 2e-6 (measured).
 CHAINS_F32_F64 = {"direct": (lambda sc: sc, 1e-4), "bridge-untruncated": (_no_truncation, 1e-4),
-                  "bridge-calibrated": (lambda sc: sc, 2e-3)}
+                  "bridge-calibrated": (lambda sc: sc, 5e-3)}
 
 
 @pytest.mark.slow  # two 80 s flights per dtype and case (~60 s in all)
@@ -319,8 +320,8 @@ CHAINS_F32_F64 = {"direct": (lambda sc: sc, 1e-4), "bridge-untruncated": (_no_tr
 @pytest.mark.parametrize("case", list(CHAINS_F32_F64))
 def test_float32_matches_float64_paper_scenario(wind, case):
     """The 80 s paper flight with paper_fpid(), every part on (sensor noise; with wind:
-    turbulence, gusts): float32 and float64 agree to 1e-4 relative on the paper's Fig. 2
-    chain and on the calibrated chain without the driver's truncation, 2e-3 with it. The
+    the calibrated wind): float32 and float64 agree to 1e-4 relative on the paper's Fig. 2
+    chain and on the calibrated chain without the driver's truncation, 5e-3 with it. The
     random draws are made in float32 and cast, so both dtypes fly the same noise and wind."""
     change, tol = CHAINS_F32_F64[case]
     m32, m64 = _paper_both_dtypes(lambda dtype: change(

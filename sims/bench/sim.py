@@ -1,8 +1,9 @@
 """Benchmark of the flight simulator, recorded in results/bench/sim.json (``fpid bench sim``).
 
 Measured: the jitted ``fpid_jax.simulate`` on the paper's wind scenario
-(``paper_scenario(wind=True)``: 80 s, eight waypoints, Dryden turbulence, gusts, sensor noise,
-all on; float32) with the paper's PS-5 SI-IT2-FPID gains whose ``alpha_p`` is spread over
+(``paper_scenario(wind=True)``: 80 s, eight waypoints, the shipped calibration's chain and
+wind, sensor noise, all on; float32; the record names the model) with the paper's PS-5
+SI-IT2-FPID gains whose ``alpha_p`` is spread over
 [0.05, 0.95] across the batch (every flight differs; one seed, so all share the wind), on all
 JAX devices (``fpid bench sim`` and ``python -m sims.bench.sim`` ask for one host device
 per core); and the independent float64 NumPy model (``sims.numpy_model``) on the same
@@ -45,9 +46,11 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import fpid_jax  # noqa: E402
+from fpid_jax.calibration import SHIPPED, shipped_calibration  # noqa: E402
 from fpid_jax.trajectory import PAPER_HOLD_S, PAPER_WAYPOINTS, Reference, waypoints  # noqa: E402
 from sims.bench.records import interleaved, machine_info
 from sims.files import write_json_atomic  # noqa: E402
+from sims.inputs import calibration_label  # noqa: E402
 
 __all__ = ["SCENARIO", "bench_gains", "bench_scenario", "measure_in_subprocess", "measure_jax",
            "measure_layouts", "measure_numpy", "measure_seeds", "plain_layout", "run"]
@@ -94,7 +97,7 @@ def _reset_peak() -> bool:
         return False
 
 
-SCENARIO = "paper_scenario(wind=True), float32"  # what bench_scenario flies, for the records
+SCENARIO = "paper_scenario(wind=True), float32"  # what bench_scenario flies (the shipped model)
 
 
 def bench_scenario(seconds: float | None = None):
@@ -373,7 +376,9 @@ def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 409
                      "integrator": sc.integrator, "dtype": str(sc.reference.p.dtype),
                      "reference": ("paper: 8 waypoints x 10 s" if seconds is None else
                                    f"paper waypoints, {sc.duration / 8:g} s each"),
-                     "wind": "mean 2 m/s + Dryden turbulence + gusts", "sensing_noise": True},
+                     "chain": sc.chain, "calibration": calibration_label(SHIPPED),
+                     "wind": shipped_calibration().get("wind", {}).get(
+                         "model", "dryden-gusts preset"), "sensing_noise": True},
         "controller": "paper_fpid (PS-5) with alpha_p = linspace(0.05, 0.95, batch), one seed",
         "method": {
             "jax": "fpid_jax.simulate (jit, all devices); compile_s = ahead-of-time "

@@ -120,8 +120,8 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
         (an even integer in [4, 4096], default 64).
       trajectory: the reference, one of ``sims.fly.TRAJECTORIES`` (default ``'paper'``).
       waypoints: a waypoint CSV file (x, y, z, hold seconds); overrides ``trajectory``.
-      wind: the paper-like wind (default) or calm air (the seeds then vary the sensor noise
-        only). The paper's eleven configurations are flown on the same scenario.
+      wind: the lab's wind of the calibration (default) or calm air (the seeds then vary the
+        sensor noise only). The paper's eleven configurations are flown on the same scenario.
       space: the controller family searched (``fpid_jax.families``): ``'paper'`` (the six
         parameters), ``'per-axis'`` (12) or ``'fou<N>'`` (gains and N-set terms).
       export_knob: with ``method='psl'``, write the learnt front's controllers at this many
