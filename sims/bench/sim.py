@@ -344,9 +344,9 @@ def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 409
     layouts = []
     for b in sorted(layout_batches):
         layouts.append(row := measure_layouts(b, seconds))
-        print(f"layout batch={b}: batch-last {row['sim_s_per_s']['batch_last']:.3g}, vmapped "
-              f"{row['sim_s_per_s']['vmapped']:.3g} sim s/s, ratio "
-              f"{row['vmapped_over_batch_last']:.2f}", flush=True)
+        print(f"layout batch={b}: batch-last {row['sim_s_per_s']['batch_last']:.3g}, plain "
+              f"{row['sim_s_per_s']['plain']:.3g} sim s/s, ratio "
+              f"{row['plain_over_batch_last']:.2f}", flush=True)
     seed_rows = []
     for b in sorted(layout_batches):
         seed_rows.append(row := measure_seeds(b, seconds))
