@@ -7,7 +7,7 @@ JAX's first computation (the ``fpid`` command does).
 
 from . import (
     bridge,
-    controller_io,
+    control,
     curves,
     families,
     fan,
@@ -65,7 +65,7 @@ __all__ = [
     "bebop2",
     "bebop2_autopilot",
     "bridge",
-    "controller_io",
+    "control",
     "curves",
     "default_sensing",
     "fan",

@@ -32,7 +32,7 @@ from jax.sharding import PartitionSpec as P
 
 from .autopilot import bebop2_autopilot
 from .bridge import safebebop
-from .controllers import axis_ndims, check_axis_gains
+from .control import axis_ndims, check_axis_gains
 from .fan import FanJet
 from .rollout import fly_batch
 from .scenario import BLOCK_FLIGHTS
@@ -94,10 +94,9 @@ def _pad(tree, count):
                         tree)
 
 
-def flights(sc, gains, seeds, record: bool):
-    """Metrics (and trajectories with ``record``) of every (parameter set, seed) pair, shaped
-    ``batch_shape + (S,) + ...`` (see ``fpid_jax.simulate``)."""
-    dtype = sc.reference.p.dtype
+def _checked_seeds(sc, seeds):
+    """The seeds as a non-empty (S,) integer array; one line otherwise (and for a reference
+    of no ticks)."""
     seeds = jnp.asarray(seeds)
     if seeds.ndim != 1:
         raise ValueError(f"seeds has shape {seeds.shape}; it must be one-dimensional")
@@ -108,6 +107,41 @@ def flights(sc, gains, seeds, record: bool):
     if sc.n_steps < 1:
         raise ValueError(f"the scenario's reference has {sc.n_steps} ticks; a flight needs at "
                          "least one")
+    return seeds
+
+
+def _fly_rows(sc, per_row, col, shared, reference, by_seed: bool, n_seeds: int,
+              wind_per_seed: bool, record: bool):
+    """One block of a device's rows through the rollout: flights on every leaf's last axis
+    for it, and back to batch-first ((rows, ...), (rows, time, ...)) after it."""
+    table, seed_wind = shared
+    if by_seed:  # this device's parameter sets, to every seed (seed-major flights)
+        configs = jax.tree.leaves(per_row)[0].shape[0]
+        per_row = jax.tree.map(
+            lambda x: jnp.broadcast_to(x, (n_seeds,) + x.shape).reshape((-1,) + x.shape[1:]),
+            per_row)
+    last = lambda x: jnp.moveaxis(x, 0, -1)  # noqa: E731
+    (vehicle, autopilot, wind, sensing, bridge), gains = jax.tree.map(last, per_row)
+    if wind_per_seed:
+        wind = jax.tree.map(lambda x: jnp.broadcast_to(x[..., None], x.shape + (n_seeds,)),
+                            seed_wind)
+    sc_b = sc.replace(reference=reference, vehicle=vehicle, autopilot=autopilot,
+                      wind=wind, sensing=sensing, bridge=bridge)
+    if by_seed:
+        out = fly_batch(sc_b, gains, table, record, configs, wind_per_seed)
+        # (..., S * configs) seed-major -> (configs, S, ...)
+        return jax.tree.map(
+            lambda a: jnp.moveaxis(a.reshape(a.shape[:-1] + (n_seeds, configs)), (-1, -2),
+                                   (0, 1)), out)
+    out = fly_batch(sc_b, gains, col, record)
+    return jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), out)
+
+
+def flights(sc, gains, seeds, record: bool):
+    """Metrics (and trajectories with ``record``) of every (parameter set, seed) pair, shaped
+    ``batch_shape + (S,) + ...`` (see ``fpid_jax.simulate``)."""
+    dtype = sc.reference.p.dtype
+    seeds = _checked_seeds(sc, seeds)
     phys_nd = _base_ndims(sc)
     if axis_ndims(gains):
         gains = check_axis_gains(gains)
@@ -138,29 +172,8 @@ def flights(sc, gains, seeds, record: bool):
     shared = (seeds if by_seed else None, seed_wind)
 
     def fly_rows(per_row, col, shared, reference):
-        # Flights on every leaf's last axis for the rollout, and back to batch-first
-        # ((rows, ...), (rows, time, ...)) after it.
-        table, seed_wind = shared
-        if by_seed:  # this device's parameter sets, to every seed (seed-major flights)
-            configs = jax.tree.leaves(per_row)[0].shape[0]
-            per_row = jax.tree.map(
-                lambda x: jnp.broadcast_to(x, (n_seeds,) + x.shape).reshape((-1,) + x.shape[1:]),
-                per_row)
-        last = lambda x: jnp.moveaxis(x, 0, -1)  # noqa: E731
-        (vehicle, autopilot, wind, sensing, bridge), gains = jax.tree.map(last, per_row)
-        if wind_per_seed:
-            wind = jax.tree.map(lambda x: jnp.broadcast_to(x[..., None], x.shape + (n_seeds,)),
-                                seed_wind)
-        sc_b = sc.replace(reference=reference, vehicle=vehicle, autopilot=autopilot,
-                          wind=wind, sensing=sensing, bridge=bridge)
-        if by_seed:
-            out = fly_batch(sc_b, gains, table, record, configs, wind_per_seed)
-            # (..., S * configs) seed-major -> (configs, S, ...)
-            return jax.tree.map(
-                lambda a: jnp.moveaxis(a.reshape(a.shape[:-1] + (n_seeds, configs)), (-1, -2),
-                                       (0, 1)), out)
-        out = fly_batch(sc_b, gains, col, record)
-        return jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), out)
+        return _fly_rows(sc, per_row, col, shared, reference, by_seed, n_seeds, wind_per_seed,
+                         record)
 
     def run(per_row, col, shared, reference):
         # This device's rows, in blocks of at most sc.block_flights flights.

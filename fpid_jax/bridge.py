@@ -3,7 +3,7 @@ of andriyukr/FLC, 2017, and andriyukr/controllers, 2019), and the driver's trunc
 
 The paper's Fig. 2 draws the position controller's output as the drone's set-points. The
 authors' published code puts a node between the two; what it does, per axis, at the 100 Hz
-controller rate (facts from ``../shared/paper/reference-notes.md`` and the code):
+controller rate (facts read from that code):
 
 1. bound the controller's output ``u`` to ``+-max_v`` (``MAX_V = 0.3`` in the 2019 header; the
    2017 header is not published, the same value is assumed);
@@ -22,8 +22,8 @@ Not modelled, each for a stated reason: the bridge's 3 m geofence (the paper's f
 inside it), the zero command when the controller's output is exactly zero and the driver's
 hover flag below 0.001 (both are the zero command the truncation already gives; what the
 firmware does in hover mode is not published), the SDK resending the latest command at 40 Hz
-(the reference notes record an experiment in which a 40 Hz hold did not improve the
-agreement with the lab), and the yaw channel (held at 0).
+(the command is held over each 10 ms tick; a 40 Hz resend only repeats it), and the yaw
+channel (held at 0).
 
 The velocity the controller sees (a moving average of the last 10 differenced samples,
 doubled by the 2017 odometry topic) belongs to the sensing chain: ``fpid_jax.sensing``

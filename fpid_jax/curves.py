@@ -1,11 +1,11 @@
 """Any fuzzy PID as three control curves on a grid, and a controller that flies such tables.
 
-Every controller of the SI-IT2-FPID structure (``FPIDGains``, ``AxisFPIDGains``,
-``FOUGains``, ``T1Gains``) is, per axis, five numbers (``k_p, k_i, k_d, k_e, k_de``) and three
-odd, increasing maps of [-1, 1] onto itself (the proportional, integral and derivative
-curves). :func:`control_curves` samples the curves on a fixed grid; ``CurveGains`` flies
-them back by linear interpolation, so a controller can be carried to any autopilot that can
-read a table (``fpid_jax.controller_io`` writes and reads them).
+Every fuzzy PID kind (``fpid_jax.control``: those with ``curve``) is, per axis, five numbers
+(``k_p, k_i, k_d, k_e, k_de``) and three odd, increasing maps of [-1, 1] onto itself (the
+proportional, integral and derivative curves, the kind's ``curve``). :func:`control_curves`
+samples the curves on a fixed grid; ``CurveGains`` flies them back by linear interpolation,
+so a controller can be carried to any autopilot that can read a table
+(``sims.controller_files`` writes and reads them).
 
 Accuracy. Linear interpolation is off a C^2 curve by at most ``h^2 / 8 max |phi''|`` on a
 cell of width ``h``, and by at most ``h / 4`` times the slope's jump on a cell holding a kink
@@ -15,7 +15,7 @@ table flies the flights of its controller. The default grid (:func:`curve_grid`)
 and where a coarse cell would lower the loop's gain at small errors (an even 401-point grid
 changed a calm flight's RMSE by 6 %).
 
-``fpid_jax.controllers.CurveGains`` keeps the tables as static data (part of the compiled
+``fpid_jax.control.CurveGains`` keeps the tables as static data (part of the compiled
 program, one program per table set) and the gains as per-axis leaves, which may be batched like any
 controller's gains.
 """
@@ -26,21 +26,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .controllers import (
-    CURVE_GAINS,
-    CURVE_TERMS,
-    AxisFPIDGains,
-    CurveGains,
-    FOUGains,
-    FPIDGains,
-    T1Gains,
-    check_axis_gains,
-)
-from .fuzzy.fou import term_output
-from .fuzzy.mapping import phi
+from .control import CURVE_GAINS, CURVE_TERMS, CurveGains, check_axis_gains, has_curves
 
-__all__ = ["AXES", "DEFAULT_POINTS", "SCHEMA", "control_curves", "curve_grid",
-           "curves_controller", "curves_document"]
+__all__ = ["AXES", "DEFAULT_POINTS", "GAINS", "TERMS", "control_curves", "curve_grid",
+           "curves_controller"]
 
 DEFAULT_POINTS = 401
 AXES = ("x", "y", "z")
@@ -66,37 +55,29 @@ def control_curves(controller, points: int = DEFAULT_POINTS) -> dict:
     """The controller's gains and curves per axis, as plain float64 NumPy.
 
     Args:
-      controller: one (unbatched) ``FPIDGains``, ``AxisFPIDGains``, ``FOUGains`` or
-        ``T1Gains``.
+      controller: one (unbatched) controller of a fuzzy PID kind (``FPIDGains``,
+        ``AxisFPIDGains``, ``FOUGains``, ``T1Gains``, ``CurveGains``, ...).
       points: grid size (odd, >= 3).
 
     Returns:
       ``{"sigma": (points,), "x"/"y"/"z": {"k_p", "k_i", "k_d", "k_e", "k_de": float,
       "phi_p", "phi_i", "phi_d": (points,)}}``.
     """
+    if not has_curves(controller):
+        raise TypeError(f"controller={type(controller).__name__} has no control curves "
+                        "(it is not a fuzzy PID)")
     sigma = curve_grid(points)
-    s = jnp.asarray(sigma, jnp.float64 if jax.config.jax_enable_x64 else jnp.float32)
-    if isinstance(controller, AxisFPIDGains):
-        g = check_axis_gains(controller)
-        curves = {t: np.stack([np.asarray(phi(s, getattr(g, f"alpha_{t}")[a]), np.float64)
-                               for a in range(3)]) for t in TERMS}
-    elif isinstance(controller, FPIDGains):
-        g = controller
-        curves = {t: np.broadcast_to(np.asarray(phi(s, getattr(g, f"alpha_{t}")), np.float64),
-                                     (3, points)) for t in TERMS}
-    elif isinstance(controller, FOUGains):
-        g = controller
-        curves = {t: np.broadcast_to(np.asarray(term_output(s, getattr(g, f"term_{t}")),
-                                                np.float64), (3, points)) for t in TERMS}
-    elif isinstance(controller, T1Gains):
-        g = controller
-        curves = {t: np.broadcast_to(sigma, (3, points)) for t in TERMS}
-    else:
-        raise TypeError(f"controller={type(controller).__name__} has no control curves; "
-                        "allowed: FPIDGains, AxisFPIDGains, FOUGains, T1Gains")
+    s = jnp.broadcast_to(jnp.asarray(sigma, jnp.float64 if jax.config.jax_enable_x64 else
+                                     jnp.float32), (3, points))
+    g = check_axis_gains(controller)
     gains = {k: _per_axis(getattr(g, k)) for k in GAINS}
-    if any(np.shape(v) != (points,) for c in curves.values() for v in c):
+    if any(np.shape(v) != (3,) for v in gains.values()):
         raise ValueError("control_curves takes one controller; index a batch first")
+    # Per-axis leaves (3,) meet the grid's (3, points) with the axis first, as in the loop.
+    if g.axis_rank:
+        g = jax.tree.map(lambda x: jnp.asarray(x)[:, None], g)
+    curves = {t: np.broadcast_to(np.asarray(g.curve(t, s), np.float64), (3, points))
+              for t in TERMS}
     out = {"sigma": sigma}
     for a, axis in enumerate(AXES):
         out[axis] = {k: float(gains[k][a]) for k in GAINS}
@@ -106,65 +87,9 @@ def control_curves(controller, points: int = DEFAULT_POINTS) -> dict:
 
 def curves_controller(curves: dict) -> CurveGains:
     """The :class:`CurveGains` of a :func:`control_curves` result (or of a curves file read
-    by ``fpid_jax.controller_io.load_curves``)."""
+    by ``sims.controller_files.load_curves``)."""
     sigma = tuple(float(v) for v in np.asarray(curves["sigma"], np.float64))
     tables = tuple(tuple(tuple(float(v) for v in np.asarray(curves[axis][f"phi_{t}"]))
                          for t in TERMS) for axis in AXES)
     gains = {k: jnp.asarray([curves[axis][k] for axis in AXES]) for k in GAINS}
     return CurveGains(**gains, sigma=sigma, tables=tables)
-
-
-SCHEMA = "fpid-jax-curves/1"
-
-
-def curves_document(entries: dict, points: int = DEFAULT_POINTS, note: str = "",
-                    parameters: dict | None = None, family: str | None = None) -> dict:
-    """The curves file's content (plain JSON/YAML types) for named controllers.
-
-    Schema ``fpid-jax-curves/1``::
-
-        schema: fpid-jax-curves/1
-        note: what made it
-        sigma: [-1.0, ..., 1.0]          # the grid, shared by every table (odd count, 0 on it)
-        controllers:
-          NAME:
-            family: paper | per-axis | fou<N> | t1   (optional)
-            parameters: {name: value}   # the family's parameters (optional)
-            ros: {x: {k_p, k_i, k_d, alpha_p, alpha_i, alpha_d}, y: ..., z: ...}
-                                        # the authors' ROS keys, for an SI-IT2-FPID
-            axes:
-              x: {k_p, k_i, k_d, k_e, k_de, phi_p: [...], phi_i: [...], phi_d: [...]}
-              y: ...
-              z: ...
-
-    Each ``phi_*`` table holds the curve at every ``sigma``; between grid points a reader
-    interpolates linearly (what :func:`curves_controller` flies).
-
-    Args:
-      entries: ``{name: controller}``, each one unbatched controller (see
-        :func:`control_curves`).
-      points: grid size.
-      note: a line saying what made the file.
-      parameters: optional ``{name: {parameter: value}}`` written with each entry.
-      family: the controllers' family name, written with each entry.
-    """
-    doc = {"schema": SCHEMA, "note": note, "sigma": [float(v) for v in curve_grid(points)],
-           "controllers": {}}
-    for name, controller in entries.items():
-        c = control_curves(controller, points)
-        entry: dict = {}
-        if family is not None:
-            entry["family"] = family
-        if parameters is not None and name in parameters:
-            entry["parameters"] = {k: float(v) for k, v in parameters[name].items()}
-        if isinstance(controller, FPIDGains | AxisFPIDGains):
-            g = check_axis_gains(controller) if isinstance(controller, AxisFPIDGains) else \
-                controller
-            entry["ros"] = {axis: {k: float(_per_axis(getattr(g, k))[a])
-                                   for k in ("k_p", "k_i", "k_d", "alpha_p", "alpha_i",
-                                             "alpha_d")}
-                            for a, axis in enumerate(AXES)}
-        entry["axes"] = {axis: {k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                                for k, v in c[axis].items()} for axis in AXES}
-        doc["controllers"][name] = entry
-    return doc

@@ -4,8 +4,8 @@ World frame W with z up, Euler angles (roll phi, pitch theta, yaw psi), body rat
 (p, q, r); inputs are the total thrust T along z_B and the body torques (tau_phi, tau_theta,
 tau_psi), paper eq. (1). Eq. (2) is implemented term by term; the only addition is the
 linear aerodynamic drag ``-drag * (v - wind)`` on the translational accelerations (the paper
-has none; the issue asks for it and its coefficients are identified for the Bebop 2, see
-``fpid_jax.vehicle``).
+has none; it is how the wind pushes the vehicle, and its coefficients are identified for the
+Bebop 2, see ``fpid_jax.vehicle``).
 """
 
 from __future__ import annotations

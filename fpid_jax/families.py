@@ -115,7 +115,7 @@ class Family:
     def values(self, controller) -> dict:
         """``{name: array}`` of a controller of this family (the inverse of :meth:`build`)."""
         want = {"paper": FPIDGains, "per-axis": AxisFPIDGains}.get(self.name, FOUGains)
-        if not isinstance(controller, want):
+        if type(controller) is not want:  # a family is one kind: nothing else inverts
             raise TypeError(f"the {self.name} family's controller is a {want.__name__}, not "
                             f"{type(controller).__name__}")
         if self.name == "paper":

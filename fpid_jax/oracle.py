@@ -14,7 +14,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .controllers import controller_init, controller_valid
+from .control import controller_init, controller_valid
 from .metrics import Metrics, metrics_init
 from .plant import plant_init
 from .rollout import finish, loop_init, loop_setup, tick_inputs

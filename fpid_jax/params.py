@@ -207,7 +207,7 @@ CONTROLLER: dict[str, Param] = {p.name: p for p in (
           "1 / (maximum position error of 2 m), Section IV.B", "input scaling of the "
           "position error", open=True),
     Param("k_de", 0.0, math.inf, "s/m", PAPER_K_DE, (PAPER_K_DE, PAPER_K_DE),
-          "the deployed code (reference notes)", "input scaling of the velocity error",
+          "the authors' deployed code (andriyukr/FLC)", "input scaling of the velocity error",
           open=True),
 )}
 

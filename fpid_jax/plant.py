@@ -58,7 +58,7 @@ def plant_derivative(x: FlightState, command, wind, vehicle, autopilot, trig=Non
     return FlightState(body_dot, (rotor_cmd - x.rotor) / vehicle.motor_tau, d_int)
 
 
-# The trig scratch (a speed trick, ``python -m sims.bench.hlo`` counts its effect): each stage
+# The trig scratch (a speed trick, ``fpid bench hlo`` counts its effect): each stage
 # writes the Euler angles' sines and cosines, shared by eq. (2) and the autopilot, into a
 # buffer carried through the RK4 stages, with one spare row so the write stays a
 # dynamic-update-slice of part of it. XLA's CPU compiler never splits such an in-place fusion

@@ -22,7 +22,7 @@ them, as the test oracle.
   makes its fusions I/O-bound in XLA's cost model (never split over the thread pool, see
   ``fpid_jax.plant``) and stops XLA recomputing the controller in every fusion reading it.
 - Checkpoints: reverse mode keeps the carry at chunk boundaries only and recomputes one
-  chunk at a time (``Scenario.checkpoint_chunks``; ``python -m sims.bench.gradient``).
+  chunk at a time (``Scenario.checkpoint_chunks``; ``fpid bench gradient``).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .bridge import bridge_init
-from .controllers import controller_init, controller_valid
+from .control import controller_init, controller_valid
 from .metrics import STATUS_OK, finalise, metrics_init
 from .plant import N_TRIG, plant_init
 from .rng import normal_batch_last
@@ -113,6 +113,83 @@ def loop_init(sc, x0, h_len: int, integral, acc) -> LoopState:
                      bridge)
 
 
+class _Layout(NamedTuple):
+    """How B flights map onto seeds: one seed each, or S seeds times ``configs`` parameter
+    sets, seed-major (then the noise, and with ``wind_per_seed`` the wind, is drawn per
+    seed)."""
+
+    n_seeds: int
+    configs: int | None
+    wind_per_seed: bool
+
+    @property
+    def by_seed(self) -> bool:
+        return self.configs is not None
+
+    @property
+    def size(self) -> int:
+        return self.n_seeds * self.configs if self.by_seed else self.n_seeds
+
+    def tile(self, a):
+        """Seed-axis arrays (..., S) to flight-axis arrays (..., B)."""
+        if not self.by_seed:
+            return a
+        a = jnp.broadcast_to(a[..., None], a.shape + (self.configs,))
+        return a.reshape(a.shape[:-2] + (self.size,))
+
+
+def _seed_draws(sc, lay: _Layout, noise_key, i, wind_state, chunk: int, every: int):
+    """Chunk i's per-seed draws: its sensor normals, and its wind normals or (with
+    wind_per_seed) its wind, the wind state advanced over the chunk then."""
+    dtype = sc.reference.p.dtype
+    sensor_key, turb_key = jax.vmap(chunk_keys, in_axes=(0, None))(noise_key, i)
+    noise = normal_batch_last(sensor_key, (chunk, N_SENSOR_NOISE)).astype(dtype)
+    wind_noise = normal_batch_last(turb_key, (chunk // every, N_WIND_NOISE)).astype(dtype)
+    if lay.wind_per_seed:
+        wind_state, wind = wind_series(sc.wind, wind_state, wind_noise,
+                                       _t_start(sc, i, chunk), sc.dt, every)
+        return wind_state, (noise, wind)
+    return wind_state, (noise, wind_noise)
+
+
+def _flight_draws(sc, lay: _Layout, i, wind_state, draws, chunk: int, every: int):
+    """Chunk i's sensor normals (per seed, as drawn) and wind (per seed with
+    ``wind_per_seed``, else per flight, generated here from the copied normals)."""
+    noise, second = draws
+    if lay.wind_per_seed:
+        return wind_state, noise, second
+    wind_state, wind = wind_series(sc.wind, wind_state, lay.tile(second),
+                                   _t_start(sc, i, chunk), sc.dt, every)
+    return wind_state, noise, wind
+
+
+def _t_start(sc, i, chunk: int):
+    """s, the time of chunk i's first tick."""
+    return (i * chunk).astype(sc.reference.p.dtype) * sc.dt
+
+
+def _initial_carry(sc, gains, lay: _Layout, wind_key, h_len: int) -> _Carry:
+    """Every flight at its start: hovering at the reference's first point, the controller's
+    integral empty, the metrics' sums zero (a controller out of its domain starts, and
+    stays, invalid: unflown), the wind's initial state and gust schedule drawn."""
+    dtype, size = sc.reference.p.dtype, lay.size
+    x0 = plant_init(_trail(sc.reference.p[0], size), _trail(sc.reference.v[0], size),
+                    sc.vehicle, dtype)
+    wind0 = jax.vmap(lambda w, k: wind_init(w, k, sc.duration, sc.max_gusts),
+                     in_axes=(-1, 0), out_axes=-1)(sc.wind, wind_key)
+    valid = jnp.broadcast_to(controller_valid(gains), (size,))
+    acc = _trail(metrics_init(dtype), size)
+    loop = loop_init(sc, x0, h_len, _trail(controller_init(gains, dtype), size),
+                     acc._replace(status=metrics_init(dtype, valid).status))
+    # A jet is read per flight in the tick (its profile where each vehicle is), so its leaves
+    # end with the flights even when the wind is drawn per seed.
+    jet = sc.wind.jet
+    if jet is not None and lay.wind_per_seed:
+        jet = jax.tree.map(lay.tile, jet)
+    return _Carry(loop, wind0, jax.tree.map(lambda a: jnp.broadcast_to(a, (3, size)), gains),
+                  jet, jnp.zeros((N_TRIG + 1, size), sc.reference.p.dtype))
+
+
 def fly_batch(sc, gains, seeds, record: bool, configs: int | None = None,
               wind_per_seed: bool = False):
     """Fly B flights at once, batch-last.
@@ -127,95 +204,45 @@ def fly_batch(sc, gains, seeds, record: bool, configs: int | None = None,
     Returns ``Metrics`` (and a ``Trajectory`` if ``record``) with the flights on the trailing
     axis.
     """
-    dtype = sc.reference.p.dtype
-    n_seeds = seeds.shape[0]
-    by_seed = configs is not None
-    size = n_seeds * configs if by_seed else n_seeds
-    wind_per_seed = by_seed and wind_per_seed
-
-    def tile(a):
-        """Seed-axis arrays (..., S) to flight-axis arrays (..., B)."""
-        if not by_seed:
-            return a
-        a = jnp.broadcast_to(a[..., None], a.shape + (configs,))
-        return a.reshape(a.shape[:-2] + (size,))
-
-    dt = sc.dt
+    lay = _Layout(seeds.shape[0], configs, configs is not None and wind_per_seed)
     sched, h_len, static_read, chunk, every = loop_setup(sc)
     wind_key, noise_key = jax.vmap(flight_keys)(seeds)
-    if by_seed and not wind_per_seed:
-        wind_key = wind_key[np.repeat(np.arange(n_seeds), configs)]
-    x0 = plant_init(_trail(sc.reference.p[0], size), _trail(sc.reference.v[0], size),
-                    sc.vehicle, dtype)
-    wind0 = jax.vmap(lambda w, k: wind_init(w, k, sc.duration, sc.max_gusts),
-                     in_axes=(-1, 0), out_axes=-1)(sc.wind, wind_key)
-
-    def t_start(i):  # s, time of chunk i's first tick
-        return (i * chunk).astype(dtype) * dt
-
-    def seed_draws(i, wind_state):
-        """Chunk i's per-seed draws: its sensor normals, and its wind normals or (with
-        wind_per_seed) its wind, the wind state advanced over the chunk then."""
-        sensor_key, turb_key = jax.vmap(chunk_keys, in_axes=(0, None))(noise_key, i)
-        noise = normal_batch_last(sensor_key, (chunk, N_SENSOR_NOISE)).astype(dtype)
-        wind_noise = normal_batch_last(turb_key, (chunk // every, N_WIND_NOISE)).astype(dtype)
-        if wind_per_seed:
-            wind_state, wind = wind_series(sc.wind, wind_state, wind_noise, t_start(i), dt, every)
-            return wind_state, (noise, wind)
-        return wind_state, (noise, wind_noise)
-
-    def flight_draws(i, wind_state, draws):
-        """Chunk i's sensor normals (per seed, as drawn) and wind (per seed with
-        ``wind_per_seed``, else per flight, generated here from the copied normals)."""
-        noise, second = draws
-        if wind_per_seed:
-            return wind_state, noise, second
-        wind_state, wind = wind_series(sc.wind, wind_state, tile(second), t_start(i), dt, every)
-        return wind_state, noise, wind
-
-    # A flight whose controller is out of its domain starts (and stays) invalid: unflown.
-    valid = jnp.broadcast_to(controller_valid(gains), (size,))
-    acc = _trail(metrics_init(dtype), size)
-    loop = loop_init(sc, x0, h_len, _trail(controller_init(gains, dtype), size),
-                     acc._replace(status=metrics_init(dtype, valid).status))
-    # A jet is read per flight in the tick (its profile where each vehicle is), so its leaves
-    # end with the flights even when the wind is drawn per seed.
-    jet = sc.wind.jet
-    if jet is not None and wind_per_seed:
-        jet = jax.tree.map(tile, jet)
-    carry = _Carry(loop, wind0, jax.tree.map(lambda a: jnp.broadcast_to(a, (3, size)), gains),
-                   jet, jnp.zeros((N_TRIG + 1, size), dtype))
-    if by_seed:  # chunk 0's draws; each chunk makes the next one's
-        wind0, draws0 = seed_draws(jnp.asarray(0), wind0)
+    if lay.by_seed and not lay.wind_per_seed:
+        wind_key = wind_key[np.repeat(np.arange(lay.n_seeds), configs)]
+    carry = _initial_carry(sc, gains, lay, wind_key, h_len)
+    if lay.by_seed:  # chunk 0's draws; each chunk makes the next one's
+        wind0, draws0 = _seed_draws(sc, lay, noise_key, jnp.asarray(0), carry.wind, chunk,
+                                    every)
         carry = (carry._replace(wind=wind0), draws0)
 
     def tick_body(carry, xs):
         c, inp = carry
         following, noise, w = xs
-        noise = tile(noise)
-        if wind_per_seed:
-            w = tile(w)
+        noise = lay.tile(noise)
+        if lay.wind_per_seed:
+            w = lay.tile(w)
         loop, trig, row = tick(sc, c.gains, c.loop, inp, noise, w, static_read, c.trig,
                                record, c.jet)
         return (c._replace(loop=loop, trig=trig), following), row
 
     def chunk_body(c, xs):
         i, inp = xs
-        if by_seed:  # this chunk's draws were carried; make the next one's
+        if lay.by_seed:  # this chunk's draws were carried; make the next one's
             c, draws = c
-            wind_state, nxt = seed_draws(i + 1, c.wind)
+            wind_state, nxt = _seed_draws(sc, lay, noise_key, i + 1, c.wind, chunk, every)
         else:
-            wind_state, draws = seed_draws(i, c.wind)
-        wind_state, noise, wind = flight_draws(i, wind_state, draws)
+            wind_state, draws = _seed_draws(sc, lay, noise_key, i, c.wind, chunk, every)
+        wind_state, noise, wind = _flight_draws(sc, lay, i, wind_state, draws, chunk, every)
         c = c._replace(wind=wind_state)
         first = jax.tree.map(lambda a: a[0], inp)
         following = jax.tree.map(lambda a: jnp.concatenate([a[1:], a[-1:]]), inp)
         (c, _), rows = jax.lax.scan(tick_body, (c, first), (following, noise, wind))
-        return ((c, nxt) if by_seed else c), rows
+        return ((c, nxt) if lay.by_seed else c), rows
 
     body = jax.checkpoint(chunk_body) if sc.checkpoint_chunks else chunk_body
-    carry, rows = jax.lax.scan(body, carry, tick_inputs(sc, sched, chunk, dtype, True))
-    if by_seed:
+    carry, rows = jax.lax.scan(body, carry, tick_inputs(sc, sched, chunk, sc.reference.p.dtype,
+                                                        True))
+    if lay.by_seed:
         carry = carry[0]
     return finish(sc, carry.loop, rows, record)
 

@@ -36,7 +36,7 @@ TURBULENCE_EVERY = 5  # ticks: the Dryden filter is stepped at 20 Hz; its shorte
 # (fpid_jax.fan): its turbulence is stepped every tick, which costs 3 % of a flight.
 JET_TURBULENCE_EVERY = 1
 # Flights one device flies at once by default: past a few thousand flights a tick's working
-# set outgrows the core's L2 cache (python -m sims.bench.chunk measures the time per
+# set outgrows the core's L2 cache (fpid bench chunk measures the time per
 # flight-tick against the batch).
 BLOCK_FLIGHTS = 2048
 FLOOR_Z_M = 0.0  # m, the ground: a flight below it has crashed

@@ -9,7 +9,7 @@ adds is the two things that make them pay on many flights:
   tangents, or the adjoint's residuals), so the flights of one device are flown in smaller
   blocks, one after another, which keeps a tick's arrays in cache: :func:`for_gradients`
   sets ``Scenario.block_flights`` to ``GRADIENT_BLOCK_FLIGHTS``, the best of the block sizes
-  ``python -m sims.bench.gradient`` measures.
+  ``fpid bench gradient`` measures.
 - Row-wise Jacobians. An optimiser evaluates W points at once and wants each point's
   derivatives with respect to its own n coordinates. Since point w's objectives depend on row
   w only, n tangents (the k-th unit vector in every row at once) give all W Jacobians in
@@ -36,10 +36,10 @@ __all__ = ["DEFAULT_SMOOTHING_STEP", "GRADIENT_BLOCK_FLIGHTS", "MODES", "for_gra
 MODES = ("forward", "reverse", "smoothed")
 
 #: Step of the ``'smoothed'`` mode's central differences, in the unconstrained coordinates of
-#: ``optimise.SearchSpace`` (``python -m sims.bench.gradient_quality`` compares 0.01 and 0.1).
+#: ``optimise.SearchSpace`` (``fpid bench gradient-quality`` compares 0.01 and 0.1).
 DEFAULT_SMOOTHING_STEP = 0.1
 
-#: Flights per device per block when derivatives are taken (``python -m sims.bench.gradient``
+#: Flights per device per block when derivatives are taken (``fpid bench gradient``
 #: measures the time per flight of value and gradient against this block size).
 GRADIENT_BLOCK_FLIGHTS = 256
 
@@ -94,7 +94,7 @@ def value_and_jacobian(f: Callable, z, *args, mode: str = "forward", has_aux: bo
         same call as the rows themselves (2n + 1 evaluations), the derivative of the
         objective averaged over the step. Over long flights the exact derivative of a flight
         follows its chaotic detail, and the smoothed one is what a descent needs
-        (``python -m sims.bench.gradient_quality``).
+        (``fpid bench gradient-quality``).
       has_aux: ``f`` returns ``(values, aux)``; ``aux`` is returned as it is.
 
     Returns:

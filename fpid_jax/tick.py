@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 
 from .bridge import bridge_step
-from .controllers import controller_step
+from .control import controller_step
 from .fan import jet_factor
 from .metrics import STATUS_CRASHED, STATUS_DIVERGED, STATUS_OK, MetricsAcc, accumulate
 from .plant import FlightState, advance

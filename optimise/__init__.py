@@ -21,8 +21,12 @@ from .drivers import (
     DEFAULT_METHOD,
     DEFAULT_POPULATION,
     DEFAULT_SPACE,
+    DERIVATIVE_BUDGET,
     DRIVERS,
+    FORWARD_BUDGET,
+    GRADIENT_USING,
     METHODS,
+    TABLE,
     combine,
     min_budget,
     optimise,
@@ -68,6 +72,7 @@ from .space import (
 
 __all__ = [
     "ALPHA_BOUNDS", "Archive", "CMAESConfig", "DEFAULT_BUDGET", "DEFAULT_METHOD",
+    "DERIVATIVE_BUDGET", "FORWARD_BUDGET", "GRADIENT_USING", "TABLE",
     "DEFAULT_POPULATION", "DEFAULT_SPACE", "DRIVERS", "EvolutionResult", "GAIN_BOUNDS",
     "GradientConfig",
     "GradientResult", "GradientState", "METHODS", "NSGA2Config", "NSGA2State",

@@ -7,7 +7,9 @@ a set of methods flies, so that timed runs measure search, not compilation.
 
 from __future__ import annotations
 
+import dataclasses
 import time
+from collections.abc import Callable
 
 import jax
 import numpy as np
@@ -18,38 +20,84 @@ from .objectives import simulator_objective
 from .space import sample
 
 __all__ = ["DEFAULT_BUDGET", "DEFAULT_METHOD", "DEFAULT_POPULATION", "DEFAULT_SPACE",
-           "DRIVERS", "GRADIENT_METHODS", "METHODS",
-           "combine", "min_budget", "optimise", "warm_up"]
+           "DERIVATIVE_BUDGET", "DRIVERS", "FORWARD_BUDGET", "GRADIENT_METHODS",
+           "GRADIENT_USING", "METHODS", "Method", "TABLE", "combine", "min_budget", "optimise",
+           "warm_up"]
 
-DRIVERS = {
-    "hybrid": hybrid.drive,
-    "nsga2": nsga2.drive_nsga2,
-    "sms-emoa": nsga2.drive_sms_emoa,
-    "cmaes": cmaes.drive,
-    "gradient": gradient.drive,
-    "psl": psl.drive,
-    "random": random_search.drive,
-    "pymoo-nsga2": pymoo_nsga2.drive,
-}
-METHODS = tuple(DRIVERS)
+FORWARD_BUDGET = 16384  # flights of a run by default
+DERIVATIVE_BUDGET = 2048  # flights of a run whose every flight carries a derivative
+DEFAULT_POPULATION = 64
+
+
+@dataclasses.dataclass(frozen=True)
+class Method:
+    """One optimiser of ``fpid pareto``, and what the CLI, the benchmarks and the docs read of
+    it.
+
+    Attributes:
+      name: its ``--method`` name.
+      drive: ``(problem, budget, population, seed) -> (phases, info)``.
+      doc: what it is, in a line.
+      uses_gradients: it follows derivatives of the flights (all or part of its search).
+      derivative_flights: every flight it counts carries a derivative (its default budget is
+        ``DERIVATIVE_BUDGET``; else ``FORWARD_BUDGET``).
+      generation: ``(population, n_seeds) -> flights`` of its smallest step (one generation;
+        two gradient batches), the fewest a run can spend.
+      forward_batch: ``population -> batch`` of points its forward flights evaluate, or None.
+      gradient_batch: ``population -> batch`` of points it differentiates, or None.
+      survival: its NSGA-II survival (``'crowding'``, ``'hypervolume'``), or None.
+    """
+
+    name: str
+    drive: Callable
+    doc: str
+    uses_gradients: bool = False
+    derivative_flights: bool = False
+    generation: Callable[[int, int], int] = lambda population, n_seeds: population * n_seeds
+    forward_batch: Callable[[int], int] | None = lambda population: population
+    gradient_batch: Callable[[int], int] | None = None
+    survival: str | None = None
+
+    @property
+    def default_budget(self) -> int:
+        return DERIVATIVE_BUDGET if self.derivative_flights else FORWARD_BUDGET
+
+
+TABLE: dict[str, Method] = {m.name: m for m in (
+    Method("hybrid", hybrid.drive, "NSGA-II, then a gradient polish of its front",
+           uses_gradients=True, gradient_batch=lambda population: hybrid.POLISH_POINTS,
+           survival="crowding"),
+    Method("nsga2", nsga2.drive_nsga2, "NSGA-II (our jitted one)", survival="crowding"),
+    Method("sms-emoa", nsga2.drive_sms_emoa, "NSGA-II with SMS-EMOA's hypervolume selection",
+           survival="hypervolume"),
+    Method("cmaes", cmaes.drive, "CMA-ES (evosax) on Chebyshev scalarisations"),
+    Method("gradient", gradient.drive, "Adam on scalarisations, one per population member",
+           uses_gradients=True, derivative_flights=True,
+           generation=lambda population, n_seeds: 2 * gradient.n_weights(population) * n_seeds,
+           forward_batch=gradient.n_weights, gradient_batch=gradient.n_weights),
+    Method("psl", psl.drive, "Pareto set learning: a curve of controllers from a knob",
+           uses_gradients=True, derivative_flights=True,
+           generation=lambda population, n_seeds: 2 * population * n_seeds,
+           gradient_batch=lambda population: population),
+    Method("random", random_search.drive, "random search"),
+    Method("pymoo-nsga2", pymoo_nsga2.drive, "pymoo's NSGA-II on the same evaluator"),
+)}
+DRIVERS = {name: m.drive for name, m in TABLE.items()}
+METHODS = tuple(TABLE)
 DEFAULT_METHOD = "sms-emoa"  # chosen by measurement: fpid bench pareto, results/pareto/compare.md
 # The controller family fpid pareto searches unless told, chosen by measurement (fpid bench
 # spaces, results/spaces/compare.md): no richer family's held-out hypervolume beat the paper's
 # beyond two standard errors at equal wall time, and the paper's front is the one the lab's ROS
 # parameters can carry.
 DEFAULT_SPACE = "paper"
-GRADIENT_METHODS = ("gradient", "psl")  # flights cost a derivative each
-DEFAULT_BUDGET = {m: 2048 if m in GRADIENT_METHODS else 16384 for m in METHODS}  # flights
-DEFAULT_POPULATION = 64
+GRADIENT_METHODS = tuple(m for m in METHODS if TABLE[m].derivative_flights)
+GRADIENT_USING = tuple(m for m in METHODS if TABLE[m].uses_gradients)
+DEFAULT_BUDGET = {m: TABLE[m].default_budget for m in METHODS}  # flights
 
 
 def min_budget(method: str, population: int, n_seeds: int) -> int:
     """The fewest flights ``method`` can spend: one generation (two gradient batches)."""
-    if method == "gradient":
-        return 2 * gradient.n_weights(population) * n_seeds
-    if method == "psl":
-        return 2 * population * n_seeds
-    return population * n_seeds
+    return TABLE[method].generation(population, n_seeds)
 
 
 def combine(phases) -> tuple[Archive, list[str]]:
@@ -78,23 +126,20 @@ def optimise(problem, method: str, budget: int, population: int, seed: int):
 
 
 def warm_up(problem, population: int, methods=METHODS) -> float:
-    """Compile every batch shape the drivers of ``methods`` fly: forward batches of
-    ``population`` points (NSGA-II, random, CMA-ES, pymoo, hybrid) and of the gradient
-    method's weights, gradients of those weights and of the hybrid's polish points, and the
-    generation pieces of NSGA-II and CMA-ES. Returns the seconds it took."""
+    """Compile every batch shape the drivers of ``methods`` fly (their table entries' forward
+    and gradient batches, the gradient batches' forward evaluation first) and the generation
+    pieces of NSGA-II and CMA-ES. Returns the seconds it took."""
     t0 = time.perf_counter()
     space = problem.space
-    w_grad = gradient.n_weights(population)
     key = jax.random.key(0)
     fly = simulator_objective(problem.scenario, space, problem.seeds)  # the drivers' call
-    forward = {population} if set(methods) - {"gradient"} else set()
-    grads = {w_grad} if "gradient" in methods else set()
-    if "psl" in methods:
-        grads.add(population)
-    forward |= grads  # the gradient method starts with a forward evaluation of its points
-    if "hybrid" in methods:
-        grads.add(hybrid.POLISH_POINTS)
-    for n in sorted(forward):
+    rows = [TABLE[m] for m in methods]
+    forward = {m.forward_batch(population) for m in rows if m.forward_batch is not None}
+    # The gradient methods start with a forward evaluation of the points they differentiate.
+    derivative = {m.gradient_batch(population) for m in rows if m.derivative_flights}
+    grads = derivative | {m.gradient_batch(population) for m in rows
+                          if m.gradient_batch is not None}
+    for n in sorted(forward | derivative):
         jax.block_until_ready(fly(sample(space, key, n)))
 
     def synthetic(z):  # the generation pieces of NSGA-II and CMA-ES, without flights
@@ -102,8 +147,7 @@ def warm_up(problem, population: int, methods=METHODS) -> float:
         return np.stack([np.sum(z**2, -1), np.sum((z - 1) ** 2, -1)], -1), \
             np.zeros(z.shape[:-1], np.int32)
 
-    survivals = {"nsga2": "crowding", "hybrid": "crowding", "sms-emoa": "hypervolume"}
-    for survival in sorted({survivals[m] for m in methods if m in survivals}):
+    for survival in sorted({m.survival for m in rows if m.survival is not None}):
         nsga2.run_nsga2(synthetic, space.n_free, nsga2.NSGA2Config(
             population_size=population, generations=2, survival=survival), (1e9, 1e9))
     w = max(1, population // 8)

@@ -15,7 +15,7 @@ steps the multiplier becomes ``max(0, lambda + mu g)``. Only the gradient of tha
 goal is needed: exact, through the simulator in forward or reverse mode, on flights up to
 ``EXACT_MAX_FLIGHT_S``, and by smoothed central differences on longer ones, where the exact
 gradient of a flight follows its chaotic detail (``fpid_jax.sensitivity``,
-``python -m sims.bench.gradient_quality``).
+``fpid bench gradient-quality``).
 
 Every evaluated point is kept (the path); the result is the best point of the path on the
 optimisation seeds: the lowest goal among the points within the budget (or, if none is, the

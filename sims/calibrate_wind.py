@@ -264,10 +264,7 @@ def calibrate_wind(calibration: dict | None, n_global: int = 512, n_local: int =
     ref = fj.trajectory.paper()
     if seconds is not None:
         ref = fj.trajectory.first_seconds(ref, seconds, fj.scenario.CONTROL_DT)
-    values = dict(calibration or {})
-    values.pop("wind", None)
-    chain = values.pop("chain", "direct")
-    base = fj.apply_calibration(fj.make_scenario(ref, False, chain=chain), values)
+    base = fj.lab_scenario(ref, False, calibration)  # calm: the wind is what is fitted
     seeds = jnp.arange(n_seeds)
     fits = {}
     for model in models:

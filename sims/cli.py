@@ -11,15 +11,14 @@ import os
 import sys
 from pathlib import Path
 
-from fpid_jax.trajectory import NAMED as TRAJECTORIES
+import optimise.drivers as op
 from optimise.drivers import DEFAULT_METHOD as PARETO_DEFAULT
 from optimise.drivers import DEFAULT_SPACE as PARETO_SPACE
 from optimise.drivers import METHODS as PARETO_METHODS
 
-from .bench.pareto import DEFAULT_LONG_METHODS as BENCH_LONG
-from .bench.pareto import DEFAULT_METHODS as BENCH_METHODS
-from .cli_types import alpha_list, frozen_pairs, merged_frozen, method_list, space_list, tune_frozen
-from .inputs import check_float, check_out, check_seed, out_path, resolve_calibration
+from .cli_types import alpha_list, frozen_pairs, merged_frozen, tune_frozen
+from .inputs import check_out, check_seed, out_path, resolve_calibration
+from .options import add_flight_arguments
 
 
 def _cmd_pareto(args) -> int:
@@ -58,39 +57,17 @@ def _cmd_surfaces(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    if args.seconds is not None:
-        check_float("--seconds", args.seconds, 0.8 if args.what == "sim" else 0.08, 80.0)
-    if args.what == "fuzzy":
-        from .bench.fuzzy import run
+    import importlib
 
-        run(args.out, max_exp=args.max_exp)
-    elif args.what == "sim":
-        from .bench.sim import run
+    from .bench import BENCHMARKS
 
-        run(args.out, seconds=args.seconds)
-    elif args.what == "gradient":
-        from .bench.gradient import run
-
-        run(args.out / "gradient.json", seconds=args.seconds or 20.0)
-    elif args.what == "pareto":
-        from .bench.pareto import run
-
-        run(args.out / "pareto.json", args.compare, budget=args.budget,
-            runs=3 if args.runs is None else args.runs, methods=args.methods,
-            long_factor=args.long_factor, long_methods=args.long_methods,
-            seconds=args.seconds, progress=not args.quiet)
-    elif args.what == "spaces":
-        from .bench.spaces import DEFAULT_METHODS, run
-
-        run(args.out / "spaces.json", args.spaces_out, spaces=args.spaces,
-            methods=DEFAULT_METHODS if args.methods is BENCH_METHODS else args.methods,
-            runs=8 if args.runs is None else args.runs, wall_s=args.wall,
-            seconds=args.seconds, population=args.population, progress=not args.quiet)
-    return 0
+    module = importlib.import_module(f"sims.bench.{BENCHMARKS[args.name][0]}")
+    return module.main(args.rest, prog=f"fpid bench {args.name}")
 
 
 def _cmd_fly(args) -> int:
-    from .fly import build_controller, build_reference, run
+    from .fly import build_controller, run
+    from .options import FlightOptions
 
     check_seed("--seed", args.seed)
     if args.curves is not None:
@@ -102,10 +79,8 @@ def _cmd_fly(args) -> int:
         label = (f"SI-IT2-FPID (a_p={args.alpha_p:g}, a_i={args.alpha_i:g}, "
                  f"a_d={args.alpha_d:g})" if args.controller == "sit2"
                  else {"t1": "T1-FPID", "pid": "PID"}[args.controller])
-    reference = build_reference(args.trajectory, args.waypoints, args.seconds)
-    if args.calibration is not None:
-        resolve_calibration(args.calibration)
-    record = run(args.out, controller, reference, args.wind, args.seed, label, args.calibration)
+    flight = FlightOptions.from_args(args).check()
+    record = run(args.out, controller, flight, args.seed, label)
     if record["status"] != "ok":
         print(f"fpid fly: warning: the flight {record['status']} (metrics are inf); see "
               f"{args.out / 'xyz.png'}", file=sys.stderr)
@@ -116,7 +91,8 @@ def _cmd_paper(args) -> int:
     from .paper import check_options, run
 
     check_options(args.out, args.seeds, args.seconds)
-    if args.calibration is not None:  # a named file is checked before the fit too
+    fits = args.calibrate or args.calibrate_wind
+    if fits and args.calibration is not None:  # a named file is checked before a fit too
         resolve_calibration(args.calibration)
     if args.calibrate_wind:
         from .calibrate_wind import check_options as check_wind_fit
@@ -160,18 +136,6 @@ _FIT_OPTIONS = (
 )
 
 
-def _add_flight_options(p) -> None:
-    """The options of the flights a search flies (fpid pareto and fpid tune)."""
-    p.add_argument("--seconds", type=float, default=None,
-                   help="fly only the first SECONDS of the trajectory (quick runs)")
-    p.add_argument("--trajectory", choices=TRAJECTORIES, default="paper",
-                   help="reference trajectory (default: paper, 8 waypoints x 10 s)")
-    p.add_argument("--waypoints", type=Path, default=None,
-                   help="CSV of waypoints (x, y, z, hold seconds); overrides --trajectory")
-    p.add_argument("--calm", action="store_true",
-                   help="no wind (default: the lab's wind of the calibration, at most 4.5 m/s)")
-
-
 def one_line(err: Exception) -> str:
     """An error's message on one line (a message with a newline would read as two errors)."""
     return " ".join(str(err).split())
@@ -182,7 +146,17 @@ def build_parser() -> argparse.ArgumentParser:
         prog="fpid", description="Batched simulation and optimisation of SI-IT2 fuzzy PID "
         "quadcopter controllers (JAX).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _pareto_parser(sub)
+    _tune_parser(sub)
+    _surfaces_parser(sub)
+    _fly_parser(sub)
+    _paper_parser(sub)
+    _sweep_parser(sub)
+    _bench_parser(sub)
+    return parser
 
+
+def _pareto_parser(sub) -> None:
     p = sub.add_parser(
         "pareto", help="the RMSE/TV trade-off over gains and FOU parameters, robust over wind",
         description="Optimise the trade-off between tracking error (RMSE, eq. 10) and control "
@@ -197,12 +171,13 @@ def build_parser() -> argparse.ArgumentParser:
                    default=PARETO_DEFAULT,
                    help=f"optimiser (default: {PARETO_DEFAULT}, chosen by fpid bench pareto)")
     p.add_argument("--budget", type=int, default=None,
-                   help="simulated flights of the optimisation (default: 16384; 2048 for gradient)")
+                   help=f"simulated flights of the optimisation (default: {op.FORWARD_BUDGET}; "
+                   f"{op.DERIVATIVE_BUDGET} for {', '.join(op.GRADIENT_METHODS)})")
     p.add_argument("--population", type=int, default=None,
                    help="even batch size in [4, 4096] (default: 64)")
     p.add_argument("--opt-seeds", type=int, default=4, help="optimisation seeds (default: 4)")
     p.add_argument("--eval-seeds", type=int, default=10, help="held-out seeds (default: 10)")
-    _add_flight_options(p)
+    add_flight_arguments(p)
     p.add_argument("--space", default=PARETO_SPACE,
                    help="controller family searched: paper (the six parameters), per-axis (12: "
                    "x/y and z apart) or fou<N> (gains and N-set IT2 terms, odd N, e.g. fou5); "
@@ -212,15 +187,14 @@ def build_parser() -> argparse.ArgumentParser:
                    "(knob.yaml/.json, knob.csv)")
     p.add_argument("--frozen", type=frozen_pairs, action="append", default=None,
                    help="parameters held fixed, e.g. alpha_i=0.5,k_i=0.1")
-    p.add_argument("--calibration", type=Path, default=None,
-                   help="calibration JSON (default: the one shipped in the package; "
-                   "'none': the literature values)")
     p.add_argument("--seed", type=int, default=0, help="optimiser seed (default: 0)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("--out", type=out_path, default=Path("results/pareto"),
                    help="output folder (default: results/pareto)")
     p.set_defaults(func=_cmd_pareto)
 
+
+def _tune_parser(sub) -> None:
     p = sub.add_parser(
         "tune", help="tune one controller by gradient descent through the simulator",
         description="Start from one SI-IT2-FPID controller (the paper's PS-5 by default) and "
@@ -248,22 +222,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Adam step size in the unconstrained coordinates (default: 0.05)")
     p.add_argument("--opt-seeds", type=int, default=8, help="optimisation seeds (default: 8)")
     p.add_argument("--eval-seeds", type=int, default=10, help="held-out seeds (default: 10)")
-    _add_flight_options(p)
+    add_flight_arguments(p)
     p.add_argument("--frozen", type=tune_frozen, action="append", default=None,
                    help="parameters held fixed: NAME (at the start's value) or NAME=VALUE, "
                    "e.g. alpha_i,k_i=0.1")
-    p.add_argument("--calibration", type=Path, default=None,
-                   help="calibration JSON (default: the one shipped in the package; "
-                   "'none': the literature values)")
     p.add_argument("--mode", choices=["forward", "reverse", "smoothed"], default=None,
                    help="gradient: exact in forward or reverse mode, or smoothed central "
                    "differences (default: smoothed for flights over 30 s, else forward up to 8 "
-                   "free parameters; python -m sims.bench.gradient_quality)")
+                   "free parameters; fpid bench gradient-quality)")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     p.add_argument("--out", type=out_path, default=Path("results/tune"),
                    help="output folder (default: results/tune)")
     p.set_defaults(func=_cmd_tune)
 
+
+def _surfaces_parser(sub) -> None:
     p = sub.add_parser(
         "surfaces", help="plot the control curves (Fig. 5) and control surfaces (Fig. 6)",
         description="Plot the SI-IT2-FLC control curves phi(sigma; alpha) against the identity "
@@ -276,6 +249,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder (default: results/figures)")
     p.set_defaults(func=_cmd_surfaces)
 
+
+def _fly_parser(sub) -> None:
     p = sub.add_parser(
         "fly", help="fly one flight, print its metrics, plot it",
         description="Simulate one flight of a controller on a trajectory (default: the "
@@ -293,22 +268,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--curves", default=None, metavar="FILE:NAME",
                    help="fly an entry of a curves file (curves.yaml/.json or knob.yaml/.json "
                    "of fpid pareto: control-curve tables and gains) instead of the options above")
-    p.add_argument("--trajectory", choices=TRAJECTORIES,
-                   default="paper", help="reference trajectory (default: paper)")
-    p.add_argument("--waypoints", type=Path, default=None,
-                   help="CSV of waypoints (x, y, z, hold seconds); overrides --trajectory")
-    p.add_argument("--wind", action="store_true",
-                   help="the lab's wind of the calibration (at most 4.5 m/s)")
+    add_flight_arguments(p, wind="wind")
     p.add_argument("--seed", type=int, default=0, help="wind and sensor-noise seed (default: 0)")
-    p.add_argument("--seconds", type=float, default=None,
-                   help="fly only the first SECONDS of the trajectory")
-    p.add_argument("--calibration", type=Path, default=None,
-                   help="calibration JSON (default: the one shipped in the package; 'none': the "
-                   "literature values on the paper's Fig. 2 chain)")
     p.add_argument("--out", type=out_path, default=Path("results/fly"),
                    help="output folder (default: results/fly)")
     p.set_defaults(func=_cmd_fly)
 
+
+def _paper_parser(sub) -> None:
     p = sub.add_parser(
         "paper", help="reproduce the paper's Tables I-IV and Figs. 8-11 in simulation",
         description="Fly PS-1..PS-9, the PID and the T1-FPID with the paper's gains on the "
@@ -331,67 +298,30 @@ def build_parser() -> argparse.ArgumentParser:
                                 {"type": kind, "default": default}), help=text)
     p.set_defaults(func=_cmd_paper)
 
-    sub.add_parser(
+
+def _sweep_parser(sub) -> None:
+    p = sub.add_parser(
         "sweep", add_help=False,
         help="large parameter sweeps from a TOML config: chunked, resumable, all cores, many "
         "machines; writes manifest.json, chunks/, flights.parquet, configs.parquet "
         "('fpid sweep --help'; 'fpid sweep plot OUT' for heatmaps and the RMSE-TV scatter)")
+    p.add_argument("rest", nargs=argparse.REMAINDER,
+                   help="the sweep's own options ('fpid sweep --help')")
 
+
+def _bench_parser(sub) -> None:
+    from .bench import BENCHMARKS
     p = sub.add_parser(
-        "bench", help="record speed benchmarks as JSON under results/bench",
-        description="Run a benchmark and record its figures. 'fuzzy': evaluations per second "
-        "of the closed-form phi and of the rule-based IT2 system, forward and with gradient, "
-        "at batch sizes 1e3..1e7, with a NumPy closed form measured in the same run as the "
-        "baseline; writes fuzzy.json into --out. 'sim': simulated flight-seconds per "
-        "wall-second of the paper's wind scenario at batch sizes 1, 256, 4096, 65536 on all "
-        "CPU cores, compile time and peak memory, with a batch-vectorised NumPy model as the "
-        "baseline; writes sim.json into --out. 'gradient': value and gradient (forward and reverse "
-        "mode) against a forward flight at 256 and 4,096 flights and 6, 12 and 24 parameters, "
-        "the gradient block size and peak memory against flight length; writes gradient.json "
-        "into --out. 'pareto': every optimiser of fpid pareto "
-        "(pymoo's NSGA-II included) at equal budgets over --runs optimiser seeds, and some at "
-        "--long-factor times the budget: held-out hypervolume and wall time; writes "
-        "pareto.json into --out and the table --compare (with compare.png beside it). "
-        "'spaces': every optimiser in each controller family (paper, per-axis, fou5) at equal "
-        "wall time (--wall seconds of search per run), --runs seeds: held-out hypervolume, the "
-        "share of time inside the simulator; writes spaces.json into --out and compare.md, "
-        "fronts.png, curves.png into --spaces-out.")
-    p.add_argument("what", choices=["fuzzy", "sim", "gradient", "pareto", "spaces"],
-                   help="which benchmark")
-    p.add_argument("--out", type=out_path, default=Path("results/bench"),
-                   help="output folder (default: results/bench)")
-    p.add_argument("--max-exp", type=int, default=7, choices=range(3, 8), metavar="{3..7}",
-                   help="fuzzy: largest batch size as a power of ten (default: 7)")
-    p.add_argument("--seconds", type=float, default=None,
-                   help="sim, pareto: shorten the paper's 80 s flight to this many seconds "
-                   "(quick runs); gradient: the flight length of its main table (default 20)")
-    p.add_argument("--budget", type=int, default=16384,
-                   help="pareto: simulated flights per run (default: 16384)")
-    p.add_argument("--runs", type=int, default=None,
-                   help="pareto, spaces: optimiser seeds per method (default: 3; spaces: 8)")
-    p.add_argument("--spaces", type=space_list, default=("paper", "per-axis", "fou5"),
-                   help="spaces: comma-separated controller families (default: "
-                   "paper,per-axis,fou5)")
-    p.add_argument("--wall", type=float, default=15.0,
-                   help="spaces: seconds of search per run, the same for every method "
-                   "(default: 15)")
-    p.add_argument("--population", type=int, default=64,
-                   help="spaces: the optimisers' population (default: 64)")
-    p.add_argument("--spaces-out", type=Path, default=Path("results/spaces"),
-                   help="spaces: folder of compare.md, fronts.png, curves.png (default: "
-                   "results/spaces)")
-    p.add_argument("--methods", type=method_list, default=BENCH_METHODS,
-                   help=f"pareto: comma-separated methods (default: {','.join(BENCH_METHODS)})")
-    p.add_argument("--long-methods", type=method_list, default=BENCH_LONG,
-                   help="pareto: methods also run at --long-factor x the budget, one seed "
-                   f"(default: {','.join(BENCH_LONG)})")
-    p.add_argument("--long-factor", type=int, default=10,
-                   help="pareto: budget factor of the long runs (default: 10; 1: none)")
-    p.add_argument("--compare", type=Path, default=Path("results/pareto/compare.md"),
-                   help="pareto: the comparison table (default: results/pareto/compare.md)")
-    p.add_argument("--quiet", action="store_true", help="pareto: no progress lines")
+        "bench", help="record a benchmark ('fpid bench NAME --help' for its options)",
+        description="Run a benchmark; it writes its record (a JSON file) into the folder its "
+        "--out names (default results/bench; pareto and spaces also their comparison "
+        "tables). " + "; ".join(
+            f"'{name}': {text}" for name, (_, text) in BENCHMARKS.items()) + ".")
+    p.add_argument("name", choices=BENCHMARKS, metavar="NAME",
+                   help=f"which benchmark: {', '.join(BENCHMARKS)}")
+    p.add_argument("rest", nargs=argparse.REMAINDER,
+                   help="the benchmark's own options ('fpid bench NAME --help')")
     p.set_defaults(func=_cmd_bench)
-    return parser
 
 
 def _use_compilation_cache() -> None:
@@ -409,20 +339,19 @@ def main(argv=None) -> int:
     from fpid_jax.parallel import use_all_cpu_cores
 
     argv = sys.argv[1:] if argv is None else list(argv)
-    if argv[:1] == ["sweep"]:
-        # The sweep has its own parser (options before and after the config, 'plot') and
-        # chooses its own layout (worker processes, or one process with a device per core).
+    args = build_parser().parse_args(argv)
+    if args.command == "sweep":
+        # The sweep parses its own options (before and after the config, 'plot') and chooses
+        # its own layout (worker processes, or one process with a device per core): before
+        # JAX starts here.
         from .sweep import main as sweep_main
 
-        return sweep_main(argv[1:], prog="fpid sweep")
+        return sweep_main(args.rest, prog="fpid sweep")
     use_all_cpu_cores()
     _use_compilation_cache()
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
-        check_out("--out", args.out)  # every subcommand writes into --out, none has begun
-        if getattr(args, "compare", None) is not None:
-            check_out("--compare", args.compare.parent)
+        if hasattr(args, "out"):  # a job writes into --out (a benchmark checks its own)
+            check_out("--out", args.out)
         return args.func(args)
     except (ValueError, FileNotFoundError) as err:
         print(f"fpid {args.command}: error: {one_line(err)}", file=sys.stderr)

@@ -9,37 +9,14 @@ import jax.numpy as jnp
 import numpy as np
 
 import fpid_jax as fj
-from fpid_jax import trajectory as traj
-from fpid_jax.calibration import SHIPPED
-from fpid_jax.controller_io import load_curves, parse_spec
 from fpid_jax.curves import curves_controller
 from fpid_jax.params import CONTROLLER
-from fpid_jax.scenario import CONTROL_DT
-from fpid_jax.waypoints_io import load_reference
 
+from .controller_files import load_curves, parse_spec
 from .files import write_json_atomic
-from .inputs import (
-    calibration_label,
-    check_float,
-    check_out,
-    check_reachable,
-    check_seed,
-    resolve_calibration,
-)
+from .inputs import check_out, check_seed
+from .options import Flight
 from .plots import path3d_figure, xyz_figure
-
-
-def build_reference(name: str, waypoints: Path | None = None,
-                    seconds: float | None = None) -> traj.Reference:
-    """The named reference trajectory (``fpid_jax.trajectory.named``) or the one of a
-    waypoint CSV file, its first ``seconds`` if given; refused if no flight can follow it."""
-    ref = load_reference(waypoints) if waypoints is not None else traj.named(name)
-    if seconds is not None:
-        n = ref.p.shape[0]
-        check_float("seconds", seconds, CONTROL_DT, n * CONTROL_DT)
-        ref = traj.first_seconds(ref, seconds, CONTROL_DT)
-    check_reachable(ref, str(waypoints) if waypoints is not None else f"trajectory {name}")
-    return ref
 
 
 def build_controller(kind: str, k_p: float, k_i: float, k_d: float, alpha_p: float,
@@ -61,7 +38,7 @@ def build_controller(kind: str, k_p: float, k_i: float, k_d: float, alpha_p: flo
 
 def curves_controller_of(spec: str):
     """``(controller, label)`` of ``FILE:NAME``, an entry of a curves file (checked by
-    ``fpid_jax.controller_io.load_curves``; a one-line ``ValueError`` on an unknown name)."""
+    ``sims.controller_files.load_curves``; a one-line ``ValueError`` on an unknown name)."""
     path, name = parse_spec(spec)
     entries = load_curves(path)
     if name not in entries:
@@ -70,15 +47,14 @@ def curves_controller_of(spec: str):
     return curves_controller(entries[name]), f"{name} ({path.name}, tables)"
 
 
-def run(out_dir: Path, controller, reference: traj.Reference, wind: bool, seed: int,
-        label: str, calibration=None) -> dict:
-    """Fly once, print and return the metrics, write ``xyz.png``, ``path3d.png`` and
-    ``metrics.json`` into ``out_dir``. ``calibration``: None for the shipped one, ``'none'``
-    for the literature values, or a calibration file."""
+def run(out_dir: Path, controller, flight: Flight, seed: int, label: str) -> dict:
+    """Fly ``controller`` once as ``flight`` says (a checked ``sims.options.FlightOptions``),
+    print and return the metrics, write ``xyz.png``, ``path3d.png`` and ``metrics.json``
+    into ``out_dir``."""
     out_dir = check_out("out", out_dir)
     seed = check_seed("seed", seed)
-    calib, calib_path = resolve_calibration(calibration, SHIPPED)
-    sc = fj.lab_scenario(reference, wind, calib)
+    wind = flight.wind
+    sc = flight.scenario()
     metrics, tr = fj.fly(sc, controller, jnp.asarray([seed]))
     metrics = jax.tree.map(lambda a: np.asarray(a)[0], metrics)
     tr = jax.tree.map(lambda a: np.asarray(a)[0], tr)
@@ -89,7 +65,7 @@ def run(out_dir: Path, controller, reference: traj.Reference, wind: bool, seed: 
         "rmse_axis_m": [float(v) for v in metrics.rmse_axis],
         "max_error_m": float(metrics.max_error),
         "saturated_fraction": float(metrics.saturated_fraction),
-        "calibration": calibration_label(calib_path), "chain": sc.chain,
+        "calibration": flight.calibration_label, "chain": sc.chain,
     }
     out_dir = Path(out_dir)
     title = f"{label}, {'wind' if wind else 'no wind'}, seed {seed}: RMSE {record['rmse_m']:.3f} m"

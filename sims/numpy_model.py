@@ -14,8 +14,10 @@ is a NumPy array over the batch of flights, one ``(B,)`` row per scalar componen
    or (``velocity_estimate = 'moving_average'``) the mean of the last 10 sample differences,
    i.e. the measured position now minus the one read W = round(10 / (rate dt)) ticks ago
    over the time between those two samples;
-3. the controller (SI-IT2-FPID, T1-FPID or PID) computes the raw command from the measured
-   position and ``vel_gain`` times the estimated velocity; the command is clipped to [-1, 1]
+3. the controller computes the raw command from the measured position and ``vel_gain`` times
+   the estimated velocity, by its kind's NumPy statement of its law (``oracle_step`` of
+   ``fpid_jax.control``: each kind writes it from the paper's equations apart from its JAX
+   law, the generalised term by its full rule base); the command is clipped to [-1, 1]
    and held for the tick, or, with the authors' bridge, bounded to +-max_v, x/y divided by the
    tilt reference, fed to the bridge's PI on (that minus vel_feedback times the last sample
    difference) with its bounded integral, clipped to [-1, 1] and truncated toward zero to the
@@ -50,7 +52,6 @@ import numpy as np
 
 from fpid_jax.autopilot import VZ_INT_LIMIT, bebop2_autopilot
 from fpid_jax.bridge import safebebop
-from fpid_jax.controllers import AxisFPIDGains, FOUGains, FPIDGains, PIDGains, T1Gains
 from fpid_jax.metrics import STATUS_CRASHED, STATUS_DIVERGED, STATUS_OK
 from fpid_jax.sensing import default_sensing, history_length, sample_schedule
 from fpid_jax.vehicle import bebop2
@@ -110,12 +111,12 @@ def _params(sc, gains, batch=None):
     if sc.wind.jet is not None:
         groups["jet"] = sc.wind.jet
     conv = {k: _to_numpy(v, nd[k]) for k, v in groups.items()}
-    if not isinstance(gains, FPIDGains | AxisFPIDGains | FOUGains | T1Gains | PIDGains):
-        raise TypeError(f"controller={type(gains).__name__} is not one of FPIDGains, "
-                        "AxisFPIDGains, FOUGains, T1Gains, PIDGains")
+    if not hasattr(gains, "oracle_step"):
+        raise TypeError(f"controller={type(gains).__name__} is not a controller kind of "
+                        "fpid_jax.control (it has no oracle_step)")
     g_leaves, g_def = jax.tree.flatten(gains)
     g_leaves = [np.asarray(x, np.float64) for x in g_leaves]
-    g_nd = 1 if isinstance(gains, AxisFPIDGains) else 0  # per-axis leaves end with (3,)
+    g_nd = gains.axis_rank  # per-axis leaves end with (3,)
     shapes = [s for _, ss in conv.values() for s in ss] + [x.shape[:x.ndim - g_nd]
                                                            for x in g_leaves]
     if batch is not None:
@@ -225,70 +226,7 @@ def _status(Y, ref_p, sc):
                     np.where(crashed, STATUS_CRASHED, STATUS_OK)).astype(np.int32)
 
 
-# --- controller ---------------------------------------------------------------------------
-
-def _clip_unit(x):
-    return np.where(x > 1.0, 1.0, np.where(x < -1.0, -1.0, x))
-
-
-def _phi(s, a):
-    """Closed-form SI-IT2-FLC mapping, eqs. (8)-(9), for ``s`` already in [-1, 1]."""
-    x = np.abs(s)
-    b = 1.0 - a
-    return s * (0.5 * (1.0 / (a + b * x) + b / (b + a * (1.0 - x))))
-
-
-def _term(s, term):
-    """The generalised IT2 term by its full rule base: every set's triangle and the exact
-    centre-of-sets type reduction as the minimum / maximum over all N + 1 switch points (no
-    use of the two-rule closed form of ``fpid_jax.fuzzy.fou``)."""
-    m = len(term.heights) - 1
-    c = [np.zeros_like(term.heights[0])] + list(term.apexes) + [np.ones_like(term.heights[0])]
-    centres = [-x for x in c[:0:-1]] + c
-    heights = list(term.heights[:0:-1]) + list(term.heights)
-    cons = [-(j / m) for j in range(m, 0, -1)] + [j / m for j in range(m + 1)]
-    n = len(centres)
-    up, lo = [], []
-    for i in range(n):
-        left = centres[i - 1] if i > 0 else centres[0] - 1.0
-        right = centres[i + 1] if i < n - 1 else centres[-1] + 1.0
-        mu = np.clip(np.minimum((s - left) / (centres[i] - left),
-                                (right - s) / (right - centres[i])), 0.0, 1.0)
-        up.append(mu)
-        lo.append(heights[i] * mu)
-    y_l, y_r = np.inf, -np.inf
-    for k in range(n + 1):
-        w_l = up[:k] + lo[k:]
-        w_r = lo[:k] + up[k:]
-        y_l = np.minimum(y_l, sum(w * b for w, b in zip(w_l, cons, strict=True)) / sum(w_l))
-        y_r = np.maximum(y_r, sum(w * b for w, b in zip(w_r, cons, strict=True)) / sum(w_r))
-    return 0.5 * (y_l + y_r)
-
-
-def _controller(g, integral, err_p, err_v, dt):
-    """(integral (3, B), raw command (3, B)); ``g`` holds (B,) gains, or (3, B) per axis."""
-    if isinstance(g, FOUGains):
-        s = _clip_unit(g.k_e * err_p)
-        sd = _clip_unit(g.k_de * err_v)
-        integral = integral + _term(s, g.term_i) * dt
-        u = ((g.k_p * _term(s, g.term_p) + g.k_i * integral) / g.k_e
-             + g.k_d * _term(sd, g.term_d) / g.k_de)
-    elif isinstance(g, FPIDGains | AxisFPIDGains):
-        s = _clip_unit(g.k_e * err_p)
-        sd = _clip_unit(g.k_de * err_v)
-        integral = integral + _phi(s, g.alpha_i) * dt
-        u = ((g.k_p * _phi(s, g.alpha_p) + g.k_i * integral) / g.k_e
-             + g.k_d * _phi(sd, g.alpha_d) / g.k_de)
-    elif isinstance(g, T1Gains):
-        s = _clip_unit(g.k_e * err_p)
-        sd = _clip_unit(g.k_de * err_v)
-        integral = integral + s * dt
-        u = (g.k_p * s + g.k_i * integral) / g.k_e + g.k_d * sd / g.k_de
-    else:
-        integral = integral + err_p * dt
-        u = g.k_p * err_p + g.k_i * integral + g.k_d * err_v
-    return integral, u
-
+# --- bridge -------------------------------------------------------------------------------
 
 def _bridge(P, integral, u, v_raw, dt):
     """The authors' bridge and the driver's truncation: (integral, command, saturated)."""
@@ -314,7 +252,7 @@ def simulate_numpy(scenario, controller, seed: int = 0, noise=None, wind0: WindI
     Args:
       scenario: a ``fpid_jax.Scenario`` (its vehicle, autopilot, wind and sensing leaves may
         carry a leading batch shape; converted to float64 NumPy once).
-      controller: ``FPIDGains``, ``T1Gains`` or ``PIDGains``; leaves may carry a leading batch
+      controller: any kind of ``fpid_jax.control``; leaves may carry a leading batch
         shape, broadcast with the scenario's.
       seed: seed of ``numpy.random.default_rng`` for the noise and the wind initialisation.
       noise: optional ``(n_steps, B, 8)`` standard normals per tick and flight ([3 sensor,
@@ -329,140 +267,167 @@ def simulate_numpy(scenario, controller, seed: int = 0, noise=None, wind0: WindI
     """
     sc = scenario
     P = _params(sc, controller, batch)
-    B = P.B
-    ref_p = np.asarray(sc.reference.p, np.float64)
-    ref_v = np.asarray(sc.reference.v, np.float64)
-    n, dt = int(ref_p.shape[0]), float(sc.dt)
-    h_len = history_length(dt, sc.sensor_rate_hz, sc.latency_s)
-    sched = sample_schedule(n, dt, sc.sensor_rate_hz, sc.latency_s)
-    back = sched.back_ticks.astype(np.int64)
-    frac = sched.frac.astype(np.float64)
-    gap = sched.gap.astype(np.float64)
-    new_sample = sched.new
-    h = dt / sc.substeps
-    rng = np.random.default_rng(seed)
-    if noise is not None:
-        noise = np.asarray(noise, np.float64)
-        if noise.shape != (n, B, N_NOISE):
-            raise ValueError(f"noise has shape {noise.shape}; expected {(n, B, N_NOISE)}")
-    w0 = wind0 if wind0 is not None else wind_init_numpy(P, rng, n * dt, sc.max_gusts)
-    turb = np.array(np.broadcast_to(w0.turb, (5, B)), np.float64)
-    g_start = np.broadcast_to(np.asarray(w0.start, np.float64), (sc.max_gusts, B))
-    g_amp = np.broadcast_to(np.asarray(w0.amplitude, np.float64), (sc.max_gusts, B))
-    wind = _Wind(P, dt)
+    f = _Flights(sc, P, noise, wind0, seed)
+    for k in range(f.n):
+        nz = f.normals(k)  # (8, B): 3 sensor, 5 wind
+        # A fan's jet where the vehicle is (fpid_jax.fan): it scales the air and buffeting.
+        g_jet = None if sc.wind.jet is None else jet_factor_numpy(P, f.Y[POS])
+        f.sense(k, nz[0:N_SENSOR_NOISE], g_jet)
+        cmd = f.control_and_metrics(k)
+        w, f.turb = f.wind.step(f.turb, f.g_start, f.g_amp, nz[N_SENSOR_NOISE:], k * f.dt)
+        if g_jet is not None:
+            w = w * g_jet
+        f.integrate(cmd, w)
+    return f.result()
 
-    # Plant state: hovering at the first reference point, rotors at hover thrust.
-    Y = np.zeros((N_STATE, B))
-    Y[POS] = ref_p[0][:, None]
-    Y[VEL] = ref_v[0][:, None]
-    Y[ROTOR] = (P.mass * P.g / 4.0)[None, :]
-    hist = np.empty((h_len, 6, B))
-    hist[:] = Y[0:6]
-    s_pos, s_vel = Y[POS].copy(), Y[VEL].copy()
-    ctrl = np.zeros((3, B))
-    std = P.sensing_pos_noise_std
-    fc = P.sensing_vel_cutoff_hz
-    g = P.gains
-    moving = sc.velocity_estimate == "moving_average"
-    if moving:
-        # The window: W ticks back, the sample index of each tick from its instant.
-        w_ticks = max(1, round(10 / (sc.sensor_rate_hz * dt)))
-        j = np.maximum(np.floor((np.arange(n) * dt - sc.latency_s) * sc.sensor_rate_hz + 1e-9), 0)
-        past = np.empty((w_ticks, 3, B))
-        past[:] = s_pos
-    s_raw = s_vel.copy()
-    bridge_i = np.zeros((3, B))
 
-    sq_err = np.zeros(B)
-    sq_axis = np.zeros((3, B))
-    max_sq = np.zeros(B)
-    tv = np.zeros(B)
-    n_sat = np.zeros(B)
-    prev_cmd = np.zeros((3, B))
-    status = np.full(B, STATUS_OK, np.int32)
-    block = None
+class _Flights:
+    """Every flight's state in NumPy, one (B,) row per scalar component, and the steps of a
+    tick in the order of ``fpid_jax/tick.py``: sense, control, metrics, integrate."""
 
-    for k in range(n):
+    def __init__(self, sc, P, noise, wind0, seed):
+        self.sc, self.P, self.B = sc, P, P.B
+        B = self.B
+        self.ref_p = np.asarray(sc.reference.p, np.float64)
+        self.ref_v = np.asarray(sc.reference.v, np.float64)
+        self.n, self.dt = int(self.ref_p.shape[0]), float(sc.dt)
+        n, dt = self.n, self.dt
+        self.h_len = history_length(dt, sc.sensor_rate_hz, sc.latency_s)
+        sched = sample_schedule(n, dt, sc.sensor_rate_hz, sc.latency_s)
+        self.back = sched.back_ticks.astype(np.int64)
+        self.frac = sched.frac.astype(np.float64)
+        self.gap = sched.gap.astype(np.float64)
+        self.new_sample = sched.new
+        self.rng = np.random.default_rng(seed)
         if noise is not None:
-            nz = noise[k].T  # (8, B)
-        else:
-            if k % NOISE_CHUNK == 0:
-                block = rng.standard_normal((min(NOISE_CHUNK, n - k), N_NOISE, B))
-            nz = block[k % NOISE_CHUNK]
-        t = k * dt
-        hist[k % h_len] = Y[0:6]
-        ia, ib = (k - back[k] - 1) % h_len, (k - back[k]) % h_len
-        s = frac[k]
+            noise = np.asarray(noise, np.float64)
+            if noise.shape != (n, B, N_NOISE):
+                raise ValueError(f"noise has shape {noise.shape}; expected {(n, B, N_NOISE)}")
+        self.noise, self.block = noise, None
+        w0 = wind0 if wind0 is not None else wind_init_numpy(P, self.rng, n * dt, sc.max_gusts)
+        self.turb = np.array(np.broadcast_to(w0.turb, (5, B)), np.float64)
+        self.g_start = np.broadcast_to(np.asarray(w0.start, np.float64), (sc.max_gusts, B))
+        self.g_amp = np.broadcast_to(np.asarray(w0.amplitude, np.float64), (sc.max_gusts, B))
+        self.wind = _Wind(P, dt)
+        # Plant state: hovering at the first reference point, rotors at hover thrust.
+        Y = np.zeros((N_STATE, B))
+        Y[POS] = self.ref_p[0][:, None]
+        Y[VEL] = self.ref_v[0][:, None]
+        Y[ROTOR] = (P.mass * P.g / 4.0)[None, :]
+        self.Y = Y
+        self.hist = np.empty((self.h_len, 6, B))
+        self.hist[:] = Y[0:6]
+        self.s_pos, self.s_vel = Y[POS].copy(), Y[VEL].copy()
+        self.s_raw = self.s_vel.copy()
+        self.ctrl = np.zeros((3, B))
+        self.bridge_i = np.zeros((3, B))
+        self.moving = sc.velocity_estimate == "moving_average"
+        if self.moving:
+            # The window: W ticks back, the sample index of each tick from its instant.
+            self.w_ticks = max(1, round(10 / (sc.sensor_rate_hz * dt)))
+            self.j = np.maximum(np.floor((np.arange(n) * dt - sc.latency_s)
+                                         * sc.sensor_rate_hz + 1e-9), 0)
+            self.past = np.empty((self.w_ticks, 3, B))
+            self.past[:] = self.s_pos
+        self.sq_err, self.sq_axis = np.zeros(B), np.zeros((3, B))
+        self.max_sq, self.tv, self.n_sat = np.zeros(B), np.zeros(B), np.zeros(B)
+        self.prev_cmd = np.zeros((3, B))
+        self.status = np.full(B, STATUS_OK, np.int32)
+
+    def normals(self, k: int):
+        """Tick ``k``'s standard normals (given, or drawn a chunk at a time)."""
+        if self.noise is not None:
+            return self.noise[k].T
+        if k % NOISE_CHUNK == 0:
+            self.block = self.rng.standard_normal((min(NOISE_CHUNK, self.n - k), N_NOISE,
+                                                   self.B))
+        return self.block[k % NOISE_CHUNK]
+
+    def sense(self, k: int, nz, g_jet) -> None:
+        """The motion capture's sample of tick ``k`` (Hermite interpolation of the stored tick
+        states, plus noise) and the velocity estimate."""
+        sc, P, dt, h_len = self.sc, self.P, self.dt, self.h_len
+        self.hist[k % h_len] = self.Y[0:6]
+        ia, ib = (k - self.back[k] - 1) % h_len, (k - self.back[k]) % h_len
+        s = self.frac[k]
         s2, s3 = s * s, s * s * s
         c0, c1 = 2 * s3 - 3 * s2 + 1, (s3 - 2 * s2 + s) * dt
         c2, c3 = -2 * s3 + 3 * s2, (s3 - s2) * dt
-        pa, pb = hist[ia], hist[ib]
+        pa, pb = self.hist[ia], self.hist[ib]
         p_sample = c0 * pa[0:3] + c1 * pa[3:6] + c2 * pb[0:3] + c3 * pb[3:6]
-        # A fan's jet where the vehicle is (fpid_jax.fan): it scales the air and buffeting.
-        g_jet = None if sc.wind.jet is None else jet_factor_numpy(P, Y[POS])
-        if new_sample[k]:
+        if self.new_sample[k]:
+            std = P.sensing_pos_noise_std
             std_k = std if g_jet is None else np.sqrt(std**2 + (P.jet_jitter * g_jet) ** 2)
-            meas = p_sample + std_k * nz[0:3]
-            v_fd = (meas - s_pos) / gap[k]
-            s_raw = v_fd
-            if not moving:
-                beta = 1.0 - np.exp(-2.0 * math.pi * fc * gap[k])
-                s_vel = s_vel + beta * (v_fd - s_vel)
-            s_pos = meas
-        if moving:
-            span = (j[k] - j[k - w_ticks]) / sc.sensor_rate_hz if k >= w_ticks else 0.0
+            meas = p_sample + std_k * nz
+            v_fd = (meas - self.s_pos) / self.gap[k]
+            self.s_raw = v_fd
+            if not self.moving:
+                beta = 1.0 - np.exp(-2.0 * math.pi * P.sensing_vel_cutoff_hz * self.gap[k])
+                self.s_vel = self.s_vel + beta * (v_fd - self.s_vel)
+            self.s_pos = meas
+        if self.moving:
+            w_ticks = self.w_ticks
+            span = (self.j[k] - self.j[k - w_ticks]) / sc.sensor_rate_hz if k >= w_ticks else 0.0
             span = span if span > 0 else 10 / sc.sensor_rate_hz
-            s_vel = (s_pos - past[k % w_ticks]) / span
-            past[k % w_ticks] = s_pos
-        rp, rv = ref_p[k][:, None], ref_v[k][:, None]
-        ctrl, u_raw = _controller(g, ctrl, rp - s_pos, rv - P.sensing_vel_gain * s_vel, dt)
+            self.s_vel = (self.s_pos - self.past[k % w_ticks]) / span
+            self.past[k % w_ticks] = self.s_pos
+
+    def control_and_metrics(self, k: int):
+        """The controller (its kind's NumPy law, ``fpid_jax.control``), the clip or the
+        bridge, and the metrics' sums on the true position; returns the command."""
+        sc, P = self.sc, self.P
+        rp, rv = self.ref_p[k][:, None], self.ref_v[k][:, None]
+        self.ctrl, u_raw = P.gains.oracle_step(self.ctrl, rp - self.s_pos,
+                                               rv - P.sensing_vel_gain * self.s_vel, self.dt)
         if sc.bridge is None:
             cmd = np.clip(u_raw, -1.0, 1.0)
             saturated = np.any(np.abs(u_raw) > 1.0, axis=0)
         else:
-            bridge_i, cmd, saturated = _bridge(P, bridge_i, u_raw, s_raw, dt)
+            self.bridge_i, cmd, saturated = _bridge(P, self.bridge_i, u_raw, self.s_raw,
+                                                    self.dt)
         tv_signal = cmd if sc.tv_signal == "command" else u_raw
-
-        st = _status(Y, rp, sc)
-        err = rp - Y[POS]
+        st = _status(self.Y, rp, sc)
+        err = rp - self.Y[POS]
         sq = err * err
         sq_sum = sq[0] + sq[1] + sq[2]
-        sq_err += sq_sum
-        sq_axis += sq
-        max_sq = np.maximum(max_sq, sq_sum)
+        self.sq_err += sq_sum
+        self.sq_axis += sq
+        self.max_sq = np.maximum(self.max_sq, sq_sum)
         if k > 0:
-            incr = np.abs(tv_signal - prev_cmd)
-            tv += incr[0] + incr[1] + incr[2]
-        n_sat += saturated
-        prev_cmd = tv_signal
-        status = np.where(status == STATUS_OK, st, status)
+            incr = np.abs(tv_signal - self.prev_cmd)
+            self.tv += incr[0] + incr[1] + incr[2]
+        self.n_sat += saturated
+        self.prev_cmd = tv_signal
+        self.status = np.where(self.status == STATUS_OK, st, self.status)
+        return cmd
 
-        w, turb = wind.step(turb, g_start, g_amp, nz[N_SENSOR_NOISE:], t)
-        if g_jet is not None:
-            w = w * g_jet
-
+    def integrate(self, cmd, w) -> None:
+        """The plant over the tick under the held command and wind; an ended flight stays."""
+        sc, P = self.sc, self.P
         phi_ref, theta_ref, vz_ref = -cmd[1] * P.tilt_max, cmd[0] * P.tilt_max, cmd[2] * P.vz_max
 
-        def f(y, phi_ref=phi_ref, theta_ref=theta_ref, vz_ref=vz_ref, w=w):
+        def f(y):
             return _derivative(y, phi_ref, theta_ref, vz_ref, w, P)
 
-        y = Y
+        y = self.Y
         for _ in range(sc.substeps):
-            y = _integrate(y, f, h, sc.integrator)
-        ok = status == STATUS_OK
-        Y = np.where(ok, y, Y)
+            y = _integrate(y, f, self.dt / sc.substeps, sc.integrator)
+        self.Y = np.where(self.status == STATUS_OK, y, self.Y)
 
-    last = _status(Y, ref_p[-1][:, None], sc)
-    status = np.where(status == STATUS_OK, last, status).astype(np.int32)
-    ok = status == STATUS_OK
-    bad = lambda x: np.where(ok, x, np.inf)  # noqa: E731
-    shape = P.batch_shape
-    out = {
-        "rmse": bad(np.sqrt(sq_err / n)),
-        "tv": bad(tv),
-        "rmse_axis": np.where(ok, np.sqrt(sq_axis / n), np.inf).T.reshape(shape + (3,)),
-        "max_error": bad(np.sqrt(max_sq)),
-        "saturated_fraction": n_sat / n,
-        "status": status,
-    }
-    return {k: (v if k == "rmse_axis" else v.reshape(shape)) for k, v in out.items()}
+    def result(self) -> dict:
+        """The metrics after the last tick (its end state checked too)."""
+        n, P = self.n, self.P
+        last = _status(self.Y, self.ref_p[-1][:, None], self.sc)
+        status = np.where(self.status == STATUS_OK, last, self.status).astype(np.int32)
+        ok = status == STATUS_OK
+        bad = lambda x: np.where(ok, x, np.inf)  # noqa: E731
+        shape = P.batch_shape
+        out = {
+            "rmse": bad(np.sqrt(self.sq_err / n)),
+            "tv": bad(self.tv),
+            "rmse_axis": np.where(ok, np.sqrt(self.sq_axis / n), np.inf).T.reshape(shape + (3,)),
+            "max_error": bad(np.sqrt(self.max_sq)),
+            "saturated_fraction": self.n_sat / n,
+            "status": status,
+        }
+        return {k: (v if k == "rmse_axis" else v.reshape(shape)) for k, v in out.items()}

@@ -117,7 +117,7 @@ class _Wind:
 
 
 def wind_init_numpy(P, rng, duration, max_gusts) -> WindInit:
-    """Stationary initial turbulence and a Poisson gust schedule, as fpid_jax.wind_init,
+    """Stationary initial turbulence and a Poisson gust schedule, as fpid_jax.wind.wind_init,
     from a NumPy generator; exactly calm (zeros, no gusts) when there is no turbulence and
     no gust anywhere in the batch."""
     B = P.B

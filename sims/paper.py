@@ -37,6 +37,7 @@ from .inputs import (
     resolve_calibration,
 )
 from .lab import WINDS, load_paper_tables
+from .options import MIN_SECONDS
 
 
 def ps_alphas(label: str) -> tuple[float, float] | tuple[None, None]:
@@ -365,7 +366,8 @@ def check_options(out_dir: Path, n_seeds: int, seconds: float | None) -> Path:
     """The experiment's options, before anything flies; returns the output folder."""
     check_int("seeds", n_seeds, 2, 1000)
     if seconds is not None:
-        check_float("seconds", seconds, 0.08, traj.PAPER_HOLD_S * len(traj.PAPER_WAYPOINTS))
+        check_float("seconds", seconds, MIN_SECONDS,
+                    traj.PAPER_HOLD_S * len(traj.PAPER_WAYPOINTS))
     return check_out("out", out_dir)
 
 

@@ -118,7 +118,7 @@ def response_table(calib: dict | None, n_seeds: int = 10, seconds: float | None 
     sc = fj.lab_scenario(ref, False, calib)
     cells = paper_cells()
     if k_i is not None:
-        cells = cells._replace(k_i=jnp.full_like(cells.k_i, k_i))
+        cells = cells.with_gain("k_i", k_i)
     _, tr = fj.fly(sc, cells, jnp.arange(base_seed, base_seed + n_seeds))
     pos = np.asarray(jax.device_get(tr.pos))  # (11, S, n, 3)
     shape = step_responses(pos, np.asarray(ref.p), sc.dt)

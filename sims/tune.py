@@ -19,20 +19,15 @@ import numpy as np
 
 import fpid_jax as fj
 import optimise as op
-from fpid_jax.controller_io import controller_from_entry, load_controllers, parse_spec
 from fpid_jax.controllers import PAPER_CELLS, mix_controllers, paper_cell
 from optimise.tune import Goal, TuneConfig, tune
 
+from .controller_files import controller_from_entry, load_controllers, parse_spec
 from .files import write_json_atomic, write_png_atomic, write_text_atomic
-from .inputs import calibration_label, check_int, check_out, resolve_calibration
+from .inputs import check_int, check_out
+from .options import Flight, FlightOptions
 from .pareto.outputs import yaml_text
-from .pareto.setup import (
-    DEFAULT_CALIBRATION,
-    EVAL_SEED_BASE,
-    check_flights,
-    pareto_reference,
-    pareto_scenario,
-)
+from .pareto.setup import EVAL_SEED_BASE, check_flights
 from .progress import Progress
 
 __all__ = ["COMMITTED_FRONT", "SIT2_CELLS", "resolve_start", "run"]
@@ -186,27 +181,73 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
     label, start_gains = resolve_start(start)
     if not isinstance(goal, Goal):
         raise ValueError(f"goal={goal!r} must be an optimise.tune.Goal")
-    reference = pareto_reference(trajectory, waypoints)
-    opt_seeds, eval_seeds = check_flights(opt_seeds, eval_seeds, seconds, reference)
+    flight = FlightOptions(trajectory, waypoints, seconds, wind, calibration).check()
+    opt_seeds, eval_seeds = check_flights(opt_seeds, eval_seeds)
     steps = check_int("steps", steps, 1, MAX_STEPS)
     config = TuneConfig(steps=steps, learning_rate=learning_rate, mode=mode)
     space = _frozen_space(frozen, start_gains)
     out_dir = check_out("out", out_dir)
     t0 = time.perf_counter()
-    calib, calib_path = resolve_calibration(calibration, DEFAULT_CALIBRATION)
-    sc = pareto_scenario(calib, seconds, reference, wind)
+    sc = flight.scenario()
     seeds_opt = jnp.arange(opt_seeds)
     seeds_eval = jnp.arange(EVAL_SEED_BASE, EVAL_SEED_BASE + eval_seeds)
-    z0 = op.from_params(space, start_gains)
-
     prog = Progress(steps + 1, "fpid tune", unit="step", enabled=progress)
 
     def report(k, total, objs, f):
         prog.update(1, goal=f"{f:.4f}", rmse=f"{objs[0]:.4f}", tv=f"{objs[1]:.1f}")
 
-    result = tune(sc, space, z0, seeds_opt, goal, config, report)
+    result = tune(sc, space, op.from_params(space, start_gains), seeds_opt, goal, config,
+                  report)
     prog.close()
     tune_s = time.perf_counter() - t0
+    tuned = _tuned(space, result, goal)
+    held, failed, paper_objs = _held_out(sc, start_gains, tuned, seeds_eval)
+    front = _committed_front(COMMITTED_FRONT) if _default_flight(flight) else None
+    params = {k: float(getattr(tuned, k)) for k in op.PARAM_NAMES}
+    text = _goal_text(goal)
+    note = (f"fpid tune from {label} ({text}, {steps} steps, {opt_seeds} optimisation "
+            f"seeds): held-out RMSE {held[0, 0]:.4f} -> {held[1, 0]:.4f} m, TV {held[0, 1]:.1f} "
+            f"-> {held[1, 1]:.1f}\nkeys as in the authors' ROS dynamic_reconfigure; "
+            f"k_e = {tuned.k_e:g}, k_de = {tuned.k_de:g}.")
+    write_text_atomic(out_dir / "tuned.yaml", yaml_text({"tuned": params}, note))
+    write_json_atomic(out_dir / "tuned.json", {"tuned": params})
+    o = flight.options
+    where = (Path(o.waypoints).name if o.waypoints is not None else
+             "paper's" if o.trajectory == "paper" else o.trajectory)
+    title = (f"fpid tune from {label}: {text}; {where} trajectory, "
+             f"{'wind' if o.wind else 'calm'} ({sc.duration:g} s)")
+    tuning_figure(out_dir / "tuning.png", result, held, paper_objs, front, goal, title)
+    summary = {
+        "command": "fpid tune", "start": label,
+        "start_params": {k: float(getattr(start_gains, k)) for k in op.PARAM_NAMES},
+        "goal": {"kind": goal.kind, "value": goal.value}, "steps": steps,
+        "learning_rate": learning_rate,
+        "mode": op.gradient.pick_mode(space.n_free, mode, sc.duration),
+        "frozen": dict(space.frozen), "opt_seeds": [int(s) for s in seeds_opt],
+        "eval_seeds": [int(s) for s in seeds_eval], **flight.record(),
+        "chosen_step": result.best, "tuned": params,
+        **_held_out_summary(result, held, failed, paper_objs, best_on_front(front, goal)),
+        "tuning_wall_s": round(tune_s, 1), "wall_s": round(time.perf_counter() - t0, 1),
+    }
+    write_json_atomic(out_dir / "summary.json", summary)
+    _print(summary, label, text, eval_seeds, out_dir)
+    return summary
+
+
+def _goal_text(goal: Goal) -> str:
+    return {"weight": f"weight {goal.value:g}", "max_tv": f"RMSE under TV <= {goal.value:g}",
+            "max_rmse": f"TV under RMSE <= {goal.value:g} m"}[goal.kind]
+
+
+def _default_flight(flight: Flight) -> bool:
+    """Whether the run flies the model and scenario the committed front flew."""
+    o = flight.options
+    return (o.seconds is None and o.waypoints is None and o.trajectory == "paper" and o.wind
+            and flight.calibration_path == fj.calibration.SHIPPED)
+
+
+def _tuned(space, result, goal: Goal) -> fj.FPIDGains:
+    """The path's chosen controller; a one-line ``ValueError`` if none kept the budget."""
     tuned = op.to_params(space, jnp.asarray(result.z[result.best], jnp.float32))
     tuned = fj.FPIDGains(*(float(np.asarray(v)) for v in tuned))
     if not result.feasible:
@@ -215,44 +256,20 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
         raise ValueError(f"--max-{name.lower()} {goal.value:g}: no controller on the path "
                          f"reached {name} <= {goal.value:g} (the lowest was {low:.4g}); give a "
                          "larger budget or more --steps")
+    return tuned
 
-    # Held-out: the start, the tuned controller and the paper's eleven in one call.
+
+def _held_out(sc, start_gains, tuned, seeds_eval):
+    """The start, the tuned controller and the paper's eleven on the held-out seeds, in one
+    call: (objectives of the two (2, 2), their failures, the paper's objectives (11, 2))."""
     cells = [paper_cell(c) for c in PAPER_CELLS]
     m = fj.simulate(sc, mix_controllers([start_gains, tuned, *cells]), seeds_eval)
     objs, failed = (np.asarray(a) for a in op.objectives_from_metrics(m))
-    held, paper_objs = objs[:2].astype(np.float64), objs[2:].astype(np.float64)
-    default_scenario = (seconds is None and reference is None and wind
-                        and calib_path == DEFAULT_CALIBRATION)
-    front = _committed_front(COMMITTED_FRONT) if default_scenario else None
-    front_best = best_on_front(front, goal)
+    return objs[:2].astype(np.float64), failed, objs[2:].astype(np.float64)
 
-    params = {k: float(getattr(tuned, k)) for k in op.PARAM_NAMES}
-    start_params = {k: float(getattr(start_gains, k)) for k in op.PARAM_NAMES}
-    goal_text = {"weight": f"weight {goal.value:g}", "max_tv": f"RMSE under TV <= {goal.value:g}",
-                 "max_rmse": f"TV under RMSE <= {goal.value:g} m"}[goal.kind]
-    note = (f"fpid tune from {label} ({goal_text}, {steps} steps, {opt_seeds} optimisation "
-            f"seeds): held-out RMSE {held[0, 0]:.4f} -> {held[1, 0]:.4f} m, TV {held[0, 1]:.1f} "
-            f"-> {held[1, 1]:.1f}\nkeys as in the authors' ROS dynamic_reconfigure; "
-            f"k_e = {tuned.k_e:g}, k_de = {tuned.k_de:g}.")
-    write_text_atomic(out_dir / "tuned.yaml", yaml_text({"tuned": params}, note))
-    write_json_atomic(out_dir / "tuned.json", {"tuned": params})
-    where = (Path(waypoints).name if waypoints is not None else
-             "paper's" if trajectory == "paper" else trajectory)
-    title = (f"fpid tune from {label}: {goal_text}; {where} trajectory, "
-             f"{'wind' if wind else 'calm'} ({sc.duration:g} s)")
-    tuning_figure(out_dir / "tuning.png", result, held, paper_objs, front, goal, title)
-    wall = time.perf_counter() - t0
-    summary = {
-        "command": "fpid tune", "start": label, "start_params": start_params,
-        "goal": {"kind": goal.kind, "value": goal.value}, "steps": steps,
-        "learning_rate": learning_rate,
-        "mode": op.gradient.pick_mode(space.n_free, mode, sc.duration),
-        "frozen": dict(space.frozen), "opt_seeds": [int(s) for s in seeds_opt],
-        "eval_seeds": [int(s) for s in seeds_eval],
-        "trajectory": str(waypoints) if waypoints is not None else trajectory, "wind": wind,
-        "seconds": float(sc.duration), "calibration": calib,
-        "calibration_file": calibration_label(calib_path),
-        "chosen_step": result.best, "tuned": params,
+
+def _held_out_summary(result, held, failed, paper_objs, front_best) -> dict:
+    return {
         "optimisation": {"start": result.objectives[0].tolist(),
                          "tuned": result.objectives[result.best].tolist()},
         "heldout": {"start": {"rmse": held[0, 0], "tv": held[0, 1], "n_failed": int(failed[0])},
@@ -264,16 +281,20 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
                                                 "tv": float(front_best[1])}),
         "paper": {c: {"rmse": float(p[0]), "tv": float(p[1])}
                   for c, p in zip(PAPER_CELLS, paper_objs, strict=True)},
-        "tuning_wall_s": round(tune_s, 1), "wall_s": round(wall, 1),
     }
-    write_json_atomic(out_dir / "summary.json", summary)
-    print(f"fpid tune from {label} ({goal_text}), held-out seeds {EVAL_SEED_BASE}.."
+
+
+def _print(summary: dict, label: str, text: str, eval_seeds: int, out_dir: Path) -> None:
+    h = summary["heldout"]
+    print(f"fpid tune from {label} ({text}), held-out seeds {EVAL_SEED_BASE}.."
           f"{EVAL_SEED_BASE + eval_seeds - 1}:")
-    print(f"  before: RMSE {held[0, 0]:.4f} m, TV {held[0, 1]:.1f}")
-    print(f"  after:  RMSE {held[1, 0]:.4f} m ({100 * summary['heldout_rmse_change']:+.1f} %), "
-          f"TV {held[1, 1]:.1f} ({100 * summary['heldout_tv_change']:+.1f} %)")
-    if front_best is not None:
-        print(f"  committed front within the budget: best RMSE {front_best[0]:.4f} m "
-              f"(tuned is {100 * (held[1, 0] / front_best[0] - 1):+.1f} % from it)")
-    print(f"  {wall:.0f} s; wrote {out_dir / 'tuned.yaml'}, tuned.json, tuning.png, summary.json")
-    return summary
+    print(f"  before: RMSE {h['start']['rmse']:.4f} m, TV {h['start']['tv']:.1f}")
+    print(f"  after:  RMSE {h['tuned']['rmse']:.4f} m "
+          f"({100 * summary['heldout_rmse_change']:+.1f} %), TV {h['tuned']['tv']:.1f} "
+          f"({100 * summary['heldout_tv_change']:+.1f} %)")
+    best = summary["committed_front_best_within_budget"]
+    if best is not None:
+        print(f"  committed front within the budget: best RMSE {best['rmse']:.4f} m "
+              f"(tuned is {100 * (h['tuned']['rmse'] / best['rmse'] - 1):+.1f} % from it)")
+    print(f"  {summary['wall_s']:.0f} s; wrote {out_dir / 'tuned.yaml'}, tuned.json, tuning.png, "
+          "summary.json")

@@ -34,7 +34,7 @@ seconds = 0.5
 @functools.cache
 def _curves_text() -> str:
     from fpid_jax.controllers import paper_fpid
-    from fpid_jax.curves import curves_document
+    from sims.controller_files import curves_document
 
     return json.dumps(curves_document({"a": paper_fpid()}, points=5))
 
@@ -316,7 +316,7 @@ CASES = [
     (["sweep", "plot", "sw_foreign"], "sw_foreign"),
     (["sweep", "plot", "a_file"], "a_file"),
     # --- fpid bench -----------------------------------------------------------------------
-    (["bench", "nothing"], "what"),
+    (["bench", "nothing"], "NAME"),
     (["bench", "fuzzy", "--max-exp", "9"], "--max-exp"),
     (["bench", "fuzzy", "--out", "a_file"], "--out"),
     (["bench", "sim", "--seconds", "nan"], "seconds"),
@@ -414,6 +414,7 @@ def _api_cases():
     import fpid_jax as fj
     from fpid_jax import trajectory as tr
     from sims import fly, paper, pareto, surfaces
+    from sims.options import FlightOptions
 
     sc = fj.make_scenario(tr.hover([0.0, 0.0, 1.0], 0.1), False)
     empty = sc.replace(reference=tr.Reference(sc.reference.p[:0], sc.reference.v[:0]))
@@ -438,8 +439,8 @@ def _api_cases():
         (lambda d: pareto.run(d / "o", budget=64, population=8, seed=-3), "seed"),
         (lambda d: paper.run(d / "a_file", n_seeds=2), "out"),
         (lambda d: paper.run(d / "o", n_seeds=2, seconds=float("inf")), "seconds"),
-        (lambda d: fly.build_reference("paper", None, seconds=1e6), "seconds"),
-        (lambda d: fly.build_reference("paper", d / "wp_far.csv"), "wp_far.csv"),
+        (lambda d: FlightOptions(seconds=1e6).check(), "seconds"),
+        (lambda d: FlightOptions(waypoints=d / "wp_far.csv").check(), "wp_far.csv"),
         (lambda d: fly.build_controller("sit2", 2.0, 0.1, 0.6, 0.5, 1.0, 0.5), "alpha_i"),
         (lambda d: surfaces.write_surfaces(d / "o", [0.5] * 9), "alphas"),
     ]

@@ -1,4 +1,4 @@
-"""Control curves as tables (fpid_jax.curves, fpid_jax.controller_io.load_curves): the
+"""Control curves as tables (fpid_jax.curves, sims.controller_files.load_curves): the
 interpolation error stays inside its bound, a table flies its controller's flights, files
 round-trip in JSON and YAML, and a malformed file is refused in one line."""
 
@@ -13,10 +13,10 @@ import pytest
 import yaml
 
 import fpid_jax as fj
-from fpid_jax.controller_io import load_curves
-from fpid_jax.curves import control_curves, curve_grid, curves_controller, curves_document
+from fpid_jax.curves import control_curves, curve_grid, curves_controller
 from fpid_jax.fuzzy import FOUTerm, phi, term_output
 from fpid_jax.trajectory import first_seconds, paper
+from sims.controller_files import curves_document, load_curves
 
 SEEDS = jnp.arange(2)
 

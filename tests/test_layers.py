@@ -1,7 +1,8 @@
 """The house's shape: imports point one way (sims -> optimise -> fpid_jax), the core never
 loads plotting or file formats, no import cycle inside a package, no module over 500 lines,
-no side effect at import."""
+no function over 80, no side effect at import."""
 
+import ast
 import os
 import subprocess
 import sys
@@ -22,6 +23,16 @@ def test_import_linter_contracts_are_kept():
 def test_no_module_over_500_lines():
     long = {str(p.relative_to(ROOT)): n for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")
             if (n := len(p.read_text().splitlines())) > 500}
+    assert not long, long
+
+
+def test_no_function_over_80_lines():
+    """A long function reads as named stages instead (tests aside)."""
+    long = [f"{p.relative_to(ROOT)}:{node.lineno} {node.name} ({n})"
+            for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")
+            for node in ast.walk(ast.parse(p.read_text()))
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef)
+            and (n := node.end_lineno - node.lineno + 1) > 80]
     assert not long, long
 
 

@@ -8,6 +8,7 @@ import pytest
 
 import optimise as op
 from sims import pareto
+from sims.options import FlightOptions
 
 FILES = ("front.csv", "archive.csv", "pareto.png", "hv_history.png", "controllers.yaml",
          "controllers.json", "curves.yaml", "curves.json", "summary.json")
@@ -109,8 +110,8 @@ def test_richer_space_and_knob_fly_back_from_their_files(tmp_path):
     import jax.numpy as jnp
 
     import fpid_jax as fj
-    from fpid_jax.controller_io import load_curves
     from fpid_jax.curves import curves_controller
+    from sims.controller_files import load_curves
 
     out = tmp_path / "out"
     summary = pareto.run(out, budget=64, method="psl", opt_seeds=2, eval_seeds=2, seconds=2.0,
@@ -130,7 +131,7 @@ def test_richer_space_and_knob_fly_back_from_their_files(tmp_path):
     space = op.SearchSpace(family="fou5")
     g = space.controller_family.build({k: jnp.asarray(v, jnp.float32)
                                        for k, v in params.items()}, 0.5, 0.5)
-    sc = pareto.pareto_scenario(None, 2.0)
+    sc = FlightOptions(seconds=2.0, calibration="none").check().scenario()
     seeds = jnp.arange(1000, 1002)
     a = fj.simulate(sc, g, seeds)
     b = fj.simulate(sc, curves_controller(entries["knee"]), seeds)

@@ -106,15 +106,20 @@ def test_batch_equals_loop():
     assert np.all(batched.status == STATUS_OK)
 
 
-def test_fast_rollout_equals_the_plain_oracle():
+@pytest.mark.parametrize("air", ["gusts", "fan"])
+def test_fast_rollout_equals_the_plain_oracle(air):
     """fpid_jax.rollout's tricks (flights last, per-seed draws, look-ahead, per-axis gains,
-    the trig scratch) fly the flights of fpid_jax.oracle's plain loop (one flight at a time,
-    vmapped): metrics and trajectories to float64 rounding, in wind. (Its by-flight layout
-    equals the by-seed one: test_batch_equals_loop.)"""
+    the trig scratch, the jet tiled to the flights) fly the flights of fpid_jax.oracle's
+    plain loop (one flight at a time, vmapped): metrics and trajectories to float64 rounding,
+    in the literature's gusts and in a fan's jet. (Its by-flight layout equals the by-seed
+    one: test_batch_equals_loop.)"""
     from fpid_jax import oracle
+    from fpid_jax.fan import fan_wind
 
     with jax.enable_x64(True):
         sc = _line(F64, wind=True)
+        if air == "fan":
+            sc = fj.scenario.with_wind(sc, fan_wind(4.5, 2.0, 200.0, 0.3, 0.2, dtype=F64))
         alphas = jnp.asarray([0.3, 0.6], F64)
         seeds = jnp.arange(2)
         fast = fj.fly(sc, _fpid(F64, alpha_p=alphas), seeds)

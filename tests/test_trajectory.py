@@ -1,4 +1,4 @@
-"""Tests for fpid_jax.trajectory and fpid_jax.waypoints_io."""
+"""Tests for fpid_jax.trajectory and sims.waypoints_files."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from fpid_jax import trajectory as tr
-from fpid_jax.waypoints_io import load_waypoints_csv
+from sims.waypoints_files import load_waypoints_csv
 
 DT = 0.01
 

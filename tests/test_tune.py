@@ -1,5 +1,5 @@
 """``fpid tune`` (sims/tune.py, optimise/tune.py) and the controller files it reads and writes
-(fpid_jax/controller_io.py): goals, the augmented Lagrangian's budget, a short real run whose
+(sims/controller_files.py): goals, the augmented Lagrangian's budget, a short real run whose
 tuned.yaml flies back to its reported held-out numbers, a start read from that file, and an
 unreachable budget refused with nothing written. Bad options: tests/test_bad_inputs.py.
 """
@@ -14,9 +14,9 @@ import pytest
 
 import fpid_jax as fj
 import optimise as op
-from fpid_jax.controller_io import controller_from_entry, load_controllers
 from optimise.tune import Goal, goal_terms
 from sims.cli import main
+from sims.controller_files import controller_from_entry, load_controllers
 
 QUICK = ["--seconds", "3", "--opt-seeds", "2", "--eval-seeds", "2", "--calibration", "none",
          "--quiet"]
@@ -56,7 +56,7 @@ def test_controller_files_read_what_pareto_writes(tmp_path):
     g = controller_from_entry(a["knee"], "knee")
     assert g == fj.FPIDGains(0.5, 0.1, 1.0, 0.4, 0.05, 0.99)
     (tmp_path / "d.yaml").write_text("knee:\n  k_p: 1\nknee:\n  k_p: 2\n")
-    with pytest.raises(ValueError, match="d.yaml:3: entry 'knee' appears twice"):
+    with pytest.raises(ValueError, match="d.yaml:3: 'knee' appears twice"):
         load_controllers(tmp_path / "d.yaml")
     with pytest.raises(ValueError, match="alpha_p"):
         controller_from_entry(dict(a["knee"], alpha_p=1.0), "knee")
@@ -117,7 +117,7 @@ def test_budget_is_kept_and_an_unreachable_one_refused(tmp_path, capsys):
 
 def test_mode_follows_flight_length_and_parameter_count():
     """Exact gradients on short flights (forward mode for few parameters, reverse for many),
-    smoothed differences on long ones, as python -m sims.bench.gradient_quality found."""
+    smoothed differences on long ones, as fpid bench gradient-quality found."""
     from optimise.gradient import EXACT_MAX_FLIGHT_S, pick_mode
 
     assert pick_mode(6, None, 80.0) == "smoothed"

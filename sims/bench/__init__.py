@@ -1,14 +1,30 @@
-"""The benchmarks: each records its figures in ``results/bench/*.json`` with the command that
-made them (``docs/performance.md`` tells what they show).
-
-- ``sim`` (``fpid bench sim``): simulated flight-seconds per second against batch size,
-  compile time, memory, the NumPy model and the plain oracle side by side;
-- ``fuzzy`` (``fpid bench fuzzy``): evaluations per second of phi and the rule base;
-- ``pareto`` (``fpid bench pareto``): every optimiser at equal budgets, several seeds;
-- ``chunk``, ``flags``, ``hlo``, ``rng``: the simulator's speed against the batch per call,
-  XLA's code generation flags, the compiled program counted, the noise draws;
-- ``gradient``: gradients through whole flights, checkpointed or not;
-- ``sweep``: the million-flight sweep;
-- ``convergence``: the physics step study (RK4 steps per tick);
-- ``records``: the head and the interleaved timing loop the records share.
+"""The benchmarks, each ``fpid bench NAME`` (with ``--help``): each records its figures in
+``results/`` with the command that made them (``docs/performance.md`` tells what they show).
+:data:`BENCHMARKS` names them and their modules; each module's ``main(argv, prog)`` parses
+its own options, so ``fpid --help`` imports none of them. ``records`` holds the head and the
+interleaved timing loop the records share.
 """
+
+__all__ = ["BENCHMARKS"]
+
+# name: (module in sims.bench, what it measures)
+BENCHMARKS = {
+    "sim": ("sim", "simulated flight-seconds per second against batch size, compile time, "
+                   "memory, the NumPy model and the plain oracle side by side"),
+    "fuzzy": ("fuzzy", "evaluations per second of phi and of the IT2 rule base"),
+    "gradient": ("gradient", "value and gradient against a forward flight, forward and "
+                             "reverse mode, by flights, parameters and block size"),
+    "gradient-quality": ("gradient_quality", "exact seed-averaged gradients against "
+                                             "smoothed differences, by flight length"),
+    "pareto": ("pareto", "every optimiser at equal budgets over optimiser seeds"),
+    "spaces": ("spaces", "every optimiser in each controller family at equal wall time"),
+    "chain": ("chain", "the control chains and wind models side by side"),
+    "chunk": ("chunk", "time per flight-tick against the flights per call"),
+    "flags": ("flags", "XLA's code generation flags, side by side"),
+    "hlo": ("hlo", "the compiled program counted: operations and kernels per flight-tick"),
+    "rng": ("rng", "the batch-last normals against a vmapped jax.random.normal"),
+    "threads": ("threads", "kernels kept on their device's thread against XLA's shared pool"),
+    "sweep": ("sweep", "the million-flight sweep: sharded, workers, one process"),
+    "convergence": ("convergence", "RK4 steps per tick against a 16-step solution"),
+    "ab": ("ab", "simulate of this tree against another commit's, side by side"),
+}

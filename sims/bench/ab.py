@@ -1,5 +1,5 @@
 """``fpid_jax.simulate`` of this tree against another commit's, side by side:
-``python -m sims.bench.ab --base REV``, recorded in results/bench/relayering_ab.json by
+``fpid bench ab --base REV``, recorded in results/bench/relayering_ab.json by
 default.
 
 The commit ``REV`` is exported (``git archive``) to a temporary folder, and two worker
@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..files import write_json_atomic
-from .records import bench_record, out_file_error
+from .records import add_out_argument, bench_record, record_file
 
 __all__ = ["measure", "run"]
 
@@ -137,20 +137,19 @@ def run(base: str, out: Path, batch: int = 4096, seconds: float = 80.0, rounds: 
     return Path(out)
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sims.bench.ab", description=__doc__.split(
+def main(argv=None, prog: str = "fpid bench ab") -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split(
         "\n\n")[0].replace("\n", " "))
     p.add_argument("--base", required=True, help="the commit to compare with (any git rev)")
     p.add_argument("--batch", type=int, default=4096, help="flights per call (default 4096)")
     p.add_argument("--seconds", type=float, default=80.0,
                    help="flight length in s, in [0.8, 80] (default 80)")
     p.add_argument("--rounds", type=int, default=8, help="alternating rounds (default 8)")
-    p.add_argument("--out", type=Path, default=Path("results/bench/relayering_ab.json"))
+    add_out_argument(p, "relayering_ab.json")
     args = p.parse_args(argv)
     if args.batch < 1 or args.rounds < 1 or not 0.8 <= args.seconds <= 80.0:
         p.error("--batch and --rounds must be >= 1 and --seconds in [0.8, 80]")
-    if (why := out_file_error(args.out)) is not None:
-        p.error(f"--out {args.out}: {why}")
+    args.out = record_file(p, args.out, "relayering_ab.json")
     t0 = time.perf_counter()
     run(args.base, args.out, args.batch, args.seconds, args.rounds)
     print(f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr)

@@ -1,12 +1,13 @@
-"""Benchmark of the control chains' cost: ``python -m sims.bench.chain``, recorded in
-results/bench/chain.json.
+"""Benchmark of the models' cost: ``fpid bench chain``, recorded in results/bench/chain.json.
 
 Side by side in one process, interleaved (alternating order): the paper's wind scenario (80 s)
 flown by a batch of PS-5 controllers on each chain of ``fpid_jax.bridge.CHAINS`` with the
-literature values (``direct`` is the paper's Fig. 2 chain, the previous default; the shipped
-calibration flies ``safebebop-2017-feedback``), the same flights and seeds for every chain,
-all CPU devices, median wall time of one compiled ``simulate`` call and flights per second;
-the ratio is to ``direct``.
+literature values and the literature wind (``direct`` is the paper's Fig. 2 chain), and on the
+shipped calibrations' models: v2 (its chain, the literature wind), v3 (its chain and the
+fan's jet, stepped every tick) and v3's chain with the literature wind stepped every tick
+(which parts the jet's cost from the per-tick turbulence's). The same flights and seeds for
+every row, all CPU devices, median wall time of one compiled ``simulate`` call and flights
+per second; the ratio is to ``direct``.
 """
 
 from __future__ import annotations
@@ -21,7 +22,13 @@ import numpy as np
 import fpid_jax as fj
 from fpid_jax.bridge import CHAINS
 
-from .records import bench_arg_error, interleaved, write_bench_record
+from .records import (
+    add_out_argument,
+    bench_arg_error,
+    interleaved,
+    record_file,
+    write_bench_record,
+)
 
 
 def run(out: Path, flights: int = 4096, seeds: int = 8, rounds: int = 7,
@@ -29,30 +36,38 @@ def run(out: Path, flights: int = 4096, seeds: int = 8, rounds: int = 7,
     ref = fj.trajectory.first_seconds(fj.trajectory.paper(), seconds, fj.scenario.CONTROL_DT)
     configs = flights // seeds
     ctrl = fj.paper_fpid()._replace(k_p=jnp.linspace(1.5, 2.5, configs))
+    data = Path(fj.calibration.__file__).parent / "data"
+    v2 = fj.load_calibration(data / "calibration_v2.json")
+    v3 = fj.calibration.shipped_calibration()
+    scenarios = {chain: fj.make_scenario(ref, True, chain=chain) for chain in CHAINS}
+    scenarios["v2 (preset wind)"] = fj.lab_scenario(ref, True, v2)
+    scenarios["v3 (fan jet, every tick)"] = fj.lab_scenario(ref, True, v3)
+    scenarios["v3 chain, preset wind every tick"] = fj.lab_scenario(ref, True, v2,
+                                                                    turbulence_every=1)
     calls = {}
-    for chain in CHAINS:
-        sc = fj.make_scenario(ref, True, chain=chain)
+    for name, sc in scenarios.items():
         f = jax.jit(lambda c, s, sc=sc: fj.simulate(sc, c, s).rmse)
         jax.block_until_ready(f(ctrl, jnp.arange(seeds)))  # compile
-        calls[chain] = lambda f=f: jax.block_until_ready(f(ctrl, jnp.arange(seeds)))
+        calls[name] = lambda f=f: jax.block_until_ready(f(ctrl, jnp.arange(seeds)))
     times = interleaved(calls, rounds, alternate=True)
     med = {k: float(np.median(v)) for k, v in times.items()}
     rows = [{"chain": k, "median_s": med[k], "flights_per_s": configs * seeds / med[k],
-             "ratio_to_direct": med[k] / med["direct"]} for k in CHAINS]
+             "ratio_to_direct": med[k] / med["direct"]} for k in scenarios]
     for r in rows:
-        print(f"{r['chain']:>24}: {r['median_s']:.2f} s, {r['flights_per_s']:.0f} flights/s, "
+        print(f"{r['chain']:>34}: {r['median_s']:.2f} s, {r['flights_per_s']:.0f} flights/s, "
               f"x{r['ratio_to_direct']:.2f}")
     write_bench_record(out, "chain", __doc__, flights=configs * seeds, seeds=seeds,
                        rounds=rounds, flight_s=seconds, devices=len(jax.devices()), rows=rows)
     return {"rows": rows}
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("results/bench/chain.json"))
+def main(argv=None, prog: str = "fpid bench chain") -> int:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    add_out_argument(ap, "chain.json")
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--seconds", type=float, default=80.0)
     args = ap.parse_args(argv)
+    args.out = record_file(ap, args.out, "chain.json")
     if (why := bench_arg_error(args)) is not None:
         ap.error(why)
     fj.parallel.use_all_cpu_cores()

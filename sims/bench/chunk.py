@@ -1,4 +1,4 @@
-"""Simulator speed against the number of flights per call: ``python -m sims.bench.chunk``,
+"""Simulator speed against the number of flights per call: ``fpid bench chunk``,
 recorded in results/bench/chunk.json; it sets ``fpid sweep``'s chunk size on CPU.
 
 ``fpid_jax.simulate`` on the paper wind scenario (the same eight waypoints with shorter holds,
@@ -17,7 +17,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .records import bench_arg_error, interleaved, write_bench_record
+from .records import (
+    add_out_argument,
+    bench_arg_error,
+    interleaved,
+    record_file,
+    write_bench_record,
+)
 
 __all__ = ["measure", "run"]
 
@@ -68,14 +74,15 @@ def run(out: Path, flights: list[int], n_seeds: int, seconds: float, rounds: int
     return write_bench_record(out, "chunk", __doc__, scenario=SCENARIO, **rec)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("results/bench/chunk.json"))
+def main(argv=None, prog: str = "fpid bench chunk") -> int:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    add_out_argument(ap, "chunk.json")
     ap.add_argument("--flights", type=int, nargs="+", default=list(DEFAULT_FLIGHTS))
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--seconds", type=float, default=8.0)
     ap.add_argument("--rounds", type=int, default=12)
     args = ap.parse_args(argv)
+    args.out = record_file(ap, args.out, "chunk.json")
     if args.seeds < 1:
         ap.error(f"--seeds {args.seeds}: must be at least 1")
     bad = [b for b in args.flights if b < args.seeds or b % args.seeds]

@@ -3,13 +3,13 @@
 Writes ``results/bench/physics_step.json``: for RK4 with 1, 2, 4 and 8 steps per 10 ms tick,
 the largest position and attitude deviation over the flight and the relative change of RMSE
 and TV, against 16 steps per tick, in float64, for PS-1 and PS-5 (the most oscillatory and a
-moderate setting) with and without wind. Run: ``python -m sims.convergence``.
+moderate setting) with and without wind. Run: ``fpid bench convergence``.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
@@ -43,10 +43,11 @@ def study(substeps=(1, 2, 4, 8), reference: int = 16, seed: int = 0) -> dict:
     return out
 
 
-def main(out_dir: Path = Path("results/bench")) -> Path:
+def run(out_dir: Path = Path("results/bench")) -> Path:
+    """The study, in float64, recorded in ``physics_step.json`` in ``out_dir``."""
     with jax.enable_x64(True):
         result = study()
-    record = {"benchmark": "physics_step", "command": "python -m sims.convergence",
+    record = {"benchmark": "physics_step", "command": "fpid bench convergence",
               "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
               "setting": "paper scenario, float64, PS-1 and PS-5, seed 0; deviations against "
                          "RK4 with 16 steps per 10 ms tick",
@@ -58,5 +59,13 @@ def main(out_dir: Path = Path("results/bench")) -> Path:
     return path
 
 
+def main(argv=None, prog: str = "fpid bench convergence") -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", type=Path, default=Path("results/bench"),
+                   help="output folder of physics_step.json (default: results/bench)")
+    run(p.parse_args(argv).out)
+    return 0
+
+
 if __name__ == "__main__":
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path("results/bench"))
+    raise SystemExit(main())

@@ -1,4 +1,4 @@
-"""XLA's CPU code generation flags for the simulator, side by side: ``python -m sims.bench.flags``,
+"""XLA's CPU code generation flags for the simulator, side by side: ``fpid bench flags``,
 recorded in results/bench/flags.json; it is the evidence for ``fpid_jax.parallel.CODEGEN_FLAGS``.
 
 ``fpid_jax.simulate`` on the paper wind scenario (float32; the same eight waypoints with
@@ -20,7 +20,13 @@ import argparse
 import os
 from pathlib import Path
 
-from .records import bench_arg_error, interleaved, write_bench_record
+from .records import (
+    add_out_argument,
+    bench_arg_error,
+    interleaved,
+    record_file,
+    write_bench_record,
+)
 
 __all__ = ["VARIANTS", "measure", "run"]
 
@@ -88,15 +94,16 @@ def run(out: Path, batch: int, seconds: float, rounds: int) -> Path:
     return write_bench_record(out, "flags", __doc__, scenario=SCENARIO, **rec)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("results/bench/flags.json"))
+def main(argv=None, prog: str = "fpid bench flags") -> int:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    add_out_argument(ap, "flags.json")
     ap.add_argument("--batch", type=int, default=4096)
     ap.add_argument("--seconds", type=float, default=4.0)
     ap.add_argument("--rounds", type=int, default=12)
     ap.add_argument("--devices", type=int, default=None,
                     help="host devices (default: XLA_FLAGS's count, else 2)")
     args = ap.parse_args(argv)
+    args.out = record_file(ap, args.out, "flags.json")
     if args.batch < 1:
         ap.error(f"--batch {args.batch}: must be at least 1")
     if args.devices is not None and args.devices < 1:

@@ -8,6 +8,7 @@ one call on ``n`` inputs (each input has its own alpha), after a warm-up call th
 
 from __future__ import annotations
 
+import argparse
 import time
 from pathlib import Path
 
@@ -18,6 +19,7 @@ import numpy as np
 from fpid_jax.fuzzy import paper_rule_base, phi, rule_base_output
 
 from ..files import write_json_atomic
+from ..inputs import check_out
 from .records import machine_info
 
 
@@ -103,3 +105,19 @@ def run(out_dir: Path, max_exp: int = 7) -> Path:
     write_json_atomic(path, record)
     print(f"wrote {path}")
     return path
+
+
+def main(argv=None, prog: str = "fpid bench fuzzy") -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    p.add_argument("--max-exp", type=int, default=7, choices=range(3, 8), metavar="{3..7}",
+                   help="largest batch size as a power of ten (default: 7)")
+    p.add_argument("--out", type=Path, default=Path("results/bench"),
+                   help="output folder of fuzzy.json (default: results/bench)")
+    args = p.parse_args(argv)
+    check_out("--out", args.out)
+    run(args.out, max_exp=args.max_exp)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -14,7 +14,7 @@ per device per block, ``Scenario.block_flights``) against time, and peak memory 
 flight length (forward mode carries no trajectory; reverse mode keeps one carry per 100-tick
 chunk).
 
-``fpid bench gradient`` (or ``python -m sims.bench.gradient``) writes
+``fpid bench gradient`` (or ``fpid bench gradient``) writes
 ``results/bench/gradient.json``.
 """
 
@@ -172,8 +172,8 @@ def run(out: Path = Path("results/bench/gradient.json"), seconds: float = 20.0,
     return {"rows": rows, "fastest": summary}
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sims.bench.gradient", description=__doc__,
+def main(argv=None, prog: str = "fpid bench gradient") -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--one", nargs="+", default=None,
                    metavar="FLIGHTS PARAMS MODE SECONDS [BLOCK]",
@@ -181,14 +181,20 @@ def main(argv=None) -> int:
     p.add_argument("--seconds", type=float, default=20.0,
                    help="flight length of the main table (default: 20)")
     p.add_argument("--quick", action="store_true", help="256 flights, 6 parameters only")
-    p.add_argument("--out", type=Path, default=Path("results/bench/gradient.json"))
+    p.add_argument("--out", type=Path, default=Path("results/bench"),
+                   help="folder of the record gradient.json (default: results/bench)")
     args = p.parse_args(argv)
     if args.one is not None:
         f, n, mode, s, *rest = args.one
         print(json.dumps(measure(int(f), int(n), mode, float(s),
                                  int(rest[0]) if rest else None)))
         return 0
-    record = run(args.out, args.seconds, args.quick)
+    from ..inputs import check_float, check_out
+    from ..options import MIN_SECONDS
+
+    check_float("--seconds", args.seconds, MIN_SECONDS, 80.0)
+    check_out("--out", args.out)
+    record = run(args.out / "gradient.json", args.seconds, args.quick)
     for r in record["fastest"]:
         print(f"{r['flights']} flights, {r['params']} parameters: {r['fastest_mode']} mode, "
               f"{r['ratio']}x a forward flight")

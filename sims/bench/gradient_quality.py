@@ -18,7 +18,7 @@ one-tangent forward gradient (Baydin et al. 2022: ``(g . v) v`` with v standard 
 the same Jacobian) with the FD gradient. Points with a failed flight at a length are left
 out there (counted).
 
-``python -m sims.bench.gradient_quality`` writes ``results/bench/gradient_quality.json`` and
+``fpid bench gradient-quality`` writes ``results/bench/gradient_quality.json`` and
 ``results/bench/gradient_quality.png``.
 """
 
@@ -73,6 +73,58 @@ def _cos(a, b):
     return np.sum(a * b, axis=-1) / np.maximum(na * nb, 1e-300)
 
 
+def _compare(g, fd: dict, r: str, length: float, rng, rows, spread, forward_gradient):
+    """The gradients ``g`` (c, 2, S, d) of one region and flight length against the smoothed
+    differences ``fd[h]`` (c, 2, d): seed spread, cosines and errors by seed groups and
+    estimators, and the one-tangent forward gradient; appended to the three lists."""
+    d = g.shape[-1]
+    mean = g.mean(axis=2)
+    spread.append({"region": r, "flight_s": length, "points": int(g.shape[0]),
+                   **{f"{o}_seed_spread": float(np.median(
+                       np.linalg.norm(g[:, j].std(axis=1), axis=-1)
+                       / np.maximum(np.linalg.norm(mean[:, j], axis=-1), 1e-300)))
+                      for j, o in enumerate(OBJECTIVES)}})
+    for h in STEPS:
+        ref = fd[h]  # (c, 2, d)
+        for k in GROUPS:
+            groups = g.reshape(g.shape[0], 2, SEEDS // k, k, d)
+            for est_name, ad in (("mean", groups.mean(axis=3)),
+                                 ("clipped", _clipped_mean(groups))):
+                for j, o in enumerate(OBJECTIVES):
+                    cos = _cos(ad[:, j], ref[:, j, None])
+                    rel = (np.linalg.norm(ad[:, j] - ref[:, j, None], axis=-1)
+                           / np.maximum(np.linalg.norm(ref[:, j, None], axis=-1),
+                                        1e-300))
+                    rows.append({"region": r, "flight_s": length, "fd_step": h,
+                                 "seeds": k, "estimator": est_name, "objective": o,
+                                 "points": int(g.shape[0]),
+                                 "cosine_median": float(np.median(cos)),
+                                 "cosine_q25": float(np.quantile(cos, 0.25)),
+                                 "relative_error_median": float(np.median(rel))})
+        # one-tangent forward gradient from the 16-seed gradient, 8 draws per point
+        v = rng.standard_normal((8,) + mean.shape[:1] + (d,))
+        for j, o in enumerate(OBJECTIVES):
+            est = np.sum(mean[None, :, j] * v, -1, keepdims=True) * v
+            forward_gradient.append({
+                "region": r, "flight_s": length, "fd_step": h, "objective": o,
+                "cosine_median": float(np.median(_cos(est, ref[None, :, j])))})
+
+
+def _differences(mean_fn, z, sc, d: int):
+    """Central differences of the mean objectives at every step of STEPS:
+    ``({h: (c, 2, d)}, ok (c,))``, ok False where a shifted flight failed."""
+    import jax.numpy as jnp
+
+    fd, ok = {}, np.ones(z.shape[0], bool)
+    for h in STEPS:
+        shifted = z[:, None, :] + h * jnp.concatenate([jnp.eye(d), -jnp.eye(d)])[None]
+        objs, n_failed = (np.asarray(a) for a in mean_fn(shifted.reshape(-1, d), sc))
+        objs = objs.astype(np.float64).reshape(z.shape[0], 2, d, 2)
+        fd[h] = np.moveaxis((objs[:, 0] - objs[:, 1]) / (2 * h), -1, 1)  # (C, 2, d)
+        ok &= np.all(np.asarray(n_failed).reshape(z.shape[0], 2 * d) == 0, axis=1)
+    return fd, ok
+
+
 def measure(n_typical: int = 32, n_aggressive: int = 16, lengths=LENGTHS,
             calibration: Path | None = None) -> dict:
     import jax
@@ -83,10 +135,9 @@ def measure(n_typical: int = 32, n_aggressive: int = 16, lengths=LENGTHS,
     from fpid_jax.batch import flights
     from fpid_jax.metrics import STATUS_OK
 
-    from ..inputs import calibration_label, resolve_calibration
-    from ..pareto.setup import DEFAULT_CALIBRATION, pareto_scenario
+    from ..options import FlightOptions
 
-    calib, calib_path = resolve_calibration(calibration, DEFAULT_CALIBRATION)
+    flight = FlightOptions(calibration=calibration).check()
     space = op.SearchSpace()
     z = jnp.concatenate([op.sample(space, jax.random.key(1), n_typical),
                          aggressive_points(space, jax.random.key(2), n_aggressive)])
@@ -108,57 +159,22 @@ def measure(n_typical: int = 32, n_aggressive: int = 16, lengths=LENGTHS,
     rng = np.random.default_rng(0)
     rows, spread, forward_gradient, excluded = [], [], [], {}
     for length in lengths:
-        sc = pareto_scenario(calib, float(length))
+        sc = flight.first(float(length)).scenario()
         values, jac = (np.asarray(a, np.float64) for a in jac_fn(z, se.for_gradients(sc)))
         grads = jac.reshape(n, 2, SEEDS, d)  # (C, 2S, d) -> per-flight gradients
         ok = np.all(np.isfinite(values), axis=1) & np.all(np.isfinite(grads), axis=(1, 2, 3))
         excluded[str(length)] = {r: int(np.sum(~ok & (region == r)))
                                  for r in ("typical", "aggressive")}
-        fd = {}
-        for h in STEPS:
-            shifted = z[:, None, :] + h * jnp.concatenate([jnp.eye(d), -jnp.eye(d)])[None]
-            objs, n_failed = (np.asarray(a) for a in mean_fn(shifted.reshape(-1, d), sc))
-            objs = objs.astype(np.float64).reshape(n, 2, d, 2)
-            fd[h] = np.moveaxis((objs[:, 0] - objs[:, 1]) / (2 * h), -1, 1)  # (C, 2, d)
-            ok &= np.all(np.asarray(n_failed).reshape(n, 2 * d) == 0, axis=1)
+        fd, fd_ok = _differences(mean_fn, z, sc, d)
+        ok &= fd_ok
         for r in ("typical", "aggressive"):
             sel = ok & (region == r)
-            if not sel.any():
-                continue
-            g = grads[sel]  # (c, 2, S, d)
-            mean = g.mean(axis=2)
-            spread.append({"region": r, "flight_s": length, "points": int(sel.sum()),
-                           **{f"{o}_seed_spread": float(np.median(
-                               np.linalg.norm(g[:, j].std(axis=1), axis=-1)
-                               / np.maximum(np.linalg.norm(mean[:, j], axis=-1), 1e-300)))
-                              for j, o in enumerate(OBJECTIVES)}})
-            for h in STEPS:
-                ref = fd[h][sel]  # (c, 2, d)
-                for k in GROUPS:
-                    groups = g.reshape(g.shape[0], 2, SEEDS // k, k, d)
-                    for est_name, ad in (("mean", groups.mean(axis=3)),
-                                         ("clipped", _clipped_mean(groups))):
-                        for j, o in enumerate(OBJECTIVES):
-                            cos = _cos(ad[:, j], ref[:, j, None])
-                            rel = (np.linalg.norm(ad[:, j] - ref[:, j, None], axis=-1)
-                                   / np.maximum(np.linalg.norm(ref[:, j, None], axis=-1),
-                                                1e-300))
-                            rows.append({"region": r, "flight_s": length, "fd_step": h,
-                                         "seeds": k, "estimator": est_name, "objective": o,
-                                         "points": int(sel.sum()),
-                                         "cosine_median": float(np.median(cos)),
-                                         "cosine_q25": float(np.quantile(cos, 0.25)),
-                                         "relative_error_median": float(np.median(rel))})
-                # one-tangent forward gradient from the 16-seed gradient, 8 draws per point
-                v = rng.standard_normal((8,) + mean.shape[:1] + (d,))
-                for j, o in enumerate(OBJECTIVES):
-                    est = np.sum(mean[None, :, j] * v, -1, keepdims=True) * v
-                    forward_gradient.append({
-                        "region": r, "flight_s": length, "fd_step": h, "objective": o,
-                        "cosine_median": float(np.median(_cos(est, ref[None, :, j])))})
+            if sel.any():
+                _compare(grads[sel], {h: fd[h][sel] for h in STEPS}, r, length, rng, rows,
+                         spread, forward_gradient)
         print(f"{length:g} s done", file=sys.stderr, flush=True)
     return {"points": {"typical": n_typical, "aggressive": n_aggressive}, "seeds": SEEDS,
-            "calibration": calib, "calibration_file": calibration_label(calib_path),
+            "calibration": flight.calibration, "calibration_file": flight.calibration_label,
             "excluded_points": excluded, "agreement": rows, "seed_spread": spread,
             "forward_gradient": forward_gradient}
 
@@ -211,22 +227,24 @@ def run(out: Path, n_typical: int, n_aggressive: int) -> dict:
     from .records import write_bench_record
 
     record = measure(n_typical, n_aggressive)
-    write_bench_record(out, "gradient_quality", __doc__, **record)
+    write_bench_record(out, "gradient-quality", __doc__, **record)
     figure(record, out.with_suffix(".png"))
     return record
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sims.bench.gradient_quality",
-                                description=__doc__,
+def main(argv=None, prog: str = "fpid bench gradient-quality") -> int:
+    from .records import add_out_argument, record_file
+
+    p = argparse.ArgumentParser(prog=prog, description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--typical", type=int, default=32, help="random points (default 32)")
     p.add_argument("--aggressive", type=int, default=16,
                    help="points of the aggressive corner (default 16)")
-    p.add_argument("--out", type=Path, default=Path("results/bench/gradient_quality.json"))
+    add_out_argument(p, "gradient_quality.json")
     args = p.parse_args(argv)
     if args.typical < 1 or args.aggressive < 1:
         p.error("--typical and --aggressive must be at least 1")
+    args.out = record_file(p, args.out, "gradient_quality.json")
     record = run(args.out, args.typical, args.aggressive)
     for x in record["agreement"]:
         if x["fd_step"] == 0.1 and x["seeds"] in (1, 16):

@@ -1,4 +1,4 @@
-"""The simulator's compiled XLA program, counted: ``python -m sims.bench.hlo``, recorded in
+"""The simulator's compiled XLA program, counted: ``fpid bench hlo``, recorded in
 results/bench/hlo.json.
 
 Compiles ``fpid_jax.simulate`` on the paper wind scenario for B flights on one device (B
@@ -25,7 +25,7 @@ import argparse
 import re
 from pathlib import Path
 
-from .records import out_file_error, write_bench_record
+from .records import add_out_argument, record_file, write_bench_record
 
 __all__ = ["census", "run"]
 
@@ -149,15 +149,14 @@ def run(out: Path, batch: int = 2048) -> Path:
     return write_bench_record(out, "hlo", __doc__, scenario=SCENARIO, **rec)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("results/bench/hlo.json"))
+def main(argv=None, prog: str = "fpid bench hlo") -> int:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    add_out_argument(ap, "hlo.json")
     ap.add_argument("--batch", type=int, default=2048)
     args = ap.parse_args(argv)
     if args.batch < 1:
         ap.error(f"--batch {args.batch}: must be at least 1 flight")
-    if (why := out_file_error(args.out)) is not None:
-        ap.error(f"--out {args.out}: {why}")
+    args.out = record_file(ap, args.out, "hlo.json")
     from fpid_jax.parallel import use_all_cpu_cores
 
     use_all_cpu_cores(1)  # one host device unless XLA_FLAGS sets the count

@@ -1,6 +1,6 @@
 """``fpid bench pareto``: every optimiser of ``fpid pareto`` at equal budgets, several seeds.
 
-Each method of :data:`sims.pareto.METHODS` (pymoo's NSGA-II included, with the same box,
+Each method of :data:`optimise.drivers.METHODS` (pymoo's NSGA-II included, with the same box,
 population, generations and batched evaluator as ours) runs ``runs`` times (optimiser seeds
 ``0 .. runs - 1``) with ``budget`` simulated flights on the paper's calibrated wind scenario
 and the same optimisation seeds; each front is flown on the same held-out seeds, and its
@@ -16,13 +16,11 @@ The runs go seed by seed, the methods alternating, so that a drift of the machin
 shared.
 
 The record is reused: a command whose configuration (budget, seeds, scenario length,
-population, calibration) matches the record already in ``out_json`` keeps its runs and flies
-only the (method, budget, seed) runs that are missing, so a stopped comparison continues and
-more seeds or methods can be added (``--runs 8 --methods nsga2,pymoo-nsga2``). A record of
-another configuration is refused, never overwritten. Each run records its date and the load
-average.
+population, calibration) matches the record in ``out_json`` keeps its runs and flies only the
+missing (method, budget, seed) runs, so a stopped comparison continues and more seeds or
+methods can be added. A record of another configuration is refused, never overwritten.
 
-The targets of the issue, checked here and written to the record:
+The comparison's targets, checked here and written to the record:
 
 - the default method's held-out front strictly dominates every one of the paper's eleven
   configurations (in every run);
@@ -44,6 +42,7 @@ and the figure ``compare.png`` beside it.
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import os
@@ -59,7 +58,7 @@ from fpid_jax.controllers import PAPER_CELLS
 
 from .. import pareto as pa
 from ..files import write_json_atomic, write_png_atomic, write_text_atomic
-from ..inputs import calibration_label, resolve_calibration
+from ..options import FlightOptions
 from .records import machine_info
 
 __all__ = ["DEFAULT_LONG_METHODS", "DEFAULT_METHODS", "run"]
@@ -246,7 +245,7 @@ def _markdown(record: dict) -> str:
         *_table(record["summary"]),
         "",
         "Wall time is the optimisation alone, after every batch shape was compiled. A gradient "
-        "flight (forward and adjoint) counts as one flight, as the issue asks."
+        "flight (forward and adjoint) counts as one flight."
         + _gradient_cost(record["summary"]),
         "",
     ]
@@ -335,7 +334,8 @@ def render(record: dict, out_md: Path) -> None:
 
 
 def run(out_json: Path = Path("results/bench/pareto.json"),
-        out_md: Path = Path("results/pareto/compare.md"), budget: int = 16384, runs: int = 3,
+        out_md: Path = Path("results/pareto/compare.md"), budget: int = op.FORWARD_BUDGET,
+        runs: int = 3,
         methods=DEFAULT_METHODS, long_factor: int = 10, long_methods=DEFAULT_LONG_METHODS,
         long_runs: int = 1, opt_seeds: int = 4, eval_seeds: int = 10,
         seconds: float | None = None, calibration: Path | None = None, population: int = 64,
@@ -357,30 +357,22 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
     long_factor = pa.check_int("long_factor", long_factor, 1, 1000)
     for m in dict.fromkeys((*methods, *long_methods)):  # every option, before anything runs
         _, opt_seeds, eval_seeds, population, space = pa.validate(
-            budget, m, opt_seeds, eval_seeds, seconds, None, population)
+            budget, m, opt_seeds, eval_seeds, None, population)
     out_json, out_md = Path(out_json), Path(out_md)
     t0 = time.perf_counter()
-    calib, calib_path = resolve_calibration(calibration, pa.DEFAULT_CALIBRATION)
+    flight = FlightOptions(seconds=seconds, calibration=calibration).check()
     config = {"budget": budget, "opt_seeds": opt_seeds, "eval_seeds": eval_seeds,
               "seconds": float(seconds) if seconds is not None else 80.0,
-              "population": population, "calibration": calib,
-              "calibration_file": calibration_label(calib_path)}
+              "population": population,
+              "calibration": flight.calibration,
+              "calibration_file": flight.calibration_label}
     # seed-major, so that the methods alternate and a drift of the machine's load is shared
     plan = [(m, budget, s) for s in range(runs) for m in methods]
     if long_factor > 1:
         plan += [(m, budget * long_factor, s) for m in long_methods for s in range(long_runs)]
-    argv = ["fpid bench pareto"] + ([f"--budget {budget}"] if budget != 16384 else []) \
-        + ([f"--runs {runs}"] if runs != 3 else []) \
-        + ([f"--methods {','.join(methods)}"] if methods != DEFAULT_METHODS else []) \
-        + ([f"--long-methods {','.join(long_methods)}"]
-           if long_methods != DEFAULT_LONG_METHODS else []) \
-        + ([f"--long-factor {long_factor}"] if long_factor != 10 else []) \
-        + ([f"--seconds {seconds:g}"] if seconds is not None else [])
-    record = _previous(out_json, config)
-    if record is None:
-        record = {"commands": [], "config": config, "runs": []}
+    command = _command(budget, runs, methods, long_methods, long_factor, seconds)
+    record = _previous(out_json, config) or {"commands": [], "config": config, "runs": []}
     record.setdefault("commands", [record.get("command", "fpid bench pareto")])
-    command = " ".join(argv)
     record["config"].update(runs=runs, methods=list(methods), long_factor=long_factor,
                             long_methods=list(long_methods), long_runs=long_runs,
                             out_json=str(out_json))
@@ -391,42 +383,15 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
         record["commands"].append(command)
     record["command"] = record["commands"][-1]
     if todo or "hv_reference" not in record:
-        sc = pa.pareto_scenario(calib, seconds)
+        sc = flight.scenario()
         seeds_opt = jnp.arange(opt_seeds)
         seeds_eval = jnp.arange(pa.EVAL_SEED_BASE, pa.EVAL_SEED_BASE + eval_seeds)
-        paper_objs, paper_failed, ref = pa.paper_reference(sc, seeds_eval)
-        if ref is None:
-            raise RuntimeError("none of the paper's configurations flew finite on the "
-                               "held-out seeds: no common hypervolume reference point")
-        if "hv_reference" in record and not np.allclose(record["hv_reference"], ref):
-            raise RuntimeError(f"{out_json} was made with another reference point "
-                               f"{record['hv_reference']} (now {list(ref)}): move it away")
-        record.update(
-            machine=machine_info(), hv_reference=[float(r) for r in ref],
-            hv_paper=op.hypervolume_2d(paper_objs, ref),
-            paper={label: {"rmse": float(p[0]), "tv": float(p[1]), "n_failed": int(nf)}
-                   for label, p, nf in zip(PAPER_CELLS, paper_objs, paper_failed,
-                                           strict=True)},
-            warm_up_s=round(op.warm_up(op.Problem(sc, space, seeds_opt, ref), population,
-                                       {m for m, _, _ in todo}), 1) if todo else 0.0)
+        paper_objs, ref = _paper_and_warm_up(record, out_json, sc, space, seeds_opt,
+                                             seeds_eval, population, todo)
     for i, (method, b, seed) in enumerate(todo):
         o = pa.optimise_and_evaluate(sc, space, seeds_opt, seeds_eval, method, b, population,
                                      seed, ref)
-        dom = pa.dominance_of(o.eval_objs[o.eval_mask], paper_objs)
-        rec = {"method": method, "budget": b, "seed": seed,
-               "flights_used": int(o.archive.size * opt_seeds),
-               "opt_wall_s": round(o.opt_wall, 2), "hv_heldout": o.hv_eval,
-               "hv_opt": float(o.hv[-1]) if o.hv.size else 0.0,
-               "n_front_opt": int(o.front.size), "n_front_heldout": int(o.eval_mask.sum()),
-               "n_paper_strictly_dominated": sum(d["strictly"] for d in dom.values()),
-               "strictly_dominates_all": all(d["strictly"] for d in dom.values()),
-               "driver": {k: v for k, v in o.info.items() if isinstance(v, int | float | str)},
-               "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-               "load_average": [round(x, 2) for x in os.getloadavg()],
-               "flights_history": np.cumsum(np.bincount(o.archive.batch) * opt_seeds).tolist(),
-               "hv_history": [float(h) for h in o.hv],
-               "front_heldout": o.eval_objs[o.eval_mask].tolist()}
-        record["runs"].append(rec)
+        record["runs"].append(_run_record(o, method, b, seed, opt_seeds, paper_objs))
         write_json_atomic(out_json, record)
         if progress:
             print(f"[fpid bench pareto] {i + 1}/{len(todo)} {method} budget {b} seed {seed}: "
@@ -444,3 +409,91 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
     if progress:
         print(f"[fpid bench pareto] wrote {out_json}, {out_md}", file=sys.stderr)
     return record
+
+
+def _command(budget, runs, methods, long_methods, long_factor, seconds) -> str:
+    """The command line that asks for this comparison (options left at their default left
+    out)."""
+    argv = ["fpid bench pareto"] + ([f"--budget {budget}"] if budget != op.FORWARD_BUDGET
+                                    else []) \
+        + ([f"--runs {runs}"] if runs != 3 else []) \
+        + ([f"--methods {','.join(methods)}"] if methods != DEFAULT_METHODS else []) \
+        + ([f"--long-methods {','.join(long_methods)}"]
+           if long_methods != DEFAULT_LONG_METHODS else []) \
+        + ([f"--long-factor {long_factor}"] if long_factor != 10 else []) \
+        + ([f"--seconds {seconds:g}"] if seconds is not None else [])
+    return " ".join(argv)
+
+
+def _paper_and_warm_up(record, out_json, sc, space, seeds_opt, seeds_eval, population, todo):
+    """The paper's configurations on the held-out seeds (the common reference point, checked
+    against the record's) and the warm-up of the methods to run, into ``record``; returns
+    ``(paper objectives, reference point)``."""
+    paper_objs, paper_failed, ref = pa.paper_reference(sc, seeds_eval)
+    if ref is None:
+        raise RuntimeError("none of the paper's configurations flew finite on the "
+                           "held-out seeds: no common hypervolume reference point")
+    if "hv_reference" in record and not np.allclose(record["hv_reference"], ref):
+        raise RuntimeError(f"{out_json} was made with another reference point "
+                           f"{record['hv_reference']} (now {list(ref)}): move it away")
+    record.update(
+        machine=machine_info(), hv_reference=[float(r) for r in ref],
+        hv_paper=op.hypervolume_2d(paper_objs, ref),
+        paper={label: {"rmse": float(p[0]), "tv": float(p[1]), "n_failed": int(nf)}
+               for label, p, nf in zip(PAPER_CELLS, paper_objs, paper_failed, strict=True)},
+        warm_up_s=round(op.warm_up(op.Problem(sc, space, seeds_opt, ref), population,
+                                   {m for m, _, _ in todo}), 1) if todo else 0.0)
+    return paper_objs, ref
+
+
+def _run_record(o, method: str, budget: int, seed: int, opt_seeds: int, paper_objs) -> dict:
+    """One run's entry of the record."""
+    dom = pa.dominance_of(o.eval_objs[o.eval_mask], paper_objs)
+    return {"method": method, "budget": budget, "seed": seed,
+            "flights_used": int(o.archive.size * opt_seeds),
+            "opt_wall_s": round(o.opt_wall, 2), "hv_heldout": o.hv_eval,
+            "hv_opt": float(o.hv[-1]) if o.hv.size else 0.0,
+            "n_front_opt": int(o.front.size), "n_front_heldout": int(o.eval_mask.sum()),
+            "n_paper_strictly_dominated": sum(d["strictly"] for d in dom.values()),
+            "strictly_dominates_all": all(d["strictly"] for d in dom.values()),
+            "driver": {k: v for k, v in o.info.items() if isinstance(v, int | float | str)},
+            "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "load_average": [round(x, 2) for x in os.getloadavg()],
+            "flights_history": np.cumsum(np.bincount(o.archive.batch) * opt_seeds).tolist(),
+            "hv_history": [float(h) for h in o.hv],
+            "front_heldout": o.eval_objs[o.eval_mask].tolist()}
+
+
+def main(argv=None, prog: str = "fpid bench pareto") -> int:
+    from ..cli_types import method_list
+    from ..inputs import check_out
+
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    p.add_argument("--budget", type=int, default=op.FORWARD_BUDGET,
+                   help=f"simulated flights per run (default: {op.FORWARD_BUDGET})")
+    p.add_argument("--runs", type=int, default=3, help="optimiser seeds per method (default: 3)")
+    p.add_argument("--methods", type=method_list, default=DEFAULT_METHODS,
+                   help=f"comma-separated methods (default: {','.join(DEFAULT_METHODS)})")
+    p.add_argument("--long-methods", type=method_list, default=DEFAULT_LONG_METHODS,
+                   help="methods also run at --long-factor x the budget, one seed (default: "
+                   f"{','.join(DEFAULT_LONG_METHODS)})")
+    p.add_argument("--long-factor", type=int, default=10,
+                   help="budget factor of the long runs (default: 10; 1: none)")
+    p.add_argument("--seconds", type=float, default=None,
+                   help="shorten the paper's 80 s flight to this many seconds (quick runs)")
+    p.add_argument("--out", type=Path, default=Path("results/bench"),
+                   help="folder of the record pareto.json (default: results/bench)")
+    p.add_argument("--compare", type=Path, default=Path("results/pareto/compare.md"),
+                   help="the comparison table (default: results/pareto/compare.md)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    args = p.parse_args(argv)
+    check_out("--out", args.out)
+    check_out("--compare", args.compare.parent)
+    run(args.out / "pareto.json", args.compare, budget=args.budget, runs=args.runs,
+        methods=args.methods, long_factor=args.long_factor, long_methods=args.long_methods,
+        seconds=args.seconds, progress=not args.quiet)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from ..files import write_json_atomic
+from ..inputs import check_out
 
 
 def machine_info() -> dict:
@@ -25,28 +26,42 @@ def machine_info() -> dict:
 
 
 def bench_record(name: str, method: str, **fields) -> dict:
-    """The head of a results/bench record of ``python -m sims.bench.<name>`` (what, when, on
+    """The head of a results/bench record of ``fpid bench <name>`` (what, when, on
     which machine, how), then ``fields``."""
-    return {"benchmark": name, "command": f"python -m sims.bench.{name}",
+    return {"benchmark": name, "command": f"fpid bench {name}",
             "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "machine": machine_info(), "method": method, **fields}
 
 
 def write_bench_record(out: Path, name: str, module_doc: str, **fields) -> Path:
-    """Write the record of ``python -m sims.bench.<name>`` to ``out`` (atomically): the head
+    """Write the record of ``fpid bench <name>`` to ``out`` (atomically): the head
     of :func:`bench_record`, its method being the second paragraph of the benchmark module's
     docstring ``module_doc`` on one line, then ``fields``."""
     method = module_doc.split("\n\n")[1].replace("\n", " ")
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
     return write_json_atomic(Path(out), bench_record(name, method, **fields))
 
 
-def out_file_error(path: Path) -> str | None:
-    """Why a record cannot be written to ``path`` (its folder is missing or not writable),
-    or None; for a benchmark to check before it measures."""
-    folder = Path(path).resolve().parent
-    if folder.is_dir() and os.access(folder, os.W_OK):
-        return None
-    return f"its folder {folder} does not exist or is not writable"
+DEFAULT_OUT = Path("results/bench")
+
+
+def add_out_argument(p, record: str) -> None:
+    """The ``--out`` option every benchmark has: the folder its record ``record`` goes to."""
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                   help=f"folder of the record {record} (default: {DEFAULT_OUT})")
+
+
+def record_file(p, out: Path, record: str) -> Path:
+    """``out / record``, checked before any measurement (the parser's one-line error
+    otherwise): the folder can be made and the record is not a folder or a link."""
+    try:
+        check_out("--out", out)
+    except ValueError as err:
+        p.error(str(err))
+    path = Path(out) / record
+    if path.is_symlink() or path.is_dir():
+        p.error(f"--out {out}: {path} is a link or a folder, not a record file")
+    return path
 
 
 def interleaved(calls: dict, rounds: int, alternate: bool = False,
@@ -68,12 +83,9 @@ def interleaved(calls: dict, rounds: int, alternate: bool = False,
 
 def bench_arg_error(args) -> str | None:
     """The first bad one of a benchmark's common options (``--rounds`` at least 1,
-    ``--seconds`` in [0.8, 80], ``--out`` writable), as the message for ``ap.error``, or
-    None."""
+    ``--seconds`` in [0.8, 80]), as the message for ``ap.error``, or None."""
     if args.rounds < 1:
         return f"--rounds {args.rounds}: must be at least 1"
     if not (args.seconds >= 0.8 and args.seconds <= 80.0):
         return f"--seconds {args.seconds}: must be in [0.8, 80]"
-    if (why := out_file_error(args.out)) is not None:
-        return f"--out {args.out}: {why}"
     return None

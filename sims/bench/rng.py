@@ -1,4 +1,4 @@
-"""Benchmark of the simulator's noise draws: ``python -m sims.bench.rng``, recorded in
+"""Benchmark of the simulator's noise draws: ``fpid bench rng``, recorded in
 results/bench/rng.json.
 
 Side by side in one process, interleaved: one chunk of sensor noise for B flights (a
@@ -21,7 +21,7 @@ import numpy as np
 from fpid_jax.rng import normal_batch_last
 
 from ..files import write_json_atomic
-from .records import bench_record
+from .records import add_out_argument, bench_record, record_file
 
 SHAPE = (100, 3)
 
@@ -69,10 +69,11 @@ def run(out: Path, batches=(256, 4096)) -> Path:
     return write_json_atomic(Path(out), record)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("results/bench/rng.json"))
+def main(argv=None, prog: str = "fpid bench rng") -> int:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    add_out_argument(ap, "rng.json")
     args = ap.parse_args(argv)
+    args.out = record_file(ap, args.out, "rng.json")
     print(f"wrote {run(args.out)}")
     return 0
 

@@ -3,11 +3,10 @@
 Measured: the jitted ``fpid_jax.simulate`` on the paper's wind scenario
 (``paper_scenario(wind=True)``: 80 s, eight waypoints, the shipped calibration's chain and
 wind, sensor noise, all on; float32; the record names the model) with the paper's PS-5
-SI-IT2-FPID gains whose ``alpha_p`` is spread over
-[0.05, 0.95] across the batch (every flight differs; one seed, so all share the wind), on all
-JAX devices (``fpid bench sim`` and ``python -m sims.bench.sim`` ask for one host device
-per core); and the independent float64 NumPy model (``sims.numpy_model``) on the same
-scenario as the baseline.
+SI-IT2-FPID gains whose ``alpha_p`` is spread over [0.05, 0.95] across the batch (every
+flight differs; one seed, so all share the wind), on all JAX devices (``fpid bench sim`` asks
+for one host device per core); and the independent float64 NumPy model
+(``sims.numpy_model``) on the same scenario as the baseline.
 
 Per JAX batch size: compile time (ahead-of-time lower + compile of the jitted call),
 run time (median of >= 5 calls and >= 5 s of calls for batches <= 4096, of >= 1 call
@@ -15,13 +14,13 @@ above), simulated flight-seconds per wall-second, and the peak resident set over
 measurement (VmHWM reset just before it on Linux; ``ru_maxrss`` before and after is recorded
 too).
 Batches of ``subprocess_from`` flights and more are measured in a fresh process
-(``python -m sims.bench.sim --one BATCH``) so their peak memory is theirs alone. The NumPy
+(the module run with ``--one BATCH``) so their peak memory is theirs alone. The NumPy
 model's cost per tick does not depend on the flight length, so it is timed on the first
 ``numpy_seconds`` of the flight only (default 10 s = 1000 ticks) and reported as simulated
 seconds per second, and as the JAX/NumPy ratio at equal batch.
 
-Command line: ``python -m sims.bench.sim`` (everything), ``python -m sims.bench.sim --one
-BATCH [--seconds S]`` (one JAX batch size, prints one JSON line).
+Command line: ``fpid bench sim`` (everything), ``fpid bench sim --one BATCH [--seconds S]``
+(one JAX batch size, prints one JSON line).
 """
 
 from __future__ import annotations
@@ -29,7 +28,7 @@ from __future__ import annotations
 import os
 import sys
 
-if __name__ == "__main__":  # python -m sims.bench.sim: two host devices, codegen flags
+if __name__ == "__main__":  # fpid bench sim: two host devices, codegen flags
     from fpid_jax.parallel import use_all_cpu_cores
 
     use_all_cpu_cores()
@@ -50,7 +49,7 @@ from fpid_jax.calibration import SHIPPED, shipped_calibration  # noqa: E402
 from fpid_jax.trajectory import PAPER_HOLD_S, PAPER_WAYPOINTS, Reference, waypoints  # noqa: E402
 from sims.bench.records import interleaved, machine_info
 from sims.files import write_json_atomic  # noqa: E402
-from sims.inputs import calibration_label  # noqa: E402
+from sims.inputs import calibration_label, check_float, check_out  # noqa: E402
 
 __all__ = ["SCENARIO", "bench_gains", "bench_scenario", "measure_in_subprocess", "measure_jax",
            "measure_layouts", "measure_numpy", "measure_seeds", "plain_layout", "run"]
@@ -344,9 +343,9 @@ def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 409
     layouts = []
     for b in sorted(layout_batches):
         layouts.append(row := measure_layouts(b, seconds))
-        print(f"layout batch={b}: batch-last {row['sim_s_per_s']['batch_last']:.3g}, vmapped "
-              f"{row['sim_s_per_s']['vmapped']:.3g} sim s/s, ratio "
-              f"{row['vmapped_over_batch_last']:.2f}", flush=True)
+        print(f"layout batch={b}: batch-last {row['sim_s_per_s']['batch_last']:.3g}, plain "
+              f"{row['sim_s_per_s']['plain']:.3g} sim s/s, ratio "
+              f"{row['plain_over_batch_last']:.2f}", flush=True)
     seed_rows = []
     for b in sorted(layout_batches):
         seed_rows.append(row := measure_seeds(b, seconds))
@@ -371,44 +370,9 @@ def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 409
                       "numpy_seconds": numpy_seconds, "layout_batches": list(layout_batches)},
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "machine": machine_info(),
-        "scenario": {"name": "paper_scenario(wind=True)", "flight_s": sc.duration,
-                     "n_steps": sc.n_steps, "dt_s": sc.dt, "substeps": sc.substeps,
-                     "integrator": sc.integrator, "dtype": str(sc.reference.p.dtype),
-                     "reference": ("paper: 8 waypoints x 10 s" if seconds is None else
-                                   f"paper waypoints, {sc.duration / 8:g} s each"),
-                     "chain": sc.chain, "calibration": calibration_label(SHIPPED),
-                     "wind": shipped_calibration().get("wind", {}).get(
-                         "model", "dryden-gusts preset"), "sensing_noise": True},
+        "scenario": _scenario_record(sc, seconds),
         "controller": "paper_fpid (PS-5) with alpha_p = linspace(0.05, 0.95, batch), one seed",
-        "method": {
-            "jax": "fpid_jax.simulate (jit, all devices); compile_s = ahead-of-time "
-                   f"lower + compile; run_s = median of >= {JAX_MIN_REPS} calls "
-                   f"(>= {JAX_MIN_TOTAL_S:g} s in total, at most {MAX_REPS}) for batch <= "
-                   f"{SMALL_BATCH}, of >= 1 call above; "
-                   "sim_s_per_s = batch * flight_s / run_s; peak_rss_mib = the process's peak "
-                   "resident set over the measurement: VmHWM after resetting it to the "
-                   "current RSS just before the first call (/proc/self/clear_refs), falling "
-                   "back to ru_maxrss where that is not possible; peak_rss_increase_mib = "
-                   "peak minus the RSS before the first call; ru_maxrss_before/after_mib = "
-                   "getrusage(RUSAGE_SELF).ru_maxrss around the measurement, as reported "
-                   "(Linux: the larger of VmHWM and, in a subprocess, the parent's RSS at "
-                   "fork, which the child inherits at exec, hence VmHWM); batch >= "
-                   f"{subprocess_from} runs alone in a fresh subprocess "
-"(python -m sims.bench.sim --one BATCH)",
-            "numpy": "sims.numpy_model.simulate_numpy, float64, time loop in Python, batch "
-                     f"vectorised; timed on the first {numpy_seconds:g} s of the flight only "
-                     "(its cost per tick is constant, so simulated s per wall s does not "
-                     "depend on the flight length); median of >= 1 call",
-            "layout": "sims.bench.sim.measure_layouts: simulate (fpid_jax.rollout: flights "
-                      "on the trailing axis, per-seed draws, look-ahead, trig scratch) "
-                      "against sims.bench.sim.plain_layout (fpid_jax.oracle: the same "
-                      "flights one flight's scan vmapped, none of those tricks), both on all "
-                      f"devices, {LAYOUT_REPS} interleaved calls each, medians",
-            "seeds": "sims.bench.sim.measure_seeds: the same number of flights as batch x 1 "
-                     "seed, batch // 10 x 10 seeds and 1 x batch seeds (each flight its own "
-                     "noise and wind: the most work), all devices, "
-                     f"{LAYOUT_REPS} interleaved calls each, medians",
-        },
+        "method": _method_record(subprocess_from, numpy_seconds),
         "targets": targets,
         "jax": [jax_rows[b] for b in sorted(jax_rows)],
         "numpy": [numpy_rows[b] for b in sorted(numpy_rows)],
@@ -424,12 +388,57 @@ def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 409
     return path
 
 
+def _scenario_record(sc, seconds) -> dict:
+    """What the benchmark flew: the scenario and the model (chain, calibration, wind)."""
+    return {"name": "paper_scenario(wind=True)", "flight_s": sc.duration,
+            "n_steps": sc.n_steps, "dt_s": sc.dt, "substeps": sc.substeps,
+            "integrator": sc.integrator, "dtype": str(sc.reference.p.dtype),
+            "reference": ("paper: 8 waypoints x 10 s" if seconds is None else
+                          f"paper waypoints, {sc.duration / 8:g} s each"),
+            "chain": sc.chain, "calibration": calibration_label(SHIPPED),
+            "wind": shipped_calibration().get("wind", {}).get(
+                "model", "dryden-gusts preset"), "sensing_noise": True}
+
+
+def _method_record(subprocess_from: int, numpy_seconds: float) -> dict:
+    """How each figure of the record is measured."""
+    return {
+        "jax": "fpid_jax.simulate (jit, all devices); compile_s = ahead-of-time "
+               f"lower + compile; run_s = median of >= {JAX_MIN_REPS} calls "
+               f"(>= {JAX_MIN_TOTAL_S:g} s in total, at most {MAX_REPS}) for batch <= "
+               f"{SMALL_BATCH}, of >= 1 call above; "
+               "sim_s_per_s = batch * flight_s / run_s; peak_rss_mib = the process's peak "
+               "resident set over the measurement: VmHWM after resetting it to the "
+               "current RSS just before the first call (/proc/self/clear_refs), falling "
+               "back to ru_maxrss where that is not possible; peak_rss_increase_mib = "
+               "peak minus the RSS before the first call; ru_maxrss_before/after_mib = "
+               "getrusage(RUSAGE_SELF).ru_maxrss around the measurement, as reported "
+               "(Linux: the larger of VmHWM and, in a subprocess, the parent's RSS at "
+               "fork, which the child inherits at exec, hence VmHWM); batch >= "
+               f"{subprocess_from} runs alone in a fresh subprocess "
+               "(python -m sims.bench.sim --one BATCH)",
+        "numpy": "sims.numpy_model.simulate_numpy, float64, time loop in Python, batch "
+                 f"vectorised; timed on the first {numpy_seconds:g} s of the flight only "
+                 "(its cost per tick is constant, so simulated s per wall s does not "
+                 "depend on the flight length); median of >= 1 call",
+        "layout": "sims.bench.sim.measure_layouts: simulate (fpid_jax.rollout: flights "
+                  "on the trailing axis, per-seed draws, look-ahead, trig scratch) "
+                  "against sims.bench.sim.plain_layout (fpid_jax.oracle: the same "
+                  "flights one flight's scan vmapped, none of those tricks), both on all "
+                  f"devices, {LAYOUT_REPS} interleaved calls each, medians",
+        "seeds": "sims.bench.sim.measure_seeds: the same number of flights as batch x 1 "
+                 "seed, batch // 10 x 10 seeds and 1 x batch seeds (each flight its own "
+                 "noise and wind: the most work), all devices, "
+                 f"{LAYOUT_REPS} interleaved calls each, medians",
+    }
+
+
 def _int_list(text: str) -> tuple[int, ...]:
     return tuple(int(v) for v in text.split(",") if v.strip())
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sims.bench.sim", description=__doc__.split(
+def main(argv=None, prog: str = "fpid bench sim") -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split(
         "\n\n")[0])
     p.add_argument("--one", type=int, metavar="BATCH",
                    help="measure one JAX batch size and print its JSON row")
@@ -439,12 +448,15 @@ def main(argv=None) -> int:
     p.add_argument("--numpy-batches", type=_int_list, default=(1, 256, 4096))
     p.add_argument("--out", type=Path, default=Path("results/bench"))
     args = p.parse_args(argv)
+    if args.seconds is not None:  # each of the 8 waypoints is held seconds / 8, >= 0.1 s
+        check_float("--seconds", args.seconds, 0.8, 80.0)
     if args.one is not None:
         row = measure_jax(args.one, args.seconds)
         print(f"(subprocess) batch={args.one}: run {row['run_s']:.3f} s, peak RSS "
               f"{row['peak_rss_mib']:.0f} MiB", file=sys.stderr, flush=True)
         print(json.dumps(row), flush=True)
         return 0
+    check_out("--out", args.out)
     run(args.out, args.batches, args.numpy_batches, args.seconds)
     return 0
 

@@ -18,7 +18,7 @@ Time inside the simulator: each driver's simulator calls (flights and derivative
 for) are timed (``optimise.Problem.clock``); the record holds their share of the run's wall
 time.
 
-Targets of the issue, evaluated in the record (``targets``):
+The comparison's targets, evaluated in the record (``targets``):
 
 - in each richer space, the best gradient-using method (``gradient``, ``psl``, ``hybrid``)
   beats SMS-EMOA, CMA-ES and pymoo's NSGA-II on mean held-out hypervolume by more than two
@@ -35,6 +35,7 @@ of each space's knee against the paper's Fig. 5) in ``out_dir`` (default ``resul
 
 from __future__ import annotations
 
+import argparse
 import math
 import os
 import sys
@@ -52,15 +53,15 @@ from fpid_jax.fuzzy import phi
 
 from .. import pareto as pa
 from ..files import write_json_atomic, write_png_atomic, write_text_atomic
-from ..inputs import calibration_label, check_float, resolve_calibration
+from ..inputs import check_float
+from ..options import FlightOptions
 from .pareto import _previous, _stats
 from .records import machine_info
 
-__all__ = ["DEFAULT_METHODS", "DEFAULT_SPACES", "GRADIENT_USING", "run"]
+__all__ = ["DEFAULT_METHODS", "DEFAULT_SPACES", "run"]
 
 DEFAULT_SPACES = ("paper", "per-axis", "fou5")
 DEFAULT_METHODS = ("sms-emoa", "cmaes", "pymoo-nsga2", "random", "gradient", "psl", "hybrid")
-GRADIENT_USING = ("gradient", "psl", "hybrid")
 BASELINES = ("sms-emoa", "cmaes", "pymoo-nsga2")
 SIM_SHARE_TARGET = 0.8
 
@@ -117,7 +118,7 @@ def _targets(runs: list[dict], spaces, methods) -> dict:
         if not means:
             continue
         best[space] = max(means, key=means.get)
-        grad = [m for m in GRADIENT_USING if m in means]
+        grad = [m for m in op.GRADIENT_USING if m in means]
         if space != "paper" and grad:
             g = max(grad, key=means.get)
             versus = {b: _difference(hv(space, g), hv(space, b)) for b in BASELINES
@@ -256,33 +257,25 @@ def run(out_json: Path = Path("results/bench/spaces.json"),
       ValueError: on a bad option (named, with its allowed range), before any flight.
     """
     spaces, methods = tuple(spaces), tuple(methods)
-    for m in methods:
-        if m not in op.METHODS:
-            raise ValueError(f"method {m!r} is not allowed; allowed: {', '.join(op.METHODS)}")
-    if not methods or not spaces:
-        raise ValueError("methods and spaces must each name at least one")
     runs = pa.check_int("runs", runs, 1, 100)
     wall_s = check_float("wall_s", wall_s, 1.0, 3600.0)
-    checked = {}
-    for space in spaces:
-        for m in methods:
-            *_, population_checked, sp = pa.validate(None, m, opt_seeds, eval_seeds, seconds,
-                                                     None, population, None, space)
-        checked[space] = sp
+    checked, population_checked = _checked_spaces(spaces, methods, opt_seeds, eval_seeds,
+                                                  population)
     out_json, out_dir = Path(out_json), Path(out_dir)
     t0 = time.perf_counter()
-    calib, calib_path = resolve_calibration(calibration, pa.DEFAULT_CALIBRATION)
+    flight = FlightOptions(seconds=seconds, calibration=calibration).check()
     config = {"wall_s": wall_s, "opt_seeds": opt_seeds, "eval_seeds": eval_seeds,
               "seconds": float(seconds) if seconds is not None else 80.0,
-              "population": population_checked, "calibration": calib,
-              "calibration_file": calibration_label(calib_path)}
+              "population": population_checked,
+              "calibration": flight.calibration,
+              "calibration_file": flight.calibration_label}
     record = _previous(out_json, config) or {"commands": [], "config": config, "runs": [],
                                              "pilots": {}}
-    argv = (["fpid bench spaces", f"--wall {wall_s:g}", f"--runs {runs}"]
-            + ([f"--spaces {','.join(spaces)}"] if spaces != DEFAULT_SPACES else [])
-            + ([f"--methods {','.join(methods)}"] if methods != DEFAULT_METHODS else [])
-            + ([f"--seconds {seconds:g}"] if seconds is not None else []))
-    command = " ".join(argv)
+    command = " ".join(["fpid bench spaces", f"--wall {wall_s:g}", f"--runs {runs}"]
+                       + ([f"--spaces {','.join(spaces)}"] if spaces != DEFAULT_SPACES else [])
+                       + ([f"--methods {','.join(methods)}"] if methods != DEFAULT_METHODS
+                          else [])
+                       + ([f"--seconds {seconds:g}"] if seconds is not None else []))
     if command not in record["commands"]:
         record["commands"].append(command)
     record["command"] = command
@@ -291,7 +284,7 @@ def run(out_json: Path = Path("results/bench/spaces.json"),
     plan = [(sp, m, s) for s in range(runs) for sp in spaces for m in methods]
     done = {(r["space"], r["method"], r["seed"]) for r in record["runs"]}
     todo = [p for p in plan if p not in done]
-    sc = pa.pareto_scenario(calib, seconds)
+    sc = flight.scenario()
     seeds_opt = jnp.arange(opt_seeds)
     seeds_eval = jnp.arange(pa.EVAL_SEED_BASE, pa.EVAL_SEED_BASE + eval_seeds)
     paper_objs, paper_failed, ref = pa.paper_reference(sc, seeds_eval)
@@ -303,40 +296,12 @@ def run(out_json: Path = Path("results/bench/spaces.json"),
                   paper={label: {"rmse": float(p[0]), "tv": float(p[1]), "n_failed": int(nf)}
                          for label, p, nf in zip(PAPER_CELLS, paper_objs, paper_failed,
                                                  strict=True)})
-    budgets = {}
-    for space in dict.fromkeys(sp for sp, _, _ in todo):
-        problem = op.Problem(sc, checked[space], seeds_opt, ref)
-        todo_methods = sorted({m for sp, m, _ in todo if sp == space})
-        warm = op.warm_up(problem, population_checked, todo_methods)
-        pilots = record["pilots"].setdefault(space, {})
-        pilots["warm_up_s"] = round(warm, 1)
-        for m in todo_methods:
-            pilots[m] = _pilot(op.Problem(sc, checked[space], seeds_opt, ref), m,
-                               population_checked, 999)
-            budgets[space, m] = max(op.min_budget(m, population_checked, opt_seeds),
-                                    int(pilots[m]["flights_per_s"] * wall_s))
-            if progress:
-                print(f"[fpid bench spaces] pilot {space} {m}: "
-                      f"{pilots[m]['flights_per_s']:.0f} flights/s -> budget "
-                      f"{budgets[space, m]}", file=sys.stderr, flush=True)
-        write_json_atomic(out_json, record)
+    budgets = _pilots(record, out_json, sc, checked, seeds_opt, ref, todo, population_checked,
+                      wall_s, opt_seeds, progress)
     for i, (space, method, seed) in enumerate(todo):
-        sp = checked[space]
-        o = pa.optimise_and_evaluate(sc, sp, seeds_opt, seeds_eval, method,
+        o = pa.optimise_and_evaluate(sc, checked[space], seeds_opt, seeds_eval, method,
                                      budgets[space, method], population_checked, seed, ref)
-        knee = int(op.knee_point(o.front.objectives)) if o.front.size else 0
-        rec = {"space": space, "method": method, "seed": seed,
-               "budget": budgets[space, method],
-               "flights_used": int(o.archive.size * opt_seeds),
-               "opt_wall_s": round(o.opt_wall, 2), "sim_s": round(o.sim_s, 2),
-               "sim_share": o.sim_s / o.opt_wall if o.opt_wall > 0 else 0.0,
-               "hv_heldout": o.hv_eval, "hv_opt": float(o.hv[-1]) if o.hv.size else 0.0,
-               "n_front_heldout": int(o.eval_mask.sum()),
-               "driver": {k: v for k, v in o.info.items() if isinstance(v, int | float | str)},
-               "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-               "load_average": [round(x, 2) for x in os.getloadavg()],
-               "front_heldout": o.eval_objs[o.eval_mask].tolist(),
-               "knee_z": np.asarray(o.front.params[knee], np.float64).tolist()}
+        rec = _run_record(o, space, method, seed, budgets[space, method], opt_seeds)
         record["runs"].append(rec)
         write_json_atomic(out_json, record)
         if progress:
@@ -346,18 +311,7 @@ def run(out_json: Path = Path("results/bench/spaces.json"),
                   f"({time.perf_counter() - t0:.0f} s total)", file=sys.stderr, flush=True)
     record["summary"] = _summary(record["runs"])
     record["targets"] = _targets(record["runs"], spaces, methods)
-    knees = {}
-    for space in spaces:  # the knee of each space's best run, as curves (curves.png)
-        rs = [r for r in record["runs"] if r["space"] == space]
-        if rs:
-            b = max(rs, key=lambda r: r["hv_heldout"])
-            g = op.to_params(checked[space], jnp.asarray(b["knee_z"], jnp.float32))
-            c = control_curves(jax.tree.map(np.asarray, g), 201)
-            knees[space] = {"method": b["method"], "seed": b["seed"],
-                            "sigma": c["sigma"].tolist(),
-                            **{a: {k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                                   for k, v in c[a].items()} for a in ("x", "z")}}
-    record["knees"] = knees
+    record["knees"] = _knees(record["runs"], spaces, checked)
     record["wall_s"] = round(time.perf_counter() - t0, 1)
     record["complete"] = True
     write_json_atomic(out_json, record)
@@ -366,3 +320,111 @@ def run(out_json: Path = Path("results/bench/spaces.json"),
         print(f"[fpid bench spaces] wrote {out_json}, {out_dir / 'compare.md'}",
               file=sys.stderr)
     return record
+
+
+def _checked_spaces(spaces, methods, opt_seeds, eval_seeds, population):
+    """Every (space, method) pair's options checked: ``({space: SearchSpace}, population)``."""
+    for m in methods:
+        if m not in op.METHODS:
+            raise ValueError(f"method {m!r} is not allowed; allowed: {', '.join(op.METHODS)}")
+    if not methods or not spaces:
+        raise ValueError("methods and spaces must each name at least one")
+    checked = {}
+    for space in spaces:
+        for m in methods:
+            *_, population_checked, sp = pa.validate(None, m, opt_seeds, eval_seeds, None,
+                                                     population, space)
+        checked[space] = sp
+    return checked, population_checked
+
+
+def _pilots(record, out_json, sc, checked, seeds_opt, ref, todo, population, wall_s,
+            opt_seeds, progress) -> dict:
+    """Each (space, method)'s budget: the flights ``wall_s`` of its own search rate buys,
+    measured by a pilot after the space's warm-up (both recorded in ``record``)."""
+    budgets = {}
+    for space in dict.fromkeys(sp for sp, _, _ in todo):
+        problem = op.Problem(sc, checked[space], seeds_opt, ref)
+        todo_methods = sorted({m for sp, m, _ in todo if sp == space})
+        warm = op.warm_up(problem, population, todo_methods)
+        pilots = record["pilots"].setdefault(space, {})
+        pilots["warm_up_s"] = round(warm, 1)
+        for m in todo_methods:
+            pilots[m] = _pilot(op.Problem(sc, checked[space], seeds_opt, ref), m, population,
+                               999)
+            budgets[space, m] = max(op.min_budget(m, population, opt_seeds),
+                                    int(pilots[m]["flights_per_s"] * wall_s))
+            if progress:
+                print(f"[fpid bench spaces] pilot {space} {m}: "
+                      f"{pilots[m]['flights_per_s']:.0f} flights/s -> budget "
+                      f"{budgets[space, m]}", file=sys.stderr, flush=True)
+        write_json_atomic(out_json, record)
+    return budgets
+
+
+def _run_record(o, space: str, method: str, seed: int, budget: int, opt_seeds: int) -> dict:
+    """One run's entry of the record (its knee kept, in the unconstrained coordinates)."""
+    knee = int(op.knee_point(o.front.objectives)) if o.front.size else 0
+    return {"space": space, "method": method, "seed": seed, "budget": budget,
+            "flights_used": int(o.archive.size * opt_seeds),
+            "opt_wall_s": round(o.opt_wall, 2), "sim_s": round(o.sim_s, 2),
+            "sim_share": o.sim_s / o.opt_wall if o.opt_wall > 0 else 0.0,
+            "hv_heldout": o.hv_eval, "hv_opt": float(o.hv[-1]) if o.hv.size else 0.0,
+            "n_front_heldout": int(o.eval_mask.sum()),
+            "driver": {k: v for k, v in o.info.items() if isinstance(v, int | float | str)},
+            "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "load_average": [round(x, 2) for x in os.getloadavg()],
+            "front_heldout": o.eval_objs[o.eval_mask].tolist(),
+            "knee_z": np.asarray(o.front.params[knee], np.float64).tolist()}
+
+
+def _knees(runs: list, spaces, checked) -> dict:
+    """The knee of each space's best run, as curves (for curves.png)."""
+    knees = {}
+    for space in spaces:
+        rs = [r for r in runs if r["space"] == space]
+        if rs:
+            b = max(rs, key=lambda r: r["hv_heldout"])
+            g = op.to_params(checked[space], jnp.asarray(b["knee_z"], jnp.float32))
+            c = control_curves(jax.tree.map(np.asarray, g), 201)
+            knees[space] = {"method": b["method"], "seed": b["seed"],
+                            "sigma": c["sigma"].tolist(),
+                            **{a: {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                                   for k, v in c[a].items()} for a in ("x", "z")}}
+    return knees
+
+
+def main(argv=None, prog: str = "fpid bench spaces") -> int:
+    from ..cli_types import method_list, space_list
+    from ..inputs import check_out
+
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    p.add_argument("--spaces", type=space_list, default=DEFAULT_SPACES,
+                   help=f"comma-separated controller families (default: "
+                   f"{','.join(DEFAULT_SPACES)})")
+    p.add_argument("--methods", type=method_list, default=DEFAULT_METHODS,
+                   help=f"comma-separated methods (default: {','.join(DEFAULT_METHODS)})")
+    p.add_argument("--runs", type=int, default=8, help="optimiser seeds per method (default: 8)")
+    p.add_argument("--wall", type=float, default=15.0,
+                   help="seconds of search per run, the same for every method (default: 15)")
+    p.add_argument("--population", type=int, default=64,
+                   help="the optimisers' population (default: 64)")
+    p.add_argument("--seconds", type=float, default=None,
+                   help="shorten the paper's 80 s flight to this many seconds (quick runs)")
+    p.add_argument("--out", type=Path, default=Path("results/bench"),
+                   help="folder of the record spaces.json (default: results/bench)")
+    p.add_argument("--spaces-out", type=Path, default=Path("results/spaces"),
+                   help="folder of compare.md, fronts.png, curves.png (default: "
+                   "results/spaces)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    args = p.parse_args(argv)
+    check_out("--out", args.out)
+    check_out("--spaces-out", args.spaces_out)
+    run(args.out / "spaces.json", args.spaces_out, spaces=args.spaces, methods=args.methods,
+        runs=args.runs, wall_s=args.wall, seconds=args.seconds, population=args.population,
+        progress=not args.quiet)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,9 +1,9 @@
 """Benchmark of ``fpid sweep``, recorded in results/bench/sweep.json.
 
-The issue's benchmark: a Sobol design of 100,000 SI-IT2-FPID configurations (alpha_p,
+The benchmark: a Sobol design of 100,000 SI-IT2-FPID configurations (alpha_p,
 alpha_i, alpha_d in [0.05, 0.95], the paper's gains) x 10 wind seeds of the paper scenario
 with wind (one million 80-s flights), run by the sweep command exactly as a user runs it
-(``python -m sims.sweep OUT --method sobol --n 100000 ...``, all CPU cores, default memory
+(``fpid sweep OUT --method sobol --n 100000 ...``, all CPU cores, default memory
 budget; on a CPU-only machine that is one worker process per core) in a fresh subprocess.
 Recorded: the wall time of the command (start-up, compilation, flights, merge), the flights
 per second over the whole run and in the steady state (chunks after the first, which
@@ -21,7 +21,7 @@ time with the default (one worker per core), and its ratio to the sharded proces
 
 A reduced run (``--configs``, ``--seeds``, ``--seconds``) records the same fields plus the
 projection of the full benchmark's wall time from its steady-state rate; its targets are
-reported as not measured. Command line: ``python -m sims.bench.sweep [--configs N]
+reported as not measured. Command line: ``fpid bench sweep [--configs N]
 [--seeds S] [--seconds T] [--ratio-configs M] [--out results/bench]``.
 """
 
@@ -95,17 +95,11 @@ def _run_sweep(out: Path, n_configs: int, n_seeds: int, seconds: float | None,
     }
 
 
-def run(out_dir=Path("results/bench"), n_configs: int = FULL["n_configs"],
-        n_seeds: int = FULL["n_seeds"], seconds: float | None = FULL["seconds"],
-        ratio_configs: int = 8192, ratio_seeds: int = 2, ratio_seconds: float | None = None,
-        ratio_chunk_flights: int | None = None, work_dir=None, keep: bool = False,
-        chunk_flights: int | None = None) -> Path:
-    """Run the benchmark; write ``sweep.json`` into ``out_dir`` and return its path.
-
-    ``ratio_*`` size the sharded-against-single sweep (default: 8192 x 2 flights of the same
-    length as the main run, in chunks of the default size).
-    """
-    ratio_seconds = seconds if ratio_seconds is None else ratio_seconds
+def _sweeps(n_configs, n_seeds, seconds, ratio_configs, ratio_seeds, ratio_seconds,
+            ratio_chunk_flights, work_dir, keep, chunk_flights):
+    """The four sweeps of the record, each in a folder of ``work_dir`` (a temporary one by
+    default, removed unless ``keep``): the main one, and the sharded, single-device and
+    worker layouts of a smaller one."""
     work = Path(work_dir) if work_dir else Path(tempfile.mkdtemp(prefix="fpid_bench_sweep_"))
     work.mkdir(parents=True, exist_ok=True)
     try:
@@ -132,16 +126,12 @@ def run(out_dir=Path("results/bench"), n_configs: int = FULL["n_configs"],
     finally:
         if not keep:
             shutil.rmtree(work, ignore_errors=True)
-    s1, s2 = single["steady_flights_per_s"], sharded["steady_flights_per_s"]
-    ratio = s2 / s1 if s1 and s2 else None
-    s3 = workers["steady_flights_per_s"]
-    workers_ratio = s3 / s2 if s2 and s3 else None
-    full = (n_configs, n_seeds, seconds) == tuple(FULL.values())
-    flights_full = FULL["n_configs"] * FULL["n_seeds"]
-    rate = main["steady_flights_per_s"]
-    projected = (flights_full / (rate * main["flight_s"] / 80.0) + main["first_chunk_s"]
-                 if rate else None)
-    targets = {
+    return main, single, sharded, workers
+
+
+def _targets(main: dict, full: bool, ratio) -> dict:
+    """The benchmark's targets, met or not (only a full-size run measures the first two)."""
+    return {
         "wall_s": {"target": f"<= {TARGETS['wall_s']:g}", "value": main["command_wall_s"]
                    if full else None, "met": main["command_wall_s"] <= TARGETS["wall_s"]
                    if full else None},
@@ -154,11 +144,37 @@ def run(out_dir=Path("results/bench"), n_configs: int = FULL["n_configs"],
                                 "met": None if ratio is None
                                 else ratio >= TARGETS["sharded_over_single"]},
     }
+
+
+def run(out_dir=Path("results/bench"), n_configs: int = FULL["n_configs"],
+        n_seeds: int = FULL["n_seeds"], seconds: float | None = FULL["seconds"],
+        ratio_configs: int = 8192, ratio_seeds: int = 2, ratio_seconds: float | None = None,
+        ratio_chunk_flights: int | None = None, work_dir=None, keep: bool = False,
+        chunk_flights: int | None = None) -> Path:
+    """Run the benchmark; write ``sweep.json`` into ``out_dir`` and return its path.
+
+    ``ratio_*`` size the sharded-against-single sweep (default: 8192 x 2 flights of the same
+    length as the main run, in chunks of the default size).
+    """
+    ratio_seconds = seconds if ratio_seconds is None else ratio_seconds
+    main, single, sharded, workers = _sweeps(n_configs, n_seeds, seconds, ratio_configs,
+                                             ratio_seeds, ratio_seconds, ratio_chunk_flights,
+                                             work_dir, keep, chunk_flights)
+    s1, s2 = single["steady_flights_per_s"], sharded["steady_flights_per_s"]
+    ratio = s2 / s1 if s1 and s2 else None
+    s3 = workers["steady_flights_per_s"]
+    workers_ratio = s3 / s2 if s2 and s3 else None
+    full = (n_configs, n_seeds, seconds) == tuple(FULL.values())
+    flights_full = FULL["n_configs"] * FULL["n_seeds"]
+    rate = main["steady_flights_per_s"]
+    projected = (flights_full / (rate * main["flight_s"] / 80.0) + main["first_chunk_s"]
+                 if rate else None)
+    targets = _targets(main, full, ratio)
     import jax
 
     record = {
         "benchmark": "sweep",
-        "command": "python -m sims.bench.sweep" + ("" if full else
+        "command": "fpid bench sweep" + ("" if full else
                                                    f" --configs {n_configs} --seeds {n_seeds}"
                                                    + (f" --seconds {seconds:g}"
                                                       if seconds else "")),
@@ -200,9 +216,8 @@ def run(out_dir=Path("results/bench"), n_configs: int = FULL["n_configs"],
     return path
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sims.bench.sweep",
-                                description=__doc__.split("\n\n")[0])
+def main(argv=None, prog: str = "fpid bench sweep") -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("--configs", type=int, default=FULL["n_configs"])
     p.add_argument("--seeds", type=int, default=FULL["n_seeds"])
     p.add_argument("--seconds", type=float, default=None,

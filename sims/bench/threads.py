@@ -1,5 +1,5 @@
 """Kernels on their device's thread, or split over XLA's shared thread pool, side by side:
-``python -m sims.bench.threads``, recorded in results/bench/threads.json: the evidence that
+``fpid bench threads``, recorded in results/bench/threads.json: the evidence that
 ``THREAD_FLAGS`` below did not pay, so ``fpid_jax.parallel`` does not set them.
 
 With one XLA device per core, each device runs its program on its own thread, and XLA's CPU
@@ -117,19 +117,22 @@ def run(out: Path, rounds: int) -> dict:
     return {"speedup": summary, "identical": identical}
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sims.bench.threads", description=__doc__,
+def main(argv=None, prog: str = "fpid bench threads") -> int:
+    from .records import add_out_argument, record_file
+
+    p = argparse.ArgumentParser(prog=prog, description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--one", choices=VARIANTS, default=None,
                    help="measure one variant in this process and print a JSON line")
     p.add_argument("--rounds", type=int, default=4, help="rounds of both variants (default 4)")
-    p.add_argument("--out", type=Path, default=Path("results/bench/threads.json"))
+    add_out_argument(p, "threads.json")
     args = p.parse_args(argv)
     if args.one is not None:
         print(json.dumps(measure(args.one)))
         return 0
     if args.rounds < 1:
         p.error(f"--rounds {args.rounds}: must be at least 1")
+    args.out = record_file(p, args.out, "threads.json")
     res = run(args.out, args.rounds)
     for k, v in res["speedup"].items():
         print(f"{k}: single-thread kernels {v['median_speedup']:.2f}x the shared pool")

@@ -47,21 +47,28 @@ or on flights beyond 30 s the ``2 n + 1`` copies of its smoothed differences). M
   evaluator as ``'nsga2'`` (a cross-check and the baseline of ``fpid bench pareto``; needs the
   optional pymoo, ``pip install -e '.[compare]'``).
 
-The default budget is 16384 flights (2048 for ``'gradient'`` and ``'psl'``); ``fpid bench pareto``
-(``results/pareto/compare.md``) measures every method at equal budgets, and the README quotes
-the default job's wall time.
+Each method's default budget and its other properties are its entry of
+``optimise.drivers.TABLE``; ``fpid bench pareto`` (``results/pareto/compare.md``) measures every
+method at equal budgets.
 
 Hypervolume reference point: 1.1 times the worst finite RMSE and the worst finite TV of the
 paper's eleven configurations on the held-out seeds (or of the optimisation front where none
 is finite); it is written to ``summary.json``. The same point is used for the history (on the
 optimisation seeds) and for the held-out comparison.
 
-Outputs in ``out_dir`` (each written atomically): ``front.csv``, ``archive.csv``,
-``pareto.png``, ``hv_history.png``, ``curves.yaml``/``curves.json``, for the paper's space
-``controllers.yaml``/``controllers.json``, with ``export_knob`` ``knob.yaml``/``.json``/``.csv``,
-and ``summary.json`` (see :func:`sims.pareto.job.run`). The package: ``setup`` (options and
-scenario), ``search`` (one search and its held-out front), ``outputs`` (tables and figures),
-``job`` (the command).
+Outputs in ``out_dir`` (each written atomically): ``front.csv`` (one row per non-dominated
+point on the optimisation seeds: parameters, Remark 2's curve class of each alpha, mean RMSE
+and TV on the optimisation and the held-out seeds, held-out failures, whether it is on the
+held-out front), ``archive.csv`` (every evaluation), ``pareto.png``, ``hv_history.png``,
+``curves.yaml``/``curves.json`` (knee, lowest RMSE and lowest TV points of the optimisation
+front, ranked on the optimisation seeds among the points with no failed held-out flight, as
+control-curve tables with their gains and the family's parameters:
+``sims.controller_files.curves_document``), for the paper's space also
+``controllers.yaml``/``controllers.json`` (the same three, keys ``k_p, k_i, k_d, alpha_p,
+alpha_i, alpha_d`` as in the authors' ROS dynamic_reconfigure), with ``export_knob``
+``knob.yaml``/``.json``/``.csv``, and ``summary.json`` (:func:`sims.pareto.job.run`). The
+package: ``setup`` (the search's options), ``search`` (one search and its held-out front),
+``outputs`` (tables and figures), ``job`` (the command, in named stages).
 """
 
 from __future__ import annotations
@@ -77,16 +84,8 @@ from .search import (
     paper_reference,
     reference_point,
 )
-from .setup import (
-    DEFAULT_CALIBRATION,
-    EVAL_SEED_BASE,
-    check_int,
-    pareto_reference,
-    pareto_scenario,
-    validate,
-)
+from .setup import EVAL_SEED_BASE, check_int, validate
 
-__all__ = ["DEFAULT_CALIBRATION", "EVAL_BUCKET", "EVAL_SEED_BASE", "HV_SCALE", "Outcome",
-           "check_int", "dominance_of", "evaluate_bucketed", "optimise_and_evaluate",
-           "paper_reference", "pareto_reference", "pareto_scenario", "reference_point", "run",
-           "validate"]
+__all__ = ["EVAL_BUCKET", "EVAL_SEED_BASE", "HV_SCALE", "Outcome", "check_int",
+           "dominance_of", "evaluate_bucketed", "optimise_and_evaluate", "paper_reference",
+           "reference_point", "run", "validate"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -13,18 +14,13 @@ import numpy as np
 
 import optimise as op
 from fpid_jax.controllers import PAPER_CELLS
-from fpid_jax.curves import curves_document
 from fpid_jax.fuzzy import curve_class
 from optimise.psl import knob_points
 
+from ..controller_files import curves_document
 from ..files import write_json_atomic, write_text_atomic
-from ..inputs import (
-    calibration_label,
-    check_int,
-    check_out,
-    check_seed,
-    resolve_calibration,
-)
+from ..inputs import check_int, check_out, check_seed
+from ..options import Flight, FlightOptions
 from ..progress import Progress
 from .outputs import (
     controllers_of,
@@ -42,13 +38,7 @@ from .search import (
     optimise_and_evaluate,
     paper_reference,
 )
-from .setup import (
-    DEFAULT_CALIBRATION,
-    EVAL_SEED_BASE,
-    pareto_reference,
-    pareto_scenario,
-    validate,
-)
+from .setup import EVAL_SEED_BASE, validate
 
 __all__ = ["progress_report", "run"]
 
@@ -108,7 +98,7 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
       method: one of ``METHODS`` (see the module docstring).
       opt_seeds: wind seeds ``0 .. opt_seeds - 1`` of the optimisation, in [1, 1000].
       eval_seeds: held-out seeds ``1000 .. 1000 + eval_seeds - 1``, in [1, 1000].
-      seconds: fly only the first ``seconds`` of the 80 s trajectory, in [0.08, 80].
+      seconds: fly only the first ``seconds`` of the trajectory (``sims.options``).
       frozen: parameters held fixed, ``{name: value}`` (names of the space's family, values
         in their bounds: gains [0, 10], alphas [0.01, 0.99], heights [0.01, 1], apex
         fractions [0.05, 0.95]).
@@ -118,7 +108,7 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
       progress: a progress bar on stderr (on a terminal) and the closing line.
       population: NSGA-II/random batch size, CMA-ES and gradient weights derived from it
         (an even integer in [4, 4096], default 64).
-      trajectory: the reference, one of ``sims.fly.TRAJECTORIES`` (default ``'paper'``).
+      trajectory: the reference, one of ``fpid_jax.trajectory.NAMED`` (default ``'paper'``).
       waypoints: a waypoint CSV file (x, y, z, hold seconds); overrides ``trajectory``.
       wind: the lab's wind of the calibration (default) or calm air (the seeds then vary the
         sensor noise only). The paper's eleven configurations are flown on the same scenario.
@@ -131,30 +121,67 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
     Returns:
       The summary (also written to ``summary.json``).
 
-    Writes:
-      ``front.csv`` (one row per non-dominated point on the optimisation seeds: parameters,
-      Remark 2's curve class of each alpha, mean RMSE and TV on the optimisation and the
-      held-out seeds, held-out failures, whether it is on the held-out front),
-      ``archive.csv`` (every evaluation), ``pareto.png``, ``hv_history.png``,
-      ``curves.yaml``/``curves.json`` (knee, lowest RMSE and lowest TV points of the
-      optimisation front, ranked on the optimisation seeds among the points with no failed
-      held-out flight, as control-curve tables with their gains and the family's parameters:
-      ``fpid_jax.curves.curves_document``), for the paper's space also
-      ``controllers.yaml``/``controllers.json`` (the same three, keys ``k_p, k_i, k_d,
-      alpha_p, alpha_i, alpha_d`` as in the authors' ROS dynamic_reconfigure) and
-      ``summary.json``.
+    Writes ``front.csv``, ``archive.csv``, ``pareto.png``, ``hv_history.png``,
+    ``curves.yaml``/``.json``, for the paper's space ``controllers.yaml``/``.json``, with
+    ``export_knob`` the ``knob`` files, and ``summary.json`` (``sims.pareto``'s docstring).
 
     Raises:
       ValueError: on a bad option (the message names it and its allowed range), before any
         flight.
     """
-    if not isinstance(wind, bool):
-        raise ValueError(f"wind={wind!r} must be True or False")
-    reference = pareto_reference(trajectory, waypoints)
-    space_name = space
+    flight = FlightOptions(trajectory, waypoints, seconds, wind, calibration).check()
+    job = _checked(out_dir, budget, method, opt_seeds, eval_seeds, frozen, seed, population,
+                   space, export_knob, flight)
+    t_start = time.perf_counter()
+    sc = flight.scenario()
+    prog = Progress(job.budget, "fpid pareto", enabled=progress)
+    # The paper's eleven configurations on the held-out seeds first: they set the reference.
+    paper_objs, paper_failed, ref = paper_reference(sc, job.seeds_eval)
+    out = optimise_and_evaluate(sc, job.space, job.seeds_opt, job.seeds_eval, method,
+                                job.budget, job.population, job.seed, ref,
+                                progress_report(prog))
+    prog.close()
+    picks = _picks(out)
+    gains_front = gains_table(job.space, out.front.params)
+    chosen = {name: {k: float(gains_front[i, j]) for j, k in enumerate(job.space.names)}
+              for name, i in picks.items()}
+    _write_tables(job, out)
+    knob = _write_controllers(job, out, sc, picks, chosen)
+    _write_figures(job, out, sc, picks, paper_objs)
+    summary = _summary(job, out, picks, (paper_objs, paper_failed), knob,
+                       time.perf_counter() - t_start)
+    write_json_atomic(job.out_dir / "summary.json", summary)
+    if progress:
+        n_dom = sum(d["strictly"] for d in summary["heldout_front_dominates"].values())
+        print(f"[fpid pareto] {summary['flights_used']} flights in {out.opt_wall:.1f} s; "
+              f"held-out front hypervolume {out.hv_eval:.4g} against the paper's "
+              f"{summary['hv_paper']:.4g}; strictly dominates {n_dom}/11 paper configurations; "
+              f"wall {summary['wall_s']:.1f} s; wrote {job.out_dir}", file=sys.stderr)
+    return summary
+
+
+@dataclasses.dataclass(frozen=True)
+class _Job:
+    """A run's checked options."""
+
+    out_dir: Path
+    budget: int
+    method: str
+    opt_seeds: int
+    population: int
+    space: object
+    seed: int
+    export_knob: int | None
+    flight: Flight
+    seeds_opt: object
+    seeds_eval: object
+
+
+def _checked(out_dir, budget, method, opt_seeds, eval_seeds, frozen, seed, population,
+             space_name, export_knob, flight) -> _Job:
+    """Every option of a run, checked before anything flies."""
     budget, opt_seeds, eval_seeds, population, space = validate(
-        budget, method, opt_seeds, eval_seeds, seconds, frozen, population, reference,
-        space_name)
+        budget, method, opt_seeds, eval_seeds, frozen, population, space_name)
     if export_knob is not None:
         if method != "psl":
             raise ValueError(f"export_knob needs the method that learns the front, psl; the "
@@ -162,44 +189,28 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
         export_knob = check_int("export_knob", export_knob, 2, 101)
     seed = check_seed("seed", seed)
     out_dir = check_out("out", out_dir)
-    t_start = time.perf_counter()
-    calib, calib_path = resolve_calibration(calibration, DEFAULT_CALIBRATION)
-    sc = pareto_scenario(calib, seconds, reference, wind)
-    seeds_opt = jnp.arange(opt_seeds)
-    seeds_eval = jnp.arange(EVAL_SEED_BASE, EVAL_SEED_BASE + eval_seeds)
-    prog = Progress(budget, "fpid pareto", enabled=progress)
+    return _Job(out_dir, budget, method, opt_seeds, population, space, seed, export_knob,
+                flight, jnp.arange(opt_seeds),
+                jnp.arange(EVAL_SEED_BASE, EVAL_SEED_BASE + eval_seeds))
 
-    # The paper's eleven configurations on the held-out seeds first: they set the reference.
-    paper_objs, paper_failed, ref = paper_reference(sc, seeds_eval)
 
-    out = optimise_and_evaluate(sc, space, seeds_opt, seeds_eval, method, budget, population,
-                                seed, ref, progress_report(prog))
-    prog.close()
-    archive, phase_names, front, ref = out.archive, out.phase_names, out.front, out.ref
-    eval_objs, eval_failed, eval_mask = out.eval_objs, out.eval_failed, out.eval_mask
-    hv, hv_eval, opt_wall, driver_info = out.hv, out.hv_eval, out.opt_wall, out.info
-    flights_used = archive.size * opt_seeds
-    hv_paper = op.hypervolume_2d(paper_objs, ref)
-    dominance = dominance_of(eval_objs[eval_mask], paper_objs)
-
-    # Three chosen points, ranked on the optimisation seeds only, among the front points that
-    # flew every held-out seed without failing (a controller for the vehicle must not crash).
-    gains_front = gains_table(space, front.params)
-    f_opt = front.objectives
-    ok = np.flatnonzero(eval_failed == 0)
-    ok = ok if ok.size else np.arange(front.size)
+def _picks(out) -> dict:
+    """The three chosen points, ranked on the optimisation seeds only, among the front points
+    that flew every held-out seed without failing (a controller for the vehicle must not
+    crash): their rows in the front."""
+    f_opt = out.front.objectives
+    ok = np.flatnonzero(out.eval_failed == 0)
+    ok = ok if ok.size else np.arange(out.front.size)
     f_ok = f_opt[ok]
-    picks = {"knee": int(ok[op.knee_point(f_ok)]), "lowest_rmse": int(ok[np.argmin(f_ok[:, 0])]),
-             "lowest_tv": int(ok[np.argmin(f_ok[:, 1])])}
-    chosen = {name: {k: float(gains_front[i, j]) for j, k in enumerate(space.names)}
-              for name, i in picks.items()}
-    chosen_metrics = {name: {"row_in_front_csv": i, "rmse_opt": float(f_opt[i, 0]),
-                             "tv_opt": float(f_opt[i, 1]), "rmse_eval": float(eval_objs[i, 0]),
-                             "tv_eval": float(eval_objs[i, 1]),
-                             "n_failed_eval": int(eval_failed[i])}
-                      for name, i in picks.items()}
+    return {"knee": int(ok[op.knee_point(f_ok)]), "lowest_rmse": int(ok[np.argmin(f_ok[:, 0])]),
+            "lowest_tv": int(ok[np.argmin(f_ok[:, 1])])}
 
-    # front.csv and archive.csv; Remark 2's classes where the curves are eq. (9)'s
+
+def _write_tables(job: _Job, out) -> None:
+    """``front.csv`` and ``archive.csv``; Remark 2's classes where the curves are eq. (9)'s."""
+    space, front, archive = job.space, out.front, out.archive
+    gains_front = gains_table(space, front.params)
+    f_opt, eval_objs = front.objectives, out.eval_objs
     paper_space = space.family == "paper"
     classes = [curve_class(gains_front[:, j]) for j in (3, 4, 5)] if paper_space else []
     header = (list(space.names) + (["class_p", "class_i", "class_d"] if paper_space else [])
@@ -207,86 +218,104 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
                  "phase", "iteration"])
     rows = [[*map(float, gains_front[i]), *(c[i] for c in classes),
              float(f_opt[i, 0]), float(f_opt[i, 1]), float(eval_objs[i, 0]),
-             float(eval_objs[i, 1]), int(eval_failed[i]), int(eval_mask[i]),
-             phase_names[int(front.info["phase"][i])], int(front.batch[i])]
+             float(eval_objs[i, 1]), int(out.eval_failed[i]), int(out.eval_mask[i]),
+             out.phase_names[int(front.info["phase"][i])], int(front.batch[i])]
             for i in range(front.size)]
-    write_text_atomic(out_dir / "front.csv", csv_text(header, rows))
+    write_text_atomic(job.out_dir / "front.csv", csv_text(header, rows))
     gains_all = gains_table(space, archive.params)
     header = ["iteration", "phase", "generation"] + list(space.names) + ["rmse", "tv",
                                                                          "n_failed"]
-    rows = [[int(archive.batch[i]), phase_names[int(archive.info["phase"][i])],
+    rows = [[int(archive.batch[i]), out.phase_names[int(archive.info["phase"][i])],
              int(archive.info["generation"][i]), *map(float, gains_all[i]),
              float(archive.objectives[i, 0]), float(archive.objectives[i, 1]),
              int(archive.info["n_failed"][i])] for i in range(archive.size)]
-    write_text_atomic(out_dir / "archive.csv", csv_text(header, rows))
+    write_text_atomic(job.out_dir / "archive.csv", csv_text(header, rows))
 
-    # curves.yaml / curves.json, and for the paper's space controllers.yaml / .json
-    which = (f"fpid pareto ({method}, space {space.family}, budget {budget} flights, "
-             f"{opt_seeds} optimisation seeds): three points of the optimisation front (knee, "
-             "lowest RMSE, lowest TV, among those with no failed held-out flight)")
-    ctrl = controllers_of(space, front.params[list(picks.values())])
+
+def _which(job: _Job) -> str:
+    return (f"fpid pareto ({job.method}, space {job.space.family}, budget {job.budget} "
+            f"flights, {job.opt_seeds} optimisation seeds): three points of the optimisation "
+            "front (knee, lowest RMSE, lowest TV, among those with no failed held-out flight)")
+
+
+def _write_controllers(job: _Job, out, sc, picks: dict, chosen: dict) -> dict | None:
+    """``curves.yaml``/``.json``, for the paper's space ``controllers.yaml``/``.json``, and
+    with ``export_knob`` the learnt front's ``knob`` files; returns the knob's summary."""
+    which = _which(job)
+    ctrl = controllers_of(job.space, out.front.params[list(picks.values())])
     doc = curves_document(dict(zip(picks, ctrl, strict=True)), note=which,
-                          parameters=chosen, family=space.family)
+                          parameters=chosen, family=job.space.family)
     for suffix in (".yaml", ".json"):
-        write_text_atomic(out_dir / f"curves{suffix}", curves_text(doc, suffix))
-    if paper_space:
+        write_text_atomic(job.out_dir / f"curves{suffix}", curves_text(doc, suffix))
+    if job.space.family == "paper":
         note = (which.replace(": three", ":\nthree") + "; keys as in the\nauthors' ROS "
                 "dynamic_reconfigure; k_e = k_de = 0.5.")
-        write_text_atomic(out_dir / "controllers.yaml", yaml_text(chosen, note))
-        write_json_atomic(out_dir / "controllers.json", chosen)
-    knob = None
-    if export_knob is not None:
-        knob = write_knob(out_dir, sc, space, driver_info["knob"], export_knob, seeds_eval,
-                          which, ref)
+        write_text_atomic(job.out_dir / "controllers.yaml", yaml_text(chosen, note))
+        write_json_atomic(job.out_dir / "controllers.json", chosen)
+    if job.export_knob is None:
+        return None
+    return write_knob(job.out_dir, sc, job.space, out.info["knob"], job.export_knob,
+                      job.seeds_eval, which, out.ref)
 
-    # figures
-    where = (f"{Path(waypoints).name}" if waypoints is not None else
-             "paper's" if trajectory == "paper" else trajectory)
-    title = (f"RMSE against TV, {where} trajectory, {'wind' if wind else 'calm'} "
-             f"({sc.duration:g} s), {method}, {flights_used} flights")
-    pareto_figure(out_dir / "pareto.png", archive.objectives, f_opt, eval_objs, eval_mask,
-                   paper_objs, {k: tuple(eval_objs[i]) for k, i in picks.items()}, title)
-    per_batch = np.bincount(archive.batch, minlength=archive.n_batches) * opt_seeds
+
+def _write_figures(job: _Job, out, sc, picks: dict, paper_objs) -> None:
+    """``pareto.png`` and ``hv_history.png``."""
+    o = job.flight.options
+    where = (f"{Path(o.waypoints).name}" if o.waypoints is not None else
+             "paper's" if o.trajectory == "paper" else o.trajectory)
+    archive, eval_objs = out.archive, out.eval_objs
+    flights_used = archive.size * job.opt_seeds
+    title = (f"RMSE against TV, {where} trajectory, {'wind' if o.wind else 'calm'} "
+             f"({sc.duration:g} s), {job.method}, {flights_used} flights")
+    pareto_figure(job.out_dir / "pareto.png", archive.objectives, out.front.objectives,
+                  eval_objs, out.eval_mask, paper_objs,
+                  {k: tuple(eval_objs[i]) for k, i in picks.items()}, title)
+    per_batch = np.bincount(archive.batch, minlength=archive.n_batches) * job.opt_seeds
     batch_phase = np.array([archive.info["phase"][np.argmax(archive.batch == b)]
                             for b in range(archive.n_batches)])
-    hv_figure(out_dir / "hv_history.png", hv, np.cumsum(per_batch), batch_phase, ref,
-               hv_paper, hv_eval)
+    hv_figure(job.out_dir / "hv_history.png", out.hv, np.cumsum(per_batch), batch_phase,
+              out.ref, op.hypervolume_2d(paper_objs, out.ref), out.hv_eval)
 
-    wall = time.perf_counter() - t_start
+
+def _summary(job: _Job, out, picks: dict, paper, knob, wall: float) -> dict:
+    """``summary.json``: the run, the model it flew, the fronts and the chosen points."""
+    paper_objs, paper_failed = paper
+    ref, f_opt, eval_objs = out.ref, out.front.objectives, out.eval_objs
+    hv_paper = op.hypervolume_2d(paper_objs, ref)
+    dominance = dominance_of(eval_objs[out.eval_mask], paper_objs)
     summary = {
-        "command": "fpid pareto", "method": method, "budget": budget,
-        "flights_used": int(flights_used), "population": population, **driver_info,
-        "opt_seeds": [int(s) for s in seeds_opt], "eval_seeds": [int(s) for s in seeds_eval],
-        "trajectory": str(waypoints) if waypoints is not None else trajectory,
-        "wind": wind, "seconds": float(sc.duration),
-        "space": space.family, "parameters": list(space.names),
-        "frozen": dict(space.frozen), "calibration": calib,
-        "calibration_file": calibration_label(calib_path),
+        "command": "fpid pareto", "method": job.method, "budget": job.budget,
+        "flights_used": int(out.archive.size * job.opt_seeds), "population": job.population,
+        **out.info,
+        "opt_seeds": [int(s) for s in job.seeds_opt],
+        "eval_seeds": [int(s) for s in job.seeds_eval],
+        "trajectory": job.flight.trajectory_label, "wind": job.flight.wind,
+        "seconds": float(job.flight.duration),
+        "space": job.space.family, "parameters": list(job.space.names),
+        "frozen": dict(job.space.frozen), "calibration": job.flight.calibration,
+        "calibration_file": job.flight.calibration_label,
         "objectives": "mean over seeds of RMSE (eq. 10, m) and TV (eq. 11)",
         "hv_reference": {"rmse": float(ref[0]), "tv": float(ref[1]),
                          "rule": f"{HV_SCALE} x the worst finite objective of the paper's 11 "
                                  "configurations on the held-out seeds"},
-        "hv_history_final": float(hv[-1]) if hv.size else 0.0,
-        "hv_heldout_front": hv_eval, "hv_paper": hv_paper,
-        "hv_ratio_heldout_over_paper": hv_eval / hv_paper if hv_paper > 0 else math.inf,
-        "n_front_opt": int(front.size), "n_front_heldout": int(eval_mask.sum()),
+        "hv_history_final": float(out.hv[-1]) if out.hv.size else 0.0,
+        "hv_heldout_front": out.hv_eval, "hv_paper": hv_paper,
+        "hv_ratio_heldout_over_paper": out.hv_eval / hv_paper if hv_paper > 0 else math.inf,
+        "n_front_opt": int(out.front.size), "n_front_heldout": int(out.eval_mask.sum()),
         "paper": {label: {"rmse": float(p[0]), "tv": float(p[1]), "n_failed": int(nf)}
                   for label, p, nf in zip(PAPER_CELLS, paper_objs, paper_failed, strict=True)},
         "heldout_front_dominates": dominance,
         "heldout_front_strictly_dominates_all": all(d["strictly"] for d in dominance.values()),
-        "chosen": chosen_metrics,
+        "chosen": {name: {"row_in_front_csv": i, "rmse_opt": float(f_opt[i, 0]),
+                          "tv_opt": float(f_opt[i, 1]), "rmse_eval": float(eval_objs[i, 0]),
+                          "tv_eval": float(eval_objs[i, 1]),
+                          "n_failed_eval": int(out.eval_failed[i])}
+                   for name, i in picks.items()},
         "chosen_rule": "knee, lowest RMSE and lowest TV of the optimisation-seed objectives, "
                        "among the front points with no failed held-out flight",
-        "optimisation_wall_s": round(opt_wall, 1), "wall_s": round(wall, 1),
-        "simulator_share": round(out.sim_s / opt_wall, 3) if opt_wall > 0 else 0.0,
+        "optimisation_wall_s": round(out.opt_wall, 1), "wall_s": round(wall, 1),
+        "simulator_share": round(out.sim_s / out.opt_wall, 3) if out.opt_wall > 0 else 0.0,
     }
     if knob is not None:
         summary["knob"] = knob
-    write_json_atomic(out_dir / "summary.json", summary)
-    if progress:
-        n_dom = sum(d["strictly"] for d in dominance.values())
-        print(f"[fpid pareto] {flights_used} flights in {opt_wall:.1f} s; held-out front "
-              f"hypervolume {hv_eval:.4g} against the paper's {hv_paper:.4g}; strictly "
-              f"dominates {n_dom}/11 paper configurations; wall {wall:.1f} s; wrote {out_dir}",
-              file=sys.stderr)
     return summary

@@ -34,7 +34,7 @@ def controllers_of(space, z) -> list:
 
 
 def curves_text(doc: dict, suffix: str) -> str:
-    """A curves document (``fpid_jax.curves.curves_document``) as JSON or YAML text (every
+    """A curves document (``sims.controller_files.curves_document``) as JSON or YAML text (every
     float written exactly: JSON and YAML both use its shortest repr)."""
     if suffix == ".json":  # compact: the YAML twin is the one for reading
         return json.dumps(doc, separators=(",", ":")) + "\n"

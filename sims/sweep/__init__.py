@@ -104,7 +104,7 @@ or by hand, one line per machine::
         --process-id I
 
 Each process shards its chunks over its own local devices (all CPU cores by default; a GPU
-where present). Run ``python -m sims.sweep --help`` for every option.
+where present). Run ``fpid sweep --help`` for every option.
 
 Local workers: on a CPU-only machine the command starts, by default, one worker process per
 CPU core (``--workers N`` to choose; ``--workers 1`` for one process sharding over one XLA

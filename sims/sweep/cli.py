@@ -1,5 +1,5 @@
-"""The command line: ``python -m sims.sweep [CONFIG] OUT [options]`` (``fpid sweep``) runs a
-sweep, ``... plot OUT [options]`` plots a finished one."""
+"""The command line: ``fpid sweep [CONFIG] OUT [options]`` runs a sweep (its workers start as
+``python -m sims.sweep``), ``fpid sweep plot OUT [options]`` plots a finished one."""
 
 from __future__ import annotations
 
@@ -45,7 +45,7 @@ def _param_arg(text: str) -> tuple[str, object]:
                                          "LOW:HIGH[:COUNT] or V1,V2,...") from None
 
 
-def build_parser(prog: str = "python -m sims.sweep") -> argparse.ArgumentParser:
+def build_parser(prog: str = "fpid sweep") -> argparse.ArgumentParser:
     """The sweep's command line: ``[CONFIG] OUT [options]``."""
     p = argparse.ArgumentParser(
         prog=prog, description="Fly a parameter sweep in chunks into OUT (resumable: run the same "
@@ -108,7 +108,7 @@ def build_parser(prog: str = "python -m sims.sweep") -> argparse.ArgumentParser:
     return p
 
 
-def build_plot_parser(prog: str = "python -m sims.sweep plot") -> argparse.ArgumentParser:
+def build_plot_parser(prog: str = "fpid sweep plot") -> argparse.ArgumentParser:
     """The plot command line: ``plot OUT [options]``."""
     p = argparse.ArgumentParser(
         prog=prog, description="Plot a finished sweep: heatmaps of mean RMSE and mean TV over "
@@ -132,7 +132,7 @@ def report(out: Path, m: dict) -> None:
               f"{out / 'configs.parquet'} ({m['n_configs']:,} configurations)")
 
 
-def main(argv=None, prog: str = "python -m sims.sweep") -> int:
+def main(argv=None, prog: str = "fpid sweep") -> int:
     """``[CONFIG] OUT [options]`` runs a sweep; ``plot OUT [options]`` plots one."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] == "plot":

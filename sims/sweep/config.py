@@ -18,7 +18,9 @@ from pathlib import Path
 from fpid_jax.calibration import SHIPPED, check_calibration, load_calibration
 from fpid_jax.params import ALPHA_NAMES, PARAMS
 from fpid_jax.trajectory import NAMED
-from fpid_jax.waypoints_io import load_waypoints_csv
+
+from ..options import MIN_SECONDS
+from ..waypoints_files import load_waypoints_csv
 
 __all__ = ["CONTROLLERS", "FORMAT", "MAX_FLIGHTS", "METHODS", "SWEEPABLE", "WINDS", "ParamSpec",
            "SweepConfig", "config_error", "config_from_args", "load_config", "read_config_file"]
@@ -267,25 +269,37 @@ def load_config(path_or_dict) -> SweepConfig:
     seeds = _integer("seeds", src.get("seeds", 10), 1, 100_000)
     base_seed = _integer("base_seed", src.get("base_seed", 0), 0, 2**31 - 1 - seeds)
 
-    des = src.get("design", {})
+    method, n = _design(src.get("design", {}))
+    trajectory, waypoints, wind, seconds, calibration = _scenario(src.get("scenario", {}))
+    specs = _parameters(src.get("parameters", {}), controller, wind, method)
+    cfg = SweepConfig(controller, seeds, base_seed, method, n, tuple(specs), trajectory,
+                      waypoints, wind, seconds, calibration, source=src)
+    _check_size(cfg)
+    return cfg
+
+
+def _design(des) -> tuple[str, int | None]:
+    """``[design]``: the method and, for the random designs, the number of configurations."""
     if not isinstance(des, dict):
         raise _err("design", "must be a table with keys method, n")
     _unknown(des, _DESIGN_KEYS, "design")
     method = _choice("design.method", des.get("method", "grid"), METHODS)
-    n = None
     if method == "grid":
         if "n" in des:
             raise _err("design.n", "only for method random, sobol or lhs; a grid's size is the "
                        "product of its axes' counts")
-    else:
-        if "n" not in des:
-            raise _err("design.n", f"missing: the number of configurations of the {method} "
-                       "design")
-        n = _integer("design.n", des["n"], 0, MAX_FLIGHTS)
-        if n == 0:
-            raise _err("design.n", "is 0: the design is empty (allowed: >= 1)")
+        return method, None
+    if "n" not in des:
+        raise _err("design.n", f"missing: the number of configurations of the {method} "
+                   "design")
+    n = _integer("design.n", des["n"], 0, MAX_FLIGHTS)
+    if n == 0:
+        raise _err("design.n", "is 0: the design is empty (allowed: >= 1)")
+    return method, n
 
-    sc = src.get("scenario", {})
+
+def _scenario(sc):
+    """``[scenario]``: ``(trajectory, waypoints, wind, seconds, calibration)``."""
     if not isinstance(sc, dict):
         raise _err("scenario", f"must be a table with keys {', '.join(_SCENARIO_KEYS)}")
     _unknown(sc, _SCENARIO_KEYS, "scenario")
@@ -311,14 +325,17 @@ def load_config(path_or_dict) -> SweepConfig:
     seconds = None
     if "seconds" in sc:
         seconds = _number("scenario.seconds", sc["seconds"])
-        if seconds < 0.08:
-            raise _err("scenario.seconds", f"{seconds:g} is below the allowed minimum 0.08 s "
-                       "(8 controller ticks)")
+        if seconds < MIN_SECONDS:
+            raise _err("scenario.seconds", f"{seconds:g} is below the allowed minimum "
+                       f"{MIN_SECONDS:g} s (8 controller ticks)")
     # No calibration key: the shipped calibration, as every other command (its values are
     # written into the config, so the manifest records what flew); "none": the literature.
     calibration = _calibration(sc.get("calibration", str(SHIPPED)))
+    return trajectory, waypoints, wind, seconds, calibration
 
-    params = src.get("parameters", {})
+
+def _parameters(params, controller: str, wind: str, method: str) -> list:
+    """``[parameters]``: every parameter of the controller, swept or fixed."""
     if not isinstance(params, dict):
         raise _err("parameters", "must be a table of parameter = number or {low, high, ...}")
     allowed = _allowed_params(controller)
@@ -340,18 +357,20 @@ def load_config(path_or_dict) -> SweepConfig:
     if not any(s.swept for s in specs):
         raise _err("parameters", "nothing is swept: the design is empty; give at least one "
                    "parameter a range, e.g. alpha_p = { low = 0.1, high = 0.9, count = 9 }")
-    cfg = SweepConfig(controller, seeds, base_seed, method, n, tuple(specs), trajectory,
-                      waypoints, wind, seconds, calibration, source=src)
+    return specs
+
+
+def _check_size(cfg: SweepConfig) -> None:
+    """At most ``MAX_FLIGHTS`` flights, named by the key that sets the size."""
     if cfg.n_flights > MAX_FLIGHTS:
-        if method != "grid":
+        if cfg.method != "grid":
             key = "design.n"
         else:  # the grid's largest axis
-            axis = max((p for p in specs if p.swept),
+            axis = max((p for p in cfg.parameters if p.swept),
                        key=lambda p: len(p.values) if p.values is not None else p.count)
             key = f"parameters.{axis.name}"
-        raise _err(key, f"{cfg.n_configs} configurations x {seeds} seeds = {cfg.n_flights} "
-                   f"flights is above the allowed maximum {MAX_FLIGHTS}")
-    return cfg
+        raise _err(key, f"{cfg.n_configs} configurations x {cfg.seeds} seeds = "
+                   f"{cfg.n_flights} flights is above the allowed maximum {MAX_FLIGHTS}")
 
 
 def _calibration(raw) -> tuple[tuple[str, float | str], ...] | None:

@@ -3,7 +3,7 @@
 A chunk's flights are a multiple of ``LANES`` per device (each device's share is then whole
 SIMD vectors, so results do not depend on the chunk size), and its estimated peak memory
 ``BASE_GIB + flights * BYTES_PER_FLIGHT / 2**30`` stays within the memory budget. The
-constants carry a margin over the measured peaks; ``python -m sims.bench.chunk`` measures
+constants carry a margin over the measured peaks; ``fpid bench chunk`` measures
 them (docs/performance.md).
 """
 

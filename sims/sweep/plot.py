@@ -116,6 +116,31 @@ def _edges(c: np.ndarray) -> np.ndarray:
     return np.concatenate([[2 * c[0] - mid[0]], mid, [2 * c[-1] - mid[-1]]])
 
 
+def _pareto_scatter(plt, cols: dict, out: Path) -> Path:
+    """``sweep_pareto.png``: every configuration's mean RMSE against TV and their front."""
+    rm, tv = cols["rmse_mean"], cols["tv_mean"]
+    front = non_dominated(rm, tv)
+    finite = np.isfinite(rm) & np.isfinite(tv)
+    fig, ax = plt.subplots(figsize=(7, 5.5))
+    ax.scatter(rm[finite & ~front], tv[finite & ~front], s=6, color="0.6", alpha=0.6,
+               rasterized=True, label=f"configurations ({int(finite.sum())})")
+    order = np.argsort(rm[front])
+    ax.plot(rm[front][order], tv[front][order], "-o", color="C3", ms=4,
+            label=f"non-dominated ({int(front.sum())})")
+    ax.set_xlabel("mean RMSE over seeds [m]")
+    ax.set_ylabel("mean TV over seeds (eq. 11)")
+    n_bad = int((~finite).sum())
+    ax.set_title("RMSE against TV" + (f" ({n_bad} configurations with a failed seed not shown)"
+                                      if n_bad else ""), fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = out / "sweep_pareto.png"
+    write_png_atomic(path, fig, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def plot_sweep(out_dir, x: str | None = None, y: str | None = None, fixed: dict | None = None,
                out=None) -> list[Path]:
     """Write ``sweep_heatmap_X_Y.png`` and ``sweep_pareto.png`` for the sweep in ``out_dir``
@@ -178,25 +203,5 @@ def plot_sweep(out_dir, x: str | None = None, y: str | None = None, fixed: dict 
         plt.close(fig)
         paths.append(path)
 
-    rm, tv = cols["rmse_mean"], cols["tv_mean"]
-    front = non_dominated(rm, tv)
-    finite = np.isfinite(rm) & np.isfinite(tv)
-    fig, ax = plt.subplots(figsize=(7, 5.5))
-    ax.scatter(rm[finite & ~front], tv[finite & ~front], s=6, color="0.6", alpha=0.6,
-               rasterized=True, label=f"configurations ({int(finite.sum())})")
-    order = np.argsort(rm[front])
-    ax.plot(rm[front][order], tv[front][order], "-o", color="C3", ms=4,
-            label=f"non-dominated ({int(front.sum())})")
-    ax.set_xlabel("mean RMSE over seeds [m]")
-    ax.set_ylabel("mean TV over seeds (eq. 11)")
-    n_bad = int((~finite).sum())
-    ax.set_title("RMSE against TV" + (f" ({n_bad} configurations with a failed seed not shown)"
-                                      if n_bad else ""), fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = out / "sweep_pareto.png"
-    write_png_atomic(path, fig, dpi=120)
-    plt.close(fig)
-    paths.append(path)
+    paths.append(_pareto_scatter(plt, cols, out))
     return paths

@@ -131,6 +131,45 @@ def default_workers(args) -> int:
     return len(cores())
 
 
+def _checked(args, n: int, usable) -> tuple:
+    """The launcher's checks, before any worker starts: ``(config, memory budget)``."""
+    import fpid_jax
+
+    if not 1 <= n <= len(usable):
+        raise ValueError(f"--workers={n} must be between 1 and the {len(usable)} CPU cores "
+                         "this process may use")
+    clash = explicit_layout(args)
+    if clash:
+        raise ValueError(f"--workers starts its own processes; it does not combine with "
+                         f"{clash}")
+    cfg = load_config(config_from_args(args))  # before anything runs
+    check_out("OUT", args.out)
+    build_scenario(cfg)  # the trajectory-length check, once, before the workers start
+    check_folder(args.out, cfg, fpid_jax.__version__)
+    memory = DEFAULT_MEMORY_GIB if args.memory_gib is None else args.memory_gib
+    try:
+        per = chunk_plan(cfg.n_configs, cfg.seeds, 1, memory / n, args.chunk_flights)
+    except ValueError as err:
+        raise ValueError(f"{err} (each of the {n} workers gets memory_gib / {n}; use fewer "
+                         "--workers or a larger --memory-gib)") from None
+    check_size(cfg.n_flights, -(-cfg.n_configs // per))
+    return cfg, memory
+
+
+def _failed(rc: int, prog: str) -> int:
+    """The launcher's exit status and its line when a worker did not finish."""
+    if rc == 130:
+        print(f"{prog}: interrupted; run the same command again to resume", file=sys.stderr)
+        return rc
+    if rc == 2:  # a worker refused its input: running again cannot help
+        print(f"{prog}: error: a worker refused its input (its message is above); the others "
+              "were stopped", file=sys.stderr)
+        return rc
+    print(f"{prog}: error: a worker exited with status {rc}; the others were stopped; "
+          "run the same command again to resume", file=sys.stderr)
+    return rc if 0 < rc < 256 else 1
+
+
 def run_workers(argv: list[str], args, prog: str, n: int) -> int:
     """The same sweep as ``n`` independent processes (``--num-processes n --process-id P``).
 
@@ -155,28 +194,10 @@ def run_workers(argv: list[str], args, prog: str, n: int) -> int:
     import signal
     import subprocess
 
-    import fpid_jax
     from fpid_jax.parallel import with_device_count
 
     usable = cores()
-    if not 1 <= n <= len(usable):
-        raise ValueError(f"--workers={n} must be between 1 and the {len(usable)} CPU cores "
-                         "this process may use")
-    clash = explicit_layout(args)
-    if clash:
-        raise ValueError(f"--workers starts its own processes; it does not combine with "
-                         f"{clash}")
-    cfg = load_config(config_from_args(args))  # before anything runs
-    check_out("OUT", args.out)
-    build_scenario(cfg)  # the trajectory-length check, once, before the workers start
-    check_folder(args.out, cfg, fpid_jax.__version__)
-    memory = DEFAULT_MEMORY_GIB if args.memory_gib is None else args.memory_gib
-    try:
-        per = chunk_plan(cfg.n_configs, cfg.seeds, 1, memory / n, args.chunk_flights)
-    except ValueError as err:
-        raise ValueError(f"{err} (each of the {n} workers gets memory_gib / {n}; use fewer "
-                         "--workers or a larger --memory-gib)") from None
-    check_size(cfg.n_flights, -(-cfg.n_configs // per))
+    cfg, memory = _checked(args, n, usable)
     env = {k: v for k, v in os.environ.items() if k not in DISTRIBUTED_ENV}
     env["XLA_FLAGS"] = with_device_count(env.get("XLA_FLAGS", ""), 1)
     procs = []
@@ -199,17 +220,8 @@ def run_workers(argv: list[str], args, prog: str, n: int) -> int:
         for q in procs:
             q.wait()
         signal.signal(signal.SIGTERM, old)
-    if rc == 130:
-        print(f"{prog}: interrupted; run the same command again to resume", file=sys.stderr)
-        return rc
-    if rc == 2:  # a worker refused its input: running again cannot help
-        print(f"{prog}: error: a worker refused its input (its message is above); the others "
-              "were stopped", file=sys.stderr)
-        return rc
     if rc:
-        print(f"{prog}: error: a worker exited with status {rc}; the others were stopped; "
-              "run the same command again to resume", file=sys.stderr)
-        return rc if 0 < rc < 256 else 1
+        return _failed(rc, prog)
     if read_manifest(args.out)["status"] != "complete":
         finish(args.out, cfg, lambda text: None, 1, 0, False)
     update_manifest(args.out, lambda man: man.update(

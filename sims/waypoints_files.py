@@ -112,7 +112,7 @@ def load_waypoints_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]
 
 def load_reference(path: str | os.PathLike, dt: float = 0.01):
     """The step reference (:func:`fpid_jax.trajectory.waypoints`) of a waypoint CSV file."""
-    from .trajectory import waypoints
+    from fpid_jax.trajectory import waypoints
 
     points, hold = load_waypoints_csv(path)
     try:

@@ -1,40 +1,41 @@
 """Controller files: the ``controllers.yaml`` / ``controllers.json`` that ``fpid pareto`` and
 ``fpid tune`` write, read back into SI-IT2-FPID parameters; and the curves files
-(``curves.yaml`` / ``curves.json``, any fuzzy PID as tables, :func:`load_curves`).
+(``curves.yaml`` / ``curves.json``, any fuzzy PID as tables: :func:`curves_document` makes
+them, :func:`load_curves` reads them).
 
-A file maps entry names to parameter tables, keys as in the authors' ROS dynamic_reconfigure
-(``k_p, k_i, k_d, alpha_p, alpha_i, alpha_d``, optionally ``k_e, k_de``)::
+A controllers file maps entry names to parameter tables, keys as in the authors' ROS
+dynamic_reconfigure (``k_p, k_i, k_d, alpha_p, alpha_i, alpha_d``, optionally ``k_e, k_de``)::
 
     knee:
       k_p: 0.58985
       ...
 
-The controllers YAML read here is that subset only (two levels, numbers, ``#`` comments);
-anything else is refused with the file and line. Every value is checked against its range
-in ``fpid_jax.params``.
+YAML is read by pyyaml's safe loader, with aliases and repeated keys refused (the file and
+line named); the structure must be that table of tables of numbers, and every value is
+checked against its range in ``fpid_jax.params``.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import re
 from pathlib import Path
 
 import numpy as np
+import yaml
 
-from .controllers import FPIDGains
-from .params import CONTROLLER
+from fpid_jax.control import ROS_KEYS, FPIDGains, check_axis_gains
+from fpid_jax.curves import AXES, control_curves, curve_grid
+from fpid_jax.curves import DEFAULT_POINTS as CURVE_POINTS
+from fpid_jax.params import CONTROLLER
 
-__all__ = ["REQUIRED_KEYS", "controller_from_entry", "load_controllers", "load_curves",
-           "parse_spec"]
+__all__ = ["REQUIRED_KEYS", "SCHEMA", "controller_from_entry", "curves_document",
+           "load_controllers", "load_curves", "parse_spec"]
 
-REQUIRED_KEYS = ("k_p", "k_i", "k_d", "alpha_p", "alpha_i", "alpha_d")
+REQUIRED_KEYS = ROS_KEYS
 OPTIONAL_KEYS = ("k_e", "k_de")
 MAX_FILE_BYTES = 1 << 20  # a controllers file is a few hundred bytes; refuse what is not one
 
-_NAME = re.compile(r"^([A-Za-z_][A-Za-z0-9_.\-]*):\s*$")
-_KEY = re.compile(r"^\s+([A-Za-z_][A-Za-z0-9_]*):\s*(\S+)\s*$")
 
 
 def _read(path: Path) -> str:
@@ -51,31 +52,64 @@ def _read(path: Path) -> str:
         raise ValueError(f"controllers file {path}: not UTF-8 text") from None
 
 
-def _parse_yaml(text: str, path: Path) -> dict[str, dict[str, float]]:
-    out: dict[str, dict[str, float]] = {}
-    current = None
-    for lineno, line in enumerate(text.splitlines(), 1):
-        stripped = line.split("#", 1)[0].rstrip()
-        if not stripped.strip():
-            continue
-        where = f"{path}:{lineno}"
-        name = _NAME.match(stripped)
-        if name:
-            current = name.group(1)
-            if current in out:
-                raise ValueError(f"{where}: entry {current!r} appears twice")
-            out[current] = {}
-            continue
-        key = _KEY.match(stripped)
-        if not key or current is None:
-            raise ValueError(f"{where}: expected 'name:' or an indented 'key: number'")
+class _StrictLoader(yaml.SafeLoader):
+    """pyyaml's safe loader refusing aliases (no document here needs one, and an alias bomb
+    would expand without bound) and a key given twice (YAML would keep the last)."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            mark = self.peek_event().start_mark
+            raise _Refused(mark.line + 1, "aliases (*name) are not allowed")
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            if key in seen:
+                raise _Refused(key_node.start_mark.line + 1, f"{key!r} appears twice")
+            seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
+class _Refused(Exception):
+    def __init__(self, line: int, what: str):
+        super().__init__(what)
+        self.line, self.what = line, what
+
+
+def _parse_yaml(text: str, path: Path):
+    """The YAML document of ``text``; one line naming ``path`` and the line otherwise."""
+    try:
+        loader = _StrictLoader(text)
         try:
-            value = float(key.group(2))
-        except ValueError:
-            raise ValueError(f"{where}: {key.group(1)} is not a number") from None
-        if key.group(1) in out[current]:
-            raise ValueError(f"{where}: {key.group(1)} appears twice in {current!r}")
-        out[current][key.group(1)] = value
+            node = loader.get_single_node()
+            doc = loader.construct_document(node) if node is not None else None
+        finally:
+            loader.dispose()
+    except _Refused as err:
+        raise ValueError(f"{path}:{err.line}: {err.what}") from None
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        line = f":{mark.line + 1}" if mark is not None else ""
+        raise ValueError(f"{path}{line}: not YAML ({getattr(err, 'problem', err)})") from None
+    if not isinstance(doc, dict):
+        line = node.start_mark.line + 1 if node is not None else 1
+        raise ValueError(f"{path}:{line}: not a table of entries of parameters")
+    return doc
+
+
+def _entries(raw, path: Path) -> dict[str, dict[str, float]]:
+    """A table of entries of numbers, as floats."""
+    if not isinstance(raw, dict) or not all(isinstance(v, dict) for v in raw.values()):
+        raise ValueError(f"controllers file {path}: not a table of entries of parameters")
+    out = {}
+    for name, table in raw.items():
+        out[str(name)] = {}
+        for k, v in table.items():
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise ValueError(f"controllers file {path}: {name}.{k} is not a number")
+            out[str(name)][str(k)] = float(v)
     return out
 
 
@@ -94,19 +128,11 @@ def load_controllers(path: str | os.PathLike) -> dict[str, dict[str, float]]:
         except json.JSONDecodeError as err:
             raise ValueError(f"controllers file {path}: not JSON ({err.msg}, line "
                              f"{err.lineno})") from None
-        if not isinstance(raw, dict) or not all(isinstance(v, dict) for v in raw.values()):
-            raise ValueError(f"controllers file {path}: not a table of entries of parameters")
-        out = {}
-        for name, table in raw.items():
-            out[name] = {}
-            for k, v in table.items():
-                if isinstance(v, bool) or not isinstance(v, int | float):
-                    raise ValueError(f"controllers file {path}: {name}.{k} is not a number")
-                out[name][k] = float(v)
     elif path.suffix.lower() in (".yaml", ".yml"):
-        out = _parse_yaml(text, path)
+        raw = _parse_yaml(text, path)
     else:
         raise ValueError(f"controllers file {path}: the name must end in .yaml, .yml or .json")
+    out = _entries(raw, path)
     if not out:
         raise ValueError(f"controllers file {path}: no entries")
     return out
@@ -158,7 +184,6 @@ def _curves_text(path: Path) -> dict:
             raise ValueError(f"curves file {path}: not JSON ({err.msg}, line {err.lineno})"
                              ) from None
     if suffix in (".yaml", ".yml"):
-        import yaml  # only the curves files need a YAML library
         try:
             return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
         except yaml.YAMLError as err:
@@ -182,7 +207,7 @@ def _numbers(x, where: str, n: int | None = None) -> np.ndarray:
 
 def load_curves(path: str | os.PathLike) -> dict[str, dict]:
     """Every controller of a curves file (schema ``fpid-jax-curves/1``, see
-    ``fpid_jax.curves.curves_document``), checked, in the form of
+    :func:`curves_document`), checked, in the form of
     ``fpid_jax.curves.control_curves`` (``curves_controller`` flies it).
 
     Checks: the schema line; ``sigma`` strictly increasing from -1 to 1; every axis's gains
@@ -194,8 +219,6 @@ def load_curves(path: str | os.PathLike) -> dict[str, dict]:
       FileNotFoundError: no such file.
       ValueError: one line naming the file, the entry and what is wrong.
     """
-    from .curves import AXES, SCHEMA  # curves imports this module's neighbours only
-
     path = Path(path)
     doc = _curves_text(path)
     if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
@@ -238,3 +261,54 @@ def load_curves(path: str | os.PathLike) -> dict[str, dict]:
             c[axis] = row
         out[str(name)] = c
     return out
+
+
+SCHEMA = "fpid-jax-curves/1"
+
+
+def curves_document(entries: dict, points: int = CURVE_POINTS, note: str = "",
+                    parameters: dict | None = None, family: str | None = None) -> dict:
+    """The curves file's content (plain JSON/YAML types) for named controllers.
+
+    Schema ``fpid-jax-curves/1``::
+
+        schema: fpid-jax-curves/1
+        note: what made it
+        sigma: [-1.0, ..., 1.0]          # the grid, shared by every table (odd count, 0 on it)
+        controllers:
+          NAME:
+            family: paper | per-axis | fou<N> | t1   (optional)
+            parameters: {name: value}   # the family's parameters (optional)
+            ros: {x: {k_p, k_i, k_d, alpha_p, alpha_i, alpha_d}, y: ..., z: ...}
+                                        # the authors' ROS keys, for an SI-IT2-FPID
+            axes:
+              x: {k_p, k_i, k_d, k_e, k_de, phi_p: [...], phi_i: [...], phi_d: [...]}
+              y: ...
+              z: ...
+
+    Each ``phi_*`` table holds the curve at every ``sigma``; between grid points a reader
+    interpolates linearly (what ``fpid_jax.curves.curves_controller`` flies).
+
+    Args:
+      entries: ``{name: controller}``, each one unbatched controller (see
+        ``fpid_jax.curves.control_curves``).
+      points: grid size.
+      note: a line saying what made the file.
+      parameters: optional ``{name: {parameter: value}}`` written with each entry.
+      family: the controllers' family name, written with each entry.
+    """
+    doc = {"schema": SCHEMA, "note": note, "sigma": [float(v) for v in curve_grid(points)],
+           "controllers": {}}
+    for name, controller in entries.items():
+        c = control_curves(controller, points)
+        entry: dict = {}
+        if family is not None:
+            entry["family"] = family
+        if parameters is not None and name in parameters:
+            entry["parameters"] = {k: float(v) for k, v in parameters[name].items()}
+        if hasattr(controller, "ros"):  # a kind with the authors' ROS keys
+            entry["ros"] = check_axis_gains(controller).ros()
+        entry["axes"] = {axis: {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                                for k, v in c[axis].items()} for axis in AXES}
+        doc["controllers"][name] = entry
+    return doc
