@@ -39,6 +39,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from .surrogates import soft_clip
+
 __all__ = ["CHAINS", "Bridge", "bridge_init", "bridge_step", "chain_settings", "safebebop",
            "with_chain"]
 
@@ -127,7 +129,7 @@ def _truncate(x, quantum):
     return x + jax.lax.stop_gradient(t - x)
 
 
-def bridge_step(b: Bridge, integral, u, v_meas, dt):
+def bridge_step(b: Bridge, integral, u, v_meas, dt, soft_bound: bool = False):
     """One bridge update.
 
     Args:
@@ -136,13 +138,15 @@ def bridge_step(b: Bridge, integral, u, v_meas, dt):
       u: (3,) the position controller's raw output.
       v_meas: (3,) m/s, the bridge's differenced motion-capture velocity.
       dt: () s, the bridge's period (the controller's).
+      soft_bound: the bound's derivative that of ``max_v tanh(u / max_v)`` (its value
+        unchanged; ``fpid_jax.surrogates``).
 
     Returns:
       ``(integral (3,), cmd (3,) in [-1, 1], saturated ())``: the new integral, the command
       sent to the drone and whether a bound or the clip was active on some axis.
     """
     scale = jnp.stack([1.0 / b.tilt_ref, 1.0 / b.tilt_ref, jnp.ones_like(b.tilt_ref)])
-    u_b = jnp.clip(u, -b.max_v, b.max_v)
+    u_b = soft_clip(u, b.max_v) if soft_bound else jnp.clip(u, -b.max_v, b.max_v)
     err = u_b * scale - b.vel_feedback * v_meas
     integral = jnp.clip(integral + err * dt, -b.max_i, b.max_i)
     out = b.kp * err + b.ki * integral

@@ -47,6 +47,7 @@ from .sensing import (
     window_spans,
 )
 from .streams import N_SENSOR_NOISE, chunk_keys, chunking, flight_keys
+from .surrogates import cut_tangents, window_cuts
 from .tick import LoopState, TickInput, flight_status, tick
 from .wind import N_WIND_NOISE, WindState, wind_init, wind_series
 
@@ -225,10 +226,15 @@ def fly_batch(sc, gains, seeds, record: bool, configs: int | None = None,
                                record, c.jet)
         return (c._replace(loop=loop, trig=trig), following), row
 
+    cuts = window_cuts(chunk, sc.dt, sc.tangent_window_s)
+
     def chunk_body(c, xs):
         i, inp = xs
         if lay.by_seed:  # this chunk's draws were carried; make the next one's
             c, draws = c
+        if cuts is not None:
+            c = _cut_carry(c, cuts(i))
+        if lay.by_seed:
             wind_state, nxt = _seed_draws(sc, lay, noise_key, i + 1, c.wind, chunk, every)
         else:
             wind_state, draws = _seed_draws(sc, lay, noise_key, i, c.wind, chunk, every)
@@ -245,6 +251,17 @@ def fly_batch(sc, gains, seeds, record: bool, configs: int | None = None,
     if lay.by_seed:
         carry = carry[0]
     return finish(sc, carry.loop, rows, record)
+
+
+def _cut_carry(c: _Carry, cut) -> _Carry:
+    """The carry with the derivative of the flight's state cut where ``cut`` holds: the
+    plant, history, sensing, controller and bridge states and the RK4 scratch; the metrics'
+    sums (with the previous command), the gains, the jet and the wind are kept."""
+    loop = c.loop
+    plant, history, sensor, integral, bridge, trig = cut_tangents(
+        (loop.plant, loop.history, loop.sensor, loop.integral, loop.bridge, c.trig), cut)
+    return c._replace(loop=loop._replace(plant=plant, history=history, sensor=sensor,
+                                         integral=integral, bridge=bridge), trig=trig)
 
 
 def finish(sc, loop: LoopState, rows, record: bool):

@@ -82,6 +82,11 @@ class Scenario:
         outputs, :func:`fpid_jax.bridge.with_chain` sets it with the parts it names).
       checkpoint_chunks: reverse-mode checkpointing of each wind chunk of the flight (static;
         no effect on the values, only on the memory and time of gradients).
+      tangent_window_s: s, derivatives taken over windows of this length: the carried state's
+        derivative is cut at the first chunk boundary at or after every multiple (static;
+        None: the exact derivative; no effect on the values, ``fpid_jax.surrogates``).
+      soft_bound: the bridge's bound on the controller's output differentiated as
+        ``max_v tanh(u / max_v)`` (static; no effect on the values, ``fpid_jax.surrogates``).
     """
 
     reference: Reference
@@ -101,6 +106,8 @@ class Scenario:
     tilt_limit: float = TILT_LIMIT_RAD
     geofence_m: float = GEOFENCE_M
     checkpoint_chunks: bool = True
+    tangent_window_s: float | None = None
+    soft_bound: bool = False
     block_flights: int = BLOCK_FLIGHTS
     velocity_estimate: str = "lowpass"
     tv_signal: str = "command"

@@ -44,10 +44,16 @@ DEFAULT_SMOOTHING_STEP = 0.1
 GRADIENT_BLOCK_FLIGHTS = 256
 
 
-def for_gradients(scenario):
+def for_gradients(scenario, **derivative):
     """``scenario`` flown in blocks of at most ``GRADIENT_BLOCK_FLIGHTS`` flights per device:
-    the same flights and results (to float rounding), faster derivatives."""
-    return scenario.replace(block_flights=min(scenario.block_flights, GRADIENT_BLOCK_FLIGHTS))
+    the same flights and results (to float rounding), faster derivatives. ``derivative``
+    sets how they are taken (``tangent_window_s``, ``soft_bound``: ``fpid_jax.surrogates``;
+    the values unchanged); the scenario's own settings otherwise."""
+    unknown = set(derivative) - {"tangent_window_s", "soft_bound"}
+    if unknown:
+        raise TypeError(f"for_gradients() got unknown options {sorted(unknown)}")
+    return scenario.replace(block_flights=min(scenario.block_flights, GRADIENT_BLOCK_FLIGHTS),
+                            **derivative)
 
 
 def simulate_jvp(scenario, controller, seeds, tangents) -> tuple[Metrics, Metrics]:

@@ -134,7 +134,8 @@ def tick(sc, gains, state: LoopState, inp: TickInput, noise, wind, static_read: 
         mag = jnp.abs(u_raw)
         saturated = (mag[0] > 1.0) | (mag[1] > 1.0) | (mag[2] > 1.0)
     else:
-        bridge, cmd, saturated = bridge_step(sc.bridge, state.bridge, u_raw, sensor.raw, sc.dt)
+        bridge, cmd, saturated = bridge_step(sc.bridge, state.bridge, u_raw, sensor.raw,
+                                             sc.dt, sc.soft_bound)
     # Metrics on the true position and the sent command (or the controller's output).
     acc = accumulate(state.acc, inp.ref_p - x.body.pos,
                      cmd if sc.tv_signal == "command" else u_raw, saturated, inp.k == 0,

@@ -14,8 +14,8 @@ BENCHMARKS = {
     "fuzzy": ("fuzzy", "evaluations per second of phi and of the IT2 rule base"),
     "gradient": ("gradient", "value and gradient against a forward flight, forward and "
                              "reverse mode, by flights, parameters and block size"),
-    "gradient-quality": ("gradient_quality", "exact seed-averaged gradients against "
-                                             "smoothed differences, by flight length"),
+    "gradient-quality": ("gradient_quality", "exact, truncated and soft-bound gradients "
+                                             "against smoothed differences"),
     "pareto": ("pareto", "every optimiser at equal budgets over optimiser seeds"),
     "spaces": ("spaces", "every optimiser in each controller family at equal wall time"),
     "chain": ("chain", "the control chains and wind models side by side"),
