@@ -60,9 +60,10 @@ def run(out_dir: Path = Path("results/bench")) -> Path:
 
 
 def main(argv=None, prog: str = "fpid bench convergence") -> int:
+    from .records import add_out_argument
+
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
-    p.add_argument("--out", type=Path, default=Path("results/bench"),
-                   help="output folder of physics_step.json (default: results/bench)")
+    add_out_argument(p, "physics_step.json")
     run(p.parse_args(argv).out)
     return 0
 

@@ -20,7 +20,7 @@ from fpid_jax.fuzzy import paper_rule_base, phi, rule_base_output
 
 from ..files import write_json_atomic
 from ..inputs import check_out
-from .records import machine_info
+from .records import add_out_argument, machine_info
 
 
 def numpy_phi(sigma: np.ndarray, alpha: np.ndarray) -> np.ndarray:
@@ -111,8 +111,7 @@ def main(argv=None, prog: str = "fpid bench fuzzy") -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("--max-exp", type=int, default=7, choices=range(3, 8), metavar="{3..7}",
                    help="largest batch size as a power of ten (default: 7)")
-    p.add_argument("--out", type=Path, default=Path("results/bench"),
-                   help="output folder of fuzzy.json (default: results/bench)")
+    add_out_argument(p, "fuzzy.json")
     args = p.parse_args(argv)
     check_out("--out", args.out)
     run(args.out, max_exp=args.max_exp)

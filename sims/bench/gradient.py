@@ -173,6 +173,8 @@ def run(out: Path = Path("results/bench/gradient.json"), seconds: float = 20.0,
 
 
 def main(argv=None, prog: str = "fpid bench gradient") -> int:
+    from .records import add_out_argument
+
     p = argparse.ArgumentParser(prog=prog, description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--one", nargs="+", default=None,
@@ -181,8 +183,7 @@ def main(argv=None, prog: str = "fpid bench gradient") -> int:
     p.add_argument("--seconds", type=float, default=20.0,
                    help="flight length of the main table (default: 20)")
     p.add_argument("--quick", action="store_true", help="256 flights, 6 parameters only")
-    p.add_argument("--out", type=Path, default=Path("results/bench"),
-                   help="folder of the record gradient.json (default: results/bench)")
+    add_out_argument(p, "gradient.json")
     args = p.parse_args(argv)
     if args.one is not None:
         f, n, mode, s, *rest = args.one

@@ -59,7 +59,7 @@ from fpid_jax.controllers import PAPER_CELLS
 from .. import pareto as pa
 from ..files import write_json_atomic, write_png_atomic, write_text_atomic
 from ..options import FlightOptions
-from .records import machine_info
+from .records import add_out_argument, machine_info
 
 __all__ = ["DEFAULT_LONG_METHODS", "DEFAULT_METHODS", "run"]
 
@@ -481,8 +481,7 @@ def main(argv=None, prog: str = "fpid bench pareto") -> int:
                    help="budget factor of the long runs (default: 10; 1: none)")
     p.add_argument("--seconds", type=float, default=None,
                    help="shorten the paper's 80 s flight to this many seconds (quick runs)")
-    p.add_argument("--out", type=Path, default=Path("results/bench"),
-                   help="folder of the record pareto.json (default: results/bench)")
+    add_out_argument(p, "pareto.json")
     p.add_argument("--compare", type=Path, default=Path("results/pareto/compare.md"),
                    help="the comparison table (default: results/pareto/compare.md)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")

@@ -438,6 +438,8 @@ def _int_list(text: str) -> tuple[int, ...]:
 
 
 def main(argv=None, prog: str = "fpid bench sim") -> int:
+    from .records import add_out_argument
+
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split(
         "\n\n")[0])
     p.add_argument("--one", type=int, metavar="BATCH",
@@ -446,7 +448,7 @@ def main(argv=None, prog: str = "fpid bench sim") -> int:
                    help="flight length in s (default: the paper's 80 s)")
     p.add_argument("--batches", type=_int_list, default=(1, 256, 4096, 65536))
     p.add_argument("--numpy-batches", type=_int_list, default=(1, 256, 4096))
-    p.add_argument("--out", type=Path, default=Path("results/bench"))
+    add_out_argument(p, "sim.json")
     args = p.parse_args(argv)
     if args.seconds is not None:  # each of the 8 waypoints is held seconds / 8, >= 0.1 s
         check_float("--seconds", args.seconds, 0.8, 80.0)

@@ -56,7 +56,7 @@ from ..files import write_json_atomic, write_png_atomic, write_text_atomic
 from ..inputs import check_float
 from ..options import FlightOptions
 from .pareto import _previous, _stats
-from .records import machine_info
+from .records import add_out_argument, machine_info
 
 __all__ = ["DEFAULT_METHODS", "DEFAULT_SPACES", "run"]
 
@@ -411,8 +411,7 @@ def main(argv=None, prog: str = "fpid bench spaces") -> int:
                    help="the optimisers' population (default: 64)")
     p.add_argument("--seconds", type=float, default=None,
                    help="shorten the paper's 80 s flight to this many seconds (quick runs)")
-    p.add_argument("--out", type=Path, default=Path("results/bench"),
-                   help="folder of the record spaces.json (default: results/bench)")
+    add_out_argument(p, "spaces.json")
     p.add_argument("--spaces-out", type=Path, default=Path("results/spaces"),
                    help="folder of compare.md, fronts.png, curves.png (default: "
                    "results/spaces)")

@@ -217,6 +217,8 @@ def run(out_dir=Path("results/bench"), n_configs: int = FULL["n_configs"],
 
 
 def main(argv=None, prog: str = "fpid bench sweep") -> int:
+    from .records import add_out_argument
+
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("--configs", type=int, default=FULL["n_configs"])
     p.add_argument("--seeds", type=int, default=FULL["n_seeds"])
@@ -230,7 +232,7 @@ def main(argv=None, prog: str = "fpid bench sweep") -> int:
     p.add_argument("--work", type=Path, default=None, help="folder for the sweeps (default: "
                    "a temporary folder, removed at the end)")
     p.add_argument("--keep", action="store_true", help="keep the sweeps' folders")
-    p.add_argument("--out", type=Path, default=Path("results/bench"))
+    add_out_argument(p, "sweep.json")
     args = p.parse_args(argv)
     run(args.out, args.configs, args.seeds, args.seconds, args.ratio_configs, args.ratio_seeds,
         None, args.ratio_chunk_flights, args.work, args.keep, args.chunk_flights)
