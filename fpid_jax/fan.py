@@ -159,8 +159,8 @@ def fan_wind(peak_mps, distance_m, azimuth_deg, intensity, buffet_mm_per_mps=0.0
     t_eddy = SPREAD_S * xi / (u0_safe * CORE_B * diam / xi)
     # The Dryden filter is advected at |mean| = U_0: this length gives it the eddies' time.
     length = jnp.broadcast_to((t_eddy * u0_safe)[..., None], batch + (3,))
-    sigma = (intensity * u0)[..., None] * jnp.asarray([1.0, LATERAL_INTENSITY_RATIO,
-                                                       LATERAL_INTENSITY_RATIO], dtype)
+    ratios = jnp.asarray([1.0, LATERAL_INTENSITY_RATIO, LATERAL_INTENSITY_RATIO], dtype)
+    sigma = (intensity * u0)[..., None] * jnp.broadcast_to(ratios, batch + (3,))
     calm = no_wind(dtype)
     return WindParams(u0[..., None] * axis, sigma, length,
                       jnp.broadcast_to(calm.gust_peak, batch),

@@ -168,16 +168,21 @@ def _set_mass(sc, v):
     return sc.replace(vehicle=sc.vehicle._replace(mass=jnp.asarray(v, _dtype(sc))))
 
 
+def _times_vector(s, vec):
+    """Scales ``s`` (batch) times 3-vectors ``vec`` ((3,) or batch + (3,)): batch + (3,)."""
+    return s[..., None] * jnp.broadcast_to(vec, s.shape + vec.shape[-1:])
+
+
 def _scale_drag(sc, v):
     v = jnp.asarray(v, _dtype(sc))
-    return sc.replace(vehicle=sc.vehicle._replace(drag=v[..., None] * sc.vehicle.drag))
+    return sc.replace(vehicle=sc.vehicle._replace(drag=_times_vector(v, sc.vehicle.drag)))
 
 
 def _scale_wind(sc, v):
     s, w = jnp.asarray(v, _dtype(sc)), sc.wind
-    return sc.replace(wind=w._replace(mean=s[..., None] * w.mean,
-                                      turb_sigma=s[..., None] * w.turb_sigma,
-                                      gust_peak=s * w.gust_peak))
+    return sc.replace(wind=w._replace(mean=_times_vector(s, w.mean),
+                                      turb_sigma=_times_vector(s, w.turb_sigma),
+                                      gust_peak=s * jnp.broadcast_to(w.gust_peak, s.shape)))
 
 
 _ROS_CFG = "authors' ROS dynamic_reconfigure (andriyukr/controllers cfg/setSIT2FLC.cfg)"

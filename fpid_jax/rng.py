@@ -58,7 +58,8 @@ def normal_batch_last(keys, shape: tuple[int, ...]) -> jax.Array:
     if size >= 2**32:
         raise ValueError(f"normal_batch_last: {size} draws per key; at most 2**32 - 1")
     words = jax.random.key_data(keys)  # (B, 2) uint32
-    k0, k1 = words[:, 0], words[:, 1]
+    lead = (1,) * len(shape)  # the keys on the trailing axis of the draws
+    k0, k1 = words[:, 0].reshape(lead + (-1,)), words[:, 1].reshape(lead + (-1,))
     count = jnp.arange(size, dtype=jnp.uint32).reshape(shape + (1,))
     y0, y1 = threefry2x32(k0, k1, jnp.zeros_like(count), count)
     bits = y0 ^ y1

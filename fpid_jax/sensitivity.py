@@ -121,6 +121,7 @@ def value_and_jacobian(f: Callable, z, *args, mode: str = "forward", has_aux: bo
 
     if mode == "smoothed":
         shifts = step * jnp.concatenate([jnp.eye(n, dtype=z.dtype), -jnp.eye(n, dtype=z.dtype)])
+        shifts = shifts.reshape((1,) * (z.ndim - 1) + shifts.shape)
         batch = jnp.concatenate([z[..., None, :], z[..., None, :] + shifts], axis=-2)
         out, aux_all = fz(batch.reshape((-1, n)))
         out = out.reshape(z.shape[:-1] + (2 * n + 1,) + out.shape[1:])

@@ -281,20 +281,23 @@ def gust_speed(schedule: GustSchedule, duration, t) -> Array:
         ``batch``.
     """
     dtype = schedule.amplitude.dtype
-    T = jnp.asarray(duration, dtype)
+    t = jnp.asarray(t, dtype)
+    shape = jnp.broadcast_shapes(t.shape, schedule.start.shape[1:], jnp.shape(duration))
+    T = jnp.broadcast_to(jnp.asarray(duration, dtype), shape)
     pos = T > 0
     inv_t = 1.0 / jnp.where(pos, T, 1.0)
-    t = jnp.asarray(t, dtype)
+    t = jnp.broadcast_to(t, shape)
     total = jnp.zeros_like(t)
     # The (static, small) gust axis is unrolled: elementwise terms fuse into one loop.
     for g in range(schedule.start.shape[0]):
-        phase = (t - schedule.start[g]) * inv_t
+        phase = (t - jnp.broadcast_to(schedule.start[g], shape)) * inv_t
         active = pos & (phase >= 0.0) & (phase <= 1.0)
         # (1 - cos 2 pi x) / 2 = sin^2 (pi x) = sin^2 (pi min(x, 1 - x)): the argument stays
         # in [0, pi/2] and the gust is exactly 0 at both ends.
         x = jnp.clip(phase, 0.0, 1.0)
         sn = sin_reduced(math.pi * jnp.minimum(x, 1.0 - x))
-        total = total + jnp.where(active, schedule.amplitude[g] * sn * sn, 0.0)
+        total = total + jnp.where(active, jnp.broadcast_to(schedule.amplitude[g], shape) * sn * sn,
+                                  0.0)
     return total
 
 
@@ -409,7 +412,7 @@ def wind_series(params: WindParams, state: WindState, noise: Array, t0, dt, ever
     tail = (1,) * (noise.ndim - 2)  # broadcasts a per-tick array over the flights
     dt = jnp.asarray(dt, dtype)
     speed, _ = _safe_norm2(params.mean)
-    h = (every * dt) * jnp.maximum(speed, V_MIN_MPS) / params.turb_length
+    h = (every * dt) * jnp.maximum(speed, V_MIN_MPS)[None] / params.turb_length
     a_u = jnp.exp(-h[0])
     g_u = jnp.sqrt(-jnp.expm1(-2.0 * h[0]))
     phi, lmat = _dryden2_discrete(h[1:])

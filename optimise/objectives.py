@@ -191,6 +191,8 @@ def scalarise(objs, weights, ideal, nadir, method: str = "chebyshev",
     objs = jnp.asarray(objs)
     objs = objs.astype(_float_dtype(objs))
     weights, ideal, nadir = (jnp.asarray(a, objs.dtype) for a in (weights, ideal, nadir))
+    objs, weights = jnp.broadcast_arrays(objs, weights)
+    ideal, nadir = (jnp.broadcast_to(a, objs.shape) for a in (ideal, nadir))
     span = nadir - ideal
     span = jnp.where(span > 0, span, 1.0)
     # A point with a non-finite objective (a failed one) scores inf, also where its weight is

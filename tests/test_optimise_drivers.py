@@ -225,6 +225,7 @@ def test_sms_emoa_survival_reaches_zdt1_front():
 
 def _quadratic(x):
     a, b = jnp.asarray([1.0, 0.0, 0.0]), jnp.asarray([0.0, 1.0, 0.0])
+    a, b = (jnp.broadcast_to(v, x.shape) for v in (a, b))
     f = jnp.stack([jnp.sum((x - a) ** 2, -1), jnp.sum((x - b) ** 2, -1)], -1) / 2.0
     return f, jnp.zeros(x.shape[:-1], jnp.int32)
 

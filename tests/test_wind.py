@@ -257,7 +257,7 @@ def test_paper_preset_and_vmap_sweep():
     scales = jnp.asarray([0.0, 1.0, 2.0])
     ps = jax.vmap(lambda s: p._replace(turb_sigma=p.turb_sigma * s, gust_peak=0.0 * s))(scales)
     w = jax.jit(jax.vmap(lambda q: _rollout(q, jax.random.key(0), 500, 0.01)))(ps)
-    d = np.asarray(w - p.mean)
+    d = np.asarray(w) - np.asarray(p.mean)
     assert np.all(d[0] == 0)
     np.testing.assert_allclose(d[2], 2 * d[1], rtol=1e-5, atol=1e-6)
 
@@ -300,7 +300,8 @@ def test_wind_series_batch_last_equals_one_flight_at_a_time():
     b = 6
     p = W.paper_wind()
     scale = jnp.linspace(0.5, 1.5, b)
-    ps = p._replace(mean=p.mean[:, None] * scale, turb_sigma=p.turb_sigma[:, None] * scale,
+    ps = p._replace(mean=p.mean[:, None] * scale[None],
+                    turb_sigma=p.turb_sigma[:, None] * scale[None],
                     gust_peak=p.gust_peak * scale, gust_rate=jnp.full((b,), 0.5),
                     gust_direction=jnp.broadcast_to(p.gust_direction[:, None], (3, b)),
                     turb_length=jnp.broadcast_to(p.turb_length[:, None], (3, b)),

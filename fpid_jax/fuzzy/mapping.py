@@ -85,8 +85,7 @@ def _k(x, a):
 
 
 def _promote(sigma, alpha):
-    sigma = jnp.asarray(sigma)
-    alpha = jnp.asarray(alpha)
+    sigma, alpha = jnp.broadcast_arrays(jnp.asarray(sigma), jnp.asarray(alpha))
     dtype = float_dtype(sigma, alpha)
     return sigma.astype(dtype), alpha.astype(dtype)
 

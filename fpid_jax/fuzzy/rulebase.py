@@ -96,9 +96,11 @@ def memberships(rb: IT2RuleBase, sigma):
 
 
 def _memberships_lists(rb: IT2RuleBase, sigma):
-    c = _unstack(rb.centres)
-    h = _unstack(rb.heights)
     s = clip_unit(jnp.asarray(sigma, rb.centres.dtype))
+    shape = jnp.broadcast_shapes(s.shape, rb.centres.shape[:-1])  # inputs x rule bases
+    c = [jnp.broadcast_to(x, shape) for x in _unstack(rb.centres)]
+    h = [jnp.broadcast_to(x, shape) for x in _unstack(rb.heights)]
+    s = jnp.broadcast_to(s, shape)
     n = len(c)
     lower, upper = [], []
     for i in range(n):
