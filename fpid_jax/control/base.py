@@ -86,14 +86,19 @@ def has_curves(gains) -> bool:
 
 # --- the shared laws and checks ---------------------------------------------------------------
 
+def _normalised_law(gains, integral, err_p, err_v, dt, clip, curve):
+    """The normalised fuzzy PID law of the module docstring, given the clip and the curves."""
+    s = clip(gains.k_e * err_p)
+    sd = clip(gains.k_de * err_v)
+    integral = integral + curve("i", s) * dt
+    u = ((gains.k_p * curve("p", s) + gains.k_i * integral) / gains.k_e
+         + gains.k_d * curve("d", sd) / gains.k_de)
+    return integral, u
+
+
 def fuzzy_law(gains, integral, err_p, err_v, dt):
     """The normalised fuzzy PID law of the module docstring, ``gains.curve`` its mappings."""
-    s = clip_unit(gains.k_e * err_p)
-    sd = clip_unit(gains.k_de * err_v)
-    integral = integral + gains.curve("i", s) * dt
-    u = ((gains.k_p * gains.curve("p", s) + gains.k_i * integral) / gains.k_e
-         + gains.k_d * gains.curve("d", sd) / gains.k_de)
-    return integral, u
+    return _normalised_law(gains, integral, err_p, err_v, dt, clip_unit, gains.curve)
 
 
 def oracle_clip(x):
@@ -103,12 +108,7 @@ def oracle_clip(x):
 
 def oracle_fuzzy_law(gains, integral, err_p, err_v, dt):
     """The same law in NumPy, ``gains.oracle_curve`` its mappings."""
-    s = oracle_clip(gains.k_e * err_p)
-    sd = oracle_clip(gains.k_de * err_v)
-    integral = integral + gains.oracle_curve("i", s) * dt
-    u = ((gains.k_p * gains.oracle_curve("p", s) + gains.k_i * integral) / gains.k_e
-         + gains.k_d * gains.oracle_curve("d", sd) / gains.k_de)
-    return integral, u
+    return _normalised_law(gains, integral, err_p, err_v, dt, oracle_clip, gains.oracle_curve)
 
 
 def finite(*xs):
