@@ -61,8 +61,8 @@ def _cmaes_fns(population_size: int, n_dims: int, method: str):
     from evosax.algorithms import CMA_ES  # imported here: evosax pulls in flax
 
     es = CMA_ES(population_size=population_size, solution=jnp.zeros(n_dims))
-    init = _own_rules(jax.jit(jax.vmap(es.init, in_axes=(0, 0, None))))
-    ask = _own_rules(jax.jit(jax.vmap(es.ask, in_axes=(0, 0, None))))
+    init = jax.jit(jax.vmap(es.init, in_axes=(0, 0, None)))
+    ask = jax.jit(jax.vmap(es.ask, in_axes=(0, 0, None)))
 
     @jax.jit
     def tell(keys, population, objs, weights, ideal, nadir, state, params):
@@ -71,16 +71,7 @@ def _cmaes_fns(population_size: int, n_dims: int, method: str):
         return jax.vmap(es.tell, in_axes=(0, 0, 0, 0, None))(keys, population, fitness,
                                                              state, params)[0]
 
-    return es, init, ask, _own_rules(tell)
-
-
-def _own_rules(f):
-    """``f`` traced with implicit rank promotion allowed: evosax's code broadcasts by it,
-    whatever a caller (the tests) asks of its own code."""
-    def call(*args):
-        with jax.numpy_rank_promotion("allow"):
-            return f(*args)
-    return call
+    return es, init, ask, tell
 
 
 def run_cmaes(objective_fn: Callable, n_dims: int, config: CMAESConfig, ref, mean0=None,

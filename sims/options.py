@@ -135,11 +135,9 @@ class FlightOptions:
             raise ValueError(f"trajectory={self.trajectory!r} is not one of "
                              f"{', '.join(TRAJECTORIES)}")
         check_reachable(ref, where)  # the whole file: a cut flight would hide a bad waypoint
-        if self.seconds is not None:
-            check_float("seconds", self.seconds, MIN_SECONDS, ref.p.shape[0] * CONTROL_DT)
-            ref = traj.first_seconds(ref, self.seconds, CONTROL_DT)
         calib, path = _resolve(self.calibration)
-        return Flight(self, ref, calib, path)
+        flight = Flight(dataclasses.replace(self, seconds=None), ref, calib, path)
+        return flight if self.seconds is None else flight.first(self.seconds)
 
 
 def add_flight_arguments(p: argparse.ArgumentParser, wind: str = "calm") -> None:
