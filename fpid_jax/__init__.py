@@ -20,7 +20,7 @@ from . import (
     wind_models,
 )
 from .autopilot import Autopilot, bebop2_autopilot
-from .calibration import apply_calibration, load_calibration
+from .calibration import apply_calibration, shipped_calibration
 from .controllers import (
     AxisFPIDGains,
     FOUGains,
@@ -74,7 +74,7 @@ __all__ = [
     "fou_gains",
     "fuzzy",
     "horizontal_vertical",
-    "load_calibration",
+    "shipped_calibration",
     "lab_scenario",
     "make_scenario",
     "mix_controllers",

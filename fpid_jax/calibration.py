@@ -7,14 +7,14 @@ named in ``CALIBRATED`` (the same for every controller; ``fpid paper --calibrate
 ones ``FITTED`` lists for its chain on the paper's no-wind tables), and optionally ``"wind"``,
 the lab's wind as a model of ``fpid_jax.wind_models`` and its values (``fpid paper
 --calibrate-wind`` fits it on the wind tables). On disk it is the JSON record the fit writes,
-whose ``best`` entry holds the values; :func:`load_calibration` reads and checks it,
-:func:`apply_calibration` sets the chain and the parameters on a scenario and
-:func:`calibrated_wind` builds its wind.
+whose ``best`` entry holds the values (a user's record is read by
+``sims.inputs.read_calibration`` through its typed schema); :func:`apply_calibration` sets
+the chain and the parameters on a scenario and :func:`calibrated_wind` builds its wind.
 
 The package ships one record, ``fpid_jax/data/calibration.json`` (:data:`SHIPPED`, versioned
 with the package, its ``version`` entry; earlier versions stay loadable beside it as
-``calibration_v<N>.json``); :func:`fpid_jax.paper_scenario` applies it unless told
-``calibrated=False``.
+``calibration_v<N>.json``, :func:`shipped_calibration` reads either);
+:func:`fpid_jax.paper_scenario` applies it unless told ``calibrated=False``.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from .params import SCENARIO
 from .wind_models import build_wind, check_wind
 
 __all__ = ["CALIBRATED", "FITTED", "SHIPPED", "apply_calibration", "calibrated_wind",
-           "check_calibration", "load_calibration", "shipped_calibration"]
+           "check_calibration", "shipped_calibration"]
 
 CALIBRATED = ("tilt_max_deg", "att_omega", "drag_scale", "pos_noise_mm", "vel_cutoff_hz",
               "vz_max_mps", "bridge_max_v")
@@ -101,36 +101,24 @@ def calibrated_wind(values: Mapping | None, dtype=None):
     return build_wind(values["wind"], dtype or "float32")
 
 
+def _record_best(path: Path) -> dict:
+    """The checked ``best`` values of a record shipped in the package (trusted data, read
+    here; a user's files are read by ``sims``, through its typed schemas)."""
+    return check_calibration(json.loads(path.read_text())["best"], f"calibration {path.name}")
+
+
 @functools.cache
-def _shipped() -> tuple:
-    return tuple(load_calibration(SHIPPED).items())
-
-
-def shipped_calibration() -> dict:
-    """The calibration shipped with the package (:data:`SHIPPED`), read once per process."""
-    return dict(_shipped())
-
-
-def load_calibration(path) -> dict[str, float]:
-    """The checked ``best`` values of a calibration record (JSON) at ``path``.
-
-    Raises:
-      FileNotFoundError: ``path`` does not exist.
-      ValueError: it is not a file, not a calibration record, or a value is out of range;
-        one line naming the file.
-    """
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"calibration file not found: {path}")
+def _shipped(version: int | None) -> tuple:
+    path = SHIPPED if version is None else SHIPPED.parent / f"calibration_v{version}.json"
     if not path.is_file():
-        raise ValueError(f"calibration {path}: not a regular file")
-    try:
-        record = json.loads(path.read_text())
-        best = record["best"]
-        if not isinstance(best, Mapping):
-            raise TypeError("'best' is not a table")
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError,
-            ValueError) as err:
-        raise ValueError(f"calibration {path}: not a calibration record ({err})") from None
-    return check_calibration(best, f"calibration {path}: best")
+        versions = sorted(int(p.stem.rpartition("_v")[2]) for p in
+                          SHIPPED.parent.glob("calibration_v*.json"))
+        raise ValueError(f"calibration version={version!r} is not shipped; shipped: "
+                         f"{', '.join(map(str, versions))} and the current one (None)")
+    return tuple(_record_best(path).items())
 
+
+def shipped_calibration(version: int | None = None) -> dict:
+    """The calibration shipped with the package (:data:`SHIPPED`), or an earlier shipped
+    version of it (``calibration_v<version>.json``), read once per process."""
+    return dict(_shipped(version))

@@ -95,7 +95,7 @@ def check_value(param: Param, value, where: str | None = None) -> float:
     """Concrete ``value`` (a number or an array of them) checked against ``param``'s range;
     returns a float for a scalar. Raises a one-line ``ValueError`` otherwise."""
     where = where or param.name
-    if isinstance(value, bool):
+    if isinstance(value, bool | str | bytes):  # "1.0" is text, not a number
         raise ValueError(f"{where}={value!r} is not a number; allowed range {param.range_text}")
     if isinstance(value, jax.core.Tracer):
         return value

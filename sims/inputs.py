@@ -18,7 +18,8 @@ import fpid_jax as fj
 
 __all__ = ["BYTES_PER_FLIGHT", "MAX_SEED", "NO_CALIBRATION", "check_fits", "check_float",
            "check_int", "check_out", "check_reachable", "check_seed", "fail", "out_path",
-           "calibration_label", "resolve_calibration", "usable_memory_bytes"]
+           "calibration_label", "read_calibration", "resolve_calibration",
+           "usable_memory_bytes"]
 
 NO_CALIBRATION = "none"  # the calibration option's value for the literature values
 MAX_SEED = 2**31 - 1  # seeds are int32 keys (jax.random.key)
@@ -120,13 +121,33 @@ def check_fits(option: str, value, need_bytes: float, what: str) -> None:
                          f"({have / 2**30:.3g} GiB)")
 
 
+MAX_CALIBRATION_BYTES = 16 << 20  # the shipped record, with every fold's fit, is 60 KiB
+
+
+def read_calibration(path, what: str = "calibration") -> dict:
+    """The checked ``best`` values of a calibration record (JSON) at ``path``, through its
+    typed schema (``sims.schemas.CalibrationRecord``) and the core's own check.
+
+    Raises:
+      FileNotFoundError: ``path`` does not exist.
+      ValueError: one line naming the file, the key path and what is allowed.
+    """
+    from .documents import read_document
+    from .schemas import CalibrationRecord, validate
+
+    doc = read_document(path, what, MAX_CALIBRATION_BYTES, kinds=("json",))
+    record = validate(CalibrationRecord, doc, f"{what} {path}")
+    values = record.best.model_dump(exclude_none=True)
+    return fj.calibration.check_calibration(values, f"{what} {path}: best")
+
+
 def calibration_label(path: Path | None) -> str:
     """How outputs name a calibration file: the shipped one by its place in the package and
     version, another by its path, none as the literature values; each with the model it
     flies (its chain and its wind)."""
     if path is None:
         return "none (literature values: chain 'direct', wind the dryden-gusts preset)"
-    values = fj.load_calibration(path)
+    values = read_calibration(path)
     wind = values.get("wind", {}).get("model", "the dryden-gusts preset")
     model = f"chain '{values.get('chain', 'direct')}', wind {wind}"
     if Path(path).resolve() == fj.calibration.SHIPPED.resolve():
@@ -143,8 +164,8 @@ def resolve_calibration(calibration, default: Path = fj.calibration.SHIPPED
     a valid calibration record."""
     if calibration is None:
         default = Path(default)
-        return (fj.load_calibration(default), default) if default.exists() else (None, None)
+        return (read_calibration(default), default) if default.exists() else (None, None)
     if str(calibration) == NO_CALIBRATION:
         return None, None
     path = Path(calibration)
-    return fj.load_calibration(path), path
+    return read_calibration(path), path

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import time
 from pathlib import Path
 
@@ -30,6 +29,7 @@ from fpid_jax.controllers import PAPER_ALPHAS, PAPER_CELLS, paper_cells
 
 from .files import write_json_atomic, write_png_atomic, write_text_atomic
 from .inputs import (
+    MAX_CALIBRATION_BYTES,
     calibration_label,
     check_float,
     check_int,
@@ -283,17 +283,19 @@ def write_figures(trajs: dict, rows: list[dict], paper: dict, out: Path) -> list
 
 # --- the side-by-side report ------------------------------------------------------------------
 
-_DATA = Path(fj.calibration.__file__).parent / "data"
 # The earlier shipped calibrations, flown beside the one in use: v1 (chain direct) and v2 (the
 # 2017-feedback chain with the literature wind preset, the default before the wind fit).
-PREVIOUS = (("previous calibration (v1: chain direct, 5 parameters)",
-             _DATA / "calibration_v1.json"),
-            ("previous calibration (v2: no-wind fit, the dryden-gusts preset wind)",
-             _DATA / "calibration_v2.json"))
+PREVIOUS = (("previous calibration (v1: chain direct, 5 parameters)", 1),
+            ("previous calibration (v2: no-wind fit, the dryden-gusts preset wind)", 2))
 
 
 def _record(path: Path | None) -> dict:
-    return json.loads(Path(path).read_text()) if path is not None else {}
+    """The whole calibration record (its fits per chain), read as every calibration is."""
+    if path is None:
+        return {}
+    from .documents import read_document
+
+    return read_document(path, "calibration", MAX_CALIBRATION_BYTES, kinds=("json",))
 
 
 def side_by_side(calib: dict | None, calibration: Path | None, n_seeds: int,
@@ -316,7 +318,7 @@ def side_by_side(calib: dict | None, calibration: Path | None, n_seeds: int,
     paper = load_paper_tables()
     record = _record(calibration)
     models = [("literature values, chain direct", None)] + [
-        (label, fj.load_calibration(path)) for label, path in PREVIOUS]
+        (label, fj.calibration.shipped_calibration(v)) for label, v in PREVIOUS]
     for chain, fit in record.get("chains", {}).items():
         in_use = calib is not None and fit["best"] == calib
         models.append((f"fit on chain {chain}" + (" (in use)" if in_use else ""), fit["best"]))

@@ -19,20 +19,30 @@ The result feeds :func:`fpid_jax.trajectory.waypoints` directly::
 from __future__ import annotations
 
 import csv
-import math
 import os
+import re
 from pathlib import Path
 
 import numpy as np
+
+from .documents import read_text
+from .schemas import Waypoint, validate
 
 __all__ = ["load_reference", "load_waypoints_csv"]
 
 _HEADER = ("x", "y", "z", "hold")
 
 
+MAX_WAYPOINTS_BYTES = 16 << 20
+MAX_WAYPOINTS = 100_000
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(nan|inf|infinity)",
+                     re.IGNORECASE | re.ASCII)
+
+
 def _parse_field(text: str) -> float | None:
-    """Float value of a CSV field, or None when it is not a plain number."""
-    if not text or "_" in text:  # float() accepts "1_000"; a CSV number should not
+    """Float value of a CSV field, or None when it is not a plain ASCII number (float() also
+    takes "1_000" and non-ASCII digits; a CSV number should not)."""
+    if not _NUMBER.fullmatch(text):
         return None
     try:
         return float(text)
@@ -55,18 +65,10 @@ def load_waypoints_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]
         FileNotFoundError: If ``path`` does not exist (the message names it).
         ValueError: If the file is malformed: a one-line message names the file,
             the line number and the problem (wrong column count, non-numeric
-            field, NaN/inf value, ``hold <= 0``, undecodable text, or no
-            waypoints at all).
+            field, NaN/inf value, a coordinate beyond 1 km or below the floor, ``hold <= 0``,
+            undecodable text, or no waypoints at all).
     """
-    p = Path(path)
-    if not p.exists():
-        raise FileNotFoundError(f"waypoints file not found: {p}")
-    if not p.is_file():
-        raise ValueError(f"{p}: not a regular file")
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError as err:
-        raise ValueError(f"{p}: not UTF-8 text ({err.reason} at byte {err.start})") from err
+    p, text = read_text(path, "waypoints file", MAX_WAYPOINTS_BYTES)
 
     lines = text.splitlines()
     rows: list[tuple[float, float, float, float]] = []
@@ -93,13 +95,12 @@ def load_waypoints_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]
                     " (a header x,y,z,hold is allowed only as the first line)" if not first else ""
                 )
                 raise ValueError(f"{p}:{lineno}: column {name}: not a number{hint}")
-            if not math.isfinite(x):
-                raise ValueError(f"{p}:{lineno}: column {name}: not finite (NaN or inf)")
             values.append(x)
-        if values[3] <= 0.0:
-            raise ValueError(f"{p}:{lineno}: column hold: {values[3]:g} s is invalid, hold must "
-                             "be > 0 s")
-        rows.append((values[0], values[1], values[2], values[3]))
+        row = validate(Waypoint, dict(zip(_HEADER, values, strict=True)), f"{p}:{lineno}",
+                       root="column")
+        rows.append((row.x, row.y, row.z, row.hold))
+        if len(rows) > MAX_WAYPOINTS:
+            raise ValueError(f"{p}:{lineno}: more than {MAX_WAYPOINTS} waypoints")
 
     if not rows:
         raise ValueError(

@@ -22,7 +22,7 @@ import pytest
 import fpid_jax as fj
 from fpid_jax import bridge as br
 from fpid_jax import sensing as se
-from fpid_jax.calibration import SHIPPED, load_calibration
+from fpid_jax.calibration import SHIPPED, shipped_calibration
 from fpid_jax.trajectory import first_seconds, paper
 
 
@@ -138,7 +138,7 @@ def test_chain_names_and_options_are_checked():
 
 
 def test_paper_scenario_is_the_shipped_calibration():
-    values = load_calibration(SHIPPED)
+    values = shipped_calibration()
     sc = fj.paper_scenario()
     raw = fj.paper_scenario(calibrated=False)
     assert sc.chain == values["chain"] and raw.chain == "direct" and raw.bridge is None
@@ -183,7 +183,7 @@ def test_forward_derivatives_through_the_bridge_match_differences(x64):
         return objectives_from_metrics(flights(sc, op.to_params(space, z), seeds, False))[0]
 
     ref = first_seconds(paper(dtype=jnp.float64), 2.0, 0.01)
-    sc = fj.apply_calibration(fj.make_scenario(ref, True, jnp.float64), load_calibration(SHIPPED))
+    sc = fj.apply_calibration(fj.make_scenario(ref, True, jnp.float64), shipped_calibration())
     sc = sens.for_gradients(sc.replace(bridge=sc.bridge._replace(
         quantum=jnp.zeros((), jnp.float64))))
     z = op.from_params(space, fj.paper_fpid(0.5, 0.5), jnp.float64)[None]

@@ -117,15 +117,17 @@ def _write(tmp_path, doc):
 
 
 @pytest.mark.parametrize("mutate,match", [
-    (lambda d: d.update(schema="x"), r"not a curves file \(schema must be"),
+    (lambda d: d.update(schema="x"), r"schema: 'x' is not one of 'fpid-jax-curves/1'"),
     (lambda d: d["sigma"].reverse(), r"sigma must rise strictly from -1 to 1"),
-    (lambda d: d["controllers"]["a"]["axes"]["x"].update(k_p=11.0), r"a\.x: k_p=11"),
-    (lambda d: d["controllers"]["a"]["axes"]["y"]["phi_d"].pop(), r"a\.y\.phi_d has 100 values"),
+    (lambda d: d["controllers"]["a"]["axes"]["x"].update(k_p=11.0),
+     r"a\.axes\.x\.k_p: 11\.0 is outside"),
+    (lambda d: d["controllers"]["a"]["axes"]["y"]["phi_d"].pop(),
+     r"a\.axes\.y\.phi_d has 100 values"),
     (lambda d: d["controllers"]["a"]["axes"]["z"]["phi_p"].__setitem__(60, -0.5),
-     r"a\.z\.phi_p: the curve must stay in \[-1, 1\] and never decrease"),
+     r"a\.axes\.z\.phi_p: the curve must stay in \[-1, 1\] and never decrease"),
     (lambda d: d["controllers"]["a"]["axes"]["z"]["phi_i"].__setitem__(3, float("nan")),
-     r"a\.z\.phi_i holds a value that is not finite"),
-    (lambda d: d["controllers"]["a"]["axes"].pop("y"), r"a: axes must hold x, y and z"),
+     r"a\.axes\.z\.phi_i\[3\]: not a finite number"),
+    (lambda d: d["controllers"]["a"]["axes"].pop("y"), r"a\.axes\.y: missing"),
 ])
 def test_bad_curves_files_are_refused(tmp_path, mutate, match):
     doc = curves_document({"a": fj.paper_fpid()}, points=101)

@@ -248,10 +248,10 @@ def test_shipped_calibration_flies_the_fitted_wind_and_older_ones_load():
     every tick); v1 and v2 still load and fly the literature preset; calm stays calm."""
     import json
 
-    from fpid_jax.calibration import SHIPPED, calibrated_wind, load_calibration
+    from fpid_jax.calibration import SHIPPED, calibrated_wind, shipped_calibration
 
     record = json.loads(SHIPPED.read_text())
-    assert record["version"] == 3 and record["best"]["wind"] == load_calibration(SHIPPED)["wind"]
+    assert record["version"] == 3 and record["best"]["wind"] == shipped_calibration()["wind"]
     assert record["wind_fit"]["chosen"] == record["best"]["wind"]["model"]
     windy, still = fj.paper_scenario(wind=True), fj.paper_scenario()
     expect = build_wind(record["best"]["wind"])
@@ -259,8 +259,8 @@ def test_shipped_calibration_flies_the_fitted_wind_and_older_ones_load():
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     assert (windy.wind.jet is not None) == (windy.turbulence_every == 1)
     assert still.wind.jet is None and float(jnp.abs(still.wind.mean).max()) == 0.0
-    for old in ("calibration_v1.json", "calibration_v2.json"):
-        values = load_calibration(SHIPPED.parent / old)
+    for old in (1, 2):
+        values = shipped_calibration(old)
         assert calibrated_wind(values) is None
         sc = fj.lab_scenario(fj.trajectory.paper(), True, values)
         for a, b in zip(jax.tree.leaves(sc.wind), jax.tree.leaves(fj.paper_wind()),
@@ -271,12 +271,13 @@ def test_shipped_calibration_flies_the_fitted_wind_and_older_ones_load():
 def test_a_calibration_with_a_bad_wind_is_refused_in_one_line(tmp_path):
     import json
 
-    from fpid_jax.calibration import SHIPPED, load_calibration
+    from fpid_jax.calibration import SHIPPED
+    from sims.inputs import read_calibration
 
     record = json.loads(SHIPPED.read_text())
     record["best"]["wind"] = {**record["best"]["wind"], "fan_peak_mps": 9.0}
     path = tmp_path / "c.json"
     path.write_text(json.dumps(record))
-    with pytest.raises(ValueError, match=r"best\.wind\.fan_peak_mps=9\.0 is outside") as err:
-        load_calibration(path)
+    with pytest.raises(ValueError, match=r"best\.wind\.fan_peak_mps: 9\.0 is outside") as err:
+        read_calibration(path)
     assert str(path) in str(err.value) and "\n" not in str(err.value)

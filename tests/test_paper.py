@@ -12,6 +12,7 @@ import pytest
 import fpid_jax as fj
 from fpid_jax import trajectory as traj
 from sims import paper
+from sims.inputs import read_calibration
 
 
 def test_paper_tables_loaded():
@@ -71,7 +72,7 @@ def test_bad_inputs(tmp_path):
     bad = tmp_path / "calibration.json"
     bad.write_text("{not json")
     with pytest.raises(ValueError, match="calibration"):
-        fj.load_calibration(bad)
+        read_calibration(bad)
     with pytest.raises(ValueError, match="unknown parameter"):
         fj.apply_calibration(fj.paper_scenario(), {"gravity": 3.0})
 

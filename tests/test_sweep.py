@@ -124,13 +124,13 @@ def _with(change) -> dict:
 
 
 BAD = [
-    (lambda r: r.update(seed=3), "sweep config: seed: unknown key; allowed keys: controller"),
+    (lambda r: r.update(seed=3), "sweep config: seed: unknown key; allowed: controller"),
     (lambda r: r["parameters"].update(alpha_q=0.5),
-     "parameters.alpha_q: unknown parameter; allowed: alpha_p, alpha_i"),
+     "parameters.alpha_q: unknown key; allowed: alpha_p, alpha_i"),
     (lambda r: r["parameters"].update(alpha_p={"low": 0.0, "high": 0.5, "count": 3}),
-     "parameters.alpha_p.low: 0 is outside the allowed range (0, 1)"),
+     "parameters.alpha_p.low: 0.0 is outside the allowed range (0, 1)"),
     (lambda r: r["parameters"].update(alpha_d={"values": [0.5, 1.0]}),
-     "parameters.alpha_d.values[1]: 1 is outside the allowed range (0, 1)"),
+     "parameters.alpha_d.values[1]: 1.0 is outside the allowed range (0, 1)"),
     (lambda r: r["parameters"].update(k_p=10.5),
      "parameters.k_p: 10.5 is outside the allowed range [0, 10]"),
     (lambda r: r["parameters"].update(mass={"values": [0.2]}),
@@ -145,11 +145,11 @@ BAD = [
                 r.update(parameters={"k_p": {"low": 1.0, "high": 3.0}})),
      "design.n: is 0: the design is empty"),
     (lambda r: r.update(controller="fuzzy"),
-     "controller: 'fuzzy' is not one of sit2, t1, pid"),
+     "controller: 'fuzzy' is not one of 'sit2', 't1' or 'pid'"),
     (lambda r: r.update(controller="t1"),
      "parameters.alpha_p: not a parameter of controller 't1'"),
     (lambda r: r["design"].update(method="halton"),
-     "design.method: 'halton' is not one of grid, random, sobol, lhs"),
+     "design.method: 'halton' is not one of 'grid', 'random', 'sobol' or 'lhs'"),
     (lambda r: r["design"].update(method="lhs", n=8),
      "parameters.alpha_p.count: count is only for design.method = 'grid'"),
     (lambda r: r["design"].update(n=8), "design.n: only for method random, sobol or lhs"),
@@ -165,11 +165,12 @@ BAD = [
      "scenario.trajectory: 'spiral' is not one of paper, hover"),
     (lambda r: r["scenario"].update(seconds=0.01), "scenario.seconds: 0.01 is below"),
     (lambda r: r["scenario"].update(colour="red"), "scenario.colour: unknown key"),
-    (lambda r: r.update(seeds=0), "seeds: 0 is outside the allowed range 1..100000"),
-    (lambda r: r.update(seeds=True), "seeds: True is not an integer"),
-    (lambda r: r["parameters"].update(k_d="high"), "parameters.k_d: 'high' is not a number"),
+    (lambda r: r.update(seeds=0), "seeds: 0 is outside the allowed range [1, 100000]"),
+    (lambda r: r.update(seeds=True), "seeds: expected an integer, got true/false"),
+    (lambda r: r["parameters"].update(k_d="high"),
+     "parameters.k_d: expected a number in [0, 10], got a string"),
     (lambda r: r["scenario"].update(calibration={"drag_scale": 9.0}),
-     "scenario.calibration.drag_scale=9.0 is outside the allowed range [0.1, 3] x"),
+     "scenario.calibration.drag_scale: 9.0 is outside the allowed range [0.1, 3] x"),
 ]
 
 
@@ -187,7 +188,7 @@ def test_bad_toml_and_missing_files(tmp_path):
     bad.write_text("controller = \n")
     with pytest.raises(ValueError, match="not valid TOML"):
         sweep.load_config(bad)
-    with pytest.raises(FileNotFoundError, match="sweep config not found"):
+    with pytest.raises(FileNotFoundError, match="sweep config .*nope.toml: not found"):
         sweep.load_config(tmp_path / "nope.toml")
     raw = _with(lambda r: r["scenario"].update(calibration=str(tmp_path / "c.json")))
     with pytest.raises(FileNotFoundError, match="scenario.calibration: file not found"):

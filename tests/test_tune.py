@@ -56,7 +56,7 @@ def test_controller_files_read_what_pareto_writes(tmp_path):
     g = controller_from_entry(a["knee"], "knee")
     assert g == fj.FPIDGains(0.5, 0.1, 1.0, 0.4, 0.05, 0.99)
     (tmp_path / "d.yaml").write_text("knee:\n  k_p: 1\nknee:\n  k_p: 2\n")
-    with pytest.raises(ValueError, match="d.yaml:3: 'knee' appears twice"):
+    with pytest.raises(ValueError, match="d.yaml:3: key 'knee' appears twice"):
         load_controllers(tmp_path / "d.yaml")
     with pytest.raises(ValueError, match="alpha_p"):
         controller_from_entry(dict(a["knee"], alpha_p=1.0), "knee")

@@ -36,8 +36,7 @@ def run(out: Path, flights: int = 4096, seeds: int = 8, rounds: int = 7,
     ref = fj.trajectory.first_seconds(fj.trajectory.paper(), seconds, fj.scenario.CONTROL_DT)
     configs = flights // seeds
     ctrl = fj.paper_fpid()._replace(k_p=jnp.linspace(1.5, 2.5, configs))
-    data = Path(fj.calibration.__file__).parent / "data"
-    v2 = fj.load_calibration(data / "calibration_v2.json")
+    v2 = fj.calibration.shipped_calibration(version=2)
     v3 = fj.calibration.shipped_calibration()
     scenarios = {chain: fj.make_scenario(ref, True, chain=chain) for chain in CHAINS}
     scenarios["v2 (preset wind)"] = fj.lab_scenario(ref, True, v2)

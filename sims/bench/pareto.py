@@ -43,7 +43,6 @@ and the figure ``compare.png`` beside it.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -59,7 +58,7 @@ from fpid_jax.controllers import PAPER_CELLS
 from .. import pareto as pa
 from ..files import write_json_atomic, write_png_atomic, write_text_atomic
 from ..options import FlightOptions
-from .records import add_out_argument, machine_info
+from .records import add_out_argument, machine_info, previous_record
 
 __all__ = ["DEFAULT_LONG_METHODS", "DEFAULT_METHODS", "run"]
 
@@ -76,25 +75,6 @@ def _stats(values) -> dict:
     return {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if v.size > 1 else 0.0,
             "min": float(v.min()), "max": float(v.max()), "median": float(np.median(v)),
             "n": int(v.size)}
-
-
-def _previous(out_json: Path, config: dict) -> dict | None:
-    """The record already in ``out_json`` if it was made with the same ``config`` (its runs
-    are reused: a stopped comparison continues, and more seeds or methods can be added);
-    None if there is none. A record of another configuration is refused, not overwritten."""
-    if not out_json.exists():
-        return None
-    try:
-        record = json.loads(out_json.read_text())
-        old = {k: record["config"][k] for k in config}
-    except (ValueError, KeyError, TypeError) as err:
-        raise ValueError(f"{out_json} exists but is not a comparison record ({err}); move it "
-                         "away or choose another --out") from None
-    if old != json.loads(json.dumps(config)):
-        diff = {k: (old[k], config[k]) for k in config if old[k] != config[k]}
-        raise ValueError(f"{out_json} holds a comparison of another configuration "
-                         f"{diff} (old, new); move it away or choose another --out")
-    return record
 
 
 def _summarise(records: list[dict], budget: int) -> dict:
@@ -371,7 +351,7 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
     if long_factor > 1:
         plan += [(m, budget * long_factor, s) for m in long_methods for s in range(long_runs)]
     command = _command(budget, runs, methods, long_methods, long_factor, seconds)
-    record = _previous(out_json, config) or {"commands": [], "config": config, "runs": []}
+    record = previous_record(out_json, config) or {"commands": [], "config": config, "runs": []}
     record.setdefault("commands", [record.get("command", "fpid bench pareto")])
     record["config"].update(runs=runs, methods=list(methods), long_factor=long_factor,
                             long_methods=list(long_methods), long_runs=long_runs,

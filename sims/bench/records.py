@@ -4,14 +4,17 @@ written by ``sims.files``."""
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import sys
 import time
 from pathlib import Path
 
+from ..documents import read_document
 from ..files import write_json_atomic
 from ..inputs import check_out
+from ..schemas import ComparisonRecord, validate
 
 
 def machine_info() -> dict:
@@ -89,3 +92,27 @@ def bench_arg_error(args) -> str | None:
     if not (args.seconds >= 0.8 and args.seconds <= 80.0):
         return f"--seconds {args.seconds}: must be in [0.8, 80]"
     return None
+
+
+def previous_record(out_json: Path, config: dict) -> dict | None:
+    """The record already in ``out_json`` if it was made with the same ``config`` (its runs
+    are reused: a stopped comparison continues, and more seeds or methods can be added);
+    None if there is none. A record of another configuration is refused, not overwritten."""
+    if not out_json.exists():
+        return None
+    hint = "; move it away or choose another --out"
+    try:
+        record = read_document(out_json, "comparison record", 1 << 30, kinds=("json",))
+        checked = validate(ComparisonRecord, record, f"{out_json}: not a comparison record")
+    except ValueError as err:
+        raise ValueError(f"{err}{hint}") from None
+    missing = [k for k in config if k not in checked.config]
+    if missing:
+        raise ValueError(f"{out_json}: not a comparison record (config.{missing[0]}: missing)"
+                         f"{hint}")
+    old = {k: checked.config[k] for k in config}
+    if old != json.loads(json.dumps(config)):
+        diff = {k: (old[k], config[k]) for k in config if old[k] != config[k]}
+        raise ValueError(f"{out_json} holds a comparison of another configuration "
+                         f"{diff} (old, new); move it away or choose another --out")
+    return record

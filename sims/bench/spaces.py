@@ -55,8 +55,8 @@ from .. import pareto as pa
 from ..files import write_json_atomic, write_png_atomic, write_text_atomic
 from ..inputs import check_float
 from ..options import FlightOptions
-from .pareto import _previous, _stats
-from .records import add_out_argument, machine_info
+from .pareto import _stats
+from .records import add_out_argument, machine_info, previous_record
 
 __all__ = ["DEFAULT_METHODS", "DEFAULT_SPACES", "run"]
 
@@ -269,7 +269,7 @@ def run(out_json: Path = Path("results/bench/spaces.json"),
               "population": population_checked,
               "calibration": flight.calibration,
               "calibration_file": flight.calibration_label}
-    record = _previous(out_json, config) or {"commands": [], "config": config, "runs": [],
+    record = previous_record(out_json, config) or {"commands": [], "config": config, "runs": [],
                                              "pilots": {}}
     command = " ".join(["fpid bench spaces", f"--wall {wall_s:g}", f"--runs {runs}"]
                        + ([f"--spaces {','.join(spaces)}"] if spaces != DEFAULT_SPACES else [])

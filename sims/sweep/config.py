@@ -12,27 +12,36 @@ import dataclasses
 import hashlib
 import json
 import math
-import tomllib
 from pathlib import Path
 
-from fpid_jax.calibration import SHIPPED, check_calibration, load_calibration
+from pydantic import BaseModel
+
+from fpid_jax.calibration import SHIPPED, check_calibration
 from fpid_jax.params import ALPHA_NAMES, PARAMS
 from fpid_jax.trajectory import NAMED
 
+from ..documents import read_document
+from ..inputs import read_calibration
 from ..options import MIN_SECONDS
+from ..schemas import (
+    SWEEP_CONTROLLERS,
+    SWEEP_METHODS,
+    SWEEP_WINDS,
+    SWEEPABLE,
+    SweepDocument,
+    validate,
+)
 from ..waypoints_files import load_waypoints_csv
 
-__all__ = ["CONTROLLERS", "FORMAT", "MAX_FLIGHTS", "METHODS", "SWEEPABLE", "WINDS", "ParamSpec",
+__all__ = ["CONTROLLERS", "FORMAT", "MAX_FLIGHTS", "METHODS", "SWEEPABLE", "WINDS",
+           "ParamSpec",
            "SweepConfig", "config_error", "config_from_args", "load_config", "read_config_file"]
 
 MAX_FLIGHTS = 10**9
 FORMAT = "fpid-sweep/1"
-METHODS = ("grid", "random", "sobol", "lhs")
-CONTROLLERS = ("sit2", "t1", "pid")
-WINDS = ("none", "paper")
-# The sweepable parameters of fpid_jax.params, in the grid's axis order (first slowest).
-SWEEPABLE = ("alpha_p", "alpha_i", "alpha_d", "k_p", "k_i", "k_d", "mass", "drag_scale",
-             "wind_scale")
+METHODS, CONTROLLERS, WINDS = SWEEP_METHODS, SWEEP_CONTROLLERS, SWEEP_WINDS
+# SWEEPABLE (sims.schemas): the sweepable parameters of fpid_jax.params, in the grid's axis
+# order (first slowest).
 
 
 def _allowed_params(controller: str) -> tuple[str, ...]:
@@ -140,10 +149,7 @@ class SweepConfig:
         return hashlib.sha256(text.encode()).hexdigest()
 
 
-_TOP_KEYS = ("controller", "seeds", "base_seed", "design", "parameters", "scenario")
-_DESIGN_KEYS = ("method", "n")
-_SCENARIO_KEYS = ("trajectory", "waypoints", "wind", "seconds", "calibration")
-_SPEC_KEYS = ("low", "high", "count", "values")
+MAX_CONFIG_BYTES = 1 << 20  # a config is a few hundred bytes
 
 
 def config_error(key: str, text: str) -> ValueError:
@@ -154,82 +160,38 @@ def config_error(key: str, text: str) -> ValueError:
 _err = config_error  # the short name of the checks below
 
 
-def _unknown(table: dict, allowed, where: str) -> None:
-    for k in table:
-        if k not in allowed:
-            name = f"{where}.{k}" if where else k
-            raise _err(name, f"unknown key; allowed keys{' in [' + where + ']' if where else ''}"
-                       f": {', '.join(allowed)}")
-
-
-def _number(key: str, v) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise _err(key, f"{v!r} is not a number")
-    v = float(v)
-    if not math.isfinite(v):
-        raise _err(key, f"{v!r} is not finite")
-    return v
-
-
-def _integer(key: str, v, low: int, high: int) -> int:
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise _err(key, f"{v!r} is not an integer (allowed: {low}..{high})")
-    if not low <= v <= high:
-        raise _err(key, f"{v} is outside the allowed range {low}..{high}")
-    return v
-
-
-def _choice(key: str, v, allowed) -> str:
-    if v not in allowed:
-        raise _err(key, f"{v!r} is not one of {', '.join(allowed)}")
-    return v
-
-
-def _in_range(key: str, v: float, param) -> float:
-    if not param.inside(v):
-        raise _err(key, f"{v:g} is outside the allowed range {param.range_text}")
-    return v
-
-
 def _param_spec(name: str, raw, method: str) -> ParamSpec:
+    """One parameter's setting (its types and ranges checked by the schema): how its parts
+    fit the design."""
     key = f"parameters.{name}"
-    info = PARAMS[name]
-    if not isinstance(raw, dict):
-        return ParamSpec(name, fixed=_in_range(key, _number(key, raw), info))
-    _unknown(raw, _SPEC_KEYS, key)
-    if "values" in raw:
+    if not isinstance(raw, BaseModel):
+        return ParamSpec(name, fixed=float(raw))
+    if raw.values is not None:
         if method != "grid":
             raise _err(f"{key}.values", f"explicit values are only for design.method = 'grid' "
                        f"(this design is {method!r}); give low and high")
-        extra = [k for k in ("low", "high", "count") if k in raw]
+        extra = [k for k in ("low", "high", "count") if getattr(raw, k) is not None]
         if extra:
             raise _err(f"{key}.{extra[0]}", "give either values or low/high/count, not both")
-        vals = raw["values"]
-        if not isinstance(vals, list):
-            raise _err(f"{key}.values", f"{vals!r} is not a list of numbers")
-        if not vals:
+        if not raw.values:
             raise _err(f"{key}.values", "the list is empty: the design would be empty")
-        out = tuple(_in_range(f"{key}.values[{i}]", _number(f"{key}.values[{i}]", v), info)
-                    for i, v in enumerate(vals))
-        return ParamSpec(name, values=out)
+        return ParamSpec(name, values=tuple(raw.values))
     for k in ("low", "high"):
-        if k not in raw:
+        if getattr(raw, k) is None:
             raise _err(f"{key}.{k}", "missing (a swept parameter needs low and high, or values)")
-    low = _in_range(f"{key}.low", _number(f"{key}.low", raw["low"]), info)
-    high = _in_range(f"{key}.high", _number(f"{key}.high", raw["high"]), info)
+    low, high = raw.low, raw.high
     if low > high:
         raise _err(f"{key}.low", f"{low:g} is above high = {high:g}")
-    count = None
+    count = raw.count
     if method == "grid":
-        if "count" not in raw:
+        if count is None:
             raise _err(f"{key}.count", "missing (a grid axis needs count points, or values)")
-        count = _integer(f"{key}.count", raw["count"], 0, 10**9)
         if count == 0:
             raise _err(f"{key}.count", "is 0: the design would be empty (allowed: >= 1)")
         if count == 1 and low != high:
             raise _err(f"{key}.count", "is 1 with low != high; give count >= 2 or fix the "
                        "parameter to one value")
-    elif "count" in raw:
+    elif count is not None:
         raise _err(f"{key}.count", f"count is only for design.method = 'grid' (this design is "
                    f"{method!r}: its size is design.n)")
     return ParamSpec(name, low=low, high=high, count=count)
@@ -239,119 +201,98 @@ def _read_source(path_or_dict) -> tuple[dict, Path | None]:
     if isinstance(path_or_dict, dict):
         return path_or_dict, None
     path = Path(path_or_dict)
-    if not path.is_file():
-        raise FileNotFoundError(f"sweep config not found: {path}")
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f), path
-    except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"sweep config {path}: not valid TOML ({err})") from None
+    return read_document(path, "sweep config", MAX_CONFIG_BYTES, kinds=("toml",)), path
 
 
 def read_config_file(path) -> dict:
-    """The raw table of a TOML sweep config (not validated; see :func:`load_config`)."""
+    """The raw table of a TOML sweep config (read, not validated; see :func:`load_config`)."""
     return _read_source(path)[0]
 
 
 def load_config(path_or_dict) -> SweepConfig:
-    """Read and validate a sweep config (a TOML file or the same structure as a dict).
+    """Read and validate a sweep config (a TOML file or the same structure as a dict): its
+    structure by ``sims.schemas.SweepDocument``, then how its parts fit.
 
     Raises:
       ValueError: one line naming the offending key and the allowed values or range
         (unknown key, wrong type, out of range, empty design, bad controller kind, ...).
       FileNotFoundError: the config, waypoints or calibration file does not exist.
     """
-    src, _ = _read_source(path_or_dict)
-    if not isinstance(src, dict):
-        raise _err("(top level)", "must be a table")
-    _unknown(src, _TOP_KEYS, "")
-    controller = _choice("controller", src.get("controller", "sit2"), CONTROLLERS)
-    seeds = _integer("seeds", src.get("seeds", 10), 1, 100_000)
-    base_seed = _integer("base_seed", src.get("base_seed", 0), 0, 2**31 - 1 - seeds)
-
-    method, n = _design(src.get("design", {}))
-    trajectory, waypoints, wind, seconds, calibration = _scenario(src.get("scenario", {}))
-    specs = _parameters(src.get("parameters", {}), controller, wind, method)
-    cfg = SweepConfig(controller, seeds, base_seed, method, n, tuple(specs), trajectory,
-                      waypoints, wind, seconds, calibration, source=src)
+    src, path = _read_source(path_or_dict)
+    doc = validate(SweepDocument, src, "sweep config" + (f" {path}" if path else ""))
+    method, n = _design(doc.design)
+    trajectory, waypoints, wind, seconds, calibration = _scenario(doc.scenario)
+    specs = _parameters(doc.parameters, doc.controller, wind, method)
+    base_seed = doc.base_seed
+    if base_seed > 2**31 - 1 - doc.seeds:
+        raise _err("base_seed", f"{base_seed} is outside the allowed range "
+                   f"0..{2**31 - 1 - doc.seeds} (seeds are int32 keys)")
+    cfg = SweepConfig(doc.controller, doc.seeds, base_seed, method, n, tuple(specs),
+                      trajectory, waypoints, wind, seconds, calibration, source=src)
     _check_size(cfg)
     return cfg
 
 
 def _design(des) -> tuple[str, int | None]:
     """``[design]``: the method and, for the random designs, the number of configurations."""
-    if not isinstance(des, dict):
-        raise _err("design", "must be a table with keys method, n")
-    _unknown(des, _DESIGN_KEYS, "design")
-    method = _choice("design.method", des.get("method", "grid"), METHODS)
+    method = des.method
     if method == "grid":
-        if "n" in des:
+        if des.n is not None:
             raise _err("design.n", "only for method random, sobol or lhs; a grid's size is the "
                        "product of its axes' counts")
         return method, None
-    if "n" not in des:
+    if des.n is None:
         raise _err("design.n", f"missing: the number of configurations of the {method} "
                    "design")
-    n = _integer("design.n", des["n"], 0, MAX_FLIGHTS)
-    if n == 0:
+    if des.n == 0:
         raise _err("design.n", "is 0: the design is empty (allowed: >= 1)")
-    return method, n
+    return method, des.n
 
 
 def _scenario(sc):
     """``[scenario]``: ``(trajectory, waypoints, wind, seconds, calibration)``."""
-    if not isinstance(sc, dict):
-        raise _err("scenario", f"must be a table with keys {', '.join(_SCENARIO_KEYS)}")
-    _unknown(sc, _SCENARIO_KEYS, "scenario")
-    wind = _choice("scenario.wind", sc.get("wind", "paper"), WINDS)
     waypoints = None
-    if "waypoints" in sc:
-        if "trajectory" in sc:
+    if sc.waypoints is not None:
+        if sc.trajectory is not None:
             raise _err("scenario.waypoints", "give either trajectory or waypoints, not both")
-        wp = sc["waypoints"]
-        if not isinstance(wp, str):
-            raise _err("scenario.waypoints", f"{wp!r} is not a file name")
         try:
-            points, hold = load_waypoints_csv(wp)
+            points, hold = load_waypoints_csv(sc.waypoints)
         except FileNotFoundError:
-            raise FileNotFoundError(f"sweep config: scenario.waypoints: file not found: {wp}"
-                                    ) from None
+            raise FileNotFoundError(f"sweep config: scenario.waypoints: file not found: "
+                                    f"{sc.waypoints}") from None
         except ValueError as e:
             raise _err("scenario.waypoints", str(e)) from None
         waypoints = tuple((*map(float, p), float(h)) for p, h in zip(points, hold, strict=True))
         trajectory = "waypoints"
     else:
-        trajectory = _choice("scenario.trajectory", sc.get("trajectory", "paper"), NAMED)
-    seconds = None
-    if "seconds" in sc:
-        seconds = _number("scenario.seconds", sc["seconds"])
-        if seconds < MIN_SECONDS:
-            raise _err("scenario.seconds", f"{seconds:g} is below the allowed minimum "
-                       f"{MIN_SECONDS:g} s (8 controller ticks)")
+        trajectory = sc.trajectory or "paper"
+        if trajectory not in NAMED:
+            raise _err("scenario.trajectory", f"{trajectory!r} is not one of "
+                       f"{', '.join(NAMED)}")
+    if sc.seconds is not None and sc.seconds < MIN_SECONDS:
+        raise _err("scenario.seconds", f"{sc.seconds:g} is below the allowed minimum "
+                   f"{MIN_SECONDS:g} s (8 controller ticks)")
     # No calibration key: the shipped calibration, as every other command (its values are
     # written into the config, so the manifest records what flew); "none": the literature.
-    calibration = _calibration(sc.get("calibration", str(SHIPPED)))
-    return trajectory, waypoints, wind, seconds, calibration
+    calibration = _calibration(sc.calibration or str(SHIPPED))
+    return trajectory, waypoints, sc.wind, sc.seconds, calibration
 
 
 def _parameters(params, controller: str, wind: str, method: str) -> list:
     """``[parameters]``: every parameter of the controller, swept or fixed."""
-    if not isinstance(params, dict):
-        raise _err("parameters", "must be a table of parameter = number or {low, high, ...}")
+    given = {k: v for k, v in params if v is not None}
     allowed = _allowed_params(controller)
-    for name in params:
-        if name not in SWEEPABLE:
-            raise _err(f"parameters.{name}", f"unknown parameter; allowed: {', '.join(allowed)}")
+    for name in given:
         if name not in allowed:
             raise _err(f"parameters.{name}", f"not a parameter of controller {controller!r} "
                        f"(allowed: {', '.join(allowed)})")
-    if "wind_scale" in params and wind == "none":
+    if "wind_scale" in given and wind == "none":
         raise _err("parameters.wind_scale", "needs scenario.wind = 'paper' (there is no wind "
                    "to scale)")
     specs = []
     for name in allowed:
-        if name in params:
-            specs.append(_param_spec(name, params[name], method))
+        if name in given:
+            specs.append(_param_spec(name, given[name], method))
         elif not (name == "wind_scale" and wind == "none"):
             specs.append(ParamSpec(name, fixed=PARAMS[name].default))
     if not any(s.swept for s in specs):
@@ -374,35 +315,23 @@ def _check_size(cfg: SweepConfig) -> None:
 
 
 def _calibration(raw) -> tuple[tuple[str, float | str], ...] | None:
+    """The calibration's values (a file's name, its values as a table, or ``'none'``: the
+    literature values), as sorted pairs (the config stays hashable; the wind's own values
+    pairs again)."""
     key = "scenario.calibration"
     if raw == "none":
         return None
-    if isinstance(raw, str):
+    if isinstance(raw, BaseModel):
+        values = check_calibration(raw.model_dump(exclude_none=True), key)
+    else:
         try:
-            values = load_calibration(raw)
+            values = read_calibration(raw)
         except FileNotFoundError:
             raise FileNotFoundError(f"sweep config: {key}: file not found: {raw}") from None
         except ValueError as e:
             raise _err(key, str(e)) from None
-    elif isinstance(raw, dict):
-        values = raw
-    else:
-        raise _err(key, f"{raw!r} is neither a calibration JSON file name nor a table")
-    try:
-        check_calibration(values, key)
-    except ValueError as e:
-        raise ValueError(f"sweep config: {e}") from None
-    # Strictly numbers (the registry's check also takes numeric strings and arrays), the
-    # chain's name, and the wind's model and numbers as pairs (the config stays hashable).
-    def entry(name, v):
-        if name == "chain":
-            return v
-        if name == "wind":
-            return tuple(sorted((k, w if k == "model" else _number(f"{key}.wind.{k}", w))
-                                for k, w in v.items()))
-        return _number(f"{key}.{name}", v)
-
-    return tuple(sorted((name, entry(name, v)) for name, v in values.items()))
+    return tuple(sorted((name, tuple(sorted(v.items())) if name == "wind" else v)
+                        for name, v in values.items()))
 
 
 def config_from_args(args) -> dict:

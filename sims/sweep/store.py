@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import json
 import os
-import re
 import time
 from pathlib import Path
 
+from ..documents import read_document
 from ..files import write_json_atomic
+from ..schemas import SweepManifest, validate
 from .config import FORMAT, SweepConfig
 from .plan import (
     BASE_GIB,
@@ -32,7 +32,6 @@ __all__ = ["check_folder", "chunk_ok", "file_sha256", "is_temporary", "locked", 
            "update_manifest", "utc"]
 
 _NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)  # a planted link is refused, never followed
-_CHUNK_FILE = re.compile(r"chunks/chunk_\d{6}\.parquet")
 
 
 def utc() -> str:
@@ -88,42 +87,22 @@ def try_merge_lock(out_dir: Path):
         os.close(fd)
 
 
+MAX_MANIFEST_BYTES = 1 << 30  # a manifest lists every chunk; a billion flights is ~100 MiB
+
+
 def read_manifest(out_dir: Path) -> dict | None:
-    """The manifest of ``out_dir``, None if there is none; ValueError if it is unreadable."""
+    """The manifest of ``out_dir`` (checked by ``sims.schemas.SweepManifest``), None if there
+    is none; a one-line ValueError if it is unreadable or not a sweep manifest."""
     path = out_dir / "manifest.json"
     if not path.exists():
         return None
+    hint = f"; delete {out_dir} or use another output folder"
     try:
-        m = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ValueError(f"{path}: unreadable sweep manifest ({e}); delete {out_dir} or use "
-                         "another output folder") from None
-    problem = _manifest_problem(m)
-    if problem:
-        raise ValueError(f"{path}: not a sweep manifest ({problem}); delete {out_dir} or use "
-                         "another output folder")
+        m = read_document(path, "sweep manifest", MAX_MANIFEST_BYTES, kinds=("json",))
+        validate(SweepManifest, m, f"{path}: not a sweep manifest")
+    except ValueError as e:
+        raise ValueError(f"{e}{hint}") from None
     return m
-
-
-def _manifest_problem(m) -> str | None:
-    """What is wrong with a manifest's structure, or None (its values are the sweep's)."""
-    if not isinstance(m, dict):
-        return "not a JSON object"
-    for key, kind in (("format", str), ("config_hash", str), ("status", str), ("chunks", list),
-                      ("n_flights", int), ("n_configs", int), ("n_chunks", int),
-                      ("chunk_configs", int), ("runs", list)):
-        if not isinstance(m.get(key), kind):
-            return f"{key} is missing or not a {kind.__name__}"
-    if len(m["chunks"]) != m["n_chunks"]:
-        return f"{len(m['chunks'])} chunks listed, n_chunks is {m['n_chunks']}"
-    for i, c in enumerate(m["chunks"]):
-        if not (isinstance(c, dict) and c.get("index") == i
-                and c.get("status") in ("pending", "done")
-                and isinstance(c.get("file"), str) and _CHUNK_FILE.fullmatch(c["file"])
-                and all(isinstance(c.get(k), list) and len(c[k]) == 2
-                        and all(isinstance(v, int) for v in c[k]) for k in ("rows", "configs"))):
-            return f"chunk entry {i} is malformed"
-    return None
 
 
 def file_sha256(path: Path) -> str:
