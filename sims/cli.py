@@ -17,7 +17,7 @@ from optimise.drivers import DEFAULT_SPACE as PARETO_SPACE
 from optimise.drivers import METHODS as PARETO_METHODS
 
 from .cli_types import alpha_list, frozen_pairs, merged_frozen, tune_frozen
-from .inputs import check_out, check_seed, out_path, resolve_calibration
+from .inputs import check_out_files, check_seed, out_path, resolve_calibration
 from .options import add_flight_arguments
 
 
@@ -324,6 +324,15 @@ def _bench_parser(sub) -> None:
     p.set_defaults(func=_cmd_bench)
 
 
+def _outputs(command: str) -> tuple[str, ...]:
+    """The files a job writes into its --out folder (its module's ``OUTPUTS``)."""
+    import importlib
+
+    module = {"pareto": "sims.pareto.job", "tune": "sims.tune", "surfaces": "sims.surfaces",
+              "fly": "sims.fly", "paper": "sims.paper"}[command]
+    return importlib.import_module(module).OUTPUTS
+
+
 def _use_compilation_cache() -> None:
     """A persistent XLA compilation cache for every run (``JAX_COMPILATION_CACHE_DIR``, else
     ``$XDG_CACHE_HOME/fpid-jax/xla``): a second run skips the first's compilations."""
@@ -351,7 +360,7 @@ def main(argv=None) -> int:
     _use_compilation_cache()
     try:
         if hasattr(args, "out"):  # a job writes into --out (a benchmark checks its own)
-            check_out("--out", args.out)
+            check_out_files("--out", args.out, _outputs(args.command))
         return args.func(args)
     except (ValueError, FileNotFoundError) as err:
         print(f"fpid {args.command}: error: {one_line(err)}", file=sys.stderr)

@@ -14,9 +14,12 @@ from fpid_jax.params import CONTROLLER
 
 from .controller_files import load_curves, parse_spec
 from .files import write_json_atomic
-from .inputs import check_out, check_seed
+from .inputs import check_out_files, check_seed
 from .options import Flight
 from .plots import path3d_figure, xyz_figure
+
+# What the job writes into its folder (checked before it flies).
+OUTPUTS = ("xyz.png", "path3d.png", "metrics.json")
 
 
 def build_controller(kind: str, k_p: float, k_i: float, k_d: float, alpha_p: float,
@@ -51,7 +54,7 @@ def run(out_dir: Path, controller, flight: Flight, seed: int, label: str) -> dic
     """Fly ``controller`` once as ``flight`` says (a checked ``sims.options.FlightOptions``),
     print and return the metrics, write ``xyz.png``, ``path3d.png`` and ``metrics.json``
     into ``out_dir``."""
-    out_dir = check_out("out", out_dir)
+    out_dir = check_out_files("out", out_dir, OUTPUTS)
     seed = check_seed("seed", seed)
     wind = flight.wind
     sc = flight.scenario()

@@ -16,10 +16,10 @@ import numpy as np
 
 import fpid_jax as fj
 
-__all__ = ["BYTES_PER_FLIGHT", "MAX_SEED", "NO_CALIBRATION", "check_fits", "check_float",
-           "check_int", "check_out", "check_reachable", "check_seed", "fail", "out_path",
-           "calibration_label", "read_calibration", "resolve_calibration",
-           "usable_memory_bytes"]
+__all__ = ["BYTES_PER_FLIGHT", "MAX_SEED", "NO_CALIBRATION", "calibration_label",
+           "check_fits", "check_float", "check_int", "check_out", "check_out_files",
+           "check_reachable", "check_seed", "fail", "out_path", "read_calibration",
+           "resolve_calibration", "usable_memory_bytes"]
 
 NO_CALIBRATION = "none"  # the calibration option's value for the literature values
 MAX_SEED = 2**31 - 1  # seeds are int32 keys (jax.random.key)
@@ -81,6 +81,22 @@ def check_out(option: str, path) -> Path:
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ValueError(f"{option} {path}: {parent} is not writable")
     return path
+
+
+def check_out_files(option: str, path, names) -> Path:
+    """An output folder (:func:`check_out`) and the files a job will write into it, checked
+    before any work: none of them an existing folder or a symbolic link (the writer replaces
+    a file whole and never writes through a link; a link there is someone else's file)."""
+    out = check_out(option, path)
+    for name in names:
+        target = out / name
+        if target.is_symlink():
+            raise ValueError(f"{option} {out}: {name} is a symbolic link where the job writes "
+                             "a file; remove it or choose another folder")
+        if target.is_dir():
+            raise ValueError(f"{option} {out}: {name} is a folder where the job writes a "
+                             "file; remove it or choose another folder")
+    return out
 
 
 def check_reachable(ref, where: str, geofence_m: float = fj.scenario.GEOFENCE_M) -> None:

@@ -33,12 +33,16 @@ from .inputs import (
     calibration_label,
     check_float,
     check_int,
-    check_out,
+    check_out_files,
     resolve_calibration,
 )
 from .lab import WINDS, load_paper_tables
 from .options import MIN_SECONDS
 
+# What the job writes into its folder (checked before it flies).
+OUTPUTS = ("tables.csv", "tables.md", "summary.json", "cells_spread.png", "calibration.json",
+           *(f"fig{a}_{k}_{w}.png" for a, k, w in ((8, "xyz", "none"), (9, "3d", "none"),
+                                                  (10, "xyz", "wind"), (11, "3d", "wind"))))
 
 def ps_alphas(label: str) -> tuple[float, float] | tuple[None, None]:
     """(alpha_p, alpha_d) of a PS-n label, (None, None) for PID and T1-FPID."""
@@ -370,7 +374,7 @@ def check_options(out_dir: Path, n_seeds: int, seconds: float | None) -> Path:
     if seconds is not None:
         check_float("seconds", seconds, MIN_SECONDS,
                     traj.PAPER_HOLD_S * len(traj.PAPER_WAYPOINTS))
-    return check_out("out", out_dir)
+    return check_out_files("out", out_dir, OUTPUTS)
 
 
 def _value_text(name: str, value) -> str:

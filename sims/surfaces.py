@@ -10,8 +10,11 @@ from fpid_jax.controllers import PAPER_ALPHAS
 from fpid_jax.fuzzy import ALPHA_C1, ALPHA_C2, check_alpha, curve_class, phi
 
 from .files import write_png_atomic
-from .inputs import check_out
+from .inputs import check_out_files
 from .plots import pyplot
+
+# What the job writes into its folder (checked before it draws).
+OUTPUTS = ("fig5_control_curves.png", "fig6_control_surfaces.png")
 
 MAX_ALPHAS = 8  # Fig. 6 draws len(alphas)^2 3-D panels: 64 render in seconds, 10^6 never
 
@@ -81,7 +84,7 @@ def write_surfaces(out_dir: Path, alphas=PAPER_ALPHAS) -> list[Path]:
         raise ValueError(f"{len(alphas)} alphas: at most {MAX_ALPHAS} (Fig. 6 draws "
                          "len(alphas)^2 3-D panels)")
     check_alpha(np.asarray(alphas), "alphas")
-    out_dir = check_out("out", out_dir)
+    out_dir = check_out_files("out", out_dir, OUTPUTS)
     return [
         control_curves_figure(alphas, out_dir / "fig5_control_curves.png"),
         control_surfaces_figure(alphas, out_dir / "fig6_control_surfaces.png"),

@@ -24,11 +24,14 @@ from optimise.tune import Goal, TuneConfig, tune
 
 from .controller_files import controller_from_entry, load_controllers, parse_spec
 from .files import write_json_atomic, write_png_atomic, write_text_atomic
-from .inputs import check_int, check_out
+from .inputs import check_int, check_out_files
 from .options import Flight, FlightOptions
 from .pareto.outputs import yaml_text
 from .pareto.setup import EVAL_SEED_BASE, check_flights
 from .progress import Progress
+
+# What the job writes into its folder (checked before it flies).
+OUTPUTS = ("tuned.yaml", "tuned.json", "tuning.png", "summary.json")
 
 __all__ = ["COMMITTED_FRONT", "SIT2_CELLS", "resolve_start", "run"]
 
@@ -186,7 +189,7 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
     steps = check_int("steps", steps, 1, MAX_STEPS)
     config = TuneConfig(steps=steps, learning_rate=learning_rate, mode=mode)
     space = _frozen_space(frozen, start_gains)
-    out_dir = check_out("out", out_dir)
+    out_dir = check_out_files("out", out_dir, OUTPUTS)
     t0 = time.perf_counter()
     sc = flight.scenario()
     seeds_opt = jnp.arange(opt_seeds)

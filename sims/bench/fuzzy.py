@@ -19,7 +19,7 @@ import numpy as np
 from fpid_jax.fuzzy import paper_rule_base, phi, rule_base_output
 
 from ..files import write_json_atomic
-from ..inputs import check_out
+from ..inputs import check_out_files
 from .records import add_out_argument, machine_info
 
 
@@ -113,7 +113,7 @@ def main(argv=None, prog: str = "fpid bench fuzzy") -> int:
                    help="largest batch size as a power of ten (default: 7)")
     add_out_argument(p, "fuzzy.json")
     args = p.parse_args(argv)
-    check_out("--out", args.out)
+    check_out_files("--out", args.out, ("fuzzy.json",))
     run(args.out, max_exp=args.max_exp)
     return 0
 

@@ -190,11 +190,11 @@ def main(argv=None, prog: str = "fpid bench gradient") -> int:
         print(json.dumps(measure(int(f), int(n), mode, float(s),
                                  int(rest[0]) if rest else None)))
         return 0
-    from ..inputs import check_float, check_out
+    from ..inputs import check_float, check_out_files
     from ..options import MIN_SECONDS
 
     check_float("--seconds", args.seconds, MIN_SECONDS, 80.0)
-    check_out("--out", args.out)
+    check_out_files("--out", args.out, ("gradient.json",))
     record = run(args.out / "gradient.json", args.seconds, args.quick)
     for r in record["fastest"]:
         print(f"{r['flights']} flights, {r['params']} parameters: {r['fastest_mode']} mode, "

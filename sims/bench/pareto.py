@@ -446,7 +446,7 @@ def _run_record(o, method: str, budget: int, seed: int, opt_seeds: int, paper_ob
 
 def main(argv=None, prog: str = "fpid bench pareto") -> int:
     from ..cli_types import method_list
-    from ..inputs import check_out
+    from ..inputs import check_out_files
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("--budget", type=int, default=op.FORWARD_BUDGET,
@@ -466,8 +466,8 @@ def main(argv=None, prog: str = "fpid bench pareto") -> int:
                    help="the comparison table (default: results/pareto/compare.md)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     args = p.parse_args(argv)
-    check_out("--out", args.out)
-    check_out("--compare", args.compare.parent)
+    check_out_files("--out", args.out, ("pareto.json",))
+    check_out_files("--compare", args.compare.parent, (args.compare.name, "compare.png"))
     run(args.out / "pareto.json", args.compare, budget=args.budget, runs=args.runs,
         methods=args.methods, long_factor=args.long_factor, long_methods=args.long_methods,
         seconds=args.seconds, progress=not args.quiet)

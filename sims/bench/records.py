@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..documents import read_document
 from ..files import write_json_atomic
-from ..inputs import check_out
+from ..inputs import check_out_files
 from ..schemas import ComparisonRecord, validate
 
 
@@ -58,13 +58,10 @@ def record_file(p, out: Path, record: str) -> Path:
     """``out / record``, checked before any measurement (the parser's one-line error
     otherwise): the folder can be made and the record is not a folder or a link."""
     try:
-        check_out("--out", out)
+        check_out_files("--out", out, (record,))
     except ValueError as err:
         p.error(str(err))
-    path = Path(out) / record
-    if path.is_symlink() or path.is_dir():
-        p.error(f"--out {out}: {path} is a link or a folder, not a record file")
-    return path
+    return Path(out) / record
 
 
 def interleaved(calls: dict, rounds: int, alternate: bool = False,

@@ -49,7 +49,7 @@ from fpid_jax.calibration import SHIPPED, shipped_calibration  # noqa: E402
 from fpid_jax.trajectory import PAPER_HOLD_S, PAPER_WAYPOINTS, Reference, waypoints  # noqa: E402
 from sims.bench.records import interleaved, machine_info
 from sims.files import write_json_atomic  # noqa: E402
-from sims.inputs import calibration_label, check_float, check_out  # noqa: E402
+from sims.inputs import calibration_label, check_float, check_out_files  # noqa: E402
 
 __all__ = ["SCENARIO", "bench_gains", "bench_scenario", "measure_in_subprocess", "measure_jax",
            "measure_layouts", "measure_numpy", "measure_seeds", "plain_layout", "run"]
@@ -458,7 +458,7 @@ def main(argv=None, prog: str = "fpid bench sim") -> int:
               f"{row['peak_rss_mib']:.0f} MiB", file=sys.stderr, flush=True)
         print(json.dumps(row), flush=True)
         return 0
-    check_out("--out", args.out)
+    check_out_files("--out", args.out, ("sim.json",))
     run(args.out, args.batches, args.numpy_batches, args.seconds)
     return 0
 

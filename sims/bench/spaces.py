@@ -396,7 +396,7 @@ def _knees(runs: list, spaces, checked) -> dict:
 
 def main(argv=None, prog: str = "fpid bench spaces") -> int:
     from ..cli_types import method_list, space_list
-    from ..inputs import check_out
+    from ..inputs import check_out_files
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("--spaces", type=space_list, default=DEFAULT_SPACES,
@@ -417,8 +417,8 @@ def main(argv=None, prog: str = "fpid bench spaces") -> int:
                    "results/spaces)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     args = p.parse_args(argv)
-    check_out("--out", args.out)
-    check_out("--spaces-out", args.spaces_out)
+    check_out_files("--out", args.out, ("spaces.json",))
+    check_out_files("--spaces-out", args.spaces_out, ("compare.md", "fronts.png", "curves.png"))
     run(args.out / "spaces.json", args.spaces_out, spaces=args.spaces, methods=args.methods,
         runs=args.runs, wall_s=args.wall, seconds=args.seconds, population=args.population,
         progress=not args.quiet)

@@ -19,7 +19,7 @@ from optimise.psl import knob_points
 
 from ..controller_files import curves_document
 from ..files import write_json_atomic, write_text_atomic
-from ..inputs import check_int, check_out, check_seed
+from ..inputs import check_int, check_out_files, check_seed
 from ..options import Flight, FlightOptions
 from ..progress import Progress
 from .outputs import (
@@ -39,6 +39,11 @@ from .search import (
     paper_reference,
 )
 from .setup import EVAL_SEED_BASE, validate
+
+# What the job writes into its folder (checked before it flies).
+OUTPUTS = ("front.csv", "archive.csv", "pareto.png", "hv_history.png", "summary.json",
+           "curves.yaml", "curves.json", "controllers.yaml", "controllers.json", "knob.yaml",
+           "knob.json", "knob.csv")
 
 __all__ = ["progress_report", "run"]
 
@@ -188,7 +193,7 @@ def _checked(out_dir, budget, method, opt_seeds, eval_seeds, frozen, seed, popul
                              f"method is {method}")
         export_knob = check_int("export_knob", export_knob, 2, 101)
     seed = check_seed("seed", seed)
-    out_dir = check_out("out", out_dir)
+    out_dir = check_out_files("out", out_dir, OUTPUTS)
     return _Job(out_dir, budget, method, opt_seeds, population, space, seed, export_knob,
                 flight, jnp.arange(opt_seeds),
                 jnp.arange(EVAL_SEED_BASE, EVAL_SEED_BASE + eval_seeds))

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..files import write_png_atomic
-from ..inputs import check_out
+from ..inputs import check_out, check_out_files
 from .merge import load_results
 from .store import read_manifest
 
@@ -182,7 +182,9 @@ def plot_sweep(out_dir, x: str | None = None, y: str | None = None, fixed: dict 
     if x in fixed or y in fixed:
         raise ValueError(f"fixed: {x if x in fixed else y!r} is a heatmap axis; it cannot be "
                          "fixed too")
-    out = check_out("--out", out) if out is not None else out_dir
+    files = ["sweep_pareto.png"] + ([f"sweep_heatmap_{x}_{y}.png"] if x and y else [])
+    out = check_out_files("--out" if out is not None else "OUT", out if out is not None
+                          else out_dir, files)
     plt = _pyplot()
     paths = []
     if x is not None and y is not None:

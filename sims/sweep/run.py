@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from ..files import parquet_bytes, write_bytes_atomic
-from ..inputs import check_out
+from ..inputs import check_out_files
 from ..progress import Progress
 from .config import SweepConfig, load_config
 from .design import design
@@ -64,7 +64,8 @@ def run_sweep(config, out_dir, memory_gib: float | None = None,
             and isinstance(process_id, int) and 0 <= process_id < num_processes):
         raise ValueError(f"process_id={process_id!r} must be in 0..num_processes-1 "
                          f"(num_processes={num_processes!r})")
-    out_dir = check_out("OUT", out_dir)
+    out_dir = check_out_files("OUT", out_dir, ("manifest.json", "flights.parquet",
+                                                   "configs.parquet"))
     sc = build_scenario(cfg)  # validates the trajectory length before anything is written
     n_dev = len(jax.local_devices())
     cap = MAX_CHUNK_FLIGHTS if jax.default_backend() == "cpu" else None

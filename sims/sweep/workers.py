@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..inputs import check_out
+from ..inputs import check_out_files
 from ..progress import Progress
 from .config import config_from_args, load_config
 from .flights import build_scenario
@@ -143,7 +143,7 @@ def _checked(args, n: int, usable) -> tuple:
         raise ValueError(f"--workers starts its own processes; it does not combine with "
                          f"{clash}")
     cfg = load_config(config_from_args(args))  # before anything runs
-    check_out("OUT", args.out)
+    check_out_files("OUT", args.out, ("manifest.json", "flights.parquet", "configs.parquet"))
     build_scenario(cfg)  # the trajectory-length check, once, before the workers start
     check_folder(args.out, cfg, fpid_jax.__version__)
     memory = DEFAULT_MEMORY_GIB if args.memory_gib is None else args.memory_gib
