@@ -157,7 +157,7 @@ class Family:
         return out
 
 
-_FOU = re.compile(r"^fou(\d+)$")
+_FOU = re.compile(r"fou([0-9]{1,3})")  # ASCII digits, the whole name (no trailing newline)
 
 
 def family(name: str) -> Family:
@@ -165,7 +165,7 @@ def family(name: str) -> Family:
     [3, 15]; a one-line ``ValueError`` naming the allowed ones otherwise."""
     if name in ("paper", "per-axis"):
         return Family(name)
-    m = _FOU.match(str(name))
+    m = _FOU.fullmatch(str(name))
     if m and int(m.group(1)) % 2 == 1 and 3 <= int(m.group(1)) <= 15:
         return Family(name, int(m.group(1)))
     raise ValueError(f"space={name!r} is not allowed; allowed: paper, per-axis, fou<N> with "

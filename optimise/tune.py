@@ -45,6 +45,7 @@ __all__ = ["GOALS", "Goal", "TuneConfig", "TuneResult", "goal_coefficients", "go
            "tune"]
 
 GOALS = ("weight", "max_tv", "max_rmse")
+MAX_LEARNING_RATE = 1.0  # one unit of the unconstrained (logit) coordinates per step
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,6 +105,11 @@ class TuneConfig:
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}={getattr(self, name)!r} must be a finite number > 0")
+        if self.learning_rate > MAX_LEARNING_RATE:
+            raise ValueError(f"learning_rate={self.learning_rate!r} is outside the allowed range "
+                             f"(0, {MAX_LEARNING_RATE:g}]: Adam's step is in the unconstrained "
+                             "coordinates, where a step of more drives every parameter to the "
+                             "edge of its box")
         if not (isinstance(self.lagrange_every, int) and self.lagrange_every >= 1):
             raise ValueError(f"lagrange_every={self.lagrange_every!r} must be an integer >= 1")
 

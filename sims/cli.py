@@ -15,6 +15,7 @@ import optimise.drivers as op
 from optimise.drivers import DEFAULT_METHOD as PARETO_DEFAULT
 from optimise.drivers import DEFAULT_SPACE as PARETO_SPACE
 from optimise.drivers import METHODS as PARETO_METHODS
+from sims.inputs import float_arg, int_arg
 
 from .cli_types import alpha_list, frozen_pairs, merged_frozen, tune_frozen
 from .inputs import check_out_files, check_seed, out_path, resolve_calibration
@@ -70,10 +71,18 @@ def _cmd_fly(args) -> int:
     from .options import FlightOptions
 
     check_seed("--seed", args.seed)
+    given = [f"--{k.replace('_', '-')}" for k in (*_FLY_GAINS, *_FLY_ALPHAS, "controller")
+             if getattr(args, k) is not None]
     if args.curves is not None:
         from .fly import curves_controller_of
+        if given:  # the file's tables fly; an option beside them would be ignored
+            raise ValueError(f"--curves flies the tables of {args.curves}; {given[0]} is not "
+                             "allowed with it")
         controller, label = curves_controller_of(args.curves)
     else:
+        for k, v in {**_FLY_GAINS, **dict.fromkeys(_FLY_ALPHAS, 0.5),
+                     "controller": "sit2"}.items():
+            setattr(args, k, v if getattr(args, k) is None else getattr(args, k))
         controller = build_controller(args.controller, args.k_p, args.k_i, args.k_d,
                                       args.alpha_p, args.alpha_i, args.alpha_d)
         label = (f"SI-IT2-FPID (a_p={args.alpha_p:g}, a_i={args.alpha_i:g}, "
@@ -121,17 +130,17 @@ def _cmd_paper(args) -> int:
 _FIT_OPTIONS = (
     ("--calibrate", bool, None,
      "fit the calibration on Tables I-II first (writes OUT/calibration.json)"),
-    ("--global-points", int, 384, "calibration: random candidates over the whole box "
+    ("--global-points", int_arg, 384, "calibration: random candidates over the whole box "
      "(default: 384)"),
-    ("--local-points", int, 128, "calibration: candidates per round around the best one "
+    ("--local-points", int_arg, 128, "calibration: candidates per round around the best one "
      "(default: 128)"),
-    ("--calibration-seeds", int, 6, "calibration: seeds per candidate and cell (default: 6)"),
+    ("--calibration-seeds", int_arg, 6, "calibration: seeds per candidate and cell (default: 6)"),
     ("--calibrate-wind", bool, None, "then fit the lab's wind on Tables III-IV with "
      "cross-validation over the cells, choose the wind model by its out-of-fold score (writes "
      "OUT/calibration.json with the wind added)"),
-    ("--wind-global-points", int, 512, "wind fit: random candidates per model over its box "
+    ("--wind-global-points", int_arg, 512, "wind fit: random candidates per model over its box "
      "(default: 512)"),
-    ("--wind-local-points", int, 96, "wind fit: candidates per local round of each fold "
+    ("--wind-local-points", int_arg, 96, "wind fit: candidates per local round of each fold "
      "(default: 96)"),
 )
 
@@ -170,24 +179,24 @@ def _pareto_parser(sub) -> None:
     p.add_argument("--method", choices=PARETO_METHODS,
                    default=PARETO_DEFAULT,
                    help=f"optimiser (default: {PARETO_DEFAULT}, chosen by fpid bench pareto)")
-    p.add_argument("--budget", type=int, default=None,
+    p.add_argument("--budget", type=int_arg, default=None,
                    help=f"simulated flights of the optimisation (default: {op.FORWARD_BUDGET}; "
                    f"{op.DERIVATIVE_BUDGET} for {', '.join(op.GRADIENT_METHODS)})")
-    p.add_argument("--population", type=int, default=None,
+    p.add_argument("--population", type=int_arg, default=None,
                    help="even batch size in [4, 4096] (default: 64)")
-    p.add_argument("--opt-seeds", type=int, default=4, help="optimisation seeds (default: 4)")
-    p.add_argument("--eval-seeds", type=int, default=10, help="held-out seeds (default: 10)")
+    p.add_argument("--opt-seeds", type=int_arg, default=4, help="optimisation seeds (default: 4)")
+    p.add_argument("--eval-seeds", type=int_arg, default=10, help="held-out seeds (default: 10)")
     add_flight_arguments(p)
     p.add_argument("--space", default=PARETO_SPACE,
                    help="controller family searched: paper (the six parameters), per-axis (12: "
                    "x/y and z apart) or fou<N> (gains and N-set IT2 terms, odd N, e.g. fou5); "
                    f"default {PARETO_SPACE}, chosen by fpid bench spaces")
-    p.add_argument("--export-knob", type=int, default=None, metavar="N",
+    p.add_argument("--export-knob", type=int_arg, default=None, metavar="N",
                    help="with --method psl: the learnt front's controllers at N trade-offs "
                    "(knob.yaml/.json, knob.csv)")
     p.add_argument("--frozen", type=frozen_pairs, action="append", default=None,
                    help="parameters held fixed, e.g. alpha_i=0.5,k_i=0.1")
-    p.add_argument("--seed", type=int, default=0, help="optimiser seed (default: 0)")
+    p.add_argument("--seed", type=int_arg, default=0, help="optimiser seed (default: 0)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("--out", type=out_path, default=Path("results/pareto"),
                    help="output folder (default: results/pareto)")
@@ -210,18 +219,18 @@ def _tune_parser(sub) -> None:
                    help="PS-1..PS-9, or FILE:NAME, an entry of a controllers.yaml/.json "
                    "(e.g. results/pareto/controllers.yaml:knee); default PS-5")
     goal = p.add_mutually_exclusive_group()
-    goal.add_argument("--weight", type=float, default=None,
+    goal.add_argument("--weight", type=float_arg, default=None,
                       help="minimise (1-W) RMSE/RMSE0 + W TV/TV0, W in [0, 1] (the default, "
                       "W = 0.5)")
-    goal.add_argument("--max-tv", type=float, default=None,
+    goal.add_argument("--max-tv", type=float_arg, default=None,
                       help="minimise RMSE subject to TV <= X")
-    goal.add_argument("--max-rmse", type=float, default=None,
+    goal.add_argument("--max-rmse", type=float_arg, default=None,
                       help="minimise TV subject to RMSE <= X metres")
-    p.add_argument("--steps", type=int, default=60, help="gradient steps (default: 60)")
-    p.add_argument("--learning-rate", type=float, default=0.05,
+    p.add_argument("--steps", type=int_arg, default=60, help="gradient steps (default: 60)")
+    p.add_argument("--learning-rate", type=float_arg, default=0.05,
                    help="Adam step size in the unconstrained coordinates (default: 0.05)")
-    p.add_argument("--opt-seeds", type=int, default=8, help="optimisation seeds (default: 8)")
-    p.add_argument("--eval-seeds", type=int, default=10, help="held-out seeds (default: 10)")
+    p.add_argument("--opt-seeds", type=int_arg, default=8, help="optimisation seeds (default: 8)")
+    p.add_argument("--eval-seeds", type=int_arg, default=10, help="held-out seeds (default: 10)")
     add_flight_arguments(p)
     p.add_argument("--frozen", type=tune_frozen, action="append", default=None,
                    help="parameters held fixed: NAME (at the start's value) or NAME=VALUE, "
@@ -250,6 +259,10 @@ def _surfaces_parser(sub) -> None:
     p.set_defaults(func=_cmd_surfaces)
 
 
+_FLY_GAINS = {"k_p": 2.0, "k_i": 0.1, "k_d": 0.6}  # the paper's gains
+_FLY_ALPHAS = ("alpha_p", "alpha_i", "alpha_d")
+
+
 def _fly_parser(sub) -> None:
     p = sub.add_parser(
         "fly", help="fly one flight, print its metrics, plot it",
@@ -257,19 +270,20 @@ def _fly_parser(sub) -> None:
         "paper's eight waypoints, 80 s) and print its metrics (RMSE eq. 10, total variation "
         "eq. 11, per-axis RMSE, maximum error, saturation, status). Writes xyz.png (x, y, z "
         "against time), path3d.png (3-D path) and metrics.json into --out.")
-    p.add_argument("--controller", choices=["sit2", "t1", "pid"], default="sit2",
+    p.add_argument("--controller", choices=["sit2", "t1", "pid"], default=None,
                    help="SI-IT2-FPID, T1-FPID or PID (default: sit2)")
-    for name, default in (("k-p", 2.0), ("k-i", 0.1), ("k-d", 0.6)):
-        p.add_argument(f"--{name}", type=float, default=default,
+    for name, default in _FLY_GAINS.items():
+        p.add_argument(f"--{name.replace('_', '-')}", type=float_arg, default=None,
                        help=f"gain in [0, 10] (default: the paper's {default})")
-    for name in ("alpha-p", "alpha-i", "alpha-d"):
-        p.add_argument(f"--{name}", type=float, default=0.5,
+    for name in _FLY_ALPHAS:
+        p.add_argument(f"--{name.replace('_', '-')}", type=float_arg, default=None,
                        help="FOU parameter in (0, 1) (default: 0.5)")
     p.add_argument("--curves", default=None, metavar="FILE:NAME",
                    help="fly an entry of a curves file (curves.yaml/.json or knob.yaml/.json "
                    "of fpid pareto: control-curve tables and gains) instead of the options above")
     add_flight_arguments(p, wind="wind")
-    p.add_argument("--seed", type=int, default=0, help="wind and sensor-noise seed (default: 0)")
+    p.add_argument("--seed", type=int_arg, default=0,
+                   help="wind and sensor-noise seed (default: 0)")
     p.add_argument("--out", type=out_path, default=Path("results/fly"),
                    help="output folder (default: results/fly)")
     p.set_defaults(func=_cmd_fly)
@@ -285,8 +299,8 @@ def _paper_parser(sub) -> None:
         "fig8/fig10 (x, y, z), fig9/fig11 (3-D) and cells_spread.png into --out. With "
         "--calibrate it first chooses the control chain and fits at most six global simulator "
         "parameters to Tables I-II, and writes calibration.json.")
-    p.add_argument("--seeds", type=int, default=10, help="flights per cell (default: 10)")
-    p.add_argument("--seconds", type=float, default=None,
+    p.add_argument("--seeds", type=int_arg, default=10, help="flights per cell (default: 10)")
+    p.add_argument("--seconds", type=float_arg, default=None,
                    help="fly only the first SECONDS of the 80 s trajectory (quick runs)")
     p.add_argument("--out", type=out_path, default=Path("results/paper"),
                    help="output folder (default: results/paper)")

@@ -10,6 +10,7 @@ import argparse
 import json
 import math
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ import fpid_jax as fj
 __all__ = ["BYTES_PER_FLIGHT", "MAX_SEED", "NO_CALIBRATION", "calibration_label",
            "check_fits", "check_float", "check_int", "check_out", "check_out_files",
            "check_reachable", "check_seed", "fail", "out_path", "read_calibration",
-           "resolve_calibration", "usable_memory_bytes"]
+           "resolve_calibration", "float_arg", "int_arg", "usable_memory_bytes"]
 
 NO_CALIBRATION = "none"  # the calibration option's value for the literature values
 MAX_SEED = 2**31 - 1  # seeds are int32 keys (jax.random.key)
@@ -55,6 +56,27 @@ def check_float(option: str, value, low: float, high: float) -> float:
 def check_seed(option: str, value, count: int = 1) -> int:
     """A first seed such that ``count`` consecutive seeds are valid int32 keys."""
     return check_int(option, value, 0, MAX_SEED - max(count - 1, 0))
+
+
+_INT = re.compile(r"[+-]?[0-9]{1,30}")
+_FLOAT = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]{1,4})?"
+                    r"|[+-]?(nan|inf|infinity)", re.IGNORECASE)
+
+
+def int_arg(text: str) -> int:
+    """argparse type of an integer option: ASCII digits only (``int()`` also takes
+    surrounding blanks, ``1_000`` and other scripts' digits, which no user types on purpose)."""
+    if not _INT.fullmatch(str(text)):
+        raise argparse.ArgumentTypeError(f"{str(text)[:40]!r} is not an integer")
+    return int(text)
+
+
+def float_arg(text: str) -> float:
+    """argparse type of a number option: an ASCII decimal number (``nan`` and ``inf`` pass
+    here, to be refused by the option's range with its name)."""
+    if not _FLOAT.fullmatch(str(text)):
+        raise argparse.ArgumentTypeError(f"{str(text)[:40]!r} is not a number")
+    return float(text)
 
 
 def out_path(text: str) -> Path:

@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import fpid_jax as fj
 from fpid_jax import trajectory as traj
 from fpid_jax.scenario import CONTROL_DT
+from sims.inputs import float_arg
 
 from .inputs import NO_CALIBRATION, calibration_label, check_float, check_reachable
 from .inputs import resolve_calibration as _resolve
@@ -147,7 +148,7 @@ def add_flight_arguments(p: argparse.ArgumentParser, wind: str = "calm") -> None
                    help="reference trajectory (default: paper, 8 waypoints x 10 s)")
     p.add_argument("--waypoints", type=Path, default=None,
                    help="CSV of waypoints (x, y, z, hold seconds); overrides --trajectory")
-    p.add_argument("--seconds", type=float, default=None,
+    p.add_argument("--seconds", type=float_arg, default=None,
                    help=f"fly only the first SECONDS of the trajectory (at least "
                    f"{MIN_SECONDS:g} s; quick runs)")
     p.add_argument("--calibration", type=Path, default=None,

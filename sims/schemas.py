@@ -32,7 +32,8 @@ from fpid_jax.wind_models import PEAK_MPS, WIND_MODELS
 from .validation import STRICT, Finite, Name, Text, bounded, integer, number, validate
 
 __all__ = ["CalibrationRecord", "CalibrationValues", "ComparisonRecord", "ControllersFile",
-           "CurvesFile", "SweepDocument", "SweepManifest", "Waypoint", "validate"]
+           "CurvesFile", "SimBenchRecord", "SweepDocument", "SweepManifest", "Waypoint",
+           "validate"]
 
 MAX_ENTRIES = 1000  # controllers in one file, keys in one provenance table
 MAX_POINTS = 100_001  # a curve table's grid (the tool writes 401)
@@ -72,8 +73,8 @@ def _bridge_consistent(self):
 CalibrationValues = pydantic.create_model(
     "CalibrationValues", __config__=STRICT,
     __validators__={"bridge": pydantic.model_validator(mode="after")(_bridge_consistent)},
-    chain=(Literal[tuple(CHAINS)] | None, None), wind=(Wind | None, None),
-    **{k: (number(SCENARIO[k]) | None, None) for k in CALIBRATED})
+    chain=(Literal[tuple(CHAINS)], None), wind=(Wind, None),
+    **{k: (number(SCENARIO[k]), None) for k in CALIBRATED})
 
 Provenance = Annotated[dict[Name, JsonValue], Field(max_length=MAX_ENTRIES)]
 
@@ -109,7 +110,7 @@ _ROS = ("k_p", "k_i", "k_d", "alpha_p", "alpha_i", "alpha_d")
 ControllerEntry = pydantic.create_model(
     "ControllerEntry", __config__=STRICT,
     **{k: (number(CONTROLLER[k]), ...) for k in _ROS},
-    **{k: (number(CONTROLLER[k]) | None, None) for k in ("k_e", "k_de")})
+    **{k: (number(CONTROLLER[k]), None) for k in ("k_e", "k_de")})
 ControllersFile = Annotated[dict[Name, ControllerEntry],
                             Field(min_length=1, max_length=MAX_ENTRIES)]
 
@@ -150,9 +151,9 @@ class RosAxes(BaseModel):
 class CurvesEntry(BaseModel):
     model_config = STRICT
     axes: Axes
-    family: Name | None = None
-    parameters: Annotated[dict[Name, Finite], Field(max_length=MAX_ENTRIES)] | None = None
-    ros: RosAxes | None = None
+    family: Name = None
+    parameters: Annotated[dict[Name, Finite], Field(max_length=MAX_ENTRIES)] = None
+    ros: RosAxes = None
 
 
 def _sigma(v: list[float]) -> list[float]:
@@ -168,7 +169,7 @@ class CurvesFile(BaseModel):
     schema_: Literal["fpid-jax-curves/1"] = Field(alias="schema")
     sigma: Annotated[Table, AfterValidator(_sigma)]
     controllers: Annotated[dict[Name, CurvesEntry], Field(min_length=1, max_length=MAX_ENTRIES)]
-    note: Text | None = None
+    note: Text = None
 
     @pydantic.model_validator(mode="after")
     def _tables(self):
@@ -199,9 +200,9 @@ SWEEP_WINDS = ("none", "paper")
 def _spec(name: str) -> Any:
     p = PARAMS[name]
     rng = pydantic.create_model(
-        f"Range_{name}", __config__=STRICT, low=(number(p) | None, None),
-        high=(number(p) | None, None), count=(integer(0, 10**9) | None, None),
-        values=(Annotated[list[number(p)], Field(max_length=MAX_VALUES)] | None, None))
+        f"Range_{name}", __config__=STRICT, low=(number(p), None),
+        high=(number(p), None), count=(integer(0, 10**9), None),
+        values=(Annotated[list[number(p)], Field(max_length=MAX_VALUES)], None))
     kind = pydantic.Discriminator(lambda v: "~range" if isinstance(v, dict) else "~fixed")
     return Annotated[Union[Annotated[number(p), pydantic.Tag("~fixed")],  # noqa: UP007
                            Annotated[rng, pydantic.Tag("~range")]], kind]
@@ -210,24 +211,24 @@ def _spec(name: str) -> Any:
 class SweepDesign(BaseModel):
     model_config = STRICT
     method: Literal[SWEEP_METHODS] = "grid"
-    n: integer(0, 10**9) | None = None
+    n: integer(0, 10**9) = None
 
 
 class SweepScenario(BaseModel):
     model_config = STRICT
-    trajectory: Name | None = None
-    waypoints: Annotated[str, StringConstraints(min_length=1, max_length=4096)] | None = None
+    trajectory: Name = None
+    waypoints: Annotated[str, StringConstraints(min_length=1, max_length=4096)] = None
     wind: Literal[SWEEP_WINDS] = "paper"
-    seconds: Finite | None = None
+    seconds: Finite = None
     calibration: Annotated[Union[  # noqa: UP007
         Annotated[Annotated[str, StringConstraints(min_length=1, max_length=4096)],
                   pydantic.Tag("~file")],
         Annotated[CalibrationValues, pydantic.Tag("~table")]], pydantic.Discriminator(
-            lambda v: "~table" if isinstance(v, dict) else "~file")] | None = None
+            lambda v: "~table" if isinstance(v, dict) else "~file")] = None
 
 
 SweepParameters = pydantic.create_model(
-    "SweepParameters", __config__=STRICT, **{n: (_spec(n) | None, None) for n in SWEEPABLE})
+    "SweepParameters", __config__=STRICT, **{n: (_spec(n), None) for n in SWEEPABLE})
 
 
 class SweepDocument(BaseModel):
@@ -291,6 +292,23 @@ class SweepManifest(BaseModel):
             if c.index != i:
                 raise ValueError(f"chunk entry {i} has index {c.index}")
         return self
+
+
+class _RateTarget(BaseModel):
+    model_config = ConfigDict(strict=True, extra="allow", frozen=True)
+    value: bounded(0.0, 1e12, "flight-s/s", low_open=True)
+
+
+class _SimTargets(BaseModel):
+    model_config = ConfigDict(strict=True, extra="allow", frozen=True)
+    jax_sim_s_per_s_at_4096: _RateTarget
+
+
+class SimBenchRecord(BaseModel):
+    """What a sweep's time estimate reads of ``fpid bench sim``'s record: the measured rate."""
+
+    model_config = ConfigDict(strict=True, extra="allow", frozen=True)
+    targets: _SimTargets
 
 
 class ComparisonRecord(BaseModel):

@@ -480,3 +480,433 @@ def test_out_of_domain_controllers_are_invalid_not_flown():
     mixed = fj.mix_controllers([fj.paper_fpid(1.0), fj.paper_pid(), fj.paper_t1()])
     s = np.asarray(fj.simulate(sc, mixed, jnp.arange(1)).status)[:, 0]
     assert s.tolist() == [STATUS_INVALID, STATUS_OK, STATUS_OK]  # only sit2 rows read alpha
+
+
+# === Every file kind through its schema (issue 29) ===========================================
+# The files below are made once per test process in a shared folder M and named by absolute
+# path ("@name" in a case's argv); each case runs in its own empty folder, and neither folder
+# may gain a file.
+
+_DEEP = 5000  # nesting levels: beyond Python's recursion limit, far beyond the bound
+
+_CAL_BEST = {"tilt_max_deg": 13.5, "att_omega": 9.9, "drag_scale": 1.2, "pos_noise_mm": 0.1,
+             "vel_cutoff_hz": 1.5}
+_FAN = {"model": "fan-jet", "fan_peak_mps": 4.0, "fan_distance_m": 3.0,
+        "fan_azimuth_deg": 90.0, "fan_intensity": 0.25}
+
+
+def _cal(**best) -> str:
+    return json.dumps({"best": {**_CAL_BEST, **best}})
+
+
+# name -> (content: str | bytes, the word the one error line must hold)
+CAL_FILES = {
+    "c_str.json": (_cal(drag_scale="1.2"), "best.drag_scale: expected a number"),
+    "c_bool.json": (_cal(drag_scale=True), "best.drag_scale: expected a number"),
+    "c_2d.json": (_cal(drag_scale=[[1.2]]), "best.drag_scale: expected a number"),
+    "c_list.json": (_cal(att_omega=[9.9, 9.9]), "best.att_omega"),
+    "c_null.json": (_cal(att_omega=None), "best.att_omega"),
+    "c_table.json": (_cal(att_omega={"v": 9.9}), "best.att_omega"),
+    "c_bigint.json": (_cal(drag_scale=10**400), "digits is too large for a number"),
+    "c_hugeint.json": ('{"best": {"drag_scale": ' + "9" * 5000 + "}}", "cannot be read as JSON"),
+    "c_deep.json": ('{"best": ' + "[" * _DEEP + "]" * _DEEP + "}", "nested deeper"),
+    "c_deepobj.json": ('{"a": ' * _DEEP + "1" + "}" * _DEEP, "nested deeper"),
+    "c_chain_list.json": (_cal(chain=["direct"]), "best.chain"),
+    "c_chain_num.json": (_cal(chain=3), "best.chain"),
+    "c_chain_case.json": (_cal(chain="Direct"), "best.chain"),
+    "c_wind_str.json": (_cal(wind="fan-jet"), "best.wind: expected a table"),
+    "c_wind_peak_list.json": (_cal(wind={**_FAN, "fan_peak_mps": [4.0]}),
+                              "best.wind.fan_peak_mps"),
+    "c_wind_peak_str.json": (_cal(wind={**_FAN, "fan_peak_mps": "4"}), "best.wind.fan_peak_mps"),
+    "c_wind_model_list.json": (_cal(wind={**_FAN, "model": ["fan-jet"]}), "best.wind"),
+    "c_wind_nan.json": ('{"best": {"wind": {"model": "fan-jet", "fan_peak_mps": NaN, '
+                        '"fan_distance_m": 3, "fan_azimuth_deg": 9, "fan_intensity": 0.2}}}',
+                        "best.wind.fan_peak_mps"),
+    "c_wind_az.json": (_cal(wind={**_FAN, "fan_azimuth_deg": 400.0}), "fan_azimuth_deg"),
+    "c_dup.json": ('{"best": {"drag_scale": 1.0, "drag_scale": 2.0}}', "appears twice"),
+    "c_dup_top.json": ('{"best": {}, "best": {}}', "appears twice"),
+    "c_latin1.json": ('{"best": {}, "note": "caf\xe9"}'.encode("latin-1"), "not UTF-8"),
+    "c_binary.json": (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", "not UTF-8"),
+    "c_nul.json": ('{"best": {}}\x00', "NUL"),
+    "c_empty.json": ("", "not JSON"),
+    "c_top_list.json": ("[1, 2]", "expected a table"),
+    "c_top_str.json": ('"best"', "expected a table"),
+    "c_best_null.json": ('{"best": null}', "best: expected a table"),
+    "c_version_str.json": ('{"best": {}, "version": "3"}', "version: expected an integer"),
+    "c_version_float.json": ('{"best": {}, "version": 3.0}', "version: expected an integer"),
+    "c_colour.json": ('{"best": {}, "colour": 1}', "colour: unknown key"),
+    "c_inf.json": ('{"best": {"drag_scale": Infinity}}', "best.drag_scale"),
+    "c_neg.json": (_cal(drag_scale=-1.0), "best.drag_scale: -1.0 is outside"),
+    "c_zero_noise.json": (_cal(pos_noise_mm=0.0), "best.pos_noise_mm"),
+    "c_trailing.json": ('{"best": {}} x', "not JSON"),
+    "c_name.yaml": ("best: {}\n", "must end in .json"),
+    "c_big.json": (None, "bytes allowed"),  # a sparse file of 17 MiB
+    "c_fifo.json": (None, "not a regular file"),
+    "c_dir.json": (None, "is a folder"),
+    "c_bridge.json": (_cal(chain="direct", bridge_max_v=0.5), "has no bridge"),
+}
+
+CURVES_BAD = {  # (path in the valid document, value), the word
+    "u_gain_str": ((("controllers", "a", "axes", "x", "k_p"), "2.0"), "a.axes.x.k_p: expected"),
+    "u_gain_bool": ((("controllers", "a", "axes", "x", "k_p"), True), "a.axes.x.k_p"),
+    "u_gain_list": ((("controllers", "a", "axes", "y", "k_d"), [0.6]), "a.axes.y.k_d"),
+    "u_gain_big": ((("controllers", "a", "axes", "z", "k_i"), 1e300), "a.axes.z.k_i"),
+    "u_gain_neg": ((("controllers", "a", "axes", "z", "k_e"), -1.0), "a.axes.z.k_e"),
+    "u_sigma_str": ((("sigma",), "-1,0,1"), "sigma: expected a list"),
+    "u_sigma_short": ((("sigma",), [-1.0, 1.0]), "sigma"),
+    "u_sigma_strs": ((("sigma",), ["-1", "0", "1"]), "sigma[0]"),
+    "u_sigma_long": ((("sigma",), [0.0] * 100_002), "sigma: has 100002 entries"),
+    "u_phi_dict": ((("controllers", "a", "axes", "x", "phi_p"), {"a": 1}), "a.axes.x.phi_p"),
+    "u_phi_nested": ((("controllers", "a", "axes", "x", "phi_i"), [[-1.0]] * 5),
+                     "a.axes.x.phi_i[0]"),
+    "u_ctl_list": ((("controllers",), [1, 2]), "controllers: expected a table"),
+    "u_ctl_empty": ((("controllers",), {}), "controllers: has 0 entries"),
+    "u_axes_list": ((("controllers", "a", "axes"), ["x", "y", "z"]), "a.axes: expected"),
+    "u_axis_w": ((("controllers", "a", "axes", "w"), {}), "a.axes.w: unknown key"),
+    "u_entry_key": ((("controllers", "a", "colour"), "red"), "a.colour: unknown key"),
+    "u_family_num": ((("controllers", "a", "family"), 5), "a.family: expected a string"),
+    "u_params_str": ((("controllers", "a", "parameters"), {"k_p": "2"}),
+                     "a.parameters.k_p: expected a number"),
+    "u_ros_range": ((("controllers", "a", "ros", "x", "alpha_d"), 0.0), "a.ros.x.alpha_d"),
+    "u_note_long": ((("note",), "n" * 10_001), "note"),
+    "u_note_list": ((("note",), ["a"]), "note: expected a string"),
+    "u_schema_num": ((("schema",), 1), "schema"),
+    "u_top_key": ((("version",), 2), "version: unknown key"),
+}
+
+CURVES_TEXT = {  # YAML and malformed texts, the word
+    "u_bomb.yaml": ("a: &a [1, 1, 1, 1, 1, 1, 1, 1, 1]\n" + "".join(
+        f"{c}: &{c} [{', '.join(['*' + p] * 9)}]\n" for p, c in zip("abcdefgh", "bcdefghi",
+                                                                      strict=True))
+        + "schema: fpid-jax-curves/1\n", "aliases"),
+    "u_deep.yaml": ("schema: " + "[" * _DEEP + "]" * _DEEP + "\n", "curves file"),
+    "u_deepblock.yaml": ("".join("  " * i + f"k{i}:\n" for i in range(40)) + "  " * 40 + "1\n",
+                         "nested deeper"),
+    "u_dup.yaml": ("schema: fpid-jax-curves/1\nschema: fpid-jax-curves/1\n", "appears twice"),
+    "u_tag.yaml": ("schema: !!python/object/apply:os.system ['true']\n", "not YAML"),
+    "u_date.yaml": ("schema: fpid-jax-curves/1\nsigma: 2001-01-01\n", "sigma: expected a list"),
+    "u_latin1.yaml": ("note: caf\xe9\n".encode("latin-1"), "not UTF-8"),
+    "u_binary.json": (b"\xff\xd8\xff\xe0\x00\x10JFIF", "not UTF-8"),
+    "u_list.yaml": ("- 1\n- 2\n", "expected a table"),
+    "u_scalar.yaml": ("just text\n", "expected a table"),
+    "u_empty.yaml": ("", "expected a table"),
+    "u_name.txt": ("schema: fpid-jax-curves/1\n", "must end in"),
+    "u_badjson.json": ("{", "not JSON"),
+    "u_key_list.yaml": ("? [a, b]\n: 1\n", "curves file"),
+}
+
+_CTL = {"k_p": 1.0, "k_i": 0.1, "k_d": 0.6, "alpha_p": 0.5, "alpha_i": 0.5, "alpha_d": 0.5}
+
+
+def _ctl_yaml(**change) -> str:
+    entry = {**_CTL, **change}
+    return "knee:\n" + "".join(f"  {k}: {v}\n" for k, v in entry.items() if v is not None)
+
+
+CTL_FILES = {
+    "k_str.yaml": (_ctl_yaml(k_p='"1.0"'), "knee.k_p: expected a number"),
+    "k_bool.yaml": (_ctl_yaml(k_p="yes"), "knee.k_p: expected a number"),
+    "k_list.yaml": (_ctl_yaml(k_d="[0.6, 0.7]"), "knee.k_d: expected a number"),
+    "k_map.yaml": (_ctl_yaml(k_d="{v: 0.6}"), "knee.k_d"),
+    "k_null.yaml": (_ctl_yaml(k_i="null"), "knee.k_i"),
+    "k_inf.yaml": (_ctl_yaml(k_i=".inf"), "knee.k_i"),
+    "k_nan.yaml": (_ctl_yaml(alpha_p=".nan"), "knee.alpha_p"),
+    "k_big.yaml": (_ctl_yaml(k_p="1e400"), "knee.k_p"),
+    "k_bigint.yaml": (_ctl_yaml(k_p="9" * 400), "knee.k_p"),
+    "k_alpha0.yaml": (_ctl_yaml(alpha_d=0.0), "knee.alpha_d"),
+    "k_extra.yaml": (_ctl_yaml(k_x=1.0), "knee.k_x: unknown key"),
+    "k_missing.yaml": (_ctl_yaml(alpha_i=None), "knee.alpha_i: missing"),
+    "k_date.yaml": (_ctl_yaml(k_p="2001-01-01"), "knee.k_p"),
+    "k_bomb.yaml": ("a: &a [1, 1, 1, 1]\nb: &b [*a, *a, *a, *a]\nknee: *b\n", "aliases"),
+    "k_dup.yaml": (_ctl_yaml() + "knee:\n  k_p: 2\n", "appears twice"),
+    "k_entry_list.yaml": ("knee: [1, 2]\n", "knee: expected a table"),
+    "k_latin1.yaml": ("# caf\xe9\n".encode("latin-1") + _ctl_yaml().encode(), "not UTF-8"),
+    "k_binary.yaml": (b"\x00\x01\x02knee", "binary"),
+    "k_deep.json": ('{"knee": ' + "[" * _DEEP + "]" * _DEEP + "}", "nested deeper"),
+    "k_dupjson.json": ('{"knee": {"k_p": 1, "k_p": 2}}', "appears twice"),
+    "k_name.toml": ("knee = 1\n", "must end in"),
+    "k_longname.yaml": (_ctl_yaml().replace("knee", "n" * 201), "controllers file"),
+}
+
+WP_FILES = {
+    "w_far.csv": ("0,0,1,2\n1e30,0,1,2\n", "column x: 1e+30 is outside"),
+    "w_farneg.csv": ("0,-1e30,1,2\n", "column y"),
+    "w_high.csv": ("0,0,2000,2\n", "column z"),
+    "w_hold_long.csv": ("0,0,1,1e6\n", "column hold"),
+    "w_hold_neg.csv": ("0,0,1,-1\n", "column hold"),
+    "w_inf.csv": ("0,inf,1,1\n", "column y"),
+    "w_arabic.csv": ("\u0663,0,1,1\n", "column x: not a number"),
+    "w_fullwidth.csv": ("0,0,\uff11,1\n", "column z: not a number"),
+    "w_underscore.csv": ("1_0,0,1,1\n", "column x: not a number"),
+    "w_hex.csv": ("0x10,0,1,1\n", "column x: not a number"),
+    "w_dots.csv": ("1.0.0,0,1,1\n", "column x: not a number"),
+    "w_five.csv": ("0,0,1,1,9\n", "expected 4 columns"),
+    "w_latin1.csv": ("# caf\xe9\n0,0,1,1\n".encode("latin-1"), "not UTF-8"),
+    "w_nul.csv": ("0,0,1,1\x00\n", "NUL"),
+    "w_big.csv": (None, "bytes allowed"),
+    "w_fifo.csv": (None, "not a regular file"),
+}
+
+_SWEEP_OK = {"seeds": 1, "parameters": {"alpha_p": {"low": 0.2, "high": 0.8, "count": 2}},
+             "scenario": {"seconds": 0.5}}
+
+
+def _toml(doc: dict, prefix: str = "") -> str:
+    """A small TOML writer for the cases (tables, numbers, strings, lists, booleans)."""
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, list):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
+        return repr(v)
+    flat = "".join(f"{k} = {value(v)}\n" for k, v in doc.items() if not isinstance(v, dict))
+    tables = "".join(f"[{prefix}{k}]\n" + _toml(v, f"{prefix}{k}.") for k, v in doc.items()
+                     if isinstance(v, dict))
+    return flat + tables
+
+
+def _sweep(**change) -> str:
+    doc = json.loads(json.dumps(_SWEEP_OK))
+    for key, v in change.items():
+        *parents, last = key.split("__")
+        node = doc
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[last] = v
+    return _toml(doc)
+
+
+SWEEP_FILES = {
+    "s_seeds_str.toml": (_sweep(seeds="3"), "seeds: expected an integer"),
+    "s_seeds_float.toml": (_sweep(seeds=3.0), "seeds: expected an integer"),
+    "s_seeds_bool.toml": (_sweep(seeds=True), "seeds: expected an integer"),
+    "s_seeds_list.toml": (_sweep(seeds=[3]), "seeds: expected an integer"),
+    "s_controller_list.toml": (_sweep(controller=["sit2"]), "controller"),
+    "s_method_list.toml": (_sweep(design__method=["grid"]), "design.method"),
+    "s_n_float.toml": (_sweep(design__method="sobol", design__n=8.0), "design.n: expected"),
+    "s_n_str.toml": (_sweep(design__method="sobol", design__n="8"), "design.n: expected"),
+    "s_low_str.toml": (_sweep(parameters__alpha_p={"low": "0.2", "high": 0.8, "count": 2}),
+                       "parameters.alpha_p.low: expected a number"),
+    "s_count_float.toml": (_sweep(parameters__alpha_p={"low": 0.2, "high": 0.8, "count": 2.0}),
+                           "parameters.alpha_p.count: expected an integer"),
+    "s_values_str.toml": (_sweep(parameters__alpha_p={"values": [0.2, "0.8"]}),
+                          "parameters.alpha_p.values[1]"),
+    "s_values_dup.toml": (_sweep(parameters__alpha_p={"values": [0.2, 0.5, 0.2]}),
+                          "values[2]: 0.2 repeats values[0]"),
+    "s_same.toml": (_sweep(parameters__alpha_p={"low": 0.5, "high": 0.5, "count": 4}),
+                    "duplicate configurations"),
+    "s_values_nested.toml": (_sweep(parameters__alpha_p={"values": [[0.2]]}),
+                             "parameters.alpha_p.values[0]"),
+    "s_fixed_str.toml": (_sweep(parameters__k_p="2"), "parameters.k_p: expected a number"),
+    "s_fixed_bool.toml": (_sweep(parameters__k_p=True), "parameters.k_p"),
+    "s_fixed_range.toml": (_sweep(parameters__k_p=11.0), "parameters.k_p: 11.0 is outside"),
+    "s_param_key.toml": (_sweep(parameters__alpha_p={"low": 0.2, "high": 0.8, "step": 2}),
+                         "parameters.alpha_p.step: unknown key"),
+    "s_seconds_str.toml": (_sweep(scenario__seconds="5"), "scenario.seconds: expected"),
+    "s_wind_bool.toml": (_sweep(scenario__wind=True), "scenario.wind"),
+    "s_traj_list.toml": (_sweep(scenario__trajectory=["paper"]), "scenario.trajectory"),
+    "s_wp_list.toml": (_sweep(scenario__waypoints=["a.csv"]), "scenario.waypoints"),
+    "s_cal_num.toml": (_sweep(scenario__calibration=3), "scenario.calibration"),
+    "s_cal_table.toml": (_sweep(scenario__calibration={"drag_scale": "1"}),
+                         "scenario.calibration.drag_scale: expected a number"),
+    "s_cal_key.toml": (_sweep(scenario__calibration={"gravity": 1.0}),
+                       "scenario.calibration.gravity: unknown key"),
+    "s_scenario_list.toml": ("seeds = 1\nscenario = [1]\n", "scenario: expected a table"),
+    "s_deep.toml": ("a = " + "[" * _DEEP + "]" * _DEEP + "\n", "sweep config"),
+    "s_latin1.toml": ("# caf\xe9\nseeds = 1\n".encode("latin-1"), "not UTF-8"),
+    "s_binary.toml": (b"\x1f\x8b\x08\x00\x00\x00", "not UTF-8"),
+    "s_nul.toml": ("seeds = 1\n\x00", "NUL"),
+    "s_big.toml": (None, "bytes allowed"),
+    "s_fifo.toml": (None, "not a regular file"),
+    "s_name.json": ('{"seeds": 1}', "must end in .toml"),
+}
+
+
+def _curves_variant(change) -> str:
+    (path, value) = change
+    doc = _curves_doc()
+    node = doc
+    for k in path[:-1]:
+        node = node[k]
+    node[path[-1]] = value
+    return json.dumps(doc)
+
+
+@functools.cache
+def _shared_materials(root: str) -> str:
+    """Make every bad file of the tables above once in ``root``; returns it."""
+    import os
+
+    d = Path(root)
+    plain = {**CAL_FILES, **CTL_FILES, **WP_FILES, **SWEEP_FILES, **CURVES_TEXT,
+             **{f"{k}.json": (_curves_variant(v), n) for k, (v, n) in CURVES_BAD.items()}}
+    for name, (content, _) in plain.items():
+        path = d / name
+        if content is None and "_big" in name:
+            with open(path, "wb") as f:
+                f.truncate(17 << 20)  # sparse: larger than any kind's bound, instantly made
+        elif content is None and "_fifo" in name:
+            os.mkfifo(path)
+        elif content is None:
+            path.mkdir()
+        elif isinstance(content, bytes):
+            path.write_bytes(content)
+        else:
+            path.write_text(content)
+    (d / "ok.csv").write_text(GOOD_WP)
+    (d / "sweep.toml").write_text(TINY_SWEEP)
+    return str(d)
+
+
+S_M = ["sweep", "@sweep.toml", "out"]
+_CAL_USERS = (P[:-2], T[:-2], F, ["paper"], S_M)
+_WP_USERS = (P, T, F, S_M)
+
+SCHEMA_CASES = (
+    [(u + ["--calibration", f"@{n}"], needle) for n, (_, needle) in CAL_FILES.items()
+     for u in _CAL_USERS]
+    + [(u + ["--waypoints", f"@{n}"], needle) for n, (_, needle) in WP_FILES.items()
+       for u in _WP_USERS]
+    + [(T + ["--start", f"@{n}:knee"], needle) for n, (_, needle) in CTL_FILES.items()]
+    + [(["sweep", f"@{n}", "out"], needle) for n, (_, needle) in SWEEP_FILES.items()]
+    + [(F + ["--curves", f"@{n}.json:a"], needle) for n, (_, needle) in CURVES_BAD.items()]
+    + [(F + ["--curves", f"@{n}:a"], needle) for n, (_, needle) in CURVES_TEXT.items()]
+)
+
+# Output paths: each file a job writes, planted as a folder or a link in its --out.
+_OUT_JOBS = {
+    "fly": (F, "sims.fly"), "surfaces": (["surfaces"], "sims.surfaces"),
+    "tune": (T, "sims.tune"), "pareto": (P, "sims.pareto.job"), "paper": (["paper"], "sims.paper"),
+}
+
+
+def _outputs(module: str) -> tuple[str, ...]:
+    import importlib
+
+    return importlib.import_module(module).OUTPUTS
+
+
+OUT_CASES = [(argv + ["--out", "o"], name, kind) for job, (argv, module) in _OUT_JOBS.items()
+             for name in _outputs(module) for kind in ("folder", "link")]
+OUT_CASES += [(["bench", b, "--out", "o"], rec, kind) for b, rec in (
+    ("fuzzy", "fuzzy.json"), ("sim", "sim.json"), ("gradient", "gradient.json"),
+    ("pareto", "pareto.json"), ("spaces", "spaces.json"), ("chunk", "chunk.json"),
+    ("rng", "rng.json")) for kind in ("folder", "link")]
+
+LENIENT_CASES = [
+    (P + ["--space", "fou5\n"], "space="), (P + ["--space", "fou\u0665"], "space="),
+    (P + ["--space", " fou5"], "space="), (P + ["--space", "FOU5"], "space="),
+    (P + ["--space", "fou05x"], "space="),
+    (P + ["--budget", "\uff16\uff14"], "--budget"), (P + ["--budget", "6_4"], "--budget"),
+    (P + ["--budget", " 64"], "--budget"), (P + ["--population", "8\n"], "--population"),
+    (P + ["--seed", "\u0663"], "--seed"), (P + ["--opt-seeds", "1.0"], "--opt-seeds"),
+    (T + ["--steps", "\u0662"], "--steps"), (T + ["--learning-rate", "1e6"], "learning_rate"),
+    (T + ["--learning-rate", "2"], "learning_rate"), (T + ["--max-tv", "1_0"], "--max-tv"),
+    (T + ["--weight", "\uff10.5"], "--weight"),
+    (F + ["--k-p", "\uff12"], "--k-p"), (F + ["--seconds", "0x10"], "--seconds"),
+    (F + ["--seed", "1e3"], "--seed"),
+    (["paper", "--seeds", "\u0663"], "--seeds"), (["paper", "--seconds", "2,5"], "--seconds"),
+    (S_M + ["--seeds", "\u0663"], "--seeds"), (S_M + ["--seconds", "1_0"], "--seconds"),
+    (["bench", "sim", "--seconds", "\uff11"], "--seconds"),
+    (["bench", "fuzzy", "--max-exp", "\u0663"], "--max-exp"),
+] + [(F + ["--curves", "@ok.csv:a", flag, value], flag) for flag, value in (
+    ("--k-p", "3"), ("--k-i", "0.2"), ("--k-d", "0.5"), ("--alpha-p", "0.3"),
+    ("--alpha-i", "0.3"), ("--alpha-d", "0.3"), ("--controller", "pid"))]
+
+
+def _run_case(argv, m_dir: Path, cwd: Path, capsys) -> tuple[int, str]:
+    argv = [a.replace("@", f"{m_dir}/", 1) if a.startswith("@") else a for a in argv]
+
+    def timeout(*_):
+        raise _Timeout()
+
+    old = signal.signal(signal.SIGALRM, timeout)
+    signal.alarm(20)  # refusing takes milliseconds; flying or expanding would take longer
+    try:
+        try:
+            rc = main(list(argv))
+        except SystemExit as err:  # argparse
+            rc = err.code
+    except _Timeout:
+        pytest.fail(f"{argv}: started work instead of refusing")
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+    return rc, capsys.readouterr().err
+
+
+def _assert_refused(rc, err, needle, argv):
+    lines = [line for line in err.splitlines() if line.strip() and "usage:" not in line
+             and not line.startswith(" ")]
+    assert rc == 2, (argv, rc, err[-2000:])
+    assert "Traceback" not in err, err[-2000:]
+    assert len(lines) == 1, err[-2000:]
+    assert needle in lines[0], (needle, lines[0])
+    assert "secret" not in err
+
+
+@pytest.fixture(scope="module")
+def shared(tmp_path_factory):
+    return Path(_shared_materials(str(tmp_path_factory.mktemp("bad_files"))))
+
+
+@pytest.mark.parametrize("argv, needle", SCHEMA_CASES + LENIENT_CASES,
+                         ids=[" ".join(a)[:70] for a, _ in SCHEMA_CASES + LENIENT_CASES])
+def test_bad_file_is_refused_through_its_schema(argv, needle, shared, tmp_path, monkeypatch,
+                                                capsys):
+    monkeypatch.chdir(tmp_path)
+    before, shared_before = _listing(tmp_path), _listing(shared)
+    rc, err = _run_case(argv, shared, tmp_path, capsys)
+    _assert_refused(rc, err, needle, argv)
+    assert _listing(tmp_path) == before and _listing(shared) == shared_before
+
+
+@pytest.mark.parametrize("argv, name, kind", OUT_CASES,
+                         ids=[f"{' '.join(a[:2])} {n} {k}" for a, n, k in OUT_CASES])
+def test_an_output_path_is_checked_before_the_work(argv, name, kind, shared, tmp_path,
+                                                   monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "o").mkdir()
+    (tmp_path / "elsewhere").write_text("someone's file\n")
+    if kind == "folder":
+        (tmp_path / "o" / name).mkdir()
+    else:
+        (tmp_path / "o" / name).symlink_to(tmp_path / "elsewhere")
+    before = _listing(tmp_path)
+    rc, err = _run_case(argv, shared, tmp_path, capsys)
+    _assert_refused(rc, err, name, argv)
+    assert _listing(tmp_path) == before
+    assert (tmp_path / "elsewhere").read_text() == "someone's file\n"
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (F + ["--calibration", "cal.json"], "not readable"),
+    (F + ["--waypoints", "wp.csv"], "not readable"),
+    (T + ["--start", "ctl.yaml:knee"], "not readable"),
+    (F + ["--curves", "curves.json:a"], "not readable"),
+    (S + ["out"], "not readable"),
+])
+def test_an_unreadable_file_is_named(argv, needle, tmp_path, monkeypatch, capsys):
+    """A file the user may not read (as root every file is readable, so the permission is
+    taken away where the tool asks for it)."""
+    import os
+
+    _materials(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode, **kw: False if mode == os.R_OK
+                        and Path(p).name in ("cal.json", "wp.csv", "ctl.yaml", "curves.json",
+                                             "sweep.toml") else real(p, mode, **kw))
+    before = _listing(tmp_path)
+    rc, err = _run_case(argv, tmp_path, tmp_path, capsys)
+    _assert_refused(rc, err, needle, argv)
+    assert _listing(tmp_path) == before
+
+
+def test_there_are_at_least_400_bad_input_cases():
+    n = len(CASES) + len(SCHEMA_CASES) + len(LENIENT_CASES) + len(OUT_CASES) + 5
+    assert n >= 400, n

@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sims.inputs import float_arg, int_arg
+
 from ..files import write_json_atomic
 from .records import add_out_argument, bench_record, record_file
 
@@ -141,10 +143,10 @@ def main(argv=None, prog: str = "fpid bench ab") -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split(
         "\n\n")[0].replace("\n", " "))
     p.add_argument("--base", required=True, help="the commit to compare with (any git rev)")
-    p.add_argument("--batch", type=int, default=4096, help="flights per call (default 4096)")
-    p.add_argument("--seconds", type=float, default=80.0,
+    p.add_argument("--batch", type=int_arg, default=4096, help="flights per call (default 4096)")
+    p.add_argument("--seconds", type=float_arg, default=80.0,
                    help="flight length in s, in [0.8, 80] (default 80)")
-    p.add_argument("--rounds", type=int, default=8, help="alternating rounds (default 8)")
+    p.add_argument("--rounds", type=int_arg, default=8, help="alternating rounds (default 8)")
     add_out_argument(p, "relayering_ab.json")
     args = p.parse_args(argv)
     if args.batch < 1 or args.rounds < 1 or not 0.8 <= args.seconds <= 80.0:

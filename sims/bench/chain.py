@@ -21,6 +21,7 @@ import numpy as np
 
 import fpid_jax as fj
 from fpid_jax.bridge import CHAINS
+from sims.inputs import float_arg, int_arg
 
 from .records import (
     add_out_argument,
@@ -63,8 +64,8 @@ def run(out: Path, flights: int = 4096, seeds: int = 8, rounds: int = 7,
 def main(argv=None, prog: str = "fpid bench chain") -> int:
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     add_out_argument(ap, "chain.json")
-    ap.add_argument("--rounds", type=int, default=7)
-    ap.add_argument("--seconds", type=float, default=80.0)
+    ap.add_argument("--rounds", type=int_arg, default=7)
+    ap.add_argument("--seconds", type=float_arg, default=80.0)
     args = ap.parse_args(argv)
     args.out = record_file(ap, args.out, "chain.json")
     if (why := bench_arg_error(args)) is not None:

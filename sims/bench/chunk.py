@@ -17,6 +17,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from sims.inputs import float_arg, int_arg
+
 from .records import (
     add_out_argument,
     bench_arg_error,
@@ -77,10 +79,10 @@ def run(out: Path, flights: list[int], n_seeds: int, seconds: float, rounds: int
 def main(argv=None, prog: str = "fpid bench chunk") -> int:
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     add_out_argument(ap, "chunk.json")
-    ap.add_argument("--flights", type=int, nargs="+", default=list(DEFAULT_FLIGHTS))
-    ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--seconds", type=float, default=8.0)
-    ap.add_argument("--rounds", type=int, default=12)
+    ap.add_argument("--flights", type=int_arg, nargs="+", default=list(DEFAULT_FLIGHTS))
+    ap.add_argument("--seeds", type=int_arg, default=10)
+    ap.add_argument("--seconds", type=float_arg, default=8.0)
+    ap.add_argument("--rounds", type=int_arg, default=12)
     args = ap.parse_args(argv)
     args.out = record_file(ap, args.out, "chunk.json")
     if args.seeds < 1:

@@ -20,6 +20,8 @@ import argparse
 import os
 from pathlib import Path
 
+from sims.inputs import float_arg, int_arg
+
 from .records import (
     add_out_argument,
     bench_arg_error,
@@ -97,10 +99,10 @@ def run(out: Path, batch: int, seconds: float, rounds: int) -> Path:
 def main(argv=None, prog: str = "fpid bench flags") -> int:
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     add_out_argument(ap, "flags.json")
-    ap.add_argument("--batch", type=int, default=4096)
-    ap.add_argument("--seconds", type=float, default=4.0)
-    ap.add_argument("--rounds", type=int, default=12)
-    ap.add_argument("--devices", type=int, default=None,
+    ap.add_argument("--batch", type=int_arg, default=4096)
+    ap.add_argument("--seconds", type=float_arg, default=4.0)
+    ap.add_argument("--rounds", type=int_arg, default=12)
+    ap.add_argument("--devices", type=int_arg, default=None,
                     help="host devices (default: XLA_FLAGS's count, else 2)")
     args = ap.parse_args(argv)
     args.out = record_file(ap, args.out, "flags.json")

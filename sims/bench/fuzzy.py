@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from fpid_jax.fuzzy import paper_rule_base, phi, rule_base_output
+from sims.inputs import int_arg
 
 from ..files import write_json_atomic
 from ..inputs import check_out_files
@@ -109,7 +110,7 @@ def run(out_dir: Path, max_exp: int = 7) -> Path:
 
 def main(argv=None, prog: str = "fpid bench fuzzy") -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
-    p.add_argument("--max-exp", type=int, default=7, choices=range(3, 8), metavar="{3..7}",
+    p.add_argument("--max-exp", type=int_arg, default=7, choices=range(3, 8), metavar="{3..7}",
                    help="largest batch size as a power of ten (default: 7)")
     add_out_argument(p, "fuzzy.json")
     args = p.parse_args(argv)

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import sys
 
+from sims.inputs import float_arg
+
 if __name__ == "__main__":  # two host devices and the codegen flags, before JAX starts
     from fpid_jax.parallel import use_all_cpu_cores
 
@@ -180,7 +182,7 @@ def main(argv=None, prog: str = "fpid bench gradient") -> int:
     p.add_argument("--one", nargs="+", default=None,
                    metavar="FLIGHTS PARAMS MODE SECONDS [BLOCK]",
                    help="measure one configuration in this process and print a JSON line")
-    p.add_argument("--seconds", type=float, default=20.0,
+    p.add_argument("--seconds", type=float_arg, default=20.0,
                    help="flight length of the main table (default: 20)")
     p.add_argument("--quick", action="store_true", help="256 flights, 6 parameters only")
     add_out_argument(p, "gradient.json")

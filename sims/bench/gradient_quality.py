@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import sys
 
+from sims.inputs import float_arg, int_arg
+
 if __name__ == "__main__":  # two host devices and the flags, before JAX starts
     from fpid_jax.parallel import use_all_cpu_cores
 
@@ -287,10 +289,10 @@ def main(argv=None, prog: str = "fpid bench gradient-quality") -> int:
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--typical", type=int, default=56, help="random points (default 56)")
-    p.add_argument("--aggressive", type=int, default=36,
+    p.add_argument("--typical", type=int_arg, default=56, help="random points (default 56)")
+    p.add_argument("--aggressive", type=int_arg, default=36,
                    help="points of the aggressive corner (default 36)")
-    p.add_argument("--lengths", type=float, nargs="+", default=list(LENGTHS),
+    p.add_argument("--lengths", type=float_arg, nargs="+", default=list(LENGTHS),
                    help="flight lengths in s, each in [1, 80] (default 80)")
     add_out_argument(p, "gradient_quality.json")
     args = p.parse_args(argv)

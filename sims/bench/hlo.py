@@ -25,6 +25,8 @@ import argparse
 import re
 from pathlib import Path
 
+from sims.inputs import int_arg
+
 from .records import add_out_argument, record_file, write_bench_record
 
 __all__ = ["census", "run"]
@@ -152,7 +154,7 @@ def run(out: Path, batch: int = 2048) -> Path:
 def main(argv=None, prog: str = "fpid bench hlo") -> int:
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     add_out_argument(ap, "hlo.json")
-    ap.add_argument("--batch", type=int, default=2048)
+    ap.add_argument("--batch", type=int_arg, default=2048)
     args = ap.parse_args(argv)
     if args.batch < 1:
         ap.error(f"--batch {args.batch}: must be at least 1 flight")

@@ -54,6 +54,7 @@ import numpy as np
 
 import optimise as op
 from fpid_jax.controllers import PAPER_CELLS
+from sims.inputs import float_arg, int_arg
 
 from .. import pareto as pa
 from ..files import write_json_atomic, write_png_atomic, write_text_atomic
@@ -449,17 +450,18 @@ def main(argv=None, prog: str = "fpid bench pareto") -> int:
     from ..inputs import check_out_files
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
-    p.add_argument("--budget", type=int, default=op.FORWARD_BUDGET,
+    p.add_argument("--budget", type=int_arg, default=op.FORWARD_BUDGET,
                    help=f"simulated flights per run (default: {op.FORWARD_BUDGET})")
-    p.add_argument("--runs", type=int, default=3, help="optimiser seeds per method (default: 3)")
+    p.add_argument("--runs", type=int_arg, default=3,
+                   help="optimiser seeds per method (default: 3)")
     p.add_argument("--methods", type=method_list, default=DEFAULT_METHODS,
                    help=f"comma-separated methods (default: {','.join(DEFAULT_METHODS)})")
     p.add_argument("--long-methods", type=method_list, default=DEFAULT_LONG_METHODS,
                    help="methods also run at --long-factor x the budget, one seed (default: "
                    f"{','.join(DEFAULT_LONG_METHODS)})")
-    p.add_argument("--long-factor", type=int, default=10,
+    p.add_argument("--long-factor", type=int_arg, default=10,
                    help="budget factor of the long runs (default: 10; 1: none)")
-    p.add_argument("--seconds", type=float, default=None,
+    p.add_argument("--seconds", type=float_arg, default=None,
                    help="shorten the paper's 80 s flight to this many seconds (quick runs)")
     add_out_argument(p, "pareto.json")
     p.add_argument("--compare", type=Path, default=Path("results/pareto/compare.md"),

@@ -28,6 +28,8 @@ from __future__ import annotations
 import os
 import sys
 
+from sims.inputs import float_arg, int_arg
+
 if __name__ == "__main__":  # fpid bench sim: two host devices, codegen flags
     from fpid_jax.parallel import use_all_cpu_cores
 
@@ -442,9 +444,9 @@ def main(argv=None, prog: str = "fpid bench sim") -> int:
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split(
         "\n\n")[0])
-    p.add_argument("--one", type=int, metavar="BATCH",
+    p.add_argument("--one", type=int_arg, metavar="BATCH",
                    help="measure one JAX batch size and print its JSON row")
-    p.add_argument("--seconds", type=float, default=None,
+    p.add_argument("--seconds", type=float_arg, default=None,
                    help="flight length in s (default: the paper's 80 s)")
     p.add_argument("--batches", type=_int_list, default=(1, 256, 4096, 65536))
     p.add_argument("--numpy-batches", type=_int_list, default=(1, 256, 4096))

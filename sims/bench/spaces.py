@@ -50,6 +50,7 @@ import optimise as op
 from fpid_jax.controllers import PAPER_CELLS
 from fpid_jax.curves import control_curves
 from fpid_jax.fuzzy import phi
+from sims.inputs import float_arg, int_arg
 
 from .. import pareto as pa
 from ..files import write_json_atomic, write_png_atomic, write_text_atomic
@@ -404,12 +405,13 @@ def main(argv=None, prog: str = "fpid bench spaces") -> int:
                    f"{','.join(DEFAULT_SPACES)})")
     p.add_argument("--methods", type=method_list, default=DEFAULT_METHODS,
                    help=f"comma-separated methods (default: {','.join(DEFAULT_METHODS)})")
-    p.add_argument("--runs", type=int, default=8, help="optimiser seeds per method (default: 8)")
-    p.add_argument("--wall", type=float, default=15.0,
+    p.add_argument("--runs", type=int_arg, default=8,
+                   help="optimiser seeds per method (default: 8)")
+    p.add_argument("--wall", type=float_arg, default=15.0,
                    help="seconds of search per run, the same for every method (default: 15)")
-    p.add_argument("--population", type=int, default=64,
+    p.add_argument("--population", type=int_arg, default=64,
                    help="the optimisers' population (default: 64)")
-    p.add_argument("--seconds", type=float, default=None,
+    p.add_argument("--seconds", type=float_arg, default=None,
                    help="shorten the paper's 80 s flight to this many seconds (quick runs)")
     add_out_argument(p, "spaces.json")
     p.add_argument("--spaces-out", type=Path, default=Path("results/spaces"),

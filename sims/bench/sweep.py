@@ -39,6 +39,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from sims.inputs import float_arg, int_arg
+
 __all__ = ["run"]
 
 FULL = {"n_configs": 100_000, "n_seeds": 10, "seconds": None}
@@ -220,15 +222,15 @@ def main(argv=None, prog: str = "fpid bench sweep") -> int:
     from .records import add_out_argument
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
-    p.add_argument("--configs", type=int, default=FULL["n_configs"])
-    p.add_argument("--seeds", type=int, default=FULL["n_seeds"])
-    p.add_argument("--seconds", type=float, default=None,
+    p.add_argument("--configs", type=int_arg, default=FULL["n_configs"])
+    p.add_argument("--seeds", type=int_arg, default=FULL["n_seeds"])
+    p.add_argument("--seconds", type=float_arg, default=None,
                    help="flight length (default: the paper's 80 s)")
-    p.add_argument("--chunk-flights", type=int, default=None,
+    p.add_argument("--chunk-flights", type=int_arg, default=None,
                    help="main run: flights per chunk (default: the memory rule's)")
-    p.add_argument("--ratio-configs", type=int, default=8192)
-    p.add_argument("--ratio-seeds", type=int, default=2)
-    p.add_argument("--ratio-chunk-flights", type=int, default=None)
+    p.add_argument("--ratio-configs", type=int_arg, default=8192)
+    p.add_argument("--ratio-seeds", type=int_arg, default=2)
+    p.add_argument("--ratio-chunk-flights", type=int_arg, default=None)
     p.add_argument("--work", type=Path, default=None, help="folder for the sweeps (default: "
                    "a temporary folder, removed at the end)")
     p.add_argument("--keep", action="store_true", help="keep the sweeps' folders")

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import sys
 
+from sims.inputs import int_arg
+
 THREAD_FLAGS = ("--xla_cpu_multi_thread_eigen=false",)
 
 if __name__ == "__main__" and "--one" in sys.argv:  # the variant's flags, before JAX starts
@@ -124,7 +126,7 @@ def main(argv=None, prog: str = "fpid bench threads") -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--one", choices=VARIANTS, default=None,
                    help="measure one variant in this process and print a JSON line")
-    p.add_argument("--rounds", type=int, default=4, help="rounds of both variants (default 4)")
+    p.add_argument("--rounds", type=int_arg, default=4, help="rounds of both variants (default 4)")
     add_out_argument(p, "threads.json")
     args = p.parse_args(argv)
     if args.one is not None:

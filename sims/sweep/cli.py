@@ -10,6 +10,7 @@ from pathlib import Path
 
 from fpid_jax.params import parse_assignments
 from fpid_jax.trajectory import NAMED
+from sims.inputs import float_arg, int_arg
 
 from ..inputs import out_path
 from .config import CONTROLLERS, METHODS, SWEEPABLE, WINDS, config_from_args, load_config
@@ -61,10 +62,10 @@ def build_parser(prog: str = "fpid sweep") -> argparse.ArgumentParser:
                    "this sweep)")
     g = p.add_argument_group("sweep (override the config)")
     g.add_argument("--controller", choices=CONTROLLERS)
-    g.add_argument("--seeds", type=int, help="wind/noise seeds per configuration")
-    g.add_argument("--base-seed", type=int, help="first seed (default 0)")
+    g.add_argument("--seeds", type=int_arg, help="wind/noise seeds per configuration")
+    g.add_argument("--base-seed", type=int_arg, help="first seed (default 0)")
     g.add_argument("--method", choices=METHODS, help="design (default grid)")
-    g.add_argument("--n", type=int, help="configurations of a random/sobol/lhs design")
+    g.add_argument("--n", type=int_arg, help="configurations of a random/sobol/lhs design")
     g.add_argument("--param", type=_param_arg, action="append", default=[],
                    metavar="NAME=SPEC",
                    help="NAME=V fixes, NAME=LOW:HIGH:COUNT is a grid axis, NAME=LOW:HIGH a "
@@ -73,34 +74,34 @@ def build_parser(prog: str = "fpid sweep") -> argparse.ArgumentParser:
     g.add_argument("--trajectory", choices=NAMED)
     g.add_argument("--waypoints", type=str, help="CSV of waypoints x,y,z,hold")
     g.add_argument("--wind", choices=WINDS)
-    g.add_argument("--seconds", type=float, help="fly only the first SECONDS")
+    g.add_argument("--seconds", type=float_arg, help="fly only the first SECONDS")
     g.add_argument("--calibration", type=str, help="calibration JSON (default: the shipped "
                    "one; 'none': the literature values)")
     r = p.add_argument_group("running")
-    r.add_argument("--memory-gib", type=float, default=None,
+    r.add_argument("--memory-gib", type=float_arg, default=None,
                    help=f"memory budget that sets the chunk size (default "
                    f"{DEFAULT_MEMORY_GIB:g})")
-    r.add_argument("--chunk-flights", type=int, default=None,
+    r.add_argument("--chunk-flights", type=int_arg, default=None,
                    help="flights per chunk instead of the budget's")
-    r.add_argument("--devices", type=int, default=None,
+    r.add_argument("--devices", type=int_arg, default=None,
                    help="CPU devices to shard over (default: one per core)")
-    r.add_argument("--workers", type=int, default=None,
+    r.add_argument("--workers", type=int_arg, default=None,
                    help="fly with N local processes, each pinned to its own CPU core with one "
                    "device and 1/N of the memory budget (default on a CPU-only machine: one "
                    "per core; 1 (one process sharding over --devices) with an accelerator "
                    "or when --devices, the many-process options or XLA_FLAGS' device count "
                    "are given)")
     r.add_argument("--no-progress", action="store_true", help="no progress line")
-    r.add_argument("--worker-core", type=int, default=None, help=argparse.SUPPRESS)
-    r.add_argument("--pause-after-chunk", type=float, default=0.0, metavar="S",
+    r.add_argument("--worker-core", type=int_arg, default=None, help=argparse.SUPPRESS)
+    r.add_argument("--pause-after-chunk", type=float_arg, default=0.0, metavar="S",
                    help=argparse.SUPPRESS)
     d = p.add_argument_group("many processes")
     d.add_argument("--coordinator", type=str, default=None, metavar="HOST:PORT",
                    help="jax.distributed coordinator (process 0's address; default: env "
                    "JAX_COORDINATOR_ADDRESS)")
-    d.add_argument("--num-processes", type=int, default=None,
+    d.add_argument("--num-processes", type=int_arg, default=None,
                    help="number of processes (default: env JAX_NUM_PROCESSES)")
-    d.add_argument("--process-id", type=int, default=None,
+    d.add_argument("--process-id", type=int_arg, default=None,
                    help="this process, 0..N-1 (default: env JAX_PROCESS_ID)")
     d.add_argument("--distributed", action="store_true",
                    help="use jax.distributed even without --coordinator (SLURM, Open MPI, "

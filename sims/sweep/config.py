@@ -175,6 +175,12 @@ def _param_spec(name: str, raw, method: str) -> ParamSpec:
             raise _err(f"{key}.{extra[0]}", "give either values or low/high/count, not both")
         if not raw.values:
             raise _err(f"{key}.values", "the list is empty: the design would be empty")
+        first = {}
+        for i, v in enumerate(raw.values):
+            if v in first:  # each copy would fly the same configurations again
+                raise _err(f"{key}.values[{i}]", f"{v:g} repeats values[{first[v]}]: the "
+                           "design would fly duplicate configurations")
+            first[v] = i
         return ParamSpec(name, values=tuple(raw.values))
     for k in ("low", "high"):
         if getattr(raw, k) is None:
@@ -191,6 +197,9 @@ def _param_spec(name: str, raw, method: str) -> ParamSpec:
         if count == 1 and low != high:
             raise _err(f"{key}.count", "is 1 with low != high; give count >= 2 or fix the "
                        "parameter to one value")
+        if count > 1 and low == high:
+            raise _err(f"{key}.count", f"is {count} with low = high = {low:g}: the design "
+                       "would fly duplicate configurations; fix the parameter to that value")
     elif count is not None:
         raise _err(f"{key}.count", f"count is only for design.method = 'grid' (this design is "
                    f"{method!r}: its size is design.n)")

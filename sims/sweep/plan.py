@@ -10,9 +10,10 @@ them (docs/performance.md).
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 __all__ = ["BASE_GIB", "BYTES_PER_FLIGHT", "DEFAULT_MEMORY_GIB", "LANES", "MAX_CHUNK_FLIGHTS",
-           "chunk_name", "chunk_plan", "chunk_table"]
+           "chunk_name", "chunk_plan", "chunk_table", "estimate_note", "measured_rate"]
 
 LANES = 16  # flights per device per chunk come in multiples of this (16 float32 = AVX-512)
 BYTES_PER_FLIGHT = 16 * 1024  # peak memory per flight of a chunk: carry plus a noise block
@@ -78,6 +79,33 @@ def check_size(n_flights: int, n_chunks: int) -> None:
         raise ValueError(f"{n_chunks} chunks are above the allowed {MAX_CHUNKS} (the manifest "
                          "is rewritten after each): raise --chunk-flights or --memory-gib, or "
                          "split the sweep")
+
+
+SIM_RECORD = Path(__file__).resolve().parents[2] / "results" / "bench" / "sim.json"
+LONG_S = 120.0  # a sweep expected to fly longer than this says so before it starts
+
+
+def measured_rate(record: Path = SIM_RECORD) -> float | None:
+    """Flight-seconds simulated per second at 4,096 flights, as ``fpid bench sim`` measured
+    and recorded it (None without a readable record, e.g. an installed package)."""
+    from ..documents import read_document
+    from ..schemas import SimBenchRecord, validate
+
+    try:
+        doc = read_document(record, "benchmark record", 64 << 20, kinds=("json",))
+        return validate(SimBenchRecord, doc, str(record)).targets.jax_sim_s_per_s_at_4096.value
+    except (ValueError, FileNotFoundError):
+        return None
+
+
+def estimate_note(n_flights: int, flight_s: float, rate: float | None) -> str | None:
+    """The line a long sweep prints before it flies: how long, from the measured rate."""
+    if rate is None or n_flights * flight_s / rate < LONG_S:
+        return None
+    minutes = n_flights * flight_s / rate / 60
+    return (f"note: {n_flights:,} flights of {flight_s:g} s to fly: about {minutes:,.0f} min at "
+            f"the {rate:.3g} flight-seconds per second fpid bench sim measured "
+            f"(results/bench/sim.json); the sweep resumes where it stops")
 
 
 def chunk_name(i: int) -> str:

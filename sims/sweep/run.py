@@ -14,7 +14,7 @@ from .config import SweepConfig, load_config
 from .design import design
 from .flights import build_scenario, fly_chunk
 from .merge import merge, results_ok
-from .plan import LANES, MAX_CHUNK_FLIGHTS
+from .plan import LANES, MAX_CHUNK_FLIGHTS, estimate_note, measured_rate
 from .store import (
     chunk_ok,
     locked,
@@ -88,6 +88,10 @@ def run_sweep(config, out_dir, memory_gib: float | None = None,
 
         for text in notes:
             note(text)
+        left = sum(c["rows"][1] - c["rows"][0] for c in mine)
+        estimate = estimate_note(left, sc.duration, measured_rate())
+        if estimate:
+            note(estimate)
         run = {"process": process_id, "num_processes": num_processes, "devices": n_dev,
                "platform": jax.default_backend()}
         if _fly_chunks(out_dir, cfg, sc, m["chunk_configs"], mine, run, pr, pause_s):
