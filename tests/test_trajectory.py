@@ -411,7 +411,7 @@ def test_csv_missing_file(tmp_path):
     path = tmp_path / "nope.csv"
     with pytest.raises(FileNotFoundError, match="nope.csv"):
         load_waypoints_csv(path)
-    with pytest.raises(ValueError, match="not a regular file"):
+    with pytest.raises(ValueError, match="is a folder, not a file"):
         load_waypoints_csv(tmp_path)
 
 
