@@ -18,7 +18,14 @@ from optimise.drivers import METHODS as PARETO_METHODS
 from sims.inputs import float_arg, int_arg
 
 from .cli_types import alpha_list, frozen_pairs, merged_frozen, tune_frozen
-from .inputs import check_out_files, check_seed, out_path, resolve_calibration
+from .inputs import (
+    check_out_files,
+    check_seed,
+    one_line,
+    os_error_line,
+    out_path,
+    resolve_calibration,
+)
 from .options import add_flight_arguments
 
 
@@ -143,11 +150,6 @@ _FIT_OPTIONS = (
     ("--wind-local-points", int_arg, 96, "wind fit: candidates per local round of each fold "
      "(default: 96)"),
 )
-
-
-def one_line(err: Exception) -> str:
-    """An error's message on one line (a message with a newline would read as two errors)."""
-    return " ".join(str(err).split())
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -378,6 +380,9 @@ def main(argv=None) -> int:
         return args.func(args)
     except (ValueError, FileNotFoundError) as err:
         print(f"fpid {args.command}: error: {one_line(err)}", file=sys.stderr)
+        return 2
+    except OSError as err:  # a path the checks could not foresee (a name too long, a loop)
+        print(f"fpid {args.command}: error: {os_error_line(err)}", file=sys.stderr)
         return 2
 
 

@@ -19,8 +19,9 @@ import fpid_jax as fj
 
 __all__ = ["BYTES_PER_FLIGHT", "MAX_SEED", "NO_CALIBRATION", "calibration_label",
            "check_fits", "check_float", "check_int", "check_out", "check_out_files",
-           "check_reachable", "check_seed", "fail", "out_path", "read_calibration",
-           "resolve_calibration", "float_arg", "int_arg", "usable_memory_bytes"]
+           "check_reachable", "check_seed", "fail", "float_arg", "int_arg", "one_line",
+           "os_error_line", "out_path", "read_calibration", "resolve_calibration",
+           "usable_memory_bytes"]
 
 NO_CALIBRATION = "none"  # the calibration option's value for the literature values
 MAX_SEED = 2**31 - 1  # seeds are int32 keys (jax.random.key)
@@ -93,16 +94,30 @@ def check_out(option: str, path) -> Path:
     path = Path(path)
     if not str(path).strip():
         raise ValueError(f"{option}: an empty path is not an output folder")
-    if path.exists() and not path.is_dir():
-        raise ValueError(f"{option} {path}: exists and is not a folder")
-    parent = path
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise ValueError(f"{option} {path}: {parent} is a file, not a folder")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise ValueError(f"{option} {path}: {parent} is not writable")
+    try:
+        if path.exists() and not path.is_dir():
+            raise ValueError(f"{option} {path}: exists and is not a folder")
+        parent = path
+        while not parent.exists():
+            if parent.is_symlink():  # dangling, or a loop of links: nothing can be made there
+                raise ValueError(f"{option} {path}: {parent} is a symbolic link that leads "
+                                 "nowhere")
+            parent = parent.parent
+        if not parent.is_dir():
+            raise ValueError(f"{option} {path}: {parent} is a file, not a folder")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise ValueError(f"{option} {path}: {parent} is not writable")
+    except OSError as err:
+        raise ValueError(f"{option} {_short_path(path)}: cannot be made ({err.strerror})"
+                         ) from None
+    if any(len(part.encode()) > 255 for part in path.parts):
+        raise ValueError(f"{option} {_short_path(path)}: a name longer than 255 bytes")
     return path
+
+
+def _short_path(path) -> str:
+    text = str(path)
+    return text if len(text) <= 80 else text[:40] + "..." + text[-30:]
 
 
 def check_out_files(option: str, path, names) -> Path:
@@ -207,3 +222,15 @@ def resolve_calibration(calibration, default: Path = fj.calibration.SHIPPED
         return None, None
     path = Path(calibration)
     return read_calibration(path), path
+
+
+def one_line(err: Exception) -> str:
+    """An error's message on one line (a message with a newline would read as two errors)."""
+    return " ".join(str(err).split())
+
+
+def os_error_line(err: OSError) -> str:
+    """An operating-system error as one line naming the path (shortened) and the reason."""
+    name = str(err.filename or "")
+    name = name if len(name) <= 80 else name[:40] + "..." + name[-30:]
+    return f"{name}: {err.strerror or err}" if name else one_line(err)

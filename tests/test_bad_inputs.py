@@ -910,3 +910,35 @@ def test_an_unreadable_file_is_named(argv, needle, tmp_path, monkeypatch, capsys
 def test_there_are_at_least_400_bad_input_cases():
     n = len(CASES) + len(SCHEMA_CASES) + len(LENIENT_CASES) + len(OUT_CASES) + 5
     assert n >= 400, n
+
+
+_LONG = "a" * 300  # longer than any file system's name limit
+PATH_CASES = [
+    (F + ["--out", _LONG], "--out"), (F + ["--out", f"x/{_LONG}/y"], "255 bytes"),
+    (F + ["--out", "loop/x"], "leads nowhere"), (P + ["--out", "loop/x"], "leads nowhere"),
+    (["bench", "sim", "--out", "loop/x"], "leads nowhere"),
+    (["surfaces", "--out", "loop"], "--out"), (["paper", "--out", _LONG], "--out"),
+    (F + ["--calibration", f"{_LONG}.json"], "File name too long"),
+    (F + ["--calibration", "loop.json"], "calibration"),
+    (F + ["--waypoints", f"{_LONG}.csv"], "waypoints file"),
+    (F + ["--waypoints", "loop.csv"], "waypoints file"),
+    (T + ["--start", f"{_LONG}.yaml:knee"], "controllers file"),
+    (F + ["--curves", f"{_LONG}.yaml:a"], "curves file"),
+    (["sweep", f"{_LONG}.toml", "out"], "sweep config"),
+    (["sweep", "@sweep.toml", "loop/x"], "leads nowhere"),
+    (["sweep", "plot", _LONG], "File name too long"),
+    (["sweep", "plot", "loop"], "loop"),
+]
+
+
+@pytest.mark.parametrize("argv, needle", PATH_CASES,
+                         ids=[" ".join(a)[:50] for a, _ in PATH_CASES])
+def test_a_path_too_long_or_looping_is_named(argv, needle, shared, tmp_path, monkeypatch,
+                                             capsys):
+    monkeypatch.chdir(tmp_path)
+    for name in ("loop", "loop.json", "loop.csv"):
+        (tmp_path / name).symlink_to(name)  # a link to itself: a loop
+    before = _listing(tmp_path)
+    rc, err = _run_case(argv, shared, tmp_path, capsys)
+    _assert_refused(rc, err, needle, argv)
+    assert _listing(tmp_path) == before

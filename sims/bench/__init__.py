@@ -27,4 +27,5 @@ BENCHMARKS = {
     "sweep": ("sweep", "the million-flight sweep: sharded, workers, one process"),
     "convergence": ("convergence", "RK4 steps per tick against a 16-step solution"),
     "ab": ("ab", "simulate of this tree against another commit's, side by side"),
+    "schemas": ("schemas", "the typed-validation libraries for the files read, side by side"),
 }

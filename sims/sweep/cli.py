@@ -10,9 +10,8 @@ from pathlib import Path
 
 from fpid_jax.params import parse_assignments
 from fpid_jax.trajectory import NAMED
-from sims.inputs import float_arg, int_arg
 
-from ..inputs import out_path
+from ..inputs import float_arg, int_arg, one_line, os_error_line, out_path
 from .config import CONTROLLERS, METHODS, SWEEPABLE, WINDS, config_from_args, load_config
 from .plan import DEFAULT_MEMORY_GIB
 from .run import run_sweep
@@ -149,7 +148,10 @@ def main(argv=None, prog: str = "fpid sweep") -> int:
                 report(args.out, read_manifest(args.out))
             return rc
     except (ValueError, FileNotFoundError, RuntimeError) as err:
-        print(f"{prog}: error: {err}", file=sys.stderr)
+        print(f"{prog}: error: {one_line(err)}", file=sys.stderr)
+        return 2
+    except OSError as err:  # a path the checks could not foresee (a name too long, a loop)
+        print(f"{prog}: error: {os_error_line(err)}", file=sys.stderr)
         return 2
     try:
         from fpid_jax.parallel import use_all_cpu_cores, with_device_count
@@ -167,7 +169,10 @@ def main(argv=None, prog: str = "fpid sweep") -> int:
                         not args.no_progress, num_processes=n, process_id=pid,
                         coordinated=coordinated, pause_s=args.pause_after_chunk)
     except (ValueError, FileNotFoundError, RuntimeError) as err:
-        print(f"{prog}: error: {err}", file=sys.stderr)
+        print(f"{prog}: error: {one_line(err)}", file=sys.stderr)
+        return 2
+    except OSError as err:  # a path the checks could not foresee (a name too long, a loop)
+        print(f"{prog}: error: {os_error_line(err)}", file=sys.stderr)
         return 2
     if args.worker_core is None:  # a worker's launcher reports for it
         report(out, read_manifest(out))
@@ -184,6 +189,9 @@ def _plot(argv: list[str], prog: str) -> int:
         for path in plot_sweep(args.out_dir, args.x, args.y, fixed or None, args.out):
             print(f"wrote {path}")
     except (ValueError, FileNotFoundError) as err:
-        print(f"{prog}: error: {err}", file=sys.stderr)
+        print(f"{prog}: error: {one_line(err)}", file=sys.stderr)
+        return 2
+    except OSError as err:  # a path the checks could not foresee (a name too long, a loop)
+        print(f"{prog}: error: {os_error_line(err)}", file=sys.stderr)
         return 2
     return 0
