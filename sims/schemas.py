@@ -162,14 +162,25 @@ def _sigma(v: list[float]) -> list[float]:
     return v
 
 
+class Knob(BaseModel):
+    """How a learnt front's controllers were made (``fpid pareto --export-knob``)."""
+
+    model_config = STRICT
+    model: Text
+    control_points_z: Annotated[list[Annotated[list[Finite], Field(max_length=MAX_ENTRIES)]],
+                                Field(max_length=MAX_ENTRIES)]
+
+
 class CurvesFile(BaseModel):
-    """``fpid-jax-curves/1`` (``sims.controller_files.curves_document``)."""
+    """``fpid-jax-curves/1`` (``sims.controller_files.curves_document``; a knob file adds
+    ``knob``)."""
 
     model_config = STRICT
     schema_: Literal["fpid-jax-curves/1"] = Field(alias="schema")
     sigma: Annotated[Table, AfterValidator(_sigma)]
     controllers: Annotated[dict[Name, CurvesEntry], Field(min_length=1, max_length=MAX_ENTRIES)]
     note: Text = None
+    knob: Knob = None
 
     @pydantic.model_validator(mode="after")
     def _tables(self):

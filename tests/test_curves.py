@@ -136,3 +136,24 @@ def test_bad_curves_files_are_refused(tmp_path, mutate, match):
         load_curves(_write(tmp_path, doc))
     with pytest.raises(FileNotFoundError, match="not found"):
         load_curves(tmp_path / "missing.json")
+
+
+def test_every_curves_file_the_tool_writes_reads_back_through_its_schema(tmp_path):
+    """The strict schema takes what the pareto job writes: every fuzzy kind, the family, the
+    parameters, the ROS keys and a knob file's model, as YAML (no aliases) and as JSON."""
+    from sims.controller_files import curves_document, load_curves
+    from sims.pareto.outputs import curves_text
+
+    ctrls = {"sit2": fj.paper_fpid(), "t1": fj.paper_t1(), "fou": fj.fou_gains(fj.paper_fpid(0.3)),
+             "axis": fj.horizontal_vertical(fj.paper_fpid(0.25), fj.paper_fpid(0.75))}
+    doc = curves_document(ctrls, points=11, note="n", family="paper",
+                          parameters={k: {"k_p": 1.0} for k in ctrls})
+    doc["knob"] = {"model": "m", "control_points_z": [[0.0, 1.0], [1.0, 2.0]]}
+    for suffix in (".yaml", ".json"):
+        path = tmp_path / f"c{suffix}"
+        path.write_text(curves_text(doc, suffix))
+        assert "*id" not in path.read_text()
+        back = load_curves(path)
+        assert sorted(back) == sorted(ctrls)
+        np.testing.assert_array_equal(back["axis"]["z"]["phi_p"],
+                                      np.asarray(doc["controllers"]["axis"]["axes"]["z"]["phi_p"]))
