@@ -373,30 +373,8 @@ def test_bad_input_is_refused_up_front(argv, needle, tmp_path, monkeypatch, caps
     _materials(tmp_path)
     monkeypatch.chdir(tmp_path)
     before = _listing(tmp_path)
-
-    def timeout(*_):
-        raise _Timeout()
-
-    old = signal.signal(signal.SIGALRM, timeout)
-    signal.alarm(20)  # refusing takes milliseconds; flying would take longer
-    try:
-        try:
-            rc = main(list(argv))
-        except SystemExit as err:  # argparse
-            rc = err.code
-    except _Timeout:
-        pytest.fail(f"{argv}: started work instead of refusing")
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
-    err = capsys.readouterr().err
-    lines = [line for line in err.splitlines() if line.strip() and "usage:" not in line
-             and not line.startswith(" ")]
-    assert rc == 2, (rc, err)
-    assert "Traceback" not in err
-    assert len(lines) == 1, err
-    assert needle in lines[0], lines[0]
-    assert "secret-token-line" not in err  # a file's content is not echoed
+    rc, err = _run_case(argv, tmp_path, tmp_path, capsys)
+    _assert_refused(rc, err, needle, argv)
     assert _listing(tmp_path) == before, sorted(_listing(tmp_path) - before)
 
 
