@@ -698,3 +698,18 @@ def test_benchmark_reduced(tmp_path, monkeypatch):
     assert rec["main"]["processes"] == rec["workers"]["default"]["processes"]
     assert rec["sharding"]["all_devices"]["processes"] == 1
     assert rec["workers"]["ratio_steady_flights_per_s"] > 0
+
+
+def test_a_long_sweep_says_how_long_before_it_flies(tmp_path):
+    """The estimate comes from fpid bench sim's record; a short sweep says nothing, a long one
+    its minutes; a record that is not one gives no estimate rather than a wrong one."""
+    from sims.sweep.plan import estimate_note, measured_rate
+
+    rate = measured_rate()
+    assert rate is not None and rate > 0  # the committed results/bench/sim.json
+    assert estimate_note(10, 80.0, rate) is None
+    note = estimate_note(100_000 * 10, 80.0, rate)
+    assert f"{100_000 * 10 * 80.0 / rate / 60:,.0f} min" in note and "resumes" in note
+    bad = tmp_path / "sim.json"
+    bad.write_text('{"targets": {"jax_sim_s_per_s_at_4096": {"value": "fast"}}}')
+    assert measured_rate(bad) is None and estimate_note(10**9, 80.0, None) is None
