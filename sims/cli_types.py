@@ -8,18 +8,29 @@ import argparse
 from fpid_jax.params import CONTROLLER, parse_assignments
 from optimise.drivers import METHODS as PARETO_METHODS
 
+from .inputs import float_arg
 from .surfaces import MAX_ALPHAS
 
 __all__ = ["alpha_list", "frozen_pairs", "merged_frozen", "method_list", "space_list",
            "tune_frozen"]
 
 
+def _once(option: str, items) -> None:
+    """Refuse a list option that names an item twice (it would be flown or drawn twice)."""
+    seen = set()
+    for item in items:
+        if item in seen:
+            raise argparse.ArgumentTypeError(f"{option} gives {item!r} twice; give each once")
+        seen.add(item)
+
+
 def alpha_list(text: str) -> list[float]:
     try:
-        values = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
+        values = [float_arg(v.strip()) for v in text.split(",") if v.strip()]
+    except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(
-            f"{text!r} is not a comma-separated list of numbers") from None
+            f"{text[:60]!r} is not a comma-separated list of numbers") from None
+    _once("--alphas", values)
     if not values:
         raise argparse.ArgumentTypeError("give at least one alpha in (0, 1)")
     if len(values) > MAX_ALPHAS:
@@ -44,6 +55,7 @@ def space_list(text: str) -> tuple[str, ...]:
         raise argparse.ArgumentTypeError(str(err)) from None
     if not names:
         raise argparse.ArgumentTypeError("give at least one space, e.g. paper,fou5")
+    _once("--spaces", names)
     return names
 
 
@@ -96,4 +108,5 @@ def method_list(text: str) -> tuple[str, ...]:
     if bad or not out:
         raise argparse.ArgumentTypeError(
             f"{text!r}: methods must be a comma-separated list of {', '.join(PARETO_METHODS)}")
+    _once("--methods", out)
     return out

@@ -791,6 +791,13 @@ LENIENT_CASES = [
     (S_M + ["--seeds", "\u0663"], "--seeds"), (S_M + ["--seconds", "1_0"], "--seconds"),
     (["bench", "sim", "--seconds", "\uff11"], "--seconds"),
     (["bench", "fuzzy", "--max-exp", "\u0663"], "--max-exp"),
+    (["bench", "ab", "--base", "no-such-commit"], "--base"),
+    (["bench", "spaces", "--spaces", "fou5,fou5"], "--spaces gives 'fou5' twice"),
+    (["bench", "pareto", "--methods", "random,random"], "--methods gives 'random' twice"),
+    (S_M + ["--param", "alpha_p=0.1:0.9:3", "--param", "alpha_p=0.2:0.8:3"],
+     "--param gives alpha_p twice"),
+    (["surfaces", "--alphas", "0.5,0.5"], "--alphas gives 0.5 twice"),
+    (["surfaces", "--alphas", "\u0663"], "--alphas"),
 ] + [(F + ["--curves", "@ok.csv:a", flag, value], flag) for flag, value in (
     ("--k-p", "3"), ("--k-i", "0.2"), ("--k-d", "0.5"), ("--alpha-p", "0.3"),
     ("--alpha-i", "0.3"), ("--alpha-d", "0.3"), ("--controller", "pid"))]

@@ -64,8 +64,11 @@ for line in sys.stdin:
 
 def _export(rev: str, dest: Path) -> str:
     """Commit ``rev``'s tree into ``dest``; returns the full commit hash."""
-    sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", rev], check=True,
-                         capture_output=True, text=True).stdout.strip()
+    found = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--verify", "--quiet",
+                            f"{rev}^{{commit}}"], capture_output=True, text=True)
+    if found.returncode:
+        raise ValueError(f"--base {rev!r} is not a commit of {ROOT}")
+    sha = found.stdout.strip()
     tar = dest / "tree.tar"
     subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", "-o", str(tar), sha],
                    check=True)

@@ -375,7 +375,11 @@ def config_from_args(args) -> dict:
         if getattr(args, key) is not None:
             sc[key] = getattr(args, key)
     params = raw.setdefault("parameters", {})
+    given = set()
     for name, spec in args.param:
+        if name in given:  # the later one would silently win
+            raise ValueError(f"--param gives {name} twice; give each parameter once")
+        given.add(name)
         params[name] = spec
     if args.wind == "none":
         params.pop("wind_scale", None)
