@@ -109,11 +109,15 @@ def run(out_dir, rounds: int = 5, reps: int = 20) -> dict:
             rows[name] = {"installed": False}
             continue
         space: dict = {}
-        exec(code, space)  # noqa: S102 - the benchmark's own schema text above
+        # dont_inherit: this module's postponed annotations would hide the schema's types
+        exec(compile(code, f"<{name} schema>", "exec", dont_inherit=True), space)  # noqa: S102
         rows[name] = {"installed": True, "import_and_declare_s_all": fresh,
                       "import_and_declare_s": float(np.median(fresh)),
                       "validate_document_s": _median_s(lambda s=space: s["check"](doc), reps)}
     jax_s = _fresh_s("import time; t0 = time.perf_counter()\nimport jax", rounds)
+    for row in rows.values():
+        if row["installed"] and jax_s:  # what a command pays before it reads any file
+            row["import_over_jax_import"] = row["import_and_declare_s"] / float(np.median(jax_s))
     from ..schemas import CurvesFile, validate
 
     shipped = _median_s(lambda: validate(CurvesFile, doc, "curves"), reps)
