@@ -8,18 +8,36 @@ start, so every goal is dimensionless and starts near 1):
 - ``max_tv`` X: minimise ``RMSE / r0`` subject to ``TV <= X``;
 - ``max_rmse`` X: minimise ``TV / t0`` subject to ``RMSE <= X``.
 
-A budget is handled by an augmented Lagrangian (Nocedal and Wright, 2006, sec. 17.4, for an
-inequality ``g <= 0`` with ``g`` the relative excess over the budget): the step minimises
-``f + (mu / 2) (max(0, lambda / mu + g)^2 - (lambda / mu)^2)``, and every ``lagrange_every``
-steps the multiplier becomes ``max(0, lambda + mu g)``. Only the gradient of that penalised
-goal is needed: exact, through the simulator in forward or reverse mode, on flights up to
+A weight is minimised by Adam. A budget (``g <= 0``, ``g`` the relative excess over it) is
+handled, by default (``constraint='projected'``), by a projected step: each step linearises
+``f`` and ``g`` at the point and takes the step ``d`` of length ``radius`` that lowers ``f``
+most while ``g + grad g . d <= -m``, in closed form in the plane of the two gradients (the
+linear programme on a ball with one linear constraint; a sequential-linear-programming step
+with a trust region, Nocedal and Wright, 2006, sec. 18.5). From outside the budget the step
+first restores it (along ``-grad g`` while the budget is further than ``radius``), and on it
+slides along the budget's edge. The radius falls from ``radius`` to ``final_radius`` by a
+cosine over the steps. The margin ``m`` is ``margin_se`` standard errors of the constrained
+objective's mean over the optimisation seeds (from the per-seed values of the same flights),
+so the budget is kept on other seeds too, and the chosen point must keep it with that margin.
+
+Why not the augmented Lagrangian (``constraint='lagrangian'``, Nocedal and Wright, 2006,
+sec. 17.4: Adam on ``f + (mu / 2) (max(0, lambda / mu + g)^2 - (lambda / mu)^2)``, the
+multiplier ``max(0, lambda + mu g)`` every ``lagrange_every`` steps): near the bridge's RMSE
+floor the RMSE is flat, so the multiplier the optimum needs (``|grad f| / |grad g|``, about 20
+for ``--max-rmse`` from PS-5) is far above where it starts (0) and grows by ``mu g`` (about 1)
+per ten steps; until it arrives the path follows TV downhill out of the budget (from PS-5 to
+10 % over it in 25 steps) and walks back too slowly, and Adam's per-coordinate normalisation
+moves every coordinate by the learning rate whatever the balance of the two gradients. The
+projected step needs no multiplier: the constraint's balance is solved at every step.
+
+Gradients: exact, through the simulator in forward or reverse mode, on flights up to
 ``EXACT_MAX_FLIGHT_S``, and by smoothed central differences on longer ones, where the exact
 gradient of a flight follows its chaotic detail (``fpid_jax.sensitivity``,
 ``fpid bench gradient-quality``).
 
 Every evaluated point is kept (the path); the result is the best point of the path on the
-optimisation seeds: the lowest goal among the points within the budget (or, if none is, the
-one closest to it, marked infeasible). Held-out evaluation is the caller's.
+optimisation seeds: the lowest goal among the points within the budget less its margin (or,
+if none is, the one closest to it, marked infeasible). Held-out evaluation is the caller's.
 """
 
 from __future__ import annotations
@@ -35,16 +53,18 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from fpid_jax.flight import simulate
 from fpid_jax.sensitivity import for_gradients, value_and_jacobian
 
 from .gradient import pick_mode
-from .objectives import evaluate
-from .space import SearchSpace
+from .objectives import objectives_from_metrics
+from .space import SearchSpace, to_params
 
-__all__ = ["GOALS", "Goal", "TuneConfig", "TuneResult", "goal_coefficients", "goal_terms",
-           "tune"]
+__all__ = ["CONSTRAINTS", "GOALS", "Goal", "TuneConfig", "TuneResult", "goal_coefficients",
+           "goal_terms", "projected_step", "tune"]
 
 GOALS = ("weight", "max_tv", "max_rmse")
+CONSTRAINTS = ("projected", "lagrangian")
 MAX_LEARNING_RATE = 1.0  # one unit of the unconstrained (logit) coordinates per step
 
 
@@ -89,6 +109,12 @@ class TuneConfig:
       lagrange_every: steps between multiplier updates.
       mode: ``'forward'``, ``'reverse'``, ``'smoothed'`` or None (by flight length and
         parameter count, ``optimise.gradient.pick_mode``).
+      constraint: how a budget is kept, one of ``CONSTRAINTS`` (module docstring); a weight
+        always uses Adam (``learning_rate``, ``clip_norm``).
+      radius: the projected step's first length, in unconstrained coordinates.
+      final_radius: its last length (a cosine from ``radius``), <= ``radius``.
+      margin_se: standard errors of the budgeted objective's mean over the optimisation
+        seeds kept spare (>= 0; 0: the budget itself).
     """
 
     steps: int = 60
@@ -97,6 +123,16 @@ class TuneConfig:
     penalty: float = 10.0
     lagrange_every: int = 10
     mode: str | None = None
+    constraint: str = "projected"
+    # PS-5 is 4.8 units from the front's point at its RMSE (the FOU terms travel most), so
+    # 60 steps must average 0.08; 0.15 falling to 0.02 covers 5 units and ends 4x finer than
+    # the smoothed differences' step (0.1), so the last steps settle on the budget's edge.
+    radius: float = 0.15
+    final_radius: float = 0.02
+    # Two: a held-out mean of 10 other seeds differs from the 8 seeds' by about 1.3 of their
+    # standard errors (PS-5's TV read 0.6 % higher, 1.6 of them), so two keep the held-out
+    # budget about 9 times in 10; near the RMSE floor that is 0.2-0.4 % of RMSE spared.
+    margin_se: float = 2.0
 
     def __post_init__(self):
         if not (isinstance(self.steps, int) and self.steps >= 1):
@@ -112,6 +148,20 @@ class TuneConfig:
                              "edge of its box")
         if not (isinstance(self.lagrange_every, int) and self.lagrange_every >= 1):
             raise ValueError(f"lagrange_every={self.lagrange_every!r} must be an integer >= 1")
+        if self.constraint not in CONSTRAINTS:
+            raise ValueError(f"constraint={self.constraint!r} is not one of "
+                             f"{', '.join(CONSTRAINTS)}")
+        for name in ("radius", "final_radius"):
+            v = float(getattr(self, name))
+            if not (math.isfinite(v) and 0 < v <= MAX_LEARNING_RATE):
+                raise ValueError(f"{name}={getattr(self, name)!r} is outside the allowed range "
+                                 f"(0, {MAX_LEARNING_RATE:g}]")
+        if self.final_radius > self.radius:
+            raise ValueError(f"final_radius={self.final_radius!r} must be <= radius="
+                             f"{self.radius!r}")
+        v = float(self.margin_se)
+        if not (math.isfinite(v) and v >= 0):
+            raise ValueError(f"margin_se={self.margin_se!r} must be a finite number >= 0")
 
 
 class TuneResult(NamedTuple):
@@ -122,10 +172,13 @@ class TuneResult(NamedTuple):
       objectives: ``(steps + 1, 2)`` [RMSE, TV] of each point on the optimisation seeds.
       goal: ``(steps + 1,)`` the goal's objective ``f`` of each point (inf on failure).
       excess: ``(steps + 1,)`` relative excess over the budget ``g`` (0 without one).
-      multiplier: ``(steps + 1,)`` the Lagrange multiplier at each step.
+      multiplier: ``(steps + 1,)`` the Lagrange multiplier at each step (0 for the projected
+        step, which needs none).
       best: index of the chosen point in the path.
-      feasible: whether the chosen point is within the budget.
+      feasible: whether the chosen point is within the budget less its margin.
       scale: ``(r0, t0)`` the start's objectives.
+      margin: ``(steps + 1,)`` each point's margin ``m`` on ``g`` (``margin_se`` standard
+        errors; 0 without a budget).
     """
 
     z: np.ndarray
@@ -136,6 +189,7 @@ class TuneResult(NamedTuple):
     best: int
     feasible: bool
     scale: tuple[float, float]
+    margin: np.ndarray
 
 
 def goal_coefficients(goal: Goal, scale):
@@ -163,13 +217,66 @@ def goal_terms(objs, goal: Goal, scale):
     return dot(cf), dot(cg) + g0
 
 
+def _objectives_and_se(z, scenario, space, seeds):
+    """[RMSE, TV] means over the seeds and, as aux, their standard errors (0 for one seed)."""
+    metrics = simulate(scenario, to_params(space, z), seeds)
+    objs, _ = objectives_from_metrics(metrics)
+    values = jnp.stack([metrics.rmse, metrics.tv], axis=-1)
+    n = values.shape[-2]
+    se = (jnp.std(values, axis=-2, ddof=1) / math.sqrt(n) if n > 1 else
+          jnp.zeros_like(objs))
+    return objs, jax.lax.stop_gradient(se)
+
+
 @partial(jax.jit, static_argnames=("space", "mode"))
 def _objectives_and_jacobian(z, scenario, seeds, space, mode):
-    """[RMSE, TV] on the seeds and their Jacobian with respect to ``z``: the goal, its
-    budget and the multiplier are applied on the host (they are linear in the objectives),
-    so one compiled step serves every goal and the start's scales need no second call."""
-    return value_and_jacobian(lambda z: evaluate(scenario, space, z, seeds), z, mode=mode,
-                              has_aux=True)
+    """[RMSE, TV] on the seeds, their Jacobian with respect to ``z`` and their standard
+    errors: the goal, its budget and the step are applied on the host (they are linear in the
+    objectives), so one compiled step serves every goal and the start's scales need no second
+    call."""
+    return value_and_jacobian(lambda z: _objectives_and_se(z, scenario, space, seeds), z,
+                              mode=mode, has_aux=True)
+
+
+def projected_step(a, b, c, radius):
+    """The step ``d`` with ``|d| <= radius`` minimising ``a . d`` subject to ``b . d <= c``.
+
+    ``a``: the goal's gradient; ``b``: the budget excess's; ``c``: the change of the excess
+    wanted (``-(g + m)``). The solution lies in the plane of ``a`` and ``b``: the steepest
+    step if it keeps the linearised budget; else, if the budget's edge is within reach, the
+    point of the edge (``b . d = c``) furthest down ``a`` on the sphere; else the longest
+    step towards the edge, ``radius`` along ``-b``."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    na, bb = float(np.linalg.norm(a)), float(b @ b)
+    d = -radius * a / na if na > 0 else np.zeros_like(a)
+    if bb == 0.0 or b @ d <= c:
+        return d
+    if abs(c) >= radius * math.sqrt(bb):
+        return math.copysign(radius, c) * b / math.sqrt(bb)
+    across = a - (a @ b) / bb * b  # the goal's gradient along the budget's edge
+    n = float(np.linalg.norm(across))
+    d = (c / bb) * b
+    return d - math.sqrt(max(0.0, radius * radius - c * c / bb)) * across / n if n > 0 else d
+
+
+def _radius(config: TuneConfig, k: int) -> float:
+    """The projected step's length at step ``k``: a cosine from ``radius`` to ``final_radius``."""
+    r0, r1 = config.radius, config.final_radius
+    return r1 + 0.5 * (r0 - r1) * (1.0 + math.cos(math.pi * k / config.steps))
+
+
+def _chosen(objectives, margins, goal: Goal, scale):
+    """``(f, g, best, feasible)``: the lowest goal among the points within the budget less their
+    margin, else the point closest to it."""
+    f_all, g_all = (np.asarray(a, np.float64) for a in goal_terms(objectives, goal, scale))
+    finite = np.all(np.isfinite(objectives), axis=1)
+    f_all = np.where(finite, f_all, np.inf)
+    g_all = np.where(finite, g_all, np.inf)
+    kept = np.where(finite, g_all + np.nan_to_num(margins, nan=np.inf), np.inf)
+    feasible = finite & (kept <= 0.0)
+    best = (int(np.argmin(np.where(feasible, f_all, np.inf))) if feasible.any() else
+            int(np.argmin(kept)))
+    return f_all, g_all, best, bool(feasible[best])
 
 
 def tune(scenario, space: SearchSpace, z0, seeds, goal: Goal, config: TuneConfig | None = None,
@@ -178,21 +285,22 @@ def tune(scenario, space: SearchSpace, z0, seeds, goal: Goal, config: TuneConfig
 
     ``report(step, steps, objectives (2,), goal value)`` is called after every evaluation.
     A failed evaluation (a flight not ok) has no gradient: the step backtracks half way to
-    the last point that flew (the optimiser state is kept).
+    the last point that flew (Adam's state is kept).
     """
     config = TuneConfig() if config is None else config
     seeds = jnp.asarray(seeds)
     sc = for_gradients(scenario)
     mode = pick_mode(space.n_free, config.mode, scenario.duration)
+    adam = not goal.constrained or config.constraint == "lagrangian"
     opt = optax.chain(optax.clip_by_global_norm(config.clip_norm),
                       optax.adam(config.learning_rate))
     z = np.asarray(z0, np.float32)[None]
     state = opt.init(jnp.asarray(z))
     multiplier, scale = 0.0, None
-    zs, objs_all, mults = [], [], []
+    zs, objs_all, mults, margins = [], [], [], []
     z_ok = z
     for k in range(config.steps + 1):
-        objs, jac, _ = (np.asarray(a, np.float64) for a in _objectives_and_jacobian(
+        objs, jac, se = (np.asarray(a, np.float64) for a in _objectives_and_jacobian(
             jnp.asarray(z), sc, seeds, space, mode))
         if scale is None:  # the start's objectives set the scales
             if not np.all(np.isfinite(objs)):
@@ -200,34 +308,32 @@ def tune(scenario, space: SearchSpace, z0, seeds, goal: Goal, config: TuneConfig
                                  "flight diverged or crashed); start from one that flies")
             scale = (float(objs[0, 0]), float(objs[0, 1]))
             cf, cg, _ = goal_coefficients(goal, scale)
+        margin = config.margin_se * float(cg @ se[0]) if goal.constrained else 0.0
         zs.append(z[0].copy())
         objs_all.append(objs[0])
         mults.append(multiplier)
+        margins.append(margin)
         f, g = (float(a) for a in goal_terms(objs[0], goal, scale))
-        # The augmented Lagrangian's gradient: f + (mu / 2)(max(0, lambda / mu + g)^2 - ...).
-        pull = max(0.0, multiplier / config.penalty + g) if math.isfinite(g) else 0.0
-        grad = ((cf + config.penalty * pull * cg) @ jac[0])[None].astype(np.float32)
         if report is not None:
             report(k, config.steps, objs[0], f)
         if k == config.steps:
             break
-        if np.all(np.isfinite(objs)):
-            z_ok = z
-            updates, state = opt.update(jnp.asarray(grad), state, jnp.asarray(z))
-            z = np.asarray(jnp.asarray(z) + updates, np.float32)
-        else:
+        if not np.all(np.isfinite(objs)):
             z = (z + 0.5 * (z_ok - z)).astype(np.float32)
-        if goal.constrained and (k + 1) % config.lagrange_every == 0 and math.isfinite(g):
+            continue
+        z_ok = z
+        if not adam:
+            d = projected_step(cf @ jac[0], cg @ jac[0], -(g + margin), _radius(config, k))
+            z = (z + d[None]).astype(np.float32)
+            continue
+        # The augmented Lagrangian's gradient: f + (mu / 2)(max(0, lambda / mu + g)^2 - ...).
+        pull = max(0.0, multiplier / config.penalty + g)
+        grad = ((cf + config.penalty * pull * cg) @ jac[0])[None].astype(np.float32)
+        updates, state = opt.update(jnp.asarray(grad), state, jnp.asarray(z))
+        z = np.asarray(jnp.asarray(z) + updates, np.float32)
+        if goal.constrained and (k + 1) % config.lagrange_every == 0:
             multiplier = max(0.0, multiplier + config.penalty * g)
-    objectives = np.stack(objs_all)
-    f_all, g_all = (np.asarray(a, np.float64) for a in goal_terms(objectives, goal, scale))
-    finite = np.all(np.isfinite(objectives), axis=1)
-    f_all = np.where(finite, f_all, np.inf)
-    g_all = np.where(finite, g_all, np.inf)
-    feasible = finite & (g_all <= 0.0)
-    if feasible.any():
-        best = int(np.argmin(np.where(feasible, f_all, np.inf)))
-    else:
-        best = int(np.argmin(g_all))
+    objectives, margins = np.stack(objs_all), np.asarray(margins)
+    f_all, g_all, best, feasible = _chosen(objectives, margins, goal, scale)
     return TuneResult(np.stack(zs), objectives, f_all, g_all, np.asarray(mults), best,
-                      bool(feasible[best]), scale)
+                      feasible, scale, margins)

@@ -226,6 +226,10 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
         "goal": {"kind": goal.kind, "value": goal.value}, "steps": steps,
         "learning_rate": learning_rate,
         "mode": op.gradient.pick_mode(space.n_free, mode, sc.duration),
+        "constraint": (None if not goal.constrained else
+                       {"method": config.constraint, "radius": config.radius,
+                        "final_radius": config.final_radius, "margin_se": config.margin_se,
+                        "chosen_margin": float(result.margin[result.best])}),
         "frozen": dict(space.frozen), "opt_seeds": [int(s) for s in seeds_opt],
         "eval_seeds": [int(s) for s in seeds_eval], **flight.record(),
         "chosen_step": result.best, "tuned": params,
@@ -257,8 +261,9 @@ def _tuned(space, result, goal: Goal) -> fj.FPIDGains:
         name = "TV" if goal.kind == "max_tv" else "RMSE"
         low = result.objectives[result.best, 1 if goal.kind == "max_tv" else 0]
         raise ValueError(f"--max-{name.lower()} {goal.value:g}: no controller on the path "
-                         f"reached {name} <= {goal.value:g} (the lowest was {low:.4g}); give a "
-                         "larger budget or more --steps")
+                         f"reached {name} <= {goal.value:g} less two standard errors over the "
+                         f"seeds (the lowest was {low:.4g}); give a larger budget or more "
+                         "--steps")
     return tuned
 
 
@@ -297,7 +302,8 @@ def _print(summary: dict, label: str, text: str, eval_seeds: int, out_dir: Path)
           f"({100 * summary['heldout_tv_change']:+.1f} %)")
     best = summary["committed_front_best_within_budget"]
     if best is not None:
-        print(f"  committed front within the budget: best RMSE {best['rmse']:.4f} m "
-              f"(tuned is {100 * (h['tuned']['rmse'] / best['rmse'] - 1):+.1f} % from it)")
+        key, name = ("tv", "TV") if summary["goal"]["kind"] == "max_rmse" else ("rmse", "RMSE")
+        print(f"  committed front within the budget: best {name} {best[key]:.4g} "
+              f"(tuned is {100 * (h['tuned'][key] / best[key] - 1):+.1f} % from it)")
     print(f"  {summary['wall_s']:.0f} s; wrote {out_dir / 'tuned.yaml'}, tuned.json, tuning.png, "
           "summary.json")

@@ -1,5 +1,5 @@
 """``fpid tune`` (sims/tune.py, optimise/tune.py) and the controller files it reads and writes
-(sims/controller_files.py): goals, the augmented Lagrangian's budget, a short real run whose
+(sims/controller_files.py): goals, the projected step that keeps a budget, a short real run whose
 tuned.yaml flies back to its reported held-out numbers, a start read from that file, and an
 unreachable budget refused with nothing written. Bad options: tests/test_bad_inputs.py.
 """
@@ -14,7 +14,7 @@ import pytest
 
 import fpid_jax as fj
 import optimise as op
-from optimise.tune import Goal, goal_terms
+from optimise.tune import Goal, TuneConfig, goal_terms, projected_step
 from sims.cli import main
 from sims.controller_files import controller_from_entry, load_controllers
 
@@ -42,6 +42,23 @@ def test_goal_terms():
                         ("mystery", 1.0)):
         with pytest.raises(ValueError):
             Goal(kind, value)
+
+
+def test_projected_step_keeps_the_linearised_budget():
+    """The steepest step where the budget allows it; on the budget's edge the longest slide
+    down the goal; from far outside, the full step back along the budget's gradient."""
+    a, b = np.array([-1.0, 0.0]), np.array([1.0, 1.0])
+    np.testing.assert_allclose(projected_step(-a, b, 0.0, 0.5), [-0.5, 0.0])
+    d = projected_step(a, b, 0.0, 0.5)  # on the edge: b . d = 0, |d| = 0.5, a . d < 0
+    assert abs(b @ d) < 1e-12 and np.linalg.norm(d) == pytest.approx(0.5) and a @ d < 0
+    d = projected_step(a, b, -0.1, 0.5)  # outside: the edge within reach, restored
+    assert b @ d == pytest.approx(-0.1) and np.linalg.norm(d) == pytest.approx(0.5)
+    np.testing.assert_allclose(projected_step(a, b, -10.0, 0.5), -0.5 * b / np.sqrt(2))
+    np.testing.assert_allclose(projected_step(np.zeros(2), np.zeros(2), 0.0, 0.5), 0.0)
+    for bad in ({"constraint": "barrier"}, {"radius": 0.0}, {"radius": 2.0},
+                {"final_radius": 0.5}, {"margin_se": -1.0}, {"margin_se": float("nan")}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            TuneConfig(**bad)
 
 
 def test_controller_files_read_what_pareto_writes(tmp_path):
