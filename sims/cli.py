@@ -52,7 +52,7 @@ def _cmd_tune(args) -> int:
         learning_rate=args.learning_rate, opt_seeds=args.opt_seeds, eval_seeds=args.eval_seeds,
         seconds=args.seconds, frozen=merged_frozen(args.frozen), calibration=args.calibration,
         trajectory=args.trajectory, waypoints=args.waypoints, wind=not args.calm,
-        mode=args.mode, progress=not args.quiet)
+        mode=args.mode, constraint=args.constraint, progress=not args.quiet)
     return 0
 
 
@@ -241,6 +241,10 @@ def _tune_parser(sub) -> None:
                    help="gradient: exact in forward or reverse mode, or smoothed central "
                    "differences (default: smoothed for flights over 30 s, else forward up to 8 "
                    "free parameters; fpid bench gradient-quality)")
+    p.add_argument("--constraint", choices=["projected", "lagrangian"], default="projected",
+                   help="how a budget is kept: a projected step on the linearised budget "
+                   "(default) or Adam on an augmented Lagrangian (the earlier method; "
+                   "optimise.tune, fpid bench tune)")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     p.add_argument("--out", type=out_path, default=Path("results/tune"),
                    help="output folder (default: results/tune)")

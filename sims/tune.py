@@ -170,7 +170,7 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
         steps: int = 60, learning_rate: float = 0.05, opt_seeds: int = 8,
         eval_seeds: int = 10, seconds: float | None = None, frozen=None, calibration=None,
         trajectory: str = "paper", waypoints: Path | None = None, wind: bool = True,
-        mode: str | None = None, progress: bool = True) -> dict:
+        mode: str | None = None, constraint: str = "projected", progress: bool = True) -> dict:
     """Tune, evaluate the start and the tuned controller on held-out seeds, write the files.
 
     Writes ``tuned.yaml`` / ``tuned.json`` (the authors' ROS names), ``tuning.png`` (goal
@@ -187,7 +187,8 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
     flight = FlightOptions(trajectory, waypoints, seconds, wind, calibration).check()
     opt_seeds, eval_seeds = check_flights(opt_seeds, eval_seeds)
     steps = check_int("steps", steps, 1, MAX_STEPS)
-    config = TuneConfig(steps=steps, learning_rate=learning_rate, mode=mode)
+    config = TuneConfig(steps=steps, learning_rate=learning_rate, mode=mode,
+                        constraint=constraint)
     space = _frozen_space(frozen, start_gains)
     out_dir = check_out_files("out", out_dir, OUTPUTS)
     t0 = time.perf_counter()

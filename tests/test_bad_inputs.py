@@ -142,6 +142,7 @@ CASES = [
     (T + ["--steps", "1000000000"], "steps"),
     (T + ["--learning-rate", "nan"], "learning_rate"),
     (T + ["--learning-rate", "0"], "learning_rate"),
+    (T + ["--max-tv", "10", "--constraint", "barrier"], "--constraint"),
     (T + ["--opt-seeds", "0"], "opt_seeds"),
     (T + ["--eval-seeds", "5000"], "eval_seeds"),
     (T + ["--seconds", "1e9"], "seconds"),

@@ -27,5 +27,7 @@ BENCHMARKS = {
     "sweep": ("sweep", "the million-flight sweep: sharded, workers, one process"),
     "convergence": ("convergence", "RK4 steps per tick against a 16-step solution"),
     "ab": ("ab", "simulate of this tree against another commit's, side by side"),
+    "tune": ("tune", "fpid tune from PS-5 at its own RMSE and TV against the committed front, "
+                     "by the way the budget is kept"),
     "schemas": ("schemas", "the typed-validation libraries for the files read, side by side"),
 }
