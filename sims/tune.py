@@ -170,7 +170,7 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
         steps: int = 60, learning_rate: float = 0.05, opt_seeds: int = 8,
         eval_seeds: int = 10, seconds: float | None = None, frozen=None, calibration=None,
         trajectory: str = "paper", waypoints: Path | None = None, wind: bool = True,
-        mode: str | None = None, progress: bool = True) -> dict:
+        mode: str | None = None, constraint: str = "projected", progress: bool = True) -> dict:
     """Tune, evaluate the start and the tuned controller on held-out seeds, write the files.
 
     Writes ``tuned.yaml`` / ``tuned.json`` (the authors' ROS names), ``tuning.png`` (goal
@@ -187,7 +187,8 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
     flight = FlightOptions(trajectory, waypoints, seconds, wind, calibration).check()
     opt_seeds, eval_seeds = check_flights(opt_seeds, eval_seeds)
     steps = check_int("steps", steps, 1, MAX_STEPS)
-    config = TuneConfig(steps=steps, learning_rate=learning_rate, mode=mode)
+    config = TuneConfig(steps=steps, learning_rate=learning_rate, mode=mode,
+                        constraint=constraint)
     space = _frozen_space(frozen, start_gains)
     out_dir = check_out_files("out", out_dir, OUTPUTS)
     t0 = time.perf_counter()
@@ -226,6 +227,10 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
         "goal": {"kind": goal.kind, "value": goal.value}, "steps": steps,
         "learning_rate": learning_rate,
         "mode": op.gradient.pick_mode(space.n_free, mode, sc.duration),
+        "constraint": (None if not goal.constrained else
+                       {"method": config.constraint, "radius": config.radius,
+                        "final_radius": config.final_radius, "margin_se": config.margin_se,
+                        "chosen_margin": float(result.margin[result.best])}),
         "frozen": dict(space.frozen), "opt_seeds": [int(s) for s in seeds_opt],
         "eval_seeds": [int(s) for s in seeds_eval], **flight.record(),
         "chosen_step": result.best, "tuned": params,
@@ -257,8 +262,9 @@ def _tuned(space, result, goal: Goal) -> fj.FPIDGains:
         name = "TV" if goal.kind == "max_tv" else "RMSE"
         low = result.objectives[result.best, 1 if goal.kind == "max_tv" else 0]
         raise ValueError(f"--max-{name.lower()} {goal.value:g}: no controller on the path "
-                         f"reached {name} <= {goal.value:g} (the lowest was {low:.4g}); give a "
-                         "larger budget or more --steps")
+                         f"reached {name} <= {goal.value:g} less two standard errors over the "
+                         f"seeds (the lowest was {low:.4g}); give a larger budget or more "
+                         "--steps")
     return tuned
 
 
@@ -297,7 +303,8 @@ def _print(summary: dict, label: str, text: str, eval_seeds: int, out_dir: Path)
           f"({100 * summary['heldout_tv_change']:+.1f} %)")
     best = summary["committed_front_best_within_budget"]
     if best is not None:
-        print(f"  committed front within the budget: best RMSE {best['rmse']:.4f} m "
-              f"(tuned is {100 * (h['tuned']['rmse'] / best['rmse'] - 1):+.1f} % from it)")
+        key, name = ("tv", "TV") if summary["goal"]["kind"] == "max_rmse" else ("rmse", "RMSE")
+        print(f"  committed front within the budget: best {name} {best[key]:.4g} "
+              f"(tuned is {100 * (h['tuned'][key] / best[key] - 1):+.1f} % from it)")
     print(f"  {summary['wall_s']:.0f} s; wrote {out_dir / 'tuned.yaml'}, tuned.json, tuning.png, "
           "summary.json")
