@@ -15,14 +15,20 @@ Spearman rank correlation over C, ``rise`` the wind/no-wind ratio of a cell.
 Cross-validation over the cells: the candidates of a global random design fly all 11 cells
 once (a candidate's flights do not depend on the fold); each fold then picks its best
 candidate on its training cells and refines it by two local rounds flown for that fold alone,
-so no fold's choice sees its held-out cells. Two schemes:
+so no fold's choice sees its held-out cells (``sims.wind_fit``). That is the ``joint``
+strategy, every model's default; :data:`FITS` adds ``staged`` fits of ``fan-jet-buffet``
+(inside every fold, the jet with no buffeting, then the buffeting alone at that jet, on the
+wind objective or one weighting the TV rises :data:`STAGED_TV_RISE_WEIGHT`), named by
+``calibrate_wind(models=...)`` or :func:`fit_and_record` (an experiment's record, no
+calibration written); the shipped command fits the three models jointly. Two schemes:
 
 - leave one cell out (11 folds): each cell's prediction comes from the fit on the other ten;
   the 11 out-of-fold predictions give the reported rank correlations, errors and rises;
 - ``SPLITS`` random splits, fit on six cells and score on five: the spread of the held-out
   figures.
 
-The model with the lowest out-of-fold objective is chosen; its fit on all 11 cells ships.
+The fit with the lowest out-of-fold objective (the wind objective, whatever a fit's stage 2
+aimed at) is chosen; its fit on all 11 cells ships.
 The search is small on purpose: with 11 cells and six seeds a cell, a wider one fits the
 seeds' noise (a global design of 2,048 instead of 512 lowered the fan-jet's out-of-fold RMSE
 rank correlation from +0.77 to +0.59, docs/results.md).
@@ -30,7 +36,7 @@ rank correlation from +0.77 to +0.59, docs/results.md).
 
 from __future__ import annotations
 
-import math
+import dataclasses
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -42,21 +48,22 @@ import numpy as np
 import fpid_jax as fj
 from fpid_jax.controllers import PAPER_CELLS, paper_cells
 from fpid_jax.params import WIND
-from fpid_jax.wind_models import PEAK_MPS, WIND_MODELS, build_wind
+from fpid_jax.wind_models import WIND_MODELS, build_wind
 
-from .calibrate import RANK_WEIGHT, TV_MAGNITUDE_WEIGHT, local_box, sample_box, spearman_rows
+from .calibrate import RANK_WEIGHT, TV_MAGNITUDE_WEIGHT, spearman_rows
 from .files import write_json_atomic
 from .inputs import BYTES_PER_FLIGHT, check_fits, check_int, resolve_calibration
 from .lab import lab_tables
+from .wind_fit import STAGE2_GRID, STAGE2_REFINE, Flyer, Joint, Pool, Staged, StageOne
 
-__all__ = ["CALIBRATION_VERSION", "OBJECTIVE", "SPLITS", "calibrate_wind", "check_options",
-           "fit_and_write", "wind_objective", "write_calibration"]
+__all__ = ["CALIBRATION_VERSION", "FITS", "OBJECTIVE", "SPLITS", "STAGED_TV_RISE_WEIGHT",
+           "WindFit", "calibrate_wind", "check_options", "fit_and_record", "fit_and_write",
+           "wind_objective", "write_calibration"]
 
 CALIBRATION_VERSION = 3  # the shipped record's version once it holds the wind
 
 SPLITS = 5  # random splits of the cells, six to fit and five to score
 SPLIT_TRAIN = 6
-LOCAL_HALF_WIDTHS = (0.125, 0.05)  # the local rounds, as in the no-wind fit
 # The lab's mean rises (tables.csv): RMSE x1.13 and TV x1.42; the targets are these within
 # half the rise, the RMSE band below.
 RISE_BAND = (1.07, 1.20)
@@ -64,6 +71,45 @@ OBJECTIVE = (f"mean over the cells of log(rmse_sim/rmse_lab)^2 + {TV_MAGNITUDE_W
              "log(tv_sim/tv_lab)^2 on the wind tables, plus the same on the cells' "
              f"wind/no-wind ratios, plus {RANK_WEIGHT} x ((1 - Spearman rho of RMSE) + "
              "(1 - Spearman rho of TV)) on the wind tables, over the cells fitted")
+
+STAGED_TV_RISE_WEIGHT = 1.0  # the TV rises' weight in the TV-aimed stage 2 (the RMSE rises')
+
+
+@dataclasses.dataclass(frozen=True)
+class WindFit:
+    """One way to fit a wind model, a key of :data:`FITS`.
+
+    Attributes:
+      name: its key.
+      model: the wind model fitted (``fpid_jax.wind_models.WIND_MODELS``).
+      doc: what it is, in a line.
+      strategy: ``"joint"`` (every parameter at once) or ``"staged"`` (``sims.wind_fit``).
+      last: a staged fit's stage-2 parameter (held at its default in stage 1).
+      tv_rise_weight: the weight of the TV rises' term in a staged fit's stage-2 objective.
+    """
+
+    name: str
+    model: str
+    doc: str
+    strategy: str = "joint"
+    last: str | None = None
+    tv_rise_weight: float = TV_MAGNITUDE_WEIGHT
+
+
+#: The fits ``calibrate_wind`` knows: each model jointly (the default set), and the
+#: fan-jet-buffet staged (the jet, then its buffeting) with two stage-2 objectives.
+FITS: dict[str, WindFit] = {
+    **{m.name: WindFit(m.name, m.name, m.doc) for m in WIND_MODELS.values()},
+    "fan-jet-staged": WindFit(
+        "fan-jet-staged", "fan-jet-buffet", "fan-jet-buffet fitted in stages: the jet with no "
+        "buffeting, then the buffeting alone on the wind objective", "staged",
+        "fan_buffet_mm_per_mps"),
+    "fan-jet-staged-tv": WindFit(
+        "fan-jet-staged-tv", "fan-jet-buffet", "fan-jet-buffet fitted in stages: the jet with "
+        f"no buffeting, then the buffeting alone on the wind objective with the TV rises "
+        f"weighted {STAGED_TV_RISE_WEIGHT:g}", "staged", "fan_buffet_mm_per_mps",
+        STAGED_TV_RISE_WEIGHT),
+}
 
 
 class _Lab:
@@ -75,8 +121,10 @@ class _Lab:
         self.calm_rm, self.calm_tv = np.asarray(calm_rm), np.asarray(calm_tv)
 
 
-def wind_objective(rm, tv, ok, lab: _Lab, cells) -> np.ndarray:
-    """(P,) objective of P candidates' cell means ``rm``, ``tv`` (P, 11) over ``cells``."""
+def wind_objective(rm, tv, ok, lab: _Lab, cells, *,
+                   tv_rise_weight: float = TV_MAGNITUDE_WEIGHT) -> np.ndarray:
+    """(P,) objective of P candidates' cell means ``rm``, ``tv`` (P, 11) over ``cells``
+    (:data:`OBJECTIVE`; ``tv_rise_weight`` replaces the weight of the TV rises' term)."""
     cells = np.asarray(cells)
     r, t = rm[:, cells], tv[:, cells]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -84,76 +132,10 @@ def wind_objective(rm, tv, ok, lab: _Lab, cells) -> np.ndarray:
                       + TV_MAGNITUDE_WEIGHT * np.log(t / lab.tv[cells]) ** 2, axis=-1)
         rise_r = (r / lab.calm_rm[cells]) / (lab.rm[cells] / lab.rm0[cells])
         rise_t = (t / lab.calm_tv[cells]) / (lab.tv[cells] / lab.tv0[cells])
-        rise = np.mean(np.log(rise_r) ** 2 + TV_MAGNITUDE_WEIGHT * np.log(rise_t) ** 2, axis=-1)
+        rise = np.mean(np.log(rise_r) ** 2 + tv_rise_weight * np.log(rise_t) ** 2, axis=-1)
         rank = (1 - spearman_rows(r, lab.rm[cells])) + (1 - spearman_rows(t, lab.tv[cells]))
     loss = mag + rise + RANK_WEIGHT * rank
     return np.where(ok & np.isfinite(loss), loss, np.inf)
-
-
-def _windy(base: fj.Scenario, model: str, points: dict) -> fj.Scenario:
-    """``base`` with the candidates' winds as a leading (P, 1) batch axis (over the cells)."""
-    wind = build_wind({"model": model, **{k: np.asarray(v) for k, v in points.items()}},
-                      base.reference.p.dtype)
-    wind = jax.tree.map(lambda a: a[:, None], wind)
-    return fj.scenario.with_wind(base, wind)
-
-
-def _fly(base, model, points, seeds):
-    """Cell means (P, 11) of RMSE and TV and whether all flights were ok (P,)."""
-    m = fj.simulate(_windy(base, model, points), paper_cells(), seeds)
-    m = jax.tree.map(np.asarray, m)
-    ok = np.all(m.status == 0, axis=(-1, -2))
-    return m.rmse.mean(-1), m.tv.mean(-1), ok
-
-
-def _feasible(model: str, rng, n: int, box: dict) -> dict:
-    """``n`` random candidates of ``box`` whose wind peaks at most ``PEAK_MPS``."""
-    peak = WIND_MODELS[model].peak
-    out = {k: np.empty(0) for k in box}
-    while len(next(iter(out.values()))) < n:
-        pts = sample_box(rng, n, box, WIND)
-        keep = np.asarray(peak(pts)) <= PEAK_MPS
-        out = {k: np.concatenate([out[k], pts[k][keep]]) for k in box}
-    return {k: v[:n] for k, v in out.items()}
-
-
-class _Pool:
-    """Every candidate flown so far and its cell means."""
-
-    def __init__(self, names):
-        self.points = {k: np.empty(0) for k in names}
-        self.rm = np.empty((0, len(PAPER_CELLS)))
-        self.tv = np.empty((0, len(PAPER_CELLS)))
-        self.ok = np.empty(0, bool)
-
-    def add(self, pts, rm, tv, ok):
-        self.points = {k: np.concatenate([self.points[k], pts[k]]) for k in self.points}
-        self.rm, self.tv = np.concatenate([self.rm, rm]), np.concatenate([self.tv, tv])
-        self.ok = np.concatenate([self.ok, ok])
-
-    def copy(self) -> _Pool:
-        new = _Pool(self.points)
-        new.add(self.points, self.rm, self.tv, self.ok)
-        return new
-
-    def point(self, i) -> dict:
-        return {k: float(v[i]) for k, v in self.points.items()}
-
-
-def _fit_fold(base, model, pool: _Pool, lab, cells, box, n_local, rng, seeds):
-    """This fold's pool (the global design and its own local rounds, so no fold picks among
-    candidates another fold placed) and the index of its best candidate on ``cells``."""
-    pool = pool.copy()
-    loss = wind_objective(pool.rm, pool.tv, pool.ok, lab, cells)
-    best = int(np.argmin(loss))
-    for half in LOCAL_HALF_WIDTHS:
-        if not (n_local and math.isfinite(loss[best])):
-            break
-        pts = _feasible(model, rng, n_local, local_box(pool.point(best), box, half, WIND))
-        pool.add(pts, *_fly(base, model, pts, seeds))
-        loss = wind_objective(pool.rm, pool.tv, pool.ok, lab, cells)
-        best = int(np.argmin(loss))
-    return pool, best
 
 
 def _figures(rm, tv, lab: _Lab, cells) -> dict:
@@ -170,7 +152,7 @@ def _figures(rm, tv, lab: _Lab, cells) -> dict:
     }
 
 
-def _reach(pool: _Pool, lab: _Lab) -> dict:
+def _reach(pool: Pool, lab: _Lab) -> dict:
     """What the model can do at all, over every candidate flown (the global design and every
     fold's rounds): the largest mean TV rise of a candidate whose mean RMSE rise lies in the
     target's band, and how many lie in the band."""
@@ -185,32 +167,14 @@ def _reach(pool: _Pool, lab: _Lab) -> dict:
             "max_tv_rise": float(tv_rise[ok].max()) if ok.any() else None}
 
 
-def _cross_validate(base, model, n_global, n_local, seeds, lab, seed) -> dict:
-    """The model's folds, its out-of-fold figures and its fit on all cells."""
-    names = WIND_MODELS[model].params
-    box = {k: WIND[k].box for k in names}
-    rng = np.random.default_rng(seed)
-    pool = _Pool(names)
-    pts = _feasible(model, rng, n_global, box)
-    pool.add(pts, *_fly(base, model, pts, seeds))
-    seen = pool.copy()  # every candidate flown, for what the model can reach at all
+def _cross_validate(fitter, names, lab: _Lab, seed: int) -> dict:
+    """A fit's folds (``fitter.fold(train) -> (values, train objective, rm, tv)``), its
+    out-of-fold figures and its fit on all cells."""
     n = len(PAPER_CELLS)
     everything = list(range(n))
-
-    flown = [pool.ok.size]
-
-    def fold(train):
-        """The fold's best candidate: (its values, train objective, cell means rm, tv)."""
-        p, i = _fit_fold(base, model, pool, lab, train, box, n_local, rng, seeds)
-        flown[0] += p.ok.size - pool.ok.size
-        new = slice(pool.ok.size, None)
-        seen.add({k: v[new] for k, v in p.points.items()}, p.rm[new], p.tv[new], p.ok[new])
-        loss = wind_objective(p.rm[i:i + 1], p.tv[i:i + 1], p.ok[i:i + 1], lab, train)[0]
-        return p.point(i), float(loss), p.rm[i], p.tv[i]
-
     loo, oof_rm, oof_tv = [], np.empty(n), np.empty(n)
     for c in range(n):
-        values, train_loss, rm, tv = fold([k for k in everything if k != c])
+        values, train_loss, rm, tv = fitter.fold([k for k in everything if k != c])
         oof_rm[c], oof_tv[c] = rm[c], tv[c]
         loo.append({"held_out": PAPER_CELLS[c], "values": values,
                     "train_objective": train_loss})
@@ -219,18 +183,17 @@ def _cross_validate(base, model, n_global, n_local, seeds, lab, seed) -> dict:
     for _ in range(SPLITS):
         order = split_rng.permutation(n)
         train, test = sorted(order[:SPLIT_TRAIN].tolist()), sorted(order[SPLIT_TRAIN:].tolist())
-        values, train_loss, rm, tv = fold(train)
+        values, train_loss, rm, tv = fitter.fold(train)
         splits.append({"train": [PAPER_CELLS[k] for k in train],
                        "test_cells": [PAPER_CELLS[k] for k in test], "values": values,
                        "train_objective": train_loss, "test": _figures(rm, tv, lab, test)})
-    values, all_loss, rm, tv = fold(everything)
+    values, all_loss, rm, tv = fitter.fold(everything)
     spread = {k: {"mean": float(np.mean([s["test"][k] for s in splits])),
                   "std": float(np.std([s["test"][k] for s in splits], ddof=1))}
               for k in splits[0]["test"]}
     param_spread = {k: {"min": float(min(f["values"][k] for f in loo)),
                         "max": float(max(f["values"][k] for f in loo))} for k in names}
     return {
-        "model": model, "doc": WIND_MODELS[model].doc,
         "out_of_fold": {**_figures(oof_rm, oof_tv, lab, everything),
                         "rmse": oof_rm.tolist(), "tv": oof_tv.tolist()},
         "splits_test": spread, "leave_one_out": loo, "splits": splits,
@@ -238,8 +201,42 @@ def _cross_validate(base, model, n_global, n_local, seeds, lab, seed) -> dict:
         "all_cells": {"values": values, "objective": all_loss,
                       **{k: v for k, v in _figures(rm, tv, lab, everything).items()
                          if k != "objective"}, "rmse": rm.tolist(), "tv": tv.tolist()},
-        "candidates_flown": int(flown[0]), "reach": _reach(seen, lab),
+        "candidates_flown": int(fitter.seen.ok.size), "reach": _reach(fitter.seen, lab),
     }
+
+
+def _objective(lab: _Lab, tv_rise_weight: float = TV_MAGNITUDE_WEIGHT):
+    """``cells -> loss``: the wind objective on a fold's training cells."""
+    return lambda cells: lambda rm, tv, ok: wind_objective(
+        rm, tv, ok, lab, cells, tv_rise_weight=tv_rise_weight)
+
+
+def _fitter(fit: WindFit, base, seeds, lab: _Lab, n_global: int, n_local: int, seed: int,
+            shared: dict):
+    """The fitter of ``fit``; a staged model's stage 1 is made once in ``shared`` and used
+    by each of its variants."""
+    if fit.strategy == "joint":
+        names = WIND_MODELS[fit.model].params
+        flyer = Flyer(base, fit.model, seeds, Pool(names))
+        return Joint(flyer, {k: WIND[k].box for k in names}, n_global, n_local,
+                     np.random.default_rng(seed), _objective(lab))
+    key = (fit.model, fit.last)
+    if key not in shared:
+        shared[key] = StageOne(base, fit.model, fit.last, seeds, n_global, n_local,
+                               np.random.default_rng(seed), _objective(lab))
+    return Staged(shared[key], _objective(lab, fit.tv_rise_weight))
+
+
+def _record(fit: WindFit, fitter, lab: _Lab, seed: int) -> dict:
+    """A fit's record: what was fitted and how, then its cross-validation."""
+    how = {"strategy": fit.strategy}
+    if fit.strategy == "staged":
+        how["stage2"] = {"parameter": fit.last, "held_in_stage1": WIND[fit.last].default,
+                         "tv_rise_weight": fit.tv_rise_weight, "grid": STAGE2_GRID,
+                         "refine": STAGE2_REFINE}
+    return {"model": fit.model, "fit": fit.name, "doc": fit.doc, **how,
+            **_cross_validate(fitter, WIND_MODELS[fit.model].params, lab, seed),
+            "calm": {"rmse": lab.calm_rm.tolist(), "tv": lab.calm_tv.tolist()}}
 
 
 def check_options(n_global: int, n_local: int, n_seeds: int) -> None:
@@ -253,29 +250,40 @@ def check_options(n_global: int, n_local: int, n_seeds: int) -> None:
         check_fits(name, n, flights * BYTES_PER_FLIGHT, f"{flights} flights in one call")
 
 
+def _calm_lab(base, model: str, seeds) -> _Lab:
+    """The lab's tables and the calm flights of ``model``: its wind with nothing moving,
+    exactly the calm air (so the rises are taken on common seeds)."""
+    calm = fj.wind.calm(build_wind({"model": model, **{
+        k: WIND[k].default for k in WIND_MODELS[model].params}}))
+    m = jax.tree.map(np.asarray,
+                     fj.simulate(fj.scenario.with_wind(base, calm), paper_cells(), seeds))
+    return _Lab(m.rmse.mean(-1), m.tv.mean(-1))
+
+
 def calibrate_wind(calibration: dict | None, n_global: int = 512, n_local: int = 96,
                    n_seeds: int = 6, seed: int = 0, seconds: float | None = None,
                    models: Sequence[str] = tuple(WIND_MODELS)) -> dict:
-    """Cross-validate every wind model of ``models`` on the calibration's vehicle and chain;
-    the record of each and the chosen one (lowest out-of-fold objective), whose fit on all
-    cells is ``record["wind"]``."""
+    """Cross-validate every fit of ``models`` (keys of :data:`FITS`; by default each wind
+    model jointly) on the calibration's vehicle and chain; the record of each and the chosen
+    one (lowest out-of-fold objective), whose fit on all cells is ``record["wind"]``."""
     check_options(n_global, n_local, n_seeds)
+    unknown = [m for m in models if m not in FITS]
+    if unknown:
+        raise ValueError(f"wind fit {unknown[0]!r} is not one of {', '.join(FITS)}")
     t0 = time.perf_counter()
     ref = fj.trajectory.paper()
     if seconds is not None:
         ref = fj.trajectory.first_seconds(ref, seconds, fj.scenario.CONTROL_DT)
     base = fj.lab_scenario(ref, False, calibration)  # calm: the wind is what is fitted
     seeds = jnp.arange(n_seeds)
-    fits = {}
-    for model in models:
-        # Calm flights of the same model: its wind with nothing moving, exactly the calm air.
-        calm = fj.wind.calm(build_wind({"model": model, **{
-            k: WIND[k].default for k in WIND_MODELS[model].params}}))
-        m = jax.tree.map(np.asarray,
-                         fj.simulate(fj.scenario.with_wind(base, calm), paper_cells(), seeds))
-        lab = _Lab(m.rmse.mean(-1), m.tv.mean(-1))
-        fits[model] = _cross_validate(base, model, n_global, n_local, seeds, lab, seed)
-        fits[model]["calm"] = {"rmse": lab.calm_rm.tolist(), "tv": lab.calm_tv.tolist()}
+    fits, labs, shared = {}, {}, {}
+    for name in models:
+        fit = FITS[name]
+        if fit.model not in labs:
+            labs[fit.model] = _calm_lab(base, fit.model, seeds)
+        lab = labs[fit.model]
+        fitter = _fitter(fit, base, seeds, lab, n_global, n_local, seed, shared)
+        fits[name] = _record(fit, fitter, lab, seed)
     chosen = min(fits, key=lambda k: fits[k]["out_of_fold"]["objective"])
     return {
         "command": "fpid paper --calibrate-wind",
@@ -284,9 +292,9 @@ def calibrate_wind(calibration: dict | None, n_global: int = 512, n_local: int =
         "n_global": n_global, "n_local": n_local, "splits": SPLITS,
         "parameters": {k: {"low": WIND[k].box[0], "high": WIND[k].box[1], "unit": WIND[k].unit,
                            "log": WIND[k].log, "why": WIND[k].source}
-                       for m in models for k in WIND_MODELS[m].params},
+                       for m in models for k in WIND_MODELS[FITS[m].model].params},
         "models": fits, "chosen": chosen,
-        "wind": {"model": chosen, **fits[chosen]["all_cells"]["values"]},
+        "wind": {"model": FITS[chosen].model, **fits[chosen]["all_cells"]["values"]},
         "wall_s": round(time.perf_counter() - t0, 1),
     }
 
@@ -305,6 +313,15 @@ def write_calibration(out, base: dict, wind_record: dict) -> dict:
     return record
 
 
+def _print_fits(record: dict) -> None:
+    for name, fit in record["models"].items():
+        o = fit["out_of_fold"]
+        print(f"wind {name}: out of fold RMSE rho {o['rmse_rho']:+.2f}, TV rho "
+              f"{o['tv_rho']:+.2f}, RMSE error {100 * o['rmse_error']:.0f} %, rises RMSE "
+              f"x{o['rmse_rise']:.2f} TV x{o['tv_rise']:.2f}, objective {o['objective']:.3f}")
+    print(f"chosen: {record['chosen']}")
+
+
 def fit_and_write(out, calibration, n_global: int, n_local: int, n_seeds: int,
                   seconds: float | None = None) -> Path:
     """``fpid paper --calibrate-wind``: fit every wind model on the calibration file
@@ -314,12 +331,27 @@ def fit_and_write(out, calibration, n_global: int, n_local: int, n_seeds: int,
 
     calib, path = resolve_calibration(calibration)
     record = calibrate_wind(calib, n_global, n_local, n_seeds, seconds=seconds)
-    for model, fit in record["models"].items():
-        o = fit["out_of_fold"]
-        print(f"wind {model}: out of fold RMSE rho {o['rmse_rho']:+.2f}, TV rho "
-              f"{o['tv_rho']:+.2f}, RMSE error {100 * o['rmse_error']:.0f} %, rises RMSE "
-              f"x{o['rmse_rise']:.2f} TV x{o['tv_rise']:.2f}, objective {o['objective']:.3f}")
-    print(f"chosen: {record['chosen']}")
+    _print_fits(record)
     write_calibration(out, json.loads(Path(path).read_text()), record)
     print(f"wrote {out}")
     return Path(out)
+
+
+def fit_and_record(out, models: Sequence[str], calibration=None, n_global: int = 512,
+                   n_local: int = 96, n_seeds: int = 6, seconds: float | None = None) -> dict:
+    """An experiment: cross-validate the fits ``models`` (keys of :data:`FITS`) on the
+    calibration file ``calibration`` (None: the shipped one), print their out-of-fold figures
+    and write the wind fit's record alone to ``out`` (no calibration is written or changed)."""
+    calib, _ = resolve_calibration(calibration)
+    record = calibrate_wind(calib, n_global, n_local, n_seeds, seconds=seconds, models=models)
+    record["command"] = (
+        "python -c 'from fpid_jax.parallel import use_all_cpu_cores; use_all_cpu_cores(); "
+        f"from sims.calibrate_wind import fit_and_record; fit_and_record({str(out)!r}, "
+        f"{list(models)!r}, n_global={n_global}, n_local={n_local}, n_seeds={n_seeds}, "
+        f"seconds={seconds!r})'")
+    _print_fits(record)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out, record)
+    print(f"wrote {out}")
+    return record
