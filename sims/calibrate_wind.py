@@ -58,7 +58,7 @@ from .wind_fit import STAGE2_GRID, STAGE2_REFINE, Flyer, Joint, Pool, Staged, St
 
 __all__ = ["CALIBRATION_VERSION", "FITS", "OBJECTIVE", "SPLITS", "STAGED_TV_RISE_WEIGHT",
            "WindFit", "calibrate_wind", "check_options", "fit_and_record", "fit_and_write",
-           "wind_objective", "write_calibration"]
+           "stage_two_levels", "wind_objective", "write_calibration"]
 
 CALIBRATION_VERSION = 3  # the shipped record's version once it holds the wind
 
@@ -355,3 +355,32 @@ def fit_and_record(out, models: Sequence[str], calibration=None, n_global: int =
     write_json_atomic(out, record)
     print(f"wrote {out}")
     return record
+
+
+def stage_two_levels(record: dict, name: str, levels: Sequence[float],
+                     calibration=None) -> dict:
+    """What stage 2 of the staged fit ``name`` of an experiment's ``record`` can do at all:
+    its leave-one-out jets flown with every fold at the same value of the stage-2 parameter,
+    for each of ``levels``, and the out-of-fold figures of each (the held-out cells'
+    predictions); so whether stage 1 or stage 2 sets a figure can be read off."""
+    fit = FITS[name]
+    calib, _ = resolve_calibration(calibration)
+    ref = fj.trajectory.paper()
+    if record["seconds"] is not None:
+        ref = fj.trajectory.first_seconds(ref, record["seconds"], fj.scenario.CONTROL_DT)
+    base = fj.lab_scenario(ref, False, calib)
+    seeds = jnp.arange(record["n_seeds"])
+    lab = _calm_lab(base, fit.model, seeds)
+    names = WIND_MODELS[fit.model].params
+    jets = [f["values"] for f in record["models"][name]["leave_one_out"]]
+    levels = np.asarray(levels, float)
+    pts = {k: np.repeat([j[k] for j in jets], len(levels)) for k in names if k != fit.last}
+    pts[fit.last] = np.tile(levels, len(jets))
+    rm, tv, _ = Flyer(base, fit.model, seeds, Pool(names))(pts)
+    n = len(PAPER_CELLS)
+    rm, tv = rm.reshape(n, len(levels), n), tv.reshape(n, len(levels), n)
+    cells = np.arange(n)
+    return {"fit": name, "parameter": fit.last, "n_seeds": record["n_seeds"],
+            "levels": [{"value": float(v), **_figures(rm[cells, i, cells], tv[cells, i, cells],
+                                                      lab, list(range(n)))}
+                       for i, v in enumerate(levels)]}

@@ -39,13 +39,18 @@ def lab(monkeypatch):
     return lab
 
 
-def test_staged_fit_fits_the_jet_without_buffeting_then_the_buffeting_alone(lab):
+def _staged(lab):
+    """Both staged variants fitted on the synthetic lab: their shared stage 1 and records."""
     shared = {}
     fits = {name: cw._fitter(cw.FITS[name], None, None, lab, 64, 16, 0, shared)
             for name in ("fan-jet-staged", "fan-jet-staged-tv")}
     assert len(shared) == 1  # the variants share stage 1
-    stage_one = next(iter(shared.values()))
-    records = {n: cw._record(cw.FITS[n], f, lab, 0) for n, f in fits.items()}
+    return next(iter(shared.values())), {n: cw._record(cw.FITS[n], f, lab, 0)
+                                         for n, f in fits.items()}
+
+
+def test_staged_fit_fits_the_jet_without_buffeting_then_the_buffeting_alone(lab):
+    stage_one, records = _staged(lab)
     # Stage 1 flew no buffeting; stage 2 flew each fold's jet and nothing else.
     seen = stage_one.seen.points
     jet_rows = seen["fan_buffet_mm_per_mps"] == 0.0
@@ -73,6 +78,17 @@ def test_staged_fit_fits_the_jet_without_buffeting_then_the_buffeting_alone(lab)
     a, b = (records[n]["leave_one_out"] for n in records)
     for fa, fb in zip(a, b, strict=True):
         assert {k: fa["values"][k] for k in JET_BEST} == {k: fb["values"][k] for k in JET_BEST}
+
+
+def test_stage_two_levels_fly_the_folds_jets_at_each_level(lab, monkeypatch):
+    _, records = _staged(lab)
+    monkeypatch.setattr(cw, "_calm_lab", lambda *a: lab)
+    record = {"seconds": 1.0, "n_seeds": 1, "models": records}
+    out = cw.stage_two_levels(record, "fan-jet-staged", [0.0, BUFFET_BEST])
+    none, best = out["levels"]
+    assert none["value"] == 0.0 and none["tv_rise"] == pytest.approx(1.0)
+    assert best["tv_rise"] == pytest.approx(np.mean(lab.tv / lab.tv0))
+    assert none["rmse_rho"] == best["rmse_rho"]  # the synthetic buffeting leaves the RMSE
 
 
 def test_the_tv_rise_weight_weighs_only_the_tv_rises(lab):
