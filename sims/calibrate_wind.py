@@ -345,10 +345,10 @@ def fit_and_record(out, models: Sequence[str], calibration=None, n_global: int =
     calib, _ = resolve_calibration(calibration)
     record = calibrate_wind(calib, n_global, n_local, n_seeds, seconds=seconds, models=models)
     record["command"] = (
-        "python -c 'from fpid_jax.parallel import use_all_cpu_cores; use_all_cpu_cores(); "
+        'python -c "from fpid_jax.parallel import use_all_cpu_cores; use_all_cpu_cores(); '
         f"from sims.calibrate_wind import fit_and_record; fit_and_record({str(out)!r}, "
         f"{list(models)!r}, n_global={n_global}, n_local={n_local}, n_seeds={n_seeds}, "
-        f"seconds={seconds!r})'")
+        f'seconds={seconds!r})"')
     _print_fits(record)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
