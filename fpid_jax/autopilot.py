@@ -46,6 +46,7 @@ import jax.numpy as jnp
 
 from .dynamics import RigidBodyState
 from .fastmath import sincos
+from .layout import per_flight
 from .vehicle import BEBOP2_INERTIA_KGM2, BEBOP2_MASS_KG, Vehicle
 
 __all__ = ["Autopilot", "bebop2_autopilot", "commanded_rotor_thrusts", "mix", "setpoints"]
@@ -160,7 +161,8 @@ def commanded_rotor_thrusts(command, body: RigidBodyState, vz_int, ap: Autopilot
     cphi, cth = (sincos(phi)[1], sincos(theta)[1]) if trig is None else (trig[1], trig[3])
     tilt = jnp.maximum(cphi * cth, 0.5)
     thrust = ap.mass * (vehicle.gravity + vz_err / ap.vz_tau + vz_int) / tilt
-    rotor_cmd = jnp.clip(mix(thrust, torque, vehicle), 0.0, vehicle.rotor_thrust_max)
+    rotor_cmd = mix(thrust, torque, vehicle)
+    rotor_cmd = jnp.clip(rotor_cmd, 0.0, per_flight(vehicle.rotor_thrust_max, rotor_cmd))
     # Anti-windup: the integrator stops at its bound.
     d_int = ap.vz_ki * vz_err
     d_int = jnp.where((vz_int >= VZ_INT_LIMIT) & (d_int > 0), 0.0, d_int)

@@ -21,6 +21,8 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
+from .layout import per_flight
+
 __all__ = ["STATUS_CRASHED", "STATUS_DIVERGED", "STATUS_INVALID", "STATUS_NAMES", "STATUS_OK",
            "Metrics", "MetricsAcc", "accumulate", "finalise", "metrics_init"]
 
@@ -95,8 +97,9 @@ def finalise(acc: MetricsAcc, n_steps: int) -> Metrics:
     ok = acc.status == STATUS_OK
     inf = jnp.asarray(jnp.inf, acc.tv.dtype)
     bad = lambda x: jnp.where(ok, x, inf)  # noqa: E731
+    axes_ok = per_flight(ok, acc.sq_err_axis)
     return Metrics(
         rmse=bad(jnp.sqrt(acc.sq_err / n_steps)), tv=bad(acc.tv),
-        rmse_axis=jnp.where(ok, jnp.sqrt(acc.sq_err_axis / n_steps), inf),
+        rmse_axis=jnp.where(axes_ok, jnp.sqrt(acc.sq_err_axis / n_steps), inf),
         max_error=bad(jnp.sqrt(acc.max_sq_err)), saturated_fraction=acc.saturated / n_steps,
         status=acc.status)

@@ -15,6 +15,7 @@ import jax.numpy as jnp
 from .autopilot import commanded_rotor_thrusts, unmix
 from .dynamics import RigidBodyState, euler_trig, rigid_body_derivative
 from .integrators import INTEGRATORS
+from .layout import per_flight
 
 __all__ = ["N_TRIG", "FlightState", "advance", "plant_derivative", "plant_init"]
 
@@ -55,7 +56,8 @@ def plant_derivative(x: FlightState, command, wind, vehicle, autopilot, trig=Non
                                                trig)
     thrust, torque = unmix(x.rotor, vehicle)
     body_dot = rigid_body_derivative(x.body, thrust, torque, wind, vehicle, trig)
-    return FlightState(body_dot, (rotor_cmd - x.rotor) / vehicle.motor_tau, d_int)
+    return FlightState(body_dot, (rotor_cmd - x.rotor) / per_flight(vehicle.motor_tau, x.rotor),
+                       d_int)
 
 
 # The trig scratch (a speed trick, ``fpid bench hlo`` counts its effect): each stage

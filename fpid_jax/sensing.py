@@ -32,6 +32,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from .layout import per_flight
+
 __all__ = ["SENSOR_RATE_HZ", "History", "SampleSchedule", "SensorState", "Sensing",
            "default_sensing", "hermite", "history_init", "history_length", "history_push",
            "ma_window_ticks", "sample_position", "sample_schedule", "sensor_init",
@@ -216,13 +218,13 @@ def sensor_update(sensing: Sensing, state: SensorState, true_pos_at_sample, nois
     if jitter is not None:  # the inner where keeps sqrt's derivative finite at 0 jitter
         j2 = jitter * jitter
         std = jnp.where(j2 > 0.0, jnp.sqrt(jnp.where(j2 > 0.0, std * std + j2, 1.0)), std)
-    meas = true_pos_at_sample + std * noise
+    meas = true_pos_at_sample + per_flight(std, noise) * noise
     v_fd = (meas - state.pos) / gap
     pos = jnp.where(new, meas, state.pos)
     raw = None if state.raw is None else jnp.where(new, v_fd, state.raw)
     if state.past is None:
         beta = 1.0 - jnp.exp(-2.0 * jnp.pi * sensing.vel_cutoff_hz * gap)
-        vel = jnp.where(new, state.vel + beta * (v_fd - state.vel), state.vel)
+        vel = jnp.where(new, state.vel + per_flight(beta, v_fd) * (v_fd - state.vel), state.vel)
         return SensorState(pos, vel, raw)
     vel = (pos - state.past[0]) / span
     past = jnp.concatenate([state.past[1:], pos[None]])

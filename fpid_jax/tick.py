@@ -23,6 +23,7 @@ import jax.numpy as jnp
 from .bridge import bridge_step
 from .control import controller_step
 from .fan import jet_factor
+from .layout import per_flight
 from .metrics import STATUS_CRASHED, STATUS_DIVERGED, STATUS_OK, MetricsAcc, accumulate
 from .plant import FlightState, advance
 from .sensing import History, SensorState, history_push, sample_position, sensor_update
@@ -126,8 +127,9 @@ def tick(sc, gains, state: LoopState, inp: TickInput, noise, wind, static_read: 
     sensor = sensor_update(sc.sensing, state.sensor, p_sample, noise, inp.new, inp.gap,
                            inp.span, None if jet is None else jet.jitter * g)
     # Control: the position controller on the errors the controller sees.
+    vel = per_flight(sc.sensing.vel_gain, sensor.vel) * sensor.vel
     integral, u_raw = controller_step(gains, state.integral, inp.ref_p - sensor.pos,
-                                      inp.ref_v - sc.sensing.vel_gain * sensor.vel, sc.dt)
+                                      inp.ref_v - vel, sc.dt)
     if sc.bridge is None:  # the driver's [-1, 1]
         bridge = None
         cmd = jnp.clip(u_raw, -1.0, 1.0)
@@ -142,14 +144,14 @@ def tick(sc, gains, state: LoopState, inp: TickInput, noise, wind, static_read: 
                      flight_status(x, inp.ref_p, sc))
     # The air where the vehicle is, held over the tick like the command.
     if jet is not None:
-        wind = wind * g
+        wind = wind * per_flight(g, wind)
     # Integrate the plant over the tick; a flight that has ended stays where it ended.
     if scratch is None:
         y = advance(sc, x, cmd, wind)
     else:
         y, scratch = advance(sc, x, cmd, wind, scratch)
     ok = acc.status == STATUS_OK
-    y = jax.tree.map(lambda new_, old: jnp.where(ok, new_, old), y, x)
+    y = jax.tree.map(lambda new_, old: jnp.where(per_flight(ok, new_), new_, old), y, x)
     row = None
     if record:
         t = inp.k.astype(x.body.pos.dtype) * sc.dt
