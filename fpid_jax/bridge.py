@@ -39,6 +39,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from .layout import per_flight
 from .surrogates import soft_clip
 
 __all__ = ["CHAINS", "Bridge", "bridge_init", "bridge_step", "chain_settings", "safebebop",
@@ -124,8 +125,8 @@ def bridge_init(u_like):
 
 def _truncate(x, quantum):
     # Toward zero to the quantum, as the driver's integer percent; straight-through gradient.
-    q = jnp.where(quantum > 0, quantum, 1.0)
-    t = jnp.where(quantum > 0, jnp.trunc(x / q) * q, x)
+    q = per_flight(jnp.where(quantum > 0, quantum, 1.0), x)
+    t = jnp.where(per_flight(quantum > 0, x), jnp.trunc(x / q) * q, x)
     return x + jax.lax.stop_gradient(t - x)
 
 
@@ -146,9 +147,10 @@ def bridge_step(b: Bridge, integral, u, v_meas, dt, soft_bound: bool = False):
       sent to the drone and whether a bound or the clip was active on some axis.
     """
     scale = jnp.stack([1.0 / b.tilt_ref, 1.0 / b.tilt_ref, jnp.ones_like(b.tilt_ref)])
-    u_b = soft_clip(u, b.max_v) if soft_bound else jnp.clip(u, -b.max_v, b.max_v)
-    err = u_b * scale - b.vel_feedback * v_meas
-    integral = jnp.clip(integral + err * dt, -b.max_i, b.max_i)
+    bound = per_flight(b.max_v, u)
+    u_b = soft_clip(u, bound) if soft_bound else jnp.clip(u, per_flight(-b.max_v, u), bound)
+    err = u_b * scale - per_flight(b.vel_feedback, v_meas) * v_meas
+    integral = jnp.clip(integral + err * dt, per_flight(-b.max_i, err), per_flight(b.max_i, err))
     out = b.kp * err + b.ki * integral
     cmd = _truncate(jnp.clip(out, -1.0, 1.0), b.quantum)
     mag_u, mag_o = jnp.abs(u), jnp.abs(out)
