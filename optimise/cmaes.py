@@ -61,17 +61,27 @@ def _cmaes_fns(population_size: int, n_dims: int, method: str):
     from evosax.algorithms import CMA_ES  # imported here: evosax pulls in flax
 
     es = CMA_ES(population_size=population_size, solution=jnp.zeros(n_dims))
-    init = jax.jit(jax.vmap(es.init, in_axes=(0, 0, None)))
-    ask = jax.jit(jax.vmap(es.ask, in_axes=(0, 0, None)))
+    init = jax.jit(jax.vmap(_evosax(es.init), in_axes=(0, 0, None)))
+    ask = jax.jit(jax.vmap(_evosax(es.ask), in_axes=(0, 0, None)))
+    es_tell = jax.vmap(_evosax(es.tell), in_axes=(0, 0, 0, 0, None))
 
     @jax.jit
     def tell(keys, population, objs, weights, ideal, nadir, state, params):
         # (W, P, M) objectives -> (W, P) fitness of each weight's own scalarisation
         fitness = scalarise(objs, weights[:, None, :], ideal, nadir, method)
-        return jax.vmap(es.tell, in_axes=(0, 0, 0, 0, None))(keys, population, fitness,
-                                                             state, params)[0]
+        return es_tell(keys, population, fitness, state, params)[0]
 
     return es, init, ask, tell
+
+
+def _evosax(f):
+    """evosax's ``f`` traced with implicit rank promotion allowed, whatever the caller asks
+    of its own code (the tests raise on it): evosax broadcasts by it."""
+    @functools.wraps(f)
+    def call(*args):
+        with jax.numpy_rank_promotion("allow"):
+            return f(*args)
+    return call
 
 
 def run_cmaes(objective_fn: Callable, n_dims: int, config: CMAESConfig, ref, mean0=None,
