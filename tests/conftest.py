@@ -33,11 +33,17 @@ def x64():
 
 def pytest_configure(config):
     """Before JAX starts in this test process (xdist's workers inherit the environment of the
-    process that starts them): the flags the ``fpid`` command compiles with
-    (``fpid_jax.parallel``), and a persistent compilation cache shared by the workers and
-    every subprocess (``JAX_COMPILATION_CACHE_DIR``, default ``.pytest_cache/jax``)."""
+    process that starts them): implicit rank promotion an error, the flags the ``fpid``
+    command compiles with (``fpid_jax.parallel``), and a persistent compilation cache shared
+    by the workers and every subprocess (``JAX_COMPILATION_CACHE_DIR``, default
+    ``.pytest_cache/jax``)."""
     from fpid_jax.parallel import use_codegen_flags
 
+    # The JAX projects we learn from raise on implicit rank promotion: broadcasting across
+    # ranks without saying so hides shape bugs in batched code (the environment variable
+    # carries it to the subprocesses).
+    os.environ["JAX_NUMPY_RANK_PROMOTION"] = "raise"
+    jax.config.update("jax_numpy_rank_promotion", "raise")
     use_codegen_flags()
     cache = os.environ.setdefault(
         "JAX_COMPILATION_CACHE_DIR", str(Path(config.rootpath) / ".pytest_cache" / "jax"))

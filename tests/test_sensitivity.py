@@ -43,7 +43,7 @@ def case():
         out = {"sc": sc, "z": z}
         out["forward_fn"] = jax.jit(lambda z, sc: se.value_and_jacobian(_objectives, z, sc))
         out["forward"] = jax.tree.map(np.asarray, out["forward_fn"](z, sc))
-        shifts = H * jnp.eye(n)
+        shifts = H * jnp.eye(n)[None]  # (1, n, n): the same shifts for every point
         batch = jnp.concatenate([z[:, None] + shifts, z[:, None] - shifts], axis=1)
         f = np.asarray(jax.jit(_objectives)(batch.reshape(-1, n), sc)).reshape(3, 2, n, 2)
         out["fd"] = np.moveaxis((f[:, 0] - f[:, 1]) / (2 * H), 1, 2)  # (3, m, n)
