@@ -202,7 +202,7 @@ def test_derivatives_with_respect_to_the_fan_match_differences(x64):
     p = jnp.asarray([4.0, 2.5])
     jac = jax.jit(jax.jacfwd(metrics))(p)
     h = 1e-5
-    f = jax.jit(jax.vmap(metrics))(jnp.stack([p + h * jnp.eye(2), p - h * jnp.eye(2)]
+    f = jax.jit(jax.vmap(metrics))(jnp.stack([p[None] + h * jnp.eye(2), p[None] - h * jnp.eye(2)]
                                              ).reshape(4, 2))
     fd = (f[:2] - f[2:]).T / (2 * h)
     np.testing.assert_allclose(np.asarray(jac), np.asarray(fd), rtol=1e-4)

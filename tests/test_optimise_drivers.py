@@ -47,7 +47,7 @@ def test_gradient_matches_finite_differences_and_driver_runs():
         h, n = 1e-5, SPACE.n_free
         fd = np.zeros((2, n))
         for i in range(n):
-            e = h * jnp.eye(n)[i]
+            e = h * jnp.eye(n)[i][None]  # both points shifted
             fd[:, i] = (vg(z + e)[0] - vg(z - e)[0]) / (2 * h)
         np.testing.assert_allclose(grads, fd, rtol=1e-4, atol=1e-6 * np.abs(fd).max())
 

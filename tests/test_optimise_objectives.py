@@ -222,7 +222,7 @@ def test_evaluate_gradient_matches_finite_differences():
     space = SearchSpace(frozen={"alpha_i": 0.5})
     z = from_params(space, fj.paper_fpid(0.25, 0.75))
     n, h = space.n_free, 1e-2
-    zs = jnp.concatenate([z[None], z + h * jnp.eye(n), z - h * jnp.eye(n)])
+    zs = jnp.concatenate([z[None], z[None] + h * jnp.eye(n), z[None] - h * jnp.eye(n)])
 
     def f(zs):
         objs, _ = evaluate(sc, space, zs, jnp.arange(2))

@@ -287,7 +287,7 @@ def test_wind_series_interpolated_statistics():
         noise = jax.random.normal(jax.random.fold_in(key, 1), (m, W.N_WIND_NOISE))
         return W.wind_series(p, st, noise, 0.0, 0.01, every)[1]
 
-    w = jax.vmap(one)(jax.random.split(jax.random.key(3), 32)) - p.mean
+    w = jax.vmap(one)(jax.random.split(jax.random.key(3), 32)) - p.mean[None, None]
     std = np.asarray(jnp.std(w, axis=(0, 1)))
     # Linear interpolation lowers the variance by about every*dt/(3T) = 3.3 % (std 1.7 %).
     np.testing.assert_allclose(std, np.asarray(p.turb_sigma), rtol=0.04)
