@@ -262,7 +262,7 @@ def measure_in_subprocess(batch: int, seconds: float | None,
         cmd += ["--seconds", repr(float(seconds))]
     env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") if xla_flags is None
                                       else xla_flags))
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]  # the repository, whose sims this runs
     proc = subprocess.run(cmd, env=env, cwd=root, stdout=subprocess.PIPE, text=True,
                           check=False)
     if proc.returncode != 0:

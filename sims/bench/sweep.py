@@ -43,7 +43,7 @@ __all__ = ["run"]
 
 FULL = {"n_configs": 100_000, "n_seeds": 10, "seconds": None}
 TARGETS = {"wall_s": 600.0, "peak_rss_gib": 4.0, "sharded_over_single": 1.8}
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]  # the repository, whose sims this runs
 
 
 def _sweep_cmd(out: Path, n_configs: int, n_seeds: int, seconds: float | None,
