@@ -210,9 +210,9 @@ def _tune_parser(sub) -> None:
         "tune", help="tune one controller by gradient descent through the simulator",
         description="Start from one SI-IT2-FPID controller (the paper's PS-5 by default) and "
         "minimise a goal over RMSE (eq. 10) and TV (eq. 11), means over --opt-seeds wind seeds, "
-        "by Adam with gradients through the flights (exact, or smoothed differences on long "
-        "flights, where exact ones follow chaotic detail); a budget on one "
-        "objective is kept by an augmented Lagrangian. The start and the tuned controller are "
+        "with gradients through the flights (exact, or smoothed differences on long flights, "
+        "where exact ones follow chaotic detail): a weight by Adam, a budget on one objective "
+        "by a projected step that keeps it (--constraint). The start and the tuned controller are "
         "then flown on --eval-seeds held-out seeds. Writes tuned.yaml/tuned.json (keys of the "
         "authors' ROS dynamic_reconfigure), tuning.png (goal against step; the path in the "
         "RMSE-TV plane over the paper's configurations and the committed fpid pareto front) "
