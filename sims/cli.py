@@ -15,12 +15,13 @@ import optimise.drivers as op
 from optimise.drivers import DEFAULT_METHOD as PARETO_DEFAULT
 from optimise.drivers import DEFAULT_SPACE as PARETO_SPACE
 from optimise.drivers import METHODS as PARETO_METHODS
-from sims.inputs import float_arg, int_arg
 
 from .cli_types import alpha_list, frozen_pairs, merged_frozen, tune_frozen
 from .inputs import (
     check_out_files,
     check_seed,
+    float_arg,
+    int_arg,
     one_line,
     os_error_line,
     out_path,

@@ -19,9 +19,14 @@ import jax.numpy as jnp
 import fpid_jax as fj
 from fpid_jax import trajectory as traj
 from fpid_jax.scenario import CONTROL_DT
-from sims.inputs import float_arg
 
-from .inputs import NO_CALIBRATION, calibration_label, check_float, check_reachable
+from .inputs import (
+    NO_CALIBRATION,
+    calibration_label,
+    check_float,
+    check_reachable,
+    float_arg,
+)
 from .inputs import resolve_calibration as _resolve
 from .waypoints_files import load_reference
 

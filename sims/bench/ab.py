@@ -27,9 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sims.inputs import float_arg, int_arg
-
 from ..files import write_json_atomic
+from ..inputs import float_arg, int_arg
 from .records import add_out_argument, bench_record, record_file
 
 __all__ = ["measure", "run"]

@@ -21,8 +21,8 @@ import numpy as np
 
 import fpid_jax as fj
 from fpid_jax.bridge import CHAINS
-from sims.inputs import float_arg, int_arg
 
+from ..inputs import float_arg, int_arg
 from .records import (
     add_out_argument,
     bench_arg_error,

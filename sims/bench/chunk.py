@@ -17,8 +17,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from sims.inputs import float_arg, int_arg
-
+from ..inputs import float_arg, int_arg
 from .records import (
     add_out_argument,
     bench_arg_error,

@@ -20,8 +20,7 @@ import argparse
 import os
 from pathlib import Path
 
-from sims.inputs import float_arg, int_arg
-
+from ..inputs import float_arg, int_arg
 from .records import (
     add_out_argument,
     bench_arg_error,

@@ -17,10 +17,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from fpid_jax.fuzzy import paper_rule_base, phi, rule_base_output
-from sims.inputs import int_arg
 
 from ..files import write_json_atomic
-from ..inputs import check_out_files
+from ..inputs import check_out_files, int_arg
 from .records import add_out_argument, machine_info
 
 

@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import sys
 
-from sims.inputs import float_arg
-
 if __name__ == "__main__":  # two host devices and the codegen flags, before JAX starts
     from fpid_jax.parallel import use_all_cpu_cores
 
@@ -35,6 +33,8 @@ import resource  # noqa: E402
 import subprocess  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
+
+from ..inputs import float_arg  # noqa: E402
 
 __all__ = ["SCENARIO_PARAMS", "measure", "run"]
 

@@ -28,8 +28,6 @@ from __future__ import annotations
 
 import sys
 
-from sims.inputs import float_arg, int_arg
-
 if __name__ == "__main__":  # two host devices and the flags, before JAX starts
     from fpid_jax.parallel import use_all_cpu_cores
 
@@ -39,6 +37,8 @@ import argparse  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+
+from ..inputs import float_arg, int_arg  # noqa: E402
 
 __all__ = ["DERIVATIVES", "aggressive_points", "choose", "measure", "run"]
 

@@ -25,8 +25,7 @@ import argparse
 import re
 from pathlib import Path
 
-from sims.inputs import int_arg
-
+from ..inputs import int_arg
 from .records import add_out_argument, record_file, write_bench_record
 
 __all__ = ["census", "run"]

@@ -54,10 +54,10 @@ import numpy as np
 
 import optimise as op
 from fpid_jax.controllers import PAPER_CELLS
-from sims.inputs import float_arg, int_arg
 
 from .. import pareto as pa
 from ..files import write_json_atomic, write_png_atomic, write_text_atomic
+from ..inputs import float_arg, int_arg
 from ..options import FlightOptions
 from .records import add_out_argument, machine_info, previous_record
 

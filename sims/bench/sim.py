@@ -28,8 +28,6 @@ from __future__ import annotations
 import os
 import sys
 
-from sims.inputs import float_arg, int_arg
-
 if __name__ == "__main__":  # fpid bench sim: two host devices, codegen flags
     from fpid_jax.parallel import use_all_cpu_cores
 
@@ -51,7 +49,13 @@ from fpid_jax.calibration import SHIPPED, shipped_calibration  # noqa: E402
 from fpid_jax.trajectory import PAPER_HOLD_S, PAPER_WAYPOINTS, Reference, waypoints  # noqa: E402
 from sims.bench.records import interleaved, machine_info
 from sims.files import write_json_atomic  # noqa: E402
-from sims.inputs import calibration_label, check_float, check_out_files  # noqa: E402
+from sims.inputs import (  # noqa: E402
+    calibration_label,
+    check_float,
+    check_out_files,
+    float_arg,
+    int_arg,
+)
 
 __all__ = ["SCENARIO", "bench_gains", "bench_scenario", "measure_in_subprocess", "measure_jax",
            "measure_layouts", "measure_numpy", "measure_seeds", "plain_layout", "run"]

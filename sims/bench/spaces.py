@@ -50,11 +50,10 @@ import optimise as op
 from fpid_jax.controllers import PAPER_CELLS
 from fpid_jax.curves import control_curves
 from fpid_jax.fuzzy import phi
-from sims.inputs import float_arg, int_arg
 
 from .. import pareto as pa
 from ..files import write_json_atomic, write_png_atomic, write_text_atomic
-from ..inputs import check_float
+from ..inputs import check_float, float_arg, int_arg
 from ..options import FlightOptions
 from .pareto import _stats
 from .records import add_out_argument, machine_info, previous_record

@@ -39,7 +39,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from sims.inputs import float_arg, int_arg
+from ..inputs import float_arg, int_arg
 
 __all__ = ["run"]
 

@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import sys
 
-from sims.inputs import int_arg
-
 THREAD_FLAGS = ("--xla_cpu_multi_thread_eigen=false",)
 
 if __name__ == "__main__" and "--one" in sys.argv:  # the variant's flags, before JAX starts
@@ -37,6 +35,8 @@ import json  # noqa: E402
 import subprocess  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
+
+from ..inputs import int_arg  # noqa: E402
 
 __all__ = ["THREAD_FLAGS", "VARIANTS", "measure", "run"]
 
