@@ -28,7 +28,7 @@ from fpid_jax.curves import DEFAULT_POINTS as CURVE_POINTS
 from fpid_jax.params import CONTROLLER
 
 from .documents import read_document
-from .schemas import ControllersFile, CurvesFile, validate
+from .schemas import ControllerEntry, ControllersFile, CurvesFile, validate
 
 __all__ = ["REQUIRED_KEYS", "SCHEMA", "controller_from_entry", "curves_document",
            "load_controllers", "load_curves", "parse_spec"]
@@ -53,19 +53,12 @@ def load_controllers(path: str | os.PathLike) -> dict[str, dict[str, float]]:
 
 
 def controller_from_entry(entry: dict[str, float], where: str) -> FPIDGains:
-    """SI-IT2-FPID parameters of one entry, every key known and every value in its range
-    (``where`` names the entry in messages)."""
-    unknown = sorted(set(entry) - set(REQUIRED_KEYS) - set(OPTIONAL_KEYS))
-    if unknown:
-        raise ValueError(f"{where}: unknown keys {unknown}; allowed: "
-                         f"{list(REQUIRED_KEYS + OPTIONAL_KEYS)}")
-    missing = [k for k in REQUIRED_KEYS if k not in entry]
-    if missing:
-        raise ValueError(f"{where}: missing keys {missing}")
-    values = {}
-    for k in REQUIRED_KEYS + OPTIONAL_KEYS:
-        values[k] = CONTROLLER[k].check(entry.get(k, CONTROLLER[k].default), f"{where}: {k}")
-    return FPIDGains(**values)
+    """SI-IT2-FPID parameters of one entry, checked by the controllers file's own entry schema
+    (``sims.schemas.ControllerEntry``: every key known, every value in its range; ``where``
+    names the entry in messages)."""
+    checked = validate(ControllerEntry, entry, where).model_dump(exclude_none=True)
+    return FPIDGains(**{k: checked.get(k, CONTROLLER[k].default)
+                        for k in REQUIRED_KEYS + OPTIONAL_KEYS})
 
 
 def parse_spec(spec: str) -> tuple[Path, str]:
