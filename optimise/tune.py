@@ -60,8 +60,8 @@ from .gradient import pick_mode
 from .objectives import objectives_from_metrics
 from .space import SearchSpace, to_params
 
-__all__ = ["CONSTRAINTS", "GOALS", "Goal", "TuneConfig", "TuneResult", "goal_coefficients",
-           "goal_terms", "projected_step", "tune"]
+__all__ = ["CONSTRAINTS", "GOALS", "Goal", "TuneConfig", "TuneResult", "choose",
+           "goal_coefficients", "goal_terms", "objectives_and_se", "projected_step", "tune"]
 
 GOALS = ("weight", "max_tv", "max_rmse")
 CONSTRAINTS = ("projected", "lagrangian")
@@ -228,6 +228,13 @@ def _objectives_and_se(z, scenario, space, seeds):
     return objs, jax.lax.stop_gradient(se)
 
 
+@partial(jax.jit, static_argnames=("space",))
+def objectives_and_se(z, scenario, seeds, space):
+    """[RMSE, TV] means over the seeds of the points ``z (P, n_free)`` and their standard
+    errors, both ``(P, 2)`` (jitted; a population's evaluation)."""
+    return _objectives_and_se(z, scenario, space, seeds)
+
+
 @partial(jax.jit, static_argnames=("space", "mode"))
 def _objectives_and_jacobian(z, scenario, seeds, space, mode):
     """[RMSE, TV] on the seeds, their Jacobian with respect to ``z`` and their standard
@@ -265,7 +272,7 @@ def _radius(config: TuneConfig, k: int) -> float:
     return r1 + 0.5 * (r0 - r1) * (1.0 + math.cos(math.pi * k / config.steps))
 
 
-def _chosen(objectives, margins, goal: Goal, scale):
+def choose(objectives, margins, goal: Goal, scale):
     """``(f, g, best, feasible)``: the lowest goal among the points within the budget less their
     margin, else the point closest to it."""
     f_all, g_all = (np.asarray(a, np.float64) for a in goal_terms(objectives, goal, scale))
@@ -334,6 +341,6 @@ def tune(scenario, space: SearchSpace, z0, seeds, goal: Goal, config: TuneConfig
         if goal.constrained and (k + 1) % config.lagrange_every == 0:
             multiplier = max(0.0, multiplier + config.penalty * g)
     objectives, margins = np.stack(objs_all), np.asarray(margins)
-    f_all, g_all, best, feasible = _chosen(objectives, margins, goal, scale)
+    f_all, g_all, best, feasible = choose(objectives, margins, goal, scale)
     return TuneResult(np.stack(zs), objectives, f_all, g_all, np.asarray(mults), best,
                       feasible, scale, margins)

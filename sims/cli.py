@@ -53,7 +53,8 @@ def _cmd_tune(args) -> int:
         learning_rate=args.learning_rate, opt_seeds=args.opt_seeds, eval_seeds=args.eval_seeds,
         seconds=args.seconds, frozen=merged_frozen(args.frozen), calibration=args.calibration,
         trajectory=args.trajectory, waypoints=args.waypoints, wind=not args.calm,
-        mode=args.mode, constraint=args.constraint, progress=not args.quiet)
+        mode=args.mode, constraint=args.constraint, method=args.method,
+        progress=not args.quiet)
     return 0
 
 
@@ -229,8 +230,13 @@ def _tune_parser(sub) -> None:
                       help="minimise RMSE subject to TV <= X")
     goal.add_argument("--max-rmse", type=float_arg, default=None,
                       help="minimise TV subject to RMSE <= X metres")
-    p.add_argument("--steps", type=int_arg, default=60, help="gradient steps (default: 60)")
-    p.add_argument("--learning-rate", type=float_arg, default=0.05,
+    p.add_argument("--method", choices=["gradient", "cmaes"], default="gradient",
+                   help="gradient steps through the flights (default) or CMA-ES (evosax, 16 "
+                   "candidates a generation; the same goal, budget margin and choice; "
+                   "optimise.tune_cmaes, fpid bench tune-race)")
+    p.add_argument("--steps", type=int_arg, default=60,
+                   help="gradient steps or CMA-ES generations (default: 60)")
+    p.add_argument("--learning-rate", type=float_arg, default=None,
                    help="Adam step size in the unconstrained coordinates (default: 0.05)")
     p.add_argument("--opt-seeds", type=int_arg, default=8, help="optimisation seeds (default: 8)")
     p.add_argument("--eval-seeds", type=int_arg, default=10, help="held-out seeds (default: 10)")
@@ -242,7 +248,7 @@ def _tune_parser(sub) -> None:
                    help="gradient: exact in forward or reverse mode, or smoothed central "
                    "differences (default: smoothed for flights over 30 s, else forward up to 8 "
                    "free parameters; fpid bench gradient-quality)")
-    p.add_argument("--constraint", choices=["projected", "lagrangian"], default="projected",
+    p.add_argument("--constraint", choices=["projected", "lagrangian"], default=None,
                    help="how a budget is kept: a projected step on the linearised budget "
                    "(default) or Adam on an augmented Lagrangian (the earlier method; "
                    "optimise.tune, fpid bench tune)")

@@ -21,6 +21,7 @@ import fpid_jax as fj
 import optimise as op
 from fpid_jax.controllers import PAPER_CELLS, mix_controllers, paper_cell
 from optimise.tune import Goal, TuneConfig, tune
+from optimise.tune_cmaes import CMAESTuneConfig, tune_cmaes
 
 from .controller_files import controller_from_entry, load_controllers, parse_spec
 from .files import write_json_atomic, write_png_atomic, write_text_atomic
@@ -33,7 +34,8 @@ from .progress import Progress
 # What the job writes into its folder (checked before it flies).
 OUTPUTS = ("tuned.yaml", "tuned.json", "tuning.png", "summary.json")
 
-__all__ = ["COMMITTED_FRONT", "SIT2_CELLS", "resolve_start", "run"]
+__all__ = ["COMMITTED_FRONT", "SIT2_CELLS", "best_on_front", "committed_front", "resolve_start",
+           "run"]
 
 SIT2_CELLS = tuple(c for c in PAPER_CELLS if c.startswith("PS-"))
 # The front fpid pareto committed in this checkout (found from the package, not the working
@@ -81,7 +83,7 @@ def _frozen_space(frozen, start: fj.FPIDGains) -> op.SearchSpace:
     return space
 
 
-def _committed_front(path: Path):
+def committed_front(path: Path):
     """``(rmse, tv)`` held-out columns of a committed ``fpid pareto`` front, or None."""
     if not path.is_file():
         return None
@@ -167,10 +169,11 @@ DEFAULT_GOAL = Goal("weight", 0.5)
 
 
 def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
-        steps: int = 60, learning_rate: float = 0.05, opt_seeds: int = 8,
+        steps: int = 60, learning_rate: float | None = None, opt_seeds: int = 8,
         eval_seeds: int = 10, seconds: float | None = None, frozen=None, calibration=None,
         trajectory: str = "paper", waypoints: Path | None = None, wind: bool = True,
-        mode: str | None = None, constraint: str = "projected", progress: bool = True) -> dict:
+        mode: str | None = None, constraint: str | None = None, method: str = "gradient",
+        progress: bool = True) -> dict:
     """Tune, evaluate the start and the tuned controller on held-out seeds, write the files.
 
     Writes ``tuned.yaml`` / ``tuned.json`` (the authors' ROS names), ``tuning.png`` (goal
@@ -187,8 +190,7 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
     flight = FlightOptions(trajectory, waypoints, seconds, wind, calibration).check()
     opt_seeds, eval_seeds = check_flights(opt_seeds, eval_seeds)
     steps = check_int("steps", steps, 1, MAX_STEPS)
-    config = TuneConfig(steps=steps, learning_rate=learning_rate, mode=mode,
-                        constraint=constraint)
+    config = _config(method, steps, learning_rate, mode, constraint)
     space = _frozen_space(frozen, start_gains)
     out_dir = check_out_files("out", out_dir, OUTPUTS)
     t0 = time.perf_counter()
@@ -200,13 +202,14 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
     def report(k, total, objs, f):
         prog.update(1, goal=f"{f:.4f}", rmse=f"{objs[0]:.4f}", tv=f"{objs[1]:.1f}")
 
-    result = tune(sc, space, op.from_params(space, start_gains), seeds_opt, goal, config,
-                  report)
+    search = tune if method == "gradient" else tune_cmaes
+    result = search(sc, space, op.from_params(space, start_gains), seeds_opt, goal, config,
+                    report)
     prog.close()
     tune_s = time.perf_counter() - t0
     tuned = _tuned(space, result, goal)
     held, failed, paper_objs = _held_out(sc, start_gains, tuned, seeds_eval)
-    front = _committed_front(COMMITTED_FRONT) if _default_flight(flight) else None
+    front = committed_front(COMMITTED_FRONT) if _default_flight(flight) else None
     params = {k: float(getattr(tuned, k)) for k in op.PARAM_NAMES}
     text = _goal_text(goal)
     note = (f"fpid tune from {label} ({text}, {steps} steps, {opt_seeds} optimisation "
@@ -225,12 +228,7 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
         "command": "fpid tune", "start": label,
         "start_params": {k: float(getattr(start_gains, k)) for k in op.PARAM_NAMES},
         "goal": {"kind": goal.kind, "value": goal.value}, "steps": steps,
-        "learning_rate": learning_rate,
-        "mode": op.gradient.pick_mode(space.n_free, mode, sc.duration),
-        "constraint": (None if not goal.constrained else
-                       {"method": config.constraint, "radius": config.radius,
-                        "final_radius": config.final_radius, "margin_se": config.margin_se,
-                        "chosen_margin": float(result.margin[result.best])}),
+        "method": method, **_method_record(config, goal, result, space, sc),
         "frozen": dict(space.frozen), "opt_seeds": [int(s) for s in seeds_opt],
         "eval_seeds": [int(s) for s in seeds_eval], **flight.record(),
         "chosen_step": result.best, "tuned": params,
@@ -240,6 +238,38 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
     write_json_atomic(out_dir / "summary.json", summary)
     _print(summary, label, text, eval_seeds, out_dir)
     return summary
+
+
+METHODS = ("gradient", "cmaes")
+
+
+def _config(method, steps, learning_rate, mode, constraint):
+    """The search's configuration; the gradient's options refused with CMA-ES."""
+    if method not in METHODS:
+        raise ValueError(f"--method {method!r} is not one of {', '.join(METHODS)}")
+    if method == "gradient":
+        return TuneConfig(steps=steps, mode=mode, constraint=constraint or "projected",
+                          learning_rate=0.05 if learning_rate is None else learning_rate)
+    given = [n for n, v in (("--learning-rate", learning_rate), ("--mode", mode),
+                            ("--constraint", constraint)) if v is not None]
+    if given:
+        raise ValueError(f"{given[0]} is an option of --method gradient, not of --method cmaes")
+    return CMAESTuneConfig(generations=steps)
+
+
+def _method_record(config, goal: Goal, result, space, sc) -> dict:
+    """The search's settings in the summary."""
+    kept = (None if not goal.constrained else
+            {"margin_se": config.margin_se, "chosen_margin": float(result.margin[result.best])})
+    if isinstance(config, CMAESTuneConfig):
+        return {"cmaes": {"generations": config.generations,
+                          "population_size": config.population_size,
+                          "std_init": config.std_init, "seed": config.seed},
+                "constraint": kept and {"method": "feasibility first", **kept}}
+    return {"learning_rate": config.learning_rate,
+            "mode": op.gradient.pick_mode(space.n_free, config.mode, sc.duration),
+            "constraint": kept and {"method": config.constraint, "radius": config.radius,
+                                    "final_radius": config.final_radius, **kept}}
 
 
 def _goal_text(goal: Goal) -> str:

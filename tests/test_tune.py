@@ -15,6 +15,7 @@ import pytest
 import fpid_jax as fj
 import optimise as op
 from optimise.tune import Goal, TuneConfig, goal_terms, projected_step
+from optimise.tune_cmaes import CMAESTuneConfig, feasibility_first
 from sims.cli import main
 from sims.controller_files import controller_from_entry, load_controllers
 
@@ -106,6 +107,35 @@ def test_tune_writes_a_controller_that_flies_back(tmp_path, capsys):
     s2 = json.loads((again / "summary.json").read_text())
     assert s2["start_params"] == pytest.approx(json.loads((out / "tuned.json").read_text())
                                                ["tuned"], rel=1e-5)
+
+
+def test_feasibility_first_ranks_every_feasible_candidate_first():
+    """CMA-ES's fitness: the goal within the budget, else above every feasible value in the
+    order of the excess; a failed flight last."""
+    f = np.array([3.0, 1.0, 2.0, 0.5, 9.0])
+    excess = np.array([-0.1, 0.2, -0.3, 0.05, np.inf])
+    fit = feasibility_first(f, excess)
+    assert list(np.argsort(fit)) == [2, 0, 3, 1, 4]
+    np.testing.assert_array_equal(fit[[0, 2]], f[[0, 2]])
+    assert np.all(np.isfinite(fit)) and np.all(np.isfinite(np.float32(fit)))
+    for bad in ({"generations": 0}, {"population_size": 2}, {"std_init": 0.0},
+                {"std_init": float("nan")}, {"margin_se": -1.0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            CMAESTuneConfig(**bad)
+
+
+def test_cmaes_keeps_the_budget_and_its_choice_is_the_best_candidate(tmp_path):
+    """``fpid tune --method cmaes`` under a TV budget below the start's: the chosen point is
+    within it less its margin on the optimisation seeds, and it is the best of the path (each
+    generation's chosen candidate), as ``choose`` picks it."""
+    out = tmp_path / "c"
+    assert main(["tune", "--method", "cmaes", "--max-tv", "14", "--steps", "4", "--out",
+                 str(out), *QUICK]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["method"] == "cmaes" and s["cmaes"]["generations"] == 4
+    tuned = s["optimisation"]["tuned"]
+    assert tuned[1] <= 14 * (1 - s["constraint"]["chosen_margin"]) * (1 + 1e-9)
+    assert s["optimisation"]["start"][1] > 14
 
 
 def test_frozen_names_hold_the_start_value():

@@ -29,5 +29,7 @@ BENCHMARKS = {
     "ab": ("ab", "simulate of this tree against another commit's, side by side"),
     "tune": ("tune", "fpid tune from PS-5 at its own RMSE and TV against the committed front, "
                      "by the way the budget is kept"),
+    "tune-race": ("tune_race", "fpid tune against CMA-ES on the same budgeted goal: wall time "
+                               "to issue 27's target over seed sets"),
     "schemas": ("schemas", "the typed-validation libraries for the files read, side by side"),
 }
