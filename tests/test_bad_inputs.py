@@ -351,6 +351,12 @@ CASES = [
     (["bench", "pareto", "--budget", "1"], "budget"),
     (["bench", "pareto", "--seconds", "nan"], "seconds"),
     (["bench", "pareto", "--out", "a_file"], "--out"),
+    (["bench", "tune-race", "--sets", "0"], "--sets"),
+    (["bench", "tune-race", "--std", "nan"], "--std"),
+    (["bench", "tune-race", "--cap-factor", "1000"], "--cap-factor"),
+    (["bench", "tune-race", "--population", "2"], "--population"),
+    (["bench", "tune-race", "--out", "a_file"], "--out"),
+    (["bench", "suite", "--out", "a_file"], "--out"),
     (["bench", "pareto", "--compare", "a_file/x.md"], "--compare"),
     # --- the command itself ---------------------------------------------------------------
     ([], "COMMAND"),

@@ -31,5 +31,7 @@ BENCHMARKS = {
                      "by the way the budget is kept"),
     "tune-race": ("tune_race", "fpid tune against CMA-ES on the same budgeted goal: wall time "
                                "to issue 27's target over seed sets"),
+    "suite": ("suite", "the default test suite from a cold compilation cache: its time, by file "
+                       "and test, and how much of it compiles (needs the test extra)"),
     "schemas": ("schemas", "the typed-validation libraries for the files read, side by side"),
 }
