@@ -100,7 +100,7 @@ def tune_cmaes(scenario, space: SearchSpace, z0, seeds, goal: Goal,
 
     ``report(generation, generations, objectives (2,), goal value)`` is called with the start
     (generation 0) and after every generation with its chosen candidate; a report returning
-    True stops the search there.
+    ``True`` (nothing else) stops the search there.
     """
     config = CMAESTuneConfig() if config is None else config
     seeds = jnp.asarray(seeds)
@@ -136,7 +136,7 @@ def tune_cmaes(scenario, space: SearchSpace, z0, seeds, goal: Goal,
             zs.append(np.asarray(pop[i]))
             path.append(objs[i])
             margins.append(float(margin[i]))
-            if report is not None and report(k, config.generations, objs[i], float(f[i])):
+            if report is not None and report(k, config.generations, objs[i], float(f[i])) is True:
                 break
     objectives, margins = np.stack(path), np.asarray(margins)
     f_all, g_all, best, feasible = choose(objectives, margins, goal, scale)

@@ -209,7 +209,7 @@ def _pareto_parser(sub) -> None:
 
 def _tune_parser(sub) -> None:
     p = sub.add_parser(
-        "tune", help="tune one controller by gradient descent through the simulator",
+        "tune", help="tune one controller against a weight or a budget (CMA-ES or gradients)",
         description="Start from one SI-IT2-FPID controller (the paper's PS-5 by default) and "
         "minimise a goal over RMSE (eq. 10) and TV (eq. 11), means over --opt-seeds wind seeds, "
         "with gradients through the flights (exact, or smoothed differences on long flights, "
@@ -230,10 +230,10 @@ def _tune_parser(sub) -> None:
                       help="minimise RMSE subject to TV <= X")
     goal.add_argument("--max-rmse", type=float_arg, default=None,
                       help="minimise TV subject to RMSE <= X metres")
-    p.add_argument("--method", choices=["gradient", "cmaes"], default="gradient",
-                   help="gradient steps through the flights (default) or CMA-ES (evosax, 16 "
-                   "candidates a generation; the same goal, budget margin and choice; "
-                   "optimise.tune_cmaes, fpid bench tune-race)")
+    p.add_argument("--method", choices=["cmaes", "gradient"], default="cmaes",
+                   help="CMA-ES (evosax, 16 candidates a generation; the default: it reaches "
+                   "a budgeted goal sooner and further, fpid bench tune-race) or gradient "
+                   "steps through the flights; the same goal, budget margin and choice")
     p.add_argument("--steps", type=int_arg, default=60,
                    help="gradient steps or CMA-ES generations (default: 60)")
     p.add_argument("--learning-rate", type=float_arg, default=None,

@@ -109,7 +109,8 @@ def best_on_front(front, goal: Goal):
     return inside[np.argmin(inside[:, other])]
 
 
-def tuning_figure(path, result, held, paper_objs, front, goal: Goal, title: str):
+def tuning_figure(path, result, held, paper_objs, front, goal: Goal, title: str,
+                  unit: str = "step"):
     from .plots import pyplot
 
     plt = pyplot()
@@ -117,7 +118,7 @@ def tuning_figure(path, result, held, paper_objs, front, goal: Goal, title: str)
     steps = np.arange(result.goal.size)
     a1.plot(steps, result.goal, "-", c="C0", label="goal f (optimisation seeds)")
     a1.axvline(result.best, c="0.5", ls=":", lw=1, label=f"chosen (step {result.best})")
-    a1.set_xlabel("step")
+    a1.set_xlabel(unit)
     a1.set_ylabel({"weight": "(1 - w) RMSE/RMSE0 + w TV/TV0", "max_tv": "RMSE / RMSE0",
                    "max_rmse": "TV / TV0"}[goal.kind])
     if goal.constrained:
@@ -172,7 +173,7 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
         steps: int = 60, learning_rate: float | None = None, opt_seeds: int = 8,
         eval_seeds: int = 10, seconds: float | None = None, frozen=None, calibration=None,
         trajectory: str = "paper", waypoints: Path | None = None, wind: bool = True,
-        mode: str | None = None, constraint: str | None = None, method: str = "gradient",
+        mode: str | None = None, constraint: str | None = None, method: str = "cmaes",
         progress: bool = True) -> dict:
     """Tune, evaluate the start and the tuned controller on held-out seeds, write the files.
 
@@ -221,9 +222,10 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
     o = flight.options
     where = (Path(o.waypoints).name if o.waypoints is not None else
              "paper's" if o.trajectory == "paper" else o.trajectory)
-    title = (f"fpid tune from {label}: {text}; {where} trajectory, "
+    title = (f"fpid tune ({method}) from {label}: {text}; {where} trajectory, "
              f"{'wind' if o.wind else 'calm'} ({sc.duration:g} s)")
-    tuning_figure(out_dir / "tuning.png", result, held, paper_objs, front, goal, title)
+    tuning_figure(out_dir / "tuning.png", result, held, paper_objs, front, goal, title,
+                  "step" if method == "gradient" else "generation (its best candidate)")
     summary = {
         "command": "fpid tune", "start": label,
         "start_params": {k: float(getattr(start_gains, k)) for k in op.PARAM_NAMES},
@@ -240,7 +242,7 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
     return summary
 
 
-METHODS = ("gradient", "cmaes")
+METHODS = ("cmaes", "gradient")
 
 
 def _config(method, steps, learning_rate, mode, constraint):

@@ -85,7 +85,8 @@ def test_tune_writes_a_controller_that_flies_back(tmp_path, capsys):
     and its tuned.yaml flown again gives the held-out numbers it reported; a second tuning
     starts from that file."""
     out = tmp_path / "t"
-    assert main(["tune", "--weight", "0.5", "--steps", "6", "--out", str(out), *QUICK]) == 0
+    assert main(["tune", "--method", "gradient", "--weight", "0.5", "--steps", "6", "--out",
+                 str(out), *QUICK]) == 0
     printed = capsys.readouterr().out
     assert "before:" in printed and "after:" in printed
     for name in ("tuned.yaml", "tuned.json", "tuning.png", "summary.json"):
@@ -125,12 +126,11 @@ def test_feasibility_first_ranks_every_feasible_candidate_first():
 
 
 def test_cmaes_keeps_the_budget_and_its_choice_is_the_best_candidate(tmp_path):
-    """``fpid tune --method cmaes`` under a TV budget below the start's: the chosen point is
+    """``fpid tune`` (CMA-ES, the default) under a TV budget below the start's: the chosen point is
     within it less its margin on the optimisation seeds, and it is the best of the path (each
     generation's chosen candidate), as ``choose`` picks it."""
     out = tmp_path / "c"
-    assert main(["tune", "--method", "cmaes", "--max-tv", "14", "--steps", "4", "--out",
-                 str(out), *QUICK]) == 0
+    assert main(["tune", "--max-tv", "14", "--steps", "4", "--out", str(out), *QUICK]) == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["method"] == "cmaes" and s["cmaes"]["generations"] == 4
     tuned = s["optimisation"]["tuned"]
@@ -151,7 +151,8 @@ def test_budget_is_kept_and_an_unreachable_one_refused(tmp_path, capsys):
     """Under a TV budget below the start's, the chosen point is within it; an RMSE budget no
     point of the path reaches exits 2 with one line and writes nothing."""
     out = tmp_path / "b"
-    assert main(["tune", "--max-tv", "14", "--steps", "12", "--out", str(out), *QUICK]) == 0
+    assert main(["tune", "--method", "gradient", "--max-tv", "14", "--steps", "12", "--out",
+                 str(out), *QUICK]) == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["optimisation"]["start"][1] > 14 >= s["optimisation"]["tuned"][1]
     capsys.readouterr()

@@ -2,9 +2,9 @@
 TV, each as the real command in a fresh process from an empty folder.
 
 For each budget (``--max-rmse`` at PS-5's held-out RMSE, ``--max-tv`` at its held-out TV, both
-on the default model, seeds 1000-1009) and each way of keeping it (``--constraint projected``,
-the default, and ``lagrangian``, the earlier augmented Lagrangian), ``fpid tune`` is run as a
-subprocess into an empty temporary folder; recorded: its wall time (start-up, compilation,
+on the default model, seeds 1000-1009) and each way of searching under it (``WAYS``: CMA-ES,
+the default; the projected gradient step; the earlier augmented Lagrangian), ``fpid tune`` is
+run as a subprocess into an empty temporary folder; recorded: its wall time (start-up, compilation,
 tuning, held-out flights and files), the tuned controller's held-out RMSE and TV, the committed
 front's best held-out point within the budget (results/pareto/front.csv), the same controller
 on 64 further seeds (2000-2063), and whether issue 27's targets hold: under 90 s, within the
@@ -48,13 +48,20 @@ def ps5_heldout():
     return sc, np.asarray(op.objectives_from_metrics(m)[0], np.float64)
 
 
-def one_run(flag: str, value: float, constraint: str) -> dict:
-    """``fpid tune --start PS-5 FLAG VALUE --constraint C`` in a fresh process and folder."""
+# How the budget is searched: fpid tune's options for each.
+WAYS = {"cmaes": ["--method", "cmaes"],
+        "projected": ["--method", "gradient", "--constraint", "projected"],
+        "lagrangian": ["--method", "gradient", "--constraint", "lagrangian"]}
+
+
+def one_run(flag: str, value: float, way: str) -> dict:
+    """``fpid tune --start PS-5 FLAG VALUE`` searched the ``way`` of ``WAYS``, in a fresh
+    process and folder."""
     root = Path(__file__).resolve().parents[2]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "tune"
-        argv = [sys.executable, "-m", "sims.cli", "tune", "--start", "PS-5", flag, repr(value),
-                "--constraint", constraint, "--quiet", "--out", str(out)]
+        argv = [sys.executable, "-m", "sims.cli", "tune", *WAYS[way], "--start", "PS-5", flag,
+                repr(value), "--quiet", "--out", str(out)]
         t0 = time.perf_counter()
         done = subprocess.run(argv, cwd=tmp, capture_output=True, text=True,
                               env={**os.environ, "PYTHONPATH": str(root)})
@@ -98,13 +105,13 @@ def other_seeds(sc, params: dict):
     return [float(v) for v in np.asarray(op.objectives_from_metrics(m)[0])]
 
 
-def study(constraints=("projected", "lagrangian")) -> dict:
+def study(ways=tuple(WAYS)) -> dict:
     sc, ps5 = ps5_heldout()
     other = other_seeds(sc, {})
     goals = {"max_rmse": ("--max-rmse", float(ps5[0])), "max_tv": ("--max-tv", float(ps5[1]))}
     runs = {}
     for kind, (flag, value) in goals.items():
-        for c in constraints:
+        for c in ways:
             r = one_run(flag, value, c)
             r["verdict"] = verdict(r, kind, value)
             if "tuned" in r:
@@ -123,11 +130,13 @@ def main(argv=None, prog: str = "fpid bench tune") -> int:
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     add_out_argument(p, RECORD)
-    p.add_argument("--constraint", choices=["projected", "lagrangian"], action="append",
-                   default=None, help="the ways of keeping the budget to run (default: both)")
+    p.add_argument("--way", choices=list(WAYS), action="append", default=None,
+                   help="the ways of searching under the budget to run: CMA-ES (fpid tune's "
+                   "default), the projected gradient step, the augmented Lagrangian (default: "
+                   "all three)")
     args = p.parse_args(argv)
     path = record_file(p, args.out, RECORD)
-    result = study(tuple(args.constraint or ("projected", "lagrangian")))
+    result = study(tuple(args.way or WAYS))
     write_bench_record(path, "tune", __doc__, **result)
     print(f"wrote {path}")
     return 0
