@@ -357,6 +357,9 @@ CASES = [
     (["bench", "tune-race", "--population", "2"], "--population"),
     (["bench", "tune-race", "--out", "a_file"], "--out"),
     (["bench", "suite", "--out", "a_file"], "--out"),
+    (["bench", "gradient-scaling", "--points", "0"], "--points"),
+    (["bench", "gradient-scaling", "--seconds", "nan"], "--seconds"),
+    (["bench", "gradient-scaling", "--out", "a_file"], "--out"),
     (["bench", "pareto", "--compare", "a_file/x.md"], "--compare"),
     # --- the command itself ---------------------------------------------------------------
     ([], "COMMAND"),

@@ -16,6 +16,8 @@ BENCHMARKS = {
                              "reverse mode, by flights, parameters and block size"),
     "gradient-quality": ("gradient_quality", "exact, truncated and soft-bound gradients "
                                              "against smoothed differences"),
+    "gradient-scaling": ("gradient_scaling", "value and gradient against the parameter count "
+                                             "(6, 15, 45): forward, reverse, smoothed"),
     "pareto": ("pareto", "every optimiser at equal budgets over optimiser seeds"),
     "spaces": ("spaces", "every optimiser in each controller family at equal wall time"),
     "chain": ("chain", "the control chains and wind models side by side"),

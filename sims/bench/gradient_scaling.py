@@ -1,0 +1,134 @@
+"""Where gradients could have the edge: the cost of a value and gradient against the number of
+parameters, forward and reverse mode with the chosen surrogate against smoothed differences.
+
+On the default model (80-s flights cut to ``--seconds``, the fan's wind, 4 wind seeds a point)
+and the controller families with 6 (``paper``), 15 (``fou5``) and 45 (``fou15``) free
+parameters, ``fpid_jax.sensitivity.value_and_jacobian`` of the two objectives (RMSE, TV; seed
+means) of ``--points`` random points in each family's box is timed in ``forward`` mode (n
+tangents), ``reverse`` mode (2 cotangents through the checkpointed adjoint) and ``smoothed``
+(central differences, 2n + 1 points flown in one call), the exact modes with the derivative
+``fpid bench gradient-quality`` chose (its record's ``choice``: the soft bound and tangents cut
+every 40 s), side by side in one process with the forward flight of the same points (median of
+three calls after the first, which compiles; the ratio is that of the medians). Each family
+runs in a fresh process, so compiled programs and memory are its own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+
+if __name__ == "__main__":  # two host devices and the codegen flags, before JAX starts
+    from fpid_jax.parallel import use_all_cpu_cores
+
+    use_all_cpu_cores(2)
+
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+RECORD = "gradient_scaling.json"
+FAMILIES = ("paper", "fou5", "fou15")  # fou15: the largest N-set family
+MODES = ("forward", "reverse", "smoothed")
+SEEDS = 4
+QUALITY = Path(__file__).resolve().parents[2] / "results" / "bench" / "gradient_quality.json"
+
+
+def chosen_derivative() -> dict:
+    """The surrogate options ``fpid bench gradient-quality`` chose (its committed record)."""
+    from ..documents import read_document
+
+    return dict(read_document(QUALITY, "benchmark record", 1 << 24,
+                              kinds=("json",))["choice"]["options"])
+
+
+def measure(family: str, points: int, seconds: float) -> dict:
+    """Every mode of one family in this process."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    import optimise as op
+    from fpid_jax.flight import simulate
+    from fpid_jax.sensitivity import for_gradients, value_and_jacobian
+
+    from ..options import FlightOptions
+    from .records import interleaved
+
+    sc = FlightOptions("paper", None, seconds, True, None).check().scenario()
+    derivative = chosen_derivative()
+    space = op.SearchSpace(family=family)
+    seeds = jnp.arange(SEEDS)
+    z = op.sample(space, jax.random.key(0), points)
+
+    def objectives(z, sc):
+        return op.objectives_from_metrics(simulate(sc, op.to_params(space, z), seeds))[0]
+
+    forward = jax.jit(objectives)
+    calls = {"forward flight": lambda: jax.block_until_ready(forward(z, sc))}
+    first = {}
+    for mode in MODES:
+        g_sc = for_gradients(sc, **(derivative if mode != "smoothed" else {}))
+        f = jax.jit(lambda z, s, mode=mode: value_and_jacobian(objectives, z, s, mode=mode))
+        t0 = time.perf_counter()
+        jax.block_until_ready(f(z, g_sc))
+        first[mode] = round(time.perf_counter() - t0, 1)
+        calls[mode] = lambda f=f, g_sc=g_sc: jax.block_until_ready(f(z, g_sc))
+    t0 = time.perf_counter()
+    calls["forward flight"]()
+    first["forward flight"] = round(time.perf_counter() - t0, 1)
+    times = interleaved(calls, 3, alternate=True)
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    base = med["forward flight"]
+    return {"family": family, "params": space.n_free, "points": points,
+            "flights": points * SEEDS, "flight_s": float(sc.duration),
+            "derivative": derivative, "median_s": {k: round(v, 4) for k, v in med.items()},
+            "ratio_to_forward_flight": {k: round(med[k] / base, 2) for k in MODES},
+            "runs_s": {k: [round(t, 4) for t in v] for k, v in times.items()},
+            "first_calls_s": first}
+
+
+def _one(family: str, points: int, seconds: float) -> dict:
+    cmd = [sys.executable, "-m", "sims.bench.gradient_scaling", "--one", family, str(points),
+           str(seconds)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    row = json.loads(proc.stdout.strip().splitlines()[-1])
+    print(f"{family} ({row['params']} parameters): {row['ratio_to_forward_flight']} x a "
+          "forward flight", flush=True)
+    return row
+
+
+def main(argv=None, prog: str = "fpid bench gradient-scaling") -> int:
+    from ..inputs import check_float, check_int, float_arg, int_arg, one_line
+    from ..options import FlightOptions
+    from .records import add_out_argument, record_file, write_bench_record
+
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    add_out_argument(p, RECORD)
+    p.add_argument("--points", type=int_arg, default=64,
+                   help="parameter sets (each on 4 wind seeds; default 64: 256 flights)")
+    p.add_argument("--seconds", type=float_arg, default=20.0,
+                   help="flight length (default 20 s of the paper's 80)")
+    p.add_argument("--one", nargs=3, default=None, metavar=("FAMILY", "POINTS", "SECONDS"),
+                   help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.one is not None:
+        family, points, seconds = args.one
+        print(json.dumps(measure(family, int(points), float(seconds))))
+        return 0
+    try:
+        check_int("--points", args.points, 1, 4096)
+        check_float("--seconds", args.seconds, 1.0, 80.0)
+    except ValueError as err:
+        p.error(one_line(err))
+    path = record_file(p, args.out, RECORD)
+    rows = [_one(f, args.points, args.seconds) for f in FAMILIES]
+    model = FlightOptions("paper", None, args.seconds, True, None).check().record()
+    write_bench_record(path, "gradient-scaling", __doc__, model=model, rows=rows)
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
