@@ -103,8 +103,8 @@ def test_tune_writes_a_controller_that_flies_back(tmp_path, capsys):
     np.testing.assert_allclose(np.asarray(objs), [s["heldout"]["tuned"]["rmse"],
                                                   s["heldout"]["tuned"]["tv"]], rtol=2e-3)
     again = tmp_path / "again"
-    assert main(["tune", "--start", f"{out / 'tuned.yaml'}:tuned", "--steps", "1",
-                 "--out", str(again), *QUICK]) == 0
+    assert main(["tune", "--method", "gradient", "--start", f"{out / 'tuned.yaml'}:tuned",
+                 "--steps", "1", "--out", str(again), *QUICK]) == 0
     s2 = json.loads((again / "summary.json").read_text())
     assert s2["start_params"] == pytest.approx(json.loads((out / "tuned.json").read_text())
                                                ["tuned"], rel=1e-5)

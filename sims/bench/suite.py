@@ -32,8 +32,11 @@ def profile() -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         rows_dir, cache = Path(tmp) / "rows", Path(tmp) / "cache"
         rows_dir.mkdir()
-        env = {**os.environ, "FPID_SUITE_PROFILE": str(rows_dir),
-               "JAX_COMPILATION_CACHE_DIR": str(cache), "PYTHONPATH": str(root)}
+        # XLA_FLAGS left out: the fpid command set this process's (two CPU devices), and the
+        # suite runs as the README's command does from a shell, one device a worker.
+        env = {**{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
+               "FPID_SUITE_PROFILE": str(rows_dir), "JAX_COMPILATION_CACHE_DIR": str(cache),
+               "PYTHONPATH": str(root)}
         t0 = time.perf_counter()
         done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p",
                                "sims.bench.suite_profile"], cwd=root, env=env,
@@ -42,8 +45,10 @@ def profile() -> dict:
         rows = [json.loads(line) for f in sorted(rows_dir.glob("*.jsonl"))
                 for line in f.read_text().splitlines()]
     if done.returncode != 0:
-        raise SystemExit(f"fpid bench suite: the suite failed (exit {done.returncode}): "
-                         f"{(done.stdout.strip().splitlines() or ['?'])[-1]}")
+        lines = done.stdout.strip().splitlines() or ["?"]
+        failed = [line for line in lines if line.startswith(("FAILED", "ERROR"))]
+        raise SystemExit("\n".join([f"fpid bench suite: the suite failed (exit "
+                                     f"{done.returncode}): {lines[-1]}", *failed]))
     keys = ("wall_s", "compile_s", "compiles", "trace_s", "lower_s")
     files = collections.defaultdict(lambda: dict.fromkeys(keys, 0.0))
     for r in rows:
