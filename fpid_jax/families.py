@@ -8,6 +8,8 @@ A search works on a vector of named numbers; a flight needs a controller pytree.
 - ``per-axis``: those six for the horizontal axes (``k_p_xy``, ..., x and y share them, the
   vehicle is symmetric) and six for the vertical axis (``k_p_z``, ...): 12 parameters ->
   :class:`fpid_jax.AxisFPIDGains`;
+- ``pid`` and ``t1``: the three gains of the paper's PID and T1-FPID cells (no FOU to search)
+  -> :class:`fpid_jax.PIDGains`, :class:`fpid_jax.T1Gains`;
 - ``fou<N>`` (odd N >= 3, e.g. ``fou5``): the gains and, per input (p, i, d), the generalised
   N-set term of :mod:`fpid_jax.fuzzy.fou`: ``M + 1`` lower-MF heights ``h0_p .. hM_p`` (centre
   set first) and ``M - 1`` apex fractions ``a1_p .. a(M-1)_p`` -> :class:`fpid_jax.FOUGains`.
@@ -28,11 +30,18 @@ import re
 
 import jax.numpy as jnp
 
-from .controllers import AxisFPIDGains, FOUGains, FPIDGains, horizontal_vertical
+from .controllers import (
+    AxisFPIDGains,
+    FOUGains,
+    FPIDGains,
+    PIDGains,
+    T1Gains,
+    horizontal_vertical,
+)
 from .fuzzy.fou import FOUTerm
 from .params import ALPHA_NAMES, GAIN_NAMES, SEARCH_NAMES
 
-__all__ = ["APEX_BOX", "FAMILY_NAMES", "HEIGHT_BOX", "Family", "family"]
+__all__ = ["APEX_BOX", "FAMILY_NAMES", "GAINS_ONLY", "HEIGHT_BOX", "Family", "family"]
 
 HEIGHT_BOX = (0.01, 1.0)
 """Default search box of a lower-MF height: (0, 1] (1 is a type-1 set), kept off 0 where the
@@ -43,6 +52,8 @@ the span left to them."""
 
 FAMILY_NAMES = ("paper", "per-axis", "fou5")
 """The families the tools offer by name (``fou<N>`` takes any odd N >= 3)."""
+GAINS_ONLY = {"pid": PIDGains, "t1": T1Gains}
+"""The gains-only families and their kinds (``fpid tune`` from the PID and T1-FPID cells)."""
 AXES = ("xy", "z")
 TERMS = ("p", "i", "d")
 
@@ -52,7 +63,7 @@ class Family:
     """A controller family (see the module docstring); hashable and static.
 
     Attributes:
-      name: ``'paper'``, ``'per-axis'`` or ``'fou<N>'``.
+      name: ``'paper'``, ``'per-axis'``, ``'pid'``, ``'t1'`` or ``'fou<N>'``.
       n_sets: the sets per input of a ``fou`` family (3 otherwise).
     """
 
@@ -68,6 +79,8 @@ class Family:
         """Every parameter, in the order of a search vector."""
         if self.name == "paper":
             return SEARCH_NAMES
+        if self.name in GAINS_ONLY:
+            return GAIN_NAMES
         if self.name == "per-axis":
             return tuple(f"{n}_{ax}" for ax in AXES for n in SEARCH_NAMES)
         heights = tuple(f"h{j}_{t}" for t in TERMS for j in range(self.m + 1))
@@ -97,6 +110,10 @@ class Family:
         of one batch shape) with the input scalings ``k_e``, ``k_de``."""
         if self.name == "paper":
             return FPIDGains(**{n: values[n] for n in SEARCH_NAMES}, k_e=k_e, k_de=k_de)
+        if self.name == "pid":  # the plain PID has no input scalings
+            return PIDGains(*(values[n] for n in GAIN_NAMES))
+        if self.name == "t1":
+            return T1Gains(*(values[n] for n in GAIN_NAMES), k_e=k_e, k_de=k_de)
         if self.name == "per-axis":
             h, v = (FPIDGains(**{n: values[f"{n}_{ax}"] for n in SEARCH_NAMES}, k_e=k_e,
                               k_de=k_de) for ax in AXES)
@@ -114,12 +131,15 @@ class Family:
 
     def values(self, controller) -> dict:
         """``{name: array}`` of a controller of this family (the inverse of :meth:`build`)."""
-        want = {"paper": FPIDGains, "per-axis": AxisFPIDGains}.get(self.name, FOUGains)
+        want = {"paper": FPIDGains, "per-axis": AxisFPIDGains, **GAINS_ONLY}.get(self.name,
+                                                                                FOUGains)
         if type(controller) is not want:  # a family is one kind: nothing else inverts
             raise TypeError(f"the {self.name} family's controller is a {want.__name__}, not "
                             f"{type(controller).__name__}")
         if self.name == "paper":
             return {n: getattr(controller, n) for n in SEARCH_NAMES}
+        if self.name in GAINS_ONLY:
+            return {n: getattr(controller, n) for n in GAIN_NAMES}
         if self.name == "per-axis":
             out = {}
             for ax, col in zip(AXES, (0, 2), strict=True):
@@ -151,6 +171,8 @@ class Family:
         if self.name == "per-axis":
             return {f"{n}_{ax}": base[n] for ax in AXES for n in SEARCH_NAMES}
         out = {n: base[n] for n in GAIN_NAMES}
+        if self.name in GAINS_ONLY:
+            return out
         for t in TERMS:
             out |= {f"h{j}_{t}": 0.5 for j in range(self.m + 1)}
             out |= {f"a{j}_{t}": 1.0 / (self.m - j + 1) for j in range(1, self.m)}
@@ -161,12 +183,12 @@ _FOU = re.compile(r"fou([0-9]{1,3})")  # ASCII digits, the whole name (no traili
 
 
 def family(name: str) -> Family:
-    """The family of a name: ``'paper'``, ``'per-axis'`` or ``'fou<N>'`` with odd N in
-    [3, 15]; a one-line ``ValueError`` naming the allowed ones otherwise."""
-    if name in ("paper", "per-axis"):
+    """The family of a name: ``'paper'``, ``'per-axis'``, ``'pid'``, ``'t1'`` or ``'fou<N>'``
+    with odd N in [3, 15]; a one-line ``ValueError`` naming the allowed ones otherwise."""
+    if name in ("paper", "per-axis", *GAINS_ONLY):
         return Family(name)
     m = _FOU.fullmatch(str(name))
     if m and int(m.group(1)) % 2 == 1 and 3 <= int(m.group(1)) <= 15:
         return Family(name, int(m.group(1)))
-    raise ValueError(f"space={name!r} is not allowed; allowed: paper, per-axis, fou<N> with "
-                     "odd N in [3, 15] (e.g. fou5)")
+    raise ValueError(f"space={name!r} is not allowed; allowed: paper, per-axis, pid, t1, fou<N> "
+                     "with odd N in [3, 15] (e.g. fou5)")

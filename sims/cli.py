@@ -220,8 +220,9 @@ def _tune_parser(sub) -> None:
         "RMSE-TV plane over the paper's configurations and the committed fpid pareto front) "
         "and summary.json into --out.")
     p.add_argument("--start", default="PS-5",
-                   help="PS-1..PS-9, or FILE:NAME, an entry of a controllers.yaml/.json "
-                   "(e.g. results/pareto/controllers.yaml:knee); default PS-5")
+                   help="PS-1..PS-9 (the six parameters searched), PID or T1-FPID (their "
+                   "three gains), or FILE:NAME, an entry of a controllers.yaml/.json (e.g. "
+                   "results/pareto/controllers.yaml:knee); default PS-5")
     goal = p.add_mutually_exclusive_group()
     goal.add_argument("--weight", type=float_arg, default=None,
                       help="minimise (1-W) RMSE/RMSE0 + W TV/TV0, W in [0, 1] (the default, "

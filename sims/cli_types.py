@@ -45,7 +45,7 @@ def alpha_list(text: str) -> list[float]:
 
 
 def space_list(text: str) -> tuple[str, ...]:
-    from fpid_jax.families import family
+    from fpid_jax.families import GAINS_ONLY, family
 
     names = tuple(t.strip() for t in text.split(",") if t.strip())
     try:
@@ -53,6 +53,10 @@ def space_list(text: str) -> tuple[str, ...]:
             family(name)
     except ValueError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
+    gains_only = [n for n in names if n in GAINS_ONLY]
+    if gains_only:
+        raise argparse.ArgumentTypeError(f"{gains_only[0]!r} is fpid tune's gains-only space; "
+                                         "allowed here: paper, per-axis, fou<N>")
     if not names:
         raise argparse.ArgumentTypeError("give at least one space, e.g. paper,fou5")
     _once("--spaces", names)

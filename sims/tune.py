@@ -20,6 +20,7 @@ import numpy as np
 import fpid_jax as fj
 import optimise as op
 from fpid_jax.controllers import PAPER_CELLS, mix_controllers, paper_cell
+from fpid_jax.families import GAINS_ONLY
 from optimise.tune import Goal, TuneConfig, tune
 from optimise.tune_cmaes import CMAESTuneConfig, tune_cmaes
 
@@ -44,13 +45,18 @@ COMMITTED_FRONT = Path(__file__).resolve().parents[1] / "results" / "pareto" / "
 MAX_STEPS = 10_000
 
 
-def resolve_start(start: str) -> tuple[str, fj.FPIDGains]:
-    """The start controller: a paper cell PS-1..PS-9 or ``FILE:NAME``."""
-    if start in SIT2_CELLS:
+# The family searched from each kind of start: the SI-IT2-FPID's six parameters, or the gains
+# of the PID and T1-FPID cells (no FOU to search).
+START_FAMILY = {fj.FPIDGains: "paper", **{kind: name for name, kind in GAINS_ONLY.items()}}
+
+
+def resolve_start(start: str):
+    """The start controller: a paper cell (PS-1..PS-9, PID, T1-FPID) or ``FILE:NAME``."""
+    if start in PAPER_CELLS:
         return start, paper_cell(start)
-    if start in PAPER_CELLS or ":" not in start:
+    if ":" not in start:
         raise ValueError(f"--start {start!r} is not allowed; allowed: one of "
-                         f"{', '.join(SIT2_CELLS)} or FILE:NAME (an entry of a "
+                         f"{', '.join(PAPER_CELLS)} or FILE:NAME (an entry of a "
                          "controllers.yaml/.json)")
     path, name = parse_spec(start)
     entries = load_controllers(path)
@@ -60,20 +66,23 @@ def resolve_start(start: str) -> tuple[str, fj.FPIDGains]:
     return start, controller_from_entry(entries[name], f"--start {start}")
 
 
-def _frozen_space(frozen, start: fj.FPIDGains) -> op.SearchSpace:
-    """The search space with ``frozen`` held fixed: a name maps to a value, or to None for
-    the start's value."""
+def _frozen_space(frozen, start) -> op.SearchSpace:
+    """The search space of the start's family (``START_FAMILY``) with ``frozen`` held fixed: a
+    name maps to a value, or to None for the start's value."""
     if frozen is not None and not isinstance(frozen, Mapping):
         raise ValueError(f"frozen={frozen!r} must be a mapping {{name: value or None}}")
+    name_of = START_FAMILY[type(start)]
+    names = fj.families.family(name_of).names
     values = {}
     for name, value in dict(frozen or {}).items():
-        if name not in op.PARAM_NAMES:
-            raise ValueError(f"--frozen {name!r} is not a parameter; allowed: "
-                             f"{', '.join(op.PARAM_NAMES)}")
+        if name not in names:
+            raise ValueError(f"--frozen {name!r} is not a parameter of the start; allowed: "
+                             f"{', '.join(names)}")
         values[name] = float(getattr(start, name)) if value is None else value
-    space = op.SearchSpace(frozen=values)
+    space = op.SearchSpace(frozen=values, family=name_of)
     if space.n_free == 0:
-        raise ValueError("--frozen freezes all six parameters; leave at least one free")
+        raise ValueError(f"--frozen freezes all {len(names)} parameters; leave at least one "
+                         "free")
     for name in space.free_names:  # the start must lie in the box of the search
         lo, hi = getattr(space, name)
         v = float(getattr(start, name))
@@ -211,12 +220,14 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
     tuned = _tuned(space, result, goal)
     held, failed, paper_objs = _held_out(sc, start_gains, tuned, seeds_eval)
     front = committed_front(COMMITTED_FRONT) if _default_flight(flight) else None
-    params = {k: float(getattr(tuned, k)) for k in op.PARAM_NAMES}
+    params = {k: float(getattr(tuned, k)) for k in space.names}
     text = _goal_text(goal)
-    note = (f"fpid tune from {label} ({text}, {steps} steps, {opt_seeds} optimisation "
+    unit = "gradient steps" if method == "gradient" else "CMA-ES generations"
+    note = (f"fpid tune from {label} ({text}, {steps} {unit}, {opt_seeds} optimisation "
             f"seeds): held-out RMSE {held[0, 0]:.4f} -> {held[1, 0]:.4f} m, TV {held[0, 1]:.1f} "
-            f"-> {held[1, 1]:.1f}\nkeys as in the authors' ROS dynamic_reconfigure; "
-            f"k_e = {tuned.k_e:g}, k_de = {tuned.k_de:g}.")
+            f"-> {held[1, 1]:.1f}\nkeys as in the authors' ROS dynamic_reconfigure"
+            + (f"; k_e = {tuned.k_e:g}, k_de = {tuned.k_de:g}" if hasattr(tuned, "k_e") else "")
+            + ".")
     write_text_atomic(out_dir / "tuned.yaml", yaml_text({"tuned": params}, note))
     write_json_atomic(out_dir / "tuned.json", {"tuned": params})
     o = flight.options
@@ -228,7 +239,7 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
                   "step" if method == "gradient" else "generation (its best candidate)")
     summary = {
         "command": "fpid tune", "start": label,
-        "start_params": {k: float(getattr(start_gains, k)) for k in op.PARAM_NAMES},
+        "start_params": {k: float(getattr(start_gains, k)) for k in space.names},
         "goal": {"kind": goal.kind, "value": goal.value}, "steps": steps,
         "method": method, **_method_record(config, goal, result, space, sc),
         "frozen": dict(space.frozen), "opt_seeds": [int(s) for s in seeds_opt],
@@ -286,10 +297,10 @@ def _default_flight(flight: Flight) -> bool:
             and flight.calibration_path == fj.calibration.SHIPPED)
 
 
-def _tuned(space, result, goal: Goal) -> fj.FPIDGains:
+def _tuned(space, result, goal: Goal):
     """The path's chosen controller; a one-line ``ValueError`` if none kept the budget."""
     tuned = op.to_params(space, jnp.asarray(result.z[result.best], jnp.float32))
-    tuned = fj.FPIDGains(*(float(np.asarray(v)) for v in tuned))
+    tuned = type(tuned)(*(float(np.asarray(v)) for v in tuned))
     if not result.feasible:
         name = "TV" if goal.kind == "max_tv" else "RMSE"
         low = result.objectives[result.best, 1 if goal.kind == "max_tv" else 0]

@@ -119,8 +119,9 @@ T = ["tune", "--seconds", "0.5", "--steps", "2", "--opt-seeds", "1", "--eval-see
 CASES = [
     # --- fpid tune ------------------------------------------------------------------------
     (T + ["--start", "PS-10"], "--start"),
-    (T + ["--start", "PID"], "--start"),
-    (T + ["--start", "T1-FPID"], "--start"),
+    (T + ["--start", "pid"], "--start"),
+    (T + ["--start", "PID", "--frozen", "alpha_p"], "alpha_p"),
+    (T + ["--start", "T1-FPID", "--frozen", "k_p,k_i,k_d"], "freezes all 3"),
     (T + ["--start", "missing.yaml:knee"], "missing.yaml"),
     (T + ["--start", "ctl.yaml:elbow"], "elbow"),
     (T + ["--start", "ctl.yaml:"], "FILE:NAME"),
@@ -329,6 +330,7 @@ CASES = [
     (["bench", "sim", "--seconds", "0"], "seconds"),
     (["bench", "sim", "--out", "a_file"], "--out"),
     (P + ["--space", "fou4"], "space='fou4'"),
+    (P + ["--space", "pid"], "--space 'pid'"),
     (P + ["--space", "fou5", "--frozen", "alpha_p=0.5"], "frozen names"),
     (P + ["--export-knob", "5"], "export_knob needs the method that learns the front"),
     (P + ["--method", "psl", "--export-knob", "1"], "export_knob"),
@@ -340,6 +342,7 @@ CASES = [
     (F + ["--curves", "curves_down.json:a"], "a.axes.y.phi_i: the curve must stay in [-1, 1]"),
     (F + ["--curves", "curves_bad.yaml:a"], "not YAML"),
     (["bench", "spaces", "--spaces", "fou4"], "--spaces"),
+    (["bench", "spaces", "--spaces", "paper,t1"], "--spaces"),
     (["bench", "spaces", "--wall", "0"], "wall_s"),
     (["bench", "spaces", "--runs", "0"], "runs"),
     (["bench", "spaces", "--methods", "magic"], "--methods"),

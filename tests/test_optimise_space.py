@@ -297,7 +297,7 @@ def test_family_sizes_and_layout():
 
 
 @pytest.mark.parametrize("kwargs,match", [
-    ({"family": "fou4"}, r"space='fou4' is not allowed; allowed: paper, per-axis, fou<N>"),
+    ({"family": "fou4"}, r"space='fou4' is not allowed; allowed: paper, per-axis, pid, t1, fou<N>"),
     ({"family": "fou5", "frozen": {"alpha_p": 0.5}}, r"frozen names \['alpha_p'\]"),
     ({"family": "fou5", "box": {"h0_p": (0.0, 1.0)}},
      r"h0_p bounds \(0, 1\) are not allowed: they must satisfy 0 < low < high <= 1"),

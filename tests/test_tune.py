@@ -138,6 +138,21 @@ def test_cmaes_keeps_the_budget_and_its_choice_is_the_best_candidate(tmp_path):
     assert s["optimisation"]["start"][1] > 14
 
 
+def test_the_pid_cell_is_tuned_in_its_gains_and_flies_back_as_a_pid(tmp_path):
+    """``--start PID`` searches the three gains (the gains-only family) and writes a PID: its
+    gains flown as a PID give the held-out numbers reported."""
+    out = tmp_path / "pid"
+    assert main(["tune", "--start", "PID", "--steps", "2", "--out", str(out), *QUICK]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert set(s["tuned"]) == set(s["start_params"]) == {"k_p", "k_i", "k_d"}
+    assert s["start_params"] == pytest.approx({"k_p": 2.0, "k_i": 0.1, "k_d": 0.6})
+    sc = fj.make_scenario(fj.trajectory.first_seconds(fj.trajectory.paper(), 3.0, 0.01), True)
+    m = fj.simulate(sc, fj.PIDGains(**s["tuned"]), jnp.arange(1000, 1002))
+    np.testing.assert_allclose(np.asarray(op.objectives_from_metrics(m)[0]),
+                               [s["heldout"]["tuned"]["rmse"], s["heldout"]["tuned"]["tv"]],
+                               rtol=2e-3)
+
+
 def test_frozen_names_hold_the_start_value():
     from sims.tune import _frozen_space
 
