@@ -51,9 +51,6 @@ HELDOUT_BATCH = 64
 
 def _setup():
     """The scenario, space, PS-5's coordinates, held-out seeds, budgets and front."""
-
-
-
     sc, ps5 = ps5_heldout()
     space = op.SearchSpace()
     z0 = np.asarray(op.from_params(space, paper_cell("PS-5")), np.float32)
@@ -193,7 +190,6 @@ def study(n_sets: int, cap_factor: float, population: int, std: float) -> dict:
 
 
 def main(argv=None, prog: str = "fpid bench tune-race") -> int:
-
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     add_out_argument(p, RECORD)
     p.add_argument("--sets", type=int_arg, default=8,
