@@ -210,13 +210,15 @@ def _pareto_parser(sub) -> None:
 def _tune_parser(sub) -> None:
     p = sub.add_parser(
         "tune", help="tune one controller against a weight or a budget (CMA-ES or gradients)",
-        description="Start from one SI-IT2-FPID controller (the paper's PS-5 by default) and "
-        "minimise a goal over RMSE (eq. 10) and TV (eq. 11), means over --opt-seeds wind seeds, "
-        "with gradients through the flights (exact, or smoothed differences on long flights, "
-        "where exact ones follow chaotic detail): a weight by Adam, a budget on one objective "
-        "by a projected step that keeps it (--constraint). The start and the tuned controller are "
-        "then flown on --eval-seeds held-out seeds. Writes tuned.yaml/tuned.json (keys of the "
-        "authors' ROS dynamic_reconfigure), tuning.png (goal against step; the path in the "
+        description="Start from one controller (the paper's PS-5 by default) and minimise a "
+        "goal over RMSE (eq. 10) and TV (eq. 11), means over --opt-seeds wind seeds: a weight, "
+        "or a budget on one objective kept with a margin of two standard errors. By CMA-ES "
+        "(default: a population of 16 a generation, feasibility first) or by gradient steps "
+        "through the flights (--method gradient: exact, or smoothed differences on long "
+        "flights, where exact ones follow chaotic detail; a weight by Adam, a budget by a "
+        "projected step, --constraint). The start and the tuned controller are then flown on "
+        "--eval-seeds held-out seeds. Writes tuned.yaml/tuned.json (keys of the authors' ROS "
+        "dynamic_reconfigure), tuning.png (goal against step or generation; the path in the "
         "RMSE-TV plane over the paper's configurations and the committed fpid pareto front) "
         "and summary.json into --out.")
     p.add_argument("--start", default="PS-5",

@@ -1,9 +1,11 @@
-"""``fpid tune``: gradient-based tuning of one SI-IT2-FPID controller from a start point.
+"""``fpid tune``: tuning one controller from a start point, by CMA-ES (``optimise.tune_cmaes``,
+the default) or gradient steps through the flights (``optimise.tune``).
 
-The start is one of the paper's PS-1..PS-9 (default PS-5) or an entry ``FILE:NAME`` of a
-``controllers.yaml``/``.json``; the goal a trade-off weight or a budget on one objective
-(``optimise.tune``). Optimisation seeds 0..S-1, held-out seeds 1000.., as ``fpid pareto``;
-the same scenario (the paper's wind scenario with its calibration by default).
+The start is one of the paper's cells (PS-1..PS-9 in their six parameters, PID and T1-FPID in
+their three gains; default PS-5) or an entry ``FILE:NAME`` of a ``controllers.yaml``/``.json``;
+the goal a trade-off weight or a budget on one objective. Optimisation seeds 0..S-1, held-out
+seeds 1000.., as ``fpid pareto``; the same scenario (the paper's wind scenario with its
+calibration by default).
 """
 
 from __future__ import annotations
