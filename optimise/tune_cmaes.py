@@ -80,8 +80,7 @@ def _es(population_size: int, n_dims: int):
     from evosax.algorithms import CMA_ES  # imported here: evosax pulls in flax
 
     es = CMA_ES(population_size=population_size, solution=jnp.zeros(n_dims))
-    with jax.numpy_rank_promotion("allow"):  # evosax broadcasts by rank promotion
-        return es, jax.jit(es.init), jax.jit(es.ask), jax.jit(es.tell)
+    return es, jax.jit(es.init), jax.jit(es.ask), jax.jit(es.tell)
 
 
 def feasibility_first(f, excess):
@@ -114,11 +113,11 @@ def tune_cmaes(scenario, space: SearchSpace, z0, seeds, goal: Goal,
         raise ValueError("the start controller fails on the optimisation seeds (a flight "
                          "diverged or crashed); start from one that flies")
     scale = (float(objs[0, 0]), float(objs[0, 1]))
-    cf, cg, _ = goal_coefficients(goal, scale)
+    _, cg, _ = goal_coefficients(goal, scale)
     zs, path, margins = [z0], [objs[0]], [config.margin_se * float(cg @ se[0])]
     if report is not None:
         report(0, config.generations, objs[0], float(goal_terms(objs[0], goal, scale)[0]))
-    with jax.numpy_rank_promotion("allow"):
+    with jax.numpy_rank_promotion("allow"):  # traced here: evosax broadcasts by rank promotion
         state = init(k_init, jnp.asarray(z0), params)
         for k in range(1, config.generations + 1):
             key, k_ask, k_tell = jax.random.split(key, 3)

@@ -37,10 +37,8 @@ from .progress import Progress
 # What the job writes into its folder (checked before it flies).
 OUTPUTS = ("tuned.yaml", "tuned.json", "tuning.png", "summary.json")
 
-__all__ = ["COMMITTED_FRONT", "SIT2_CELLS", "best_on_front", "committed_front", "resolve_start",
-           "run"]
+__all__ = ["COMMITTED_FRONT", "best_on_front", "committed_front", "resolve_start", "run"]
 
-SIT2_CELLS = tuple(c for c in PAPER_CELLS if c.startswith("PS-"))
 # The front fpid pareto committed in this checkout (found from the package, not the working
 # directory, so the comparison is the same from any folder; absent in an installed wheel).
 COMMITTED_FRONT = Path(__file__).resolve().parents[1] / "results" / "pareto" / "front.csv"

@@ -33,7 +33,7 @@ from fpid_jax.controllers import paper_cell
 from optimise.tune import Goal, choose, objectives_and_se, tune
 from optimise.tune_cmaes import CMAESTuneConfig, tune_cmaes
 
-from ..inputs import float_arg, int_arg
+from ..inputs import check_float, check_int, float_arg, int_arg, one_line
 from ..options import FlightOptions
 from ..pareto.setup import EVAL_SEED_BASE
 from ..tune import COMMITTED_FRONT, best_on_front, committed_front
@@ -201,11 +201,13 @@ def main(argv=None, prog: str = "fpid bench tune-race") -> int:
     p.add_argument("--std", type=float_arg, default=0.3,
                    help="CMA-ES's first step size in the unconstrained coordinates (default 0.3)")
     args = p.parse_args(argv)
-    for name, low, high in (("sets", 1, 64), ("cap_factor", 1.0, 100.0),
-                            ("population", 4, 4096), ("std", 1e-3, 10.0)):
-        v = getattr(args, name)
-        if not (math.isfinite(v) and low <= v <= high):
-            p.error(f"--{name.replace('_', '-')} {v!r} is outside its range [{low:g}, {high:g}]")
+    try:
+        check_int("--sets", args.sets, 1, 64)
+        check_int("--population", args.population, 4, 4096)
+        check_float("--cap-factor", args.cap_factor, 1.0, 100.0)
+        check_float("--std", args.std, 1e-3, 10.0)
+    except ValueError as err:
+        p.error(one_line(err))
     path = record_file(p, args.out, RECORD)
     result = study(args.sets, args.cap_factor, args.population, args.std)
     model = FlightOptions("paper", None, None, True, None).check().record()
