@@ -6,7 +6,9 @@ numbers, the ones a wind calibration fits (``fpid paper --calibrate-wind``).
 - ``fan-jet``: the lab's fan as a round free jet the drone flies in and out of
   (``fpid_jax.fan``);
 - ``fan-jet-buffet``: the same jet at the textbook turbulence intensity, and the airframe's
-  buffeting in it (``fpid_jax.fan``).
+  buffeting in it (``fpid_jax.fan``);
+- ``fan-jet-shaken``: the same jet peaking at the paper's 4.5 m/s where the drone flies, its
+  turbulence intensity free, and the airframe's buffeting in it (``fpid_jax.fan``).
 
 A model's values are a mapping ``{name: value}`` with names of its ``params`` (ranges, units
 and sources in ``fpid_jax.params.WIND``); values may be arrays of one batch shape (the
@@ -83,6 +85,12 @@ def _fan_buffet(v: Mapping, dtype) -> WindParams:
                     WIND["fan_intensity"].default, v["fan_buffet_mm_per_mps"], dtype=dtype)
 
 
+def _fan_shaken(v: Mapping, dtype) -> WindParams:
+    # Four numbers at most: the peak is the paper's maximum wind speed, not fitted.
+    return fan_wind(PEAK_MPS, v["fan_distance_m"], v["fan_azimuth_deg"], v["fan_intensity"],
+                    v["fan_buffet_mm_per_mps"], dtype=dtype)
+
+
 WIND_MODELS: dict[str, WindModel] = {m.name: m for m in (
     WindModel("dryden-gusts", ("wind_mean_mps", "wind_turb_mps", "wind_gust_mps",
                                "wind_gust_rate_hz"), _uniform,
@@ -96,6 +104,11 @@ WIND_MODELS: dict[str, WindModel] = {m.name: m for m in (
               lambda v: v["fan_peak_mps"],
               "the fan's jet at the textbook turbulence intensity, and the airframe's "
               "buffeting in it (fpid_jax.fan)"),
+    WindModel("fan-jet-shaken", ("fan_distance_m", "fan_azimuth_deg", "fan_intensity",
+                                 "fan_buffet_mm_per_mps"), _fan_shaken,
+              lambda v: 0.0 * v["fan_distance_m"] + PEAK_MPS,
+              "the fan's jet peaking at the paper's 4.5 m/s, its turbulence intensity free, "
+              "and the airframe's buffeting in it (fpid_jax.fan)"),
 )}
 
 #: The literature preset of the uniform model, :func:`fpid_jax.wind.paper_wind`, as values.

@@ -16,22 +16,24 @@ Cross-validation over the cells: the candidates of a global random design fly al
 once (a candidate's flights do not depend on the fold); each fold then picks its best
 candidate on its training cells and refines it by two local rounds flown for that fold alone,
 so no fold's choice sees its held-out cells (``sims.wind_fit``). That is the ``joint``
-strategy, every model's default; :data:`FITS` adds ``staged`` fits of ``fan-jet-buffet``
-(inside every fold, the jet with no buffeting, then the buffeting alone at that jet, on the
-wind objective or one weighting the TV rises :data:`STAGED_TV_RISE_WEIGHT`), named by
-``calibrate_wind(models=...)`` or :func:`fit_and_record` (an experiment's record, no
-calibration written); the shipped command fits the three models jointly. Two schemes:
+strategy; :data:`FITS` adds ``staged`` fits of the buffeted models (inside every fold, the jet
+with no buffeting, then the buffeting alone at that jet, on the wind objective or one weighting
+the TV rises :data:`STAGED_TV_RISE_WEIGHT`). The shipped command cross-validates every fit of
+:data:`FITS`; ``sims.wind_experiments`` runs named ones as experiments (no calibration
+written). Two schemes:
 
 - leave one cell out (11 folds): each cell's prediction comes from the fit on the other ten;
   the 11 out-of-fold predictions give the reported rank correlations, errors and rises;
 - ``SPLITS`` random splits, fit on six cells and score on five: the spread of the held-out
   figures.
 
-The fit with the lowest out-of-fold objective (the wind objective, whatever a fit's stage 2
-aimed at) is chosen; its fit on all 11 cells ships.
-The search is small on purpose: with 11 cells and six seeds a cell, a wider one fits the
-seeds' noise (a global design of 2,048 instead of 512 lowered the fan-jet's out-of-fold RMSE
-rank correlation from +0.77 to +0.59, docs/results.md).
+A held-out cell is flown on seeds the fit never saw (:func:`score_seeds`): scored on the fit's
+own seeds, a fit is rewarded for learning their noise (the v3 jet's out-of-fold RMSE rank fell
+from +0.77 to +0.41 on fresh ones). The fit with the lowest out-of-fold objective (the wind
+objective, whatever a fit's stage 2 aimed at) is chosen; its fit on all 11 cells ships. The
+search is small on purpose: with 11 cells and six seeds a cell, a wider one fits the seeds'
+noise (a global design of 2,048 instead of 512 lowered the v3 jet's out-of-fold RMSE rank
+correlation from +0.77 to +0.59 on the fit's seeds, docs/results.md).
 """
 
 from __future__ import annotations
@@ -56,11 +58,12 @@ from .inputs import BYTES_PER_FLIGHT, check_fits, check_int, resolve_calibration
 from .lab import lab_tables
 from .wind_fit import STAGE2_GRID, STAGE2_REFINE, Flyer, Joint, Pool, Staged, StageOne
 
-__all__ = ["CALIBRATION_VERSION", "FITS", "OBJECTIVE", "SPLITS", "STAGED_TV_RISE_WEIGHT",
-           "WindFit", "calibrate_wind", "check_options", "fit_and_record", "fit_and_write",
-           "stage_two_levels", "wind_objective", "write_calibration"]
+__all__ = ["CALIBRATION_VERSION", "FITS", "OBJECTIVE", "SCORE_SEED_FACTOR", "SPLITS",
+           "STAGED_TV_RISE_WEIGHT", "Scorer", "WindFit", "calibrate_wind", "check_options",
+           "fit_and_write", "print_fits", "score_seeds", "wind_objective",
+           "write_calibration"]
 
-CALIBRATION_VERSION = 3  # the shipped record's version once it holds the wind
+CALIBRATION_VERSION = 4  # the shipped record's version once it holds the wind
 
 SPLITS = 5  # random splits of the cells, six to fit and five to score
 SPLIT_TRAIN = 6
@@ -71,6 +74,11 @@ OBJECTIVE = (f"mean over the cells of log(rmse_sim/rmse_lab)^2 + {TV_MAGNITUDE_W
              "log(tv_sim/tv_lab)^2 on the wind tables, plus the same on the cells' "
              f"wind/no-wind ratios, plus {RANK_WEIGHT} x ((1 - Spearman rho of RMSE) + "
              "(1 - Spearman rho of TV)) on the wind tables, over the cells fitted")
+
+# Held-out cells are scored on this many times the fit's seeds, none of them the fit's: scored
+# on the fit's own seeds the shipped jet's out-of-fold RMSE rank was +0.77, on fresh ones
+# +0.49 +- 0.07 (results/paper/wind_reseeded.json).
+SCORE_SEED_FACTOR = 2
 
 STAGED_TV_RISE_WEIGHT = 1.0  # the TV rises' weight in the TV-aimed stage 2 (the RMSE rises')
 
@@ -98,17 +106,23 @@ class WindFit:
 
 #: The fits ``calibrate_wind`` knows: each model jointly (the default set), and the
 #: fan-jet-buffet staged (the jet, then its buffeting) with two stage-2 objectives.
+def _staged(name: str, model: str) -> dict[str, WindFit]:
+    """The two staged fits of a buffeted model: the jet with no buffeting, then the buffeting
+    alone on the wind objective, or on one with the TV rises weighted more."""
+    last = "fan_buffet_mm_per_mps"
+    head = f"{model} fitted in stages: the jet with no buffeting, then the buffeting alone on"
+    return {name: WindFit(name, model, f"{head} the wind objective", "staged", last),
+            f"{name}-tv": WindFit(f"{name}-tv", model, f"{head} the wind objective with the "
+                                  f"TV rises weighted {STAGED_TV_RISE_WEIGHT:g}", "staged",
+                                  last, STAGED_TV_RISE_WEIGHT)}
+
+
+#: The fits ``calibrate_wind`` knows: each model jointly (the default set), and each buffeted
+#: model staged (the jet, then its buffeting) with two stage-2 objectives.
 FITS: dict[str, WindFit] = {
     **{m.name: WindFit(m.name, m.name, m.doc) for m in WIND_MODELS.values()},
-    "fan-jet-staged": WindFit(
-        "fan-jet-staged", "fan-jet-buffet", "fan-jet-buffet fitted in stages: the jet with no "
-        "buffeting, then the buffeting alone on the wind objective", "staged",
-        "fan_buffet_mm_per_mps"),
-    "fan-jet-staged-tv": WindFit(
-        "fan-jet-staged-tv", "fan-jet-buffet", "fan-jet-buffet fitted in stages: the jet with "
-        f"no buffeting, then the buffeting alone on the wind objective with the TV rises "
-        f"weighted {STAGED_TV_RISE_WEIGHT:g}", "staged", "fan_buffet_mm_per_mps",
-        STAGED_TV_RISE_WEIGHT),
+    **_staged("fan-jet-staged", "fan-jet-buffet"),
+    **_staged("fan-jet-shaken-staged", "fan-jet-shaken"),
 }
 
 
@@ -167,15 +181,37 @@ def _reach(pool: Pool, lab: _Lab) -> dict:
             "max_tv_rise": float(tv_rise[ok].max()) if ok.any() else None}
 
 
-def _cross_validate(fitter, names, lab: _Lab, seed: int) -> dict:
+class Scorer:
+    """Flies candidates of a model on seeds the fit never saw (``score_seeds``), with the
+    calm flights of those seeds: the held-out cells are scored on fresh flights, so a fit that
+    learned its own seeds' noise is not rewarded for it."""
+
+    def __init__(self, flyer: Flyer, lab: _Lab):
+        self.flyer, self.lab = flyer, lab
+
+    def __call__(self, values: Sequence[dict]) -> tuple[np.ndarray, np.ndarray]:
+        """Cell means (len(values), 11) of RMSE and TV."""
+        names = self.flyer.seen.points
+        rm, tv, _ = self.flyer({k: np.asarray([v[k] for v in values], float) for k in names})
+        return rm, tv
+
+
+def score_seeds(n_seeds: int) -> jax.Array:
+    """The seeds held-out cells are scored on: :data:`SCORE_SEED_FACTOR` times the fit's
+    count, after the fit's own seeds ``0 .. n_seeds - 1``."""
+    return jnp.arange(n_seeds, (1 + SCORE_SEED_FACTOR) * n_seeds)
+
+
+def _cross_validate(fitter, names, lab: _Lab, seed: int, score: Scorer) -> dict:
     """A fit's folds (``fitter.fold(train) -> (values, train objective, rm, tv)``), its
-    out-of-fold figures and its fit on all cells."""
+    out-of-fold figures on fresh seeds (``score``; also on the fit's own, for comparison) and
+    its fit on all cells."""
     n = len(PAPER_CELLS)
     everything = list(range(n))
-    loo, oof_rm, oof_tv = [], np.empty(n), np.empty(n)
+    loo, own_rm, own_tv = [], np.empty(n), np.empty(n)
     for c in range(n):
         values, train_loss, rm, tv = fitter.fold([k for k in everything if k != c])
-        oof_rm[c], oof_tv[c] = rm[c], tv[c]
+        own_rm[c], own_tv[c] = rm[c], tv[c]
         loo.append({"held_out": PAPER_CELLS[c], "values": values,
                     "train_objective": train_loss})
     splits = []
@@ -183,24 +219,34 @@ def _cross_validate(fitter, names, lab: _Lab, seed: int) -> dict:
     for _ in range(SPLITS):
         order = split_rng.permutation(n)
         train, test = sorted(order[:SPLIT_TRAIN].tolist()), sorted(order[SPLIT_TRAIN:].tolist())
-        values, train_loss, rm, tv = fitter.fold(train)
+        values, train_loss, _, _ = fitter.fold(train)
         splits.append({"train": [PAPER_CELLS[k] for k in train],
                        "test_cells": [PAPER_CELLS[k] for k in test], "values": values,
-                       "train_objective": train_loss, "test": _figures(rm, tv, lab, test)})
+                       "train_objective": train_loss, "test_idx": test})
     values, all_loss, rm, tv = fitter.fold(everything)
+    fresh_rm, fresh_tv = score([f["values"] for f in loo] + [s["values"] for s in splits]
+                               + [values])
+    cells = np.arange(n)
+    oof_rm, oof_tv = fresh_rm[cells, cells], fresh_tv[cells, cells]
+    for i, s in enumerate(splits):
+        s["test"] = _figures(fresh_rm[n + i], fresh_tv[n + i], score.lab, s.pop("test_idx"))
     spread = {k: {"mean": float(np.mean([s["test"][k] for s in splits])),
                   "std": float(np.std([s["test"][k] for s in splits], ddof=1))}
               for k in splits[0]["test"]}
     param_spread = {k: {"min": float(min(f["values"][k] for f in loo)),
                         "max": float(max(f["values"][k] for f in loo))} for k in names}
     return {
-        "out_of_fold": {**_figures(oof_rm, oof_tv, lab, everything),
+        "out_of_fold": {**_figures(oof_rm, oof_tv, score.lab, everything),
                         "rmse": oof_rm.tolist(), "tv": oof_tv.tolist()},
+        "out_of_fold_fit_seeds": {**_figures(own_rm, own_tv, lab, everything),
+                                  "rmse": own_rm.tolist(), "tv": own_tv.tolist()},
         "splits_test": spread, "leave_one_out": loo, "splits": splits,
         "fold_values_range": param_spread,
         "all_cells": {"values": values, "objective": all_loss,
                       **{k: v for k, v in _figures(rm, tv, lab, everything).items()
-                         if k != "objective"}, "rmse": rm.tolist(), "tv": tv.tolist()},
+                         if k != "objective"}, "rmse": rm.tolist(), "tv": tv.tolist(),
+                      "fresh_seeds": _figures(fresh_rm[-1], fresh_tv[-1], score.lab,
+                                              everything)},
         "candidates_flown": int(fitter.seen.ok.size), "reach": _reach(fitter.seen, lab),
     }
 
@@ -227,7 +273,7 @@ def _fitter(fit: WindFit, base, seeds, lab: _Lab, n_global: int, n_local: int, s
     return Staged(shared[key], _objective(lab, fit.tv_rise_weight))
 
 
-def _record(fit: WindFit, fitter, lab: _Lab, seed: int) -> dict:
+def _record(fit: WindFit, fitter, lab: _Lab, seed: int, score: Scorer) -> dict:
     """A fit's record: what was fitted and how, then its cross-validation."""
     how = {"strategy": fit.strategy}
     if fit.strategy == "staged":
@@ -235,7 +281,7 @@ def _record(fit: WindFit, fitter, lab: _Lab, seed: int) -> dict:
                          "tv_rise_weight": fit.tv_rise_weight, "grid": STAGE2_GRID,
                          "refine": STAGE2_REFINE}
     return {"model": fit.model, "fit": fit.name, "doc": fit.doc, **how,
-            **_cross_validate(fitter, WIND_MODELS[fit.model].params, lab, seed),
+            **_cross_validate(fitter, WIND_MODELS[fit.model].params, lab, seed, score),
             "calm": {"rmse": lab.calm_rm.tolist(), "tv": lab.calm_tv.tolist()}}
 
 
@@ -262,10 +308,10 @@ def _calm_lab(base, model: str, seeds) -> _Lab:
 
 def calibrate_wind(calibration: dict | None, n_global: int = 512, n_local: int = 96,
                    n_seeds: int = 6, seed: int = 0, seconds: float | None = None,
-                   models: Sequence[str] = tuple(WIND_MODELS)) -> dict:
-    """Cross-validate every fit of ``models`` (keys of :data:`FITS`; by default each wind
-    model jointly) on the calibration's vehicle and chain; the record of each and the chosen
-    one (lowest out-of-fold objective), whose fit on all cells is ``record["wind"]``."""
+                   models: Sequence[str] = tuple(FITS)) -> dict:
+    """Cross-validate every fit of ``models`` (keys of :data:`FITS`; by default all of them)
+    on the calibration's vehicle and chain; the record of each and the chosen one (lowest
+    out-of-fold objective), whose fit on all cells is ``record["wind"]``."""
     check_options(n_global, n_local, n_seeds)
     unknown = [m for m in models if m not in FITS]
     if unknown:
@@ -275,21 +321,25 @@ def calibrate_wind(calibration: dict | None, n_global: int = 512, n_local: int =
     if seconds is not None:
         ref = fj.trajectory.first_seconds(ref, seconds, fj.scenario.CONTROL_DT)
     base = fj.lab_scenario(ref, False, calibration)  # calm: the wind is what is fitted
-    seeds = jnp.arange(n_seeds)
+    seeds, fresh = jnp.arange(n_seeds), score_seeds(n_seeds)
     fits, labs, shared = {}, {}, {}
     for name in models:
         fit = FITS[name]
         if fit.model not in labs:
-            labs[fit.model] = _calm_lab(base, fit.model, seeds)
-        lab = labs[fit.model]
+            labs[fit.model] = (_calm_lab(base, fit.model, seeds),
+                               _calm_lab(base, fit.model, fresh))
+        lab, fresh_lab = labs[fit.model]
         fitter = _fitter(fit, base, seeds, lab, n_global, n_local, seed, shared)
-        fits[name] = _record(fit, fitter, lab, seed)
+        score = Scorer(Flyer(base, fit.model, fresh, Pool(WIND_MODELS[fit.model].params)),
+                       fresh_lab)
+        fits[name] = _record(fit, fitter, lab, seed, score)
     chosen = min(fits, key=lambda k: fits[k]["out_of_fold"]["objective"])
     return {
         "command": "fpid paper --calibrate-wind",
         "fitted_on": "paper Tables III and IV (wind), 11 cells, on the no-wind calibration",
         "objective": OBJECTIVE, "n_seeds": n_seeds, "seed": seed, "seconds": seconds,
         "n_global": n_global, "n_local": n_local, "splits": SPLITS,
+        "score_seeds": [int(fresh[0]), int(fresh[-1])],
         "parameters": {k: {"low": WIND[k].box[0], "high": WIND[k].box[1], "unit": WIND[k].unit,
                            "log": WIND[k].log, "why": WIND[k].source}
                        for m in models for k in WIND_MODELS[FITS[m].model].params},
@@ -313,7 +363,7 @@ def write_calibration(out, base: dict, wind_record: dict) -> dict:
     return record
 
 
-def _print_fits(record: dict) -> None:
+def print_fits(record: dict) -> None:
     for name, fit in record["models"].items():
         o = fit["out_of_fold"]
         print(f"wind {name}: out of fold RMSE rho {o['rmse_rho']:+.2f}, TV rho "
@@ -331,56 +381,7 @@ def fit_and_write(out, calibration, n_global: int, n_local: int, n_seeds: int,
 
     calib, path = resolve_calibration(calibration)
     record = calibrate_wind(calib, n_global, n_local, n_seeds, seconds=seconds)
-    _print_fits(record)
+    print_fits(record)
     write_calibration(out, json.loads(Path(path).read_text()), record)
     print(f"wrote {out}")
     return Path(out)
-
-
-def fit_and_record(out, models: Sequence[str], calibration=None, n_global: int = 512,
-                   n_local: int = 96, n_seeds: int = 6, seconds: float | None = None) -> dict:
-    """An experiment: cross-validate the fits ``models`` (keys of :data:`FITS`) on the
-    calibration file ``calibration`` (None: the shipped one), print their out-of-fold figures
-    and write the wind fit's record alone to ``out`` (no calibration is written or changed)."""
-    calib, _ = resolve_calibration(calibration)
-    record = calibrate_wind(calib, n_global, n_local, n_seeds, seconds=seconds, models=models)
-    record["command"] = (
-        'python -c "from fpid_jax.parallel import use_all_cpu_cores; use_all_cpu_cores(); '
-        f"from sims.calibrate_wind import fit_and_record; fit_and_record({str(out)!r}, "
-        f"{list(models)!r}, n_global={n_global}, n_local={n_local}, n_seeds={n_seeds}, "
-        f'seconds={seconds!r})"')
-    _print_fits(record)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(out, record)
-    print(f"wrote {out}")
-    return record
-
-
-def stage_two_levels(record: dict, name: str, levels: Sequence[float],
-                     calibration=None) -> dict:
-    """What stage 2 of the staged fit ``name`` of an experiment's ``record`` can do at all:
-    its leave-one-out jets flown with every fold at the same value of the stage-2 parameter,
-    for each of ``levels``, and the out-of-fold figures of each (the held-out cells'
-    predictions); so whether stage 1 or stage 2 sets a figure can be read off."""
-    fit = FITS[name]
-    calib, _ = resolve_calibration(calibration)
-    ref = fj.trajectory.paper()
-    if record["seconds"] is not None:
-        ref = fj.trajectory.first_seconds(ref, record["seconds"], fj.scenario.CONTROL_DT)
-    base = fj.lab_scenario(ref, False, calib)
-    seeds = jnp.arange(record["n_seeds"])
-    lab = _calm_lab(base, fit.model, seeds)
-    names = WIND_MODELS[fit.model].params
-    jets = [f["values"] for f in record["models"][name]["leave_one_out"]]
-    levels = np.asarray(levels, float)
-    pts = {k: np.repeat([j[k] for j in jets], len(levels)) for k in names if k != fit.last}
-    pts[fit.last] = np.tile(levels, len(jets))
-    rm, tv, _ = Flyer(base, fit.model, seeds, Pool(names))(pts)
-    n = len(PAPER_CELLS)
-    rm, tv = rm.reshape(n, len(levels), n), tv.reshape(n, len(levels), n)
-    cells = np.arange(n)
-    return {"fit": name, "parameter": fit.last, "n_seeds": record["n_seeds"],
-            "levels": [{"value": float(v), **_figures(rm[cells, i, cells], tv[cells, i, cells],
-                                                      lab, list(range(n)))}
-                       for i, v in enumerate(levels)]}

@@ -222,6 +222,12 @@ def wind_effect_markdown(effect: dict) -> list[str]:
     return lines + [""]
 
 
+def _seeds(fit: dict) -> str:
+    """The seeds the held-out cells were flown on, as a record says."""
+    lo_hi = fit.get("score_seeds")
+    return "the fit's own seeds" if lo_hi is None else f"seeds {lo_hi[0]}-{lo_hi[1]}"
+
+
 def wind_fit_markdown(fit: dict) -> list[str]:
     """The wind fit's cross-validation (``fpid paper --calibrate-wind``): each model's
     out-of-fold figures, their spread over random splits, what the model can reach at all,
@@ -230,14 +236,17 @@ def wind_fit_markdown(fit: dict) -> list[str]:
              f"Each wind model's four parameters fitted on the wind tables "
              f"({fit['n_seeds']} seeds a cell, {fit['n_global']} global candidates, two local "
              f"rounds of {fit['n_local']} per fold; objective: {fit['objective']}). Leave one "
-             "cell out: each cell predicted by the fit on the other ten; rho, |d| and the mean "
-             "rises over those 11 predictions. In brackets the mean and std of the same "
-             f"figures on the five held-out cells of {fit['splits']} random six/five splits. "
+             "cell out: each cell predicted by the fit on the other ten, flown on seeds the fit "
+             f"never saw ({_seeds(fit)}); rho, |d| and the mean rises over those 11 "
+             "predictions. In brackets the mean and std of the same figures on the five "
+             f"held-out cells of {fit['splits']} random six/five splits. Last column: the "
+             "out-of-fold objective and RMSE rho with the held-out cells flown on the fit's "
+             "own seeds, which reward a fit for learning their noise. "
              "Targets: RMSE rho >= 0.8, TV rho >= 0.85, RMSE |d| <= 15 %, mean rises RMSE "
              "x1.07-x1.20 and TV x1.21-x1.63.", "",
              "| model | RMSE rho | TV rho | RMSE |d| | TV |d| | RMSE rise | TV rise | "
-             "objective | largest TV rise at RMSE rise x1.07-x1.20 |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "objective | largest TV rise at RMSE rise x1.07-x1.20 | on the fit's seeds |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for name, f in fit["models"].items():
         o, s, r = f["out_of_fold"], f["splits_test"], f["reach"]
         cell = lambda k, pct=False, f=o, s=s: (  # noqa: E731
@@ -246,10 +255,12 @@ def wind_fit_markdown(fit: dict) -> list[str]:
         reach = "none in the band" if r["max_tv_rise_in_band"] is None else (
             f"x{r['max_tv_rise_in_band']:.2f} ({r['in_band']} of {r['candidates']})")
         chosen = " (chosen)" if name == fit["chosen"] else ""
+        own = f.get("out_of_fold_fit_seeds")
+        own = "" if own is None else f"{own['objective']:.3f}, rho {own['rmse_rho']:+.2f}"
         lines.append(f"| {name}{chosen} | {cell('rmse_rho')} | {cell('tv_rho')} | "
                      f"{cell('rmse_error', True)} | {cell('tv_error', True)} | "
                      f"x{o['rmse_rise']:.2f} | x{o['tv_rise']:.2f} | {o['objective']:.3f} | "
-                     f"{reach} |")
+                     f"{reach} | {own} |")
     chosen = fit["models"][fit["chosen"]]
     lines += ["", f"Shipped: {fit['chosen']} fitted on all 11 cells, " + ", ".join(
         f"{k} = {v:.3g}" for k, v in chosen["all_cells"]["values"].items())

@@ -219,6 +219,27 @@ def test_models_build_and_the_preset_is_the_literature_wind():
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6)
 
 
+def test_the_shaken_jet_peaks_at_the_papers_speed_where_the_drone_flies():
+    """fan-jet-shaken does not fit the peak: wherever the fan stands, its jet's highest mean
+    speed along the paper's legs is the paper's 4.5 m/s, and it is fan-jet's at that peak."""
+    from fpid_jax.wind_models import PEAK_MPS
+
+    place = {"fan_distance_m": np.array([2.0, 3.4, 5.5]), "fan_azimuth_deg": np.array(
+        [10.0, 73.0, 250.0]), "fan_intensity": 0.3, "fan_buffet_mm_per_mps": 0.1}
+    shaken = build_wind({"model": "fan-jet-shaken", **place})
+    jet = shaken.jet
+    speed = np.linalg.norm(np.asarray(shaken.mean), axis=-1)  # the exit speed U_0
+    path = lab_path()
+    for i in range(3):
+        one = jax.tree.map(lambda a, i=i: a[i], jet)
+        peak = speed[i] * np.max(np.asarray(jax.vmap(jet_factor, in_axes=(None, -1))(one, path)))
+        assert peak == pytest.approx(PEAK_MPS, rel=1e-5)
+    same = fan_wind(PEAK_MPS, place["fan_distance_m"], place["fan_azimuth_deg"], 0.3, 0.1)
+    for a, b in zip(jax.tree.leaves(shaken), jax.tree.leaves(same), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert WIND_MODELS["fan-jet-shaken"].peak(place).tolist() == [PEAK_MPS] * 3
+
+
 @pytest.mark.parametrize("entry, words", [
     ([1, 2], "must be a table"),
     ({"model": "typhoon"}, "is not one of"),
@@ -244,14 +265,15 @@ def test_wind_entries_are_checked(entry, words):
 
 
 def test_shipped_calibration_flies_the_fitted_wind_and_older_ones_load():
-    """Version 3 ships the wind fit: paper_scenario(wind=True) flies its model (a jet, stepped
-    every tick); v1 and v2 still load and fly the literature preset; calm stays calm."""
+    """Version 4 ships the wind fit: paper_scenario(wind=True) flies its model (a jet, stepped
+    every tick); v3 still loads and flies its own jet, v1 and v2 the literature preset; calm
+    stays calm."""
     import json
 
     from fpid_jax.calibration import SHIPPED, calibrated_wind, shipped_calibration
 
     record = json.loads(SHIPPED.read_text())
-    assert record["version"] == 3 and record["best"]["wind"] == shipped_calibration()["wind"]
+    assert record["version"] == 4 and record["best"]["wind"] == shipped_calibration()["wind"]
     assert record["wind_fit"]["chosen"] == record["best"]["wind"]["model"]
     windy, still = fj.paper_scenario(wind=True), fj.paper_scenario()
     expect = build_wind(record["best"]["wind"])
@@ -259,6 +281,9 @@ def test_shipped_calibration_flies_the_fitted_wind_and_older_ones_load():
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     assert (windy.wind.jet is not None) == (windy.turbulence_every == 1)
     assert still.wind.jet is None and float(jnp.abs(still.wind.mean).max()) == 0.0
+    v3 = shipped_calibration(3)
+    assert v3["wind"]["model"] == "fan-jet" and v3["wind"] != shipped_calibration()["wind"]
+    assert calibrated_wind(v3).jet is not None
     for old in (1, 2):
         values = shipped_calibration(old)
         assert calibrated_wind(values) is None
@@ -275,9 +300,9 @@ def test_a_calibration_with_a_bad_wind_is_refused_in_one_line(tmp_path):
     from sims.inputs import read_calibration
 
     record = json.loads(SHIPPED.read_text())
-    record["best"]["wind"] = {**record["best"]["wind"], "fan_peak_mps": 9.0}
+    record["best"]["wind"] = {**record["best"]["wind"], "fan_intensity": 9.0}
     path = tmp_path / "c.json"
     path.write_text(json.dumps(record))
-    with pytest.raises(ValueError, match=r"best\.wind\.fan_peak_mps: 9\.0 is outside") as err:
+    with pytest.raises(ValueError, match=r"best\.wind\.fan_intensity: 9\.0 is outside") as err:
         read_calibration(path)
     assert str(path) in str(err.value) and "\n" not in str(err.value)

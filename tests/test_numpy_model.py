@@ -29,9 +29,12 @@ def _scenario(wind: bool, **static):
     sc = fpid_jax.paper_scenario(wind=wind, dtype=jnp.float64, **static)
     sc = sc.replace(reference=ref,
                     sensing=sc.sensing._replace(pos_noise_std=jnp.zeros((), jnp.float64)))
-    if wind:  # mean wind only
-        sc = sc.replace(wind=sc.wind._replace(turb_sigma=jnp.zeros(3, jnp.float64),
-                                              gust_peak=jnp.zeros((), jnp.float64)))
+    if wind:  # mean wind only: no turbulence, gusts or buffeting (the noise is not shared)
+        w = sc.wind._replace(turb_sigma=jnp.zeros(3, jnp.float64),
+                             gust_peak=jnp.zeros((), jnp.float64))
+        if w.jet is not None:
+            w = w._replace(jet=w.jet._replace(jitter=jnp.zeros_like(w.jet.jitter)))
+        sc = sc.replace(wind=w)
     return sc
 
 

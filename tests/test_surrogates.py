@@ -61,19 +61,24 @@ def test_for_gradients_refuses_an_unknown_option(base):
         se.for_gradients(base, window=5.0)
 
 
+def _value_and_jacfwd(sc):
+    """``theta -> (value, forward-mode Jacobian)`` in one program (jacfwd's own, keeping y)."""
+    f = _objective(sc)
+    return jax.jit(lambda t: jax.vmap(lambda v: jax.jvp(f, (t,), (v,)), out_axes=(None, -1))(
+        jnp.eye(2, dtype=F64)))
+
+
 @pytest.fixture(scope="module")
 def jacobians(base):
     """Values and forward-mode Jacobians of the objective: exact, a window longer than the
-    flight, and a 1-s window with the soft bound (also in reverse mode)."""
+    flight, and a 1-s window with the soft bound (also in reverse mode); and the values of
+    the plain programs."""
     with jax.enable_x64(True):
         theta = jnp.asarray(THETA, F64)
         surrogate = base.replace(tangent_window_s=1.0, soft_bound=True)
-        out = {name: [np.asarray(a) for a in jax.jit(
-            lambda t, sc=sc: jax.jvp(_objective(sc), (t,), (jnp.eye(2, dtype=F64)[0],)))(theta)]
-            for name, sc in (("exact", base), ("surrogate", surrogate))}
-        out["fwd"] = {name: np.asarray(jax.jit(jax.jacfwd(_objective(sc)))(theta))
-                      for name, sc in (("exact", base), ("long", base.replace(
-                          tangent_window_s=10.0)), ("surrogate", surrogate))}
+        out = {name: [np.asarray(a) for a in _value_and_jacfwd(sc)(theta)]
+               for name, sc in (("exact", base), ("long", base.replace(tangent_window_s=10.0)),
+                                ("surrogate", surrogate))}
         out["rev"] = np.asarray(jax.jit(jax.jacrev(_objective(surrogate)))(theta))
         out["plain"] = [np.asarray(jax.jit(_objective(sc))(theta)) for sc in (base, surrogate)]
         yield out
@@ -88,15 +93,14 @@ def test_values_are_bit_identical(jacobians):
 
 
 def test_a_window_longer_than_the_flight_is_the_exact_derivative(jacobians):
-    fwd = jacobians["fwd"]
-    np.testing.assert_allclose(fwd["long"], fwd["exact"], rtol=1e-12, atol=0)
-    np.testing.assert_allclose(jacobians["surrogate"][1], fwd["surrogate"][:, 0], rtol=1e-12)
-    assert np.all(np.isfinite(fwd["surrogate"]))
-    assert not np.allclose(fwd["surrogate"], fwd["exact"], rtol=1e-3)
+    exact, long, surrogate = (jacobians[k][1] for k in ("exact", "long", "surrogate"))
+    np.testing.assert_allclose(long, exact, rtol=1e-12, atol=0)
+    assert np.all(np.isfinite(surrogate))
+    assert not np.allclose(surrogate, exact, rtol=1e-3)
 
 
 def test_forward_equals_reverse_with_the_surrogates(jacobians):
-    np.testing.assert_allclose(jacobians["rev"], jacobians["fwd"]["surrogate"], rtol=1e-9,
+    np.testing.assert_allclose(jacobians["rev"], jacobians["surrogate"][1], rtol=1e-9,
                                atol=1e-12)
 
 

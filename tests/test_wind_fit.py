@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from sims import calibrate_wind as cw
-from sims import wind_fit
+from sims import wind_experiments, wind_fit
 
 JET_BEST = {"fan_peak_mps": 3.0, "fan_distance_m": 3.0, "fan_azimuth_deg": 90.0}
 BUFFET_BEST = 0.2  # where the synthetic TV meets the lab's
@@ -45,7 +45,9 @@ def _staged(lab):
     fits = {name: cw._fitter(cw.FITS[name], None, None, lab, 64, 16, 0, shared)
             for name in ("fan-jet-staged", "fan-jet-staged-tv")}
     assert len(shared) == 1  # the variants share stage 1
-    return next(iter(shared.values())), {n: cw._record(cw.FITS[n], f, lab, 0)
+    names = cw.WIND_MODELS["fan-jet-buffet"].params
+    score = cw.Scorer(wind_fit.Flyer(None, "fan-jet-buffet", None, wind_fit.Pool(names)), lab)
+    return next(iter(shared.values())), {n: cw._record(cw.FITS[n], f, lab, 0, score)
                                          for n, f in fits.items()}
 
 
@@ -72,6 +74,10 @@ def test_staged_fit_fits_the_jet_without_buffeting_then_the_buffeting_alone(lab)
         assert values["fan_buffet_mm_per_mps"] == pytest.approx(BUFFET_BEST, abs=0.005)
         assert rec["out_of_fold"]["tv_rise"] > 1.2  # the buffeting gave the TV its rise
         assert rec["candidates_flown"] <= stage_one.seen.ok.size + 17 * wind_fit.STAGE2_REFINE
+        # Scored on fresh seeds; the synthetic flights have no noise, so the same figures.
+        fresh, own = rec["out_of_fold"], rec["out_of_fold_fit_seeds"]
+        np.testing.assert_allclose(fresh["rmse"], own["rmse"])
+        assert fresh["objective"] == pytest.approx(own["objective"])
         for key in ("out_of_fold", "splits_test", "leave_one_out", "all_cells", "reach"):
             assert key in rec
     # The two variants' folds used the same jets.
@@ -82,9 +88,9 @@ def test_staged_fit_fits_the_jet_without_buffeting_then_the_buffeting_alone(lab)
 
 def test_stage_two_levels_fly_the_folds_jets_at_each_level(lab, monkeypatch):
     _, records = _staged(lab)
-    monkeypatch.setattr(cw, "_calm_lab", lambda *a: lab)
+    monkeypatch.setattr(wind_experiments, "_calm_lab", lambda *a: lab)
     record = {"seconds": 1.0, "n_seeds": 1, "models": records}
-    out = cw.stage_two_levels(record, "fan-jet-staged", [0.0, BUFFET_BEST])
+    out = wind_experiments.stage_two_levels(record, "fan-jet-staged", [0.0, BUFFET_BEST])
     none, best = out["levels"]
     assert none["value"] == 0.0 and none["tv_rise"] == pytest.approx(1.0)
     assert best["tv_rise"] == pytest.approx(np.mean(lab.tv / lab.tv0))

@@ -6,7 +6,8 @@ in a subprocess at the repository root with an empty ``JAX_COMPILATION_CACHE_DIR
 temporary folder (a fresh clone's state) and the plugin ``sims.bench.suite_profile``, which
 records per test its wall time, XLA's backend compile seconds and their count, and the
 tracing and lowering seconds (``jax.monitoring``). Recorded: the suite's wall time, the
-summed test time, its compile share, per file the sums, and the slowest tests.
+summed test time, its compile share, per file the sums, the slowest tests, and the programs
+that took the most compile time (each compile of at least ``PROGRAM_MIN_S`` s, by name).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import time
 from pathlib import Path
 
 from .records import add_out_argument, record_file, write_bench_record
+from .suite_profile import PROGRAM_MIN_S
 
 RECORD = "suite.json"
 TOP = 25
@@ -58,12 +60,23 @@ def profile() -> dict:
         f["tests"] = f.get("tests", 0) + 1
     total = {k: sum(r.get(k, 0.0) for r in rows) for k in keys}
     slowest = sorted(rows, key=lambda r: -r["wall_s"])[:TOP]
+    programs = collections.defaultdict(lambda: {"compile_s": 0.0, "compiles": 0, "files": set()})
+    for r in rows:
+        for name, seconds in r.get("programs", []):
+            p = programs[name]
+            p["compile_s"] += seconds
+            p["compiles"] += 1
+            p["files"].add(r["id"].split("::")[0])
+    big = sorted(programs.items(), key=lambda kv: -kv[1]["compile_s"])[:TOP]
     return {"suite_wall_s": wall, "summary_line": done.stdout.strip().splitlines()[-1],
             "tests": len(rows), "totals": total,
             "compile_share": (total["compile_s"] + total["trace_s"] + total["lower_s"])
             / total["wall_s"],
             "by_file": dict(sorted(files.items(), key=lambda kv: -kv[1]["wall_s"])),
-            "slowest": [{k: r.get(k, 0.0) for k in ("id", *keys)} for r in slowest]}
+            "slowest": [{k: r.get(k, 0.0) for k in ("id", *keys)} for r in slowest],
+            "programs_min_s": PROGRAM_MIN_S,
+            "programs": [{"name": n, "compile_s": p["compile_s"], "compiles": p["compiles"],
+                          "files": sorted(p["files"])} for n, p in big]}
 
 
 def main(argv=None, prog: str = "fpid bench suite") -> int:

@@ -1,5 +1,6 @@
 """A pytest plugin for ``fpid bench suite``: each test's wall time and the seconds JAX spent
-tracing, lowering and compiling inside it (``jax.monitoring``'s duration events), one JSON
+tracing, lowering and compiling inside it (``jax.monitoring``'s duration events; each
+compile of at least ``PROGRAM_MIN_S`` by its function's name), one JSON
 line per test into ``$FPID_SUITE_PROFILE/<worker>.jsonl``. Loaded with ``-p
 sims.bench.suite_profile``; without the variable it records nothing."""
 
@@ -20,12 +21,17 @@ _EVENTS = {"/jax/core/compile/backend_compile_duration": "compile_s",
 _now: dict = {}
 
 
-def _listen(event: str, duration: float, **_) -> None:
+PROGRAM_MIN_S = 0.5  # a compile at least this long is listed by name (the suite's big programs)
+
+
+def _listen(event: str, duration: float, **kw) -> None:
     key = _EVENTS.get(event)
     if key is not None and _now:
         _now[key] = _now.get(key, 0.0) + duration
         if key == "compile_s":
             _now["compiles"] = _now.get("compiles", 0) + 1
+            if duration >= PROGRAM_MIN_S:
+                _now.setdefault("programs", []).append([kw.get("fun_name", "?"), duration])
 
 
 if os.environ.get("FPID_SUITE_PROFILE"):
