@@ -54,7 +54,7 @@ def _cmd_tune(args) -> int:
         seconds=args.seconds, frozen=merged_frozen(args.frozen), calibration=args.calibration,
         trajectory=args.trajectory, waypoints=args.waypoints, wind=not args.calm,
         mode=args.mode, constraint=args.constraint, method=args.method,
-        progress=not args.quiet)
+        margin_se=args.margin_se, progress=not args.quiet)
     return 0
 
 
@@ -212,7 +212,7 @@ def _tune_parser(sub) -> None:
         "tune", help="tune one controller against a weight or a budget (CMA-ES or gradients)",
         description="Start from one controller (the paper's PS-5 by default) and minimise a "
         "goal over RMSE (eq. 10) and TV (eq. 11), means over --opt-seeds wind seeds: a weight, "
-        "or a budget on one objective kept with a margin of two standard errors. By CMA-ES "
+        "or a budget on one objective kept with a margin of --margin-se standard errors. By CMA-ES "
         "(default: a population of 16 a generation, feasibility first) or by gradient steps "
         "through the flights (--method gradient: exact, or smoothed differences on long "
         "flights, where exact ones follow chaotic detail; a weight by Adam, a budget by a "
@@ -239,6 +239,10 @@ def _tune_parser(sub) -> None:
                    "steps through the flights; the same goal, budget margin and choice")
     p.add_argument("--steps", type=int_arg, default=60,
                    help="gradient steps or CMA-ES generations (default: 60)")
+    p.add_argument("--margin-se", type=float_arg, default=2.0,
+                   help="a budget is kept on the optimisation seeds with this many standard "
+                   "errors of their mean to spare, in [0, 10] (default: 2; smaller reaches "
+                   "closer to the budget, at more risk of passing it on other seeds)")
     p.add_argument("--learning-rate", type=float_arg, default=None,
                    help="Adam step size in the unconstrained coordinates (default: 0.05)")
     p.add_argument("--opt-seeds", type=int_arg, default=8, help="optimisation seeds (default: 8)")

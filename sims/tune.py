@@ -28,7 +28,7 @@ from optimise.tune_cmaes import CMAESTuneConfig, tune_cmaes
 
 from .controller_files import controller_from_entry, load_controllers, parse_spec
 from .files import write_json_atomic, write_png_atomic, write_text_atomic
-from .inputs import check_int, check_out_files
+from .inputs import check_float, check_int, check_out_files
 from .options import Flight, FlightOptions
 from .pareto.outputs import yaml_text
 from .pareto.setup import EVAL_SEED_BASE, check_flights
@@ -183,7 +183,7 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
         eval_seeds: int = 10, seconds: float | None = None, frozen=None, calibration=None,
         trajectory: str = "paper", waypoints: Path | None = None, wind: bool = True,
         mode: str | None = None, constraint: str | None = None, method: str = "cmaes",
-        progress: bool = True) -> dict:
+        margin_se: float = TuneConfig.margin_se, progress: bool = True) -> dict:
     """Tune, evaluate the start and the tuned controller on held-out seeds, write the files.
 
     Writes ``tuned.yaml`` / ``tuned.json`` (the authors' ROS names), ``tuning.png`` (goal
@@ -200,7 +200,7 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
     flight = FlightOptions(trajectory, waypoints, seconds, wind, calibration).check()
     opt_seeds, eval_seeds = check_flights(opt_seeds, eval_seeds)
     steps = check_int("steps", steps, 1, MAX_STEPS)
-    config = _config(method, steps, learning_rate, mode, constraint)
+    config = _config(method, steps, learning_rate, mode, constraint, margin_se)
     space = _frozen_space(frozen, start_gains)
     out_dir = check_out_files("out", out_dir, OUTPUTS)
     t0 = time.perf_counter()
@@ -256,18 +256,20 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
 METHODS = ("cmaes", "gradient")
 
 
-def _config(method, steps, learning_rate, mode, constraint):
+def _config(method, steps, learning_rate, mode, constraint, margin_se):
     """The search's configuration; the gradient's options refused with CMA-ES."""
     if method not in METHODS:
         raise ValueError(f"--method {method!r} is not one of {', '.join(METHODS)}")
+    margin_se = check_float("margin_se", margin_se, 0.0, 10.0)
     if method == "gradient":
         return TuneConfig(steps=steps, mode=mode, constraint=constraint or "projected",
-                          learning_rate=0.05 if learning_rate is None else learning_rate)
+                          learning_rate=0.05 if learning_rate is None else learning_rate,
+                          margin_se=margin_se)
     given = [n for n, v in (("--learning-rate", learning_rate), ("--mode", mode),
                             ("--constraint", constraint)) if v is not None]
     if given:
         raise ValueError(f"{given[0]} is an option of --method gradient, not of --method cmaes")
-    return CMAESTuneConfig(generations=steps)
+    return CMAESTuneConfig(generations=steps, margin_se=margin_se)
 
 
 def _method_record(config, goal: Goal, result, space, sc) -> dict:

@@ -2,23 +2,23 @@
 # three points of the optimisation front (knee, lowest RMSE, lowest TV, among those with no failed held-out flight); keys as in the
 # authors' ROS dynamic_reconfigure; k_e = k_de = 0.5.
 knee:
-  k_p: 0.503109
-  k_i: 0.0381949
-  k_d: 0.398932
-  alpha_p: 0.241648
-  alpha_i: 0.755127
-  alpha_d: 0.939191
+  k_p: 0.513072
+  k_i: 0.0252727
+  k_d: 0.442979
+  alpha_p: 0.187328
+  alpha_i: 0.388143
+  alpha_d: 0.850348
 lowest_rmse:
-  k_p: 2.20947
-  k_i: 0.117119
-  k_d: 1.27655
-  alpha_p: 0.349185
-  alpha_i: 0.987211
-  alpha_d: 0.711669
+  k_p: 7.4405
+  k_i: 0.316716
+  k_d: 2.83118
+  alpha_p: 0.696539
+  alpha_i: 0.682586
+  alpha_d: 0.8483
 lowest_tv:
-  k_p: 0.0819139
-  k_i: 0.0357351
-  k_d: 0.0123469
-  alpha_p: 0.976352
-  alpha_i: 0.888045
-  alpha_d: 0.99
+  k_p: 0.0981098
+  k_i: 0.00729448
+  k_d: 1.19209e-06
+  alpha_p: 0.374771
+  alpha_i: 0.91416
+  alpha_d: 0.783463

@@ -3,9 +3,10 @@
 Side by side in one process, interleaved (alternating order): the paper's wind scenario (80 s)
 flown by a batch of PS-5 controllers on each chain of ``fpid_jax.bridge.CHAINS`` with the
 literature values and the literature wind (``direct`` is the paper's Fig. 2 chain), and on the
-shipped calibrations' models: v2 (its chain, the literature wind), v3 (its chain and the
-fan's jet, stepped every tick) and v3's chain with the literature wind stepped every tick
-(which parts the jet's cost from the per-tick turbulence's). The same flights and seeds for
+shipped calibrations' models: v2 (its chain, the literature wind), v3 (the fan's jet,
+stepped every tick), the current one (its chain and wind, named by its version) and the
+current chain with the literature wind stepped every tick (which parts the jet's cost from the
+per-tick turbulence's). The same flights and seeds for
 every row, all CPU devices, median wall time of one compiled ``simulate`` call and flights
 per second; the ratio is to ``direct``.
 """
@@ -13,6 +14,7 @@ per second; the ratio is to ``direct``.
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import jax
@@ -38,12 +40,16 @@ def run(out: Path, flights: int = 4096, seeds: int = 8, rounds: int = 7,
     configs = flights // seeds
     ctrl = fj.paper_fpid()._replace(k_p=jnp.linspace(1.5, 2.5, configs))
     v2 = fj.calibration.shipped_calibration(version=2)
-    v3 = fj.calibration.shipped_calibration()
+    now = fj.calibration.shipped_calibration()
+    version = json.loads(fj.calibration.SHIPPED.read_text())["version"]
     scenarios = {chain: fj.make_scenario(ref, True, chain=chain) for chain in CHAINS}
     scenarios["v2 (preset wind)"] = fj.lab_scenario(ref, True, v2)
-    scenarios["v3 (fan jet, every tick)"] = fj.lab_scenario(ref, True, v3)
-    scenarios["v3 chain, preset wind every tick"] = fj.lab_scenario(ref, True, v2,
-                                                                    turbulence_every=1)
+    scenarios["v3 (fan jet, every tick)"] = fj.lab_scenario(
+        ref, True, fj.calibration.shipped_calibration(version=3))
+    scenarios[f"v{version} ({now['wind']['model']}, every tick)"] = fj.lab_scenario(ref, True,
+                                                                                  now)
+    scenarios[f"v{version} chain, preset wind every tick"] = fj.lab_scenario(
+        ref, True, {k: v for k, v in now.items() if k != "wind"}, turbulence_every=1)
     calls = {}
     for name, sc in scenarios.items():
         f = jax.jit(lambda c, s, sc=sc: fj.simulate(sc, c, s).rmse)
