@@ -59,9 +59,9 @@ from .lab import lab_tables
 from .wind_fit import STAGE2_GRID, STAGE2_REFINE, Flyer, Joint, Pool, Staged, StageOne
 
 __all__ = ["CALIBRATION_VERSION", "FITS", "OBJECTIVE", "SCORE_SEED_FACTOR", "SPLITS",
-           "STAGED_TV_RISE_WEIGHT", "Scorer", "WindFit", "calibrate_wind", "check_options",
-           "fit_and_write", "print_fits", "score_seeds", "wind_objective",
-           "write_calibration"]
+           "STAGED_TV_RISE_WEIGHT", "Lab", "Scorer", "WindFit", "calibrate_wind", "calm_lab",
+           "check_options", "fidelity", "fit_and_write", "print_fits", "score_seeds",
+           "wind_objective", "write_calibration"]
 
 CALIBRATION_VERSION = 4  # the shipped record's version once it holds the wind
 
@@ -126,7 +126,7 @@ FITS: dict[str, WindFit] = {
 }
 
 
-class _Lab:
+class Lab:
     """The lab's tables and the calm flights the rises are taken against."""
 
     def __init__(self, calm_rm, calm_tv):
@@ -135,7 +135,7 @@ class _Lab:
         self.calm_rm, self.calm_tv = np.asarray(calm_rm), np.asarray(calm_tv)
 
 
-def wind_objective(rm, tv, ok, lab: _Lab, cells, *,
+def wind_objective(rm, tv, ok, lab: Lab, cells, *,
                    tv_rise_weight: float = TV_MAGNITUDE_WEIGHT) -> np.ndarray:
     """(P,) objective of P candidates' cell means ``rm``, ``tv`` (P, 11) over ``cells``
     (:data:`OBJECTIVE`; ``tv_rise_weight`` replaces the weight of the TV rises' term)."""
@@ -152,7 +152,7 @@ def wind_objective(rm, tv, ok, lab: _Lab, cells, *,
     return np.where(ok & np.isfinite(loss), loss, np.inf)
 
 
-def _figures(rm, tv, lab: _Lab, cells) -> dict:
+def fidelity(rm, tv, lab: Lab, cells) -> dict:
     """Fidelity of predictions ``rm``, ``tv`` (11,) on ``cells``: ranks, errors, rises."""
     c = np.asarray(cells)
     rho = lambda a, b: float(spearman_rows(a[None], b)[0])  # noqa: E731
@@ -166,7 +166,7 @@ def _figures(rm, tv, lab: _Lab, cells) -> dict:
     }
 
 
-def _reach(pool: Pool, lab: _Lab) -> dict:
+def _reach(pool: Pool, lab: Lab) -> dict:
     """What the model can do at all, over every candidate flown (the global design and every
     fold's rounds): the largest mean TV rise of a candidate whose mean RMSE rise lies in the
     target's band, and how many lie in the band."""
@@ -186,7 +186,7 @@ class Scorer:
     calm flights of those seeds: the held-out cells are scored on fresh flights, so a fit that
     learned its own seeds' noise is not rewarded for it."""
 
-    def __init__(self, flyer: Flyer, lab: _Lab):
+    def __init__(self, flyer: Flyer, lab: Lab):
         self.flyer, self.lab = flyer, lab
 
     def __call__(self, values: Sequence[dict]) -> tuple[np.ndarray, np.ndarray]:
@@ -202,7 +202,7 @@ def score_seeds(n_seeds: int) -> jax.Array:
     return jnp.arange(n_seeds, (1 + SCORE_SEED_FACTOR) * n_seeds)
 
 
-def _cross_validate(fitter, names, lab: _Lab, seed: int, score: Scorer) -> dict:
+def _cross_validate(fitter, names, lab: Lab, seed: int, score: Scorer) -> dict:
     """A fit's folds (``fitter.fold(train) -> (values, train objective, rm, tv)``), its
     out-of-fold figures on fresh seeds (``score``; also on the fit's own, for comparison) and
     its fit on all cells."""
@@ -229,35 +229,35 @@ def _cross_validate(fitter, names, lab: _Lab, seed: int, score: Scorer) -> dict:
     cells = np.arange(n)
     oof_rm, oof_tv = fresh_rm[cells, cells], fresh_tv[cells, cells]
     for i, s in enumerate(splits):
-        s["test"] = _figures(fresh_rm[n + i], fresh_tv[n + i], score.lab, s.pop("test_idx"))
+        s["test"] = fidelity(fresh_rm[n + i], fresh_tv[n + i], score.lab, s.pop("test_idx"))
     spread = {k: {"mean": float(np.mean([s["test"][k] for s in splits])),
                   "std": float(np.std([s["test"][k] for s in splits], ddof=1))}
               for k in splits[0]["test"]}
     param_spread = {k: {"min": float(min(f["values"][k] for f in loo)),
                         "max": float(max(f["values"][k] for f in loo))} for k in names}
     return {
-        "out_of_fold": {**_figures(oof_rm, oof_tv, score.lab, everything),
+        "out_of_fold": {**fidelity(oof_rm, oof_tv, score.lab, everything),
                         "rmse": oof_rm.tolist(), "tv": oof_tv.tolist()},
-        "out_of_fold_fit_seeds": {**_figures(own_rm, own_tv, lab, everything),
+        "out_of_fold_fit_seeds": {**fidelity(own_rm, own_tv, lab, everything),
                                   "rmse": own_rm.tolist(), "tv": own_tv.tolist()},
         "splits_test": spread, "leave_one_out": loo, "splits": splits,
         "fold_values_range": param_spread,
         "all_cells": {"values": values, "objective": all_loss,
-                      **{k: v for k, v in _figures(rm, tv, lab, everything).items()
+                      **{k: v for k, v in fidelity(rm, tv, lab, everything).items()
                          if k != "objective"}, "rmse": rm.tolist(), "tv": tv.tolist(),
-                      "fresh_seeds": _figures(fresh_rm[-1], fresh_tv[-1], score.lab,
+                      "fresh_seeds": fidelity(fresh_rm[-1], fresh_tv[-1], score.lab,
                                               everything)},
         "candidates_flown": int(fitter.seen.ok.size), "reach": _reach(fitter.seen, lab),
     }
 
 
-def _objective(lab: _Lab, tv_rise_weight: float = TV_MAGNITUDE_WEIGHT):
+def _objective(lab: Lab, tv_rise_weight: float = TV_MAGNITUDE_WEIGHT):
     """``cells -> loss``: the wind objective on a fold's training cells."""
     return lambda cells: lambda rm, tv, ok: wind_objective(
         rm, tv, ok, lab, cells, tv_rise_weight=tv_rise_weight)
 
 
-def _fitter(fit: WindFit, base, seeds, lab: _Lab, n_global: int, n_local: int, seed: int,
+def _fitter(fit: WindFit, base, seeds, lab: Lab, n_global: int, n_local: int, seed: int,
             shared: dict):
     """The fitter of ``fit``; a staged model's stage 1 is made once in ``shared`` and used
     by each of its variants."""
@@ -273,7 +273,7 @@ def _fitter(fit: WindFit, base, seeds, lab: _Lab, n_global: int, n_local: int, s
     return Staged(shared[key], _objective(lab, fit.tv_rise_weight))
 
 
-def _record(fit: WindFit, fitter, lab: _Lab, seed: int, score: Scorer) -> dict:
+def _record(fit: WindFit, fitter, lab: Lab, seed: int, score: Scorer) -> dict:
     """A fit's record: what was fitted and how, then its cross-validation."""
     how = {"strategy": fit.strategy}
     if fit.strategy == "staged":
@@ -296,14 +296,14 @@ def check_options(n_global: int, n_local: int, n_seeds: int) -> None:
         check_fits(name, n, flights * BYTES_PER_FLIGHT, f"{flights} flights in one call")
 
 
-def _calm_lab(base, model: str, seeds) -> _Lab:
+def calm_lab(base, model: str, seeds) -> Lab:
     """The lab's tables and the calm flights of ``model``: its wind with nothing moving,
     exactly the calm air (so the rises are taken on common seeds)."""
     calm = fj.wind.calm(build_wind({"model": model, **{
         k: WIND[k].default for k in WIND_MODELS[model].params}}))
     m = jax.tree.map(np.asarray,
                      fj.simulate(fj.scenario.with_wind(base, calm), paper_cells(), seeds))
-    return _Lab(m.rmse.mean(-1), m.tv.mean(-1))
+    return Lab(m.rmse.mean(-1), m.tv.mean(-1))
 
 
 def calibrate_wind(calibration: dict | None, n_global: int = 512, n_local: int = 96,
@@ -326,8 +326,8 @@ def calibrate_wind(calibration: dict | None, n_global: int = 512, n_local: int =
     for name in models:
         fit = FITS[name]
         if fit.model not in labs:
-            labs[fit.model] = (_calm_lab(base, fit.model, seeds),
-                               _calm_lab(base, fit.model, fresh))
+            labs[fit.model] = (calm_lab(base, fit.model, seeds),
+                               calm_lab(base, fit.model, fresh))
         lab, fresh_lab = labs[fit.model]
         fitter = _fitter(fit, base, seeds, lab, n_global, n_local, seed, shared)
         score = Scorer(Flyer(base, fit.model, fresh, Pool(WIND_MODELS[fit.model].params)),

@@ -22,7 +22,7 @@ import fpid_jax as fj
 from fpid_jax.controllers import PAPER_CELLS
 from fpid_jax.wind_models import WIND_MODELS
 
-from .calibrate_wind import FITS, _calm_lab, _figures, _Lab, calibrate_wind, print_fits
+from .calibrate_wind import FITS, Lab, calibrate_wind, calm_lab, fidelity, print_fits
 from .files import write_json_atomic
 from .inputs import check_int, resolve_calibration
 from .wind_fit import Flyer, Pool
@@ -59,7 +59,7 @@ def _record_base(record: dict, calibration):
     return fj.lab_scenario(ref, False, calib)
 
 
-def _held_out(record: dict, name: str, base, seeds, pts: dict, lab: _Lab, per_fold: int):
+def _held_out(record: dict, name: str, base, seeds, pts: dict, lab: Lab, per_fold: int):
     """The out-of-fold figures of candidates ``pts``, ``per_fold`` of them per leave-one-out
     fold (fold-major): each fold's candidate scored on the cell that fold held out."""
     names = WIND_MODELS[FITS[name].model].params
@@ -67,7 +67,7 @@ def _held_out(record: dict, name: str, base, seeds, pts: dict, lab: _Lab, per_fo
     n = len(PAPER_CELLS)
     rm, tv = rm.reshape(n, per_fold, n), tv.reshape(n, per_fold, n)
     cells = np.arange(n)
-    return [_figures(rm[cells, i, cells], tv[cells, i, cells], lab, list(range(n)))
+    return [fidelity(rm[cells, i, cells], tv[cells, i, cells], lab, list(range(n)))
             for i in range(per_fold)]
 
 
@@ -80,7 +80,7 @@ def stage_two_levels(record: dict, name: str, levels: Sequence[float],
     fit = FITS[name]
     base = _record_base(record, calibration)
     seeds = jnp.arange(record["n_seeds"])
-    lab = _calm_lab(base, fit.model, seeds)
+    lab = calm_lab(base, fit.model, seeds)
     names = WIND_MODELS[fit.model].params
     jets = [f["values"] for f in record["models"][name]["leave_one_out"]]
     levels = np.asarray(levels, float)
@@ -109,7 +109,7 @@ def reseeded(record: dict, name: str, n_sets: int, calibration=None) -> dict:
     for i in range(n_sets):
         lo = first + i * k
         seeds = jnp.arange(lo, lo + k)
-        lab = _calm_lab(base, fit.model, seeds)
+        lab = calm_lab(base, fit.model, seeds)
         sets.append({"seeds": [lo, lo + k - 1],
                      **_held_out(record, name, base, seeds, pts, lab, 1)[0]})
     spread = {f: {"mean": float(np.mean([s[f] for s in sets])),

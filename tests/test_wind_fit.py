@@ -33,8 +33,8 @@ def _synthetic(lab):
 
 @pytest.fixture
 def lab(monkeypatch):
-    lab0 = cw._Lab(np.ones(11), np.ones(11))
-    lab = cw._Lab(lab0.rm0, lab0.tv0)  # calm flights as the lab's calm tables: rises compare
+    lab0 = cw.Lab(np.ones(11), np.ones(11))
+    lab = cw.Lab(lab0.rm0, lab0.tv0)  # calm flights as the lab's calm tables: rises compare
     monkeypatch.setattr(wind_fit.Flyer, "__call__", _synthetic(lab))
     return lab
 
@@ -88,7 +88,7 @@ def test_staged_fit_fits_the_jet_without_buffeting_then_the_buffeting_alone(lab)
 
 def test_stage_two_levels_fly_the_folds_jets_at_each_level(lab, monkeypatch):
     _, records = _staged(lab)
-    monkeypatch.setattr(wind_experiments, "_calm_lab", lambda *a: lab)
+    monkeypatch.setattr(wind_experiments, "calm_lab", lambda *a: lab)
     record = {"seconds": 1.0, "n_seeds": 1, "models": records}
     out = wind_experiments.stage_two_levels(record, "fan-jet-staged", [0.0, BUFFET_BEST])
     none, best = out["levels"]
