@@ -30,7 +30,7 @@ import numpy as np
 
 import optimise as op
 from fpid_jax.controllers import paper_cell
-from optimise.tune import Goal, choose, objectives_and_se, tune
+from optimise.tune import Goal, TuneConfig, choose, objectives_and_se, tune
 from optimise.tune_cmaes import CMAESTuneConfig, tune_cmaes
 
 from ..inputs import check_float, check_int, float_arg, int_arg, one_line
@@ -97,10 +97,10 @@ def _race(z, objectives, margins, ends, clock, goal, scale, wall_s, levels, sc, 
                                 "rmse": held[:, 0].tolist(), "tv": held[:, 1].tolist()}}
 
 
-def run_tune(sc, space, z0, seeds, goal, eval_seeds, levels):
+def run_tune(sc, space, z0, seeds, goal, eval_seeds, levels, margin_se=TuneConfig.margin_se):
     """``optimise.tune.tune`` as ``fpid tune`` runs it, on the clock."""
     clock, t0 = [], time.perf_counter()
-    result = tune(sc, space, z0, seeds, goal,
+    result = tune(sc, space, z0, seeds, goal, TuneConfig(margin_se=margin_se),
                   report=lambda *a: clock.append(time.perf_counter() - t0))
     wall = time.perf_counter() - t0
     ends = np.arange(1, len(clock) + 1)
@@ -109,7 +109,8 @@ def run_tune(sc, space, z0, seeds, goal, eval_seeds, levels):
         result.scale, wall, levels, sc, space, eval_seeds)}
 
 
-def run_cmaes(sc, space, z0, seeds, goal, eval_seeds, levels, seed, cap_s, population, std):
+def run_cmaes(sc, space, z0, seeds, goal, eval_seeds, levels, seed, cap_s, population, std,
+              margin_se=TuneConfig.margin_se):
     """``optimise.tune_cmaes`` from ``z0`` on the goal, on the clock, until ``cap_s`` (at
     least one generation)."""
     clock, t0 = [], time.perf_counter()
@@ -119,7 +120,7 @@ def run_cmaes(sc, space, z0, seeds, goal, eval_seeds, levels, seed, cap_s, popul
         return clock[-1] >= cap_s and len(clock) > 1
 
     config = CMAESTuneConfig(generations=100_000, population_size=population, std_init=std,
-                             seed=seed)
+                             seed=seed, margin_se=margin_se)
     result = tune_cmaes(sc, space, z0, seeds, goal, config, report)
     ends = np.arange(1, len(clock) + 1)
     return {"generations": len(clock) - 1, **_race(
@@ -142,7 +143,8 @@ def _at_time(run: dict, t: float) -> list[float]:
     return [by["rmse"][k], by["tv"][k]]
 
 
-def study(n_sets: int, cap_factor: float, population: int, std: float) -> dict:
+def study(n_sets: int, cap_factor: float, population: int, std: float,
+          margin_se: float = TuneConfig.margin_se) -> dict:
     sc, space, z0, eval_seeds, ps5, front = _setup()
     goals = {"max_rmse": Goal("max_rmse", float(ps5[0])), "max_tv": Goal("max_tv", float(ps5[1]))}
     warm, never = jnp.arange(N_OPT_SEEDS), {1.0: lambda h: h[:, 0] < 0}
@@ -159,10 +161,10 @@ def study(n_sets: int, cap_factor: float, population: int, std: float) -> dict:
         runs = []
         for i in range(n_sets):
             seeds = jnp.arange(N_OPT_SEEDS * i, N_OPT_SEEDS * (i + 1))
-            t = run_tune(sc, space, z0, seeds, goal, eval_seeds, levels)
+            t = run_tune(sc, space, z0, seeds, goal, eval_seeds, levels, margin_se)
             cap = max(MIN_CAP_S, cap_factor * t["wall_s"])
             c = run_cmaes(sc, space, z0, seeds, goal, eval_seeds, levels, i, cap,
-                          population, std)
+                          population, std, margin_se)
             runs.append({"opt_seeds": [int(seeds[0]), int(seeds[-1])], "cmaes_cap_s": cap,
                          "tune": t, "cmaes": c,
                          "cmaes_at_tune_wall": _at_time(c, t["wall_s"])})
@@ -200,20 +202,25 @@ def main(argv=None, prog: str = "fpid bench tune-race") -> int:
                    help="CMA-ES candidates a generation (default 16)")
     p.add_argument("--std", type=float_arg, default=0.3,
                    help="CMA-ES's first step size in the unconstrained coordinates (default 0.3)")
+    p.add_argument("--margin-se", type=float_arg, default=TuneConfig.margin_se,
+                   help="the budget's margin in standard errors, as fpid tune --margin-se "
+                   f"(default {TuneConfig.margin_se:g})")
     args = p.parse_args(argv)
     try:
         check_int("--sets", args.sets, 1, 64)
+        check_float("--margin-se", args.margin_se, 0.0, 10.0)
         check_int("--population", args.population, 4, 4096)
         check_float("--cap-factor", args.cap_factor, 1.0, 100.0)
         check_float("--std", args.std, 1e-3, 10.0)
     except ValueError as err:
         p.error(one_line(err))
     path = record_file(p, args.out, RECORD)
-    result = study(args.sets, args.cap_factor, args.population, args.std)
+    result = study(args.sets, args.cap_factor, args.population, args.std, args.margin_se)
     model = FlightOptions("paper", None, None, True, None).check().record()
     write_bench_record(path, "tune-race", __doc__, model=model,
                        config={"sets": args.sets, "cap_factor": args.cap_factor,
-                               "population": args.population, "std": args.std}, **result)
+                               "population": args.population, "std": args.std,
+                               "margin_se": args.margin_se}, **result)
     print(f"wrote {path}")
     return 0
 
