@@ -361,6 +361,7 @@ CASES = [
     (["bench", "tune-race", "--std", "nan"], "--std"),
     (["bench", "tune-race", "--cap-factor", "1000"], "--cap-factor"),
     (["bench", "tune-race", "--population", "2"], "--population"),
+    (["bench", "tune-race", "--margin-se", "-1"], "--margin-se"),
     (["bench", "tune-race", "--out", "a_file"], "--out"),
     (["bench", "suite", "--out", "a_file"], "--out"),
     (["bench", "gradient-scaling", "--points", "0"], "--points"),
