@@ -29,7 +29,7 @@ from .params import SCENARIO
 from .wind_models import build_wind, check_wind
 
 __all__ = ["CALIBRATED", "FITTED", "SHIPPED", "apply_calibration", "calibrated_wind",
-           "check_calibration", "shipped_calibration"]
+           "check_calibration", "shipped_calibration", "shipped_version"]
 
 CALIBRATED = ("tilt_max_deg", "att_omega", "drag_scale", "pos_noise_mm", "vel_cutoff_hz",
               "vz_max_mps", "bridge_max_v")
@@ -116,6 +116,12 @@ def _shipped(version: int | None) -> tuple:
         raise ValueError(f"calibration version={version!r} is not shipped; shipped: "
                          f"{', '.join(map(str, versions))} and the current one (None)")
     return tuple(_record_best(path).items())
+
+
+@functools.cache
+def shipped_version() -> int:
+    """The version of the calibration shipped with the package (:data:`SHIPPED`)."""
+    return int(json.loads(SHIPPED.read_text()).get("version", 1))
 
 
 def shipped_calibration(version: int | None = None) -> dict:

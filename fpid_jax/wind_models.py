@@ -22,6 +22,7 @@ import dataclasses
 from collections.abc import Callable, Mapping
 
 import jax.numpy as jnp
+import numpy as np
 
 from .fan import fan_wind
 from .params import WIND
@@ -106,7 +107,7 @@ WIND_MODELS: dict[str, WindModel] = {m.name: m for m in (
               "buffeting in it (fpid_jax.fan)"),
     WindModel("fan-jet-shaken", ("fan_distance_m", "fan_azimuth_deg", "fan_intensity",
                                  "fan_buffet_mm_per_mps"), _fan_shaken,
-              lambda v: 0.0 * v["fan_distance_m"] + PEAK_MPS,
+              lambda v: np.full(np.shape(v["fan_distance_m"]), PEAK_MPS),
               "the fan's jet peaking at the paper's 4.5 m/s, its turbulence intensity free, "
               "and the airframe's buffeting in it (fpid_jax.fan)"),
 )}

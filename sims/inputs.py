@@ -7,7 +7,6 @@ into that line on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import re
@@ -204,8 +203,8 @@ def calibration_label(path: Path | None) -> str:
     wind = values.get("wind", {}).get("model", "the dryden-gusts preset")
     model = f"chain '{values.get('chain', 'direct')}', wind {wind}"
     if Path(path).resolve() == fj.calibration.SHIPPED.resolve():
-        version = json.loads(fj.calibration.SHIPPED.read_text()).get("version", 1)
-        return f"shipped (fpid_jax/data/calibration.json, version {version}: {model})"
+        return (f"shipped (fpid_jax/data/calibration.json, version "
+                f"{fj.calibration.shipped_version()}: {model})")
     return f"{path} ({model})"
 
 

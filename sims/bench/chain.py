@@ -14,7 +14,6 @@ per second; the ratio is to ``direct``.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import jax
@@ -41,7 +40,7 @@ def run(out: Path, flights: int = 4096, seeds: int = 8, rounds: int = 7,
     ctrl = fj.paper_fpid()._replace(k_p=jnp.linspace(1.5, 2.5, configs))
     v2 = fj.calibration.shipped_calibration(version=2)
     now = fj.calibration.shipped_calibration()
-    version = json.loads(fj.calibration.SHIPPED.read_text())["version"]
+    version = fj.calibration.shipped_version()
     scenarios = {chain: fj.make_scenario(ref, True, chain=chain) for chain in CHAINS}
     scenarios["v2 (preset wind)"] = fj.lab_scenario(ref, True, v2)
     scenarios["v3 (fan jet, every tick)"] = fj.lab_scenario(
