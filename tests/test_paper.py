@@ -4,7 +4,6 @@ mixed-controller batch that flies all eleven controllers in one call."""
 import csv
 import json
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -22,7 +21,7 @@ def test_paper_tables_loaded():
     assert t[("wind", "T1-FPID")] == (0.386, 94.07)
 
 
-@pytest.mark.slow  # ~20 s of compiles; the mixed batch also flies in test_reduced_paper_run
+@pytest.mark.slow  # ~20 s of compiles; mixed batches: tests/test_control.py
 def test_mixed_controllers_equal_their_single_kinds():
     ref = traj.waypoints([[0, 0, 1], [0.5, -0.3, 1.2]], [1.0, 2.0])
     sc = fj.make_scenario(ref, True)
@@ -45,6 +44,7 @@ def test_spearman():
     assert paper.spearman([1, 2, 2, 4], [1, 3, 2, 4]) == pytest.approx(0.9486832980505138)
 
 
+@pytest.mark.slow  # the whole job end to end (four flight programs, ~40 s cold)
 def test_reduced_paper_run(tmp_path):
     out = paper.run(tmp_path, calibration="none", n_seeds=2, seconds=12.0)
     assert out["n_flights"] == 2 * 11 * 2
@@ -104,7 +104,6 @@ def test_calibration_objective_prefers_the_paper():
     assert calibration.objective(m, rm, tv)[0] == pytest.approx(expect)
     m.status[1, 3, 0] = 2
     assert calibration.objective(m, rm, tv)[1] == np.inf
-    jax.clear_caches()
 
 
 @pytest.mark.slow  # four chains and six refits, a few candidates each (~1.5 min of compiles)

@@ -90,10 +90,103 @@ def test_controller_files_read_what_pareto_writes(tmp_path):
         controller_from_entry(dict(a["knee"], alpha_p=1.0), "knee")
 
 
-def test_tune_writes_a_controller_that_flies_back(tmp_path, capsys):
-    """A short weighted tuning lowers the goal on the optimisation seeds, writes its files,
-    and its tuned.yaml flown again gives the held-out numbers it reported; a second tuning
-    starts from that file."""
+def test_feasibility_first_ranks_every_feasible_candidate_first():
+    """CMA-ES's fitness: the goal within the budget, else above every feasible value in the
+    order of the excess; a failed flight last."""
+    f = np.array([3.0, 1.0, 2.0, 0.5, 9.0])
+    excess = np.array([-0.1, 0.2, -0.3, 0.05, np.inf])
+    fit = feasibility_first(f, excess)
+    assert list(np.argsort(fit)) == [2, 0, 3, 1, 4]
+    np.testing.assert_array_equal(fit[[0, 2]], f[[0, 2]])
+    assert np.all(np.isfinite(fit)) and np.all(np.isfinite(np.float32(fit)))
+    for bad in ({"generations": 0}, {"population_size": 2}, {"std_init": 0.0},
+                {"std_init": float("nan")}, {"margin_se": -1.0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            CMAESTuneConfig(**bad)
+
+
+def _flown_back(g):
+    """The held-out numbers (RMSE, TV) of controller ``g`` flown on the runs' 3-s flight."""
+    sc = fj.make_scenario(fj.trajectory.first_seconds(fj.trajectory.paper(), 3.0, 0.01), True)
+    return np.asarray(op.objectives_from_metrics(fj.simulate(sc, g, jnp.arange(1000, 1002)))[0])
+
+
+def test_cmaes_keeps_the_budget_and_writes_a_controller_that_flies_back(tmp_path, capsys):
+    """``fpid tune`` (CMA-ES, the default) under a TV budget below the start's: the chosen point
+    is within it less its margin on the optimisation seeds; its files are written, its
+    tuned.yaml flown again gives the held-out numbers it reported, and a second tuning starts
+    from that file."""
+    out = tmp_path / "c"
+    assert main(["tune", "--max-tv", "14", "--steps", "4", "--out", str(out), *QUICK]) == 0
+    printed = capsys.readouterr().out
+    assert "before:" in printed and "after:" in printed
+    for name in ("tuned.yaml", "tuned.json", "tuning.png", "summary.json"):
+        assert (out / name).stat().st_size > 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["method"] == "cmaes" and s["cmaes"]["generations"] == 4
+    tuned = s["optimisation"]["tuned"]
+    assert tuned[1] <= 14 * (1 - s["constraint"]["chosen_margin"]) * (1 + 1e-9)
+    assert s["optimisation"]["start"][1] > 14
+    g = controller_from_entry(load_controllers(out / "tuned.yaml")["tuned"], "tuned")
+    np.testing.assert_allclose(_flown_back(g), [s["heldout"]["tuned"]["rmse"],
+                                                  s["heldout"]["tuned"]["tv"]], rtol=2e-3)
+    again = tmp_path / "again"
+    assert main(["tune", "--max-tv", "14", "--start", f"{out / 'tuned.yaml'}:tuned",
+                 "--steps", "1", "--out", str(again), *QUICK]) == 0
+    s2 = json.loads((again / "summary.json").read_text())
+    assert s2["start_params"] == pytest.approx(json.loads((out / "tuned.json").read_text())
+                                               ["tuned"], rel=1e-5)
+
+
+@pytest.mark.slow  # the gains-only family's programs (~30 s cold)
+def test_the_pid_cell_is_tuned_in_its_gains_and_flies_back_as_a_pid(tmp_path):
+    """``--start PID`` searches the three gains (the gains-only family) and writes a PID: its
+    gains flown as a PID give the held-out numbers reported."""
+    out = tmp_path / "pid"
+    assert main(["tune", "--start", "PID", "--steps", "2", "--out", str(out), *QUICK]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert set(s["tuned"]) == set(s["start_params"]) == {"k_p", "k_i", "k_d"}
+    assert s["start_params"] == pytest.approx({"k_p": 2.0, "k_i": 0.1, "k_d": 0.6})
+    np.testing.assert_allclose(_flown_back(fj.PIDGains(**s["tuned"])),
+                               [s["heldout"]["tuned"]["rmse"], s["heldout"]["tuned"]["tv"]],
+                               rtol=2e-3)
+
+
+def test_frozen_names_hold_the_start_value():
+    from sims.tune import _frozen_space
+
+    start = fj.paper_fpid(0.25, 0.75)
+    space = _frozen_space({"alpha_i": None, "k_i": 0.2}, start)
+    assert dict(space.frozen) == {"k_i": 0.2, "alpha_i": pytest.approx(start.alpha_i)}
+    assert space.n_free == 4
+
+
+def test_an_unreachable_budget_is_refused_and_nothing_written(tmp_path, capsys):
+    """An RMSE budget no point of the path reaches exits 2 with one line and writes nothing."""
+    none = tmp_path / "none"
+    assert main(["tune", "--max-rmse", "1e-4", "--steps", "2", "--out", str(none), *QUICK]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--max-rmse" in err[0] and "lowest" in err[0]
+    assert not none.exists()
+
+
+def test_mode_follows_flight_length_and_parameter_count():
+    """Exact gradients on short flights (forward mode for few parameters, reverse for many),
+    smoothed differences on long ones, as fpid bench gradient-quality found."""
+    from optimise.gradient import EXACT_MAX_FLIGHT_S, pick_mode
+
+    assert pick_mode(6, None, 80.0) == "smoothed"
+    assert pick_mode(6, None, EXACT_MAX_FLIGHT_S) == "forward"
+    assert pick_mode(24, None, 10.0) == "reverse"
+    assert pick_mode(6, "reverse", 80.0) == "reverse"
+    assert pick_mode(6) == "forward"
+
+
+@pytest.mark.slow  # the gradient method's programs (~25 s cold); CMA-ES (the default): above
+def test_gradient_tuning_writes_a_controller_that_flies_back(tmp_path, capsys):
+    """A short weighted tuning by the gradient step lowers the goal on the optimisation seeds,
+    writes its files, and its tuned.yaml flown again gives the held-out numbers it reported; a
+    second tuning starts from that file."""
     out = tmp_path / "t"
     assert main(["tune", "--method", "gradient", "--weight", "0.5", "--steps", "6", "--out",
                  str(out), *QUICK]) == 0
@@ -120,81 +213,11 @@ def test_tune_writes_a_controller_that_flies_back(tmp_path, capsys):
                                                ["tuned"], rel=1e-5)
 
 
-def test_feasibility_first_ranks_every_feasible_candidate_first():
-    """CMA-ES's fitness: the goal within the budget, else above every feasible value in the
-    order of the excess; a failed flight last."""
-    f = np.array([3.0, 1.0, 2.0, 0.5, 9.0])
-    excess = np.array([-0.1, 0.2, -0.3, 0.05, np.inf])
-    fit = feasibility_first(f, excess)
-    assert list(np.argsort(fit)) == [2, 0, 3, 1, 4]
-    np.testing.assert_array_equal(fit[[0, 2]], f[[0, 2]])
-    assert np.all(np.isfinite(fit)) and np.all(np.isfinite(np.float32(fit)))
-    for bad in ({"generations": 0}, {"population_size": 2}, {"std_init": 0.0},
-                {"std_init": float("nan")}, {"margin_se": -1.0}):
-        with pytest.raises(ValueError, match=next(iter(bad))):
-            CMAESTuneConfig(**bad)
-
-
-def test_cmaes_keeps_the_budget_and_its_choice_is_the_best_candidate(tmp_path):
-    """``fpid tune`` (CMA-ES, the default) under a TV budget below the start's: the chosen point is
-    within it less its margin on the optimisation seeds, and it is the best of the path (each
-    generation's chosen candidate), as ``choose`` picks it."""
-    out = tmp_path / "c"
-    assert main(["tune", "--max-tv", "14", "--steps", "4", "--out", str(out), *QUICK]) == 0
-    s = json.loads((out / "summary.json").read_text())
-    assert s["method"] == "cmaes" and s["cmaes"]["generations"] == 4
-    tuned = s["optimisation"]["tuned"]
-    assert tuned[1] <= 14 * (1 - s["constraint"]["chosen_margin"]) * (1 + 1e-9)
-    assert s["optimisation"]["start"][1] > 14
-
-
-def test_the_pid_cell_is_tuned_in_its_gains_and_flies_back_as_a_pid(tmp_path):
-    """``--start PID`` searches the three gains (the gains-only family) and writes a PID: its
-    gains flown as a PID give the held-out numbers reported."""
-    out = tmp_path / "pid"
-    assert main(["tune", "--start", "PID", "--steps", "2", "--out", str(out), *QUICK]) == 0
-    s = json.loads((out / "summary.json").read_text())
-    assert set(s["tuned"]) == set(s["start_params"]) == {"k_p", "k_i", "k_d"}
-    assert s["start_params"] == pytest.approx({"k_p": 2.0, "k_i": 0.1, "k_d": 0.6})
-    sc = fj.make_scenario(fj.trajectory.first_seconds(fj.trajectory.paper(), 3.0, 0.01), True)
-    m = fj.simulate(sc, fj.PIDGains(**s["tuned"]), jnp.arange(1000, 1002))
-    np.testing.assert_allclose(np.asarray(op.objectives_from_metrics(m)[0]),
-                               [s["heldout"]["tuned"]["rmse"], s["heldout"]["tuned"]["tv"]],
-                               rtol=2e-3)
-
-
-def test_frozen_names_hold_the_start_value():
-    from sims.tune import _frozen_space
-
-    start = fj.paper_fpid(0.25, 0.75)
-    space = _frozen_space({"alpha_i": None, "k_i": 0.2}, start)
-    assert dict(space.frozen) == {"k_i": 0.2, "alpha_i": pytest.approx(start.alpha_i)}
-    assert space.n_free == 4
-
-
-def test_budget_is_kept_and_an_unreachable_one_refused(tmp_path, capsys):
-    """Under a TV budget below the start's, the chosen point is within it; an RMSE budget no
-    point of the path reaches exits 2 with one line and writes nothing."""
+@pytest.mark.slow  # with the gradient run's programs
+def test_gradient_tuning_keeps_the_budget(tmp_path):
+    """Under a TV budget below the start's, the gradient step's chosen point is within it."""
     out = tmp_path / "b"
     assert main(["tune", "--method", "gradient", "--max-tv", "14", "--steps", "12", "--out",
                  str(out), *QUICK]) == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["optimisation"]["start"][1] > 14 >= s["optimisation"]["tuned"][1]
-    capsys.readouterr()
-    none = tmp_path / "none"
-    assert main(["tune", "--max-rmse", "1e-4", "--steps", "2", "--out", str(none), *QUICK]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--max-rmse" in err[0] and "lowest" in err[0]
-    assert not none.exists()
-
-
-def test_mode_follows_flight_length_and_parameter_count():
-    """Exact gradients on short flights (forward mode for few parameters, reverse for many),
-    smoothed differences on long ones, as fpid bench gradient-quality found."""
-    from optimise.gradient import EXACT_MAX_FLIGHT_S, pick_mode
-
-    assert pick_mode(6, None, 80.0) == "smoothed"
-    assert pick_mode(6, None, EXACT_MAX_FLIGHT_S) == "forward"
-    assert pick_mode(24, None, 10.0) == "reverse"
-    assert pick_mode(6, "reverse", 80.0) == "reverse"
-    assert pick_mode(6) == "forward"
