@@ -76,9 +76,9 @@ def test_leaves_must_end_with_the_three_axes():
     g = fj.per_axis(fj.paper_fpid())
     with pytest.raises(ValueError, match=r"AxisFPIDGains.k_p has shape \(2,\); its last axis"):
         fj.simulate(_short(seconds=0.1), g._replace(k_p=jnp.ones(2)), SEEDS)
-    # A scalar leaf is taken for all three axes.
-    a = fj.simulate(_short(seconds=0.5), g._replace(k_e=0.5), SEEDS)
-    b = fj.simulate(_short(seconds=0.5), g, SEEDS)
+    # A scalar leaf is taken for all three axes (b: test_per_axis_copy's program).
+    a = fj.simulate(_short(), g._replace(k_e=0.5), SEEDS)
+    b = fj.simulate(_short(), g, SEEDS)
     np.testing.assert_array_equal(a.rmse, b.rmse)
 
 

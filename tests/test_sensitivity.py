@@ -82,10 +82,9 @@ def test_second_call_does_not_recompile(case):
 
 def test_directional_derivative_of_the_metrics(case):
     """simulate_jvp along k_p and along alpha_p + alpha_d equals central differences of
-    simulate's metrics; the block size of for_gradients does not change the flights."""
+    simulate's metrics."""
     with jax.enable_x64(True):
-        sc = case["sc"]
-        g = fj.FPIDGains(*(jnp.asarray(v, jnp.float64) for v in fj.paper_fpid(0.5, 0.5)))
+        sc, g = case["sc"], _paper_fpid64()
         zero = jax.tree.map(jnp.zeros_like, g)
         dirs = [zero._replace(k_p=1.0), zero._replace(alpha_p=1.0, alpha_d=1.0)]
         t = jax.tree.map(lambda *a: jnp.stack([jnp.asarray(x, jnp.float64) for x in a]), *dirs)
@@ -96,8 +95,20 @@ def test_directional_derivative_of_the_metrics(case):
             minus = jax.tree.map(lambda a, b: a - H * b, g, d)
             fd = (fj.simulate(sc, plus, SEEDS).rmse - fj.simulate(sc, minus, SEEDS).rmse) / (2 * H)
             np.testing.assert_allclose(dm.rmse[k], fd, rtol=1e-4)
+
+
+@pytest.mark.slow  # one more program (~6 s cold)
+def test_the_gradient_block_size_changes_no_flight(case):
+    """for_gradients' block size (flights per block) does not change the flights."""
+    with jax.enable_x64(True):
+        sc, g = case["sc"], _paper_fpid64()
+        small = fj.simulate(sc, g, SEEDS)
         big = fj.simulate(sc.replace(block_flights=fj.scenario.BLOCK_FLIGHTS), g, SEEDS)
-        np.testing.assert_allclose(m.rmse, big.rmse, rtol=1e-12)
+        np.testing.assert_allclose(small.rmse, big.rmse, rtol=1e-12)
+
+
+def _paper_fpid64():
+    return fj.FPIDGains(*(jnp.asarray(v, jnp.float64) for v in fj.paper_fpid(0.5, 0.5)))
 
 
 def test_failed_rows_have_zero_jacobian():

@@ -106,7 +106,9 @@ def test_batch_equals_loop():
     assert np.all(batched.status == STATUS_OK)
 
 
-@pytest.mark.parametrize("air", ["gusts", "fan"])
+# The jet's case is slow (two more programs, ~17 s cold); the jet tiled to the flights is also
+# test_fan's test_jet_batch_layouts_agree.
+@pytest.mark.parametrize("air", ["gusts", pytest.param("fan", marks=pytest.mark.slow)])
 def test_fast_rollout_equals_the_plain_oracle(air):
     """fpid_jax.rollout's tricks (flights last, per-seed draws, look-ahead, per-axis gains,
     the trig scratch, the jet tiled to the flights) fly the flights of fpid_jax.oracle's
@@ -477,7 +479,8 @@ def test_status_of_fly_away():
 # --- 16. hover ------------------------------------------------------------------------------------
 
 def test_quiet_hover_stays_put(dtype):
-    sc = _quiet(_hover(dtype, seconds=2.0))
+    # As long as _line: in float32 the program of test_seeds_reproducible_and_distinct's calm air.
+    sc = _quiet(_hover(dtype, seconds=4.45))
     m = _np(fj.simulate(sc, _fpid(dtype), jnp.arange(2)))
     print(f"quiet hover {jnp.dtype(dtype).name}: rmse {m.rmse.max():.2e} m, tv {m.tv.max():.2e}")
     assert np.all(m.status == STATUS_OK)

@@ -70,15 +70,13 @@ def _value_and_jacfwd(sc):
 
 @pytest.fixture(scope="module")
 def jacobians(base):
-    """Values and forward-mode Jacobians of the objective: exact, a window longer than the
-    flight, and a 1-s window with the soft bound (also in reverse mode); and the values of
-    the plain programs."""
+    """Values and forward-mode Jacobians of the objective: exact, and a 1-s window with the
+    soft bound (also in reverse mode); and the values of the plain programs."""
     with jax.enable_x64(True):
         theta = jnp.asarray(THETA, F64)
         surrogate = base.replace(tangent_window_s=1.0, soft_bound=True)
         out = {name: [np.asarray(a) for a in _value_and_jacfwd(sc)(theta)]
-               for name, sc in (("exact", base), ("long", base.replace(tangent_window_s=10.0)),
-                                ("surrogate", surrogate))}
+               for name, sc in (("exact", base), ("surrogate", surrogate))}
         out["rev"] = np.asarray(jax.jit(jax.jacrev(_objective(surrogate)))(theta))
         out["plain"] = [np.asarray(jax.jit(_objective(sc))(theta)) for sc in (base, surrogate)]
         yield out
@@ -92,11 +90,18 @@ def test_values_are_bit_identical(jacobians):
     np.testing.assert_array_equal(jacobians["exact"][0], plain)
 
 
-def test_a_window_longer_than_the_flight_is_the_exact_derivative(jacobians):
-    exact, long, surrogate = (jacobians[k][1] for k in ("exact", "long", "surrogate"))
-    np.testing.assert_allclose(long, exact, rtol=1e-12, atol=0)
+def test_the_surrogate_is_finite_and_not_the_exact_derivative(jacobians):
+    exact, surrogate = (jacobians[k][1] for k in ("exact", "surrogate"))
     assert np.all(np.isfinite(surrogate))
     assert not np.allclose(surrogate, exact, rtol=1e-3)
+
+
+@pytest.mark.slow  # one more forward-mode program (~12 s cold)
+def test_a_window_longer_than_the_flight_is_the_exact_derivative(base, jacobians):
+    with jax.enable_x64(True):
+        theta = jnp.asarray(THETA, F64)
+        _, long = _value_and_jacfwd(base.replace(tangent_window_s=10.0))(theta)
+    np.testing.assert_allclose(np.asarray(long), jacobians["exact"][1], rtol=1e-12, atol=0)
 
 
 def test_forward_equals_reverse_with_the_surrogates(jacobians):
