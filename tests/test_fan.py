@@ -120,13 +120,17 @@ def short_paper():
     return waypoints([[-1.0, 0.0, 1.2], [-1.0, 1.0, 1.2]], 1.5)
 
 
+# The flights in the jet below share their compiled programs: a batch of four controllers
+# and a single one (every leaf a Python float), two seeds.
+JET_BATCH = fj.FPIDGains(2.0, 0.1, 0.6, jnp.array([0.25, 0.5, 0.75, 0.6]), 0.5, 0.5)
+
+
 def test_calm_jet_flies_exactly_the_calm_flight(short_paper):
     base = fj.paper_scenario().replace(reference=short_paper)
-    ctrl = fj.FPIDGains(2.0, 0.1, 0.6, jnp.array([0.25, 0.75]), 0.5, 0.5)
-    still = fj.simulate(base, ctrl, jnp.arange(3))
+    still = fj.simulate(base, JET_BATCH, jnp.arange(2))
     fan = fan_wind(4.5, 2.0, 180.0, 0.3, 0.2)
-    quiet = fj.simulate(with_wind(base, calm(fan)), ctrl, jnp.arange(3))
-    windy = fj.simulate(with_wind(base, fan), ctrl, jnp.arange(3))
+    quiet = fj.simulate(with_wind(base, calm(fan)), JET_BATCH, jnp.arange(2))
+    windy = fj.simulate(with_wind(base, fan), JET_BATCH, jnp.arange(2))
     for name in ("rmse", "tv", "max_error"):
         np.testing.assert_array_equal(np.asarray(getattr(quiet, name)),
                                       np.asarray(getattr(still, name)))
@@ -138,10 +142,9 @@ def test_jet_batch_layouts_agree(short_paper):
     (drawn per flight) fly the same flights."""
     sc = with_wind(fj.paper_scenario().replace(reference=short_paper),
                    fan_wind(4.5, 2.0, 180.0, 0.3, 0.2))
-    ctrl = fj.FPIDGains(2.0, 0.1, 0.6, jnp.array([0.25, 0.5, 0.75, 0.6]), 0.5, 0.5)
-    together = fj.simulate(sc, ctrl, jnp.arange(2))
+    together = fj.simulate(sc, JET_BATCH, jnp.arange(2))
     for i in range(4):
-        alone = fj.simulate(sc, jax.tree.map(lambda a, i=i: a[i] if jnp.ndim(a) else a, ctrl),
+        alone = fj.simulate(sc, JET_BATCH._replace(alpha_p=float(JET_BATCH.alpha_p[i])),
                             jnp.arange(2))
         np.testing.assert_allclose(np.asarray(together.rmse)[i], np.asarray(alone.rmse),
                                    rtol=2e-5)
