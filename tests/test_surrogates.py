@@ -71,13 +71,12 @@ def _value_and_jacfwd(sc):
 @pytest.fixture(scope="module")
 def jacobians(base):
     """Values and forward-mode Jacobians of the objective: exact, and a 1-s window with the
-    soft bound (also in reverse mode); and the values of the plain programs."""
+    soft bound; and the values of the plain programs."""
     with jax.enable_x64(True):
         theta = jnp.asarray(THETA, F64)
         surrogate = base.replace(tangent_window_s=1.0, soft_bound=True)
         out = {name: [np.asarray(a) for a in _value_and_jacfwd(sc)(theta)]
                for name, sc in (("exact", base), ("surrogate", surrogate))}
-        out["rev"] = np.asarray(jax.jit(jax.jacrev(_objective(surrogate)))(theta))
         out["plain"] = [np.asarray(jax.jit(_objective(sc))(theta)) for sc in (base, surrogate)]
         yield out
 
@@ -104,8 +103,13 @@ def test_a_window_longer_than_the_flight_is_the_exact_derivative(base, jacobians
     np.testing.assert_allclose(np.asarray(long), jacobians["exact"][1], rtol=1e-12, atol=0)
 
 
-def test_forward_equals_reverse_with_the_surrogates(jacobians):
-    np.testing.assert_allclose(jacobians["rev"], jacobians["surrogate"][1], rtol=1e-9,
+@pytest.mark.slow  # a float64 reverse-mode program (~16 s cold); reverse mode through a
+# flight in the default suite: tests/test_simulate.py's test_gradients_match_finite_differences
+def test_forward_equals_reverse_with_the_surrogates(base, jacobians):
+    with jax.enable_x64(True):
+        surrogate = base.replace(tangent_window_s=1.0, soft_bound=True)
+        rev = jax.jit(jax.jacrev(_objective(surrogate)))(jnp.asarray(THETA, F64))
+    np.testing.assert_allclose(np.asarray(rev), jacobians["surrogate"][1], rtol=1e-9,
                                atol=1e-12)
 
 
