@@ -129,7 +129,7 @@ def test_cmaes_keeps_the_budget_and_writes_a_controller_that_flies_back(tmp_path
     assert s["optimisation"]["start"][1] > 14
     g = controller_from_entry(load_controllers(out / "tuned.yaml")["tuned"], "tuned")
     np.testing.assert_allclose(_flown_back(g), [s["heldout"]["tuned"]["rmse"],
-                                                  s["heldout"]["tuned"]["tv"]], rtol=2e-3)
+                                                s["heldout"]["tuned"]["tv"]], rtol=2e-3)
     again = tmp_path / "again"
     assert main(["tune", "--max-tv", "14", "--start", f"{out / 'tuned.yaml'}:tuned",
                  "--steps", "1", "--out", str(again), *QUICK]) == 0
@@ -200,11 +200,8 @@ def test_gradient_tuning_writes_a_controller_that_flies_back(tmp_path, capsys):
     f1 = 0.5 * tuned[0] / start[0] + 0.5 * tuned[1] / start[1]
     assert f1 < f0
     g = controller_from_entry(load_controllers(out / "tuned.yaml")["tuned"], "tuned")
-    sc = fj.make_scenario(fj.trajectory.first_seconds(fj.trajectory.paper(), 3.0, 0.01), True)
-    m = fj.simulate(sc, g, jnp.arange(1000, 1002))
-    objs, _ = op.objectives_from_metrics(m)
-    np.testing.assert_allclose(np.asarray(objs), [s["heldout"]["tuned"]["rmse"],
-                                                  s["heldout"]["tuned"]["tv"]], rtol=2e-3)
+    np.testing.assert_allclose(_flown_back(g), [s["heldout"]["tuned"]["rmse"],
+                                                s["heldout"]["tuned"]["tv"]], rtol=2e-3)
     again = tmp_path / "again"
     assert main(["tune", "--method", "gradient", "--start", f"{out / 'tuned.yaml'}:tuned",
                  "--steps", "1", "--out", str(again), *QUICK]) == 0
@@ -213,7 +210,7 @@ def test_gradient_tuning_writes_a_controller_that_flies_back(tmp_path, capsys):
                                                ["tuned"], rel=1e-5)
 
 
-@pytest.mark.slow  # with the gradient run's programs
+@pytest.mark.slow  # the gradient method's programs, as the run above
 def test_gradient_tuning_keeps_the_budget(tmp_path):
     """Under a TV budget below the start's, the gradient step's chosen point is within it."""
     out = tmp_path / "b"
