@@ -111,6 +111,23 @@ def _flown_back(g):
     return np.asarray(op.objectives_from_metrics(fj.simulate(sc, g, jnp.arange(1000, 1002)))[0])
 
 
+def _written_flown_back_and_restarted(out, again, method_argv):
+    """``out`` holds a run's four files, its tuned.yaml flown again gives the held-out numbers
+    it reported, and a second tuning (``method_argv``) starts from that file; its summary."""
+    for name in ("tuned.yaml", "tuned.json", "tuning.png", "summary.json"):
+        assert (out / name).stat().st_size > 0
+    s = json.loads((out / "summary.json").read_text())
+    g = controller_from_entry(load_controllers(out / "tuned.yaml")["tuned"], "tuned")
+    np.testing.assert_allclose(_flown_back(g), [s["heldout"]["tuned"]["rmse"],
+                                                s["heldout"]["tuned"]["tv"]], rtol=2e-3)
+    assert main(["tune", *method_argv, "--start", f"{out / 'tuned.yaml'}:tuned", "--steps", "1",
+                 "--out", str(again), *QUICK]) == 0
+    s2 = json.loads((again / "summary.json").read_text())
+    assert s2["start_params"] == pytest.approx(json.loads((out / "tuned.json").read_text())
+                                               ["tuned"], rel=1e-5)
+    return s
+
+
 def test_cmaes_keeps_the_budget_and_writes_a_controller_that_flies_back(tmp_path, capsys):
     """``fpid tune`` (CMA-ES, the default) under a TV budget below the start's: the chosen point
     is within it less its margin on the optimisation seeds; its files are written, its
@@ -120,22 +137,11 @@ def test_cmaes_keeps_the_budget_and_writes_a_controller_that_flies_back(tmp_path
     assert main(["tune", "--max-tv", "14", "--steps", "4", "--out", str(out), *QUICK]) == 0
     printed = capsys.readouterr().out
     assert "before:" in printed and "after:" in printed
-    for name in ("tuned.yaml", "tuned.json", "tuning.png", "summary.json"):
-        assert (out / name).stat().st_size > 0
-    s = json.loads((out / "summary.json").read_text())
+    s = _written_flown_back_and_restarted(out, tmp_path / "again", ["--max-tv", "14"])
     assert s["method"] == "cmaes" and s["cmaes"]["generations"] == 4
     tuned = s["optimisation"]["tuned"]
     assert tuned[1] <= 14 * (1 - s["constraint"]["chosen_margin"]) * (1 + 1e-9)
     assert s["optimisation"]["start"][1] > 14
-    g = controller_from_entry(load_controllers(out / "tuned.yaml")["tuned"], "tuned")
-    np.testing.assert_allclose(_flown_back(g), [s["heldout"]["tuned"]["rmse"],
-                                                s["heldout"]["tuned"]["tv"]], rtol=2e-3)
-    again = tmp_path / "again"
-    assert main(["tune", "--max-tv", "14", "--start", f"{out / 'tuned.yaml'}:tuned",
-                 "--steps", "1", "--out", str(again), *QUICK]) == 0
-    s2 = json.loads((again / "summary.json").read_text())
-    assert s2["start_params"] == pytest.approx(json.loads((out / "tuned.json").read_text())
-                                               ["tuned"], rel=1e-5)
 
 
 @pytest.mark.slow  # the gains-only family's programs (~30 s cold)
@@ -192,22 +198,11 @@ def test_gradient_tuning_writes_a_controller_that_flies_back(tmp_path, capsys):
                  str(out), *QUICK]) == 0
     printed = capsys.readouterr().out
     assert "before:" in printed and "after:" in printed
-    for name in ("tuned.yaml", "tuned.json", "tuning.png", "summary.json"):
-        assert (out / name).stat().st_size > 0
-    s = json.loads((out / "summary.json").read_text())
+    s = _written_flown_back_and_restarted(out, tmp_path / "again", ["--method", "gradient"])
     start, tuned = s["optimisation"]["start"], s["optimisation"]["tuned"]
     f0 = 0.5 + 0.5  # the start's goal is 1 by construction
     f1 = 0.5 * tuned[0] / start[0] + 0.5 * tuned[1] / start[1]
     assert f1 < f0
-    g = controller_from_entry(load_controllers(out / "tuned.yaml")["tuned"], "tuned")
-    np.testing.assert_allclose(_flown_back(g), [s["heldout"]["tuned"]["rmse"],
-                                                s["heldout"]["tuned"]["tv"]], rtol=2e-3)
-    again = tmp_path / "again"
-    assert main(["tune", "--method", "gradient", "--start", f"{out / 'tuned.yaml'}:tuned",
-                 "--steps", "1", "--out", str(again), *QUICK]) == 0
-    s2 = json.loads((again / "summary.json").read_text())
-    assert s2["start_params"] == pytest.approx(json.loads((out / "tuned.json").read_text())
-                                               ["tuned"], rel=1e-5)
 
 
 @pytest.mark.slow  # the gradient method's programs, as the run above
