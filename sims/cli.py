@@ -31,13 +31,13 @@ from .options import add_flight_arguments
 
 
 def _cmd_pareto(args) -> int:
+    from .options import FlightOptions
     from .pareto import run
 
     run(args.out, budget=args.budget, method=args.method, opt_seeds=args.opt_seeds,
-        eval_seeds=args.eval_seeds, seconds=args.seconds, frozen=merged_frozen(args.frozen),
-        calibration=args.calibration, seed=args.seed, progress=not args.quiet,
-        population=args.population, trajectory=args.trajectory, waypoints=args.waypoints,
-        wind=not args.calm, space=args.space, export_knob=args.export_knob)
+        eval_seeds=args.eval_seeds, flight=FlightOptions.from_args(args),
+        frozen=merged_frozen(args.frozen), seed=args.seed, progress=not args.quiet,
+        population=args.population, space=args.space, export_knob=args.export_knob)
     return 0
 
 
@@ -49,10 +49,11 @@ def _cmd_tune(args) -> int:
     given = [(k, v) for k, v in (("weight", args.weight), ("max_tv", args.max_tv),
                                  ("max_rmse", args.max_rmse)) if v is not None]
     kind, value = given[0] if given else ("weight", 0.5)
+    from .options import FlightOptions
+
     run(args.out, start=args.start, goal=Goal(kind, value), steps=args.steps,
         learning_rate=args.learning_rate, opt_seeds=args.opt_seeds, eval_seeds=args.eval_seeds,
-        seconds=args.seconds, frozen=merged_frozen(args.frozen), calibration=args.calibration,
-        trajectory=args.trajectory, waypoints=args.waypoints, wind=not args.calm,
+        flight=FlightOptions.from_args(args), frozen=merged_frozen(args.frozen),
         mode=args.mode, constraint=args.constraint, method=args.method,
         margin_se=args.margin_se, progress=not args.quiet)
     return 0

@@ -30,7 +30,8 @@ from .inputs import (
 from .inputs import resolve_calibration as _resolve
 from .waypoints_files import load_reference
 
-__all__ = ["MIN_SECONDS", "Flight", "FlightOptions", "add_flight_arguments"]
+__all__ = ["DEFAULT_FLIGHT", "MIN_SECONDS", "Flight", "FlightOptions", "add_flight_arguments",
+           "checked_flight"]
 
 # The shortest flight: eight ticks, about the motion capture's 10-sample velocity window at
 # 120 Hz (a shorter one never sees a full velocity estimate).
@@ -166,3 +167,15 @@ def add_flight_arguments(p: argparse.ArgumentParser, wind: str = "calm") -> None
     else:
         p.add_argument("--wind", action="store_true",
                        help="the lab's wind of the calibration (at most 4.5 m/s)")
+
+
+# The jobs' default: the paper's trajectory, whole, in the lab's wind, the shipped calibration.
+DEFAULT_FLIGHT = FlightOptions()
+
+
+def checked_flight(flight: FlightOptions) -> Flight:
+    """``flight`` checked (:meth:`FlightOptions.check`); a job's ``flight`` argument that is
+    not a :class:`FlightOptions` is refused in one line."""
+    if not isinstance(flight, FlightOptions):
+        raise ValueError(f"flight={flight!r} must be a sims.options.FlightOptions")
+    return flight.check()

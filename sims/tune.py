@@ -29,7 +29,7 @@ from optimise.tune_cmaes import CMAESTuneConfig, tune_cmaes
 from .controller_files import controller_from_entry, load_controllers, parse_spec
 from .files import write_json_atomic, write_png_atomic, write_text_atomic
 from .inputs import check_float, check_int, check_out_files
-from .options import Flight, FlightOptions
+from .options import DEFAULT_FLIGHT, Flight, FlightOptions, checked_flight
 from .pareto.outputs import yaml_text
 from .pareto.setup import EVAL_SEED_BASE, check_flights
 from .progress import Progress
@@ -185,8 +185,7 @@ DEFAULT_GOAL = Goal("weight", 0.5)
 
 def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
         steps: int = 60, learning_rate: float | None = None, opt_seeds: int = OPT_SEEDS,
-        eval_seeds: int = 10, seconds: float | None = None, frozen=None, calibration=None,
-        trajectory: str = "paper", waypoints: Path | None = None, wind: bool = True,
+        eval_seeds: int = 10, flight: FlightOptions = DEFAULT_FLIGHT, frozen=None,
         mode: str | None = None, constraint: str | None = None, method: str = "cmaes",
         margin_se: float = TuneConfig.margin_se, progress: bool = True) -> dict:
     """Tune, evaluate the start and the tuned controller on held-out seeds, write the files.
@@ -202,7 +201,7 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
     label, start_gains = resolve_start(start)
     if not isinstance(goal, Goal):
         raise ValueError(f"goal={goal!r} must be an optimise.tune.Goal")
-    flight = FlightOptions(trajectory, waypoints, seconds, wind, calibration).check()
+    flight = checked_flight(flight)
     opt_seeds, eval_seeds = check_flights(opt_seeds, eval_seeds)
     steps = check_int("steps", steps, 1, MAX_STEPS)
     config = _config(method, steps, learning_rate, mode, constraint, margin_se)

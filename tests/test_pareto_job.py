@@ -1,6 +1,7 @@
 """The ``fpid pareto`` job, reduced: 2 s flights, 2 seeds, population 8, 2 generations."""
 
 import csv
+import dataclasses
 import json
 
 import numpy as np
@@ -10,6 +11,9 @@ import optimise as op
 from sims import pareto
 from sims.options import FlightOptions
 
+# The reduced runs' flight: the first 2 s of the paper's trajectory, the literature values.
+TINY = FlightOptions(seconds=2.0, calibration="none")
+
 FILES = ("front.csv", "archive.csv", "pareto.png", "hv_history.png", "controllers.yaml",
          "controllers.json", "curves.yaml", "curves.json", "summary.json")
 
@@ -17,7 +21,7 @@ FILES = ("front.csv", "archive.csv", "pareto.png", "hv_history.png", "controller
 def test_tiny_run_writes_every_file(tmp_path, capsys):
     out = tmp_path / "out"
     summary = pareto.run(out, budget=48, method="sms-emoa", opt_seeds=2, eval_seeds=2,
-                         seconds=2.0, population=8, calibration="none",
+                         flight=TINY, population=8,
                          frozen={"alpha_i": 0.5})
     for name in FILES:
         assert (out / name).stat().st_size > 0, name
@@ -66,25 +70,26 @@ def test_waypoint_file_and_calm_air(tmp_path):
     wp.write_text("x,y,z,hold\n0, 0, 1, 1\n0.5, 0, 1, 1\n")
     out = tmp_path / "out"
     summary = pareto.run(out, budget=32, method="nsga2", opt_seeds=2, eval_seeds=2,
-                         seconds=2.0, population=8, calibration="none",
-                         waypoints=wp, wind=False, progress=False)
+                         flight=dataclasses.replace(TINY, waypoints=wp, wind=False),
+                         population=8, progress=False)
     assert summary["trajectory"] == str(wp) and summary["wind"] is False
     assert summary["seconds"] == pytest.approx(2.0)
     assert len(summary["paper"]) == 11 and summary["hv_heldout_front"] >= 0
 
 
 @pytest.mark.parametrize("kwargs, option", [
-    (dict(trajectory="spiral"), "trajectory='spiral'"),
-    (dict(trajectory="hover", seconds=30.0), "seconds"),
-    (dict(waypoints="/nonexistent/route.csv"), "route.csv"),
-    (dict(wind="yes"), "wind"),
+    (dict(flight=FlightOptions(trajectory="spiral")), "trajectory='spiral'"),
+    (dict(flight=FlightOptions(trajectory="hover", seconds=30.0)), "seconds"),
+    (dict(flight=FlightOptions(waypoints="/nonexistent/route.csv")), "route.csv"),
+    (dict(flight=FlightOptions(wind="yes")), "wind"),
+    (dict(flight={"seconds": 2.0}), "flight=.* must be a sims.options.FlightOptions"),
     (dict(budget=0), "budget"),
     (dict(budget=-5), "budget"),
     (dict(method="annealing"), "method"),
     (dict(opt_seeds=0), "opt_seeds"),
     (dict(eval_seeds=0), "eval_seeds"),
-    (dict(seconds=0.0), "seconds"),
-    (dict(seconds=500.0), "seconds"),
+    (dict(flight=FlightOptions(seconds=0.0)), "seconds"),
+    (dict(flight=FlightOptions(seconds=500.0)), "seconds"),
     (dict(population=7), "population"),
     (dict(frozen={"k_x": 1.0}), "frozen"),
     (dict(frozen={"k_p": 11.0}), "frozen k_p"),
@@ -114,8 +119,8 @@ def test_richer_space_and_knob_fly_back_from_their_files(tmp_path):
     from sims.controller_files import load_curves
 
     out = tmp_path / "out"
-    summary = pareto.run(out, budget=64, method="psl", opt_seeds=2, eval_seeds=2, seconds=2.0,
-                         population=8, calibration="none", space="fou5", export_knob=3,
+    summary = pareto.run(out, budget=64, method="psl", opt_seeds=2, eval_seeds=2, flight=TINY,
+                         population=8, space="fou5", export_knob=3,
                          progress=False)
     assert summary["space"] == "fou5" and len(summary["parameters"]) == 15
     assert not (out / "controllers.yaml").exists()  # no ROS keys for a five-set term
@@ -131,7 +136,7 @@ def test_richer_space_and_knob_fly_back_from_their_files(tmp_path):
     space = op.SearchSpace(family="fou5")
     g = space.controller_family.build({k: jnp.asarray(v, jnp.float32)
                                        for k, v in params.items()}, 0.5, 0.5)
-    sc = FlightOptions(seconds=2.0, calibration="none").check().scenario()
+    sc = TINY.check().scenario()
     seeds = jnp.arange(1000, 1002)
     a = fj.simulate(sc, g, seeds)
     b = fj.simulate(sc, curves_controller(entries["knee"]), seeds)

@@ -3,8 +3,8 @@
 The two objectives, both minimised, are the mean over wind seeds of the RMSE (eq. 10, metres)
 and of the total variation of the command (eq. 11, dimensionless) of the SI-IT2-FPID on the
 paper's wind scenario by default (:func:`fpid_jax.paper_scenario` with ``wind=True``, with
-the calibration shipped in the package, ``fpid_jax/data/calibration.json``; ``trajectory``,
-``waypoints`` and ``wind`` choose another trajectory, a waypoint file or calm air). The
+the calibration shipped in the package, ``fpid_jax/data/calibration.json``; ``flight``, a
+``sims.options.FlightOptions``, chooses another trajectory, a waypoint file or calm air). The
 search is over a controller family (``space``, :mod:`fpid_jax.families`): by default the
 three gains and the three FOU parameters, or the 12 per-axis ones, or the gains and the
 generalised N-set IT2 terms (:class:`optimise.SearchSpace`, some parameters optionally

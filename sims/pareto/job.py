@@ -20,7 +20,7 @@ from optimise.psl import knob_points
 from ..controller_files import curves_document
 from ..files import write_json_atomic, write_text_atomic
 from ..inputs import check_int, check_out_files, check_seed
-from ..options import Flight, FlightOptions
+from ..options import DEFAULT_FLIGHT, Flight, FlightOptions, checked_flight
 from ..progress import Progress
 from .outputs import (
     controllers_of,
@@ -90,11 +90,10 @@ def write_knob(out_dir: Path, sc, space, theta, n: int, seeds_eval, which: str, 
 
 
 def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHOD,
-        opt_seeds: int = 4, eval_seeds: int = 10, seconds: float | None = None,
-        frozen: Mapping[str, float] | None = None, calibration: Path | None = None,
-        seed: int = 0, progress: bool = True, population: int | None = None,
-        trajectory: str = "paper", waypoints: Path | None = None, wind: bool = True,
-        space: str = op.DEFAULT_SPACE, export_knob: int | None = None) -> dict:
+        opt_seeds: int = 4, eval_seeds: int = 10, flight: FlightOptions = DEFAULT_FLIGHT,
+        frozen: Mapping[str, float] | None = None, seed: int = 0, progress: bool = True,
+        population: int | None = None, space: str = op.DEFAULT_SPACE,
+        export_knob: int | None = None) -> dict:
     """Optimise the RMSE/TV trade-off, evaluate the front on held-out seeds, write the results.
 
     Args:
@@ -103,20 +102,16 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
       method: one of ``METHODS`` (see the module docstring).
       opt_seeds: wind seeds ``0 .. opt_seeds - 1`` of the optimisation, in [1, 1000].
       eval_seeds: held-out seeds ``1000 .. 1000 + eval_seeds - 1``, in [1, 1000].
-      seconds: fly only the first ``seconds`` of the trajectory (``sims.options``).
+      flight: what is flown (``sims.options.FlightOptions``: the trajectory or a waypoint file,
+        how many seconds of it, the lab's wind of the calibration or calm air, the
+        calibration); the paper's eleven configurations fly the same scenario.
       frozen: parameters held fixed, ``{name: value}`` (names of the space's family, values
         in their bounds: gains [0, 10], alphas [0.01, 0.99], heights [0.01, 1], apex
         fractions [0.05, 0.95]).
-      calibration: calibration JSON (default: the one shipped in the package),
-        or ``'none'`` for the literature values; a named file must exist.
       seed: seed of the optimiser.
       progress: a progress bar on stderr (on a terminal) and the closing line.
       population: NSGA-II/random batch size, CMA-ES and gradient weights derived from it
         (an even integer in [4, 4096], default 64).
-      trajectory: the reference, one of ``fpid_jax.trajectory.NAMED`` (default ``'paper'``).
-      waypoints: a waypoint CSV file (x, y, z, hold seconds); overrides ``trajectory``.
-      wind: the lab's wind of the calibration (default) or calm air (the seeds then vary the
-        sensor noise only). The paper's eleven configurations are flown on the same scenario.
       space: the controller family searched (``fpid_jax.families``): ``'paper'`` (the six
         parameters), ``'per-axis'`` (12) or ``'fou<N>'`` (gains and N-set terms).
       export_knob: with ``method='psl'``, write the learnt front's controllers at this many
@@ -134,7 +129,7 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
       ValueError: on a bad option (the message names it and its allowed range), before any
         flight.
     """
-    flight = FlightOptions(trajectory, waypoints, seconds, wind, calibration).check()
+    flight = checked_flight(flight)
     job = _checked(out_dir, budget, method, opt_seeds, eval_seeds, frozen, seed, population,
                    space, export_knob, flight)
     t_start = time.perf_counter()
