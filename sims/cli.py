@@ -27,11 +27,10 @@ from .inputs import (
     out_path,
     resolve_calibration,
 )
-from .options import add_flight_arguments
+from .options import FlightOptions, add_flight_arguments
 
 
 def _cmd_pareto(args) -> int:
-    from .options import FlightOptions
     from .pareto import run
 
     run(args.out, budget=args.budget, method=args.method, opt_seeds=args.opt_seeds,
@@ -49,8 +48,6 @@ def _cmd_tune(args) -> int:
     given = [(k, v) for k, v in (("weight", args.weight), ("max_tv", args.max_tv),
                                  ("max_rmse", args.max_rmse)) if v is not None]
     kind, value = given[0] if given else ("weight", 0.5)
-    from .options import FlightOptions
-
     run(args.out, start=args.start, goal=Goal(kind, value), steps=args.steps,
         learning_rate=args.learning_rate, opt_seeds=args.opt_seeds, eval_seeds=args.eval_seeds,
         flight=FlightOptions.from_args(args), frozen=merged_frozen(args.frozen),
@@ -78,7 +75,6 @@ def _cmd_bench(args) -> int:
 
 def _cmd_fly(args) -> int:
     from .fly import build_controller, run
-    from .options import FlightOptions
 
     check_seed("--seed", args.seed)
     given = [f"--{k.replace('_', '-')}" for k in (*_FLY_GAINS, *_FLY_ALPHAS, "controller")

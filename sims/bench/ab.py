@@ -133,11 +133,11 @@ def measure(base: str, batch: int = 4096, seconds: float = 80.0, rounds: int = 8
 
 def run(base: str, out: Path, batch: int = 4096, seconds: float = 80.0, rounds: int = 8
         ) -> Path:
-    from ..options import FlightOptions
+    from ..options import DEFAULT_FLIGHT
 
     # Each tree flies its own default model; this tree's is named (the base's is its commit's).
     rec = bench_record("ab", __doc__.split("\n\n")[1].replace("\n", " "),
-                       head_model=FlightOptions().check().record(),
+                       head_model=DEFAULT_FLIGHT.check().record(),
                        **measure(base, batch, seconds, rounds))
     write_json_atomic(out, rec)
     print(f"head/base speed {rec['head_over_base_speed_median']:.3f} (median of {rounds} "

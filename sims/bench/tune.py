@@ -40,10 +40,10 @@ def ps5_heldout():
     import optimise as op
     from fpid_jax.controllers import paper_cell
 
-    from ..options import FlightOptions
+    from ..options import DEFAULT_FLIGHT
     from ..pareto.setup import EVAL_SEED_BASE
 
-    sc = FlightOptions().check().scenario()
+    sc = DEFAULT_FLIGHT.check().scenario()
     m = fj.simulate(sc, paper_cell("PS-5"), jnp.arange(EVAL_SEED_BASE, EVAL_SEED_BASE + 10))
     return sc, np.asarray(op.objectives_from_metrics(m)[0], np.float64)
 

@@ -35,7 +35,7 @@ from optimise.tune import Goal, TuneConfig, choose, objectives_and_se, tune
 from optimise.tune_cmaes import CMAESTuneConfig, tune_cmaes
 
 from ..inputs import check_float, check_int, float_arg, int_arg, one_line
-from ..options import FlightOptions
+from ..options import DEFAULT_FLIGHT
 from ..pareto.setup import EVAL_SEED_BASE
 from ..tune import COMMITTED_FRONT, OPT_SEEDS, best_on_front, committed_front
 from .records import add_out_argument, record_file, write_bench_record
@@ -221,7 +221,7 @@ def main(argv=None, prog: str = "fpid bench tune-race") -> int:
     path = record_file(p, args.out, RECORD)
     result = study(args.sets, args.cap_factor, args.population, args.std, args.margin_se,
                    args.opt_seeds)
-    model = FlightOptions().check().record()
+    model = DEFAULT_FLIGHT.check().record()
     write_bench_record(path, "tune-race", __doc__, model=model,
                        config={"sets": args.sets, "cap_factor": args.cap_factor,
                                "population": args.population, "std": args.std,
