@@ -90,14 +90,23 @@ class Autopilot(NamedTuple):
     inertia: jnp.ndarray
 
 
-def bebop2_autopilot(dtype=jnp.float32, tilt_max_deg: float = TILT_MAX_DEG,
-                     vz_max_mps: float = VZ_MAX_MPS) -> Autopilot:
+def bebop2_autopilot(
+    dtype=jnp.float32, tilt_max_deg: float = TILT_MAX_DEG, vz_max_mps: float = VZ_MAX_MPS
+) -> Autopilot:
     """The default emulated autopilot (values and sources in the module docstring)."""
     f = lambda x: jnp.asarray(x, dtype)  # noqa: E731
     return Autopilot(
-        tilt_max=f(math.radians(tilt_max_deg)), vz_max=f(vz_max_mps), att_omega=f(ATT_OMEGA),
-        att_zeta=f(ATT_ZETA), yaw_omega=f(YAW_OMEGA), yaw_zeta=f(YAW_ZETA), vz_tau=f(VZ_TAU_S),
-        vz_ki=f(VZ_KI), mass=f(BEBOP2_MASS_KG), inertia=f(BEBOP2_INERTIA_KGM2))
+        tilt_max=f(math.radians(tilt_max_deg)),
+        vz_max=f(vz_max_mps),
+        att_omega=f(ATT_OMEGA),
+        att_zeta=f(ATT_ZETA),
+        yaw_omega=f(YAW_OMEGA),
+        yaw_zeta=f(YAW_ZETA),
+        vz_tau=f(VZ_TAU_S),
+        vz_ki=f(VZ_KI),
+        mass=f(BEBOP2_MASS_KG),
+        inertia=f(BEBOP2_INERTIA_KGM2),
+    )
 
 
 def setpoints(command, ap: Autopilot):
@@ -122,16 +131,19 @@ def unmix(rotor, vehicle: Vehicle):
     """Total thrust () N and body torques (3,) N m from rotor thrusts (4,) N."""
     f1, f2, f3, f4 = rotor[0], rotor[1], rotor[2], rotor[3]
     thrust = f1 + f2 + f3 + f4
-    torque = jnp.stack([
-        vehicle.arm_y * (f1 - f2 - f3 + f4),
-        -vehicle.arm_x * (f1 + f2 - f3 - f4),
-        vehicle.yaw_moment * (f1 - f2 + f3 - f4),
-    ])
+    torque = jnp.stack(
+        [
+            vehicle.arm_y * (f1 - f2 - f3 + f4),
+            -vehicle.arm_x * (f1 + f2 - f3 - f4),
+            vehicle.yaw_moment * (f1 - f2 + f3 - f4),
+        ]
+    )
     return thrust, torque
 
 
-def commanded_rotor_thrusts(command, body: RigidBodyState, vz_int, ap: Autopilot,
-                            vehicle: Vehicle, trig=None):
+def commanded_rotor_thrusts(
+    command, body: RigidBodyState, vz_int, ap: Autopilot, vehicle: Vehicle, trig=None
+):
     """The autopilot's rotor thrust commands and the vertical integrator's derivative.
 
     Args:
@@ -151,12 +163,14 @@ def commanded_rotor_thrusts(command, body: RigidBodyState, vz_int, ap: Autopilot
     p, q, r = body.rate[0], body.rate[1], body.rate[2]
     ix, iy, iz = ap.inertia[0], ap.inertia[1], ap.inertia[2]
     w2, zw2 = ap.att_omega**2, 2.0 * ap.att_zeta * ap.att_omega
-    torque = jnp.stack([
-        ix * (w2 * (phi_ref - phi) - zw2 * p) - (iy - iz) * q * r,
-        iy * (w2 * (theta_ref - theta) - zw2 * q) - (iz - ix) * p * r,
-        iz * (-(ap.yaw_omega**2) * psi - 2.0 * ap.yaw_zeta * ap.yaw_omega * r)
-        - (ix - iy) * p * q,
-    ])
+    torque = jnp.stack(
+        [
+            ix * (w2 * (phi_ref - phi) - zw2 * p) - (iy - iz) * q * r,
+            iy * (w2 * (theta_ref - theta) - zw2 * q) - (iz - ix) * p * r,
+            iz * (-(ap.yaw_omega**2) * psi - 2.0 * ap.yaw_zeta * ap.yaw_omega * r)
+            - (ix - iy) * p * q,
+        ]
+    )
     vz_err = vz_ref - body.vel[2]
     cphi, cth = (sincos(phi)[1], sincos(theta)[1]) if trig is None else (trig[1], trig[3])
     tilt = jnp.maximum(cphi * cth, 0.5)

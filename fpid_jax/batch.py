@@ -49,10 +49,13 @@ MAX_BLOCK_FLIGHTS = BLOCK_FLIGHTS
 def _base_ndims(sc):
     """Leaf ranks of an unbatched scenario's vehicle, autopilot, wind, sensing and bridge."""
     bridge = None if sc.bridge is None else jax.tree.map(jnp.ndim, safebebop())
-    return (jax.tree.map(jnp.ndim, bebop2()), jax.tree.map(jnp.ndim, bebop2_autopilot()),
-            jax.tree.map(jnp.ndim, _wind_template(sc.wind)),
-            jax.tree.map(jnp.ndim, default_sensing()),
-            bridge)
+    return (
+        jax.tree.map(jnp.ndim, bebop2()),
+        jax.tree.map(jnp.ndim, bebop2_autopilot()),
+        jax.tree.map(jnp.ndim, _wind_template(sc.wind)),
+        jax.tree.map(jnp.ndim, default_sensing()),
+        bridge,
+    )
 
 
 def _wind_template(wind):
@@ -68,8 +71,10 @@ def _physical(sc):
 
 
 def _batch_shape(tree, base_ndims):
-    shapes = [jnp.shape(x)[:jnp.ndim(x) - nd]
-              for x, nd in zip(jax.tree.leaves(tree), jax.tree.leaves(base_ndims), strict=True)]
+    shapes = [
+        jnp.shape(x)[: jnp.ndim(x) - nd]
+        for x, nd in zip(jax.tree.leaves(tree), jax.tree.leaves(base_ndims), strict=True)
+    ]
     return jnp.broadcast_shapes(*shapes) if shapes else ()
 
 
@@ -80,7 +85,7 @@ def _flatten(tree, base_ndims, batch_shape, dtype):
         x = jnp.asarray(x)
         if not jnp.issubdtype(x.dtype, jnp.integer):
             x = x.astype(dtype)
-        base = x.shape[x.ndim - nd:]
+        base = x.shape[x.ndim - nd :]
         return jnp.broadcast_to(x, batch_shape + base).reshape((size,) + base)
 
     return jax.tree.map(f, tree, base_ndims)
@@ -90,8 +95,7 @@ def _pad(tree, count):
     """Every leaf with its last row repeated ``count`` more times."""
     if not count:
         return tree
-    return jax.tree.map(lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], count, axis=0)]),
-                        tree)
+    return jax.tree.map(lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], count, axis=0)]), tree)
 
 
 def _checked_seeds(sc, seeds):
@@ -105,13 +109,23 @@ def _checked_seeds(sc, seeds):
     if seeds.shape[0] == 0:
         raise ValueError("seeds is empty; give at least one seed")
     if sc.n_steps < 1:
-        raise ValueError(f"the scenario's reference has {sc.n_steps} ticks; a flight needs at "
-                         "least one")
+        raise ValueError(
+            f"the scenario's reference has {sc.n_steps} ticks; a flight needs at least one"
+        )
     return seeds
 
 
-def _fly_rows(sc, per_row, col, shared, reference, by_seed: bool, n_seeds: int,
-              wind_per_seed: bool, record: bool):
+def _fly_rows(
+    sc,
+    per_row,
+    col,
+    shared,
+    reference,
+    by_seed: bool,
+    n_seeds: int,
+    wind_per_seed: bool,
+    record: bool,
+):
     """One block of a device's rows through the rollout: flights on every leaf's last axis
     for it, and back to batch-first ((rows, ...), (rows, time, ...)) after it."""
     table, seed_wind = shared
@@ -119,20 +133,29 @@ def _fly_rows(sc, per_row, col, shared, reference, by_seed: bool, n_seeds: int,
         configs = jax.tree.leaves(per_row)[0].shape[0]
         per_row = jax.tree.map(
             lambda x: jnp.broadcast_to(x, (n_seeds,) + x.shape).reshape((-1,) + x.shape[1:]),
-            per_row)
+            per_row,
+        )
     last = lambda x: jnp.moveaxis(x, 0, -1)  # noqa: E731
     (vehicle, autopilot, wind, sensing, bridge), gains = jax.tree.map(last, per_row)
     if wind_per_seed:
-        wind = jax.tree.map(lambda x: jnp.broadcast_to(x[..., None], x.shape + (n_seeds,)),
-                            seed_wind)
-    sc_b = sc.replace(reference=reference, vehicle=vehicle, autopilot=autopilot,
-                      wind=wind, sensing=sensing, bridge=bridge)
+        wind = jax.tree.map(
+            lambda x: jnp.broadcast_to(x[..., None], x.shape + (n_seeds,)), seed_wind
+        )
+    sc_b = sc.replace(
+        reference=reference,
+        vehicle=vehicle,
+        autopilot=autopilot,
+        wind=wind,
+        sensing=sensing,
+        bridge=bridge,
+    )
     if by_seed:
         out = fly_batch(sc_b, gains, table, record, configs, wind_per_seed)
         # (..., S * configs) seed-major -> (configs, S, ...)
         return jax.tree.map(
-            lambda a: jnp.moveaxis(a.reshape(a.shape[:-1] + (n_seeds, configs)), (-1, -2),
-                                   (0, 1)), out)
+            lambda a: jnp.moveaxis(a.reshape(a.shape[:-1] + (n_seeds, configs)), (-1, -2), (0, 1)),
+            out,
+        )
     out = fly_batch(sc_b, gains, col, record)
     return jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), out)
 
@@ -146,8 +169,9 @@ def flights(sc, gains, seeds, record: bool):
     if axis_ndims(gains):
         gains = check_axis_gains(gains)
     gains_nd = jax.tree.map(lambda _: axis_ndims(gains), gains)
-    batch = jnp.broadcast_shapes(_batch_shape(_physical(sc), phys_nd),
-                                 _batch_shape(gains, gains_nd))
+    batch = jnp.broadcast_shapes(
+        _batch_shape(_physical(sc), phys_nd), _batch_shape(gains, gains_nd)
+    )
     size, n_seeds = math.prod(batch), seeds.shape[0]
     total = size * n_seeds
     # This process's devices: under jax.distributed each process flies its own flights.
@@ -162,8 +186,9 @@ def flights(sc, gains, seeds, record: bool):
         per_row, col = _pad((phys, gains), (-size) % n_dev), None
     else:  # parameter set i and seed j in row i * n_seeds + j
         rep = lambda x: jnp.repeat(x, n_seeds, axis=0)  # noqa: E731
-        per_row, col = _pad((jax.tree.map(rep, (phys, gains)), jnp.tile(seeds, size)),
-                            (-total) % n_dev)
+        per_row, col = _pad(
+            (jax.tree.map(rep, (phys, gains)), jnp.tile(seeds, size)), (-total) % n_dev
+        )
     seed_wind = None
     if wind_per_seed:  # one wind per seed: the unbatched leaves, to every device
         (vehicle, autopilot, _, sensing, bridge), gains = per_row
@@ -172,8 +197,9 @@ def flights(sc, gains, seeds, record: bool):
     shared = (seeds if by_seed else None, seed_wind)
 
     def fly_rows(per_row, col, shared, reference):
-        return _fly_rows(sc, per_row, col, shared, reference, by_seed, n_seeds, wind_per_seed,
-                         record)
+        return _fly_rows(
+            sc, per_row, col, shared, reference, by_seed, n_seeds, wind_per_seed, record
+        )
 
     def run(per_row, col, shared, reference):
         # This device's rows, in blocks of at most sc.block_flights flights.
@@ -184,14 +210,21 @@ def flights(sc, gains, seeds, record: bool):
         if n_blocks == 1:
             return fly_rows(per_row, col, shared, reference)
         per_block = -(-rows // n_blocks)  # blocks of equal size, the last row repeated
-        blocks = jax.tree.map(lambda x: x.reshape((n_blocks, per_block) + x.shape[1:]),
-                              _pad((per_row, col), n_blocks * per_block - rows))
+        blocks = jax.tree.map(
+            lambda x: x.reshape((n_blocks, per_block) + x.shape[1:]),
+            _pad((per_row, col), n_blocks * per_block - rows),
+        )
         out = jax.lax.map(lambda b: fly_rows(*b, shared, reference), blocks)
         return jax.tree.map(lambda a: a.reshape((-1,) + a.shape[2:])[:rows], out)
 
     mesh = Mesh(np.array(devices[:n_dev]), ("flights",))
-    run = jax.shard_map(run, mesh=mesh, in_specs=(P("flights"), P("flights"), P(), P()),
-                        out_specs=P("flights"), check_vma=False)
+    run = jax.shard_map(
+        run,
+        mesh=mesh,
+        in_specs=(P("flights"), P("flights"), P(), P()),
+        out_specs=P("flights"),
+        check_vma=False,
+    )
     out = run(per_row, col, shared, sc.reference)
     if by_seed:  # (parameter sets, seeds, ...)
         return jax.tree.map(lambda a: a[:size].reshape(batch + a.shape[1:]), out)

@@ -42,8 +42,15 @@ import jax.numpy as jnp
 from .layout import per_flight
 from .surrogates import soft_clip
 
-__all__ = ["CHAINS", "Bridge", "bridge_init", "bridge_step", "chain_settings", "safebebop",
-           "with_chain"]
+__all__ = [
+    "CHAINS",
+    "Bridge",
+    "bridge_init",
+    "bridge_step",
+    "chain_settings",
+    "safebebop",
+    "with_chain",
+]
 
 MAX_V = 0.3  # bound on the controller's output (safeBebop.h, 2019)
 TILT_REF_DEG = 20.0  # MAX_TILT of safeBebop.h: x/y are divided by it in radians
@@ -105,9 +112,15 @@ def safebebop(vel_feedback: float = 1.0, dtype=jnp.float32) -> Bridge:
     """The authors' bridge with its published constants and the velocity feedback weight
     ``vel_feedback`` (1 as the 2019 code, 0 as the 2017 code with its demo line)."""
     f = lambda x: jnp.asarray(x, dtype)  # noqa: E731
-    return Bridge(max_v=f(MAX_V), tilt_ref=f(math.radians(TILT_REF_DEG)), kp=f(BRIDGE_KP),
-                  ki=f(BRIDGE_KI), max_i=f(MAX_I),
-                  vel_feedback=f(vel_feedback), quantum=f(QUANTUM))
+    return Bridge(
+        max_v=f(MAX_V),
+        tilt_ref=f(math.radians(TILT_REF_DEG)),
+        kp=f(BRIDGE_KP),
+        ki=f(BRIDGE_KI),
+        max_i=f(MAX_I),
+        vel_feedback=f(vel_feedback),
+        quantum=f(QUANTUM),
+    )
 
 
 def chain_settings(name: str):
@@ -154,8 +167,14 @@ def bridge_step(b: Bridge, integral, u, v_meas, dt, soft_bound: bool = False):
     out = b.kp * err + b.ki * integral
     cmd = _truncate(jnp.clip(out, -1.0, 1.0), b.quantum)
     mag_u, mag_o = jnp.abs(u), jnp.abs(out)
-    saturated = ((mag_u[0] > b.max_v) | (mag_u[1] > b.max_v) | (mag_u[2] > b.max_v)
-                 | (mag_o[0] > 1.0) | (mag_o[1] > 1.0) | (mag_o[2] > 1.0))
+    saturated = (
+        (mag_u[0] > b.max_v)
+        | (mag_u[1] > b.max_v)
+        | (mag_u[2] > b.max_v)
+        | (mag_o[0] > 1.0)
+        | (mag_o[1] > 1.0)
+        | (mag_o[2] > 1.0)
+    )
     return integral, cmd, saturated
 
 
@@ -168,5 +187,6 @@ def with_chain(sc, chain: str):
     dtype = sc.reference.p.dtype
     bridge = None if feedback is None else safebebop(feedback, dtype)
     sensing = sc.sensing._replace(vel_gain=jnp.asarray(vel_gain, dtype))
-    return sc.replace(bridge=bridge, sensing=sensing, velocity_estimate=estimate,
-                      tv_signal=tv_signal, chain=chain)
+    return sc.replace(
+        bridge=bridge, sensing=sensing, velocity_estimate=estimate, tv_signal=tv_signal, chain=chain
+    )

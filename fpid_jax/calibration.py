@@ -28,22 +28,61 @@ from .bridge import CHAINS, with_chain
 from .params import SCENARIO
 from .wind_models import build_wind, check_wind
 
-__all__ = ["CALIBRATED", "FITTED", "SHIPPED", "apply_calibration", "calibrated_wind",
-           "check_calibration", "shipped_calibration", "shipped_version"]
+__all__ = [
+    "CALIBRATED",
+    "FITTED",
+    "SHIPPED",
+    "apply_calibration",
+    "calibrated_wind",
+    "check_calibration",
+    "shipped_calibration",
+    "shipped_version",
+]
 
-CALIBRATED = ("tilt_max_deg", "att_omega", "drag_scale", "pos_noise_mm", "vel_cutoff_hz",
-              "vz_max_mps", "bridge_max_v")
+CALIBRATED = (
+    "tilt_max_deg",
+    "att_omega",
+    "drag_scale",
+    "pos_noise_mm",
+    "vel_cutoff_hz",
+    "vz_max_mps",
+    "bridge_max_v",
+)
 # What the fit frees per chain, at most six: the low-pass cutoff only where the chain uses
 # it, the bridge's bound only where there is a bridge.
 FITTED = {
-    "direct": ("tilt_max_deg", "att_omega", "drag_scale", "pos_noise_mm", "vel_cutoff_hz",
-               "vz_max_mps"),
-    "safebebop-2017": ("tilt_max_deg", "att_omega", "drag_scale", "pos_noise_mm", "vz_max_mps",
-                       "bridge_max_v"),
-    "safebebop-2017-feedback": ("tilt_max_deg", "att_omega", "drag_scale", "pos_noise_mm",
-                                "vz_max_mps", "bridge_max_v"),
-    "safebebop-2019": ("tilt_max_deg", "att_omega", "drag_scale", "pos_noise_mm", "vz_max_mps",
-                       "bridge_max_v"),
+    "direct": (
+        "tilt_max_deg",
+        "att_omega",
+        "drag_scale",
+        "pos_noise_mm",
+        "vel_cutoff_hz",
+        "vz_max_mps",
+    ),
+    "safebebop-2017": (
+        "tilt_max_deg",
+        "att_omega",
+        "drag_scale",
+        "pos_noise_mm",
+        "vz_max_mps",
+        "bridge_max_v",
+    ),
+    "safebebop-2017-feedback": (
+        "tilt_max_deg",
+        "att_omega",
+        "drag_scale",
+        "pos_noise_mm",
+        "vz_max_mps",
+        "bridge_max_v",
+    ),
+    "safebebop-2019": (
+        "tilt_max_deg",
+        "att_omega",
+        "drag_scale",
+        "pos_noise_mm",
+        "vz_max_mps",
+        "bridge_max_v",
+    ),
 }
 SHIPPED = Path(__file__).parent / "data" / "calibration.json"
 
@@ -53,8 +92,9 @@ def check_calibration(values: Mapping, where: str = "calibration") -> dict[str, 
     and in its parameter's allowed range; otherwise a one-line ``ValueError`` naming
     ``where``, the key and the range."""
     if not isinstance(values, Mapping):
-        raise ValueError(f"{where} must be a table of {{name: value}} with names in "
-                         f"{', '.join(CALIBRATED)}")
+        raise ValueError(
+            f"{where} must be a table of {{name: value}} with names in {', '.join(CALIBRATED)}"
+        )
     out = {}
     for name, v in values.items():
         if name == "wind":
@@ -66,12 +106,15 @@ def check_calibration(values: Mapping, where: str = "calibration") -> dict[str, 
             out[name] = v
             continue
         if name not in CALIBRATED:
-            raise ValueError(f"{where}: unknown parameter {name!r}; allowed: "
-                             f"{', '.join(CALIBRATED)}")
+            raise ValueError(
+                f"{where}: unknown parameter {name!r}; allowed: {', '.join(CALIBRATED)}"
+            )
         out[name] = SCENARIO[name].check(v, f"{where}.{name}")
     if "chain" in out and CHAINS[out["chain"]][0] is None and "bridge_max_v" in out:
-        raise ValueError(f"{where}.bridge_max_v is given but chain {out['chain']!r} has no "
-                         "bridge; drop it or name a safebebop chain")
+        raise ValueError(
+            f"{where}.bridge_max_v is given but chain {out['chain']!r} has no "
+            "bridge; drop it or name a safebebop chain"
+        )
     return out
 
 
@@ -84,8 +127,10 @@ def apply_calibration(scenario, values: Mapping | None):
         return scenario
     unknown = sorted(set(values) - set(CALIBRATED) - {"chain", "wind"})
     if unknown:
-        raise ValueError(f"calibration has unknown parameter(s) {unknown}; allowed: "
-                         f"{sorted(CALIBRATED)}, chain and wind")
+        raise ValueError(
+            f"calibration has unknown parameter(s) {unknown}; allowed: "
+            f"{sorted(CALIBRATED)}, chain and wind"
+        )
     if "chain" in values:
         scenario = with_chain(scenario, values["chain"])
     for name, value in values.items():
@@ -111,10 +156,13 @@ def _record_best(path: Path) -> dict:
 def _shipped(version: int | None) -> tuple:
     path = SHIPPED if version is None else SHIPPED.parent / f"calibration_v{version}.json"
     if not path.is_file():
-        versions = sorted(int(p.stem.rpartition("_v")[2]) for p in
-                          SHIPPED.parent.glob("calibration_v*.json"))
-        raise ValueError(f"calibration version={version!r} is not shipped; shipped: "
-                         f"{', '.join(map(str, versions))} and the current one (None)")
+        versions = sorted(
+            int(p.stem.rpartition("_v")[2]) for p in SHIPPED.parent.glob("calibration_v*.json")
+        )
+        raise ValueError(
+            f"calibration version={version!r} is not shipped; shipped: "
+            f"{', '.join(map(str, versions))} and the current one (None)"
+        )
     return tuple(_record_best(path).items())
 
 

@@ -31,12 +31,39 @@ from .control import (
     per_axis,
 )
 
-__all__ = ["CURVE_GAINS", "CURVE_TERMS", "PAPER_ALPHAS", "PAPER_ALPHA_I", "PAPER_CELLS",
-           "PAPER_K_D", "PAPER_K_DE", "PAPER_K_E", "PAPER_K_I", "PAPER_K_P",
-           "AxisFPIDGains", "CurveGains", "FOUGains", "FPIDGains", "MixedGains", "PIDGains",
-           "T1Gains", "axis_ndims", "check_axis_gains", "controller_init", "controller_step",
-           "controller_valid", "fou_gains", "horizontal_vertical", "mix_controllers",
-           "paper_cell", "paper_cells", "paper_fpid", "paper_pid", "paper_t1", "per_axis"]
+__all__ = [
+    "CURVE_GAINS",
+    "CURVE_TERMS",
+    "PAPER_ALPHAS",
+    "PAPER_ALPHA_I",
+    "PAPER_CELLS",
+    "PAPER_K_D",
+    "PAPER_K_DE",
+    "PAPER_K_E",
+    "PAPER_K_I",
+    "PAPER_K_P",
+    "AxisFPIDGains",
+    "CurveGains",
+    "FOUGains",
+    "FPIDGains",
+    "MixedGains",
+    "PIDGains",
+    "T1Gains",
+    "axis_ndims",
+    "check_axis_gains",
+    "controller_init",
+    "controller_step",
+    "controller_valid",
+    "fou_gains",
+    "horizontal_vertical",
+    "mix_controllers",
+    "paper_cell",
+    "paper_cells",
+    "paper_fpid",
+    "paper_pid",
+    "paper_t1",
+    "per_axis",
+]
 
 PAPER_K_P, PAPER_K_I, PAPER_K_D = 2.0, 0.1, 0.6  # Section IV.B
 PAPER_ALPHA_I = 0.5  # Section IV.C
@@ -68,8 +95,9 @@ def paper_cell(label: str):
     if label == "T1-FPID":
         return paper_t1()
     if label not in PAPER_CELLS:
-        raise ValueError(f"{label!r} is not one of the paper's configurations "
-                         f"{', '.join(PAPER_CELLS)}")
+        raise ValueError(
+            f"{label!r} is not one of the paper's configurations {', '.join(PAPER_CELLS)}"
+        )
     n = int(label[3:]) - 1
     return paper_fpid(PAPER_ALPHAS[n // 3], PAPER_ALPHAS[n % 3])
 

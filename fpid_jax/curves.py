@@ -28,8 +28,15 @@ import numpy as np
 
 from .control import CURVE_GAINS, CURVE_TERMS, CurveGains, check_axis_gains, has_curves
 
-__all__ = ["AXES", "DEFAULT_POINTS", "GAINS", "TERMS", "control_curves", "curve_grid",
-           "curves_controller"]
+__all__ = [
+    "AXES",
+    "DEFAULT_POINTS",
+    "GAINS",
+    "TERMS",
+    "control_curves",
+    "curve_grid",
+    "curves_controller",
+]
 
 DEFAULT_POINTS = 401
 AXES = ("x", "y", "z")
@@ -64,11 +71,13 @@ def control_curves(controller, points: int = DEFAULT_POINTS) -> dict:
       "phi_p", "phi_i", "phi_d": (points,)}}``.
     """
     if not has_curves(controller):
-        raise TypeError(f"controller={type(controller).__name__} has no control curves "
-                        "(it is not a fuzzy PID)")
+        raise TypeError(
+            f"controller={type(controller).__name__} has no control curves (it is not a fuzzy PID)"
+        )
     sigma = curve_grid(points)
-    s = jnp.broadcast_to(jnp.asarray(sigma, jnp.float64 if jax.config.jax_enable_x64 else
-                                     jnp.float32), (3, points))
+    s = jnp.broadcast_to(
+        jnp.asarray(sigma, jnp.float64 if jax.config.jax_enable_x64 else jnp.float32), (3, points)
+    )
     g = check_axis_gains(controller)
     gains = {k: _per_axis(getattr(g, k)) for k in GAINS}
     if any(np.shape(v) != (3,) for v in gains.values()):
@@ -76,8 +85,7 @@ def control_curves(controller, points: int = DEFAULT_POINTS) -> dict:
     # Per-axis leaves (3,) meet the grid's (3, points) with the axis first, as in the loop.
     if g.axis_rank:
         g = jax.tree.map(lambda x: jnp.asarray(x)[:, None], g)
-    curves = {t: np.broadcast_to(np.asarray(g.curve(t, s), np.float64), (3, points))
-              for t in TERMS}
+    curves = {t: np.broadcast_to(np.asarray(g.curve(t, s), np.float64), (3, points)) for t in TERMS}
     out = {"sigma": sigma}
     for a, axis in enumerate(AXES):
         out[axis] = {k: float(gains[k][a]) for k in GAINS}
@@ -89,7 +97,9 @@ def curves_controller(curves: dict) -> CurveGains:
     """The :class:`CurveGains` of a :func:`control_curves` result (or of a curves file read
     by ``sims.controller_files.load_curves``)."""
     sigma = tuple(float(v) for v in np.asarray(curves["sigma"], np.float64))
-    tables = tuple(tuple(tuple(float(v) for v in np.asarray(curves[axis][f"phi_{t}"]))
-                         for t in TERMS) for axis in AXES)
+    tables = tuple(
+        tuple(tuple(float(v) for v in np.asarray(curves[axis][f"phi_{t}"])) for t in TERMS)
+        for axis in AXES
+    )
     gains = {k: jnp.asarray([curves[axis][k] for axis in AXES]) for k in GAINS}
     return CurveGains(**gains, sigma=sigma, tables=tables)

@@ -48,8 +48,9 @@ def euler_trig(euler):
     return (*sincos(euler[0]), *sincos(euler[1]), *sincos(euler[2]))
 
 
-def rigid_body_derivative(state: RigidBodyState, thrust, torque, wind,
-                          vehicle: Vehicle, trig=None) -> RigidBodyState:
+def rigid_body_derivative(
+    state: RigidBodyState, thrust, torque, wind, vehicle: Vehicle, trig=None
+) -> RigidBodyState:
     """Time derivative of the rigid-body state, paper eq. (2) plus linear drag.
 
     Args:
@@ -72,19 +73,28 @@ def rigid_body_derivative(state: RigidBodyState, thrust, torque, wind,
     m = vehicle.mass
     ix, iy, iz = vehicle.inertia[0], vehicle.inertia[1], vehicle.inertia[2]
     drag = -vehicle.drag * (state.vel - wind)
-    acc = jnp.stack([
-        (cphi * cpsi * sth + sphi * spsi) * thrust / m,
-        (cphi * spsi * sth - cpsi * sphi) * thrust / m,
-        cphi * cth * thrust / m - vehicle.gravity,
-    ]) + drag
-    euler_dot = jnp.stack([
-        p + sphi * tth * q + cphi * tth * r,
-        cphi * q - sphi * r,
-        (sphi * q + cphi * r) / cth,
-    ])
-    rate_dot = jnp.stack([
-        (iy - iz) / ix * q * r + torque[0] / ix,
-        (iz - ix) / iy * p * r + torque[1] / iy,
-        (ix - iy) / iz * p * q + torque[2] / iz,
-    ])
+    acc = (
+        jnp.stack(
+            [
+                (cphi * cpsi * sth + sphi * spsi) * thrust / m,
+                (cphi * spsi * sth - cpsi * sphi) * thrust / m,
+                cphi * cth * thrust / m - vehicle.gravity,
+            ]
+        )
+        + drag
+    )
+    euler_dot = jnp.stack(
+        [
+            p + sphi * tth * q + cphi * tth * r,
+            cphi * q - sphi * r,
+            (sphi * q + cphi * r) / cth,
+        ]
+    )
+    rate_dot = jnp.stack(
+        [
+            (iy - iz) / ix * q * r + torque[0] / ix,
+            (iz - ix) / iy * p * r + torque[1] / iy,
+            (ix - iy) / iz * p * q + torque[2] / iz,
+        ]
+    )
     return RigidBodyState(state.vel, acc, euler_dot, rate_dot)

@@ -90,8 +90,10 @@ class Family:
     def role(self, name: str) -> str:
         """``'gain'``, ``'alpha'``, ``'height'`` or ``'apex'``: what ``name`` is."""
         if name not in self.names:
-            raise ValueError(f"{name!r} is not a parameter of the {self.name} family; "
-                             f"allowed: {list(self.names)}")
+            raise ValueError(
+                f"{name!r} is not a parameter of the {self.name} family; "
+                f"allowed: {list(self.names)}"
+            )
         base = self.base(name)
         if base in GAIN_NAMES:
             return "gain"
@@ -115,8 +117,10 @@ class Family:
         if self.name == "t1":
             return T1Gains(*(values[n] for n in GAIN_NAMES), k_e=k_e, k_de=k_de)
         if self.name == "per-axis":
-            h, v = (FPIDGains(**{n: values[f"{n}_{ax}"] for n in SEARCH_NAMES}, k_e=k_e,
-                              k_de=k_de) for ax in AXES)
+            h, v = (
+                FPIDGains(**{n: values[f"{n}_{ax}"] for n in SEARCH_NAMES}, k_e=k_e, k_de=k_de)
+                for ax in AXES
+            )
             return horizontal_vertical(h, v)
         terms = []
         for t in TERMS:
@@ -126,16 +130,18 @@ class Family:
                 prev = prev + values[f"a{j}_{t}"] * (1.0 - prev)
                 apexes.append(prev)
             terms.append(FOUTerm(heights, tuple(apexes)))
-        return FOUGains(values["k_p"], values["k_i"], values["k_d"], *terms, k_e=k_e,
-                        k_de=k_de)
+        return FOUGains(values["k_p"], values["k_i"], values["k_d"], *terms, k_e=k_e, k_de=k_de)
 
     def values(self, controller) -> dict:
         """``{name: array}`` of a controller of this family (the inverse of :meth:`build`)."""
-        want = {"paper": FPIDGains, "per-axis": AxisFPIDGains, **GAINS_ONLY}.get(self.name,
-                                                                                FOUGains)
+        want = {"paper": FPIDGains, "per-axis": AxisFPIDGains, **GAINS_ONLY}.get(
+            self.name, FOUGains
+        )
         if type(controller) is not want:  # a family is one kind: nothing else inverts
-            raise TypeError(f"the {self.name} family's controller is a {want.__name__}, not "
-                            f"{type(controller).__name__}")
+            raise TypeError(
+                f"the {self.name} family's controller is a {want.__name__}, not "
+                f"{type(controller).__name__}"
+            )
         if self.name == "paper":
             return {n: getattr(controller, n) for n in SEARCH_NAMES}
         if self.name in GAINS_ONLY:
@@ -150,8 +156,10 @@ class Family:
         for t in TERMS:
             term = getattr(controller, f"term_{t}")
             if len(term.heights) != self.m + 1:
-                raise ValueError(f"term_{t} has {2 * len(term.heights) - 1} sets; the "
-                                 f"{self.name} family has {self.n_sets}")
+                raise ValueError(
+                    f"term_{t} has {2 * len(term.heights) - 1} sets; the "
+                    f"{self.name} family has {self.n_sets}"
+                )
             for j, h in enumerate(term.heights):
                 out[f"h{j}_{t}"] = h
             prev = 0.0
@@ -164,8 +172,14 @@ class Family:
         """The paper's controller in this family where it is one (``paper``, ``per-axis``);
         for a ``fou`` family, the paper's gains with every height 1/2 and even apexes."""
         from .controllers import PAPER_ALPHA_I, PAPER_K_D, PAPER_K_I, PAPER_K_P
-        base = dict(zip(SEARCH_NAMES, (PAPER_K_P, PAPER_K_I, PAPER_K_D, 0.5, PAPER_ALPHA_I,
-                                       0.5), strict=True))
+
+        base = dict(
+            zip(
+                SEARCH_NAMES,
+                (PAPER_K_P, PAPER_K_I, PAPER_K_D, 0.5, PAPER_ALPHA_I, 0.5),
+                strict=True,
+            )
+        )
         if self.name == "paper":
             return base
         if self.name == "per-axis":
@@ -190,5 +204,7 @@ def family(name: str) -> Family:
     m = _FOU.fullmatch(str(name))
     if m and int(m.group(1)) % 2 == 1 and 3 <= int(m.group(1)) <= 15:
         return Family(name, int(m.group(1)))
-    raise ValueError(f"space={name!r} is not allowed; allowed: paper, per-axis, pid, t1, fou<N> "
-                     "with odd N in [3, 15] (e.g. fou5)")
+    raise ValueError(
+        f"space={name!r} is not allowed; allowed: paper, per-axis, pid, t1, fou<N> "
+        "with odd N in [3, 15] (e.g. fou5)"
+    )

@@ -49,8 +49,17 @@ import numpy as np
 from .trajectory import PAPER_WAYPOINTS
 from .wind import WindParams, no_wind
 
-__all__ = ["CORE_B", "FAN_DIAMETER_M", "FAN_HEIGHT_M", "LATERAL_INTENSITY_RATIO", "SPREAD_S",
-           "FanJet", "fan_wind", "jet_factor", "lab_path"]
+__all__ = [
+    "CORE_B",
+    "FAN_DIAMETER_M",
+    "FAN_HEIGHT_M",
+    "LATERAL_INTENSITY_RATIO",
+    "SPREAD_S",
+    "FanJet",
+    "fan_wind",
+    "jet_factor",
+    "lab_path",
+]
 
 CORE_B = 5.8  # centreline decay constant of a round jet [Pope ch. 5, Hussein et al. 1994]
 SPREAD_S = 0.094  # spreading rate of the half-width, same source
@@ -105,9 +114,16 @@ def lab_path(dtype=jnp.float32) -> jax.Array:
     return jnp.asarray(np.concatenate(legs + [w[-1:]]).T, dtype)
 
 
-def fan_wind(peak_mps, distance_m, azimuth_deg, intensity, buffet_mm_per_mps=0.0,
-             diameter_m=FAN_DIAMETER_M, height_m=FAN_HEIGHT_M, dtype=jnp.float32
-             ) -> WindParams:
+def fan_wind(
+    peak_mps,
+    distance_m,
+    azimuth_deg,
+    intensity,
+    buffet_mm_per_mps=0.0,
+    diameter_m=FAN_DIAMETER_M,
+    height_m=FAN_HEIGHT_M,
+    dtype=jnp.float32,
+) -> WindParams:
     """The lab's fan as the wind of a flight, placed and sized by four numbers.
 
     The fan stands ``distance_m`` from the centre of the paper's square of waypoints, in the
@@ -140,12 +156,11 @@ def fan_wind(peak_mps, distance_m, azimuth_deg, intensity, buffet_mm_per_mps=0.0
     axis = jnp.stack([-c, -s, zero], axis=-1)
     exit_ = jnp.stack([dist * c, dist * s, jnp.broadcast_to(f(height_m), c.shape)], axis=-1)
     zero_jitter = jnp.zeros(c.shape, dtype)
-    jet = FanJet(*jnp.broadcast_arrays(exit_, axis), jnp.broadcast_to(diam, c.shape),
-                 zero_jitter)
+    jet = FanJet(*jnp.broadcast_arrays(exit_, axis), jnp.broadcast_to(diam, c.shape), zero_jitter)
     path = lab_path(dtype)  # (3, n)
     per_point = jax.vmap(jet_factor, in_axes=(None, -1), out_axes=-1)
     batch = c.shape
-    flat = jax.tree.map(lambda a: a.reshape((-1,) + a.shape[len(batch):]), jet)
+    flat = jax.tree.map(lambda a: a.reshape((-1,) + a.shape[len(batch) :]), jet)
     factors = jax.vmap(lambda j: per_point(j, path))(flat)  # (P, n)
     best = jnp.argmax(factors, axis=-1)
     g_peak = jnp.take_along_axis(factors, best[:, None], -1)[:, 0].reshape(batch)
@@ -162,8 +177,13 @@ def fan_wind(peak_mps, distance_m, azimuth_deg, intensity, buffet_mm_per_mps=0.0
     ratios = jnp.asarray([1.0, LATERAL_INTENSITY_RATIO, LATERAL_INTENSITY_RATIO], dtype)
     sigma = (intensity * u0)[..., None] * jnp.broadcast_to(ratios, batch + (3,))
     calm = no_wind(dtype)
-    return WindParams(u0[..., None] * axis, sigma, length,
-                      jnp.broadcast_to(calm.gust_peak, batch),
-                      jnp.broadcast_to(calm.gust_rate, batch),
-                      jnp.broadcast_to(calm.gust_duration, batch), axis,
-                      jet._replace(jitter=jnp.broadcast_to(jitter, batch)))
+    return WindParams(
+        u0[..., None] * axis,
+        sigma,
+        length,
+        jnp.broadcast_to(calm.gust_peak, batch),
+        jnp.broadcast_to(calm.gust_rate, batch),
+        jnp.broadcast_to(calm.gust_duration, batch),
+        axis,
+        jet._replace(jitter=jnp.broadcast_to(jitter, batch)),
+    )

@@ -24,6 +24,7 @@ def _axpy(a, x, y):
 def _with_scratch(method):
     """``method(f, y, dt, scratch) -> (y, scratch)`` as the public ``step`` of the module
     docstring (without scratch, ``f(y)`` and ``y`` alone)."""
+
     def step(f, y, dt, scratch=None):
         if scratch is None:
             return method(lambda y_, s: (f(y_), s), y, dt, ())[0]
@@ -59,6 +60,7 @@ def rk4(f, y, dt, scratch):
     Same operations in the same order (the same
     values, up to the sign of a zero); the derivative is also compiled once, not four times.
     """
+
     def stage(i, carry):
         y_stage, acc, scratch = carry
         k, scratch = f(y_stage, scratch)
@@ -67,8 +69,7 @@ def rk4(f, y, dt, scratch):
         acc = jax.tree.map(lambda a, ki: a + weight * ki, acc, k)
         return _axpy(step, k, y), acc, scratch
 
-    _, acc, scratch = jax.lax.fori_loop(0, 4, stage,
-                                        (y, jax.tree.map(jnp.zeros_like, y), scratch))
+    _, acc, scratch = jax.lax.fori_loop(0, 4, stage, (y, jax.tree.map(jnp.zeros_like, y), scratch))
     return jax.tree.map(lambda yi, a: yi + a * (dt / 6.0), y, acc), scratch
 
 

@@ -23,8 +23,18 @@ import jax.numpy as jnp
 
 from .layout import per_flight
 
-__all__ = ["STATUS_CRASHED", "STATUS_DIVERGED", "STATUS_INVALID", "STATUS_NAMES", "STATUS_OK",
-           "Metrics", "MetricsAcc", "accumulate", "finalise", "metrics_init"]
+__all__ = [
+    "STATUS_CRASHED",
+    "STATUS_DIVERGED",
+    "STATUS_INVALID",
+    "STATUS_NAMES",
+    "STATUS_OK",
+    "Metrics",
+    "MetricsAcc",
+    "accumulate",
+    "finalise",
+    "metrics_init",
+]
 
 STATUS_OK, STATUS_DIVERGED, STATUS_CRASHED, STATUS_INVALID = 0, 1, 2, 3
 STATUS_NAMES = ("ok", "diverged", "crashed", "invalid")
@@ -76,8 +86,15 @@ class Metrics(NamedTuple):
 def metrics_init(dtype, valid=True) -> MetricsAcc:
     """Empty sums; the status starts ``ok``, or ``invalid`` where ``valid`` is False."""
     z = jnp.zeros((), dtype)
-    return MetricsAcc(z, jnp.zeros(3, dtype), z, z, z, jnp.zeros(3, dtype),
-                      jnp.where(valid, STATUS_OK, STATUS_INVALID).astype(jnp.int32))
+    return MetricsAcc(
+        z,
+        jnp.zeros(3, dtype),
+        z,
+        z,
+        z,
+        jnp.zeros(3, dtype),
+        jnp.where(valid, STATUS_OK, STATUS_INVALID).astype(jnp.int32),
+    )
 
 
 def accumulate(acc: MetricsAcc, err, cmd, saturated, first, status) -> MetricsAcc:
@@ -87,9 +104,14 @@ def accumulate(acc: MetricsAcc, err, cmd, saturated, first, status) -> MetricsAc
     incr = jnp.abs(cmd - acc.prev_cmd)
     tv = acc.tv + jnp.where(first, 0.0, incr[0] + incr[1] + incr[2])
     return MetricsAcc(
-        acc.sq_err + sq_sum, acc.sq_err_axis + sq, jnp.maximum(acc.max_sq_err, sq_sum),
-        tv, acc.saturated + saturated.astype(acc.saturated.dtype), cmd,
-        jnp.where(acc.status == STATUS_OK, status, acc.status))
+        acc.sq_err + sq_sum,
+        acc.sq_err_axis + sq,
+        jnp.maximum(acc.max_sq_err, sq_sum),
+        tv,
+        acc.saturated + saturated.astype(acc.saturated.dtype),
+        cmd,
+        jnp.where(acc.status == STATUS_OK, status, acc.status),
+    )
 
 
 def finalise(acc: MetricsAcc, n_steps: int) -> Metrics:
@@ -99,7 +121,10 @@ def finalise(acc: MetricsAcc, n_steps: int) -> Metrics:
     bad = lambda x: jnp.where(ok, x, inf)  # noqa: E731
     axes_ok = per_flight(ok, acc.sq_err_axis)
     return Metrics(
-        rmse=bad(jnp.sqrt(acc.sq_err / n_steps)), tv=bad(acc.tv),
+        rmse=bad(jnp.sqrt(acc.sq_err / n_steps)),
+        tv=bad(acc.tv),
         rmse_axis=jnp.where(axes_ok, jnp.sqrt(acc.sq_err_axis / n_steps), inf),
-        max_error=bad(jnp.sqrt(acc.max_sq_err)), saturated_fraction=acc.saturated / n_steps,
-        status=acc.status)
+        max_error=bad(jnp.sqrt(acc.max_sq_err)),
+        saturated_fraction=acc.saturated / n_steps,
+        status=acc.status,
+    )

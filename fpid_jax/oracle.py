@@ -33,8 +33,9 @@ def fly_one(sc, gains, seed, record: bool = False):
     sched, h_len, static_read, chunk, every = loop_setup(sc)
     wind_key, noise_key = flight_keys(seed)
     x0 = plant_init(sc.reference.p[0], sc.reference.v[0], sc.vehicle, dtype)
-    state = loop_init(sc, x0, h_len, controller_init(gains, dtype),
-                      metrics_init(dtype, controller_valid(gains)))
+    state = loop_init(
+        sc, x0, h_len, controller_init(gains, dtype), metrics_init(dtype, controller_valid(gains))
+    )
     wind0 = wind_init(sc.wind, wind_key, sc.duration, sc.max_gusts)
 
     def chunk_body(carry, xs):
@@ -48,15 +49,25 @@ def fly_one(sc, gains, seed, record: bool = False):
 
         def tick_body(state, xs):
             inp_k, noise_k, wind_k = xs
-            state, _, row = tick(sc, gains, state, inp_k, noise_k.astype(dtype), wind_k,
-                                 static_read, record=record, jet=sc.wind.jet)
+            state, _, row = tick(
+                sc,
+                gains,
+                state,
+                inp_k,
+                noise_k.astype(dtype),
+                wind_k,
+                static_read,
+                record=record,
+                jet=sc.wind.jet,
+            )
             return state, row
 
         state, rows = jax.lax.scan(tick_body, state, (inp, noise, wind))
         return (state, wind_state), rows
 
-    (state, _), rows = jax.lax.scan(chunk_body, (state, wind0),
-                                    tick_inputs(sc, sched, chunk, dtype, False))
+    (state, _), rows = jax.lax.scan(
+        chunk_body, (state, wind0), tick_inputs(sc, sched, chunk, dtype, False)
+    )
     return finish(sc, state, rows, record)
 
 

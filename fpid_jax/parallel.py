@@ -29,12 +29,20 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["CODEGEN_FLAGS", "DEVICE_COUNT_FLAG", "cpu_flags", "use_all_cpu_cores",
-           "use_codegen_flags", "with_device_count"]
+__all__ = [
+    "CODEGEN_FLAGS",
+    "DEVICE_COUNT_FLAG",
+    "cpu_flags",
+    "use_all_cpu_cores",
+    "use_codegen_flags",
+    "with_device_count",
+]
 
 DEVICE_COUNT_FLAG = "--xla_force_host_platform_device_count"
-CODEGEN_FLAGS = ("--xla_cpu_copy_insertion_use_region_analysis=true",
-                 "--xla_cpu_prefer_vector_width=512")
+CODEGEN_FLAGS = (
+    "--xla_cpu_copy_insertion_use_region_analysis=true",
+    "--xla_cpu_prefer_vector_width=512",
+)
 
 
 def cpu_flags(flags: str, n: int | None = None, codegen: bool = True) -> str:

@@ -39,25 +39,25 @@ def plant_init(pos, vel, vehicle, dtype) -> FlightState:
     ``pos`` and ``vel`` are (3,) (or (3, B) with the vehicle's leaves (B,))."""
     zeros = jnp.zeros(jnp.shape(pos), dtype)
     body = RigidBodyState(jnp.asarray(pos, dtype), jnp.asarray(vel, dtype), zeros, zeros)
-    rotor = jnp.broadcast_to(vehicle.mass * vehicle.gravity / 4.0,
-                             (4,) + jnp.shape(pos)[1:]).astype(dtype)
+    rotor = jnp.broadcast_to(
+        vehicle.mass * vehicle.gravity / 4.0, (4,) + jnp.shape(pos)[1:]
+    ).astype(dtype)
     return FlightState(body, rotor, jnp.zeros(jnp.shape(pos)[1:], dtype))
 
 
-def plant_derivative(x: FlightState, command, wind, vehicle, autopilot, trig=None
-                     ) -> FlightState:
+def plant_derivative(x: FlightState, command, wind, vehicle, autopilot, trig=None) -> FlightState:
     """Time derivative of the plant (rigid body + autopilot + rotors) under a held command.
 
     ``trig``: None, or the sines and cosines of the Euler angles (``euler_trig``), shared by
     eq. (2) and the autopilot, when the caller has computed them already."""
     if trig is None:
         trig = euler_trig(x.body.euler)
-    rotor_cmd, d_int = commanded_rotor_thrusts(command, x.body, x.vz_int, autopilot, vehicle,
-                                               trig)
+    rotor_cmd, d_int = commanded_rotor_thrusts(command, x.body, x.vz_int, autopilot, vehicle, trig)
     thrust, torque = unmix(x.rotor, vehicle)
     body_dot = rigid_body_derivative(x.body, thrust, torque, wind, vehicle, trig)
-    return FlightState(body_dot, (rotor_cmd - x.rotor) / per_flight(vehicle.motor_tau, x.rotor),
-                       d_int)
+    return FlightState(
+        body_dot, (rotor_cmd - x.rotor) / per_flight(vehicle.motor_tau, x.rotor), d_int
+    )
 
 
 # The trig scratch (a speed trick, ``fpid bench hlo`` counts its effect): each stage
@@ -72,7 +72,8 @@ N_TRIG = 6  # sin and cos of roll, pitch and yaw
 
 def _stored_trig(scratch, euler):
     scratch = jax.lax.dynamic_update_slice(
-        scratch, jnp.stack(euler_trig(euler)).astype(scratch.dtype), (0, 0))
+        scratch, jnp.stack(euler_trig(euler)).astype(scratch.dtype), (0, 0)
+    )
     return scratch, tuple(scratch[i] for i in range(N_TRIG))
 
 
@@ -86,6 +87,7 @@ def advance(sc, x: FlightState, command, wind, scratch=None):
     step = INTEGRATORS[sc.integrator]
     h = sc.dt / sc.substeps
     if scratch is None:
+
         def f(y):
             return plant_derivative(y, command, wind, sc.vehicle, sc.autopilot)
 

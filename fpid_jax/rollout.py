@@ -75,8 +75,9 @@ def loop_setup(sc):
     n, dt = sc.n_steps, sc.dt
     sched = sample_schedule(n, dt, sc.sensor_rate_hz, sc.latency_s)
     # Without latency every sample lies in the newest tick interval (static reads).
-    h_len = max(history_length(dt, sc.sensor_rate_hz, sc.latency_s),
-                int(sched.back_ticks.max()) + 2)
+    h_len = max(
+        history_length(dt, sc.sensor_rate_hz, sc.latency_s), int(sched.back_ticks.max()) + 2
+    )
     static_read = int(sched.back_ticks.max()) == 0
     chunk, every = chunking(n, sc.turbulence_every)
     return sched, h_len, static_read, chunk, every
@@ -97,21 +98,32 @@ def tick_inputs(sc, sched, chunk: int, dtype, trailing: bool):
     span = None
     if sc.velocity_estimate == "moving_average":
         span = split(window_spans(n, sc.dt, sc.sensor_rate_hz, sc.latency_s).astype(dtype))
-    inp = TickInput(split(jnp.arange(n, dtype=jnp.int32)), ref_p, ref_v,
-                    split(sched.back_ticks), split(sched.frac.astype(dtype)), split(sched.new),
-                    split(sched.gap.astype(dtype)), span)
+    inp = TickInput(
+        split(jnp.arange(n, dtype=jnp.int32)),
+        ref_p,
+        ref_v,
+        split(sched.back_ticks),
+        split(sched.frac.astype(dtype)),
+        split(sched.new),
+        split(sched.gap.astype(dtype)),
+        span,
+    )
     return jnp.arange(n_chunks), inp
 
 
 def loop_init(sc, x0, h_len: int, integral, acc) -> LoopState:
     """A flight's loop state at its start, from the plant state ``x0`` (any trailing batch
     axes), the controller's initial integral and the metrics' initial sums."""
-    window = ma_window_ticks(sc.dt, sc.sensor_rate_hz) if (
-        sc.velocity_estimate == "moving_average") else 0
+    window = (
+        ma_window_ticks(sc.dt, sc.sensor_rate_hz)
+        if (sc.velocity_estimate == "moving_average")
+        else 0
+    )
     sensor = sensor_init(x0.body.pos, x0.body.vel, window, keep_raw=sc.bridge is not None)
     bridge = None if sc.bridge is None else bridge_init(x0.body.pos)
-    return LoopState(x0, history_init(x0.body.pos, x0.body.vel, h_len), sensor, integral, acc,
-                     bridge)
+    return LoopState(
+        x0, history_init(x0.body.pos, x0.body.vel, h_len), sensor, integral, acc, bridge
+    )
 
 
 class _Layout(NamedTuple):
@@ -147,8 +159,9 @@ def _seed_draws(sc, lay: _Layout, noise_key, i, wind_state, chunk: int, every: i
     noise = normal_batch_last(sensor_key, (chunk, N_SENSOR_NOISE)).astype(dtype)
     wind_noise = normal_batch_last(turb_key, (chunk // every, N_WIND_NOISE)).astype(dtype)
     if lay.wind_per_seed:
-        wind_state, wind = wind_series(sc.wind, wind_state, wind_noise,
-                                       _t_start(sc, i, chunk), sc.dt, every)
+        wind_state, wind = wind_series(
+            sc.wind, wind_state, wind_noise, _t_start(sc, i, chunk), sc.dt, every
+        )
         return wind_state, (noise, wind)
     return wind_state, (noise, wind_noise)
 
@@ -159,8 +172,9 @@ def _flight_draws(sc, lay: _Layout, i, wind_state, draws, chunk: int, every: int
     noise, second = draws
     if lay.wind_per_seed:
         return wind_state, noise, second
-    wind_state, wind = wind_series(sc.wind, wind_state, lay.tile(second),
-                                   _t_start(sc, i, chunk), sc.dt, every)
+    wind_state, wind = wind_series(
+        sc.wind, wind_state, lay.tile(second), _t_start(sc, i, chunk), sc.dt, every
+    )
     return wind_state, noise, wind
 
 
@@ -174,25 +188,38 @@ def _initial_carry(sc, gains, lay: _Layout, wind_key, h_len: int) -> _Carry:
     integral empty, the metrics' sums zero (a controller out of its domain starts, and
     stays, invalid: unflown), the wind's initial state and gust schedule drawn."""
     dtype, size = sc.reference.p.dtype, lay.size
-    x0 = plant_init(_trail(sc.reference.p[0], size), _trail(sc.reference.v[0], size),
-                    sc.vehicle, dtype)
-    wind0 = jax.vmap(lambda w, k: wind_init(w, k, sc.duration, sc.max_gusts),
-                     in_axes=(-1, 0), out_axes=-1)(sc.wind, wind_key)
+    x0 = plant_init(
+        _trail(sc.reference.p[0], size), _trail(sc.reference.v[0], size), sc.vehicle, dtype
+    )
+    wind0 = jax.vmap(
+        lambda w, k: wind_init(w, k, sc.duration, sc.max_gusts), in_axes=(-1, 0), out_axes=-1
+    )(sc.wind, wind_key)
     valid = jnp.broadcast_to(controller_valid(gains), (size,))
     acc = _trail(metrics_init(dtype), size)
-    loop = loop_init(sc, x0, h_len, _trail(controller_init(gains, dtype), size),
-                     acc._replace(status=metrics_init(dtype, valid).status))
+    loop = loop_init(
+        sc,
+        x0,
+        h_len,
+        _trail(controller_init(gains, dtype), size),
+        acc._replace(status=metrics_init(dtype, valid).status),
+    )
     # A jet is read per flight in the tick (its profile where each vehicle is), so its leaves
     # end with the flights even when the wind is drawn per seed.
     jet = sc.wind.jet
     if jet is not None and lay.wind_per_seed:
         jet = jax.tree.map(lay.tile, jet)
-    return _Carry(loop, wind0, jax.tree.map(lambda a: jnp.broadcast_to(a, (3, size)), gains),
-                  jet, jnp.zeros((N_TRIG + 1, size), sc.reference.p.dtype))
+    return _Carry(
+        loop,
+        wind0,
+        jax.tree.map(lambda a: jnp.broadcast_to(a, (3, size)), gains),
+        jet,
+        jnp.zeros((N_TRIG + 1, size), sc.reference.p.dtype),
+    )
 
 
-def fly_batch(sc, gains, seeds, record: bool, configs: int | None = None,
-              wind_per_seed: bool = False):
+def fly_batch(
+    sc, gains, seeds, record: bool, configs: int | None = None, wind_per_seed: bool = False
+):
     """Fly B flights at once, batch-last.
 
     Every leaf of the scenario's vehicle, autopilot, wind and sensing and of ``gains`` carries
@@ -212,8 +239,7 @@ def fly_batch(sc, gains, seeds, record: bool, configs: int | None = None,
         wind_key = wind_key[np.repeat(np.arange(lay.n_seeds), configs)]
     carry = _initial_carry(sc, gains, lay, wind_key, h_len)
     if lay.by_seed:  # chunk 0's draws; each chunk makes the next one's
-        wind0, draws0 = _seed_draws(sc, lay, noise_key, jnp.asarray(0), carry.wind, chunk,
-                                    every)
+        wind0, draws0 = _seed_draws(sc, lay, noise_key, jnp.asarray(0), carry.wind, chunk, every)
         carry = (carry._replace(wind=wind0), draws0)
 
     def tick_body(carry, xs):
@@ -222,8 +248,9 @@ def fly_batch(sc, gains, seeds, record: bool, configs: int | None = None,
         noise = lay.tile(noise)
         if lay.wind_per_seed:
             w = lay.tile(w)
-        loop, trig, row = tick(sc, c.gains, c.loop, inp, noise, w, static_read, c.trig,
-                               record, c.jet)
+        loop, trig, row = tick(
+            sc, c.gains, c.loop, inp, noise, w, static_read, c.trig, record, c.jet
+        )
         return (c._replace(loop=loop, trig=trig), following), row
 
     cuts = window_cuts(chunk, sc.dt, sc.tangent_window_s)
@@ -246,8 +273,9 @@ def fly_batch(sc, gains, seeds, record: bool, configs: int | None = None,
         return ((c, nxt) if lay.by_seed else c), rows
 
     body = jax.checkpoint(chunk_body) if sc.checkpoint_chunks else chunk_body
-    carry, rows = jax.lax.scan(body, carry, tick_inputs(sc, sched, chunk, sc.reference.p.dtype,
-                                                        True))
+    carry, rows = jax.lax.scan(
+        body, carry, tick_inputs(sc, sched, chunk, sc.reference.p.dtype, True)
+    )
     if lay.by_seed:
         carry = carry[0]
     return finish(sc, carry.loop, rows, record)
@@ -259,9 +287,14 @@ def _cut_carry(c: _Carry, cut) -> _Carry:
     sums (with the previous command), the gains, the jet and the wind are kept."""
     loop = c.loop
     plant, history, sensor, integral, bridge, trig = cut_tangents(
-        (loop.plant, loop.history, loop.sensor, loop.integral, loop.bridge, c.trig), cut)
-    return c._replace(loop=loop._replace(plant=plant, history=history, sensor=sensor,
-                                         integral=integral, bridge=bridge), trig=trig)
+        (loop.plant, loop.history, loop.sensor, loop.integral, loop.bridge, c.trig), cut
+    )
+    return c._replace(
+        loop=loop._replace(
+            plant=plant, history=history, sensor=sensor, integral=integral, bridge=bridge
+        ),
+        trig=trig,
+    )
 
 
 def finish(sc, loop: LoopState, rows, record: bool):

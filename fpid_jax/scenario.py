@@ -23,8 +23,16 @@ from .trajectory import Reference
 from .vehicle import Vehicle, bebop2
 from .wind import WindParams, no_wind, paper_wind
 
-__all__ = ["CONTROL_DT", "JET_TURBULENCE_EVERY", "PHYSICS_SUBSTEPS", "Scenario", "lab_scenario",
-           "make_scenario", "paper_scenario", "with_wind"]
+__all__ = [
+    "CONTROL_DT",
+    "JET_TURBULENCE_EVERY",
+    "PHYSICS_SUBSTEPS",
+    "Scenario",
+    "lab_scenario",
+    "make_scenario",
+    "paper_scenario",
+    "with_wind",
+]
 
 CONTROL_DT = 0.01  # s, the 100 Hz command rate of the paper (Section IV.B)
 PHYSICS_SUBSTEPS = 1  # RK4 steps per controller tick: the convergence study (python -m
@@ -130,8 +138,13 @@ _META = [f.name for f in dataclasses.fields(Scenario) if f.name not in _DATA]
 jax.tree_util.register_dataclass(Scenario, data_fields=_DATA, meta_fields=_META)
 
 
-def make_scenario(reference: Reference, wind: bool | WindParams = False, dtype=None,
-                  chain: str = "direct", **static) -> Scenario:
+def make_scenario(
+    reference: Reference,
+    wind: bool | WindParams = False,
+    dtype=None,
+    chain: str = "direct",
+    **static,
+) -> Scenario:
     """A Bebop 2 scenario flying ``reference``, with the literature wind preset or none.
 
     Args:
@@ -149,8 +162,10 @@ def make_scenario(reference: Reference, wind: bool | WindParams = False, dtype=N
     """
     dtype = dtype or reference.p.dtype
     if "velocity_estimate" in static and static["velocity_estimate"] not in VELOCITY_ESTIMATES:
-        raise ValueError(f"velocity_estimate={static['velocity_estimate']!r} is not one of "
-                         f"{', '.join(VELOCITY_ESTIMATES)}")
+        raise ValueError(
+            f"velocity_estimate={static['velocity_estimate']!r} is not one of "
+            f"{', '.join(VELOCITY_ESTIMATES)}"
+        )
     if static.get("tv_signal", "command") not in ("command", "controller"):
         raise ValueError(f"tv_signal={static['tv_signal']!r} is not one of command, controller")
     if isinstance(wind, bool):
@@ -158,22 +173,29 @@ def make_scenario(reference: Reference, wind: bool | WindParams = False, dtype=N
     if wind.jet is not None:
         static.setdefault("turbulence_every", JET_TURBULENCE_EVERY)
     if "integrator" in static and static["integrator"] not in ("rk4", "midpoint", "euler"):
-        raise ValueError(f"integrator={static['integrator']!r} is not one of rk4, midpoint, "
-                         "euler")
-    if "turbulence_every" in static and not (isinstance(static["turbulence_every"], int)
-                                             and static["turbulence_every"] >= 1):
-        raise ValueError(f"turbulence_every={static['turbulence_every']!r} must be an integer "
-                         ">= 1")
-    if "block_flights" in static and not (isinstance(static["block_flights"], int)
-                                          and static["block_flights"] >= 1):
+        raise ValueError(f"integrator={static['integrator']!r} is not one of rk4, midpoint, euler")
+    if "turbulence_every" in static and not (
+        isinstance(static["turbulence_every"], int) and static["turbulence_every"] >= 1
+    ):
+        raise ValueError(f"turbulence_every={static['turbulence_every']!r} must be an integer >= 1")
+    if "block_flights" in static and not (
+        isinstance(static["block_flights"], int) and static["block_flights"] >= 1
+    ):
         raise ValueError(f"block_flights={static['block_flights']!r} must be an integer >= 1")
-    if "substeps" in static and not (isinstance(static["substeps"], int)
-                                     and static["substeps"] >= 1):
+    if "substeps" in static and not (
+        isinstance(static["substeps"], int) and static["substeps"] >= 1
+    ):
         raise ValueError(f"substeps={static['substeps']!r} must be an integer >= 1")
     # The chain sets these two; an explicit value overrides it.
     chosen = {k: static.pop(k) for k in ("velocity_estimate", "tv_signal") if k in static}
-    sc = Scenario(reference=reference, vehicle=bebop2(dtype), autopilot=bebop2_autopilot(dtype),
-                  wind=wind, sensing=default_sensing(dtype), **static)
+    sc = Scenario(
+        reference=reference,
+        vehicle=bebop2(dtype),
+        autopilot=bebop2_autopilot(dtype),
+        wind=wind,
+        sensing=default_sensing(dtype),
+        **static,
+    )
     return with_chain(sc, chain).replace(**chosen)
 
 
@@ -183,8 +205,9 @@ def with_wind(sc: Scenario, wind: WindParams) -> Scenario:
     return sc.replace(wind=wind, turbulence_every=every)
 
 
-def lab_scenario(reference: Reference, wind: bool = False, calibration: dict | None = None,
-                 dtype=None, **static) -> Scenario:
+def lab_scenario(
+    reference: Reference, wind: bool = False, calibration: dict | None = None, dtype=None, **static
+) -> Scenario:
     """``reference`` flown in the lab a calibration describes: its chain and parameters, and
     with ``wind`` its wind (``fpid_jax.calibration.calibrated_wind``; the literature preset
     :func:`fpid_jax.wind.paper_wind` where it has none). ``calibration`` None: the literature
@@ -198,8 +221,9 @@ def lab_scenario(reference: Reference, wind: bool = False, calibration: dict | N
     return apply_calibration(sc, values)
 
 
-def paper_scenario(wind: bool = False, dtype=jnp.float32, calibrated: bool = True,
-                   **static) -> Scenario:
+def paper_scenario(
+    wind: bool = False, dtype=jnp.float32, calibrated: bool = True, **static
+) -> Scenario:
     """The paper's experiment (Section IV): eight waypoints, 10 s each (80 s at 100 Hz),
     Bebop 2 with its emulated autopilot, 120 Hz motion capture, and the lab's wind (at most
     4.5 m/s) if ``wind`` else calm air.
@@ -211,5 +235,10 @@ def paper_scenario(wind: bool = False, dtype=jnp.float32, calibrated: bool = Tru
     preset (:func:`fpid_jax.wind.paper_wind`). ``static`` fields given explicitly win over
     the calibration's.
     """
-    return lab_scenario(traj.paper(CONTROL_DT, dtype=dtype), wind,
-                        shipped_calibration() if calibrated else None, dtype, **static)
+    return lab_scenario(
+        traj.paper(CONTROL_DT, dtype=dtype),
+        wind,
+        shipped_calibration() if calibrated else None,
+        dtype,
+        **static,
+    )

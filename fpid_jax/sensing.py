@@ -34,10 +34,24 @@ import numpy as np
 
 from .layout import per_flight
 
-__all__ = ["SENSOR_RATE_HZ", "History", "SampleSchedule", "SensorState", "Sensing",
-           "default_sensing", "hermite", "history_init", "history_length", "history_push",
-           "ma_window_ticks", "sample_position", "sample_schedule", "sensor_init",
-           "sensor_update", "window_spans"]
+__all__ = [
+    "SENSOR_RATE_HZ",
+    "History",
+    "SampleSchedule",
+    "SensorState",
+    "Sensing",
+    "default_sensing",
+    "hermite",
+    "history_init",
+    "history_length",
+    "history_push",
+    "ma_window_ticks",
+    "sample_position",
+    "sample_schedule",
+    "sensor_init",
+    "sensor_update",
+    "window_spans",
+]
 
 SENSOR_RATE_HZ = 120.0  # OptiTrack Prime 13 rate used in the paper (Section IV.B)
 POS_NOISE_STD_M = 3e-4  # m; OptiTrack's stated sub-millimetre precision (assumption)
@@ -63,8 +77,11 @@ class Sensing(NamedTuple):
 
 def default_sensing(dtype=jnp.float32, vel_gain: float = 1.0) -> Sensing:
     """Motion capture as in the paper's lab (see the module constants)."""
-    return Sensing(jnp.asarray(POS_NOISE_STD_M, dtype), jnp.asarray(VEL_CUTOFF_HZ, dtype),
-                   jnp.asarray(vel_gain, dtype))
+    return Sensing(
+        jnp.asarray(POS_NOISE_STD_M, dtype),
+        jnp.asarray(VEL_CUTOFF_HZ, dtype),
+        jnp.asarray(vel_gain, dtype),
+    )
 
 
 def ma_window_ticks(dt: float, rate_hz: float) -> int:
@@ -128,8 +145,12 @@ def history_length(dt: float, rate_hz: float, latency_s: float) -> int:
 def hermite(p0, v0, p1, v1, s, h):
     """Cubic Hermite interpolation on [t0, t0 + h] at fraction ``s`` in [0, 1]."""
     s2, s3 = s * s, s * s * s
-    return ((2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * h * v0
-            + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * h * v1)
+    return (
+        (2 * s3 - 3 * s2 + 1) * p0
+        + (s3 - 2 * s2 + s) * h * v0
+        + (-2 * s3 + 3 * s2) * p1
+        + (s3 - s2) * h * v1
+    )
 
 
 class History(NamedTuple):
@@ -147,14 +168,15 @@ class History(NamedTuple):
 
 def history_init(pos, vel, length: int) -> History:
     """A history of ``length`` ticks all at ``(pos, vel)`` (the flight's start)."""
-    return History(jnp.broadcast_to(pos, (length,) + jnp.shape(pos)),
-                   jnp.broadcast_to(vel, (length,) + jnp.shape(vel)))
+    return History(
+        jnp.broadcast_to(pos, (length,) + jnp.shape(pos)),
+        jnp.broadcast_to(vel, (length,) + jnp.shape(vel)),
+    )
 
 
 def history_push(h: History, pos, vel) -> History:
     """The history one tick later: the oldest state dropped, ``(pos, vel)`` appended."""
-    return History(jnp.concatenate([h.pos[1:], pos[None]]),
-                   jnp.concatenate([h.vel[1:], vel[None]]))
+    return History(jnp.concatenate([h.pos[1:], pos[None]]), jnp.concatenate([h.vel[1:], vel[None]]))
 
 
 def sample_position(h: History, back, frac, dt, static: bool):
@@ -198,8 +220,16 @@ def sensor_init(pos, vel, window: int = 0, keep_raw: bool = False) -> SensorStat
     return SensorState(pos, vel, vel if keep_raw else None, past)
 
 
-def sensor_update(sensing: Sensing, state: SensorState, true_pos_at_sample, noise, new, gap,
-                  span=None, jitter=None):
+def sensor_update(
+    sensing: Sensing,
+    state: SensorState,
+    true_pos_at_sample,
+    noise,
+    new,
+    gap,
+    span=None,
+    jitter=None,
+):
     """Take in the sample of this tick (if a new one arrived) and update the estimate.
 
     Args:

@@ -30,8 +30,14 @@ import jax.numpy as jnp
 from .batch import flights
 from .metrics import Metrics
 
-__all__ = ["DEFAULT_SMOOTHING_STEP", "GRADIENT_BLOCK_FLIGHTS", "MODES", "for_gradients",
-           "simulate_jvp", "value_and_jacobian"]
+__all__ = [
+    "DEFAULT_SMOOTHING_STEP",
+    "GRADIENT_BLOCK_FLIGHTS",
+    "MODES",
+    "for_gradients",
+    "simulate_jvp",
+    "value_and_jacobian",
+]
 
 MODES = ("forward", "reverse", "smoothed")
 
@@ -52,8 +58,9 @@ def for_gradients(scenario, **derivative):
     unknown = set(derivative) - {"tangent_window_s", "soft_bound"}
     if unknown:
         raise TypeError(f"for_gradients() got unknown options {sorted(unknown)}")
-    return scenario.replace(block_flights=min(scenario.block_flights, GRADIENT_BLOCK_FLIGHTS),
-                            **derivative)
+    return scenario.replace(
+        block_flights=min(scenario.block_flights, GRADIENT_BLOCK_FLIGHTS), **derivative
+    )
 
 
 def simulate_jvp(scenario, controller, seeds, tangents) -> tuple[Metrics, Metrics]:
@@ -75,15 +82,24 @@ def simulate_jvp(scenario, controller, seeds, tangents) -> tuple[Metrics, Metric
         return flights(scenario, c, seeds, record=False)
 
     def one(t):
-        t = jax.tree.map(lambda d, c: jnp.broadcast_to(jnp.asarray(d, jnp.result_type(c)),
-                                                       jnp.shape(c)), t, controller)
+        t = jax.tree.map(
+            lambda d, c: jnp.broadcast_to(jnp.asarray(d, jnp.result_type(c)), jnp.shape(c)),
+            t,
+            controller,
+        )
         return jax.jvp(fly, (controller,), (t,))
 
     return jax.vmap(one, out_axes=(None, 0))(tangents)
 
 
-def value_and_jacobian(f: Callable, z, *args, mode: str = "forward", has_aux: bool = False,
-                       step: float = DEFAULT_SMOOTHING_STEP):
+def value_and_jacobian(
+    f: Callable,
+    z,
+    *args,
+    mode: str = "forward",
+    has_aux: bool = False,
+    step: float = DEFAULT_SMOOTHING_STEP,
+):
     """Values and row-wise Jacobians of ``f(z, *args)``.
 
     ``f`` maps ``z`` of shape ``(..., n)`` to ``(..., m)`` with row ``i`` of its output
@@ -126,7 +142,7 @@ def value_and_jacobian(f: Callable, z, *args, mode: str = "forward", has_aux: bo
         out, aux_all = fz(batch.reshape((-1, n)))
         out = out.reshape(z.shape[:-1] + (2 * n + 1,) + out.shape[1:])
         values = out[..., 0, :]
-        jac = jnp.swapaxes((out[..., 1:n + 1, :] - out[..., n + 1:, :]) / (2 * step), -1, -2)
+        jac = jnp.swapaxes((out[..., 1 : n + 1, :] - out[..., n + 1 :, :]) / (2 * step), -1, -2)
         batch_axis = z.ndim - 1  # the axis of the 2n + 1 copies after the reshape
 
         def centre(a):
@@ -135,10 +151,12 @@ def value_and_jacobian(f: Callable, z, *args, mode: str = "forward", has_aux: bo
 
         aux = None if aux_all is None else jax.tree.map(centre, aux_all)
     elif mode == "forward":
-        basis = jnp.broadcast_to(jnp.eye(n, dtype=z.dtype).reshape((n,) + (1,) * (z.ndim - 1)
-                                                                    + (n,)), (n,) + z.shape)
-        values, d, aux = jax.vmap(lambda t: jax.jvp(fz, (z,), (t,), has_aux=True),
-                                  out_axes=(None, 0, None))(basis)
+        basis = jnp.broadcast_to(
+            jnp.eye(n, dtype=z.dtype).reshape((n,) + (1,) * (z.ndim - 1) + (n,)), (n,) + z.shape
+        )
+        values, d, aux = jax.vmap(
+            lambda t: jax.jvp(fz, (z,), (t,), has_aux=True), out_axes=(None, 0, None)
+        )(basis)
         jac = jnp.moveaxis(d, 0, -1)  # (n, ..., m) -> (..., m, n)
     else:
         values, pullback, aux = jax.vjp(fz, z, has_aux=True)

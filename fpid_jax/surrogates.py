@@ -31,8 +31,10 @@ def window_cuts(chunk_ticks: int, dt: float, window_s: float | None):
     if window_s is None:
         return None
     if not window_s > 0 or window_s == float("inf"):
-        raise ValueError(f"tangent_window_s={window_s!r} must be a finite number of seconds > 0 "
-                         "(None: the exact derivative)")
+        raise ValueError(
+            f"tangent_window_s={window_s!r} must be a finite number of seconds > 0 "
+            "(None: the exact derivative)"
+        )
     w = max(1, round(window_s / dt))  # ticks
 
     def cut(i):

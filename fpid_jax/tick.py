@@ -96,8 +96,18 @@ class Trajectory(NamedTuple):
     wind: jnp.ndarray
 
 
-def tick(sc, gains, state: LoopState, inp: TickInput, noise, wind, static_read: bool,
-         scratch=None, record: bool = False, jet=None):
+def tick(
+    sc,
+    gains,
+    state: LoopState,
+    inp: TickInput,
+    noise,
+    wind,
+    static_read: bool,
+    scratch=None,
+    record: bool = False,
+    jet=None,
+):
     """One tick of a flight.
 
     Args:
@@ -124,24 +134,39 @@ def tick(sc, gains, state: LoopState, inp: TickInput, noise, wind, static_read: 
     p_sample = sample_position(history, inp.back, inp.frac, sc.dt, static_read)
     # A fan's jet where the vehicle is: its profile scales the air and the buffeting.
     g = None if jet is None else jet_factor(jet, x.body.pos)
-    sensor = sensor_update(sc.sensing, state.sensor, p_sample, noise, inp.new, inp.gap,
-                           inp.span, None if jet is None else jet.jitter * g)
+    sensor = sensor_update(
+        sc.sensing,
+        state.sensor,
+        p_sample,
+        noise,
+        inp.new,
+        inp.gap,
+        inp.span,
+        None if jet is None else jet.jitter * g,
+    )
     # Control: the position controller on the errors the controller sees.
     vel = per_flight(sc.sensing.vel_gain, sensor.vel) * sensor.vel
-    integral, u_raw = controller_step(gains, state.integral, inp.ref_p - sensor.pos,
-                                      inp.ref_v - vel, sc.dt)
+    integral, u_raw = controller_step(
+        gains, state.integral, inp.ref_p - sensor.pos, inp.ref_v - vel, sc.dt
+    )
     if sc.bridge is None:  # the driver's [-1, 1]
         bridge = None
         cmd = jnp.clip(u_raw, -1.0, 1.0)
         mag = jnp.abs(u_raw)
         saturated = (mag[0] > 1.0) | (mag[1] > 1.0) | (mag[2] > 1.0)
     else:
-        bridge, cmd, saturated = bridge_step(sc.bridge, state.bridge, u_raw, sensor.raw,
-                                             sc.dt, sc.soft_bound)
+        bridge, cmd, saturated = bridge_step(
+            sc.bridge, state.bridge, u_raw, sensor.raw, sc.dt, sc.soft_bound
+        )
     # Metrics on the true position and the sent command (or the controller's output).
-    acc = accumulate(state.acc, inp.ref_p - x.body.pos,
-                     cmd if sc.tv_signal == "command" else u_raw, saturated, inp.k == 0,
-                     flight_status(x, inp.ref_p, sc))
+    acc = accumulate(
+        state.acc,
+        inp.ref_p - x.body.pos,
+        cmd if sc.tv_signal == "command" else u_raw,
+        saturated,
+        inp.k == 0,
+        flight_status(x, inp.ref_p, sc),
+    )
     # The air where the vehicle is, held over the tick like the command.
     if jet is not None:
         wind = wind * per_flight(g, wind)
@@ -155,9 +180,15 @@ def tick(sc, gains, state: LoopState, inp: TickInput, noise, wind, static_read: 
     row = None
     if record:
         t = inp.k.astype(x.body.pos.dtype) * sc.dt
-        row = Trajectory(jnp.broadcast_to(t, x.vz_int.shape), x.body.pos,
-                         jnp.broadcast_to(inp.ref_p, x.body.pos.shape), sensor.pos,
-                         x.body.euler, cmd, wind)
+        row = Trajectory(
+            jnp.broadcast_to(t, x.vz_int.shape),
+            x.body.pos,
+            jnp.broadcast_to(inp.ref_p, x.body.pos.shape),
+            sensor.pos,
+            x.body.euler,
+            cmd,
+            wind,
+        )
     return LoopState(y, history, sensor, integral, acc, bridge), scratch, row
 
 
@@ -183,5 +214,6 @@ def flight_status(x: FlightState, ref_p, sc):
     err = ref_p - x.body.pos
     away = err[0] * err[0] + err[1] * err[1] + err[2] * err[2] > sc.geofence_m**2
     diverged = ~finite | away
-    return jnp.where(diverged, STATUS_DIVERGED, jnp.where(crashed, STATUS_CRASHED, STATUS_OK)
-                     ).astype(jnp.int32)
+    return jnp.where(
+        diverged, STATUS_DIVERGED, jnp.where(crashed, STATUS_CRASHED, STATUS_OK)
+    ).astype(jnp.int32)

@@ -31,9 +31,22 @@ import numpy as np
 
 Array = jax.Array
 
-__all__ = ["MAX_DURATION_S", "NAMED", "PAPER_HOLD_S", "PAPER_WAYPOINTS", "Reference", "circle",
-           "figure_eight", "first_seconds", "hover", "named", "paper", "start_state",
-           "straight_line", "waypoints"]
+__all__ = [
+    "MAX_DURATION_S",
+    "NAMED",
+    "PAPER_HOLD_S",
+    "PAPER_WAYPOINTS",
+    "Reference",
+    "circle",
+    "figure_eight",
+    "first_seconds",
+    "hover",
+    "named",
+    "paper",
+    "start_state",
+    "straight_line",
+    "waypoints",
+]
 
 
 class Reference(NamedTuple):
@@ -163,8 +176,10 @@ def _length(name: str, seconds: float, n: int) -> int:
     """``n`` ticks, or a ValueError naming ``name`` if the trajectory lasts longer than
     ``MAX_DURATION_S`` (checked before any table is made)."""
     if seconds > MAX_DURATION_S * (1 + 1e-12):
-        raise ValueError(f"{name} gives a trajectory of {seconds:.6g} s; allowed range is at "
-                         f"most {MAX_DURATION_S:g} s")
+        raise ValueError(
+            f"{name} gives a trajectory of {seconds:.6g} s; allowed range is at "
+            f"most {MAX_DURATION_S:g} s"
+        )
     return n
 
 
@@ -453,8 +468,10 @@ def first_seconds(ref: Reference, seconds: float, dt: float = 0.01) -> Reference
     total = int(ref.p.shape[0])
     n = int(round(float(seconds) / dt)) if math.isfinite(float(seconds)) else -1
     if not 1 <= n <= total:
-        raise ValueError(f"seconds={seconds!r} is outside the allowed range "
-                         f"[{dt:g}, {total * dt:g}] s of this trajectory")
+        raise ValueError(
+            f"seconds={seconds!r} is outside the allowed range "
+            f"[{dt:g}, {total * dt:g}] s of this trajectory"
+        )
     return Reference(ref.p[:n], ref.v[:n])
 
 

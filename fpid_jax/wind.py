@@ -58,10 +58,25 @@ from .fastmath import sin_reduced
 Array = jax.Array
 
 __all__ = [
-    "N_WIND_NOISE", "PAPER_ALTITUDE_M", "PAPER_GUST_DURATION_S", "PAPER_GUST_PEAK_MPS",
-    "PAPER_GUST_RATE_HZ", "PAPER_MEAN_WIND_MPS", "PAPER_TURB_SIGMA_U_MPS", "V_MIN_MPS",
-    "GustSchedule", "WindParams", "WindState", "dryden_low_altitude", "gust_speed", "no_wind",
-    "calm", "paper_wind", "wind_init", "wind_series", "wind_step",
+    "N_WIND_NOISE",
+    "PAPER_ALTITUDE_M",
+    "PAPER_GUST_DURATION_S",
+    "PAPER_GUST_PEAK_MPS",
+    "PAPER_GUST_RATE_HZ",
+    "PAPER_MEAN_WIND_MPS",
+    "PAPER_TURB_SIGMA_U_MPS",
+    "V_MIN_MPS",
+    "GustSchedule",
+    "WindParams",
+    "WindState",
+    "dryden_low_altitude",
+    "gust_speed",
+    "no_wind",
+    "calm",
+    "paper_wind",
+    "wind_init",
+    "wind_series",
+    "wind_step",
 ]
 
 N_WIND_NOISE = 5  # normals per step: 1 (u) + 2 (v) + 2 (w); an exact 2-state step needs 2
@@ -147,8 +162,15 @@ def no_wind(dtype=jnp.float32) -> WindParams:
     """
     z3 = jnp.zeros(3, dtype)
     zero = jnp.zeros((), dtype)
-    return WindParams(z3, z3, jnp.ones(3, dtype), zero, zero, jnp.ones((), dtype),
-                      jnp.asarray([1.0, 0.0, 0.0], dtype))
+    return WindParams(
+        z3,
+        z3,
+        jnp.ones(3, dtype),
+        zero,
+        zero,
+        jnp.ones((), dtype),
+        jnp.asarray([1.0, 0.0, 0.0], dtype),
+    )
 
 
 def calm(params: WindParams) -> WindParams:
@@ -158,9 +180,12 @@ def calm(params: WindParams) -> WindParams:
     jet = params.jet
     if jet is not None:  # no air, no buffeting
         jet = jet._replace(jitter=jnp.zeros_like(jet.jitter))
-    return params._replace(mean=jnp.zeros_like(params.mean),
-                           turb_sigma=jnp.zeros_like(params.turb_sigma),
-                           gust_peak=jnp.zeros_like(params.gust_peak), jet=jet)
+    return params._replace(
+        mean=jnp.zeros_like(params.mean),
+        turb_sigma=jnp.zeros_like(params.turb_sigma),
+        gust_peak=jnp.zeros_like(params.gust_peak),
+        jet=jet,
+    )
 
 
 def dryden_low_altitude(altitude_m, wind20_mps, dtype=jnp.float32) -> tuple[Array, Array]:
@@ -184,8 +209,7 @@ def dryden_low_altitude(altitude_m, wind20_mps, dtype=jnp.float32) -> tuple[Arra
     sigma_w = 0.1 * jnp.asarray(wind20_mps, dtype)
     sigma_uv = sigma_w / base**0.4
     l_uv = h / base**1.2 * _FT
-    return (jnp.stack([sigma_uv, sigma_uv, sigma_w]),
-            jnp.stack([l_uv, l_uv, h * _FT]))
+    return (jnp.stack([sigma_uv, sigma_uv, sigma_w]), jnp.stack([l_uv, l_uv, h * _FT]))
 
 
 def paper_wind(dtype=jnp.float32) -> WindParams:
@@ -205,10 +229,15 @@ def paper_wind(dtype=jnp.float32) -> WindParams:
     sigma, length = dryden_low_altitude(PAPER_ALTITUDE_M, PAPER_MEAN_WIND_MPS, dtype)
     sigma = sigma * (PAPER_TURB_SIGMA_U_MPS / sigma[0])
     x = jnp.asarray([1.0, 0.0, 0.0], dtype)
-    return WindParams(PAPER_MEAN_WIND_MPS * x, sigma, length,
-                      jnp.asarray(PAPER_GUST_PEAK_MPS, dtype),
-                      jnp.asarray(PAPER_GUST_RATE_HZ, dtype),
-                      jnp.asarray(PAPER_GUST_DURATION_S, dtype), x)
+    return WindParams(
+        PAPER_MEAN_WIND_MPS * x,
+        sigma,
+        length,
+        jnp.asarray(PAPER_GUST_PEAK_MPS, dtype),
+        jnp.asarray(PAPER_GUST_RATE_HZ, dtype),
+        jnp.asarray(PAPER_GUST_DURATION_S, dtype),
+        x,
+    )
 
 
 def _safe_norm2(v: Array) -> tuple[Array, Array]:
@@ -254,7 +283,8 @@ def _dryden2_discrete(h: Array) -> tuple[Array, Array]:
     a = jnp.exp(-h)
     zero = jnp.zeros_like(h)
     phi = a[..., None, None] * jnp.stack(
-        [jnp.stack([jnp.ones_like(h), zero], -1), jnp.stack([h, jnp.ones_like(h)], -1)], -2)
+        [jnp.stack([jnp.ones_like(h), zero], -1), jnp.stack([h, jnp.ones_like(h)], -1)], -2
+    )
     hc = jnp.minimum(h, _H_MAX)
     ac = jnp.exp(-hc)
     q = _sinh_rem(hc)
@@ -296,8 +326,9 @@ def gust_speed(schedule: GustSchedule, duration, t) -> Array:
         # in [0, pi/2] and the gust is exactly 0 at both ends.
         x = jnp.clip(phase, 0.0, 1.0)
         sn = sin_reduced(math.pi * jnp.minimum(x, 1.0 - x))
-        total = total + jnp.where(active, jnp.broadcast_to(schedule.amplitude[g], shape) * sn * sn,
-                                  0.0)
+        total = total + jnp.where(
+            active, jnp.broadcast_to(schedule.amplitude[g], shape) * sn * sn, 0.0
+        )
     return total
 
 
@@ -373,12 +404,14 @@ def wind_step(params: WindParams, state: WindState, noise: Array, t, dt) -> tupl
 def _turb_output(x: Array) -> Array:
     """Unit-variance (u, v, w) turbulence ``(n, 3, *batch)`` from filter states
     ``(n, 5, *batch)``."""
-    return jnp.stack([x[:, 0], _C1 * x[:, 1] + _C2 * x[:, 2], _C1 * x[:, 3] + _C2 * x[:, 4]],
-                     axis=1)
+    return jnp.stack(
+        [x[:, 0], _C1 * x[:, 1] + _C2 * x[:, 2], _C1 * x[:, 3] + _C2 * x[:, 4]], axis=1
+    )
 
 
-def wind_series(params: WindParams, state: WindState, noise: Array, t0, dt, every: int
-                ) -> tuple[WindState, Array]:
+def wind_series(
+    params: WindParams, state: WindState, noise: Array, t0, dt, every: int
+) -> tuple[WindState, Array]:
     """The wind at ``n = len(noise) * every`` consecutive ticks, in one vectorised pass.
 
     The turbulence does not depend on the vehicle (it is advected by the mean wind), so a
@@ -437,8 +470,11 @@ def wind_series(params: WindParams, state: WindState, noise: Array, t0, dt, ever
     interp = samples[:-1, None] * (1.0 - w) + samples[1:, None] * w  # (m, every, 3, *batch)
     unit = interp.reshape((m * every,) + interp.shape[2:])
     rot = _rotation(params.mean) * params.turb_sigma[None]  # (3, 3, *batch): R_ij sigma_j
-    turb = (unit[:, 0:1] * rot[:, 0][None] + unit[:, 1:2] * rot[:, 1][None]
-            + unit[:, 2:3] * rot[:, 2][None])
+    turb = (
+        unit[:, 0:1] * rot[:, 0][None]
+        + unit[:, 1:2] * rot[:, 1][None]
+        + unit[:, 2:3] * rot[:, 2][None]
+    )
     t = jnp.asarray(t0, dtype) + dt * jnp.arange(m * every, dtype=dtype)
     gust = gust_speed(state.gusts, params.gust_duration, t.reshape((m * every,) + tail))
     wind = params.mean[None] + turb + gust[:, None] * params.gust_direction[None]

@@ -69,52 +69,94 @@ def _uniform(v: Mapping, dtype) -> WindParams:
     shape = jnp.broadcast_shapes(mean.shape, sigma.shape, gust.shape, rate.shape)
     b = lambda a: jnp.broadcast_to(a, shape + a.shape)  # noqa: E731
     unit = base.turb_sigma / base.turb_sigma[0]  # the Dryden sigmas' ratios at 1 m
-    return WindParams(jnp.broadcast_to(mean, shape)[..., None] * b(base.gust_direction),
-                      jnp.broadcast_to(sigma, shape)[..., None] * b(unit), b(base.turb_length),
-                      jnp.broadcast_to(gust, shape), jnp.broadcast_to(rate, shape),
-                      b(base.gust_duration), b(base.gust_direction))
+    return WindParams(
+        jnp.broadcast_to(mean, shape)[..., None] * b(base.gust_direction),
+        jnp.broadcast_to(sigma, shape)[..., None] * b(unit),
+        b(base.turb_length),
+        jnp.broadcast_to(gust, shape),
+        jnp.broadcast_to(rate, shape),
+        b(base.gust_duration),
+        b(base.gust_direction),
+    )
 
 
 def _fan(v: Mapping, dtype) -> WindParams:
-    return fan_wind(v["fan_peak_mps"], v["fan_distance_m"], v["fan_azimuth_deg"],
-                    v["fan_intensity"], dtype=dtype)
+    return fan_wind(
+        v["fan_peak_mps"],
+        v["fan_distance_m"],
+        v["fan_azimuth_deg"],
+        v["fan_intensity"],
+        dtype=dtype,
+    )
 
 
 def _fan_buffet(v: Mapping, dtype) -> WindParams:
     # Four numbers at most: the turbulence intensity stays at the round jet's textbook value.
-    return fan_wind(v["fan_peak_mps"], v["fan_distance_m"], v["fan_azimuth_deg"],
-                    WIND["fan_intensity"].default, v["fan_buffet_mm_per_mps"], dtype=dtype)
+    return fan_wind(
+        v["fan_peak_mps"],
+        v["fan_distance_m"],
+        v["fan_azimuth_deg"],
+        WIND["fan_intensity"].default,
+        v["fan_buffet_mm_per_mps"],
+        dtype=dtype,
+    )
 
 
 def _fan_shaken(v: Mapping, dtype) -> WindParams:
     # Four numbers at most: the peak is the paper's maximum wind speed, not fitted.
-    return fan_wind(PEAK_MPS, v["fan_distance_m"], v["fan_azimuth_deg"], v["fan_intensity"],
-                    v["fan_buffet_mm_per_mps"], dtype=dtype)
+    return fan_wind(
+        PEAK_MPS,
+        v["fan_distance_m"],
+        v["fan_azimuth_deg"],
+        v["fan_intensity"],
+        v["fan_buffet_mm_per_mps"],
+        dtype=dtype,
+    )
 
 
-WIND_MODELS: dict[str, WindModel] = {m.name: m for m in (
-    WindModel("dryden-gusts", ("wind_mean_mps", "wind_turb_mps", "wind_gust_mps",
-                               "wind_gust_rate_hz"), _uniform,
-              lambda v: v["wind_mean_mps"] + v["wind_gust_mps"] + v["wind_turb_mps"],
-              "uniform mean along +x, Dryden turbulence and 1-cosine gusts (fpid_jax.wind)"),
-    WindModel("fan-jet", ("fan_peak_mps", "fan_distance_m", "fan_azimuth_deg",
-                          "fan_intensity"), _fan, lambda v: v["fan_peak_mps"],
-              "a fan's round free jet the drone flies in and out of (fpid_jax.fan)"),
-    WindModel("fan-jet-buffet", ("fan_peak_mps", "fan_distance_m", "fan_azimuth_deg",
-                                 "fan_buffet_mm_per_mps"), _fan_buffet,
-              lambda v: v["fan_peak_mps"],
-              "the fan's jet at the textbook turbulence intensity, and the airframe's "
-              "buffeting in it (fpid_jax.fan)"),
-    WindModel("fan-jet-shaken", ("fan_distance_m", "fan_azimuth_deg", "fan_intensity",
-                                 "fan_buffet_mm_per_mps"), _fan_shaken,
-              lambda v: np.full(np.shape(v["fan_distance_m"]), PEAK_MPS),
-              "the fan's jet peaking at the paper's 4.5 m/s, its turbulence intensity free, "
-              "and the airframe's buffeting in it (fpid_jax.fan)"),
-)}
+WIND_MODELS: dict[str, WindModel] = {
+    m.name: m
+    for m in (
+        WindModel(
+            "dryden-gusts",
+            ("wind_mean_mps", "wind_turb_mps", "wind_gust_mps", "wind_gust_rate_hz"),
+            _uniform,
+            lambda v: v["wind_mean_mps"] + v["wind_gust_mps"] + v["wind_turb_mps"],
+            "uniform mean along +x, Dryden turbulence and 1-cosine gusts (fpid_jax.wind)",
+        ),
+        WindModel(
+            "fan-jet",
+            ("fan_peak_mps", "fan_distance_m", "fan_azimuth_deg", "fan_intensity"),
+            _fan,
+            lambda v: v["fan_peak_mps"],
+            "a fan's round free jet the drone flies in and out of (fpid_jax.fan)",
+        ),
+        WindModel(
+            "fan-jet-buffet",
+            ("fan_peak_mps", "fan_distance_m", "fan_azimuth_deg", "fan_buffet_mm_per_mps"),
+            _fan_buffet,
+            lambda v: v["fan_peak_mps"],
+            "the fan's jet at the textbook turbulence intensity, and the airframe's "
+            "buffeting in it (fpid_jax.fan)",
+        ),
+        WindModel(
+            "fan-jet-shaken",
+            ("fan_distance_m", "fan_azimuth_deg", "fan_intensity", "fan_buffet_mm_per_mps"),
+            _fan_shaken,
+            lambda v: np.full(np.shape(v["fan_distance_m"]), PEAK_MPS),
+            "the fan's jet peaking at the paper's 4.5 m/s, its turbulence intensity free, "
+            "and the airframe's buffeting in it (fpid_jax.fan)",
+        ),
+    )
+}
 
 #: The literature preset of the uniform model, :func:`fpid_jax.wind.paper_wind`, as values.
-PAPER_PRESET = {"wind_mean_mps": PAPER_MEAN_WIND_MPS, "wind_turb_mps": PAPER_TURB_SIGMA_U_MPS,
-                "wind_gust_mps": PAPER_GUST_PEAK_MPS, "wind_gust_rate_hz": PAPER_GUST_RATE_HZ}
+PAPER_PRESET = {
+    "wind_mean_mps": PAPER_MEAN_WIND_MPS,
+    "wind_turb_mps": PAPER_TURB_SIGMA_U_MPS,
+    "wind_gust_mps": PAPER_GUST_PEAK_MPS,
+    "wind_gust_rate_hz": PAPER_GUST_RATE_HZ,
+}
 
 
 def check_wind(entry, where: str = "wind") -> dict:
@@ -122,16 +164,20 @@ def check_wind(entry, where: str = "wind") -> dict:
     one of its parameters given once, finite and in range, and the peak at most
     :data:`PEAK_MPS`; otherwise a one-line ``ValueError`` naming ``where`` and the key."""
     if not isinstance(entry, Mapping):
-        raise ValueError(f"{where} must be a table with a model (one of "
-                         f"{', '.join(WIND_MODELS)}) and its parameters")
+        raise ValueError(
+            f"{where} must be a table with a model (one of "
+            f"{', '.join(WIND_MODELS)}) and its parameters"
+        )
     name = entry.get("model")
     if not isinstance(name, str) or name not in WIND_MODELS:
         raise ValueError(f"{where}.model={name!r} is not one of {', '.join(WIND_MODELS)}")
     model = WIND_MODELS[name]
     extra = sorted(set(entry) - set(model.params) - {"model"})
     if extra:
-        raise ValueError(f"{where}: unknown parameter {extra[0]!r} of wind model {name!r}; "
-                         f"allowed: {', '.join(model.params)}")
+        raise ValueError(
+            f"{where}: unknown parameter {extra[0]!r} of wind model {name!r}; "
+            f"allowed: {', '.join(model.params)}"
+        )
     missing = [k for k in model.params if k not in entry]
     if missing:
         raise ValueError(f"{where}: wind model {name!r} needs {', '.join(missing)}")
@@ -140,8 +186,10 @@ def check_wind(entry, where: str = "wind") -> dict:
         out[k] = WIND[k].check(entry[k], f"{where}.{k}")
     peak = float(model.peak(out))
     if peak > PEAK_MPS + 1e-9:
-        raise ValueError(f"{where}: the wind peaks at {peak:g} m/s where the drone flies; the "
-                         f"paper's is at most {PEAK_MPS:g} m/s")
+        raise ValueError(
+            f"{where}: the wind peaks at {peak:g} m/s where the drone flies; the "
+            f"paper's is at most {PEAK_MPS:g} m/s"
+        )
     return out
 
 

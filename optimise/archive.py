@@ -22,10 +22,12 @@ def _rows(tree, batch_shape, name):
 
     def f(x):
         x = np.array(x)
-        if x.shape[:len(batch_shape)] != batch_shape:
-            raise ValueError(f"{name} leaf of shape {x.shape} does not start with the batch "
-                             f"shape {batch_shape} of the objectives")
-        return x.reshape((n,) + x.shape[len(batch_shape):])
+        if x.shape[: len(batch_shape)] != batch_shape:
+            raise ValueError(
+                f"{name} leaf of shape {x.shape} does not start with the batch "
+                f"shape {batch_shape} of the objectives"
+            )
+        return x.reshape((n,) + x.shape[len(batch_shape) :])
 
     return jax.tree.map(f, tree)
 
@@ -79,23 +81,31 @@ class Archive:
         batch_shape = obj.shape[:-1]
         obj = obj.reshape(-1, obj.shape[-1])
         params = _rows(params, batch_shape, "params")
-        info = {k: _rows(np.asarray(v), batch_shape, f"info[{k!r}]")
-                for k, v in dict(info or {}).items()}
+        info = {
+            k: _rows(np.asarray(v), batch_shape, f"info[{k!r}]")
+            for k, v in dict(info or {}).items()
+        }
         b = np.full(obj.shape[0], self.n_batches, np.int64)
         if self.objectives is None:
             return Archive(params, obj, b, info, self.n_batches + 1)
         if obj.shape[1] != self.objectives.shape[1]:
-            raise ValueError(f"objectives have {obj.shape[1]} columns; the archive has "
-                             f"{self.objectives.shape[1]}")
+            raise ValueError(
+                f"objectives have {obj.shape[1]} columns; the archive has "
+                f"{self.objectives.shape[1]}"
+            )
         if jax.tree.structure(params) != jax.tree.structure(self.params):
             raise ValueError("params have a different pytree structure from the archive's")
         if set(info) != set(self.info):
-            raise ValueError(f"info names {sorted(info)} differ from the archive's "
-                             f"{sorted(self.info)}")
-        return Archive(_concat(self.params, params), np.concatenate([self.objectives, obj]),
-                       np.concatenate([self.batch, b]),
-                       {k: np.concatenate([self.info[k], info[k]]) for k in info},
-                       self.n_batches + 1)
+            raise ValueError(
+                f"info names {sorted(info)} differ from the archive's {sorted(self.info)}"
+            )
+        return Archive(
+            _concat(self.params, params),
+            np.concatenate([self.objectives, obj]),
+            np.concatenate([self.batch, b]),
+            {k: np.concatenate([self.info[k], info[k]]) for k in info},
+            self.n_batches + 1,
+        )
 
     def select(self, rows) -> Archive:
         """The archive restricted to ``rows`` (a bool mask or integer indices), in that order."""
@@ -103,8 +113,13 @@ class Archive:
             return self
         rows = np.asarray(rows)
         take = lambda x: x[rows]  # noqa: E731
-        return Archive(jax.tree.map(take, self.params), self.objectives[rows], self.batch[rows],
-                       {k: v[rows] for k, v in self.info.items()}, self.n_batches)
+        return Archive(
+            jax.tree.map(take, self.params),
+            self.objectives[rows],
+            self.batch[rows],
+            {k: v[rows] for k, v in self.info.items()},
+            self.n_batches,
+        )
 
     def front_mask(self) -> np.ndarray:
         """``(n,)`` bool, the non-dominated rows (failures excluded)."""
@@ -157,5 +172,11 @@ def append_generation(archive: Archive, x, objs, n_failed, gen: int) -> Archive:
     """``archive`` with one generation of evaluations ``x (..., n)``, ``objs (..., M)``."""
     x, objs = np.asarray(x), np.asarray(objs)
     batch = objs.shape[:-1]
-    return archive.append(x, objs, {"n_failed": np.broadcast_to(np.asarray(n_failed), batch),
-                                    "generation": np.full(batch, gen)})
+    return archive.append(
+        x,
+        objs,
+        {
+            "n_failed": np.broadcast_to(np.asarray(n_failed), batch),
+            "generation": np.full(batch, gen),
+        },
+    )

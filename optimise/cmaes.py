@@ -77,15 +77,18 @@ def _cmaes_fns(population_size: int, n_dims: int, method: str):
 def _evosax(f):
     """evosax's ``f`` traced with implicit rank promotion allowed, whatever the caller asks
     of its own code (the tests raise on it): evosax broadcasts by it."""
+
     @functools.wraps(f)
     def call(*args):
         with jax.numpy_rank_promotion("allow"):
             return f(*args)
+
     return call
 
 
-def run_cmaes(objective_fn: Callable, n_dims: int, config: CMAESConfig, ref, mean0=None,
-              dtype=jnp.float32) -> EvolutionResult:
+def run_cmaes(
+    objective_fn: Callable, n_dims: int, config: CMAESConfig, ref, mean0=None, dtype=jnp.float32
+) -> EvolutionResult:
     """``W`` CMA-ES runs, one per Chebyshev scalarisation, vmapped over the weights.
 
     Args:
@@ -116,12 +119,25 @@ def run_cmaes(objective_fn: Callable, n_dims: int, config: CMAESConfig, ref, mea
         population, state = ask(jax.random.split(k_ask, w), state, params)
         objs, n_failed = objective_fn(population)
         archive = archive.append(
-            np.asarray(population), np.asarray(objs),
-            {"n_failed": np.asarray(n_failed), "generation": np.full((w, p), g),
-             "weight": np.broadcast_to(np.arange(w)[:, None], (w, p))})
+            np.asarray(population),
+            np.asarray(objs),
+            {
+                "n_failed": np.asarray(n_failed),
+                "generation": np.full((w, p), g),
+                "weight": np.broadcast_to(np.arange(w)[:, None], (w, p)),
+            },
+        )
         ideal, nadir = ideal_nadir(archive.objectives)
-        state = tell(jax.random.split(k_tell, w), population, np.asarray(objs, dtype), weights,
-                     jnp.asarray(ideal, dtype), jnp.asarray(nadir, dtype), state, params)
+        state = tell(
+            jax.random.split(k_tell, w),
+            population,
+            np.asarray(objs, dtype),
+            weights,
+            jnp.asarray(ideal, dtype),
+            jnp.asarray(nadir, dtype),
+            state,
+            params,
+        )
     return EvolutionResult(archive, hv_history(archive, ref))
 
 
@@ -132,7 +148,11 @@ def drive(problem, budget: int, population: int, seed: int):
     p = population // w
     gens = budget // (w * p * problem.n_seeds)
     cfg = CMAESConfig(n_weights=w, population_size=p, generations=gens, seed=seed)
-    res = run_cmaes(problem.objective("cmaes generation", gens), problem.space.n_free, cfg,
-                    problem.ref)
-    return [("cmaes", res.archive)], {"generations": gens, "n_weights": w,
-                                       "population_per_weight": p}
+    res = run_cmaes(
+        problem.objective("cmaes generation", gens), problem.space.n_free, cfg, problem.ref
+    )
+    return [("cmaes", res.archive)], {
+        "generations": gens,
+        "n_weights": w,
+        "population_per_weight": p,
+    }

@@ -19,10 +19,24 @@ from .archive import Archive
 from .objectives import simulator_objective
 from .space import sample
 
-__all__ = ["DEFAULT_BUDGET", "DEFAULT_METHOD", "DEFAULT_POPULATION", "DEFAULT_SPACE",
-           "DERIVATIVE_BUDGET", "DRIVERS", "FORWARD_BUDGET", "GRADIENT_METHODS",
-           "GRADIENT_USING", "METHODS", "Method", "TABLE", "combine", "min_budget", "optimise",
-           "warm_up"]
+__all__ = [
+    "DEFAULT_BUDGET",
+    "DEFAULT_METHOD",
+    "DEFAULT_POPULATION",
+    "DEFAULT_SPACE",
+    "DERIVATIVE_BUDGET",
+    "DRIVERS",
+    "FORWARD_BUDGET",
+    "GRADIENT_METHODS",
+    "GRADIENT_USING",
+    "METHODS",
+    "Method",
+    "TABLE",
+    "combine",
+    "min_budget",
+    "optimise",
+    "warm_up",
+]
 
 FORWARD_BUDGET = 16384  # flights of a run by default
 DERIVATIVE_BUDGET = 2048  # flights of a run whose every flight carries a derivative
@@ -63,25 +77,48 @@ class Method:
         return DERIVATIVE_BUDGET if self.derivative_flights else FORWARD_BUDGET
 
 
-TABLE: dict[str, Method] = {m.name: m for m in (
-    Method("hybrid", hybrid.drive, "NSGA-II, then a gradient polish of its front",
-           uses_gradients=True, gradient_batch=lambda population: hybrid.POLISH_POINTS,
-           survival="crowding"),
-    Method("nsga2", nsga2.drive_nsga2, "NSGA-II (our jitted one)", survival="crowding"),
-    Method("sms-emoa", nsga2.drive_sms_emoa, "NSGA-II with SMS-EMOA's hypervolume selection",
-           survival="hypervolume"),
-    Method("cmaes", cmaes.drive, "CMA-ES (evosax) on Chebyshev scalarisations"),
-    Method("gradient", gradient.drive, "Adam on scalarisations, one per population member",
-           uses_gradients=True, derivative_flights=True,
-           generation=lambda population, n_seeds: 2 * gradient.n_weights(population) * n_seeds,
-           forward_batch=gradient.n_weights, gradient_batch=gradient.n_weights),
-    Method("psl", psl.drive, "Pareto set learning: a curve of controllers from a knob",
-           uses_gradients=True, derivative_flights=True,
-           generation=lambda population, n_seeds: 2 * population * n_seeds,
-           gradient_batch=lambda population: population),
-    Method("random", random_search.drive, "random search"),
-    Method("pymoo-nsga2", pymoo_nsga2.drive, "pymoo's NSGA-II on the same evaluator"),
-)}
+TABLE: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method(
+            "hybrid",
+            hybrid.drive,
+            "NSGA-II, then a gradient polish of its front",
+            uses_gradients=True,
+            gradient_batch=lambda population: hybrid.POLISH_POINTS,
+            survival="crowding",
+        ),
+        Method("nsga2", nsga2.drive_nsga2, "NSGA-II (our jitted one)", survival="crowding"),
+        Method(
+            "sms-emoa",
+            nsga2.drive_sms_emoa,
+            "NSGA-II with SMS-EMOA's hypervolume selection",
+            survival="hypervolume",
+        ),
+        Method("cmaes", cmaes.drive, "CMA-ES (evosax) on Chebyshev scalarisations"),
+        Method(
+            "gradient",
+            gradient.drive,
+            "Adam on scalarisations, one per population member",
+            uses_gradients=True,
+            derivative_flights=True,
+            generation=lambda population, n_seeds: 2 * gradient.n_weights(population) * n_seeds,
+            forward_batch=gradient.n_weights,
+            gradient_batch=gradient.n_weights,
+        ),
+        Method(
+            "psl",
+            psl.drive,
+            "Pareto set learning: a curve of controllers from a knob",
+            uses_gradients=True,
+            derivative_flights=True,
+            generation=lambda population, n_seeds: 2 * population * n_seeds,
+            gradient_batch=lambda population: population,
+        ),
+        Method("random", random_search.drive, "random search"),
+        Method("pymoo-nsga2", pymoo_nsga2.drive, "pymoo's NSGA-II on the same evaluator"),
+    )
+}
 DRIVERS = {name: m.drive for name, m in TABLE.items()}
 METHODS = tuple(TABLE)
 DEFAULT_METHOD = "sms-emoa"  # chosen by measurement: fpid bench pareto, results/pareto/compare.md
@@ -108,10 +145,15 @@ def combine(phases) -> tuple[Archive, list[str]]:
         for b in range(a.n_batches):
             rows = a.batch == b
             n = int(rows.sum())
-            out = out.append(a.params[rows], a.objectives[rows],
-                             {"n_failed": a.info["n_failed"][rows].reshape(n),
-                              "generation": a.info["generation"][rows].reshape(n),
-                              "phase": np.full(n, phase)})
+            out = out.append(
+                a.params[rows],
+                a.objectives[rows],
+                {
+                    "n_failed": a.info["n_failed"][rows].reshape(n),
+                    "generation": a.info["generation"][rows].reshape(n),
+                    "phase": np.full(n, phase),
+                },
+            )
         names.append(name)
     return out, names
 
@@ -137,26 +179,35 @@ def warm_up(problem, population: int, methods=METHODS) -> float:
     forward = {m.forward_batch(population) for m in rows if m.forward_batch is not None}
     # The gradient methods start with a forward evaluation of the points they differentiate.
     derivative = {m.gradient_batch(population) for m in rows if m.derivative_flights}
-    grads = derivative | {m.gradient_batch(population) for m in rows
-                          if m.gradient_batch is not None}
+    grads = derivative | {
+        m.gradient_batch(population) for m in rows if m.gradient_batch is not None
+    }
     for n in sorted(forward | derivative):
         jax.block_until_ready(fly(sample(space, key, n)))
 
     def synthetic(z):  # the generation pieces of NSGA-II and CMA-ES, without flights
         z = np.asarray(z)
-        return np.stack([np.sum(z**2, -1), np.sum((z - 1) ** 2, -1)], -1), \
-            np.zeros(z.shape[:-1], np.int32)
+        return np.stack([np.sum(z**2, -1), np.sum((z - 1) ** 2, -1)], -1), np.zeros(
+            z.shape[:-1], np.int32
+        )
 
     for survival in sorted({m.survival for m in rows if m.survival is not None}):
-        nsga2.run_nsga2(synthetic, space.n_free, nsga2.NSGA2Config(
-            population_size=population, generations=2, survival=survival), (1e9, 1e9))
+        nsga2.run_nsga2(
+            synthetic,
+            space.n_free,
+            nsga2.NSGA2Config(population_size=population, generations=2, survival=survival),
+            (1e9, 1e9),
+        )
     w = max(1, population // 8)
-    cmaes.run_cmaes(synthetic, space.n_free, cmaes.CMAESConfig(
-        n_weights=w, population_size=population // w, generations=2), (1e9, 1e9))
+    cmaes.run_cmaes(
+        synthetic,
+        space.n_free,
+        cmaes.CMAESConfig(n_weights=w, population_size=population // w, generations=2),
+        (1e9, 1e9),
+    )
     for w in sorted(grads):
         z = sample(space, key, w)
         cfg = gradient.GradientConfig(n_weights=w, steps=1)
         state = gradient.init(space, key, cfg, z)
-        jax.block_until_ready(gradient.step(state, problem.scenario, space, problem.seeds,
-                                            cfg)[1])
+        jax.block_until_ready(gradient.step(state, problem.scenario, space, problem.seeds, cfg)[1])
     return time.perf_counter() - t0

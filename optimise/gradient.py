@@ -42,9 +42,23 @@ from .indicators import non_dominated
 from .objectives import SCALARISATIONS, evaluate, scalarise, weights_on_simplex
 from .space import SearchSpace, sample
 
-__all__ = ["EXACT_MAX_FLIGHT_S", "FORWARD_MAX_PARAMS", "GradientConfig", "GradientResult",
-           "GradientState", "descend", "drive", "ideal_nadir", "init", "make_optimizer",
-           "n_weights", "pick_mode", "run", "scalarised_value_and_grad", "step"]
+__all__ = [
+    "EXACT_MAX_FLIGHT_S",
+    "FORWARD_MAX_PARAMS",
+    "GradientConfig",
+    "GradientResult",
+    "GradientState",
+    "descend",
+    "drive",
+    "ideal_nadir",
+    "init",
+    "make_optimizer",
+    "n_weights",
+    "pick_mode",
+    "run",
+    "scalarised_value_and_grad",
+    "step",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,8 +165,9 @@ class GradientResult(NamedTuple):
 
 def make_optimizer(config: GradientConfig) -> optax.GradientTransformation:
     """``clip_by_global_norm(clip_norm)`` then ``adam(learning_rate)``, for one weight vector."""
-    return optax.chain(optax.clip_by_global_norm(config.clip_norm),
-                       optax.adam(config.learning_rate))
+    return optax.chain(
+        optax.clip_by_global_norm(config.clip_norm), optax.adam(config.learning_rate)
+    )
 
 
 def ideal_nadir(objectives):
@@ -174,8 +189,18 @@ def ideal_nadir(objectives):
 
 
 @partial(jax.jit, static_argnames=("space", "method", "tail", "mode"))
-def scalarised_value_and_grad(z, weights, ideal, nadir, scenario, seeds, space: SearchSpace,
-                              method: str = "chebyshev", tail=None, mode: str | None = None):
+def scalarised_value_and_grad(
+    z,
+    weights,
+    ideal,
+    nadir,
+    scenario,
+    seeds,
+    space: SearchSpace,
+    method: str = "chebyshev",
+    tail=None,
+    mode: str | None = None,
+):
     """The scalarised objective of each point and its gradient, through the simulator.
 
     Jitted (``space``, ``method``, ``tail``, ``mode`` static). The flights are flown in the
@@ -208,14 +233,16 @@ def scalarised_value_and_grad(z, weights, ideal, nadir, scenario, seeds, space: 
         return scalarise(objs, w, ideal, nadir, method)[:, None], (objs, n_failed)
 
     values, jac, (objs, n_failed) = value_and_jacobian(
-        scalar, z, mode=pick_mode(space.n_free, mode, scenario.duration), has_aux=True)
+        scalar, z, mode=pick_mode(space.n_free, mode, scenario.duration), has_aux=True
+    )
     grads = jac[:, 0]
     grads = jnp.where(jnp.all(jnp.isfinite(grads), -1, keepdims=True), grads, 0.0)
     return values[:, 0], grads, objs, n_failed
 
 
-def init(space: SearchSpace, key, config: GradientConfig, z0=None, dtype=jnp.float32
-         ) -> GradientState:
+def init(
+    space: SearchSpace, key, config: GradientConfig, z0=None, dtype=jnp.float32
+) -> GradientState:
     """Initial state: ``W`` points, a fresh optimiser state, and unit normalisation.
 
     The ideal and nadir are placeholders (0 and 1) until the first evaluations: :func:`run`
@@ -238,10 +265,15 @@ def init(space: SearchSpace, key, config: GradientConfig, z0=None, dtype=jnp.flo
     else:
         z = jnp.broadcast_to(jnp.asarray(z0, dtype), (w, space.n_free))
     opt_state = jax.vmap(make_optimizer(config).init)(z)
-    return GradientState(z=z, z_ok=z, opt_state=opt_state,
-                         weights=jnp.asarray(weights_on_simplex(w), dtype),
-                         ideal=jnp.zeros(2, dtype), nadir=jnp.ones(2, dtype),
-                         count=jnp.zeros((), jnp.int32))
+    return GradientState(
+        z=z,
+        z_ok=z,
+        opt_state=opt_state,
+        weights=jnp.asarray(weights_on_simplex(w), dtype),
+        ideal=jnp.zeros(2, dtype),
+        nadir=jnp.ones(2, dtype),
+        count=jnp.zeros((), jnp.int32),
+    )
 
 
 @partial(jax.jit, static_argnames=("config",))
@@ -253,7 +285,8 @@ def _update(state: GradientState, grads, values, config: GradientConfig) -> Grad
     back = state.z + config.backtrack * (state.z_ok - state.z)
     z = jnp.where(ok[:, None], moved, back).astype(state.z.dtype)
     keep = lambda new, old: jnp.where(  # noqa: E731
-        jnp.reshape(ok, ok.shape + (1,) * (new.ndim - 1)), new, old)
+        jnp.reshape(ok, ok.shape + (1,) * (new.ndim - 1)), new, old
+    )
     opt_state = jax.tree.map(keep, new_opt, state.opt_state)
     z_ok = jnp.where(ok[:, None], state.z, state.z_ok)
     return state._replace(z=z, z_ok=z_ok, opt_state=opt_state, count=state.count + 1)
@@ -282,8 +315,17 @@ def step(state: GradientState, scenario, space: SearchSpace, seeds, config: Grad
     # as they are would compile both pieces a second time.
     state = jax.tree.map(np.asarray, state)
     values, grads, objs, n_failed = scalarised_value_and_grad(
-        state.z, state.weights, state.ideal, state.nadir, scenario, seeds, space,
-        config.method, config.tail, config.mode)
+        state.z,
+        state.weights,
+        state.ideal,
+        state.nadir,
+        scenario,
+        seeds,
+        space,
+        config.method,
+        config.tail,
+        config.mode,
+    )
     new = _update(state, grads, values, config)
     info = dict(z=state.z, objectives=objs, n_failed=n_failed, values=values, grads=grads)
     return new, info
@@ -291,13 +333,22 @@ def step(state: GradientState, scenario, space: SearchSpace, seeds, config: Grad
 
 def _append(archive: Archive, info, k: int) -> Archive:
     w = info["z"].shape[0]
-    return archive.append(np.asarray(info["z"]), np.asarray(info["objectives"]),
-                          {"n_failed": np.asarray(info["n_failed"]),
-                           "weight": np.arange(w), "step": np.full(w, k)})
+    return archive.append(
+        np.asarray(info["z"]),
+        np.asarray(info["objectives"]),
+        {"n_failed": np.asarray(info["n_failed"]), "weight": np.arange(w), "step": np.full(w, k)},
+    )
 
 
-def run(scenario, space: SearchSpace, seeds, config: GradientConfig, z0=None, ref=None,
-        dtype=jnp.float32) -> GradientResult:
+def run(
+    scenario,
+    space: SearchSpace,
+    seeds,
+    config: GradientConfig,
+    z0=None,
+    ref=None,
+    dtype=jnp.float32,
+) -> GradientResult:
     """``config.steps`` gradient steps from ``W`` points, archiving every evaluation.
 
     The first batch (the initial points, evaluated without a step) sets the ideal and nadir;
@@ -321,8 +372,17 @@ def run(scenario, space: SearchSpace, seeds, config: GradientConfig, z0=None, re
 
     def evaluated(state):  # objectives through the same compiled function as the steps
         _, _, objs, n_failed = scalarised_value_and_grad(
-            state.z, state.weights, state.ideal, state.nadir, scenario, seeds, space,
-            config.method, config.tail, config.mode)
+            state.z,
+            state.weights,
+            state.ideal,
+            state.nadir,
+            scenario,
+            seeds,
+            space,
+            config.method,
+            config.tail,
+            config.mode,
+        )
         return dict(z=state.z, objectives=objs, n_failed=n_failed)
 
     archive = _append(Archive(), evaluated(state), 0)
@@ -337,8 +397,9 @@ def run(scenario, space: SearchSpace, seeds, config: GradientConfig, z0=None, re
     return GradientResult(state, archive, hv)
 
 
-def descend(problem, z0, steps: int, seed: int, phase: str, learning_rate: float = 0.05,
-            base_objs=None) -> Archive:
+def descend(
+    problem, z0, steps: int, seed: int, phase: str, learning_rate: float = 0.05, base_objs=None
+) -> Archive:
     """``steps`` masked Adam steps of ``W = len(z0)`` Chebyshev scalarisations on
     ``problem``, every evaluation archived (info ``n_failed``, ``generation``).
 
@@ -353,19 +414,24 @@ def descend(problem, z0, steps: int, seed: int, phase: str, learning_rate: float
     archive = Archive()
     if base_objs is None:  # a cold start: a forward evaluation of the initial points first
         objs, n_failed = problem.objective(phase, steps)(state.z)
-        archive = archive.append(np.asarray(state.z), np.asarray(objs),
-                                 {"n_failed": np.asarray(n_failed),
-                                  "generation": np.full(w, -1)})
+        archive = archive.append(
+            np.asarray(state.z),
+            np.asarray(objs),
+            {"n_failed": np.asarray(n_failed), "generation": np.full(w, -1)},
+        )
     base = np.zeros((0, 2)) if base_objs is None else np.asarray(base_objs)
     for k in range(steps):
         seen = base if archive.objectives is None else np.concatenate([base, archive.objectives])
         ideal, nadir = ideal_nadir(seen)
-        state = state._replace(ideal=jnp.asarray(ideal, state.z.dtype),
-                               nadir=jnp.asarray(nadir, state.z.dtype))
+        state = state._replace(
+            ideal=jnp.asarray(ideal, state.z.dtype), nadir=jnp.asarray(nadir, state.z.dtype)
+        )
         state, info = problem.timed(step, state, problem.scenario, problem.space, seeds, cfg)
-        archive = archive.append(np.asarray(info["z"]), np.asarray(info["objectives"]),
-                                 {"n_failed": np.asarray(info["n_failed"]),
-                                  "generation": np.full(w, k)})
+        archive = archive.append(
+            np.asarray(info["z"]),
+            np.asarray(info["objectives"]),
+            {"n_failed": np.asarray(info["n_failed"]), "generation": np.full(w, k)},
+        )
         problem.report(phase, k + 1, steps, w * problem.n_seeds)
     return archive
 

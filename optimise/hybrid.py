@@ -45,15 +45,26 @@ def drive(problem, budget: int, population: int, seed: int):
     steps = left // (POLISH_POINTS * s) if w else 0
     info = dict(info, polish_points=w, polish_steps=steps)
     if steps < 1:
-        info["polish"] = (f"skipped: {left} flights left after NSGA-II do not pay for one step "
-                          f"of {POLISH_POINTS} points x {s} seeds")
+        info["polish"] = (
+            f"skipped: {left} flights left after NSGA-II do not pay for one step "
+            f"of {POLISH_POINTS} points x {s} seeds"
+        )
         return phases, info
     idx = spread(front_f, w)
     # Always POLISH_POINTS rows (a small front's points repeated), so that every run polishes
     # with the one program warm_up compiled, whatever the size of NSGA-II's front.
     idx = np.resize(idx, POLISH_POINTS)
-    archive = descend(problem, jnp.asarray(front_z[idx]), steps, seed, "polish step",
-                      POLISH_LR, base_objs=evo.objectives)
-    info["polish"] = (f"{steps} Adam steps (lr {POLISH_LR} in z) of {w} front points "
-                      f"(in {POLISH_POINTS} rows), one augmented Chebyshev scalarisation each")
+    archive = descend(
+        problem,
+        jnp.asarray(front_z[idx]),
+        steps,
+        seed,
+        "polish step",
+        POLISH_LR,
+        base_objs=evo.objectives,
+    )
+    info["polish"] = (
+        f"{steps} Adam steps (lr {POLISH_LR} in z) of {w} front points "
+        f"(in {POLISH_POINTS} rows), one augmented Chebyshev scalarisation each"
+    )
     return phases + [("polish", archive)], info

@@ -76,10 +76,10 @@ def _non_dominated_2d(q: np.ndarray) -> np.ndarray:
 def _non_dominated_pairwise(q: np.ndarray) -> np.ndarray:
     mask = np.ones(q.shape[0], bool)
     for s in range(0, q.shape[0], _BLOCK):
-        b = q[s:s + _BLOCK]  # candidates (B, M) against every row (n, M)
+        b = q[s : s + _BLOCK]  # candidates (B, M) against every row (n, M)
         le = np.all(q[None, :, :] <= b[:, None, :], axis=2)
         lt = np.any(q[None, :, :] < b[:, None, :], axis=2)
-        mask[s:s + _BLOCK] = ~np.any(le & lt, axis=1)
+        mask[s : s + _BLOCK] = ~np.any(le & lt, axis=1)
     return mask
 
 

@@ -32,15 +32,28 @@ import numpy as np
 from .archive import Archive, EvolutionResult, append_generation, hv_history
 from .space import unit_to_z
 
-__all__ = ["NSGA2Config", "NSGA2State", "SURVIVALS", "crowding_distance", "drive_nsga2",
-           "drive_sms_emoa", "hv_contribution", "non_dominated_rank", "nsga2_ask",
-           "nsga2_init", "nsga2_step", "nsga2_tell", "run_nsga2"]
+__all__ = [
+    "NSGA2Config",
+    "NSGA2State",
+    "SURVIVALS",
+    "crowding_distance",
+    "drive_nsga2",
+    "drive_sms_emoa",
+    "hv_contribution",
+    "non_dominated_rank",
+    "nsga2_ask",
+    "nsga2_init",
+    "nsga2_step",
+    "nsga2_tell",
+    "run_nsga2",
+]
 
 
 SURVIVALS = ("crowding", "hypervolume")
 
 
 # --- NSGA-II --------------------------------------------------------------------------------
+
 
 @dataclasses.dataclass(frozen=True)
 class NSGA2Config:
@@ -155,9 +168,15 @@ def _front_neighbours(v, rank, keys) -> _FrontNeighbours:
     order = jnp.lexsort((*keys, rank))
     r, v = rank[order], v[order]
     same = r[1:] == r[:-1]
-    return _FrontNeighbours(order, r, v, jnp.concatenate([v[:1], v[:-1]]),
-                            jnp.concatenate([v[1:], v[-1:]]), jnp.r_[False, same],
-                            jnp.r_[same, False])
+    return _FrontNeighbours(
+        order,
+        r,
+        v,
+        jnp.concatenate([v[:1], v[:-1]]),
+        jnp.concatenate([v[1:], v[-1:]]),
+        jnp.r_[False, same],
+        jnp.r_[same, False],
+    )
 
 
 def crowding_distance(f, rank):
@@ -218,8 +237,9 @@ def hv_contribution(f, rank, ref=None):
     s = _front_neighbours(g, rank, (-g[:, 1], g[:, 0]))
     v, prev, nxt = s.v, s.prev, s.nxt
     if ref is None:
-        c = jnp.where(s.has_prev & s.has_next,
-                      (nxt[:, 0] - v[:, 0]) * (prev[:, 1] - v[:, 1]), jnp.inf)
+        c = jnp.where(
+            s.has_prev & s.has_next, (nxt[:, 0] - v[:, 0]) * (prev[:, 1] - v[:, 1]), jnp.inf
+        )
     else:
         ref = jnp.asarray(ref, f.dtype)
         right = jnp.where(s.has_next, jnp.minimum(nxt[:, 0], ref[0]), ref[0])
@@ -294,8 +314,9 @@ def _polynomial_mutation(key, x, eta, prob):
 
 def _host(state: NSGA2State) -> NSGA2State:
     """Host copies of the arrays of a state (its key stays a device key)."""
-    return state._replace(**{k: np.asarray(getattr(state, k))
-                             for k in ("x", "f", "rank", "crowding")})
+    return state._replace(
+        **{k: np.asarray(getattr(state, k)) for k in ("x", "f", "rank", "crowding")}
+    )
 
 
 @partial(jax.jit, static_argnames=("survival",))
@@ -343,8 +364,7 @@ def nsga2_tell(state: NSGA2State, x, f, survival: str = "crowding", ref=None) ->
     # Survival keeps whole fronts and part of the last one, so each survivor keeps its rank
     # (failures are relabelled from 2N to N, as non_dominated_rank does for N rows).
     rank_new = jnp.where(rank[keep] == rank.shape[0], n, rank[keep])
-    return NSGA2State(x_new, f_new, rank_new, _diversity(f_new, rank_new, survival, ref),
-                      state.key)
+    return NSGA2State(x_new, f_new, rank_new, _diversity(f_new, rank_new, survival, ref), state.key)
 
 
 @partial(jax.jit, static_argnames=("config",))
@@ -366,8 +386,14 @@ def nsga2_step(state: NSGA2State, x, f, config: NSGA2Config, ref=None):
     return state, children
 
 
-def run_nsga2(objective_fn: Callable, n_dims: int, config: NSGA2Config, ref,
-              decode: Callable | None = None, dtype=jnp.float32) -> EvolutionResult:
+def run_nsga2(
+    objective_fn: Callable,
+    n_dims: int,
+    config: NSGA2Config,
+    ref,
+    decode: Callable | None = None,
+    dtype=jnp.float32,
+) -> EvolutionResult:
     """NSGA-II in the unit box, one batched objective call per generation.
 
     Args:
@@ -401,8 +427,9 @@ def run_nsga2(objective_fn: Callable, n_dims: int, config: NSGA2Config, ref,
         objs, n_failed = objective_fn(y)
         archive = append_generation(archive, y, objs, n_failed, g)
         # host copies: sharded objectives would be a new cache key of the jitted step
-        state, children = nsga2_step(_host(state), np.asarray(children), np.asarray(objs),
-                                     operators, sel_ref)
+        state, children = nsga2_step(
+            _host(state), np.asarray(children), np.asarray(objs), operators, sel_ref
+        )
     return EvolutionResult(archive, hv_history(archive, ref))
 
 
@@ -411,10 +438,14 @@ def drive_nsga2(problem, budget: int, population: int, seed: int, survival: str 
     of ``population``, ``budget // (population * S) - 1`` generations after the first."""
     name = "nsga2" if survival == "crowding" else "sms-emoa"
     gens = budget // (population * problem.n_seeds) - 1
-    cfg = NSGA2Config(population_size=population, generations=gens, seed=seed,
-                      survival=survival)
-    res = run_nsga2(problem.objective(f"{name} generation", gens), problem.space.n_free, cfg,
-                    problem.ref, decode=unit_to_z)
+    cfg = NSGA2Config(population_size=population, generations=gens, seed=seed, survival=survival)
+    res = run_nsga2(
+        problem.objective(f"{name} generation", gens),
+        problem.space.n_free,
+        cfg,
+        problem.ref,
+        decode=unit_to_z,
+    )
     return [(name, res.archive)], {"generations": gens}
 
 

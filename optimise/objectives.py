@@ -34,8 +34,16 @@ from fpid_jax.metrics import STATUS_OK, Metrics
 
 from .space import SearchSpace, to_params
 
-__all__ = ["OBJECTIVE_NAMES", "SCALARISATIONS", "evaluate", "objectives_from_metrics",
-           "scalarise", "seed_statistic", "simulator_objective", "weights_on_simplex"]
+__all__ = [
+    "OBJECTIVE_NAMES",
+    "SCALARISATIONS",
+    "evaluate",
+    "objectives_from_metrics",
+    "scalarise",
+    "seed_statistic",
+    "simulator_objective",
+    "weights_on_simplex",
+]
 
 OBJECTIVE_NAMES = ("rmse", "tv")
 SCALARISATIONS = ("chebyshev", "weighted_sum")
@@ -80,8 +88,9 @@ def seed_statistic(values, ok, tail=None):
     values = values.astype(_float_dtype(values))
     ok = jnp.asarray(ok, bool)
     if values.ndim < 2 or ok.shape != values.shape[:-1]:
-        raise ValueError(f"values {values.shape} and ok {ok.shape} must have shapes "
-                         "(..., S, K) and (..., S)")
+        raise ValueError(
+            f"values {values.shape} and ok {ok.shape} must have shapes (..., S, K) and (..., S)"
+        )
     n_seeds = values.shape[-2]
     if n_seeds == 0:
         raise ValueError("values has no seeds (S = 0); the statistic needs at least one")
@@ -159,8 +168,7 @@ def _float_dtype(x):
     return dtype if jnp.issubdtype(dtype, jnp.floating) else jnp.result_type(float)
 
 
-def scalarise(objs, weights, ideal, nadir, method: str = "chebyshev",
-              rho: float = AUGMENTATION):
+def scalarise(objs, weights, ideal, nadir, method: str = "chebyshev", rho: float = AUGMENTATION):
     """One number per point from normalised objectives, for weight-sweeping optimisers.
 
     With ``f' = (f - ideal) / (nadir - ideal)`` (a span that is not positive counts as 1):

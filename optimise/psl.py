@@ -43,8 +43,15 @@ from .archive import Archive
 from .gradient import ideal_nadir, scalarised_value_and_grad
 from .space import sample
 
-__all__ = ["CONTROL_POINTS", "LEARNING_RATE", "bernstein", "drive", "fit_curve",
-           "knob_points", "trade_off_weights"]
+__all__ = [
+    "CONTROL_POINTS",
+    "LEARNING_RATE",
+    "bernstein",
+    "drive",
+    "fit_curve",
+    "knob_points",
+    "trade_off_weights",
+]
 
 CONTROL_POINTS = 4  # a cubic Bezier curve
 LEARNING_RATE = 0.05  # Adam step on the control points, in z units
@@ -109,11 +116,15 @@ def drive(problem, budget: int, population: int, seed: int):
     z0 = np.asarray(sample(space, jax.random.key(seed), population))
     objs0, failed0 = problem.objective("psl start", 1)(jnp.asarray(z0, jnp.float32))
     objs0, failed0 = np.asarray(objs0, np.float64), np.asarray(failed0)
-    archive = Archive().append(z0, objs0, {"n_failed": failed0,
-                                           "generation": np.full(population, -1)})
+    archive = Archive().append(
+        z0, objs0, {"n_failed": failed0, "generation": np.full(population, -1)}
+    )
     mask = archive.front_mask()
-    theta = fit_curve(z0[mask], objs0[mask]) if mask.sum() >= 2 else \
-        z0[rng.choice(population, CONTROL_POINTS, replace=False)]
+    theta = (
+        fit_curve(z0[mask], objs0[mask])
+        if mask.sum() >= 2
+        else z0[rng.choice(population, CONTROL_POINTS, replace=False)]
+    )
     theta = jnp.asarray(theta, jnp.float32)
     state = _optimizer().init(theta)
     for k in range(steps):
@@ -122,18 +133,32 @@ def drive(problem, budget: int, population: int, seed: int):
         z = np.asarray(basis @ np.asarray(theta, np.float64), np.float32)
         ideal, nadir = ideal_nadir(archive.objectives)
         values, grads, objs, n_failed = problem.timed(
-            scalarised_value_and_grad, jnp.asarray(z),
-            jnp.asarray(trade_off_weights(t), jnp.float32), jnp.asarray(ideal, jnp.float32),
-            jnp.asarray(nadir, jnp.float32), problem.scenario, problem.seeds, space,
-            "chebyshev", None, None)  # as gradient.step passes them: one compiled program
+            scalarised_value_and_grad,
+            jnp.asarray(z),
+            jnp.asarray(trade_off_weights(t), jnp.float32),
+            jnp.asarray(ideal, jnp.float32),
+            jnp.asarray(nadir, jnp.float32),
+            problem.scenario,
+            problem.seeds,
+            space,
+            "chebyshev",
+            None,
+            None,
+        )  # as gradient.step passes them: one compiled program
         values, grads = np.asarray(values), np.asarray(grads, np.float64)
         ok = np.isfinite(values)
         g_theta = basis[ok].T @ grads[ok] / max(1, int(ok.sum()))
         theta, state = _adam_step(theta, state, jnp.asarray(g_theta, jnp.float32))
-        archive = archive.append(z, np.asarray(objs, np.float64),
-                                 {"n_failed": np.asarray(n_failed),
-                                  "generation": np.full(w, k)})
+        archive = archive.append(
+            z,
+            np.asarray(objs, np.float64),
+            {"n_failed": np.asarray(n_failed), "generation": np.full(w, k)},
+        )
         problem.report("psl step", k + 1, steps, w * s)
-    info = {"steps": steps, "n_weights": w, "control_points": CONTROL_POINTS,
-            "knob": np.asarray(theta, np.float64).tolist()}
+    info = {
+        "steps": steps,
+        "n_weights": w,
+        "control_points": CONTROL_POINTS,
+        "knob": np.asarray(theta, np.float64).tolist(),
+    }
     return [("psl", archive)], info

@@ -32,8 +32,7 @@ def _pymoo():
         from pymoo.core.problem import Problem
         from pymoo.optimize import minimize
     except ImportError as err:
-        raise ValueError("method='pymoo-nsga2' needs pymoo: pip install -e '.[compare]'"
-                         ) from err
+        raise ValueError("method='pymoo-nsga2' needs pymoo: pip install -e '.[compare]'") from err
     return NSGA2, Problem, minimize
 
 
@@ -50,23 +49,24 @@ def drive(problem, budget: int, population: int, seed: int):
         n = u.shape[0]
         objs, n_failed = [], []
         for lo in range(0, n, population):  # pymoo asks for at most one population at a time
-            part = u[lo:lo + population]
+            part = u[lo : lo + population]
             z = unit_to_z(jnp.asarray(pad_rows(part, population)))
             o, f = problem.timed(objective, z)
             k = part.shape[0]
             objs.append(np.asarray(o)[:k])
             n_failed.append(np.asarray(f)[:k])
             state["archive"] = state["archive"].append(
-                np.asarray(z)[:k], objs[-1], {"n_failed": n_failed[-1],
-                                              "generation": np.full(k, state["it"])})
+                np.asarray(z)[:k],
+                objs[-1],
+                {"n_failed": n_failed[-1], "generation": np.full(k, state["it"])},
+            )
         problem.report("pymoo-nsga2 generation", state["it"], gens, n * n_seeds)
         state["it"] += 1
         return np.concatenate(objs), np.concatenate(n_failed)
 
     class _Problem(problem_cls):
         def __init__(self):
-            super().__init__(n_var=problem.space.n_free, n_obj=2, n_ieq_constr=1, xl=0.0,
-                             xu=1.0)
+            super().__init__(n_var=problem.space.n_free, n_obj=2, n_ieq_constr=1, xl=0.0, xu=1.0)
 
         def _evaluate(self, x, out, *args, **kwargs):
             objs, n_failed = evaluate_batch(x)
@@ -74,6 +74,7 @@ def drive(problem, budget: int, population: int, seed: int):
             out["F"] = np.where(finite[:, None], objs, 1e9)  # pymoo ranks by G first
             out["G"] = n_failed.astype(np.float64)[:, None]
 
-    minimize(_Problem(), nsga2_cls(pop_size=population), ("n_gen", gens + 1), seed=seed,
-             verbose=False)
+    minimize(
+        _Problem(), nsga2_cls(pop_size=population), ("n_gen", gens + 1), seed=seed, verbose=False
+    )
     return [("pymoo-nsga2", state["archive"])], {"generations": gens}

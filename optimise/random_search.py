@@ -22,7 +22,9 @@ def drive(problem, budget: int, population: int, seed: int):
         key, sub = jax.random.split(key)
         z = sample(problem.space, sub, population)
         objs, n_failed = fn(z)
-        archive = archive.append(np.asarray(z), np.asarray(objs),
-                                 {"n_failed": np.asarray(n_failed),
-                                  "generation": np.full(population, b)})
+        archive = archive.append(
+            np.asarray(z),
+            np.asarray(objs),
+            {"n_failed": np.asarray(n_failed), "generation": np.full(population, b)},
+        )
     return [("random", archive)], {"batches": batches}

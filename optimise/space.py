@@ -43,8 +43,17 @@ from fpid_jax.families import APEX_BOX, HEIGHT_BOX, Family
 from fpid_jax.families import family as family_of
 from fpid_jax.params import CONTROLLER, GAIN_NAMES, SEARCH_NAMES
 
-__all__ = ["ALPHA_BOUNDS", "GAIN_BOUNDS", "PARAM_NAMES", "SearchSpace", "from_params",
-           "n_free", "sample", "to_params", "unit_to_z"]
+__all__ = [
+    "ALPHA_BOUNDS",
+    "GAIN_BOUNDS",
+    "PARAM_NAMES",
+    "SearchSpace",
+    "from_params",
+    "n_free",
+    "sample",
+    "to_params",
+    "unit_to_z",
+]
 
 PARAM_NAMES = SEARCH_NAMES
 GAIN_BOUNDS = CONTROLLER["k_p"].box
@@ -55,8 +64,12 @@ def _fmt(x: float) -> str:
     return f"{x:g}"
 
 
-ALLOWED = {"gain": "0 <= low < high < inf", "alpha": "0 < low < high < 1",
-           "height": "0 < low < high <= 1", "apex": "0 < low < high < 1"}
+ALLOWED = {
+    "gain": "0 <= low < high < inf",
+    "alpha": "0 < low < high < 1",
+    "height": "0 < low < high <= 1",
+    "apex": "0 < low < high < 1",
+}
 
 
 def _allowed(role, lo, hi) -> bool:
@@ -113,8 +126,10 @@ class SearchSpace:
         box = dict(self.box)
         unknown = sorted(set(box) - set(fam.names))
         if unknown:
-            raise ValueError(f"box names {unknown} are not parameters of the {fam.name} "
-                             f"family; allowed: {list(fam.names)}")
+            raise ValueError(
+                f"box names {unknown} are not parameters of the {fam.name} "
+                f"family; allowed: {list(fam.names)}"
+            )
         pairs = []
         for name in fam.names:
             if name in box:
@@ -123,29 +138,34 @@ class SearchSpace:
         frozen = dict(self.frozen)
         unknown = sorted(set(frozen) - set(fam.names))
         if unknown:
-            raise ValueError(f"frozen names {unknown} are not parameters; allowed: "
-                             f"{list(fam.names)}")
+            raise ValueError(
+                f"frozen names {unknown} are not parameters; allowed: {list(fam.names)}"
+            )
         pairs = []
         for name in fam.names:
             if name in frozen:
                 value = float(frozen[name])
                 lo, hi = self.bounds(name)
                 if not lo <= value <= hi:  # also rejects nan
-                    raise ValueError(f"frozen {name}={_fmt(value)} is outside its range "
-                                     f"[{_fmt(lo)}, {_fmt(hi)}]")
+                    raise ValueError(
+                        f"frozen {name}={_fmt(value)} is outside its range [{_fmt(lo)}, {_fmt(hi)}]"
+                    )
                 pairs.append((name, value))
         object.__setattr__(self, "frozen", tuple(pairs))
         log_scale = (self.log_scale,) if isinstance(self.log_scale, str) else self.log_scale
         log_scale = set(log_scale)
         unknown = sorted(log_scale - set(fam.names))
         if unknown:
-            raise ValueError(f"log_scale names {unknown} are not parameters; allowed: "
-                             f"{list(fam.names)}")
+            raise ValueError(
+                f"log_scale names {unknown} are not parameters; allowed: {list(fam.names)}"
+            )
         for name in log_scale:
             lo, hi = self.bounds(name)
             if lo <= 0.0:
-                raise ValueError(f"{name} is on a log scale, so its bounds ({_fmt(lo)}, "
-                                 f"{_fmt(hi)}) must have low > 0")
+                raise ValueError(
+                    f"{name} is on a log scale, so its bounds ({_fmt(lo)}, "
+                    f"{_fmt(hi)}) must have low > 0"
+                )
         object.__setattr__(self, "log_scale", tuple(n for n in fam.names if n in log_scale))
         for name in ("k_e", "k_de"):
             value = float(getattr(self, name))
@@ -189,16 +209,18 @@ class SearchSpace:
 
 
 jax.tree_util.register_dataclass(
-    SearchSpace, data_fields=[],
-    meta_fields=[f.name for f in dataclasses.fields(SearchSpace)])
+    SearchSpace, data_fields=[], meta_fields=[f.name for f in dataclasses.fields(SearchSpace)]
+)
 
 
 def _checked(name, role, bounds) -> tuple[float, float]:
     """``bounds`` as a float pair, refused in one line unless allowed for ``role``."""
     lo, hi = _pair(name, bounds)
     if not _allowed(role, lo, hi):
-        raise ValueError(f"{name} bounds ({_fmt(lo)}, {_fmt(hi)}) are not allowed: they must "
-                         f"satisfy {ALLOWED[role]}")
+        raise ValueError(
+            f"{name} bounds ({_fmt(lo)}, {_fmt(hi)}) are not allowed: they must "
+            f"satisfy {ALLOWED[role]}"
+        )
     return lo, hi
 
 
@@ -223,8 +245,10 @@ def _float_dtype(x):
 def _check_z(space: SearchSpace, z):
     z = jnp.asarray(z)
     if z.ndim < 1 or z.shape[-1] != space.n_free:
-        raise ValueError(f"z has shape {z.shape}; its last axis must be n_free="
-                         f"{space.n_free} ({', '.join(space.free_names)})")
+        raise ValueError(
+            f"z has shape {z.shape}; its last axis must be n_free="
+            f"{space.n_free} ({', '.join(space.free_names)})"
+        )
     return z.astype(_float_dtype(z))
 
 
@@ -276,8 +300,9 @@ def to_params(space: SearchSpace, z):
     out = {name: jnp.full(batch, v, dtype) for name, v in space.frozen}
     for i, name in enumerate(space.free_names):
         out[name] = _from_unit(space, name, u[..., i]).astype(dtype)
-    return space.controller_family.build(out, jnp.full(batch, space.k_e, dtype),
-                                         jnp.full(batch, space.k_de, dtype))
+    return space.controller_family.build(
+        out, jnp.full(batch, space.k_e, dtype), jnp.full(batch, space.k_de, dtype)
+    )
 
 
 def from_params(space: SearchSpace, gains, dtype=None):
@@ -311,15 +336,22 @@ def from_params(space: SearchSpace, gains, dtype=None):
             lo, hi = space.bounds(name)
             a = np.asarray(x)  # compared in its own dtype (float32 0.99 is in range)
             # Apex fractions are computed from apexes: a few ulp of rounding are not an error.
-            tol = (8 * np.finfo(a.dtype).eps if space.controller_family.role(name) == "apex"
-                   and np.issubdtype(a.dtype, np.floating) else 0.0)
+            tol = (
+                8 * np.finfo(a.dtype).eps
+                if space.controller_family.role(name) == "apex"
+                and np.issubdtype(a.dtype, np.floating)
+                else 0.0
+            )
             bad = ~((a >= lo - tol) & (a <= hi + tol))
             if np.any(bad):
-                raise ValueError(f"{name}={_fmt(a[bad].flat[0])} is outside its range "
-                                 f"[{_fmt(lo)}, {_fmt(hi)}]")
+                raise ValueError(
+                    f"{name}={_fmt(a[bad].flat[0])} is outside its range [{_fmt(lo)}, {_fmt(hi)}]"
+                )
     batch = jnp.broadcast_shapes(*(x.shape for x in leaves)) if leaves else ()
-    cols = [_logit(_to_unit(space, name, jnp.broadcast_to(x.astype(dtype), batch)))
-            for name, x in zip(space.free_names, leaves, strict=True)]
+    cols = [
+        _logit(_to_unit(space, name, jnp.broadcast_to(x.astype(dtype), batch)))
+        for name, x in zip(space.free_names, leaves, strict=True)
+    ]
     if not cols:
         return jnp.zeros(batch + (0,), dtype)
     return jnp.stack(cols, axis=-1).astype(dtype)

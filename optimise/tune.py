@@ -60,8 +60,19 @@ from .gradient import pick_mode
 from .objectives import objectives_from_metrics
 from .space import SearchSpace, to_params
 
-__all__ = ["CONSTRAINTS", "GOALS", "Goal", "TuneConfig", "TuneResult", "choose",
-           "goal_coefficients", "goal_terms", "objectives_and_se", "projected_step", "tune"]
+__all__ = [
+    "CONSTRAINTS",
+    "GOALS",
+    "Goal",
+    "TuneConfig",
+    "TuneResult",
+    "choose",
+    "goal_coefficients",
+    "goal_terms",
+    "objectives_and_se",
+    "projected_step",
+    "tune",
+]
 
 GOALS = ("weight", "max_tv", "max_rmse")
 CONSTRAINTS = ("projected", "lagrangian")
@@ -88,8 +99,7 @@ class Goal:
             raise ValueError(f"--weight {self.value!r} is outside its range [0, 1]")
         if self.kind != "weight" and not (math.isfinite(v) and v > 0):
             name = "--max-tv" if self.kind == "max_tv" else "--max-rmse"
-            raise ValueError(f"{name} {self.value!r} is not allowed; allowed: a finite "
-                             "number > 0")
+            raise ValueError(f"{name} {self.value!r} is not allowed; allowed: a finite number > 0")
         object.__setattr__(self, "value", v)
 
     @property
@@ -143,23 +153,29 @@ class TuneConfig:
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}={getattr(self, name)!r} must be a finite number > 0")
         if self.learning_rate > MAX_LEARNING_RATE:
-            raise ValueError(f"learning_rate={self.learning_rate!r} is outside the allowed range "
-                             f"(0, {MAX_LEARNING_RATE:g}]: Adam's step is in the unconstrained "
-                             "coordinates, where a step of more drives every parameter to the "
-                             "edge of its box")
+            raise ValueError(
+                f"learning_rate={self.learning_rate!r} is outside the allowed range "
+                f"(0, {MAX_LEARNING_RATE:g}]: Adam's step is in the unconstrained "
+                "coordinates, where a step of more drives every parameter to the "
+                "edge of its box"
+            )
         if not (isinstance(self.lagrange_every, int) and self.lagrange_every >= 1):
             raise ValueError(f"lagrange_every={self.lagrange_every!r} must be an integer >= 1")
         if self.constraint not in CONSTRAINTS:
-            raise ValueError(f"constraint={self.constraint!r} is not one of "
-                             f"{', '.join(CONSTRAINTS)}")
+            raise ValueError(
+                f"constraint={self.constraint!r} is not one of {', '.join(CONSTRAINTS)}"
+            )
         for name in ("radius", "final_radius"):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and 0 < v <= MAX_LEARNING_RATE):
-                raise ValueError(f"{name}={getattr(self, name)!r} is outside the allowed range "
-                                 f"(0, {MAX_LEARNING_RATE:g}]")
+                raise ValueError(
+                    f"{name}={getattr(self, name)!r} is outside the allowed range "
+                    f"(0, {MAX_LEARNING_RATE:g}]"
+                )
         if self.final_radius > self.radius:
-            raise ValueError(f"final_radius={self.final_radius!r} must be <= radius="
-                             f"{self.radius!r}")
+            raise ValueError(
+                f"final_radius={self.final_radius!r} must be <= radius={self.radius!r}"
+            )
         v = float(self.margin_se)
         if not (math.isfinite(v) and v >= 0):
             raise ValueError(f"margin_se={self.margin_se!r} must be a finite number >= 0")
@@ -224,8 +240,7 @@ def _objectives_and_se(z, scenario, space, seeds):
     objs, _ = objectives_from_metrics(metrics)
     values = jnp.stack([metrics.rmse, metrics.tv], axis=-1)
     n = values.shape[-2]
-    se = (jnp.std(values, axis=-2, ddof=1) / math.sqrt(n) if n > 1 else
-          jnp.zeros_like(objs))
+    se = jnp.std(values, axis=-2, ddof=1) / math.sqrt(n) if n > 1 else jnp.zeros_like(objs)
     return objs, jax.lax.stop_gradient(se)
 
 
@@ -242,8 +257,9 @@ def _objectives_and_jacobian(z, scenario, seeds, space, mode):
     errors: the goal, its budget and the step are applied on the host (they are linear in the
     objectives), so one compiled step serves every goal and the start's scales need no second
     call."""
-    return value_and_jacobian(lambda z: _objectives_and_se(z, scenario, space, seeds), z,
-                              mode=mode, has_aux=True)
+    return value_and_jacobian(
+        lambda z: _objectives_and_se(z, scenario, space, seeds), z, mode=mode, has_aux=True
+    )
 
 
 def projected_step(a, b, c, radius):
@@ -282,13 +298,23 @@ def choose(objectives, margins, goal: Goal, scale):
     g_all = np.where(finite, g_all, np.inf)
     kept = np.where(finite, g_all + np.nan_to_num(margins, nan=np.inf), np.inf)
     feasible = finite & (kept <= 0.0)
-    best = (int(np.argmin(np.where(feasible, f_all, np.inf))) if feasible.any() else
-            int(np.argmin(kept)))
+    best = (
+        int(np.argmin(np.where(feasible, f_all, np.inf)))
+        if feasible.any()
+        else int(np.argmin(kept))
+    )
     return f_all, g_all, best, bool(feasible[best])
 
 
-def tune(scenario, space: SearchSpace, z0, seeds, goal: Goal, config: TuneConfig | None = None,
-         report: Callable | None = None) -> TuneResult:
+def tune(
+    scenario,
+    space: SearchSpace,
+    z0,
+    seeds,
+    goal: Goal,
+    config: TuneConfig | None = None,
+    report: Callable | None = None,
+) -> TuneResult:
     """Minimise ``goal`` from ``z0`` (``(n_free,)`` unconstrained coordinates).
 
     ``report(step, steps, objectives (2,), goal value)`` is called after every evaluation.
@@ -300,20 +326,23 @@ def tune(scenario, space: SearchSpace, z0, seeds, goal: Goal, config: TuneConfig
     sc = for_gradients(scenario)
     mode = pick_mode(space.n_free, config.mode, scenario.duration)
     adam = not goal.constrained or config.constraint == "lagrangian"
-    opt = optax.chain(optax.clip_by_global_norm(config.clip_norm),
-                      optax.adam(config.learning_rate))
+    opt = optax.chain(optax.clip_by_global_norm(config.clip_norm), optax.adam(config.learning_rate))
     z = np.asarray(z0, np.float32)[None]
     state = opt.init(jnp.asarray(z))
     multiplier, scale = 0.0, None
     zs, objs_all, mults, margins = [], [], [], []
     z_ok = z
     for k in range(config.steps + 1):
-        objs, jac, se = (np.asarray(a, np.float64) for a in _objectives_and_jacobian(
-            jnp.asarray(z), sc, seeds, space, mode))
+        objs, jac, se = (
+            np.asarray(a, np.float64)
+            for a in _objectives_and_jacobian(jnp.asarray(z), sc, seeds, space, mode)
+        )
         if scale is None:  # the start's objectives set the scales
             if not np.all(np.isfinite(objs)):
-                raise ValueError("the start controller fails on the optimisation seeds (a "
-                                 "flight diverged or crashed); start from one that flies")
+                raise ValueError(
+                    "the start controller fails on the optimisation seeds (a "
+                    "flight diverged or crashed); start from one that flies"
+                )
             scale = (float(objs[0, 0]), float(objs[0, 1]))
             cf, cg, _ = goal_coefficients(goal, scale)
         margin = config.margin_se * float(cg @ se[0]) if goal.constrained else 0.0
@@ -343,5 +372,6 @@ def tune(scenario, space: SearchSpace, z0, seeds, goal: Goal, config: TuneConfig
             multiplier = max(0.0, multiplier + config.penalty * g)
     objectives, margins = np.stack(objs_all), np.asarray(margins)
     f_all, g_all, best, feasible = choose(objectives, margins, goal, scale)
-    return TuneResult(np.stack(zs), objectives, f_all, g_all, np.asarray(mults), best,
-                      feasible, scale, margins)
+    return TuneResult(
+        np.stack(zs), objectives, f_all, g_all, np.asarray(mults), best, feasible, scale, margins
+    )

@@ -92,9 +92,15 @@ def feasibility_first(f, excess):
     return np.where(feasible, f, top + 1.0 + np.minimum(excess, 1e6))
 
 
-def tune_cmaes(scenario, space: SearchSpace, z0, seeds, goal: Goal,
-               config: CMAESTuneConfig | None = None,
-               report: Callable | None = None) -> TuneResult:
+def tune_cmaes(
+    scenario,
+    space: SearchSpace,
+    z0,
+    seeds,
+    goal: Goal,
+    config: CMAESTuneConfig | None = None,
+    report: Callable | None = None,
+) -> TuneResult:
     """Minimise ``goal`` by CMA-ES from ``z0`` (``(n_free,)`` unconstrained coordinates).
 
     ``report(generation, generations, objectives (2,), goal value)`` is called with the start
@@ -107,11 +113,15 @@ def tune_cmaes(scenario, space: SearchSpace, z0, seeds, goal: Goal,
     es, init, ask, tell = _es(config.population_size, z0.size)
     params = es.default_params.replace(std_init=jnp.asarray(config.std_init, jnp.float32))
     key, k_init = jax.random.split(jax.random.key(config.seed))
-    objs, se = (np.asarray(a, np.float64) for a in objectives_and_se(
-        jnp.asarray(z0)[None], scenario, seeds, space))
+    objs, se = (
+        np.asarray(a, np.float64)
+        for a in objectives_and_se(jnp.asarray(z0)[None], scenario, seeds, space)
+    )
     if not np.all(np.isfinite(objs)):
-        raise ValueError("the start controller fails on the optimisation seeds (a flight "
-                         "diverged or crashed); start from one that flies")
+        raise ValueError(
+            "the start controller fails on the optimisation seeds (a flight "
+            "diverged or crashed); start from one that flies"
+        )
     scale = (float(objs[0, 0]), float(objs[0, 1]))
     _, cg, _ = goal_coefficients(goal, scale)
     zs, path, margins = [z0], [objs[0]], [config.margin_se * float(cg @ se[0])]
@@ -122,15 +132,17 @@ def tune_cmaes(scenario, space: SearchSpace, z0, seeds, goal: Goal,
         for k in range(1, config.generations + 1):
             key, k_ask, k_tell = jax.random.split(key, 3)
             pop, state = ask(k_ask, state, params)
-            objs, se = (np.asarray(a, np.float64) for a in objectives_and_se(
-                pop, scenario, seeds, space))
+            objs, se = (
+                np.asarray(a, np.float64) for a in objectives_and_se(pop, scenario, seeds, space)
+            )
             finite = np.all(np.isfinite(objs), axis=1)
             objs = np.where(finite[:, None], objs, np.inf)
             f, g = goal_terms(objs, goal, scale)
             margin = config.margin_se * (se @ cg)
             excess = np.where(finite, g + margin, np.inf)
-            state = tell(k_tell, pop, jnp.asarray(feasibility_first(f, excess), jnp.float32),
-                         state, params)[0]
+            state = tell(
+                k_tell, pop, jnp.asarray(feasibility_first(f, excess), jnp.float32), state, params
+            )[0]
             i = choose(objs, margin, goal, scale)[2]
             zs.append(np.asarray(pop[i]))
             path.append(objs[i])
@@ -139,5 +151,6 @@ def tune_cmaes(scenario, space: SearchSpace, z0, seeds, goal: Goal,
                 break
     objectives, margins = np.stack(path), np.asarray(margins)
     f_all, g_all, best, feasible = choose(objectives, margins, goal, scale)
-    return TuneResult(np.stack(zs), objectives, f_all, g_all, np.zeros(len(zs)), best,
-                      feasible, scale, margins)
+    return TuneResult(
+        np.stack(zs), objectives, f_all, g_all, np.zeros(len(zs)), best, feasible, scale, margins
+    )

@@ -46,9 +46,11 @@ TV_MAGNITUDE_WEIGHT = 0.25  # the TV's magnitude counts a quarter of the RMSE's 
 # The local rounds after the global design: candidates within these fractions of each range
 # (log range for log parameters) around the best point so far.
 LOCAL_HALF_WIDTHS = (0.125, 0.05)
-OBJECTIVE = ("mean over the 11 no-wind cells of log(rmse_sim/rmse_lab)^2 + "
-             f"{TV_MAGNITUDE_WEIGHT} log(tv_sim/tv_lab)^2, plus {RANK_WEIGHT} x "
-             "((1 - Spearman rho of RMSE) + (1 - Spearman rho of TV)) over the cells")
+OBJECTIVE = (
+    "mean over the 11 no-wind cells of log(rmse_sim/rmse_lab)^2 + "
+    f"{TV_MAGNITUDE_WEIGHT} log(tv_sim/tv_lab)^2, plus {RANK_WEIGHT} x "
+    "((1 - Spearman rho of RMSE) + (1 - Spearman rho of TV)) over the cells"
+)
 
 
 def sample_box(rng, n: int, box: dict, params=SCENARIO) -> dict:
@@ -83,15 +85,17 @@ def objective(m: fj.Metrics, lab_rm: np.ndarray, lab_tv: np.ndarray) -> np.ndarr
     rm = np.asarray(m.rmse).mean(-1)
     tv = np.asarray(m.tv).mean(-1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        mag = np.mean(np.log(rm / lab_rm) ** 2
-                      + TV_MAGNITUDE_WEIGHT * np.log(tv / lab_tv) ** 2, axis=-1)
+        mag = np.mean(
+            np.log(rm / lab_rm) ** 2 + TV_MAGNITUDE_WEIGHT * np.log(tv / lab_tv) ** 2, axis=-1
+        )
         rank = (1 - spearman_rows(rm, lab_rm)) + (1 - spearman_rows(tv, lab_tv))
     loss = mag + RANK_WEIGHT * rank
     return np.where(ok & np.isfinite(loss), loss, np.inf)
 
 
-def candidates_scenario(chain: str, points: dict, seconds: float | None = None,
-                        wind: bool = False, **static) -> fj.Scenario:
+def candidates_scenario(
+    chain: str, points: dict, seconds: float | None = None, wind: bool = False, **static
+) -> fj.Scenario:
     """The paper scenario on ``chain`` with the candidates (dict of (P,) arrays) as its
     leading batch axis (P, 1): one row per candidate, broadcast over the 11 cells."""
     ref = traj.paper()
@@ -103,8 +107,9 @@ def candidates_scenario(chain: str, points: dict, seconds: float | None = None,
     return sc
 
 
-def evaluate(chain: str, points: dict, n_seeds: int, seconds: float | None = None,
-             **static) -> np.ndarray:
+def evaluate(
+    chain: str, points: dict, n_seeds: int, seconds: float | None = None, **static
+) -> np.ndarray:
     """Objective of every candidate, all flown in one batched call (``static``: fields of
     the scenario, e.g. ``tv_signal``)."""
     lab_rm, lab_tv = lab_tables()
@@ -137,8 +142,16 @@ def local_box(best: dict, box: dict, half: float, params=SCENARIO) -> dict:
     return local
 
 
-def fit_chain(chain: str, n_global: int, n_local: int, n_seeds: int, seed: int,
-              seconds: float | None = None, fixed: dict | None = None, **static) -> dict:
+def fit_chain(
+    chain: str,
+    n_global: int,
+    n_local: int,
+    n_seeds: int,
+    seed: int,
+    seconds: float | None = None,
+    fixed: dict | None = None,
+    **static,
+) -> dict:
     """The best values of ``chain``'s free parameters (those of ``FITTED`` not in ``fixed``,
     which holds values kept as given) and the objective there."""
     fixed = dict(fixed or {})
@@ -159,12 +172,17 @@ def fit_chain(chain: str, n_global: int, n_local: int, n_seeds: int, seed: int,
         pts2 = sample_box(rng, n_local, local_box(best, box, half))
         loss2 = evaluate(chain, with_fixed(pts2, n_local), n_seeds, seconds, **static)
         b2 = int(np.argmin(loss2))
-        history.append({"round": f"local +-{half:g}", "n": n_local,
-                        "best_objective": float(loss2[b2])})
+        history.append(
+            {"round": f"local +-{half:g}", "n": n_local, "best_objective": float(loss2[b2])}
+        )
         if loss2[b2] < best_loss:
             best, best_loss = {k: float(v[b2]) for k, v in pts2.items()}, float(loss2[b2])
-    return {"chain": chain, "best": {"chain": chain, **best, **fixed}, "objective": best_loss,
-            "history": history}
+    return {
+        "chain": chain,
+        "best": {"chain": chain, **best, **fixed},
+        "objective": best_loss,
+        "history": history,
+    }
 
 
 def defaults(chain: str) -> dict:
@@ -172,9 +190,16 @@ def defaults(chain: str) -> dict:
     return {k: SCENARIO[k].default for k in FITTED[chain]}
 
 
-def calibrate(out: Path, n_global: int = 384, n_local: int = 128, n_seeds: int = 6,
-              seed: int = 0, seconds: float | None = None, chains=tuple(CHAINS),
-              sensitivity: bool = True) -> dict:
+def calibrate(
+    out: Path,
+    n_global: int = 384,
+    n_local: int = 128,
+    n_seeds: int = 6,
+    seed: int = 0,
+    seconds: float | None = None,
+    chains=tuple(CHAINS),
+    sensitivity: bool = True,
+) -> dict:
     """Fit every chain of ``chains`` and (with ``sensitivity``) refit the best chain with
     each of its parameters fixed at the literature value; the record (ranges, per-chain fits,
     the best, the refits) goes to ``out``."""
@@ -184,8 +209,9 @@ def calibrate(out: Path, n_global: int = 384, n_local: int = 128, n_seeds: int =
     for chain in chains:
         fit = fit_chain(chain, n_global, n_local, n_seeds, seed, seconds)
         lit = defaults(chain)
-        fit["uncalibrated_objective"] = float(evaluate(
-            chain, {k: np.asarray([v]) for k, v in lit.items()}, n_seeds, seconds)[0])
+        fit["uncalibrated_objective"] = float(
+            evaluate(chain, {k: np.asarray([v]) for k, v in lit.items()}, n_seeds, seconds)[0]
+        )
         fit["defaults"] = lit
         fits[chain] = fit
     winner = min(fits, key=lambda c: fits[c]["objective"])
@@ -195,23 +221,37 @@ def calibrate(out: Path, n_global: int = 384, n_local: int = 128, n_seeds: int =
     # literature value.
     fixed_at_literature = {}
     for name in FITTED[winner] if sensitivity else ():
-        fit = fit_chain(winner, n_global, n_local, n_seeds, seed, seconds,
-                        fixed={name: SCENARIO[name].default})
-        fixed_at_literature[name] = {"value": SCENARIO[name].default,
-                                     "objective": fit["objective"], "best": fit["best"]}
+        fit = fit_chain(
+            winner, n_global, n_local, n_seeds, seed, seconds, fixed={name: SCENARIO[name].default}
+        )
+        fixed_at_literature[name] = {
+            "value": SCENARIO[name].default,
+            "objective": fit["objective"],
+            "best": fit["best"],
+        }
     names = sorted({k for c in chains for k in FITTED[c]})
     record = {
         "command": "fpid paper --calibrate",
         "version": 2,
         "fitted_on": "paper Tables I and II (no wind), 11 cells; Tables III-IV are held out",
         "objective": OBJECTIVE,
-        "n_seeds": n_seeds, "seed": seed, "seconds": seconds,
+        "n_seeds": n_seeds,
+        "seed": seed,
+        "seconds": seconds,
         "wall_s": round(time.perf_counter() - t0, 1),
-        "parameters": {k: {"low": SCENARIO[k].box[0], "high": SCENARIO[k].box[1],
-                           "unit": SCENARIO[k].unit, "log": SCENARIO[k].log,
-                           "why": SCENARIO[k].source} for k in names},
+        "parameters": {
+            k: {
+                "low": SCENARIO[k].box[0],
+                "high": SCENARIO[k].box[1],
+                "unit": SCENARIO[k].unit,
+                "log": SCENARIO[k].log,
+                "why": SCENARIO[k].source,
+            }
+            for k in names
+        },
         "chains": fits,
-        "best": fits[winner]["best"], "best_objective": fits[winner]["objective"],
+        "best": fits[winner]["best"],
+        "best_objective": fits[winner]["objective"],
         "fixed_at_literature": fixed_at_literature,
     }
     out = Path(out)
@@ -226,9 +266,16 @@ def fit_and_write(out: Path, n_global: int, n_local: int, n_seeds: int) -> Path:
     check_options(n_global, n_local, n_seeds)
     record = calibrate(out, n_global=n_global, n_local=n_local, n_seeds=n_seeds)
     for chain, fit in record["chains"].items():
-        print(f"calibration {chain}: objective {fit['uncalibrated_objective']:.3f} "
-              f"(literature values) -> {fit['objective']:.3f}")
-    print("best: " + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
-                               for k, v in record["best"].items()))
+        print(
+            f"calibration {chain}: objective {fit['uncalibrated_objective']:.3f} "
+            f"(literature values) -> {fit['objective']:.3f}"
+        )
+    print(
+        "best: "
+        + ", ".join(
+            f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
+            for k, v in record["best"].items()
+        )
+    )
     print(f"wrote {out}")
     return Path(out)

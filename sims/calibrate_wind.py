@@ -58,10 +58,26 @@ from .inputs import BYTES_PER_FLIGHT, check_fits, check_int, resolve_calibration
 from .lab import lab_tables
 from .wind_fit import STAGE2_GRID, STAGE2_REFINE, Flyer, Joint, Pool, Staged, StageOne
 
-__all__ = ["CALIBRATION_VERSION", "FITS", "OBJECTIVE", "SCORE_SEED_FACTOR", "SPLITS",
-           "STAGED_TV_RISE_WEIGHT", "Lab", "Scorer", "WindFit", "calibrate_wind", "calm_lab",
-           "check_options", "fidelity", "fit_and_write", "print_fits", "score_seeds",
-           "wind_objective", "write_calibration"]
+__all__ = [
+    "CALIBRATION_VERSION",
+    "FITS",
+    "OBJECTIVE",
+    "SCORE_SEED_FACTOR",
+    "SPLITS",
+    "STAGED_TV_RISE_WEIGHT",
+    "Lab",
+    "Scorer",
+    "WindFit",
+    "calibrate_wind",
+    "calm_lab",
+    "check_options",
+    "fidelity",
+    "fit_and_write",
+    "print_fits",
+    "score_seeds",
+    "wind_objective",
+    "write_calibration",
+]
 
 CALIBRATION_VERSION = 4  # the shipped record's version once it holds the wind
 
@@ -70,10 +86,12 @@ SPLIT_TRAIN = 6
 # The lab's mean rises (tables.csv): RMSE x1.13 and TV x1.42; the targets are these within
 # half the rise, the RMSE band below.
 RISE_BAND = (1.07, 1.20)
-OBJECTIVE = (f"mean over the cells of log(rmse_sim/rmse_lab)^2 + {TV_MAGNITUDE_WEIGHT} "
-             "log(tv_sim/tv_lab)^2 on the wind tables, plus the same on the cells' "
-             f"wind/no-wind ratios, plus {RANK_WEIGHT} x ((1 - Spearman rho of RMSE) + "
-             "(1 - Spearman rho of TV)) on the wind tables, over the cells fitted")
+OBJECTIVE = (
+    f"mean over the cells of log(rmse_sim/rmse_lab)^2 + {TV_MAGNITUDE_WEIGHT} "
+    "log(tv_sim/tv_lab)^2 on the wind tables, plus the same on the cells' "
+    f"wind/no-wind ratios, plus {RANK_WEIGHT} x ((1 - Spearman rho of RMSE) + "
+    "(1 - Spearman rho of TV)) on the wind tables, over the cells fitted"
+)
 
 # Held-out cells are scored on this many times the fit's seeds, none of them the fit's: scored
 # on the fit's own seeds the shipped jet's out-of-fold RMSE rank was +0.77, on fresh ones
@@ -111,10 +129,17 @@ def _staged(name: str, model: str) -> dict[str, WindFit]:
     alone on the wind objective, or on one with the TV rises weighted more."""
     last = "fan_buffet_mm_per_mps"
     head = f"{model} fitted in stages: the jet with no buffeting, then the buffeting alone on"
-    return {name: WindFit(name, model, f"{head} the wind objective", "staged", last),
-            f"{name}-tv": WindFit(f"{name}-tv", model, f"{head} the wind objective with the "
-                                  f"TV rises weighted {STAGED_TV_RISE_WEIGHT:g}", "staged",
-                                  last, STAGED_TV_RISE_WEIGHT)}
+    return {
+        name: WindFit(name, model, f"{head} the wind objective", "staged", last),
+        f"{name}-tv": WindFit(
+            f"{name}-tv",
+            model,
+            f"{head} the wind objective with the TV rises weighted {STAGED_TV_RISE_WEIGHT:g}",
+            "staged",
+            last,
+            STAGED_TV_RISE_WEIGHT,
+        ),
+    }
 
 
 #: The fits ``calibrate_wind`` knows: each model jointly (the default set), and each buffeted
@@ -135,15 +160,18 @@ class Lab:
         self.calm_rm, self.calm_tv = np.asarray(calm_rm), np.asarray(calm_tv)
 
 
-def wind_objective(rm, tv, ok, lab: Lab, cells, *,
-                   tv_rise_weight: float = TV_MAGNITUDE_WEIGHT) -> np.ndarray:
+def wind_objective(
+    rm, tv, ok, lab: Lab, cells, *, tv_rise_weight: float = TV_MAGNITUDE_WEIGHT
+) -> np.ndarray:
     """(P,) objective of P candidates' cell means ``rm``, ``tv`` (P, 11) over ``cells``
     (:data:`OBJECTIVE`; ``tv_rise_weight`` replaces the weight of the TV rises' term)."""
     cells = np.asarray(cells)
     r, t = rm[:, cells], tv[:, cells]
     with np.errstate(divide="ignore", invalid="ignore"):
-        mag = np.mean(np.log(r / lab.rm[cells]) ** 2
-                      + TV_MAGNITUDE_WEIGHT * np.log(t / lab.tv[cells]) ** 2, axis=-1)
+        mag = np.mean(
+            np.log(r / lab.rm[cells]) ** 2 + TV_MAGNITUDE_WEIGHT * np.log(t / lab.tv[cells]) ** 2,
+            axis=-1,
+        )
         rise_r = (r / lab.calm_rm[cells]) / (lab.rm[cells] / lab.rm0[cells])
         rise_t = (t / lab.calm_tv[cells]) / (lab.tv[cells] / lab.tv0[cells])
         rise = np.mean(np.log(rise_r) ** 2 + tv_rise_weight * np.log(rise_t) ** 2, axis=-1)
@@ -157,7 +185,8 @@ def fidelity(rm, tv, lab: Lab, cells) -> dict:
     c = np.asarray(cells)
     rho = lambda a, b: float(spearman_rows(a[None], b)[0])  # noqa: E731
     return {
-        "rmse_rho": rho(rm[c], lab.rm[c]), "tv_rho": rho(tv[c], lab.tv[c]),
+        "rmse_rho": rho(rm[c], lab.rm[c]),
+        "tv_rho": rho(tv[c], lab.tv[c]),
         "rmse_error": float(np.mean(np.abs(rm[c] - lab.rm[c]) / lab.rm[c])),
         "tv_error": float(np.mean(np.abs(tv[c] - lab.tv[c]) / lab.tv[c])),
         "rmse_rise": float(np.mean(rm[c] / lab.calm_rm[c])),
@@ -175,10 +204,13 @@ def _reach(pool: Pool, lab: Lab) -> dict:
     tv_rise = (pool.tv / lab.calm_tv).mean(-1)
     lo, hi = RISE_BAND
     band = ok & (rm_rise >= lo) & (rm_rise <= hi)
-    return {"rmse_rise_band": list(RISE_BAND), "candidates": int(ok.sum()),
-            "in_band": int(band.sum()),
-            "max_tv_rise_in_band": float(tv_rise[band].max()) if band.any() else None,
-            "max_tv_rise": float(tv_rise[ok].max()) if ok.any() else None}
+    return {
+        "rmse_rise_band": list(RISE_BAND),
+        "candidates": int(ok.sum()),
+        "in_band": int(band.sum()),
+        "max_tv_rise_in_band": float(tv_rise[band].max()) if band.any() else None,
+        "max_tv_rise": float(tv_rise[ok].max()) if ok.any() else None,
+    }
 
 
 class Scorer:
@@ -212,64 +244,107 @@ def _cross_validate(fitter, names, lab: Lab, seed: int, score: Scorer) -> dict:
     for c in range(n):
         values, train_loss, rm, tv = fitter.fold([k for k in everything if k != c])
         own_rm[c], own_tv[c] = rm[c], tv[c]
-        loo.append({"held_out": PAPER_CELLS[c], "values": values,
-                    "train_objective": train_loss})
+        loo.append({"held_out": PAPER_CELLS[c], "values": values, "train_objective": train_loss})
     splits = []
     split_rng = np.random.default_rng(seed + 1)
     for _ in range(SPLITS):
         order = split_rng.permutation(n)
         train, test = sorted(order[:SPLIT_TRAIN].tolist()), sorted(order[SPLIT_TRAIN:].tolist())
         values, train_loss, _, _ = fitter.fold(train)
-        splits.append({"train": [PAPER_CELLS[k] for k in train],
-                       "test_cells": [PAPER_CELLS[k] for k in test], "values": values,
-                       "train_objective": train_loss, "test_idx": test})
+        splits.append(
+            {
+                "train": [PAPER_CELLS[k] for k in train],
+                "test_cells": [PAPER_CELLS[k] for k in test],
+                "values": values,
+                "train_objective": train_loss,
+                "test_idx": test,
+            }
+        )
     values, all_loss, rm, tv = fitter.fold(everything)
-    fresh_rm, fresh_tv = score([f["values"] for f in loo] + [s["values"] for s in splits]
-                               + [values])
+    fresh_rm, fresh_tv = score(
+        [f["values"] for f in loo] + [s["values"] for s in splits] + [values]
+    )
     cells = np.arange(n)
     oof_rm, oof_tv = fresh_rm[cells, cells], fresh_tv[cells, cells]
     for i, s in enumerate(splits):
         s["test"] = fidelity(fresh_rm[n + i], fresh_tv[n + i], score.lab, s.pop("test_idx"))
-    spread = {k: {"mean": float(np.mean([s["test"][k] for s in splits])),
-                  "std": float(np.std([s["test"][k] for s in splits], ddof=1))}
-              for k in splits[0]["test"]}
-    param_spread = {k: {"min": float(min(f["values"][k] for f in loo)),
-                        "max": float(max(f["values"][k] for f in loo))} for k in names}
+    spread = {
+        k: {
+            "mean": float(np.mean([s["test"][k] for s in splits])),
+            "std": float(np.std([s["test"][k] for s in splits], ddof=1)),
+        }
+        for k in splits[0]["test"]
+    }
+    param_spread = {
+        k: {
+            "min": float(min(f["values"][k] for f in loo)),
+            "max": float(max(f["values"][k] for f in loo)),
+        }
+        for k in names
+    }
     return {
-        "out_of_fold": {**fidelity(oof_rm, oof_tv, score.lab, everything),
-                        "rmse": oof_rm.tolist(), "tv": oof_tv.tolist()},
-        "out_of_fold_fit_seeds": {**fidelity(own_rm, own_tv, lab, everything),
-                                  "rmse": own_rm.tolist(), "tv": own_tv.tolist()},
-        "splits_test": spread, "leave_one_out": loo, "splits": splits,
+        "out_of_fold": {
+            **fidelity(oof_rm, oof_tv, score.lab, everything),
+            "rmse": oof_rm.tolist(),
+            "tv": oof_tv.tolist(),
+        },
+        "out_of_fold_fit_seeds": {
+            **fidelity(own_rm, own_tv, lab, everything),
+            "rmse": own_rm.tolist(),
+            "tv": own_tv.tolist(),
+        },
+        "splits_test": spread,
+        "leave_one_out": loo,
+        "splits": splits,
         "fold_values_range": param_spread,
-        "all_cells": {"values": values, "objective": all_loss,
-                      **{k: v for k, v in fidelity(rm, tv, lab, everything).items()
-                         if k != "objective"}, "rmse": rm.tolist(), "tv": tv.tolist(),
-                      "fresh_seeds": fidelity(fresh_rm[-1], fresh_tv[-1], score.lab,
-                                              everything)},
-        "candidates_flown": int(fitter.seen.ok.size), "reach": _reach(fitter.seen, lab),
+        "all_cells": {
+            "values": values,
+            "objective": all_loss,
+            **{k: v for k, v in fidelity(rm, tv, lab, everything).items() if k != "objective"},
+            "rmse": rm.tolist(),
+            "tv": tv.tolist(),
+            "fresh_seeds": fidelity(fresh_rm[-1], fresh_tv[-1], score.lab, everything),
+        },
+        "candidates_flown": int(fitter.seen.ok.size),
+        "reach": _reach(fitter.seen, lab),
     }
 
 
 def _objective(lab: Lab, tv_rise_weight: float = TV_MAGNITUDE_WEIGHT):
     """``cells -> loss``: the wind objective on a fold's training cells."""
-    return lambda cells: lambda rm, tv, ok: wind_objective(
-        rm, tv, ok, lab, cells, tv_rise_weight=tv_rise_weight)
+    return lambda cells: (
+        lambda rm, tv, ok: wind_objective(rm, tv, ok, lab, cells, tv_rise_weight=tv_rise_weight)
+    )
 
 
-def _fitter(fit: WindFit, base, seeds, lab: Lab, n_global: int, n_local: int, seed: int,
-            shared: dict):
+def _fitter(
+    fit: WindFit, base, seeds, lab: Lab, n_global: int, n_local: int, seed: int, shared: dict
+):
     """The fitter of ``fit``; a staged model's stage 1 is made once in ``shared`` and used
     by each of its variants."""
     if fit.strategy == "joint":
         names = WIND_MODELS[fit.model].params
         flyer = Flyer(base, fit.model, seeds, Pool(names))
-        return Joint(flyer, {k: WIND[k].box for k in names}, n_global, n_local,
-                     np.random.default_rng(seed), _objective(lab))
+        return Joint(
+            flyer,
+            {k: WIND[k].box for k in names},
+            n_global,
+            n_local,
+            np.random.default_rng(seed),
+            _objective(lab),
+        )
     key = (fit.model, fit.last)
     if key not in shared:
-        shared[key] = StageOne(base, fit.model, fit.last, seeds, n_global, n_local,
-                               np.random.default_rng(seed), _objective(lab))
+        shared[key] = StageOne(
+            base,
+            fit.model,
+            fit.last,
+            seeds,
+            n_global,
+            n_local,
+            np.random.default_rng(seed),
+            _objective(lab),
+        )
     return Staged(shared[key], _objective(lab, fit.tv_rise_weight))
 
 
@@ -277,12 +352,21 @@ def _record(fit: WindFit, fitter, lab: Lab, seed: int, score: Scorer) -> dict:
     """A fit's record: what was fitted and how, then its cross-validation."""
     how = {"strategy": fit.strategy}
     if fit.strategy == "staged":
-        how["stage2"] = {"parameter": fit.last, "held_in_stage1": WIND[fit.last].default,
-                         "tv_rise_weight": fit.tv_rise_weight, "grid": STAGE2_GRID,
-                         "refine": STAGE2_REFINE}
-    return {"model": fit.model, "fit": fit.name, "doc": fit.doc, **how,
-            **_cross_validate(fitter, WIND_MODELS[fit.model].params, lab, seed, score),
-            "calm": {"rmse": lab.calm_rm.tolist(), "tv": lab.calm_tv.tolist()}}
+        how["stage2"] = {
+            "parameter": fit.last,
+            "held_in_stage1": WIND[fit.last].default,
+            "tv_rise_weight": fit.tv_rise_weight,
+            "grid": STAGE2_GRID,
+            "refine": STAGE2_REFINE,
+        }
+    return {
+        "model": fit.model,
+        "fit": fit.name,
+        "doc": fit.doc,
+        **how,
+        **_cross_validate(fitter, WIND_MODELS[fit.model].params, lab, seed, score),
+        "calm": {"rmse": lab.calm_rm.tolist(), "tv": lab.calm_tv.tolist()},
+    }
 
 
 def check_options(n_global: int, n_local: int, n_seeds: int) -> None:
@@ -299,16 +383,24 @@ def check_options(n_global: int, n_local: int, n_seeds: int) -> None:
 def calm_lab(base, model: str, seeds) -> Lab:
     """The lab's tables and the calm flights of ``model``: its wind with nothing moving,
     exactly the calm air (so the rises are taken on common seeds)."""
-    calm = fj.wind.calm(build_wind({"model": model, **{
-        k: WIND[k].default for k in WIND_MODELS[model].params}}))
-    m = jax.tree.map(np.asarray,
-                     fj.simulate(fj.scenario.with_wind(base, calm), paper_cells(), seeds))
+    calm = fj.wind.calm(
+        build_wind({"model": model, **{k: WIND[k].default for k in WIND_MODELS[model].params}})
+    )
+    m = jax.tree.map(
+        np.asarray, fj.simulate(fj.scenario.with_wind(base, calm), paper_cells(), seeds)
+    )
     return Lab(m.rmse.mean(-1), m.tv.mean(-1))
 
 
-def calibrate_wind(calibration: dict | None, n_global: int = 512, n_local: int = 96,
-                   n_seeds: int = 6, seed: int = 0, seconds: float | None = None,
-                   models: Sequence[str] = tuple(FITS)) -> dict:
+def calibrate_wind(
+    calibration: dict | None,
+    n_global: int = 512,
+    n_local: int = 96,
+    n_seeds: int = 6,
+    seed: int = 0,
+    seconds: float | None = None,
+    models: Sequence[str] = tuple(FITS),
+) -> dict:
     """Cross-validate every fit of ``models`` (keys of :data:`FITS`; by default all of them)
     on the calibration's vehicle and chain; the record of each and the chosen one (lowest
     out-of-fold objective), whose fit on all cells is ``record["wind"]``."""
@@ -326,24 +418,38 @@ def calibrate_wind(calibration: dict | None, n_global: int = 512, n_local: int =
     for name in models:
         fit = FITS[name]
         if fit.model not in labs:
-            labs[fit.model] = (calm_lab(base, fit.model, seeds),
-                               calm_lab(base, fit.model, fresh))
+            labs[fit.model] = (calm_lab(base, fit.model, seeds), calm_lab(base, fit.model, fresh))
         lab, fresh_lab = labs[fit.model]
         fitter = _fitter(fit, base, seeds, lab, n_global, n_local, seed, shared)
-        score = Scorer(Flyer(base, fit.model, fresh, Pool(WIND_MODELS[fit.model].params)),
-                       fresh_lab)
+        score = Scorer(
+            Flyer(base, fit.model, fresh, Pool(WIND_MODELS[fit.model].params)), fresh_lab
+        )
         fits[name] = _record(fit, fitter, lab, seed, score)
     chosen = min(fits, key=lambda k: fits[k]["out_of_fold"]["objective"])
     return {
         "command": "fpid paper --calibrate-wind",
         "fitted_on": "paper Tables III and IV (wind), 11 cells, on the no-wind calibration",
-        "objective": OBJECTIVE, "n_seeds": n_seeds, "seed": seed, "seconds": seconds,
-        "n_global": n_global, "n_local": n_local, "splits": SPLITS,
+        "objective": OBJECTIVE,
+        "n_seeds": n_seeds,
+        "seed": seed,
+        "seconds": seconds,
+        "n_global": n_global,
+        "n_local": n_local,
+        "splits": SPLITS,
         "score_seeds": [int(fresh[0]), int(fresh[-1])],
-        "parameters": {k: {"low": WIND[k].box[0], "high": WIND[k].box[1], "unit": WIND[k].unit,
-                           "log": WIND[k].log, "why": WIND[k].source}
-                       for m in models for k in WIND_MODELS[FITS[m].model].params},
-        "models": fits, "chosen": chosen,
+        "parameters": {
+            k: {
+                "low": WIND[k].box[0],
+                "high": WIND[k].box[1],
+                "unit": WIND[k].unit,
+                "log": WIND[k].log,
+                "why": WIND[k].source,
+            }
+            for m in models
+            for k in WIND_MODELS[FITS[m].model].params
+        },
+        "models": fits,
+        "chosen": chosen,
         "wind": {"model": FITS[chosen].model, **fits[chosen]["all_cells"]["values"]},
         "wall_s": round(time.perf_counter() - t0, 1),
     }
@@ -366,14 +472,17 @@ def write_calibration(out, base: dict, wind_record: dict) -> dict:
 def print_fits(record: dict) -> None:
     for name, fit in record["models"].items():
         o = fit["out_of_fold"]
-        print(f"wind {name}: out of fold RMSE rho {o['rmse_rho']:+.2f}, TV rho "
-              f"{o['tv_rho']:+.2f}, RMSE error {100 * o['rmse_error']:.0f} %, rises RMSE "
-              f"x{o['rmse_rise']:.2f} TV x{o['tv_rise']:.2f}, objective {o['objective']:.3f}")
+        print(
+            f"wind {name}: out of fold RMSE rho {o['rmse_rho']:+.2f}, TV rho "
+            f"{o['tv_rho']:+.2f}, RMSE error {100 * o['rmse_error']:.0f} %, rises RMSE "
+            f"x{o['rmse_rise']:.2f} TV x{o['tv_rise']:.2f}, objective {o['objective']:.3f}"
+        )
     print(f"chosen: {record['chosen']}")
 
 
-def fit_and_write(out, calibration, n_global: int, n_local: int, n_seeds: int,
-                  seconds: float | None = None) -> Path:
+def fit_and_write(
+    out, calibration, n_global: int, n_local: int, n_seeds: int, seconds: float | None = None
+) -> Path:
     """``fpid paper --calibrate-wind``: fit every wind model on the calibration file
     ``calibration`` (None: the shipped one), print each one's out-of-fold figures, write the
     record with the wind added to ``out`` and return its path."""

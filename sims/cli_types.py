@@ -11,8 +11,14 @@ from optimise.drivers import METHODS as PARETO_METHODS
 from .inputs import float_arg
 from .surfaces import MAX_ALPHAS
 
-__all__ = ["alpha_list", "frozen_pairs", "merged_frozen", "method_list", "space_list",
-           "tune_frozen"]
+__all__ = [
+    "alpha_list",
+    "frozen_pairs",
+    "merged_frozen",
+    "method_list",
+    "space_list",
+    "tune_frozen",
+]
 
 
 def _once(option: str, items) -> None:
@@ -29,13 +35,15 @@ def alpha_list(text: str) -> list[float]:
         values = [float_arg(v.strip()) for v in text.split(",") if v.strip()]
     except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(
-            f"{text[:60]!r} is not a comma-separated list of numbers") from None
+            f"{text[:60]!r} is not a comma-separated list of numbers"
+        ) from None
     _once("--alphas", values)
     if not values:
         raise argparse.ArgumentTypeError("give at least one alpha in (0, 1)")
     if len(values) > MAX_ALPHAS:
         raise argparse.ArgumentTypeError(
-            f"{len(values)} alphas: at most {MAX_ALPHAS} (Fig. 6 has len(alphas)^2 panels)")
+            f"{len(values)} alphas: at most {MAX_ALPHAS} (Fig. 6 has len(alphas)^2 panels)"
+        )
     try:
         for v in values:
             CONTROLLER["alpha_p"].check(v, "alpha")
@@ -55,8 +63,10 @@ def space_list(text: str) -> tuple[str, ...]:
         raise argparse.ArgumentTypeError(str(err)) from None
     gains_only = [n for n in names if n in GAINS_ONLY]
     if gains_only:
-        raise argparse.ArgumentTypeError(f"{gains_only[0]!r} is fpid tune's gains-only space; "
-                                         "allowed here: paper, per-axis, fou<N>")
+        raise argparse.ArgumentTypeError(
+            f"{gains_only[0]!r} is fpid tune's gains-only space; "
+            "allowed here: paper, per-axis, fou<N>"
+        )
     if not names:
         raise argparse.ArgumentTypeError("give at least one space, e.g. paper,fou5")
     _once("--spaces", names)
@@ -80,8 +90,9 @@ def merged_frozen(frozen: list[dict] | None) -> dict | None:
         for name, value in pairs.items():
             if name in out:
                 shown = ["the start's value" if v is None else f"{v:g}" for v in (out[name], value)]
-                raise ValueError(f"--frozen gives {name} twice ({shown[0]} and {shown[1]}); "
-                                 "give each name once")
+                raise ValueError(
+                    f"--frozen gives {name} twice ({shown[0]} and {shown[1]}); give each name once"
+                )
             out[name] = value
     return out
 
@@ -98,8 +109,9 @@ def tune_frozen(text: str) -> dict[str, float | None]:
             pairs = {item: None}
         for name, value in pairs.items():
             if name in out:
-                raise argparse.ArgumentTypeError(f"--frozen gives {name} twice; give each "
-                                                 "name once")
+                raise argparse.ArgumentTypeError(
+                    f"--frozen gives {name} twice; give each name once"
+                )
             out[name] = value
     if not out:
         raise argparse.ArgumentTypeError("--frozen: give NAME or NAME=VALUE")
@@ -111,6 +123,7 @@ def method_list(text: str) -> tuple[str, ...]:
     bad = [m for m in out if m not in PARETO_METHODS]
     if bad or not out:
         raise argparse.ArgumentTypeError(
-            f"{text!r}: methods must be a comma-separated list of {', '.join(PARETO_METHODS)}")
+            f"{text!r}: methods must be a comma-separated list of {', '.join(PARETO_METHODS)}"
+        )
     _once("--methods", out)
     return out

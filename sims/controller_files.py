@@ -30,8 +30,15 @@ from fpid_jax.params import CONTROLLER
 from .documents import read_document
 from .schemas import ControllerEntry, ControllersFile, CurvesFile, validate
 
-__all__ = ["REQUIRED_KEYS", "SCHEMA", "controller_from_entry", "curves_document",
-           "load_controllers", "load_curves", "parse_spec"]
+__all__ = [
+    "REQUIRED_KEYS",
+    "SCHEMA",
+    "controller_from_entry",
+    "curves_document",
+    "load_controllers",
+    "load_curves",
+    "parse_spec",
+]
 
 REQUIRED_KEYS = ROS_KEYS
 OPTIONAL_KEYS = ("k_e", "k_de")
@@ -57,8 +64,9 @@ def controller_from_entry(entry: dict[str, float], where: str) -> FPIDGains:
     (``sims.schemas.ControllerEntry``: every key known, every value in its range; ``where``
     names the entry in messages)."""
     checked = validate(ControllerEntry, entry, where).model_dump(exclude_none=True)
-    return FPIDGains(**{k: checked.get(k, CONTROLLER[k].default)
-                        for k in REQUIRED_KEYS + OPTIONAL_KEYS})
+    return FPIDGains(
+        **{k: checked.get(k, CONTROLLER[k].default) for k in REQUIRED_KEYS + OPTIONAL_KEYS}
+    )
 
 
 def parse_spec(spec: str) -> tuple[Path, str]:
@@ -94,8 +102,9 @@ def load_curves(path: str | os.PathLike) -> dict[str, dict]:
         c = {"sigma": sigma}
         for axis in AXES:
             row = getattr(entry.axes, axis).model_dump()
-            c[axis] = {k: np.asarray(v, np.float64) if k.startswith("phi_") else v
-                       for k, v in row.items()}
+            c[axis] = {
+                k: np.asarray(v, np.float64) if k.startswith("phi_") else v for k, v in row.items()
+            }
         out[name] = c
     return out
 
@@ -103,8 +112,13 @@ def load_curves(path: str | os.PathLike) -> dict[str, dict]:
 SCHEMA = "fpid-jax-curves/1"
 
 
-def curves_document(entries: dict, points: int = CURVE_POINTS, note: str = "",
-                    parameters: dict | None = None, family: str | None = None) -> dict:
+def curves_document(
+    entries: dict,
+    points: int = CURVE_POINTS,
+    note: str = "",
+    parameters: dict | None = None,
+    family: str | None = None,
+) -> dict:
     """The curves file's content (plain JSON/YAML types) for named controllers.
 
     Schema ``fpid-jax-curves/1``::
@@ -134,8 +148,12 @@ def curves_document(entries: dict, points: int = CURVE_POINTS, note: str = "",
       parameters: optional ``{name: {parameter: value}}`` written with each entry.
       family: the controllers' family name, written with each entry.
     """
-    doc = {"schema": SCHEMA, "note": note, "sigma": [float(v) for v in curve_grid(points)],
-           "controllers": {}}
+    doc = {
+        "schema": SCHEMA,
+        "note": note,
+        "sigma": [float(v) for v in curve_grid(points)],
+        "controllers": {},
+    }
     for name, controller in entries.items():
         c = control_curves(controller, points)
         entry: dict = {}
@@ -145,7 +163,9 @@ def curves_document(entries: dict, points: int = CURVE_POINTS, note: str = "",
             entry["parameters"] = {k: float(v) for k, v in parameters[name].items()}
         if hasattr(controller, "ros"):  # a kind with the authors' ROS keys
             entry["ros"] = check_axis_gains(controller).ros()
-        entry["axes"] = {axis: {k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                                for k, v in c[axis].items()} for axis in AXES}
+        entry["axes"] = {
+            axis: {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in c[axis].items()}
+            for axis in AXES
+        }
         doc["controllers"][name] = entry
     return doc

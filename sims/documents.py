@@ -48,8 +48,10 @@ def check_readable(path, what: str, max_bytes: int) -> Path:
     if not os.access(path, os.R_OK):
         raise ValueError(f"{what} {path}: not readable (permission denied)")
     if st.st_size > max_bytes:
-        raise ValueError(f"{what} {path}: {st.st_size} bytes, larger than the {max_bytes} "
-                         f"bytes allowed for a {what}")
+        raise ValueError(
+            f"{what} {path}: {st.st_size} bytes, larger than the {max_bytes} "
+            f"bytes allowed for a {what}"
+        )
     return path
 
 
@@ -65,8 +67,9 @@ def read_text(path, what: str, max_bytes: int) -> tuple[Path, str]:
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
-        raise ValueError(f"{what} {path}: not UTF-8 text (byte {err.start}); a binary or "
-                         "Latin-1 file is not one") from None
+        raise ValueError(
+            f"{what} {path}: not UTF-8 text (byte {err.start}); a binary or Latin-1 file is not one"
+        ) from None
     if "\x00" in text:
         raise ValueError(f"{what} {path}: holds NUL characters; a binary file is not one")
     return path, text
@@ -150,8 +153,9 @@ def _depth(doc) -> int:
         if isinstance(node, dict | list):
             deepest = max(deepest, d)
             if d <= MAX_DEPTH:
-                stack.extend((v, d + 1) for v in (node.values() if isinstance(node, dict)
-                                                  else node))
+                stack.extend(
+                    (v, d + 1) for v in (node.values() if isinstance(node, dict) else node)
+                )
     return deepest
 
 
@@ -197,5 +201,7 @@ def read_document(path, what: str, max_bytes: int, kinds=("json", "yaml")):
         raise ValueError(f"{what} {path}{line}: not YAML ({problem})") from None
     except (RecursionError, ValueError, OverflowError) as err:
         # ValueError: an integer of more digits than Python converts (int_max_str_digits)
-        raise ValueError(f"{what} {path}: cannot be read as {kind.upper()} "
-                         f"({type(err).__name__}: {str(err)[:80]})") from None
+        raise ValueError(
+            f"{what} {path}: cannot be read as {kind.upper()} "
+            f"({type(err).__name__}: {str(err)[:80]})"
+        ) from None

@@ -18,8 +18,15 @@ import os
 import secrets
 from pathlib import Path
 
-__all__ = ["json_safe", "parquet_bytes", "write_bytes_atomic", "write_json_atomic",
-           "write_parquet_atomic", "write_png_atomic", "write_text_atomic"]
+__all__ = [
+    "json_safe",
+    "parquet_bytes",
+    "write_bytes_atomic",
+    "write_json_atomic",
+    "write_parquet_atomic",
+    "write_png_atomic",
+    "write_text_atomic",
+]
 
 
 def write_bytes_atomic(path, data: bytes) -> Path:
@@ -27,8 +34,7 @@ def write_bytes_atomic(path, data: bytes) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0),
-                 0o644)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)

@@ -22,8 +22,9 @@ from .plots import path3d_figure, xyz_figure
 OUTPUTS = ("xyz.png", "path3d.png", "metrics.json")
 
 
-def build_controller(kind: str, k_p: float, k_i: float, k_d: float, alpha_p: float,
-                     alpha_i: float, alpha_d: float):
+def build_controller(
+    kind: str, k_p: float, k_i: float, k_d: float, alpha_p: float, alpha_i: float, alpha_d: float
+):
     """Controller parameters from command-line values, checked against their ranges
     (``fpid_jax.params``)."""
     gains = {"k_p": k_p, "k_i": k_i, "k_d": k_d}
@@ -45,8 +46,7 @@ def curves_controller_of(spec: str):
     path, name = parse_spec(spec)
     entries = load_curves(path)
     if name not in entries:
-        raise ValueError(f"curves file {path}: no entry {name!r}; entries: "
-                         f"{', '.join(entries)}")
+        raise ValueError(f"curves file {path}: no entry {name!r}; entries: {', '.join(entries)}")
     return curves_controller(entries[name]), f"{name} ({path.name}, tables)"
 
 
@@ -62,13 +62,18 @@ def run(out_dir: Path, controller, flight: Flight, seed: int, label: str) -> dic
     metrics = jax.tree.map(lambda a: np.asarray(a)[0], metrics)
     tr = jax.tree.map(lambda a: np.asarray(a)[0], tr)
     record = {
-        "controller": label, "wind": bool(wind), "seed": int(seed),
-        "duration_s": sc.duration, "status": fj.STATUS_NAMES[int(metrics.status)],
-        "rmse_m": float(metrics.rmse), "tv": float(metrics.tv),
+        "controller": label,
+        "wind": bool(wind),
+        "seed": int(seed),
+        "duration_s": sc.duration,
+        "status": fj.STATUS_NAMES[int(metrics.status)],
+        "rmse_m": float(metrics.rmse),
+        "tv": float(metrics.tv),
         "rmse_axis_m": [float(v) for v in metrics.rmse_axis],
         "max_error_m": float(metrics.max_error),
         "saturated_fraction": float(metrics.saturated_fraction),
-        "calibration": flight.calibration_label, "chain": sc.chain,
+        "calibration": flight.calibration_label,
+        "chain": sc.chain,
     }
     out_dir = Path(out_dir)
     title = f"{label}, {'wind' if wind else 'no wind'}, seed {seed}: RMSE {record['rmse_m']:.3f} m"

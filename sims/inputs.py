@@ -16,11 +16,28 @@ import numpy as np
 
 import fpid_jax as fj
 
-__all__ = ["BYTES_PER_FLIGHT", "MAX_SEED", "NO_CALIBRATION", "calibration_label",
-           "check_fits", "check_float", "check_int", "check_out", "check_out_files",
-           "check_reachable", "check_seed", "fail", "float_arg", "int_arg", "one_line",
-           "os_error_line", "out_path", "read_calibration", "resolve_calibration",
-           "usable_memory_bytes"]
+__all__ = [
+    "BYTES_PER_FLIGHT",
+    "MAX_SEED",
+    "NO_CALIBRATION",
+    "calibration_label",
+    "check_fits",
+    "check_float",
+    "check_int",
+    "check_out",
+    "check_out_files",
+    "check_reachable",
+    "check_seed",
+    "fail",
+    "float_arg",
+    "int_arg",
+    "one_line",
+    "os_error_line",
+    "out_path",
+    "read_calibration",
+    "resolve_calibration",
+    "usable_memory_bytes",
+]
 
 NO_CALIBRATION = "none"  # the calibration option's value for the literature values
 MAX_SEED = 2**31 - 1  # seeds are int32 keys (jax.random.key)
@@ -59,8 +76,11 @@ def check_seed(option: str, value, count: int = 1) -> int:
 
 
 _INT = re.compile(r"[+-]?[0-9]{1,30}")
-_FLOAT = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]{1,4})?"
-                    r"|[+-]?(nan|inf|infinity)", re.IGNORECASE)
+_FLOAT = re.compile(
+    r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]{1,4})?"
+    r"|[+-]?(nan|inf|infinity)",
+    re.IGNORECASE,
+)
 
 
 def int_arg(text: str) -> int:
@@ -99,16 +119,14 @@ def check_out(option: str, path) -> Path:
         parent = path
         while not parent.exists():
             if parent.is_symlink():  # dangling, or a loop of links: nothing can be made there
-                raise ValueError(f"{option} {path}: {parent} is a symbolic link that leads "
-                                 "nowhere")
+                raise ValueError(f"{option} {path}: {parent} is a symbolic link that leads nowhere")
             parent = parent.parent
         if not parent.is_dir():
             raise ValueError(f"{option} {path}: {parent} is a file, not a folder")
         if not os.access(parent, os.W_OK | os.X_OK):
             raise ValueError(f"{option} {path}: {parent} is not writable")
     except OSError as err:
-        raise ValueError(f"{option} {_short_path(path)}: cannot be made ({err.strerror})"
-                         ) from None
+        raise ValueError(f"{option} {_short_path(path)}: cannot be made ({err.strerror})") from None
     if any(len(part.encode()) > 255 for part in path.parts):
         raise ValueError(f"{option} {_short_path(path)}: a name longer than 255 bytes")
     return path
@@ -127,11 +145,15 @@ def check_out_files(option: str, path, names) -> Path:
     for name in names:
         target = out / name
         if target.is_symlink():
-            raise ValueError(f"{option} {out}: {name} is a symbolic link where the job writes "
-                             "a file; remove it or choose another folder")
+            raise ValueError(
+                f"{option} {out}: {name} is a symbolic link where the job writes "
+                "a file; remove it or choose another folder"
+            )
         if target.is_dir():
-            raise ValueError(f"{option} {out}: {name} is a folder where the job writes a "
-                             "file; remove it or choose another folder")
+            raise ValueError(
+                f"{option} {out}: {name} is a folder where the job writes a "
+                "file; remove it or choose another folder"
+            )
     return out
 
 
@@ -141,18 +163,22 @@ def check_reachable(ref, where: str, geofence_m: float = fj.scenario.GEOFENCE_M)
     p = np.asarray(ref.p, np.float64)
     low = int(np.argmin(p[:, 2]))
     if p[low, 2] < fj.scenario.FLOOR_Z_M:
-        raise ValueError(f"{where}: the reference goes to z = {p[low, 2]:.3g} m at t = "
-                         f"{low * fj.scenario.CONTROL_DT:g} s, below the floor: every flight "
-                         f"following it crashes (allowed: z >= {fj.scenario.FLOOR_Z_M:g} m)")
+        raise ValueError(
+            f"{where}: the reference goes to z = {p[low, 2]:.3g} m at t = "
+            f"{low * fj.scenario.CONTROL_DT:g} s, below the floor: every flight "
+            f"following it crashes (allowed: z >= {fj.scenario.FLOOR_Z_M:g} m)"
+        )
     if p.shape[0] < 2:
         return
     jumps = np.linalg.norm(np.diff(p, axis=0), axis=1)
     k = int(np.argmax(jumps))
     if jumps[k] > geofence_m:
-        raise ValueError(f"{where}: the reference jumps {jumps[k]:.3g} m at t = "
-                         f"{(k + 1) * fj.scenario.CONTROL_DT:g} s, beyond the {geofence_m:g} m "
-                         "geofence: no flight can follow it (allowed: steps of at most "
-                         f"{geofence_m:g} m)")
+        raise ValueError(
+            f"{where}: the reference jumps {jumps[k]:.3g} m at t = "
+            f"{(k + 1) * fj.scenario.CONTROL_DT:g} s, beyond the {geofence_m:g} m "
+            "geofence: no flight can follow it (allowed: steps of at most "
+            f"{geofence_m:g} m)"
+        )
 
 
 def usable_memory_bytes() -> int:
@@ -168,9 +194,11 @@ def check_fits(option: str, value, need_bytes: float, what: str) -> None:
     this machine's physical memory."""
     have = usable_memory_bytes() / 2
     if need_bytes > have:
-        raise ValueError(f"{option}={value!r} needs about {need_bytes / 2**30:.3g} GiB for "
-                         f"{what}, more than half this machine's memory "
-                         f"({have / 2**30:.3g} GiB)")
+        raise ValueError(
+            f"{option}={value!r} needs about {need_bytes / 2**30:.3g} GiB for "
+            f"{what}, more than half this machine's memory "
+            f"({have / 2**30:.3g} GiB)"
+        )
 
 
 MAX_CALIBRATION_BYTES = 16 << 20  # the shipped record, with every fold's fit, is 60 KiB
@@ -203,13 +231,16 @@ def calibration_label(path: Path | None) -> str:
     wind = values.get("wind", {}).get("model", "the dryden-gusts preset")
     model = f"chain '{values.get('chain', 'direct')}', wind {wind}"
     if Path(path).resolve() == fj.calibration.SHIPPED.resolve():
-        return (f"shipped (fpid_jax/data/calibration.json, version "
-                f"{fj.calibration.shipped_version()}: {model})")
+        return (
+            f"shipped (fpid_jax/data/calibration.json, version "
+            f"{fj.calibration.shipped_version()}: {model})"
+        )
     return f"{path} ({model})"
 
 
-def resolve_calibration(calibration, default: Path = fj.calibration.SHIPPED
-                        ) -> tuple[dict | None, Path | None]:
+def resolve_calibration(
+    calibration, default: Path = fj.calibration.SHIPPED
+) -> tuple[dict | None, Path | None]:
     """The calibration a job flies with, and its file: ``calibration`` None means ``default``
     (the shipped calibration unless told otherwise) if that file exists (else the literature
     values), ``'none'`` the literature values, and a path that file, which must exist and be

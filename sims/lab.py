@@ -25,7 +25,9 @@ def load_paper_tables(path: Path = PAPER_TABLES_CSV) -> dict:
     for r in body:
         d = dict(zip(header, r, strict=True))
         out[(d["wind"], _label(d["controller"], d["alpha_p"], d["alpha_d"]))] = (
-            float(d["rmse_m"]), float(d["tv"]))
+            float(d["rmse_m"]),
+            float(d["tv"]),
+        )
     return out
 
 
@@ -41,5 +43,7 @@ def _label(controller: str, alpha_p: str, alpha_d: str) -> str:
 def lab_tables(wind: str = "none") -> tuple[np.ndarray, np.ndarray]:
     """The lab's (RMSE, TV) of the 11 cells, PAPER_CELLS order."""
     paper = load_paper_tables()
-    return (np.array([paper[(wind, c)][0] for c in PAPER_CELLS]),
-            np.array([paper[(wind, c)][1] for c in PAPER_CELLS]))
+    return (
+        np.array([paper[(wind, c)][0] for c in PAPER_CELLS]),
+        np.array([paper[(wind, c)][1] for c in PAPER_CELLS]),
+    )

@@ -67,8 +67,14 @@ N_NOISE = N_SENSOR_NOISE + N_WIND_NOISE
 NOISE_CHUNK = 100  # ticks of normals drawn at once (B x 8 x 100 floats)
 
 # Rows of the state array Y (17, B).
-POS, VEL, EUL, RATE, ROTOR, VZI = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), \
-    slice(12, 16), 16
+POS, VEL, EUL, RATE, ROTOR, VZI = (
+    slice(0, 3),
+    slice(3, 6),
+    slice(6, 9),
+    slice(9, 12),
+    slice(12, 16),
+    16,
+)
 N_STATE = 17
 
 
@@ -78,25 +84,31 @@ class _Params:
 
 def _base_ndims():
     nd = lambda tree: [np.ndim(x) for x in jax.tree.leaves(tree)]  # noqa: E731
-    return {"vehicle": nd(bebop2()), "autopilot": nd(bebop2_autopilot()),
-            "wind": nd(no_wind()), "sensing": nd(default_sensing()), "bridge": nd(safebebop()),
-            "jet": [1, 1, 0, 0]}
+    return {
+        "vehicle": nd(bebop2()),
+        "autopilot": nd(bebop2_autopilot()),
+        "wind": nd(no_wind()),
+        "sensing": nd(default_sensing()),
+        "bridge": nd(safebebop()),
+        "jet": [1, 1, 0, 0],
+    }
 
 
 def _to_numpy(tree, base_ndims):
     """Leaves of ``tree`` as float64 arrays and their batch shapes."""
     leaves = [np.asarray(x, np.float64) for x in jax.tree.leaves(tree)]
     if len(leaves) != len(base_ndims):
-        raise ValueError(f"{type(tree).__name__} has {len(leaves)} leaves, expected "
-                         f"{len(base_ndims)}")
-    shapes = [x.shape[:x.ndim - nd] for x, nd in zip(leaves, base_ndims, strict=True)]
+        raise ValueError(
+            f"{type(tree).__name__} has {len(leaves)} leaves, expected {len(base_ndims)}"
+        )
+    shapes = [x.shape[: x.ndim - nd] for x, nd in zip(leaves, base_ndims, strict=True)]
     return leaves, shapes
 
 
 def _flat(x, base_ndim, batch_shape):
     """``x`` broadcast to ``batch_shape + base`` and flattened to ``(B,) + base``, then
     with the batch axis moved last (so ``x[i]`` is a (B,) row)."""
-    base = x.shape[x.ndim - base_ndim:] if base_ndim else ()
+    base = x.shape[x.ndim - base_ndim :] if base_ndim else ()
     size = math.prod(batch_shape)
     y = np.broadcast_to(x, tuple(batch_shape) + base).reshape((size,) + base)
     return np.ascontiguousarray(np.moveaxis(y, 0, -1))
@@ -104,21 +116,28 @@ def _flat(x, base_ndim, batch_shape):
 
 def _params(sc, gains, batch=None):
     nd = _base_ndims()
-    groups = {"vehicle": sc.vehicle, "autopilot": sc.autopilot,
-              "wind": sc.wind._replace(jet=None), "sensing": sc.sensing}
+    groups = {
+        "vehicle": sc.vehicle,
+        "autopilot": sc.autopilot,
+        "wind": sc.wind._replace(jet=None),
+        "sensing": sc.sensing,
+    }
     if sc.bridge is not None:
         groups["bridge"] = sc.bridge
     if sc.wind.jet is not None:
         groups["jet"] = sc.wind.jet
     conv = {k: _to_numpy(v, nd[k]) for k, v in groups.items()}
     if not hasattr(gains, "oracle_step"):
-        raise TypeError(f"controller={type(gains).__name__} is not a controller kind of "
-                        "fpid_jax.control (it has no oracle_step)")
+        raise TypeError(
+            f"controller={type(gains).__name__} is not a controller kind of "
+            "fpid_jax.control (it has no oracle_step)"
+        )
     g_leaves, g_def = jax.tree.flatten(gains)
     g_leaves = [np.asarray(x, np.float64) for x in g_leaves]
     g_nd = gains.axis_rank  # per-axis leaves end with (3,)
-    shapes = [s for _, ss in conv.values() for s in ss] + [x.shape[:x.ndim - g_nd]
-                                                           for x in g_leaves]
+    shapes = [s for _, ss in conv.values() for s in ss] + [
+        x.shape[: x.ndim - g_nd] for x in g_leaves
+    ]
     if batch is not None:
         shapes.append(tuple(batch))
     batch_shape = np.broadcast_shapes(*shapes) if shapes else ()
@@ -140,15 +159,16 @@ def _params(sc, gains, batch=None):
     P.tmax, P.tau = P.vehicle_rotor_thrust_max, P.vehicle_motor_tau
     P.arm_x, P.arm_y, P.yaw_m = P.vehicle_arm_x, P.vehicle_arm_y, P.vehicle_yaw_moment
     P.tilt_max, P.vz_max = P.autopilot_tilt_max, P.autopilot_vz_max
-    P.w2 = P.autopilot_att_omega ** 2
+    P.w2 = P.autopilot_att_omega**2
     P.zw2 = 2.0 * P.autopilot_att_zeta * P.autopilot_att_omega
-    P.yw2 = P.autopilot_yaw_omega ** 2
+    P.yw2 = P.autopilot_yaw_omega**2
     P.yzw2 = 2.0 * P.autopilot_yaw_zeta * P.autopilot_yaw_omega
     P.vz_tau, P.vz_ki = P.autopilot_vz_tau, P.autopilot_vz_ki
     return P
 
 
 # --- plant --------------------------------------------------------------------------------
+
 
 def _derivative(Y, phi_ref, theta_ref, vz_ref, wind, P):
     """dY/dt of the plant (rigid body, autopilot, rotors) under held set-points and wind."""
@@ -221,12 +241,14 @@ def _status(Y, ref_p, sc):
     finite = np.all(np.isfinite(Y), axis=0)
     tilt = np.maximum(np.abs(Y[6]), np.abs(Y[7]))
     crashed = (Y[2] < sc.floor_z) | (tilt > sc.tilt_limit)
-    away = np.sum((ref_p - Y[0:3]) ** 2, axis=0) > sc.geofence_m ** 2
-    return np.where(~finite | away, STATUS_DIVERGED,
-                    np.where(crashed, STATUS_CRASHED, STATUS_OK)).astype(np.int32)
+    away = np.sum((ref_p - Y[0:3]) ** 2, axis=0) > sc.geofence_m**2
+    return np.where(
+        ~finite | away, STATUS_DIVERGED, np.where(crashed, STATUS_CRASHED, STATUS_OK)
+    ).astype(np.int32)
 
 
 # --- bridge -------------------------------------------------------------------------------
+
 
 def _bridge(P, integral, u, v_raw, dt):
     """The authors' bridge and the driver's truncation: (integral, command, saturated)."""
@@ -245,8 +267,10 @@ def _bridge(P, integral, u, v_raw, dt):
 
 # --- one batch of flights -----------------------------------------------------------------
 
-def simulate_numpy(scenario, controller, seed: int = 0, noise=None, wind0: WindInit | None = None,
-                   batch=None) -> dict:
+
+def simulate_numpy(
+    scenario, controller, seed: int = 0, noise=None, wind0: WindInit | None = None, batch=None
+) -> dict:
     """Fly a batch of flights in float64 NumPy; the oracle for ``fpid_jax.simulate``.
 
     Args:
@@ -325,8 +349,9 @@ class _Flights:
         if self.moving:
             # The window: W ticks back, the sample index of each tick from its instant.
             self.w_ticks = max(1, round(10 / (sc.sensor_rate_hz * dt)))
-            self.j = np.maximum(np.floor((np.arange(n) * dt - sc.latency_s)
-                                         * sc.sensor_rate_hz + 1e-9), 0)
+            self.j = np.maximum(
+                np.floor((np.arange(n) * dt - sc.latency_s) * sc.sensor_rate_hz + 1e-9), 0
+            )
             self.past = np.empty((self.w_ticks, 3, B))
             self.past[:] = self.s_pos
         self.sq_err, self.sq_axis = np.zeros(B), np.zeros((3, B))
@@ -339,8 +364,7 @@ class _Flights:
         if self.noise is not None:
             return self.noise[k].T
         if k % NOISE_CHUNK == 0:
-            self.block = self.rng.standard_normal((min(NOISE_CHUNK, self.n - k), N_NOISE,
-                                                   self.B))
+            self.block = self.rng.standard_normal((min(NOISE_CHUNK, self.n - k), N_NOISE, self.B))
         return self.block[k % NOISE_CHUNK]
 
     def sense(self, k: int, nz, g_jet) -> None:
@@ -377,14 +401,14 @@ class _Flights:
         bridge, and the metrics' sums on the true position; returns the command."""
         sc, P = self.sc, self.P
         rp, rv = self.ref_p[k][:, None], self.ref_v[k][:, None]
-        self.ctrl, u_raw = P.gains.oracle_step(self.ctrl, rp - self.s_pos,
-                                               rv - P.sensing_vel_gain * self.s_vel, self.dt)
+        self.ctrl, u_raw = P.gains.oracle_step(
+            self.ctrl, rp - self.s_pos, rv - P.sensing_vel_gain * self.s_vel, self.dt
+        )
         if sc.bridge is None:
             cmd = np.clip(u_raw, -1.0, 1.0)
             saturated = np.any(np.abs(u_raw) > 1.0, axis=0)
         else:
-            self.bridge_i, cmd, saturated = _bridge(P, self.bridge_i, u_raw, self.s_raw,
-                                                    self.dt)
+            self.bridge_i, cmd, saturated = _bridge(P, self.bridge_i, u_raw, self.s_raw, self.dt)
         tv_signal = cmd if sc.tv_signal == "command" else u_raw
         st = _status(self.Y, rp, sc)
         err = rp - self.Y[POS]

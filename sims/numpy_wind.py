@@ -102,8 +102,9 @@ class _Wind:
                 a, h = self.a_vw[i], self.h_vw[i]
                 z1, z2 = x[j1], x[j2]
                 new[j1] = a * z1 + self.l11[i] * noise[j1]
-                new[j2] = (a * h * z1 + a * z2) + (self.l21[i] * noise[j1]
-                                                   + self.l22[i] * noise[j2])
+                new[j2] = (a * h * z1 + a * z2) + (
+                    self.l21[i] * noise[j1] + self.l22[i] * noise[j2]
+                )
         else:
             turb_w, new = (0.0, 0.0, 0.0), turb
         T = self.duration
@@ -122,8 +123,9 @@ def wind_init_numpy(P, rng, duration, max_gusts) -> WindInit:
     no gust anywhere in the batch."""
     B = P.B
     if not np.any(P.wind_turb_sigma != 0.0) and not np.any(P.wind_gust_peak != 0.0):
-        return WindInit(np.zeros((5, B)), np.full((max_gusts, B), float(duration)),
-                        np.zeros((max_gusts, B)))
+        return WindInit(
+            np.zeros((5, B)), np.full((max_gusts, B), float(duration)), np.zeros((max_gusts, B))
+        )
     n = rng.standard_normal((5, B))
     turb = np.stack([n[0], n[1], 0.5 * (n[1] + n[2]), n[3], 0.5 * (n[3] + n[4])])
     arrivals = np.cumsum(rng.standard_exponential((max_gusts, B)), axis=0)

@@ -30,8 +30,14 @@ from .inputs import (
 from .inputs import resolve_calibration as _resolve
 from .waypoints_files import load_reference
 
-__all__ = ["DEFAULT_FLIGHT", "MIN_SECONDS", "Flight", "FlightOptions", "add_flight_arguments",
-           "checked_flight"]
+__all__ = [
+    "DEFAULT_FLIGHT",
+    "MIN_SECONDS",
+    "Flight",
+    "FlightOptions",
+    "add_flight_arguments",
+    "checked_flight",
+]
 
 # The shortest flight: eight ticks, about the motion capture's 10-sample velocity window at
 # 120 Hz (a shorter one never sees a full velocity estimate).
@@ -68,16 +74,19 @@ class Flight:
         """The same flight cut to its first ``seconds`` (checked as the option is)."""
         check_float("seconds", seconds, MIN_SECONDS, self.duration)
         return dataclasses.replace(
-            self, options=dataclasses.replace(self.options, seconds=seconds),
-            reference=traj.first_seconds(self.reference, seconds, CONTROL_DT))
+            self,
+            options=dataclasses.replace(self.options, seconds=seconds),
+            reference=traj.first_seconds(self.reference, seconds, CONTROL_DT),
+        )
 
     def scenario(self, wind: bool | None = None, dtype=jnp.float32, **static) -> fj.Scenario:
         """The scenario (``wind`` None: the options' air)."""
         ref = self.reference
         if jnp.dtype(dtype) != ref.p.dtype:
             ref = traj.Reference(jnp.asarray(ref.p, dtype), jnp.asarray(ref.v, dtype))
-        return fj.lab_scenario(ref, self.wind if wind is None else wind, self.calibration,
-                               dtype, **static)
+        return fj.lab_scenario(
+            ref, self.wind if wind is None else wind, self.calibration, dtype, **static
+        )
 
     @property
     def trajectory_label(self) -> str:
@@ -91,16 +100,23 @@ class Flight:
     @property
     def label(self) -> str:
         """One line for outputs: the trajectory, its length, the air and the model."""
-        where = (Path(self.options.waypoints).name if self.options.waypoints is not None
-                 else f"{self.options.trajectory} trajectory")
+        where = (
+            Path(self.options.waypoints).name
+            if self.options.waypoints is not None
+            else f"{self.options.trajectory} trajectory"
+        )
         air = "the lab's wind" if self.wind else "calm air"
         return f"{where}, {self.duration:g} s, {air}; calibration {self.calibration_label}"
 
     def record(self) -> dict:
         """The flight's part of a job's summary."""
-        return {"trajectory": self.trajectory_label, "wind": self.wind,
-                "seconds": float(self.duration), "calibration": self.calibration,
-                "calibration_file": self.calibration_label}
+        return {
+            "trajectory": self.trajectory_label,
+            "wind": self.wind,
+            "seconds": float(self.duration),
+            "calibration": self.calibration,
+            "calibration_file": self.calibration_label,
+        }
 
 
 @dataclasses.dataclass(frozen=True)
@@ -139,8 +155,9 @@ class FlightOptions:
         elif self.trajectory in TRAJECTORIES:
             ref, where = traj.named(self.trajectory), f"trajectory {self.trajectory}"
         else:
-            raise ValueError(f"trajectory={self.trajectory!r} is not one of "
-                             f"{', '.join(TRAJECTORIES)}")
+            raise ValueError(
+                f"trajectory={self.trajectory!r} is not one of {', '.join(TRAJECTORIES)}"
+            )
         check_reachable(ref, where)  # the whole file: a cut flight would hide a bad waypoint
         calib, path = _resolve(self.calibration)
         flight = Flight(dataclasses.replace(self, seconds=None), ref, calib, path)
@@ -150,23 +167,44 @@ class FlightOptions:
 def add_flight_arguments(p: argparse.ArgumentParser, wind: str = "calm") -> None:
     """The flight options of a command: ``--trajectory``, ``--waypoints``, ``--seconds``,
     ``--calibration``, and ``--calm`` (wind by default) or ``--wind`` (calm by default)."""
-    p.add_argument("--trajectory", choices=TRAJECTORIES, default="paper",
-                   help="reference trajectory (default: paper, 8 waypoints x 10 s)")
-    p.add_argument("--waypoints", type=Path, default=None,
-                   help="CSV of waypoints (x, y, z, hold seconds); overrides --trajectory")
-    p.add_argument("--seconds", type=float_arg, default=None,
-                   help=f"fly only the first SECONDS of the trajectory (at least "
-                   f"{MIN_SECONDS:g} s; quick runs)")
-    p.add_argument("--calibration", type=Path, default=None,
-                   help="calibration JSON (default: the one shipped in the package; "
-                   f"'{NO_CALIBRATION}': the literature values on the paper's Fig. 2 chain)")
+    p.add_argument(
+        "--trajectory",
+        choices=TRAJECTORIES,
+        default="paper",
+        help="reference trajectory (default: paper, 8 waypoints x 10 s)",
+    )
+    p.add_argument(
+        "--waypoints",
+        type=Path,
+        default=None,
+        help="CSV of waypoints (x, y, z, hold seconds); overrides --trajectory",
+    )
+    p.add_argument(
+        "--seconds",
+        type=float_arg,
+        default=None,
+        help=f"fly only the first SECONDS of the trajectory (at least "
+        f"{MIN_SECONDS:g} s; quick runs)",
+    )
+    p.add_argument(
+        "--calibration",
+        type=Path,
+        default=None,
+        help="calibration JSON (default: the one shipped in the package; "
+        f"'{NO_CALIBRATION}': the literature values on the paper's Fig. 2 chain)",
+    )
     if wind == "calm":
-        p.add_argument("--calm", action="store_true",
-                       help="no wind (default: the lab's wind of the calibration, at most "
-                       "4.5 m/s)")
+        p.add_argument(
+            "--calm",
+            action="store_true",
+            help="no wind (default: the lab's wind of the calibration, at most 4.5 m/s)",
+        )
     else:
-        p.add_argument("--wind", action="store_true",
-                       help="the lab's wind of the calibration (at most 4.5 m/s)")
+        p.add_argument(
+            "--wind",
+            action="store_true",
+            help="the lab's wind of the calibration (at most 4.5 m/s)",
+        )
 
 
 # The jobs' default: the paper's trajectory, whole, in the lab's wind, the shipped calibration.

@@ -25,13 +25,27 @@ class Progress:
       initial: work already done before this process started (a resumed sweep).
     """
 
-    def __init__(self, total: int | None, desc: str, unit: str = "flight",
-                 enabled: bool = True, initial: int = 0):
+    def __init__(
+        self,
+        total: int | None,
+        desc: str,
+        unit: str = "flight",
+        enabled: bool = True,
+        initial: int = 0,
+    ):
         self.enabled = bool(enabled)
         self.done = int(initial)
-        self._bar = tqdm(total=total, desc=desc, unit=unit, initial=initial,
-                         disable=not (self.enabled and sys.stderr.isatty()), file=sys.stderr,
-                         dynamic_ncols=True, smoothing=0.1, leave=True)
+        self._bar = tqdm(
+            total=total,
+            desc=desc,
+            unit=unit,
+            initial=initial,
+            disable=not (self.enabled and sys.stderr.isatty()),
+            file=sys.stderr,
+            dynamic_ncols=True,
+            smoothing=0.1,
+            leave=True,
+        )
 
     def update(self, n: int, **postfix) -> None:
         """``n`` more units done; ``postfix`` (e.g. the current objective) shown after the

@@ -63,8 +63,9 @@ def steps_of(ref: np.ndarray, min_step: float = MIN_STEP_M) -> list[tuple[int, i
     return out
 
 
-def step_responses(pos: np.ndarray, ref: np.ndarray, dt: float,
-                   min_step: float = MIN_STEP_M) -> StepShape:
+def step_responses(
+    pos: np.ndarray, ref: np.ndarray, dt: float, min_step: float = MIN_STEP_M
+) -> StepShape:
     """Shape metrics of the recorded positions ``pos`` (..., n, 3) against the reference
     ``ref`` (n, 3) sampled every ``dt`` seconds."""
     pos = np.asarray(pos, float)
@@ -79,8 +80,9 @@ def step_responses(pos: np.ndarray, ref: np.ndarray, dt: float,
         cols["overshoot_pct"].append(100.0 * np.maximum(x.max(-1), 0.0))
         cols["rise_s"].append(_first(x >= -0.1, t) - _first(x >= -0.9, t))
         outside = np.abs(x) > SETTLE_BAND
-        last_out = np.where(outside.any(-1), (end - start - 1) - np.argmax(outside[..., ::-1], -1),
-                            -1)
+        last_out = np.where(
+            outside.any(-1), (end - start - 1) - np.argmax(outside[..., ::-1], -1), -1
+        )
         settle = np.where(outside[..., -1], np.inf, (last_out + 1) * dt)
         cols["settling_s"].append(settle)
         cols["crossings"].append(_band_crossings(x, SETTLE_BAND))

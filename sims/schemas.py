@@ -31,9 +31,18 @@ from fpid_jax.wind_models import PEAK_MPS, WIND_MODELS
 
 from .validation import STRICT, Finite, Name, Text, bounded, integer, number, validate
 
-__all__ = ["CalibrationRecord", "CalibrationValues", "ComparisonRecord", "ControllersFile",
-           "CurvesFile", "SimBenchRecord", "SweepDocument", "SweepManifest", "Waypoint",
-           "validate"]
+__all__ = [
+    "CalibrationRecord",
+    "CalibrationValues",
+    "ComparisonRecord",
+    "ControllersFile",
+    "CurvesFile",
+    "SimBenchRecord",
+    "SweepDocument",
+    "SweepManifest",
+    "Waypoint",
+    "validate",
+]
 
 MAX_ENTRIES = 1000  # controllers in one file, keys in one provenance table
 MAX_POINTS = 100_001  # a curve table's grid (the tool writes 401)
@@ -43,20 +52,27 @@ WAYPOINT_LIMIT_M = 1000.0  # float32 keeps 0.06 mm steps there; a lab is ten met
 
 # --- calibration ---------------------------------------------------------------------------
 
+
 def _wind_model(name: str) -> type[BaseModel]:
     model = WIND_MODELS[name]
 
     def peak(self):
         p = float(model.peak(self.model_dump()))
         if p > PEAK_MPS + 1e-9:
-            raise ValueError(f"the wind peaks at {p:g} m/s where the drone flies; the paper's "
-                             f"is at most {PEAK_MPS:g} m/s")
+            raise ValueError(
+                f"the wind peaks at {p:g} m/s where the drone flies; the paper's "
+                f"is at most {PEAK_MPS:g} m/s"
+            )
         return self
 
     fields = {k: (number(WIND[k]), ...) for k in model.params}
     return pydantic.create_model(
-        f"Wind_{name}", __config__=STRICT, model=(Literal[name], ...),
-        __validators__={"peak": pydantic.model_validator(mode="after")(peak)}, **fields)
+        f"Wind_{name}",
+        __config__=STRICT,
+        model=(Literal[name], ...),
+        __validators__={"peak": pydantic.model_validator(mode="after")(peak)},
+        **fields,
+    )
 
 
 WIND_SCHEMAS = {name: _wind_model(name) for name in WIND_MODELS}
@@ -65,16 +81,21 @@ Wind = Annotated[Union[tuple(WIND_SCHEMAS.values())], Field(discriminator="model
 
 def _bridge_consistent(self):
     if self.chain is not None and CHAINS[self.chain][0] is None and self.bridge_max_v is not None:
-        raise ValueError(f"bridge_max_v is given but chain {self.chain!r} has no bridge; drop "
-                         "it or name a safebebop chain")
+        raise ValueError(
+            f"bridge_max_v is given but chain {self.chain!r} has no bridge; drop "
+            "it or name a safebebop chain"
+        )
     return self
 
 
 CalibrationValues = pydantic.create_model(
-    "CalibrationValues", __config__=STRICT,
+    "CalibrationValues",
+    __config__=STRICT,
     __validators__={"bridge": pydantic.model_validator(mode="after")(_bridge_consistent)},
-    chain=(Literal[tuple(CHAINS)], None), wind=(Wind, None),
-    **{k: (number(SCENARIO[k]), None) for k in CALIBRATED})
+    chain=(Literal[tuple(CHAINS)], None),
+    wind=(Wind, None),
+    **{k: (number(SCENARIO[k]), None) for k in CALIBRATED},
+)
 
 Provenance = Annotated[dict[Name, JsonValue], Field(max_length=MAX_ENTRIES)]
 
@@ -108,11 +129,14 @@ class CalibrationRecord(BaseModel):
 _ROS = ("k_p", "k_i", "k_d", "alpha_p", "alpha_i", "alpha_d")
 
 ControllerEntry = pydantic.create_model(
-    "ControllerEntry", __config__=STRICT,
+    "ControllerEntry",
+    __config__=STRICT,
     **{k: (number(CONTROLLER[k]), ...) for k in _ROS},
-    **{k: (number(CONTROLLER[k]), None) for k in ("k_e", "k_de")})
-ControllersFile = Annotated[dict[Name, ControllerEntry],
-                            Field(min_length=1, max_length=MAX_ENTRIES)]
+    **{k: (number(CONTROLLER[k]), None) for k in ("k_e", "k_de")},
+)
+ControllersFile = Annotated[
+    dict[Name, ControllerEntry], Field(min_length=1, max_length=MAX_ENTRIES)
+]
 
 Table = Annotated[list[Finite], Field(min_length=3, max_length=MAX_POINTS)]
 
@@ -127,11 +151,14 @@ def _curve_problem(v: list[float]) -> str | None:
 
 
 AxisCurves = pydantic.create_model(
-    "AxisCurves", __config__=STRICT,
+    "AxisCurves",
+    __config__=STRICT,
     **{k: (number(CONTROLLER[k]), ...) for k in ("k_p", "k_i", "k_d", "k_e", "k_de")},
-    **{f"phi_{t}": (Table, ...) for t in "pid"})
-AxisRos = pydantic.create_model("AxisRos", __config__=STRICT,
-                                **{k: (number(CONTROLLER[k]), ...) for k in _ROS})
+    **{f"phi_{t}": (Table, ...) for t in "pid"},
+)
+AxisRos = pydantic.create_model(
+    "AxisRos", __config__=STRICT, **{k: (number(CONTROLLER[k]), ...) for k in _ROS}
+)
 
 
 class Axes(BaseModel):
@@ -167,8 +194,9 @@ class Knob(BaseModel):
 
     model_config = STRICT
     model: Text
-    control_points_z: Annotated[list[Annotated[list[Finite], Field(max_length=MAX_ENTRIES)]],
-                                Field(max_length=MAX_ENTRIES)]
+    control_points_z: Annotated[
+        list[Annotated[list[Finite], Field(max_length=MAX_ENTRIES)]], Field(max_length=MAX_ENTRIES)
+    ]
 
 
 class CurvesFile(BaseModel):
@@ -191,8 +219,7 @@ class CurvesFile(BaseModel):
                     table = getattr(getattr(entry.axes, axis), f"phi_{t}")
                     where = f"controllers.{name}.axes.{axis}.phi_{t}"
                     if len(table) != n:
-                        raise ValueError(f"{where} has {len(table)} values; the grid sigma "
-                                         f"has {n}")
+                        raise ValueError(f"{where} has {len(table)} values; the grid sigma has {n}")
                     problem = _curve_problem(table)
                     if problem:
                         raise ValueError(f"{where}: {problem}")
@@ -201,8 +228,17 @@ class CurvesFile(BaseModel):
 
 # --- sweep configs -------------------------------------------------------------------------
 
-SWEEPABLE = ("alpha_p", "alpha_i", "alpha_d", "k_p", "k_i", "k_d", "mass", "drag_scale",
-             "wind_scale")
+SWEEPABLE = (
+    "alpha_p",
+    "alpha_i",
+    "alpha_d",
+    "k_p",
+    "k_i",
+    "k_d",
+    "mass",
+    "drag_scale",
+    "wind_scale",
+)
 SWEEP_METHODS = ("grid", "random", "sobol", "lhs")
 SWEEP_CONTROLLERS = ("sit2", "t1", "pid")
 SWEEP_WINDS = ("none", "paper")
@@ -211,12 +247,21 @@ SWEEP_WINDS = ("none", "paper")
 def _spec(name: str) -> Any:
     p = PARAMS[name]
     rng = pydantic.create_model(
-        f"Range_{name}", __config__=STRICT, low=(number(p), None),
-        high=(number(p), None), count=(integer(0, 10**9), None),
-        values=(Annotated[list[number(p)], Field(max_length=MAX_VALUES)], None))
+        f"Range_{name}",
+        __config__=STRICT,
+        low=(number(p), None),
+        high=(number(p), None),
+        count=(integer(0, 10**9), None),
+        values=(Annotated[list[number(p)], Field(max_length=MAX_VALUES)], None),
+    )
     kind = pydantic.Discriminator(lambda v: "~range" if isinstance(v, dict) else "~fixed")
-    return Annotated[Union[Annotated[number(p), pydantic.Tag("~fixed")],  # noqa: UP007
-                           Annotated[rng, pydantic.Tag("~range")]], kind]
+    return Annotated[
+        Union[  # noqa: UP007
+            Annotated[number(p), pydantic.Tag("~fixed")],
+            Annotated[rng, pydantic.Tag("~range")],
+        ],
+        kind,
+    ]
 
 
 class SweepDesign(BaseModel):
@@ -231,15 +276,21 @@ class SweepScenario(BaseModel):
     waypoints: Annotated[str, StringConstraints(min_length=1, max_length=4096)] = None
     wind: Literal[SWEEP_WINDS] = "paper"
     seconds: Finite = None
-    calibration: Annotated[Union[  # noqa: UP007
-        Annotated[Annotated[str, StringConstraints(min_length=1, max_length=4096)],
-                  pydantic.Tag("~file")],
-        Annotated[CalibrationValues, pydantic.Tag("~table")]], pydantic.Discriminator(
-            lambda v: "~table" if isinstance(v, dict) else "~file")] = None
+    calibration: Annotated[
+        Union[  # noqa: UP007
+            Annotated[
+                Annotated[str, StringConstraints(min_length=1, max_length=4096)],
+                pydantic.Tag("~file"),
+            ],
+            Annotated[CalibrationValues, pydantic.Tag("~table")],
+        ],
+        pydantic.Discriminator(lambda v: "~table" if isinstance(v, dict) else "~file"),
+    ] = None
 
 
 SweepParameters = pydantic.create_model(
-    "SweepParameters", __config__=STRICT, **{n: (_spec(n), None) for n in SWEEPABLE})
+    "SweepParameters", __config__=STRICT, **{n: (_spec(n), None) for n in SWEEPABLE}
+)
 
 
 class SweepDocument(BaseModel):
@@ -255,6 +306,7 @@ class SweepDocument(BaseModel):
 
 
 # --- waypoints -------------------------------------------------------------------------------
+
 
 class Waypoint(BaseModel):
     """One waypoint row: a position (m, world frame, z up) and the time held there (s)."""
@@ -327,5 +379,3 @@ class ComparisonRecord(BaseModel):
 
     model_config = ConfigDict(strict=True, extra="allow", frozen=True)
     config: Annotated[dict[Name, JsonValue], Field(max_length=MAX_ENTRIES)]
-
-

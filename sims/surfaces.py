@@ -30,14 +30,22 @@ def control_curves_figure(alphas, path: Path, n: int = 401) -> Path:
         label = f"alpha = {a:g} ({curve_class(a)})"
         ax.plot(s, y, lw=2, label=label)
         ax_err.plot(s, y - s, lw=2, label=label)
-    ax.set(xlabel="sigma", ylabel="phi(sigma)", title="Control curves (Fig. 5)", xlim=(-1, 1),
-           ylim=(-1, 1))
+    ax.set(
+        xlabel="sigma",
+        ylabel="phi(sigma)",
+        title="Control curves (Fig. 5)",
+        xlim=(-1, 1),
+        ylim=(-1, 1),
+    )
     ax.set_aspect("equal")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
     ax_err.axhline(0, color="k", lw=1, ls="--")
-    ax_err.set(xlabel="sigma", ylabel="phi(sigma) - sigma",
-               title=f"Remark 2 (alpha_c1 = {ALPHA_C1:.3f}, alpha_c2 = {ALPHA_C2:.3f})")
+    ax_err.set(
+        xlabel="sigma",
+        ylabel="phi(sigma) - sigma",
+        title=f"Remark 2 (alpha_c1 = {ALPHA_C1:.3f}, alpha_c2 = {ALPHA_C2:.3f})",
+    )
     ax_err.grid(alpha=0.3)
     fig.tight_layout()
     write_png_atomic(path, fig, dpi=130)
@@ -59,8 +67,9 @@ def control_surfaces_figure(alphas, path: Path, n: int = 41) -> Path:
         for j, ad in enumerate(alphas):
             u = np.asarray(phi(sp, ap) + phi(sd, ad))
             ax = fig.add_subplot(k, k, i * k + j + 1, projection="3d")
-            ax.plot_surface(sp, sd, u, cmap="viridis", rstride=1, cstride=1, linewidth=0,
-                            antialiased=True)
+            ax.plot_surface(
+                sp, sd, u, cmap="viridis", rstride=1, cstride=1, linewidth=0, antialiased=True
+            )
             ax.set_title(f"PS-{i * k + j + 1}: alpha_p={ap:g}, alpha_d={ad:g}", fontsize=9)
             ax.set_xlabel("sigma_p", fontsize=8)
             ax.set_ylabel("sigma_d", fontsize=8)
@@ -81,8 +90,9 @@ def write_surfaces(out_dir: Path, alphas=PAPER_ALPHAS) -> list[Path]:
     if not alphas:
         raise ValueError("alphas is empty: give at least one value in (0, 1)")
     if len(alphas) > MAX_ALPHAS:
-        raise ValueError(f"{len(alphas)} alphas: at most {MAX_ALPHAS} (Fig. 6 draws "
-                         "len(alphas)^2 3-D panels)")
+        raise ValueError(
+            f"{len(alphas)} alphas: at most {MAX_ALPHAS} (Fig. 6 draws len(alphas)^2 3-D panels)"
+        )
     check_alpha(np.asarray(alphas), "alphas")
     out_dir = check_out_files("out", out_dir, OUTPUTS)
     return [

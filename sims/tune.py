@@ -37,8 +37,14 @@ from .progress import Progress
 # What the job writes into its folder (checked before it flies).
 OUTPUTS = ("tuned.yaml", "tuned.json", "tuning.png", "summary.json")
 
-__all__ = ["COMMITTED_FRONT", "OPT_SEEDS", "best_on_front", "committed_front", "resolve_start",
-           "run"]
+__all__ = [
+    "COMMITTED_FRONT",
+    "OPT_SEEDS",
+    "best_on_front",
+    "committed_front",
+    "resolve_start",
+    "run",
+]
 
 # The front fpid pareto committed in this checkout (found from the package, not the working
 # directory, so the comparison is the same from any folder; absent in an installed wheel).
@@ -60,14 +66,17 @@ def resolve_start(start: str):
     if start in PAPER_CELLS:
         return start, paper_cell(start)
     if ":" not in start:
-        raise ValueError(f"--start {start!r} is not allowed; allowed: one of "
-                         f"{', '.join(PAPER_CELLS)} or FILE:NAME (an entry of a "
-                         "controllers.yaml/.json)")
+        raise ValueError(
+            f"--start {start!r} is not allowed; allowed: one of "
+            f"{', '.join(PAPER_CELLS)} or FILE:NAME (an entry of a "
+            "controllers.yaml/.json)"
+        )
     path, name = parse_spec(start)
     entries = load_controllers(path)
     if name not in entries:
-        raise ValueError(f"--start {start!r}: {path} has no entry {name!r}; it has "
-                         f"{', '.join(entries)}")
+        raise ValueError(
+            f"--start {start!r}: {path} has no entry {name!r}; it has {', '.join(entries)}"
+        )
     return start, controller_from_entry(entries[name], f"--start {start}")
 
 
@@ -81,19 +90,18 @@ def _frozen_space(frozen, start) -> op.SearchSpace:
     values = {}
     for name, value in dict(frozen or {}).items():
         if name not in names:
-            raise ValueError(f"--frozen {name!r} is not a parameter of the start; allowed: "
-                             f"{', '.join(names)}")
+            raise ValueError(
+                f"--frozen {name!r} is not a parameter of the start; allowed: {', '.join(names)}"
+            )
         values[name] = float(getattr(start, name)) if value is None else value
     space = op.SearchSpace(frozen=values, family=name_of)
     if space.n_free == 0:
-        raise ValueError(f"--frozen freezes all {len(names)} parameters; leave at least one "
-                         "free")
+        raise ValueError(f"--frozen freezes all {len(names)} parameters; leave at least one free")
     for name in space.free_names:  # the start must lie in the box of the search
         lo, hi = getattr(space, name)
         v = float(getattr(start, name))
         if not lo <= v <= hi:
-            raise ValueError(f"the start's {name}={v:g} is outside the search box "
-                             f"[{lo:g}, {hi:g}]")
+            raise ValueError(f"the start's {name}={v:g} is outside the search box [{lo:g}, {hi:g}]")
     return space
 
 
@@ -103,8 +111,10 @@ def committed_front(path: Path):
         return None
     try:
         with path.open() as f:
-            rows = [(float(r["rmse_eval"]), float(r["tv_eval"]), int(r["n_failed"]))
-                    for r in csv.DictReader(f)]
+            rows = [
+                (float(r["rmse_eval"]), float(r["tv_eval"]), int(r["n_failed"]))
+                for r in csv.DictReader(f)
+            ]
     except (KeyError, ValueError, OSError):
         return None
     pts = np.array([(a, b) for a, b, n in rows if n == 0 and math.isfinite(a + b)])
@@ -123,8 +133,9 @@ def best_on_front(front, goal: Goal):
     return inside[np.argmin(inside[:, other])]
 
 
-def tuning_figure(path, result, held, paper_objs, front, goal: Goal, title: str,
-                  unit: str = "step"):
+def tuning_figure(
+    path, result, held, paper_objs, front, goal: Goal, title: str, unit: str = "step"
+):
     from .plots import pyplot
 
     plt = pyplot()
@@ -133,8 +144,13 @@ def tuning_figure(path, result, held, paper_objs, front, goal: Goal, title: str,
     a1.plot(steps, result.goal, "-", c="C0", label="goal f (optimisation seeds)")
     a1.axvline(result.best, c="0.5", ls=":", lw=1, label=f"chosen (step {result.best})")
     a1.set_xlabel(unit)
-    a1.set_ylabel({"weight": "(1 - w) RMSE/RMSE0 + w TV/TV0", "max_tv": "RMSE / RMSE0",
-                   "max_rmse": "TV / TV0"}[goal.kind])
+    a1.set_ylabel(
+        {
+            "weight": "(1 - w) RMSE/RMSE0 + w TV/TV0",
+            "max_tv": "RMSE / RMSE0",
+            "max_rmse": "TV / TV0",
+        }[goal.kind]
+    )
     if goal.constrained:
         b = a1.twinx()
         b.plot(steps, result.excess, "-", c="C3", lw=0.8, alpha=0.7)
@@ -144,20 +160,40 @@ def tuning_figure(path, result, held, paper_objs, front, goal: Goal, title: str,
     a1.set_title("objective against step")
     o = result.objectives
     fin = np.all(np.isfinite(o), axis=1)
-    a2.plot(o[fin, 0], o[fin, 1], "-", c="C0", lw=0.8, alpha=0.6,
-            label="path (optimisation seeds)")
+    a2.plot(o[fin, 0], o[fin, 1], "-", c="C0", lw=0.8, alpha=0.6, label="path (optimisation seeds)")
     if front is not None:
         s = np.argsort(front[:, 0])
-        a2.plot(front[s, 0], front[s, 1], "-", c="0.6", lw=1,
-                label=f"committed fpid pareto front, held-out ({COMMITTED_FRONT})")
+        a2.plot(
+            front[s, 0],
+            front[s, 1],
+            "-",
+            c="0.6",
+            lw=1,
+            label=f"committed fpid pareto front, held-out ({COMMITTED_FRONT})",
+        )
     pf = np.all(np.isfinite(paper_objs), axis=1)
-    a2.scatter(paper_objs[pf, 0], paper_objs[pf, 1], marker="^", c="k", s=35, zorder=4,
-               label="paper's configurations, held-out")
+    a2.scatter(
+        paper_objs[pf, 0],
+        paper_objs[pf, 1],
+        marker="^",
+        c="k",
+        s=35,
+        zorder=4,
+        label="paper's configurations, held-out",
+    )
     for label, (x, y) in zip(PAPER_CELLS, paper_objs, strict=True):
         if label.startswith("PS-") and np.isfinite(x + y):
             a2.annotate(label, (x, y), textcoords="offset points", xytext=(3, 3), fontsize=7)
-    a2.scatter(*held[0], marker="o", s=70, facecolors="none", edgecolors="C2", lw=2, zorder=5,
-               label="start, held-out")
+    a2.scatter(
+        *held[0],
+        marker="o",
+        s=70,
+        facecolors="none",
+        edgecolors="C2",
+        lw=2,
+        zorder=5,
+        label="start, held-out",
+    )
     if np.all(np.isfinite(held[1])):
         a2.scatter(*held[1], marker="*", s=140, c="C3", zorder=6, label="tuned, held-out")
     if goal.kind == "max_tv":
@@ -183,11 +219,22 @@ def tuning_figure(path, result, held, paper_objs, front, goal: Goal, title: str,
 DEFAULT_GOAL = Goal("weight", 0.5)
 
 
-def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
-        steps: int = 60, learning_rate: float | None = None, opt_seeds: int = OPT_SEEDS,
-        eval_seeds: int = 10, flight: FlightOptions = DEFAULT_FLIGHT, frozen=None,
-        mode: str | None = None, constraint: str | None = None, method: str = "cmaes",
-        margin_se: float = TuneConfig.margin_se, progress: bool = True) -> dict:
+def run(
+    out_dir: Path,
+    start: str = "PS-5",
+    goal: Goal = DEFAULT_GOAL,
+    steps: int = 60,
+    learning_rate: float | None = None,
+    opt_seeds: int = OPT_SEEDS,
+    eval_seeds: int = 10,
+    flight: FlightOptions = DEFAULT_FLIGHT,
+    frozen=None,
+    mode: str | None = None,
+    constraint: str | None = None,
+    method: str = "cmaes",
+    margin_se: float = TuneConfig.margin_se,
+    progress: bool = True,
+) -> dict:
     """Tune, evaluate the start and the tuned controller on held-out seeds, write the files.
 
     Writes ``tuned.yaml`` / ``tuned.json`` (the authors' ROS names), ``tuning.png`` (goal
@@ -217,8 +264,7 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
         prog.update(1, goal=f"{f:.4f}", rmse=f"{objs[0]:.4f}", tv=f"{objs[1]:.1f}")
 
     search = tune if method == "gradient" else tune_cmaes
-    result = search(sc, space, op.from_params(space, start_gains), seeds_opt, goal, config,
-                    report)
+    result = search(sc, space, op.from_params(space, start_gains), seeds_opt, goal, config, report)
     prog.close()
     tune_s = time.perf_counter() - t0
     tuned = _tuned(space, result, goal)
@@ -227,30 +273,54 @@ def run(out_dir: Path, start: str = "PS-5", goal: Goal = DEFAULT_GOAL,
     params = {k: float(getattr(tuned, k)) for k in space.names}
     text = _goal_text(goal)
     unit = "gradient steps" if method == "gradient" else "CMA-ES generations"
-    note = (f"fpid tune from {label} ({text}, {steps} {unit}, {opt_seeds} optimisation "
-            f"seeds): held-out RMSE {held[0, 0]:.4f} -> {held[1, 0]:.4f} m, TV {held[0, 1]:.1f} "
-            f"-> {held[1, 1]:.1f}\nkeys as in the authors' ROS dynamic_reconfigure"
-            + (f"; k_e = {tuned.k_e:g}, k_de = {tuned.k_de:g}" if hasattr(tuned, "k_e") else "")
-            + ".")
+    note = (
+        f"fpid tune from {label} ({text}, {steps} {unit}, {opt_seeds} optimisation "
+        f"seeds): held-out RMSE {held[0, 0]:.4f} -> {held[1, 0]:.4f} m, TV {held[0, 1]:.1f} "
+        f"-> {held[1, 1]:.1f}\nkeys as in the authors' ROS dynamic_reconfigure"
+        + (f"; k_e = {tuned.k_e:g}, k_de = {tuned.k_de:g}" if hasattr(tuned, "k_e") else "")
+        + "."
+    )
     write_text_atomic(out_dir / "tuned.yaml", yaml_text({"tuned": params}, note))
     write_json_atomic(out_dir / "tuned.json", {"tuned": params})
     o = flight.options
-    where = (Path(o.waypoints).name if o.waypoints is not None else
-             "paper's" if o.trajectory == "paper" else o.trajectory)
-    title = (f"fpid tune ({method}) from {label}: {text}; {where} trajectory, "
-             f"{'wind' if o.wind else 'calm'} ({sc.duration:g} s)")
-    tuning_figure(out_dir / "tuning.png", result, held, paper_objs, front, goal, title,
-                  "step" if method == "gradient" else "generation (its best candidate)")
+    where = (
+        Path(o.waypoints).name
+        if o.waypoints is not None
+        else "paper's"
+        if o.trajectory == "paper"
+        else o.trajectory
+    )
+    title = (
+        f"fpid tune ({method}) from {label}: {text}; {where} trajectory, "
+        f"{'wind' if o.wind else 'calm'} ({sc.duration:g} s)"
+    )
+    tuning_figure(
+        out_dir / "tuning.png",
+        result,
+        held,
+        paper_objs,
+        front,
+        goal,
+        title,
+        "step" if method == "gradient" else "generation (its best candidate)",
+    )
     summary = {
-        "command": "fpid tune", "start": label,
+        "command": "fpid tune",
+        "start": label,
         "start_params": {k: float(getattr(start_gains, k)) for k in space.names},
-        "goal": {"kind": goal.kind, "value": goal.value}, "steps": steps,
-        "method": method, **_method_record(config, goal, result, space, sc),
-        "frozen": dict(space.frozen), "opt_seeds": [int(s) for s in seeds_opt],
-        "eval_seeds": [int(s) for s in seeds_eval], **flight.record(),
-        "chosen_step": result.best, "tuned": params,
+        "goal": {"kind": goal.kind, "value": goal.value},
+        "steps": steps,
+        "method": method,
+        **_method_record(config, goal, result, space, sc),
+        "frozen": dict(space.frozen),
+        "opt_seeds": [int(s) for s in seeds_opt],
+        "eval_seeds": [int(s) for s in seeds_eval],
+        **flight.record(),
+        "chosen_step": result.best,
+        "tuned": params,
         **_held_out_summary(result, held, failed, paper_objs, best_on_front(front, goal)),
-        "tuning_wall_s": round(tune_s, 1), "wall_s": round(time.perf_counter() - t0, 1),
+        "tuning_wall_s": round(tune_s, 1),
+        "wall_s": round(time.perf_counter() - t0, 1),
     }
     write_json_atomic(out_dir / "summary.json", summary)
     _print(summary, label, text, eval_seeds, out_dir)
@@ -266,11 +336,22 @@ def _config(method, steps, learning_rate, mode, constraint, margin_se):
         raise ValueError(f"--method {method!r} is not one of {', '.join(METHODS)}")
     margin_se = check_float("margin_se", margin_se, 0.0, 10.0)
     if method == "gradient":
-        return TuneConfig(steps=steps, mode=mode, constraint=constraint or "projected",
-                          learning_rate=0.05 if learning_rate is None else learning_rate,
-                          margin_se=margin_se)
-    given = [n for n, v in (("--learning-rate", learning_rate), ("--mode", mode),
-                            ("--constraint", constraint)) if v is not None]
+        return TuneConfig(
+            steps=steps,
+            mode=mode,
+            constraint=constraint or "projected",
+            learning_rate=0.05 if learning_rate is None else learning_rate,
+            margin_se=margin_se,
+        )
+    given = [
+        n
+        for n, v in (
+            ("--learning-rate", learning_rate),
+            ("--mode", mode),
+            ("--constraint", constraint),
+        )
+        if v is not None
+    ]
     if given:
         raise ValueError(f"{given[0]} is an option of --method gradient, not of --method cmaes")
     return CMAESTuneConfig(generations=steps, margin_se=margin_se)
@@ -278,29 +359,52 @@ def _config(method, steps, learning_rate, mode, constraint, margin_se):
 
 def _method_record(config, goal: Goal, result, space, sc) -> dict:
     """The search's settings in the summary."""
-    kept = (None if not goal.constrained else
-            {"margin_se": config.margin_se, "chosen_margin": float(result.margin[result.best])})
+    kept = (
+        None
+        if not goal.constrained
+        else {"margin_se": config.margin_se, "chosen_margin": float(result.margin[result.best])}
+    )
     if isinstance(config, CMAESTuneConfig):
-        return {"cmaes": {"generations": config.generations,
-                          "population_size": config.population_size,
-                          "std_init": config.std_init, "seed": config.seed},
-                "constraint": kept and {"method": "feasibility first", **kept}}
-    return {"learning_rate": config.learning_rate,
-            "mode": op.gradient.pick_mode(space.n_free, config.mode, sc.duration),
-            "constraint": kept and {"method": config.constraint, "radius": config.radius,
-                                    "final_radius": config.final_radius, **kept}}
+        return {
+            "cmaes": {
+                "generations": config.generations,
+                "population_size": config.population_size,
+                "std_init": config.std_init,
+                "seed": config.seed,
+            },
+            "constraint": kept and {"method": "feasibility first", **kept},
+        }
+    return {
+        "learning_rate": config.learning_rate,
+        "mode": op.gradient.pick_mode(space.n_free, config.mode, sc.duration),
+        "constraint": kept
+        and {
+            "method": config.constraint,
+            "radius": config.radius,
+            "final_radius": config.final_radius,
+            **kept,
+        },
+    }
 
 
 def _goal_text(goal: Goal) -> str:
-    return {"weight": f"weight {goal.value:g}", "max_tv": f"RMSE under TV <= {goal.value:g}",
-            "max_rmse": f"TV under RMSE <= {goal.value:g} m"}[goal.kind]
+    return {
+        "weight": f"weight {goal.value:g}",
+        "max_tv": f"RMSE under TV <= {goal.value:g}",
+        "max_rmse": f"TV under RMSE <= {goal.value:g} m",
+    }[goal.kind]
 
 
 def _default_flight(flight: Flight) -> bool:
     """Whether the run flies the model and scenario the committed front flew."""
     o = flight.options
-    return (o.seconds is None and o.waypoints is None and o.trajectory == "paper" and o.wind
-            and flight.calibration_path == fj.calibration.SHIPPED)
+    return (
+        o.seconds is None
+        and o.waypoints is None
+        and o.trajectory == "paper"
+        and o.wind
+        and flight.calibration_path == fj.calibration.SHIPPED
+    )
 
 
 def _tuned(space, result, goal: Goal):
@@ -310,10 +414,12 @@ def _tuned(space, result, goal: Goal):
     if not result.feasible:
         name = "TV" if goal.kind == "max_tv" else "RMSE"
         low = result.objectives[result.best, 1 if goal.kind == "max_tv" else 0]
-        raise ValueError(f"--max-{name.lower()} {goal.value:g}: no controller on the path "
-                         f"reached {name} <= {goal.value:g} less two standard errors over the "
-                         f"seeds (the lowest was {low:.4g}); give a larger budget or more "
-                         "--steps")
+        raise ValueError(
+            f"--max-{name.lower()} {goal.value:g}: no controller on the path "
+            f"reached {name} <= {goal.value:g} less two standard errors over the "
+            f"seeds (the lowest was {low:.4g}); give a larger budget or more "
+            "--steps"
+        )
     return tuned
 
 
@@ -328,32 +434,48 @@ def _held_out(sc, start_gains, tuned, seeds_eval):
 
 def _held_out_summary(result, held, failed, paper_objs, front_best) -> dict:
     return {
-        "optimisation": {"start": result.objectives[0].tolist(),
-                         "tuned": result.objectives[result.best].tolist()},
-        "heldout": {"start": {"rmse": held[0, 0], "tv": held[0, 1], "n_failed": int(failed[0])},
-                    "tuned": {"rmse": held[1, 0], "tv": held[1, 1], "n_failed": int(failed[1])}},
+        "optimisation": {
+            "start": result.objectives[0].tolist(),
+            "tuned": result.objectives[result.best].tolist(),
+        },
+        "heldout": {
+            "start": {"rmse": held[0, 0], "tv": held[0, 1], "n_failed": int(failed[0])},
+            "tuned": {"rmse": held[1, 0], "tv": held[1, 1], "n_failed": int(failed[1])},
+        },
         "heldout_rmse_change": held[1, 0] / held[0, 0] - 1.0,
         "heldout_tv_change": held[1, 1] / held[0, 1] - 1.0,
-        "committed_front_best_within_budget": (None if front_best is None else
-                                               {"rmse": float(front_best[0]),
-                                                "tv": float(front_best[1])}),
-        "paper": {c: {"rmse": float(p[0]), "tv": float(p[1])}
-                  for c, p in zip(PAPER_CELLS, paper_objs, strict=True)},
+        "committed_front_best_within_budget": (
+            None
+            if front_best is None
+            else {"rmse": float(front_best[0]), "tv": float(front_best[1])}
+        ),
+        "paper": {
+            c: {"rmse": float(p[0]), "tv": float(p[1])}
+            for c, p in zip(PAPER_CELLS, paper_objs, strict=True)
+        },
     }
 
 
 def _print(summary: dict, label: str, text: str, eval_seeds: int, out_dir: Path) -> None:
     h = summary["heldout"]
-    print(f"fpid tune from {label} ({text}), held-out seeds {EVAL_SEED_BASE}.."
-          f"{EVAL_SEED_BASE + eval_seeds - 1}:")
+    print(
+        f"fpid tune from {label} ({text}), held-out seeds {EVAL_SEED_BASE}.."
+        f"{EVAL_SEED_BASE + eval_seeds - 1}:"
+    )
     print(f"  before: RMSE {h['start']['rmse']:.4f} m, TV {h['start']['tv']:.1f}")
-    print(f"  after:  RMSE {h['tuned']['rmse']:.4f} m "
-          f"({100 * summary['heldout_rmse_change']:+.1f} %), TV {h['tuned']['tv']:.1f} "
-          f"({100 * summary['heldout_tv_change']:+.1f} %)")
+    print(
+        f"  after:  RMSE {h['tuned']['rmse']:.4f} m "
+        f"({100 * summary['heldout_rmse_change']:+.1f} %), TV {h['tuned']['tv']:.1f} "
+        f"({100 * summary['heldout_tv_change']:+.1f} %)"
+    )
     best = summary["committed_front_best_within_budget"]
     if best is not None:
         key, name = ("tv", "TV") if summary["goal"]["kind"] == "max_rmse" else ("rmse", "RMSE")
-        print(f"  committed front within the budget: best {name} {best[key]:.4g} "
-              f"(tuned is {100 * (h['tuned'][key] / best[key] - 1):+.1f} % from it)")
-    print(f"  {summary['wall_s']:.0f} s; wrote {out_dir / 'tuned.yaml'}, tuned.json, tuning.png, "
-          "summary.json")
+        print(
+            f"  committed front within the budget: best {name} {best[key]:.4g} "
+            f"(tuned is {100 * (h['tuned'][key] / best[key] - 1):+.1f} % from it)"
+        )
+    print(
+        f"  {summary['wall_s']:.0f} s; wrote {out_dir / 'tuned.yaml'}, tuned.json, tuning.png, "
+        "summary.json"
+    )

@@ -47,8 +47,9 @@ class _IntRange:
 
     def __call__(self, v: int) -> int:
         if not self.low <= v <= self.high:
-            raise ValueError(f"{_short(v)} is outside the allowed range [{self.low}, "
-                             f"{self.high}] (an integer)")
+            raise ValueError(
+                f"{_short(v)} is outside the allowed range [{self.low}, {self.high}] (an integer)"
+            )
         return v
 
 
@@ -65,9 +66,11 @@ class _Bounds:
 
     def __call__(self, v: float) -> float:
         if not ((self.low < v) if self.low_open else (self.low <= v)) or v > self.high:
-            raise ValueError(f"{v!r} is outside the allowed range "
-                             f"{'(' if self.low_open else '['}{self.low:g}, {self.high:g}] "
-                             f"{self.unit}".rstrip())
+            raise ValueError(
+                f"{v!r} is outside the allowed range "
+                f"{'(' if self.low_open else '['}{self.low:g}, {self.high:g}] "
+                f"{self.unit}".rstrip()
+            )
         return v
 
 
@@ -78,11 +81,26 @@ def bounded(low: float, high: float, unit: str = "", low_open: bool = False):
 
 # --- messages --------------------------------------------------------------------------------
 
-_TYPE_WORDS = {str: "a string", bool: "true/false", int: "an integer", float: "a number",
-               list: "a list", dict: "a table", type(None): "null"}
-_EXPECTED = {"float_type": "a number", "int_type": "an integer", "int_from_float": "an integer",
-             "string_type": "a string", "bool_type": "true or false", "list_type": "a list",
-             "dict_type": "a table", "model_type": "a table", "model_attributes_type": "a table"}
+_TYPE_WORDS = {
+    str: "a string",
+    bool: "true/false",
+    int: "an integer",
+    float: "a number",
+    list: "a list",
+    dict: "a table",
+    type(None): "null",
+}
+_EXPECTED = {
+    "float_type": "a number",
+    "int_type": "an integer",
+    "int_from_float": "an integer",
+    "string_type": "a string",
+    "bool_type": "true or false",
+    "list_type": "a list",
+    "dict_type": "a table",
+    "model_type": "a table",
+    "model_attributes_type": "a table",
+}
 
 
 def _strip(node):
@@ -163,8 +181,11 @@ def _message(root, e: dict) -> str:
             keys = [f.alias or k for k, f in parent.model_fields.items()]
             return f"unknown key; allowed: {', '.join(keys)}"
         return "unknown key"
-    if kind == "float_type" and isinstance(e.get("input"), int) and not isinstance(
-            e.get("input"), bool):
+    if (
+        kind == "float_type"
+        and isinstance(e.get("input"), int)
+        and not isinstance(e.get("input"), bool)
+    ):
         digits = int(e["input"].bit_length() * 0.30103) + 1
         return f"an integer of about {digits} digits is too large for a number"
     if kind in _EXPECTED:
@@ -187,8 +208,12 @@ def _message(root, e: dict) -> str:
     if kind == "too_short":
         return f"has {ctx.get('actual_length')} entries; allowed at least {ctx.get('min_length')}"
     if kind in ("greater_than_equal", "greater_than", "less_than_equal", "less_than"):
-        bound = {"greater_than_equal": "at least", "greater_than": "above",
-                 "less_than_equal": "at most", "less_than": "below"}[kind]
+        bound = {
+            "greater_than_equal": "at least",
+            "greater_than": "above",
+            "less_than_equal": "at most",
+            "less_than": "below",
+        }[kind]
         limit = next(iter(ctx.values()), None)
         return f"{_short(e.get('input'))} is outside the allowed range (must be {bound} {limit})"
     if kind == "value_error":
@@ -207,8 +232,11 @@ _TAGS = {*WIND_MODELS, "~fixed", "~range", "~file", "~table"}  # never a key
 
 
 def _where(loc) -> str:
-    parts = [str(p) if not isinstance(p, int) else f"[{p}]" for p in loc
-             if not (isinstance(p, str) and p in _TAGS)]  # a union's tag, not a key
+    parts = [
+        str(p) if not isinstance(p, int) else f"[{p}]"
+        for p in loc
+        if not (isinstance(p, str) and p in _TAGS)
+    ]  # a union's tag, not a key
     return ".".join(parts).replace(".[", "[")
 
 

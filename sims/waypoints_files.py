@@ -35,8 +35,9 @@ _HEADER = ("x", "y", "z", "hold")
 
 MAX_WAYPOINTS_BYTES = 16 << 20
 MAX_WAYPOINTS = 100_000
-_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(nan|inf|infinity)",
-                     re.IGNORECASE | re.ASCII)
+_NUMBER = re.compile(
+    r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(nan|inf|infinity)", re.IGNORECASE | re.ASCII
+)
 
 
 def _parse_field(text: str) -> float | None:
@@ -96,8 +97,9 @@ def load_waypoints_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]
                 )
                 raise ValueError(f"{p}:{lineno}: column {name}: not a number{hint}")
             values.append(x)
-        row = validate(Waypoint, dict(zip(_HEADER, values, strict=True)), f"{p}:{lineno}",
-                       root="column")
+        row = validate(
+            Waypoint, dict(zip(_HEADER, values, strict=True)), f"{p}:{lineno}", root="column"
+        )
         rows.append((row.x, row.y, row.z, row.hold))
         if len(rows) > MAX_WAYPOINTS:
             raise ValueError(f"{p}:{lineno}: more than {MAX_WAYPOINTS} waypoints")

@@ -30,8 +30,15 @@ from .wind_fit import Flyer, Pool
 __all__ = ["fit_and_record", "reseed_and_record", "reseeded", "stage_two_levels"]
 
 
-def fit_and_record(out, models: Sequence[str], calibration=None, n_global: int = 512,
-                   n_local: int = 96, n_seeds: int = 6, seconds: float | None = None) -> dict:
+def fit_and_record(
+    out,
+    models: Sequence[str],
+    calibration=None,
+    n_global: int = 512,
+    n_local: int = 96,
+    n_seeds: int = 6,
+    seconds: float | None = None,
+) -> dict:
     """An experiment: cross-validate the fits ``models`` (keys of :data:`FITS`) on the
     calibration file ``calibration`` (None: the shipped one), print their out-of-fold figures
     and write the wind fit's record alone to ``out`` (no calibration is written or changed)."""
@@ -41,7 +48,8 @@ def fit_and_record(out, models: Sequence[str], calibration=None, n_global: int =
         'python -c "from fpid_jax.parallel import use_all_cpu_cores; use_all_cpu_cores(); '
         f"from sims.wind_experiments import fit_and_record; fit_and_record({str(out)!r}, "
         f"{list(models)!r}, n_global={n_global}, n_local={n_local}, n_seeds={n_seeds}, "
-        f'seconds={seconds!r})"')
+        f'seconds={seconds!r})"'
+    )
     print_fits(record)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -67,12 +75,13 @@ def _held_out(record: dict, name: str, base, seeds, pts: dict, lab: Lab, per_fol
     n = len(PAPER_CELLS)
     rm, tv = rm.reshape(n, per_fold, n), tv.reshape(n, per_fold, n)
     cells = np.arange(n)
-    return [fidelity(rm[cells, i, cells], tv[cells, i, cells], lab, list(range(n)))
-            for i in range(per_fold)]
+    return [
+        fidelity(rm[cells, i, cells], tv[cells, i, cells], lab, list(range(n)))
+        for i in range(per_fold)
+    ]
 
 
-def stage_two_levels(record: dict, name: str, levels: Sequence[float],
-                     calibration=None) -> dict:
+def stage_two_levels(record: dict, name: str, levels: Sequence[float], calibration=None) -> dict:
     """What stage 2 of the staged fit ``name`` of an experiment's ``record`` can do at all:
     its leave-one-out jets flown with every fold at the same value of the stage-2 parameter,
     for each of ``levels``, and the out-of-fold figures of each (the held-out cells'
@@ -87,8 +96,12 @@ def stage_two_levels(record: dict, name: str, levels: Sequence[float],
     pts = {k: np.repeat([j[k] for j in jets], len(levels)) for k in names if k != fit.last}
     pts[fit.last] = np.tile(levels, len(jets))
     figures = _held_out(record, name, base, seeds, pts, lab, len(levels))
-    return {"fit": name, "parameter": fit.last, "n_seeds": record["n_seeds"],
-            "levels": [{"value": float(v), **f} for v, f in zip(levels, figures, strict=True)]}
+    return {
+        "fit": name,
+        "parameter": fit.last,
+        "n_seeds": record["n_seeds"],
+        "levels": [{"value": float(v), **f} for v, f in zip(levels, figures, strict=True)],
+    }
 
 
 def reseeded(record: dict, name: str, n_sets: int, calibration=None) -> dict:
@@ -110,18 +123,31 @@ def reseeded(record: dict, name: str, n_sets: int, calibration=None) -> dict:
         lo = first + i * k
         seeds = jnp.arange(lo, lo + k)
         lab = calm_lab(base, fit.model, seeds)
-        sets.append({"seeds": [lo, lo + k - 1],
-                     **_held_out(record, name, base, seeds, pts, lab, 1)[0]})
-    spread = {f: {"mean": float(np.mean([s[f] for s in sets])),
-                  "std": float(np.std([s[f] for s in sets], ddof=1)) if n_sets > 1 else 0.0}
-              for f in sets[0] if f != "seeds"}
-    return {"fit": name, "n_seeds": k, "fitted_on_seeds": [0, k - 1],
-            "recorded_scored_on_seeds": record.get("score_seeds", [0, k - 1]),
-            "recorded": record["models"][name]["out_of_fold"], "sets": sets, "spread": spread}
+        sets.append(
+            {"seeds": [lo, lo + k - 1], **_held_out(record, name, base, seeds, pts, lab, 1)[0]}
+        )
+    spread = {
+        f: {
+            "mean": float(np.mean([s[f] for s in sets])),
+            "std": float(np.std([s[f] for s in sets], ddof=1)) if n_sets > 1 else 0.0,
+        }
+        for f in sets[0]
+        if f != "seeds"
+    }
+    return {
+        "fit": name,
+        "n_seeds": k,
+        "fitted_on_seeds": [0, k - 1],
+        "recorded_scored_on_seeds": record.get("score_seeds", [0, k - 1]),
+        "recorded": record["models"][name]["out_of_fold"],
+        "sets": sets,
+        "spread": spread,
+    }
 
 
-def reseed_and_record(out, sources: Sequence[tuple[str, str]], n_sets: int = 4,
-                      calibration=None) -> dict:
+def reseed_and_record(
+    out, sources: Sequence[tuple[str, str]], n_sets: int = 4, calibration=None
+) -> dict:
     """An experiment: :func:`reseeded` for each ``(record file, fit name)`` of ``sources`` (a
     calibration file's ``wind_fit`` or an experiment's record), printed and written to
     ``out`` with the command that makes it."""
@@ -132,14 +158,20 @@ def reseed_and_record(out, sources: Sequence[tuple[str, str]], n_sets: int = 4,
         r = {"record": str(path), **reseeded(record, name, n_sets, calibration)}
         results.append(r)
         sp, recorded = r["spread"], r["recorded"]
-        print(f"{name}: out-of-fold RMSE rho {recorded['rmse_rho']:+.2f} as recorded; "
-              f"on {n_sets} fresh seed sets {sp['rmse_rho']['mean']:+.2f} +- "
-              f"{sp['rmse_rho']['std']:.2f} (TV rho {sp['tv_rho']['mean']:+.2f} +- "
-              f"{sp['tv_rho']['std']:.2f}, TV rise x{sp['tv_rise']['mean']:.2f})")
-    doc = {"command": (
-        'python -c "from sims.wind_experiments import reseed_and_record; '
-        f'reseed_and_record({str(out)!r}, {[tuple(s) for s in sources]!r}, {n_sets})"'),
-        "what": reseeded.__doc__.split("\n\n")[0].replace("\n    ", " "), "results": results}
+        print(
+            f"{name}: out-of-fold RMSE rho {recorded['rmse_rho']:+.2f} as recorded; "
+            f"on {n_sets} fresh seed sets {sp['rmse_rho']['mean']:+.2f} +- "
+            f"{sp['rmse_rho']['std']:.2f} (TV rho {sp['tv_rho']['mean']:+.2f} +- "
+            f"{sp['tv_rho']['std']:.2f}, TV rise x{sp['tv_rise']['mean']:.2f})"
+        )
+    doc = {
+        "command": (
+            'python -c "from sims.wind_experiments import reseed_and_record; '
+            f'reseed_and_record({str(out)!r}, {[tuple(s) for s in sources]!r}, {n_sets})"'
+        ),
+        "what": reseeded.__doc__.split("\n\n")[0].replace("\n    ", " "),
+        "results": results,
+    }
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out, doc)

@@ -35,8 +35,16 @@ from fpid_jax.wind_models import PEAK_MPS, WIND_MODELS, build_wind
 
 from .calibrate import local_box, sample_box
 
-__all__ = ["LOCAL_HALF_WIDTHS", "STAGE2_GRID", "STAGE2_REFINE", "Flyer", "Joint", "Pool",
-           "StageOne", "Staged"]
+__all__ = [
+    "LOCAL_HALF_WIDTHS",
+    "STAGE2_GRID",
+    "STAGE2_REFINE",
+    "Flyer",
+    "Joint",
+    "Pool",
+    "StageOne",
+    "Staged",
+]
 
 LOCAL_HALF_WIDTHS = (0.125, 0.05)  # the local rounds, as in the no-wind fit
 STAGE2_GRID = 24  # the staged fit's grid over the last parameter's box, endpoints included
@@ -71,15 +79,21 @@ class Pool:
         """The index of the candidate of lowest ``loss`` and that loss (taken on its row
         alone, as a record reports it)."""
         i = int(np.argmin(loss(self.rm, self.tv, self.ok)))
-        return i, float(loss(self.rm[i:i + 1], self.tv[i:i + 1], self.ok[i:i + 1])[0])
+        return i, float(loss(self.rm[i : i + 1], self.tv[i : i + 1], self.ok[i : i + 1])[0])
 
 
 class Flyer:
     """Flies a model's candidates (the names of ``fixed`` held at their values) over the 11
     cells with common ``seeds``; every candidate flown joins ``seen`` (all the model's names)."""
 
-    def __init__(self, base: fj.Scenario, model: str, seeds, seen: Pool,
-                 fixed: Mapping[str, float] | None = None):
+    def __init__(
+        self,
+        base: fj.Scenario,
+        model: str,
+        seeds,
+        seen: Pool,
+        fixed: Mapping[str, float] | None = None,
+    ):
         self.base, self.model, self.seeds, self.seen = base, model, seeds, seen
         self.fixed = dict(fixed or {})
 
@@ -91,8 +105,10 @@ class Flyer:
         """Cell means (P, 11) of RMSE and TV of candidates ``pts`` and whether all their
         flights were ok (P,)."""
         full = self.full(pts)
-        wind = build_wind({"model": self.model, **{k: np.asarray(v) for k, v in full.items()}},
-                          self.base.reference.p.dtype)
+        wind = build_wind(
+            {"model": self.model, **{k: np.asarray(v) for k, v in full.items()}},
+            self.base.reference.p.dtype,
+        )
         wind = jax.tree.map(lambda a: a[:, None], wind)  # the candidates over the cells
         m = fj.simulate(fj.scenario.with_wind(self.base, wind), paper_cells(), self.seeds)
         m = jax.tree.map(np.asarray, m)
@@ -115,8 +131,15 @@ class Joint:
     """Every parameter of ``box`` at once: the global design, then each fold's local rounds
     (its own pool, so no fold picks among candidates another fold placed)."""
 
-    def __init__(self, flyer: Flyer, box: dict, n_global: int, n_local: int, rng,
-                 objective: Callable[[list], Loss]):
+    def __init__(
+        self,
+        flyer: Flyer,
+        box: dict,
+        n_global: int,
+        n_local: int,
+        rng,
+        objective: Callable[[list], Loss],
+    ):
         self.flyer, self.box, self.n_local, self.rng = flyer, box, n_local, rng
         self.objective, self.seen = objective, flyer.seen
         self.pool = Pool(box)
@@ -131,8 +154,9 @@ class Joint:
         for half in LOCAL_HALF_WIDTHS:
             if not (self.n_local and math.isfinite(value)):
                 break
-            pts = self.flyer.feasible(self.rng, self.n_local,
-                                      local_box(pool.point(best), self.box, half, WIND))
+            pts = self.flyer.feasible(
+                self.rng, self.n_local, local_box(pool.point(best), self.box, half, WIND)
+            )
             pool.add(pts, *self.flyer(pts))
             best, value = pool.best(loss)
         return pool.point(best), value, pool.rm[best], pool.tv[best]
@@ -142,15 +166,25 @@ class StageOne:
     """What a staged fit's variants share: stage 1 (the jet, ``last`` held at its default)
     and the stage-2 grid flown at each fold's jet, both kept by training cells."""
 
-    def __init__(self, base, model: str, last: str, seeds, n_global: int, n_local: int, rng,
-                 objective: Callable[[list], Loss]):
+    def __init__(
+        self,
+        base,
+        model: str,
+        last: str,
+        seeds,
+        n_global: int,
+        n_local: int,
+        rng,
+        objective: Callable[[list], Loss],
+    ):
         names = WIND_MODELS[model].params
         self.last, self.seen = last, Pool(names)
         self.jet_names = [k for k in names if k != last]
         still = Flyer(base, model, seeds, self.seen, {last: WIND[last].default})
         self.flyer = Flyer(base, model, seeds, self.seen)
-        self.joint = Joint(still, {k: WIND[k].box for k in self.jet_names}, n_global, n_local,
-                           rng, objective)
+        self.joint = Joint(
+            still, {k: WIND[k].box for k in self.jet_names}, n_global, n_local, rng, objective
+        )
         self._jets, self._grids = {}, {}
 
     def jet(self, train) -> dict:

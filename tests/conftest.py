@@ -46,6 +46,6 @@ def pytest_configure(config):
     jax.config.update("jax_numpy_rank_promotion", "raise")
     use_codegen_flags()
     cache = os.environ.setdefault(
-        "JAX_COMPILATION_CACHE_DIR", str(Path(config.rootpath) / ".pytest_cache" / "jax"))
+        "JAX_COMPILATION_CACHE_DIR", str(Path(config.rootpath) / ".pytest_cache" / "jax")
+    )
     jax.config.update("jax_compilation_cache_dir", cache)
-

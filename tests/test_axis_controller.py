@@ -33,8 +33,14 @@ def test_per_axis_copy_flies_the_same_flights():
 
 
 def _batch():
-    h = fj.FPIDGains(jnp.array([2.0, 1.5, 2.5]), 0.1, jnp.array([0.6, 0.8, 0.5]),
-                     jnp.array([0.3, 0.5, 0.7]), 0.5, 0.5)
+    h = fj.FPIDGains(
+        jnp.array([2.0, 1.5, 2.5]),
+        0.1,
+        jnp.array([0.6, 0.8, 0.5]),
+        jnp.array([0.3, 0.5, 0.7]),
+        0.5,
+        0.5,
+    )
     v = fj.FPIDGains(1.0, jnp.array([0.2, 0.05, 0.1]), 0.4, 0.5, 0.4, jnp.array([0.25, 0.6, 0.8]))
     return fj.horizontal_vertical(h, v)
 
@@ -57,19 +63,22 @@ def test_batch_equals_members_flown_one_by_one():
 
 def test_agrees_with_the_numpy_model(x64):
     """Deterministic flights (no noise, a mean wind only) in float64 on both models."""
-    ref = waypoints([[0.0, 0.0, 1.0], [1.0, 0.5, 1.2], [-0.5, -0.5, 0.8]], 2.0,
-                    dtype=jnp.float64)
+    ref = waypoints([[0.0, 0.0, 1.0], [1.0, 0.5, 1.2], [-0.5, -0.5, 0.8]], 2.0, dtype=jnp.float64)
     sc = fj.make_scenario(ref, True, jnp.float64)
-    sc = sc.replace(sensing=sc.sensing._replace(pos_noise_std=jnp.zeros((), jnp.float64)),
-                    wind=sc.wind._replace(turb_sigma=jnp.zeros(3, jnp.float64),
-                                          gust_peak=jnp.zeros((), jnp.float64)))
+    sc = sc.replace(
+        sensing=sc.sensing._replace(pos_noise_std=jnp.zeros((), jnp.float64)),
+        wind=sc.wind._replace(
+            turb_sigma=jnp.zeros(3, jnp.float64), gust_peak=jnp.zeros((), jnp.float64)
+        ),
+    )
     g = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), _batch())
     got = fj.simulate(sc, g, jnp.array([0]))
     want = simulate_numpy(sc, g)
     np.testing.assert_array_equal(np.asarray(got.status)[..., 0], want["status"])
     for name in ("rmse", "tv", "max_error"):
-        np.testing.assert_allclose(np.asarray(getattr(got, name))[..., 0], want[name],
-                                   rtol=1e-9, err_msg=name)
+        np.testing.assert_allclose(
+            np.asarray(getattr(got, name))[..., 0], want[name], rtol=1e-9, err_msg=name
+        )
 
 
 def test_leaves_must_end_with_the_three_axes():

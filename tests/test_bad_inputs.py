@@ -21,8 +21,15 @@ from sims.cli import main
 from sims.inputs import read_calibration
 
 GOOD_WP = "x,y,z,hold\n0,0,1,2\n1,0,1,2\n"
-GOOD_CAL = {"best": {"tilt_max_deg": 13.5, "att_omega": 9.9, "drag_scale": 1.9,
-                     "pos_noise_mm": 0.1, "vel_cutoff_hz": 1.5}}
+GOOD_CAL = {
+    "best": {
+        "tilt_max_deg": 13.5,
+        "att_omega": 9.9,
+        "drag_scale": 1.9,
+        "pos_noise_mm": 0.1,
+        "vel_cutoff_hz": 1.5,
+    }
+}
 TINY_SWEEP = """
 seeds = 1
 [parameters]
@@ -68,29 +75,43 @@ def _materials(d: Path) -> None:
     (d / "cal_nobest.json").write_text('{"x": 1}')
     (d / "cal_list.json").write_text('{"best": [1, 2]}')
     (d / "cal_dir").mkdir()
-    fan = {"model": "fan-jet", "fan_peak_mps": 4.0, "fan_distance_m": 3.0,
-           "fan_azimuth_deg": 90.0, "fan_intensity": 0.25}
-    for name, wind in (("cal_wind_peak", {**fan, "fan_peak_mps": 6.0}),
-                       ("cal_wind_model", {**fan, "model": "hurricane"}),
-                       ("cal_wind_missing", {"model": "fan-jet", "fan_peak_mps": 4.0}),
-                       ("cal_wind_key", {**fan, "fan_colour": 1}),
-                       ("cal_wind_list", [1, 2])):
+    fan = {
+        "model": "fan-jet",
+        "fan_peak_mps": 4.0,
+        "fan_distance_m": 3.0,
+        "fan_azimuth_deg": 90.0,
+        "fan_intensity": 0.25,
+    }
+    for name, wind in (
+        ("cal_wind_peak", {**fan, "fan_peak_mps": 6.0}),
+        ("cal_wind_model", {**fan, "model": "hurricane"}),
+        ("cal_wind_missing", {"model": "fan-jet", "fan_peak_mps": 4.0}),
+        ("cal_wind_key", {**fan, "fan_colour": 1}),
+        ("cal_wind_list", [1, 2]),
+    ):
         (d / f"{name}.json").write_text(json.dumps({"best": {**GOOD_CAL["best"], "wind": wind}}))
     (d / "a_file").write_text("x")
     (d / "sweep.toml").write_text(TINY_SWEEP)
     (d / "sweep_bad.toml").write_text("seeds = [\n")
     (d / "sweep_key.toml").write_text("nonsense = 1\n")
-    (d / "sweep_n.toml").write_text("[design]\nmethod = 'sobol'\nn = 1000000000\n"
-                                    "[parameters]\nalpha_p = {low = 0.1, high = 0.9}\n")
+    (d / "sweep_n.toml").write_text(
+        "[design]\nmethod = 'sobol'\nn = 1000000000\n"
+        "[parameters]\nalpha_p = {low = 0.1, high = 0.9}\n"
+    )
     # sweep folders: a malformed manifest, a manifest of the wrong shape, a foreign folder
-    for name, text in (("sw_badjson", "{"), ("sw_shape", '{"config_hash": 3, "chunks": 5}'),
-                       ("sw_list", "[1, 2, 3]")):
+    for name, text in (
+        ("sw_badjson", "{"),
+        ("sw_shape", '{"config_hash": 3, "chunks": 5}'),
+        ("sw_list", "[1, 2, 3]"),
+    ):
         (d / name).mkdir()
         (d / name / "manifest.json").write_text(text)
-    (d / "ctl.yaml").write_text("knee:\n  k_p: 1\n  k_i: 0.1\n  k_d: 0.6\n  alpha_p: 0.5\n"
-                                "  alpha_i: 0.5\n  alpha_d: 0.5\n")
-    (d / "ctl_range.yaml").write_text("knee:\n  k_p: 11\n  k_i: 0.1\n  k_d: 0.6\n"
-                                      "  alpha_p: 0.5\n  alpha_i: 0.5\n  alpha_d: 0.5\n")
+    (d / "ctl.yaml").write_text(
+        "knee:\n  k_p: 1\n  k_i: 0.1\n  k_d: 0.6\n  alpha_p: 0.5\n  alpha_i: 0.5\n  alpha_d: 0.5\n"
+    )
+    (d / "ctl_range.yaml").write_text(
+        "knee:\n  k_p: 11\n  k_i: 0.1\n  k_d: 0.6\n  alpha_p: 0.5\n  alpha_i: 0.5\n  alpha_d: 0.5\n"
+    )
     (d / "ctl_missing.yaml").write_text("knee:\n  k_p: 1\n")
     (d / "ctl_text.yaml").write_text("secret-token-line\n")
     (d / "ctl_nan.json").write_text('{"knee": {"k_p": NaN}}')
@@ -107,13 +128,39 @@ def _materials(d: Path) -> None:
     (d / "curves_bad.yaml").write_text("schema: [unclosed\n")
 
 
-P = ["pareto", "--budget", "64", "--population", "8", "--opt-seeds", "1", "--eval-seeds", "1",
-     "--seconds", "0.5", "--quiet", "--calibration", "none"]
+P = [
+    "pareto",
+    "--budget",
+    "64",
+    "--population",
+    "8",
+    "--opt-seeds",
+    "1",
+    "--eval-seeds",
+    "1",
+    "--seconds",
+    "0.5",
+    "--quiet",
+    "--calibration",
+    "none",
+]
 F = ["fly", "--seconds", "0.5"]
 S = ["sweep", "sweep.toml"]
 
-T = ["tune", "--seconds", "0.5", "--steps", "2", "--opt-seeds", "1", "--eval-seeds", "1",
-     "--quiet", "--calibration", "none"]
+T = [
+    "tune",
+    "--seconds",
+    "0.5",
+    "--steps",
+    "2",
+    "--opt-seeds",
+    "1",
+    "--eval-seeds",
+    "1",
+    "--quiet",
+    "--calibration",
+    "none",
+]
 
 # (argv, a word the one error line must contain)
 CASES = [
@@ -234,8 +281,7 @@ CASES = [
     (["paper", "--calibrate-wind", "--calibration", "none"], "calibrate-wind"),
     (["paper", "--calibrate-wind", "--wind-global-points", "0"], "wind_global_points"),
     (["paper", "--calibrate-wind", "--wind-local-points", "-2"], "wind_local_points"),
-    (["paper", "--calibrate-wind", "--wind-global-points", "100000000"],
-     "wind_global_points"),
+    (["paper", "--calibrate-wind", "--wind-global-points", "100000000"], "wind_global_points"),
     (["paper", "--calibrate", "--global-points", "0"], "global"),
     (["paper", "--calibrate", "--global-points", "10000000"], "global"),
     (["paper", "--calibrate", "--local-points", "-1"], "local"),
@@ -312,8 +358,19 @@ CASES = [
     (S + ["out", "--waypoints", "wp_long.csv"], "hold"),
     (S + ["out", "--num-processes", "2"], "--process-id"),
     (S + ["out", "--num-processes", "2", "--process-id", "5"], "process"),
-    (S + ["out", "--coordinator", "host-that-does-not-exist.invalid:1", "--num-processes",
-          "2", "--process-id", "1"], "coordinator"),
+    (
+        S
+        + [
+            "out",
+            "--coordinator",
+            "host-that-does-not-exist.invalid:1",
+            "--num-processes",
+            "2",
+            "--process-id",
+            "1",
+        ],
+        "coordinator",
+    ),
     (S + ["a_file"], "a_file"),
     (S + ["a_file/x"], "a_file"),
     (S + ["sw_badjson"], "manifest"),
@@ -390,8 +447,9 @@ def _one_device(monkeypatch):
     monkeypatch.setattr("fpid_jax.parallel.use_all_cpu_cores", lambda n=None, codegen=True: 1)
 
 
-@pytest.mark.parametrize("argv, needle", CASES, ids=[" ".join(a)[:60] or "(none)"
-                                                        for a, _ in CASES])
+@pytest.mark.parametrize(
+    "argv, needle", CASES, ids=[" ".join(a)[:60] or "(none)" for a, _ in CASES]
+)
 def test_bad_input_is_refused_up_front(argv, needle, tmp_path, monkeypatch, capsys):
     _materials(tmp_path)
     monkeypatch.chdir(tmp_path)
@@ -403,12 +461,19 @@ def test_bad_input_is_refused_up_front(argv, needle, tmp_path, monkeypatch, caps
 
 def test_there_are_enough_cases():
     assert len(CASES) >= 150
-    assert {a[0] for a, _ in CASES if a} >= {"pareto", "paper", "fly", "surfaces", "sweep",
-                                            "bench", "tune"}
-
+    assert {a[0] for a, _ in CASES if a} >= {
+        "pareto",
+        "paper",
+        "fly",
+        "surfaces",
+        "sweep",
+        "bench",
+        "tune",
+    }
 
 
 # --- the Python API -------------------------------------------------------------------------
+
 
 def _api_cases():
     import jax.numpy as jnp
@@ -490,10 +555,20 @@ def test_out_of_domain_controllers_are_invalid_not_flown():
 
 _DEEP = 5000  # nesting levels: beyond Python's recursion limit, far beyond the bound
 
-_CAL_BEST = {"tilt_max_deg": 13.5, "att_omega": 9.9, "drag_scale": 1.2, "pos_noise_mm": 0.1,
-             "vel_cutoff_hz": 1.5}
-_FAN = {"model": "fan-jet", "fan_peak_mps": 4.0, "fan_distance_m": 3.0,
-        "fan_azimuth_deg": 90.0, "fan_intensity": 0.25}
+_CAL_BEST = {
+    "tilt_max_deg": 13.5,
+    "att_omega": 9.9,
+    "drag_scale": 1.2,
+    "pos_noise_mm": 0.1,
+    "vel_cutoff_hz": 1.5,
+}
+_FAN = {
+    "model": "fan-jet",
+    "fan_peak_mps": 4.0,
+    "fan_distance_m": 3.0,
+    "fan_azimuth_deg": 90.0,
+    "fan_intensity": 0.25,
+}
 
 
 def _cal(**best) -> str:
@@ -516,13 +591,14 @@ CAL_FILES = {
     "c_chain_num.json": (_cal(chain=3), "best.chain"),
     "c_chain_case.json": (_cal(chain="Direct"), "best.chain"),
     "c_wind_str.json": (_cal(wind="fan-jet"), "best.wind: expected a table"),
-    "c_wind_peak_list.json": (_cal(wind={**_FAN, "fan_peak_mps": [4.0]}),
-                              "best.wind.fan_peak_mps"),
+    "c_wind_peak_list.json": (_cal(wind={**_FAN, "fan_peak_mps": [4.0]}), "best.wind.fan_peak_mps"),
     "c_wind_peak_str.json": (_cal(wind={**_FAN, "fan_peak_mps": "4"}), "best.wind.fan_peak_mps"),
     "c_wind_model_list.json": (_cal(wind={**_FAN, "model": ["fan-jet"]}), "best.wind"),
-    "c_wind_nan.json": ('{"best": {"wind": {"model": "fan-jet", "fan_peak_mps": NaN, '
-                        '"fan_distance_m": 3, "fan_azimuth_deg": 9, "fan_intensity": 0.2}}}',
-                        "best.wind.fan_peak_mps"),
+    "c_wind_nan.json": (
+        '{"best": {"wind": {"model": "fan-jet", "fan_peak_mps": NaN, '
+        '"fan_distance_m": 3, "fan_azimuth_deg": 9, "fan_intensity": 0.2}}}',
+        "best.wind.fan_peak_mps",
+    ),
     "c_wind_az.json": (_cal(wind={**_FAN, "fan_azimuth_deg": 400.0}), "fan_azimuth_deg"),
     "c_dup.json": ('{"best": {"drag_scale": 1.0, "drag_scale": 2.0}}', "appears twice"),
     "c_dup_top.json": ('{"best": {}, "best": {}}', "appears twice"),
@@ -558,16 +634,20 @@ CURVES_BAD = {  # (path in the valid document, value), the word
     "u_sigma_strs": ((("sigma",), ["-1", "0", "1"]), "sigma[0]"),
     "u_sigma_long": ((("sigma",), [0.0] * 100_002), "sigma: has 100002 entries"),
     "u_phi_dict": ((("controllers", "a", "axes", "x", "phi_p"), {"a": 1}), "a.axes.x.phi_p"),
-    "u_phi_nested": ((("controllers", "a", "axes", "x", "phi_i"), [[-1.0]] * 5),
-                     "a.axes.x.phi_i[0]"),
+    "u_phi_nested": (
+        (("controllers", "a", "axes", "x", "phi_i"), [[-1.0]] * 5),
+        "a.axes.x.phi_i[0]",
+    ),
     "u_ctl_list": ((("controllers",), [1, 2]), "controllers: expected a table"),
     "u_ctl_empty": ((("controllers",), {}), "controllers: has 0 entries"),
     "u_axes_list": ((("controllers", "a", "axes"), ["x", "y", "z"]), "a.axes: expected"),
     "u_axis_w": ((("controllers", "a", "axes", "w"), {}), "a.axes.w: unknown key"),
     "u_entry_key": ((("controllers", "a", "colour"), "red"), "a.colour: unknown key"),
     "u_family_num": ((("controllers", "a", "family"), 5), "a.family: expected a string"),
-    "u_params_str": ((("controllers", "a", "parameters"), {"k_p": "2"}),
-                     "a.parameters.k_p: expected a number"),
+    "u_params_str": (
+        (("controllers", "a", "parameters"), {"k_p": "2"}),
+        "a.parameters.k_p: expected a number",
+    ),
     "u_ros_range": ((("controllers", "a", "ros", "x", "alpha_d"), 0.0), "a.ros.x.alpha_d"),
     "u_note_long": ((("note",), "n" * 10_001), "note"),
     "u_note_list": ((("note",), ["a"]), "note: expected a string"),
@@ -576,13 +656,20 @@ CURVES_BAD = {  # (path in the valid document, value), the word
 }
 
 CURVES_TEXT = {  # YAML and malformed texts, the word
-    "u_bomb.yaml": ("a: &a [1, 1, 1, 1, 1, 1, 1, 1, 1]\n" + "".join(
-        f"{c}: &{c} [{', '.join(['*' + p] * 9)}]\n" for p, c in zip("abcdefgh", "bcdefghi",
-                                                                      strict=True))
-        + "schema: fpid-jax-curves/1\n", "aliases"),
+    "u_bomb.yaml": (
+        "a: &a [1, 1, 1, 1, 1, 1, 1, 1, 1]\n"
+        + "".join(
+            f"{c}: &{c} [{', '.join(['*' + p] * 9)}]\n"
+            for p, c in zip("abcdefgh", "bcdefghi", strict=True)
+        )
+        + "schema: fpid-jax-curves/1\n",
+        "aliases",
+    ),
     "u_deep.yaml": ("schema: " + "[" * _DEEP + "]" * _DEEP + "\n", "curves file"),
-    "u_deepblock.yaml": ("".join("  " * i + f"k{i}:\n" for i in range(40)) + "  " * 40 + "1\n",
-                         "nested deeper"),
+    "u_deepblock.yaml": (
+        "".join("  " * i + f"k{i}:\n" for i in range(40)) + "  " * 40 + "1\n",
+        "nested deeper",
+    ),
     "u_dup.yaml": ("schema: fpid-jax-curves/1\nschema: fpid-jax-curves/1\n", "appears twice"),
     "u_tag.yaml": ("schema: !!python/object/apply:os.system ['true']\n", "not YAML"),
     "u_date.yaml": ("schema: fpid-jax-curves/1\nsigma: 2001-01-01\n", "sigma: expected a list"),
@@ -648,12 +735,16 @@ WP_FILES = {
     "w_fifo.csv": (None, "not a regular file"),
 }
 
-_SWEEP_OK = {"seeds": 1, "parameters": {"alpha_p": {"low": 0.2, "high": 0.8, "count": 2}},
-             "scenario": {"seconds": 0.5}}
+_SWEEP_OK = {
+    "seeds": 1,
+    "parameters": {"alpha_p": {"low": 0.2, "high": 0.8, "count": 2}},
+    "scenario": {"seconds": 0.5},
+}
 
 
 def _toml(doc: dict, prefix: str = "") -> str:
     """A small TOML writer for the cases (tables, numbers, strings, lists, booleans)."""
+
     def value(v):
         if isinstance(v, bool):
             return "true" if v else "false"
@@ -664,9 +755,13 @@ def _toml(doc: dict, prefix: str = "") -> str:
         if isinstance(v, dict):
             return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
         return repr(v)
+
     flat = "".join(f"{k} = {value(v)}\n" for k, v in doc.items() if not isinstance(v, dict))
-    tables = "".join(f"[{prefix}{k}]\n" + _toml(v, f"{prefix}{k}.") for k, v in doc.items()
-                     if isinstance(v, dict))
+    tables = "".join(
+        f"[{prefix}{k}]\n" + _toml(v, f"{prefix}{k}.")
+        for k, v in doc.items()
+        if isinstance(v, dict)
+    )
     return flat + tables
 
 
@@ -690,32 +785,50 @@ SWEEP_FILES = {
     "s_method_list.toml": (_sweep(design__method=["grid"]), "design.method"),
     "s_n_float.toml": (_sweep(design__method="sobol", design__n=8.0), "design.n: expected"),
     "s_n_str.toml": (_sweep(design__method="sobol", design__n="8"), "design.n: expected"),
-    "s_low_str.toml": (_sweep(parameters__alpha_p={"low": "0.2", "high": 0.8, "count": 2}),
-                       "parameters.alpha_p.low: expected a number"),
-    "s_count_float.toml": (_sweep(parameters__alpha_p={"low": 0.2, "high": 0.8, "count": 2.0}),
-                           "parameters.alpha_p.count: expected an integer"),
-    "s_values_str.toml": (_sweep(parameters__alpha_p={"values": [0.2, "0.8"]}),
-                          "parameters.alpha_p.values[1]"),
-    "s_values_dup.toml": (_sweep(parameters__alpha_p={"values": [0.2, 0.5, 0.2]}),
-                          "values[2]: 0.2 repeats values[0]"),
-    "s_same.toml": (_sweep(parameters__alpha_p={"low": 0.5, "high": 0.5, "count": 4}),
-                    "duplicate configurations"),
-    "s_values_nested.toml": (_sweep(parameters__alpha_p={"values": [[0.2]]}),
-                             "parameters.alpha_p.values[0]"),
+    "s_low_str.toml": (
+        _sweep(parameters__alpha_p={"low": "0.2", "high": 0.8, "count": 2}),
+        "parameters.alpha_p.low: expected a number",
+    ),
+    "s_count_float.toml": (
+        _sweep(parameters__alpha_p={"low": 0.2, "high": 0.8, "count": 2.0}),
+        "parameters.alpha_p.count: expected an integer",
+    ),
+    "s_values_str.toml": (
+        _sweep(parameters__alpha_p={"values": [0.2, "0.8"]}),
+        "parameters.alpha_p.values[1]",
+    ),
+    "s_values_dup.toml": (
+        _sweep(parameters__alpha_p={"values": [0.2, 0.5, 0.2]}),
+        "values[2]: 0.2 repeats values[0]",
+    ),
+    "s_same.toml": (
+        _sweep(parameters__alpha_p={"low": 0.5, "high": 0.5, "count": 4}),
+        "duplicate configurations",
+    ),
+    "s_values_nested.toml": (
+        _sweep(parameters__alpha_p={"values": [[0.2]]}),
+        "parameters.alpha_p.values[0]",
+    ),
     "s_fixed_str.toml": (_sweep(parameters__k_p="2"), "parameters.k_p: expected a number"),
     "s_fixed_bool.toml": (_sweep(parameters__k_p=True), "parameters.k_p"),
     "s_fixed_range.toml": (_sweep(parameters__k_p=11.0), "parameters.k_p: 11.0 is outside"),
-    "s_param_key.toml": (_sweep(parameters__alpha_p={"low": 0.2, "high": 0.8, "step": 2}),
-                         "parameters.alpha_p.step: unknown key"),
+    "s_param_key.toml": (
+        _sweep(parameters__alpha_p={"low": 0.2, "high": 0.8, "step": 2}),
+        "parameters.alpha_p.step: unknown key",
+    ),
     "s_seconds_str.toml": (_sweep(scenario__seconds="5"), "scenario.seconds: expected"),
     "s_wind_bool.toml": (_sweep(scenario__wind=True), "scenario.wind"),
     "s_traj_list.toml": (_sweep(scenario__trajectory=["paper"]), "scenario.trajectory"),
     "s_wp_list.toml": (_sweep(scenario__waypoints=["a.csv"]), "scenario.waypoints"),
     "s_cal_num.toml": (_sweep(scenario__calibration=3), "scenario.calibration"),
-    "s_cal_table.toml": (_sweep(scenario__calibration={"drag_scale": "1"}),
-                         "scenario.calibration.drag_scale: expected a number"),
-    "s_cal_key.toml": (_sweep(scenario__calibration={"gravity": 1.0}),
-                       "scenario.calibration.gravity: unknown key"),
+    "s_cal_table.toml": (
+        _sweep(scenario__calibration={"drag_scale": "1"}),
+        "scenario.calibration.drag_scale: expected a number",
+    ),
+    "s_cal_key.toml": (
+        _sweep(scenario__calibration={"gravity": 1.0}),
+        "scenario.calibration.gravity: unknown key",
+    ),
     "s_scenario_list.toml": ("seeds = 1\nscenario = [1]\n", "scenario: expected a table"),
     "s_deep.toml": ("a = " + "[" * _DEEP + "]" * _DEEP + "\n", "sweep config"),
     "s_latin1.toml": ("# caf\xe9\nseeds = 1\n".encode("latin-1"), "not UTF-8"),
@@ -743,8 +856,14 @@ def _shared_materials(root: str) -> str:
     import os
 
     d = Path(root)
-    plain = {**CAL_FILES, **CTL_FILES, **WP_FILES, **SWEEP_FILES, **CURVES_TEXT,
-             **{f"{k}.json": (_curves_variant(v), n) for k, (v, n) in CURVES_BAD.items()}}
+    plain = {
+        **CAL_FILES,
+        **CTL_FILES,
+        **WP_FILES,
+        **SWEEP_FILES,
+        **CURVES_TEXT,
+        **{f"{k}.json": (_curves_variant(v), n) for k, (v, n) in CURVES_BAD.items()},
+    }
     for name, (content, _) in plain.items():
         path = d / name
         if content is None and "_big" in name:
@@ -768,10 +887,16 @@ _CAL_USERS = (P[:-2], T[:-2], F, ["paper"], S_M)
 _WP_USERS = (P, T, F, S_M)
 
 SCHEMA_CASES = (
-    [(u + ["--calibration", f"@{n}"], needle) for n, (_, needle) in CAL_FILES.items()
-     for u in _CAL_USERS]
-    + [(u + ["--waypoints", f"@{n}"], needle) for n, (_, needle) in WP_FILES.items()
-       for u in _WP_USERS]
+    [
+        (u + ["--calibration", f"@{n}"], needle)
+        for n, (_, needle) in CAL_FILES.items()
+        for u in _CAL_USERS
+    ]
+    + [
+        (u + ["--waypoints", f"@{n}"], needle)
+        for n, (_, needle) in WP_FILES.items()
+        for u in _WP_USERS
+    ]
     + [(T + ["--start", f"@{n}:knee"], needle) for n, (_, needle) in CTL_FILES.items()]
     + [(["sweep", f"@{n}", "out"], needle) for n, (_, needle) in SWEEP_FILES.items()]
     + [(F + ["--curves", f"@{n}.json:a"], needle) for n, (_, needle) in CURVES_BAD.items()]
@@ -780,8 +905,11 @@ SCHEMA_CASES = (
 
 # Output paths: each file a job writes, planted as a folder or a link in its --out.
 _OUT_JOBS = {
-    "fly": (F, "sims.fly"), "surfaces": (["surfaces"], "sims.surfaces"),
-    "tune": (T, "sims.tune"), "pareto": (P, "sims.pareto.job"), "paper": (["paper"], "sims.paper"),
+    "fly": (F, "sims.fly"),
+    "surfaces": (["surfaces"], "sims.surfaces"),
+    "tune": (T, "sims.tune"),
+    "pareto": (P, "sims.pareto.job"),
+    "paper": (["paper"], "sims.paper"),
 }
 
 
@@ -791,41 +919,73 @@ def _outputs(module: str) -> tuple[str, ...]:
     return importlib.import_module(module).OUTPUTS
 
 
-OUT_CASES = [(argv + ["--out", "o"], name, kind) for job, (argv, module) in _OUT_JOBS.items()
-             for name in _outputs(module) for kind in ("folder", "link")]
-OUT_CASES += [(["bench", b, "--out", "o"], rec, kind) for b, rec in (
-    ("fuzzy", "fuzzy.json"), ("sim", "sim.json"), ("gradient", "gradient.json"),
-    ("pareto", "pareto.json"), ("spaces", "spaces.json"), ("chunk", "chunk.json"),
-    ("rng", "rng.json")) for kind in ("folder", "link")]
+OUT_CASES = [
+    (argv + ["--out", "o"], name, kind)
+    for job, (argv, module) in _OUT_JOBS.items()
+    for name in _outputs(module)
+    for kind in ("folder", "link")
+]
+OUT_CASES += [
+    (["bench", b, "--out", "o"], rec, kind)
+    for b, rec in (
+        ("fuzzy", "fuzzy.json"),
+        ("sim", "sim.json"),
+        ("gradient", "gradient.json"),
+        ("pareto", "pareto.json"),
+        ("spaces", "spaces.json"),
+        ("chunk", "chunk.json"),
+        ("rng", "rng.json"),
+    )
+    for kind in ("folder", "link")
+]
 
 LENIENT_CASES = [
-    (P + ["--space", "fou5\n"], "space="), (P + ["--space", "fou\u0665"], "space="),
-    (P + ["--space", " fou5"], "space="), (P + ["--space", "FOU5"], "space="),
+    (P + ["--space", "fou5\n"], "space="),
+    (P + ["--space", "fou\u0665"], "space="),
+    (P + ["--space", " fou5"], "space="),
+    (P + ["--space", "FOU5"], "space="),
     (P + ["--space", "fou05x"], "space="),
-    (P + ["--budget", "\uff16\uff14"], "--budget"), (P + ["--budget", "6_4"], "--budget"),
-    (P + ["--budget", " 64"], "--budget"), (P + ["--population", "8\n"], "--population"),
-    (P + ["--seed", "\u0663"], "--seed"), (P + ["--opt-seeds", "1.0"], "--opt-seeds"),
+    (P + ["--budget", "\uff16\uff14"], "--budget"),
+    (P + ["--budget", "6_4"], "--budget"),
+    (P + ["--budget", " 64"], "--budget"),
+    (P + ["--population", "8\n"], "--population"),
+    (P + ["--seed", "\u0663"], "--seed"),
+    (P + ["--opt-seeds", "1.0"], "--opt-seeds"),
     (T + ["--steps", "\u0662"], "--steps"),
     (T + ["--method", "gradient", "--learning-rate", "1e6"], "learning_rate"),
     (T + ["--method", "gradient", "--learning-rate", "2"], "learning_rate"),
     (T + ["--max-tv", "1_0"], "--max-tv"),
     (T + ["--weight", "\uff10.5"], "--weight"),
-    (F + ["--k-p", "\uff12"], "--k-p"), (F + ["--seconds", "0x10"], "--seconds"),
+    (F + ["--k-p", "\uff12"], "--k-p"),
+    (F + ["--seconds", "0x10"], "--seconds"),
     (F + ["--seed", "1e3"], "--seed"),
-    (["paper", "--seeds", "\u0663"], "--seeds"), (["paper", "--seconds", "2,5"], "--seconds"),
-    (S_M + ["--seeds", "\u0663"], "--seeds"), (S_M + ["--seconds", "1_0"], "--seconds"),
+    (["paper", "--seeds", "\u0663"], "--seeds"),
+    (["paper", "--seconds", "2,5"], "--seconds"),
+    (S_M + ["--seeds", "\u0663"], "--seeds"),
+    (S_M + ["--seconds", "1_0"], "--seconds"),
     (["bench", "sim", "--seconds", "\uff11"], "--seconds"),
     (["bench", "fuzzy", "--max-exp", "\u0663"], "--max-exp"),
     (["bench", "ab", "--base", "no-such-commit"], "--base"),
     (["bench", "spaces", "--spaces", "fou5,fou5"], "--spaces gives 'fou5' twice"),
     (["bench", "pareto", "--methods", "random,random"], "--methods gives 'random' twice"),
-    (S_M + ["--param", "alpha_p=0.1:0.9:3", "--param", "alpha_p=0.2:0.8:3"],
-     "--param gives alpha_p twice"),
+    (
+        S_M + ["--param", "alpha_p=0.1:0.9:3", "--param", "alpha_p=0.2:0.8:3"],
+        "--param gives alpha_p twice",
+    ),
     (["surfaces", "--alphas", "0.5,0.5"], "--alphas gives 0.5 twice"),
     (["surfaces", "--alphas", "\u0663"], "--alphas"),
-] + [(F + ["--curves", "@ok.csv:a", flag, value], flag) for flag, value in (
-    ("--k-p", "3"), ("--k-i", "0.2"), ("--k-d", "0.5"), ("--alpha-p", "0.3"),
-    ("--alpha-i", "0.3"), ("--alpha-d", "0.3"), ("--controller", "pid"))]
+] + [
+    (F + ["--curves", "@ok.csv:a", flag, value], flag)
+    for flag, value in (
+        ("--k-p", "3"),
+        ("--k-i", "0.2"),
+        ("--k-d", "0.5"),
+        ("--alpha-p", "0.3"),
+        ("--alpha-i", "0.3"),
+        ("--alpha-d", "0.3"),
+        ("--controller", "pid"),
+    )
+]
 
 
 def _run_case(argv, m_dir: Path, cwd: Path, capsys) -> tuple[int, str]:
@@ -850,8 +1010,11 @@ def _run_case(argv, m_dir: Path, cwd: Path, capsys) -> tuple[int, str]:
 
 
 def _assert_refused(rc, err, needle, argv):
-    lines = [line for line in err.splitlines() if line.strip() and "usage:" not in line
-             and not line.startswith(" ")]
+    lines = [
+        line
+        for line in err.splitlines()
+        if line.strip() and "usage:" not in line and not line.startswith(" ")
+    ]
     assert rc == 2, (argv, rc, err[-2000:])
     assert "Traceback" not in err, err[-2000:]
     assert len(lines) == 1, err[-2000:]
@@ -864,10 +1027,14 @@ def shared(tmp_path_factory):
     return Path(_shared_materials(str(tmp_path_factory.mktemp("bad_files"))))
 
 
-@pytest.mark.parametrize("argv, needle", SCHEMA_CASES + LENIENT_CASES,
-                         ids=[" ".join(a)[:70] for a, _ in SCHEMA_CASES + LENIENT_CASES])
-def test_bad_file_is_refused_through_its_schema(argv, needle, shared, tmp_path, monkeypatch,
-                                                capsys):
+@pytest.mark.parametrize(
+    "argv, needle",
+    SCHEMA_CASES + LENIENT_CASES,
+    ids=[" ".join(a)[:70] for a, _ in SCHEMA_CASES + LENIENT_CASES],
+)
+def test_bad_file_is_refused_through_its_schema(
+    argv, needle, shared, tmp_path, monkeypatch, capsys
+):
     monkeypatch.chdir(tmp_path)
     before, shared_before = _listing(tmp_path), _listing(shared)
     rc, err = _run_case(argv, shared, tmp_path, capsys)
@@ -875,10 +1042,12 @@ def test_bad_file_is_refused_through_its_schema(argv, needle, shared, tmp_path, 
     assert _listing(tmp_path) == before and _listing(shared) == shared_before
 
 
-@pytest.mark.parametrize("argv, name, kind", OUT_CASES,
-                         ids=[f"{' '.join(a[:2])} {n} {k}" for a, n, k in OUT_CASES])
-def test_an_output_path_is_checked_before_the_work(argv, name, kind, shared, tmp_path,
-                                                   monkeypatch, capsys):
+@pytest.mark.parametrize(
+    "argv, name, kind", OUT_CASES, ids=[f"{' '.join(a[:2])} {n} {k}" for a, n, k in OUT_CASES]
+)
+def test_an_output_path_is_checked_before_the_work(
+    argv, name, kind, shared, tmp_path, monkeypatch, capsys
+):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "o").mkdir()
     (tmp_path / "elsewhere").write_text("someone's file\n")
@@ -893,13 +1062,16 @@ def test_an_output_path_is_checked_before_the_work(argv, name, kind, shared, tmp
     assert (tmp_path / "elsewhere").read_text() == "someone's file\n"
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (F + ["--calibration", "cal.json"], "not readable"),
-    (F + ["--waypoints", "wp.csv"], "not readable"),
-    (T + ["--start", "ctl.yaml:knee"], "not readable"),
-    (F + ["--curves", "curves.json:a"], "not readable"),
-    (S + ["out"], "not readable"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (F + ["--calibration", "cal.json"], "not readable"),
+        (F + ["--waypoints", "wp.csv"], "not readable"),
+        (T + ["--start", "ctl.yaml:knee"], "not readable"),
+        (F + ["--curves", "curves.json:a"], "not readable"),
+        (S + ["out"], "not readable"),
+    ],
+)
 def test_an_unreadable_file_is_named(argv, needle, tmp_path, monkeypatch, capsys):
     """A file the user may not read (as root every file is readable, so the permission is
     taken away where the tool asks for it)."""
@@ -908,9 +1080,16 @@ def test_an_unreadable_file_is_named(argv, needle, tmp_path, monkeypatch, capsys
     _materials(tmp_path)
     monkeypatch.chdir(tmp_path)
     real = os.access
-    monkeypatch.setattr(os, "access", lambda p, mode, **kw: False if mode == os.R_OK
-                        and Path(p).name in ("cal.json", "wp.csv", "ctl.yaml", "curves.json",
-                                             "sweep.toml") else real(p, mode, **kw))
+    monkeypatch.setattr(
+        os,
+        "access",
+        lambda p, mode, **kw: (
+            False
+            if mode == os.R_OK
+            and Path(p).name in ("cal.json", "wp.csv", "ctl.yaml", "curves.json", "sweep.toml")
+            else real(p, mode, **kw)
+        ),
+    )
     before = _listing(tmp_path)
     rc, err = _run_case(argv, tmp_path, tmp_path, capsys)
     _assert_refused(rc, err, needle, argv)
@@ -924,10 +1103,13 @@ def test_there_are_at_least_400_bad_input_cases():
 
 _LONG = "a" * 300  # longer than any file system's name limit
 PATH_CASES = [
-    (F + ["--out", _LONG], "--out"), (F + ["--out", f"x/{_LONG}/y"], "255 bytes"),
-    (F + ["--out", "loop/x"], "leads nowhere"), (P + ["--out", "loop/x"], "leads nowhere"),
+    (F + ["--out", _LONG], "--out"),
+    (F + ["--out", f"x/{_LONG}/y"], "255 bytes"),
+    (F + ["--out", "loop/x"], "leads nowhere"),
+    (P + ["--out", "loop/x"], "leads nowhere"),
     (["bench", "sim", "--out", "loop/x"], "leads nowhere"),
-    (["surfaces", "--out", "loop"], "--out"), (["paper", "--out", _LONG], "--out"),
+    (["surfaces", "--out", "loop"], "--out"),
+    (["paper", "--out", _LONG], "--out"),
     (F + ["--calibration", f"{_LONG}.json"], "File name too long"),
     (F + ["--calibration", "loop.json"], "calibration"),
     (F + ["--waypoints", f"{_LONG}.csv"], "waypoints file"),
@@ -941,10 +1123,8 @@ PATH_CASES = [
 ]
 
 
-@pytest.mark.parametrize("argv, needle", PATH_CASES,
-                         ids=[" ".join(a)[:50] for a, _ in PATH_CASES])
-def test_a_path_too_long_or_looping_is_named(argv, needle, shared, tmp_path, monkeypatch,
-                                             capsys):
+@pytest.mark.parametrize("argv, needle", PATH_CASES, ids=[" ".join(a)[:50] for a, _ in PATH_CASES])
+def test_a_path_too_long_or_looping_is_named(argv, needle, shared, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     for name in ("loop", "loop.json", "loop.csv"):
         (tmp_path / name).symlink_to(name)  # a link to itself: a loop

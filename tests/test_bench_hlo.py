@@ -37,7 +37,6 @@ def test_no_fusion_of_the_flight_loop_is_split_over_threads():
     control = jax.jit(lambda x: sincos(x)[0]).lower(jnp.ones((6, 2048))).compile().as_text()
     if _SPLIT not in control:
         pytest.skip("XLA splits no fusion here (a pool of one thread: one core, or pinned)")
-    roles = {r["role"]: r for r in census(batch=2048 * jax.device_count(),
-                                          seconds=1.0)["loops"]}
+    roles = {r["role"]: r for r in census(batch=2048 * jax.device_count(), seconds=1.0)["loops"]}
     assert roles["tick"]["split_fusions_per_iteration"] == 0
     assert roles["RK4 stages (x4 per tick)"]["split_fusions_per_iteration"] == 0

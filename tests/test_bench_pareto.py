@@ -10,8 +10,14 @@ from sims.bench import pareto as bp
 
 
 def _rec(method, hv, wall, budget=100, seed=0, dominates=True):
-    return {"method": method, "budget": budget, "seed": seed, "hv_heldout": hv,
-            "opt_wall_s": wall, "strictly_dominates_all": dominates}
+    return {
+        "method": method,
+        "budget": budget,
+        "seed": seed,
+        "hv_heldout": hv,
+        "opt_wall_s": wall,
+        "strictly_dominates_all": dominates,
+    }
 
 
 def test_versus_rule_on_hand_made_records():
@@ -35,13 +41,18 @@ def test_versus_rule_on_hand_made_records():
 def test_wall_ratio_pairs_runs_made_side_by_side():
     """A baseline run of another day (another load) is left out of the wall-time ratio; with
     no side-by-side pair at all the ratio is that of the medians."""
+
     def dated(rec, date):
         return dict(rec, date_utc=date)
 
-    ours = [dated(_rec("a", 10.0, 12.0, seed=0), "2026-12-15T10:00:00Z"),
-            dated(_rec("a", 10.0, 12.0, seed=1), "2026-12-15T10:02:00Z")]
-    base = [dated(_rec("b", 9.0, 8.0, seed=0), "2026-12-12T10:00:00Z"),
-            dated(_rec("b", 9.0, 12.5, seed=1), "2026-12-15T10:03:00Z")]
+    ours = [
+        dated(_rec("a", 10.0, 12.0, seed=0), "2026-12-15T10:00:00Z"),
+        dated(_rec("a", 10.0, 12.0, seed=1), "2026-12-15T10:02:00Z"),
+    ]
+    base = [
+        dated(_rec("b", 9.0, 8.0, seed=0), "2026-12-12T10:00:00Z"),
+        dated(_rec("b", 9.0, 12.5, seed=1), "2026-12-15T10:03:00Z"),
+    ]
     v = bp._versus(ours, base)
     assert v["wall_pairs"] == 1 and v["wall_median_ratio"] == pytest.approx(12.0 / 12.5)
     v = bp._versus(ours, base[:1])
@@ -59,8 +70,12 @@ def test_halves_compare_each_half_of_the_common_seeds():
 
 
 def test_targets_use_the_best_run_of_any_budget():
-    runs = [_rec("a", 9.0, 1.0), _rec("a", 9.5, 1.0, seed=1),
-            _rec("b", 8.0, 1.0), _rec("b", 9.6, 10.0, budget=1000, dominates=False)]
+    runs = [
+        _rec("a", 9.0, 1.0),
+        _rec("a", 9.5, 1.0, seed=1),
+        _rec("b", 8.0, 1.0),
+        _rec("b", 9.6, 10.0, budget=1000, dominates=False),
+    ]
     t = bp._targets(runs, 100, "a")
     assert t["best_hv_heldout"]["hv_heldout"] == 9.6
     assert t["hv_fraction_of_best"]["mean"] == pytest.approx(9.25 / 9.6)
@@ -73,16 +88,30 @@ def test_targets_use_the_best_run_of_any_budget():
 @pytest.mark.slow  # a comparison of seven methods (~35 s); its job is tested in test_pareto_job
 def test_tiny_comparison_writes_record_table_and_figure(tmp_path):
     out_json, out_md = tmp_path / "bench" / "pareto.json", tmp_path / "pareto" / "compare.md"
-    kwargs = dict(budget=32, runs=2, methods=("nsga2", "pymoo-nsga2"), long_factor=2,
-                  long_methods=("nsga2",), opt_seeds=2, eval_seeds=2, seconds=2.0,
-                  population=8, calibration="none", default_method="nsga2",
-                  progress=False)
+    kwargs = dict(
+        budget=32,
+        runs=2,
+        methods=("nsga2", "pymoo-nsga2"),
+        long_factor=2,
+        long_methods=("nsga2",),
+        opt_seeds=2,
+        eval_seeds=2,
+        seconds=2.0,
+        population=8,
+        calibration="none",
+        default_method="nsga2",
+        progress=False,
+    )
     record = bp.run(out_json, out_md, **kwargs)
     saved = json.loads(out_json.read_text())
     assert saved == json.loads(json.dumps(record)) and saved["complete"]
     assert [(r["method"], r["budget"], r["seed"]) for r in saved["runs"]] == [
-        ("nsga2", 32, 0), ("pymoo-nsga2", 32, 0), ("nsga2", 32, 1), ("pymoo-nsga2", 32, 1),
-        ("nsga2", 64, 0)]
+        ("nsga2", 32, 0),
+        ("pymoo-nsga2", 32, 0),
+        ("nsga2", 32, 1),
+        ("pymoo-nsga2", 32, 1),
+        ("nsga2", 64, 0),
+    ]
     for r in saved["runs"]:
         # equal budgets: every method flew the same number of flights
         assert r["flights_used"] == r["budget"]
@@ -98,15 +127,21 @@ def test_tiny_comparison_writes_record_table_and_figure(tmp_path):
     assert t["best_hv_heldout"]["hv_heldout"] == max(r["hv_heldout"] for r in saved["runs"])
     assert set(t["versus_pymoo"]) >= {"hv_mean_difference", "wall_median_ratio", "met"}
     md = out_md.read_text()
-    for text in ("| nsga2 | 2 |", "| pymoo-nsga2 | 2 |", "2x budget (64 flights)",
-                 "Against pymoo's NSGA-II", "compare.png"):
+    for text in (
+        "| nsga2 | 2 |",
+        "| pymoo-nsga2 | 2 |",
+        "2x budget (64 flights)",
+        "Against pymoo's NSGA-II",
+        "compare.png",
+    ):
         assert text in md, text
     assert (out_md.with_name("compare.png")).stat().st_size > 10_000
     assert not list(tmp_path.rglob("*.tmp"))
 
     # The same command again reuses every run (nothing flies); one more seed adds one run.
-    again = bp.run(out_json, out_md, **{**kwargs, "long_factor": 1, "runs": 3,
-                                        "methods": ("nsga2",)})
+    again = bp.run(
+        out_json, out_md, **{**kwargs, "long_factor": 1, "runs": 3, "methods": ("nsga2",)}
+    )
     assert again["runs"][:5] == saved["runs"] and len(again["runs"]) == 6
     assert again["runs"][5]["method"] == "nsga2" and again["runs"][5]["seed"] == 2
     assert again["reused_runs"] == 2 and len(again["commands"]) == 2
@@ -117,15 +152,17 @@ def test_tiny_comparison_writes_record_table_and_figure(tmp_path):
     assert json.loads(out_json.read_text()) == json.loads(json.dumps(again))
 
 
-@pytest.mark.parametrize("kwargs, text", [
-    (dict(methods=("nsga2", "simplex")), "'simplex'"),
-    (dict(runs=0), "runs=0"),
-    (dict(long_factor=0), "long_factor=0"),
-    (dict(budget=3), "budget=3"),
-])
+@pytest.mark.parametrize(
+    "kwargs, text",
+    [
+        (dict(methods=("nsga2", "simplex")), "'simplex'"),
+        (dict(runs=0), "runs=0"),
+        (dict(long_factor=0), "long_factor=0"),
+        (dict(budget=3), "budget=3"),
+    ],
+)
 def test_bad_options_raise_before_flying(tmp_path, kwargs, text):
-    args = dict(seconds=2.0, population=8, opt_seeds=2, calibration="none",
-                progress=False)
+    args = dict(seconds=2.0, population=8, opt_seeds=2, calibration="none", progress=False)
     with pytest.raises(ValueError, match=text.replace("(", r"\(")):
         bp.run(tmp_path / "p.json", tmp_path / "c.md", **{**args, **kwargs})
     assert not (tmp_path / "p.json").exists()

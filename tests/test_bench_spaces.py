@@ -13,8 +13,17 @@ from sims.bench import spaces
 @pytest.mark.slow  # compiles the warm-up of two spaces (~1 min)
 def test_tiny_comparison_and_its_reuse(tmp_path):
     out_json, out_dir = tmp_path / "spaces.json", tmp_path / "spaces"
-    kw = dict(spaces=("paper", "fou5"), methods=("sms-emoa", "psl"), runs=1, wall_s=1.0,
-              opt_seeds=2, eval_seeds=2, seconds=0.5, population=8, progress=False)
+    kw = dict(
+        spaces=("paper", "fou5"),
+        methods=("sms-emoa", "psl"),
+        runs=1,
+        wall_s=1.0,
+        opt_seeds=2,
+        eval_seeds=2,
+        seconds=0.5,
+        population=8,
+        progress=False,
+    )
     record = spaces.run(out_json, out_dir, **kw)
     assert record["complete"] and len(record["runs"]) == 4
     for r in record["runs"]:
@@ -23,8 +32,7 @@ def test_tiny_comparison_and_its_reuse(tmp_path):
     assert set(record["summary"]) == {"paper", "fou5"}
     t = record["targets"]
     assert set(t["gradient_beats_evolution"]) == {"fou5"}
-    assert set(t["richer_than_paper"]) == {"fou5"} and set(t["sim_share"]) == {"sms-emoa",
-                                                                                "psl"}
+    assert set(t["richer_than_paper"]) == {"fou5"} and set(t["sim_share"]) == {"sms-emoa", "psl"}
     assert set(record["knees"]) == {"paper", "fou5"}
     for name in ("compare.md", "fronts.png", "curves.png"):
         assert (out_dir / name).stat().st_size > 0

@@ -49,8 +49,11 @@ def test_bridge_step_follows_the_published_formulas(x64):
 
 def test_truncation_is_toward_zero_with_identity_derivative(x64):
     b = br.safebebop(dtype=jnp.float64)
-    f = lambda x: br.bridge_step(b._replace(kp=jnp.ones(3, jnp.float64), ki=jnp.zeros(3)),  # noqa: E731
-                                 jnp.zeros(3), jnp.array([0.0, 0.0, x]), jnp.zeros(3), 0.01)[1][2]
+
+    def f(x):
+        b1 = b._replace(kp=jnp.ones(3, jnp.float64), ki=jnp.zeros(3))
+        return br.bridge_step(b1, jnp.zeros(3), jnp.array([0.0, 0.0, x]), jnp.zeros(3), 0.01)[1][2]
+
     assert float(f(0.0567)) == pytest.approx(0.05)
     assert float(f(-0.0567)) == pytest.approx(-0.05)
     assert float(jax.grad(f)(0.0567)) == pytest.approx(1.0)  # straight through
@@ -74,8 +77,15 @@ def test_moving_average_is_exact_on_constant_velocity(x64):
     j = np.maximum(np.floor(np.arange(n) * dt * rate + 1e-9), 0)
     for k in range(n):
         t_sample = j[k] / rate
-        state = se.sensor_update(sens, state, jnp.asarray(vel * t_sample), jnp.zeros(3),
-                                 bool(sched.new[k]), float(sched.gap[k]), float(span[k]))
+        state = se.sensor_update(
+            sens,
+            state,
+            jnp.asarray(vel * t_sample),
+            jnp.zeros(3),
+            bool(sched.new[k]),
+            float(sched.gap[k]),
+            float(span[k]),
+        )
         if k >= w + 1:
             np.testing.assert_allclose(state.vel, vel, rtol=1e-9)
             np.testing.assert_allclose(state.raw, vel, rtol=1e-9)
@@ -88,8 +98,9 @@ def _short(chain: str, **static):
     return fj.make_scenario(ref, True, jnp.float64, chain=chain, **static)
 
 
-@pytest.mark.parametrize("chain", [pytest.param("direct", marks=pytest.mark.slow),
-                                   "safebebop-2017"])
+@pytest.mark.parametrize(
+    "chain", [pytest.param("direct", marks=pytest.mark.slow), "safebebop-2017"]
+)
 def test_doubled_velocity_is_doubled_derivative_gain_and_scaling(x64, chain):
     """With v_ref = 0 (the paper's trajectory), the derivative input k_de (0 - 2 v) and
     output k_d phi(.) / k_de equal those of k_de' = 2 k_de, k_d' = 2 k_d on the true
@@ -154,16 +165,22 @@ def test_paper_scenario_is_the_shipped_calibration():
 
 
 def test_default_is_the_same_from_any_folder(tmp_path):
-    code = ("import fpid_jax as fj, numpy as np, json;"
-            "sc = fj.paper_scenario();"
-            "print(json.dumps([sc.chain, float(sc.autopilot.tilt_max), "
-            "float(sc.vehicle.drag[0]), float(np.asarray(sc.bridge.max_v))]))")
-    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
-                         text=True, check=True).stdout
+    code = (
+        "import fpid_jax as fj, numpy as np, json;"
+        "sc = fj.paper_scenario();"
+        "print(json.dumps([sc.chain, float(sc.autopilot.tilt_max), "
+        "float(sc.vehicle.drag[0]), float(np.asarray(sc.bridge.max_v))]))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, check=True
+    ).stdout
     sc = fj.paper_scenario()
     assert json.loads(out.strip().splitlines()[-1]) == [
-        sc.chain, float(sc.autopilot.tilt_max), float(sc.vehicle.drag[0]),
-        float(np.asarray(sc.bridge.max_v))]
+        sc.chain,
+        float(sc.autopilot.tilt_max),
+        float(sc.vehicle.drag[0]),
+        float(np.asarray(sc.bridge.max_v)),
+    ]
 
 
 @pytest.mark.slow  # a float64 forward-mode Jacobian and its differences: two programs
@@ -184,8 +201,9 @@ def test_forward_derivatives_through_the_bridge_match_differences(x64):
 
     ref = first_seconds(paper(dtype=jnp.float64), 2.0, 0.01)
     sc = fj.apply_calibration(fj.make_scenario(ref, True, jnp.float64), shipped_calibration())
-    sc = sens.for_gradients(sc.replace(bridge=sc.bridge._replace(
-        quantum=jnp.zeros((), jnp.float64))))
+    sc = sens.for_gradients(
+        sc.replace(bridge=sc.bridge._replace(quantum=jnp.zeros((), jnp.float64)))
+    )
     z = op.from_params(space, fj.paper_fpid(0.5, 0.5), jnp.float64)[None]
     values, jac = jax.jit(lambda z, sc: sens.value_and_jacobian(objectives, z, sc))(z, sc)
     h = 1e-6
@@ -194,5 +212,10 @@ def test_forward_derivatives_through_the_bridge_match_differences(x64):
     f = np.asarray(jax.jit(objectives)(shifted, sc))
     fd = ((f[:n] - f[n:]) / (2 * h)).T  # (2 objectives, n)
     for j in range(2):
-        np.testing.assert_allclose(np.asarray(jac)[0, j], fd[j], rtol=1e-4,
-                                   atol=1e-6 * np.abs(fd[j]).max(), err_msg=f"objective {j}")
+        np.testing.assert_allclose(
+            np.asarray(jac)[0, j],
+            fd[j],
+            rtol=1e-4,
+            atol=1e-6 * np.abs(fd[j]).max(),
+            err_msg=f"objective {j}",
+        )

@@ -34,16 +34,20 @@ def test_parser_lists_subcommands():
         assert cmd in text
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["surfaces", "--alphas", "0,0.5"], "alpha=0.0"),
-    (["surfaces", "--alphas", "a,b"], "comma-separated"),
-    (["fly", "--alpha-p", "1.5"], "alpha_p"),
-    (["fly", "--k-p", "nan"], "k_p"),
-    (["fly", "--waypoints", "/nonexistent/wp.csv"], "not found"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["surfaces", "--alphas", "0,0.5"], "alpha=0.0"),
+        (["surfaces", "--alphas", "a,b"], "comma-separated"),
+        (["fly", "--alpha-p", "1.5"], "alpha_p"),
+        (["fly", "--k-p", "nan"], "k_p"),
+        (["fly", "--waypoints", "/nonexistent/wp.csv"], "not found"),
+    ],
+)
 def test_bad_input_is_one_clear_line(argv, needle):
-    proc = subprocess.run([sys.executable, "-m", "sims", *argv], capture_output=True,
-                          text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "sims", *argv], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 2
     err = proc.stderr.strip().splitlines()
     assert needle in err[-1]
@@ -60,8 +64,23 @@ def test_fly_warns_when_the_flight_is_not_ok(tmp_path, capsys):
     """A valid controller that loses the vehicle still writes its plots and metrics (they
     show what happened), exits 0, and says on stderr that the flight is not ok."""
     # On the paper's Fig. 2 chain (no bridge bounding the output) this PID loses the vehicle.
-    argv = ["fly", "--controller", "pid", "--k-p", "10", "--k-i", "10", "--k-d", "0",
-            "--seconds", "20", "--calibration", "none", "--out", str(tmp_path)]
+    argv = [
+        "fly",
+        "--controller",
+        "pid",
+        "--k-p",
+        "10",
+        "--k-i",
+        "10",
+        "--k-d",
+        "0",
+        "--seconds",
+        "20",
+        "--calibration",
+        "none",
+        "--out",
+        str(tmp_path),
+    ]
     assert main(argv) == 0
     assert "warning: the flight diverged" in capsys.readouterr().err
     record = json.loads((tmp_path / "metrics.json").read_text())

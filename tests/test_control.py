@@ -70,8 +70,7 @@ def test_a_new_kind_flies_everywhere(x64):
     mixed = fj.mix_controllers([one, fj.paper_pid(), fj.paper_fpid()])
     m_mix = fj.simulate(sc, mixed, jnp.array([0]))
     np.testing.assert_allclose(np.asarray(m_mix.rmse)[0], np.asarray(m_one.rmse), rtol=1e-12)
-    np.testing.assert_allclose(simulate_numpy(sc, mixed)["rmse"][0], want["rmse"][1],
-                               rtol=1e-9)
+    np.testing.assert_allclose(simulate_numpy(sc, mixed)["rmse"][0], want["rmse"][1], rtol=1e-9)
     bad = fj.simulate(sc, TanhGains(2.0, 0.1, 0.6, -1.0), jnp.array([0]))
     assert int(bad.status[0]) == fj.metrics.STATUS_INVALID
 
@@ -82,8 +81,7 @@ def test_mixed_batches_fly_as_their_members():
     mixed = fj.simulate(sc, fj.mix_controllers(members), jnp.arange(2))
     for i, c in enumerate(members):
         alone = fj.simulate(sc, c, jnp.arange(2))
-        np.testing.assert_allclose(np.asarray(mixed.rmse)[i], np.asarray(alone.rmse),
-                                   rtol=2e-6)
+        np.testing.assert_allclose(np.asarray(mixed.rmse)[i], np.asarray(alone.rmse), rtol=2e-6)
         np.testing.assert_allclose(np.asarray(mixed.tv)[i], np.asarray(alone.tv), rtol=2e-5)
     cells = fj.controllers.paper_cells().with_gain("k_i", 0.0)
     assert all(float(jnp.max(jnp.abs(m.k_i))) == 0.0 for m in cells.members)
@@ -92,11 +90,24 @@ def test_mixed_batches_fly_as_their_members():
 
 def test_no_module_outside_the_protocol_branches_on_a_controller_type():
     root = Path(fj.__file__).parent.parent
-    kinds = "|".join(("FPIDGains", "AxisFPIDGains", "FOUGains", "CurveGains", "T1Gains",
-                      "PIDGains", "MixedGains"))
+    kinds = "|".join(
+        (
+            "FPIDGains",
+            "AxisFPIDGains",
+            "FOUGains",
+            "CurveGains",
+            "T1Gains",
+            "PIDGains",
+            "MixedGains",
+        )
+    )
     pattern = re.compile(rf"isinstance\([^)]*\b({kinds})\b")
-    found = [f"{p.relative_to(root)}:{i + 1}"
-             for pkg in ("fpid_jax", "optimise", "sims")
-             for p in (root / pkg).rglob("*.py") if "control" not in p.parts
-             for i, line in enumerate(p.read_text().splitlines()) if pattern.search(line)]
+    found = [
+        f"{p.relative_to(root)}:{i + 1}"
+        for pkg in ("fpid_jax", "optimise", "sims")
+        for p in (root / pkg).rglob("*.py")
+        if "control" not in p.parts
+        for i, line in enumerate(p.read_text().splitlines())
+        if pattern.search(line)
+    ]
     assert not found, found

@@ -38,6 +38,7 @@ F64 = jnp.float64
 
 # --- independent reference implementations ---------------------------------------------------
 
+
 def eq2_numpy(pos, vel, euler, rate, thrust, torque, wind, m, inertia, drag, g):
     """Paper eq. (2), transcribed term by term, plus the documented drag ``-c (v - w)``."""
     del pos
@@ -45,21 +46,27 @@ def eq2_numpy(pos, vel, euler, rate, thrust, torque, wind, m, inertia, drag, g):
     p, q, r = rate
     ix, iy, iz = inertia
     c, s, t = np.cos, np.sin, np.tan
-    acc = np.array([
-        (c(phi) * c(psi) * s(th) + s(phi) * s(psi)) * thrust / m,
-        (c(phi) * s(psi) * s(th) - c(psi) * s(phi)) * thrust / m,
-        c(phi) * c(th) * thrust / m - g,
-    ]) - np.asarray(drag) * (np.asarray(vel) - np.asarray(wind))
-    euler_dot = np.array([
-        p + s(phi) * t(th) * q + c(phi) * t(th) * r,
-        c(phi) * q - s(phi) * r,
-        s(phi) / c(th) * q + c(phi) / c(th) * r,
-    ])
-    rate_dot = np.array([
-        (iy - iz) / ix * q * r + torque[0] / ix,
-        (iz - ix) / iy * p * r + torque[1] / iy,
-        (ix - iy) / iz * p * q + torque[2] / iz,
-    ])
+    acc = np.array(
+        [
+            (c(phi) * c(psi) * s(th) + s(phi) * s(psi)) * thrust / m,
+            (c(phi) * s(psi) * s(th) - c(psi) * s(phi)) * thrust / m,
+            c(phi) * c(th) * thrust / m - g,
+        ]
+    ) - np.asarray(drag) * (np.asarray(vel) - np.asarray(wind))
+    euler_dot = np.array(
+        [
+            p + s(phi) * t(th) * q + c(phi) * t(th) * r,
+            c(phi) * q - s(phi) * r,
+            s(phi) / c(th) * q + c(phi) / c(th) * r,
+        ]
+    )
+    rate_dot = np.array(
+        [
+            (iy - iz) / ix * q * r + torque[0] / ix,
+            (iz - ix) / iy * p * r + torque[1] / iy,
+            (ix - iy) / iz * p * q + torque[2] / iz,
+        ]
+    )
     return np.asarray(vel, float), acc, euler_dot, rate_dot
 
 
@@ -73,8 +80,11 @@ def first_principles_numpy(vel, euler, rate, thrust, torque, wind, m, inertia, d
     ry = np.array([[c(th), 0, s(th)], [0, 1, 0], [-s(th), 0, c(th)]])
     rz = np.array([[c(psi), -s(psi), 0], [s(psi), c(psi), 0], [0, 0, 1]])
     rot = rz @ ry @ rx
-    acc = rot @ np.array([0.0, 0.0, thrust]) / m - np.array([0.0, 0.0, g]) \
+    acc = (
+        rot @ np.array([0.0, 0.0, thrust]) / m
+        - np.array([0.0, 0.0, g])
         - np.asarray(drag) * (np.asarray(vel) - np.asarray(wind))
+    )
     w_mat = np.array([[1, 0, -s(th)], [0, c(phi), s(phi) * c(th)], [0, -s(phi), c(phi) * c(th)]])
     euler_dot = np.linalg.solve(w_mat, rate)
     i_mat = np.diag(inertia)
@@ -85,8 +95,9 @@ def first_principles_numpy(vel, euler, rate, thrust, torque, wind, m, inertia, d
 def second_order_step(t, omega, zeta):
     """Unit step response of ``omega^2 / (s^2 + 2 zeta omega s + omega^2)``, 0 < zeta < 1."""
     wd = omega * math.sqrt(1.0 - zeta**2)
-    return 1.0 - np.exp(-zeta * omega * t) * (np.cos(wd * t)
-                                              + zeta / math.sqrt(1.0 - zeta**2) * np.sin(wd * t))
+    return 1.0 - np.exp(-zeta * omega * t) * (
+        np.cos(wd * t) + zeta / math.sqrt(1.0 - zeta**2) * np.sin(wd * t)
+    )
 
 
 def linear_step(a_mat, b_vec, c_vec, t):
@@ -107,14 +118,16 @@ def crossing_time(t, y, level):
 
 # --- helpers ------------------------------------------------------------------------------------
 
+
 def _vehicle64(**changes):
     return bebop2(F64)._replace(**{k: jnp.asarray(v, F64) for k, v in changes.items()})
 
 
 def _hover_plant(vehicle, pos=(0.0, 0.0, 1.0)):
     rotor = jnp.full((4,), vehicle.mass * vehicle.gravity / 4.0)
-    return FlightState(hover_state(jnp.asarray(pos, vehicle.mass.dtype)), rotor,
-                       jnp.zeros((), vehicle.mass.dtype))
+    return FlightState(
+        hover_state(jnp.asarray(pos, vehicle.mass.dtype)), rotor, jnp.zeros((), vehicle.mass.dtype)
+    )
 
 
 @partial(jax.jit, static_argnames=("method", "n", "record"))
@@ -149,13 +162,15 @@ def _plant_rollout(x0, command, wind, vehicle, autopilot, h, *, method="rk4", n,
 
 # --- 1. eq. (2) term by term ----------------------------------------------------------------
 
+
 def test_rigid_body_matches_numpy_eq2(x64):
     rng = np.random.default_rng(20240601)
     n = 200
     pos = rng.uniform(-5, 5, (n, 3))
     vel = rng.uniform(-3, 3, (n, 3))
-    euler = np.column_stack([rng.uniform(-1.2, 1.2, n), rng.uniform(-1.2, 1.2, n),
-                             rng.uniform(-math.pi, math.pi, n)])
+    euler = np.column_stack(
+        [rng.uniform(-1.2, 1.2, n), rng.uniform(-1.2, 1.2, n), rng.uniform(-math.pi, math.pi, n)]
+    )
     rate = rng.uniform(-4, 4, (n, 3))
     thrust = rng.uniform(0, 16, n)
     torque = rng.uniform(-0.5, 0.5, (n, 3))
@@ -166,34 +181,67 @@ def test_rigid_body_matches_numpy_eq2(x64):
     g = np.full(n, GRAVITY)
 
     base = bebop2(F64)
-    veh = base._replace(mass=jnp.asarray(mass), inertia=jnp.asarray(inertia),
-                        drag=jnp.asarray(drag), gravity=jnp.asarray(g))
-    veh_axes = jax.tree.map(lambda _: None, base)._replace(mass=0, inertia=0, drag=0,
-                                                            gravity=0)
+    veh = base._replace(
+        mass=jnp.asarray(mass),
+        inertia=jnp.asarray(inertia),
+        drag=jnp.asarray(drag),
+        gravity=jnp.asarray(g),
+    )
+    veh_axes = jax.tree.map(lambda _: None, base)._replace(mass=0, inertia=0, drag=0, gravity=0)
     state = RigidBodyState(*(jnp.asarray(a) for a in (pos, vel, euler, rate)))
     deriv = jax.jit(jax.vmap(rigid_body_derivative, in_axes=(0, 0, 0, 0, veh_axes)))
     got = deriv(state, jnp.asarray(thrust), jnp.asarray(torque), jnp.asarray(wind), veh)
     assert all(leaf.dtype == F64 for leaf in got)
 
     for i in range(n):
-        want = eq2_numpy(pos[i], vel[i], euler[i], rate[i], thrust[i], torque[i], wind[i],
-                         mass[i], inertia[i], drag[i], g[i])
+        want = eq2_numpy(
+            pos[i],
+            vel[i],
+            euler[i],
+            rate[i],
+            thrust[i],
+            torque[i],
+            wind[i],
+            mass[i],
+            inertia[i],
+            drag[i],
+            g[i],
+        )
         for name, w, gt in zip(RigidBodyState._fields, want, got, strict=True):
             scale = np.max(np.abs(w)) + 1.0
-            np.testing.assert_allclose(np.asarray(gt[i]), w, rtol=1e-12, atol=1e-14 * scale,
-                                       err_msg=f"{name}, sample {i}")
+            np.testing.assert_allclose(
+                np.asarray(gt[i]), w, rtol=1e-12, atol=1e-14 * scale, err_msg=f"{name}, sample {i}"
+            )
         # The same body from first principles (independent of the paper's transcription).
         acc, euler_dot, rate_dot = first_principles_numpy(
-            vel[i], euler[i], rate[i], thrust[i], torque[i], wind[i], mass[i], inertia[i],
-            drag[i], g[i])
-        for name, w, gt in (("vel", acc, got.vel), ("euler", euler_dot, got.euler),
-                            ("rate", rate_dot, got.rate)):
+            vel[i],
+            euler[i],
+            rate[i],
+            thrust[i],
+            torque[i],
+            wind[i],
+            mass[i],
+            inertia[i],
+            drag[i],
+            g[i],
+        )
+        for name, w, gt in (
+            ("vel", acc, got.vel),
+            ("euler", euler_dot, got.euler),
+            ("rate", rate_dot, got.rate),
+        ):
             scale = np.max(np.abs(w)) + 1.0
-            np.testing.assert_allclose(np.asarray(gt[i]), w, rtol=1e-11, atol=1e-13 * scale,
-                                       err_msg=f"first principles {name}, sample {i}")
+            np.testing.assert_allclose(
+                np.asarray(gt[i]),
+                w,
+                rtol=1e-11,
+                atol=1e-13 * scale,
+                err_msg=f"first principles {name}, sample {i}",
+            )
 
 
 # --- 2. hover equilibrium -------------------------------------------------------------------
+
 
 def test_hover_is_an_equilibrium(x64):
     veh = bebop2(F64)
@@ -221,11 +269,13 @@ def test_hover_is_an_equilibrium(x64):
 
 # --- 3. free fall ---------------------------------------------------------------------------
 
+
 def test_free_fall_without_drag(x64):
     veh = _vehicle64(drag=[0.0, 0.0, 0.0])
     z0, vx0, h, n = 10.0, 0.3, 1e-3, 1000
-    y0 = RigidBodyState(jnp.asarray([0.0, 0.0, z0]), jnp.asarray([vx0, 0.0, 0.0]),
-                        jnp.zeros(3), jnp.zeros(3))
+    y0 = RigidBodyState(
+        jnp.asarray([0.0, 0.0, z0]), jnp.asarray([vx0, 0.0, 0.0]), jnp.zeros(3), jnp.zeros(3)
+    )
     y, _ = _body_rollout(y0, 0.0, jnp.zeros(3), jnp.zeros(3), veh, h, n=n)
     t = n * h
     np.testing.assert_allclose(float(y.pos[2]), z0 - GRAVITY * t**2 / 2, atol=1e-9)
@@ -238,8 +288,9 @@ def test_free_fall_with_drag(x64):
     veh = bebop2(F64)
     cx, _, cz = (float(c) for c in veh.drag)
     z0, vx0, wx, h, n = 10.0, 1.0, -0.5, 1e-3, 1000
-    y0 = RigidBodyState(jnp.asarray([0.0, 0.0, z0]), jnp.asarray([vx0, 0.0, 0.0]),
-                        jnp.zeros(3), jnp.zeros(3))
+    y0 = RigidBodyState(
+        jnp.asarray([0.0, 0.0, z0]), jnp.asarray([vx0, 0.0, 0.0]), jnp.zeros(3), jnp.zeros(3)
+    )
     wind = jnp.asarray([wx, 0.0, 0.0])
     y, ys = _body_rollout(y0, 0.0, jnp.zeros(3), wind, veh, h, n=n, record=True)
     t = h * np.arange(1, n + 1)
@@ -257,13 +308,16 @@ def test_free_fall_with_drag(x64):
 TH = math.radians(12.0)
 
 
-@pytest.mark.parametrize(("euler", "wind", "expect"), [
-    ((0.0, TH, 0.0), (0.0, 0.0, 0.0), lambda c: (GRAVITY * math.tan(TH) / c[0], 0.0)),
-    ((TH, 0.0, 0.0), (0.0, 0.0, 0.0), lambda c: (0.0, -GRAVITY * math.tan(TH) / c[1])),
-    ((0.0, TH, math.pi / 2), (0.0, 0.0, 0.0), lambda c: (0.0, GRAVITY * math.tan(TH) / c[1])),
-    ((0.0, TH, 0.0), (-2.0, 0.5, 0.0),
-     lambda c: (-2.0 + GRAVITY * math.tan(TH) / c[0], 0.5)),
-], ids=["pitch", "roll", "pitch-yaw90", "pitch-headwind"])
+@pytest.mark.parametrize(
+    ("euler", "wind", "expect"),
+    [
+        ((0.0, TH, 0.0), (0.0, 0.0, 0.0), lambda c: (GRAVITY * math.tan(TH) / c[0], 0.0)),
+        ((TH, 0.0, 0.0), (0.0, 0.0, 0.0), lambda c: (0.0, -GRAVITY * math.tan(TH) / c[1])),
+        ((0.0, TH, math.pi / 2), (0.0, 0.0, 0.0), lambda c: (0.0, GRAVITY * math.tan(TH) / c[1])),
+        ((0.0, TH, 0.0), (-2.0, 0.5, 0.0), lambda c: (-2.0 + GRAVITY * math.tan(TH) / c[0], 0.5)),
+    ],
+    ids=["pitch", "roll", "pitch-yaw90", "pitch-headwind"],
+)
 def test_terminal_speed_at_fixed_tilt(x64, euler, wind, expect):
     """Zero torque and zero rate keep the attitude; T = m g / (cos phi cos theta) cancels
     gravity, and the horizontal thrust balances drag at v = w + g tan(tilt) / c."""
@@ -284,6 +338,7 @@ def test_terminal_speed_at_fixed_tilt(x64, euler, wind, expect):
 
 # --- 5. mixer -------------------------------------------------------------------------------
 
+
 def test_mixer_roundtrip_and_geometry(x64):
     veh = bebop2(F64)
     rng = np.random.default_rng(5)
@@ -294,8 +349,9 @@ def test_mixer_roundtrip_and_geometry(x64):
         np.testing.assert_allclose(float(t2), thrust, rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose(np.asarray(tau2), torque, rtol=1e-12, atol=1e-15)
         f = rng.uniform(0, 4, 4)
-        np.testing.assert_allclose(np.asarray(mix(*unmix(jnp.asarray(f), veh), veh)), f,
-                                   rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(
+            np.asarray(mix(*unmix(jnp.asarray(f), veh), veh)), f, rtol=1e-12, atol=1e-14
+        )
         # Torques of the rotor forces f_i z_B at r_i = (+-a_x, +-a_y, 0): sum r_i x f_i z_B.
         ax, ay = float(veh.arm_x), float(veh.arm_y)
         arms = np.array([[ax, ay, 0], [ax, -ay, 0], [-ax, -ay, 0], [-ax, ay, 0]])
@@ -303,8 +359,12 @@ def test_mixer_roundtrip_and_geometry(x64):
         _, tau = unmix(jnp.asarray(f), veh)
         np.testing.assert_allclose(np.asarray(tau)[:2], tau_geo[:2], rtol=1e-12, atol=1e-15)
         # Yaw: rotors 1, 3 react one way, 2, 4 the other.
-        np.testing.assert_allclose(float(tau[2]), float(veh.yaw_moment)
-                                   * (f[0] - f[1] + f[2] - f[3]), rtol=1e-12, atol=1e-16)
+        np.testing.assert_allclose(
+            float(tau[2]),
+            float(veh.yaw_moment) * (f[0] - f[1] + f[2] - f[3]),
+            rtol=1e-12,
+            atol=1e-16,
+        )
 
 
 def test_rotor_commands_symmetric_at_hover(x64):
@@ -323,13 +383,15 @@ def test_rotor_commands_symmetric_at_hover(x64):
     assert r[1] == r[2] > r[0] == r[3]
 
 
-@pytest.mark.parametrize(("command", "axis"), [((0.5, 0, 0), 0), ((0, 0.5, 0), 1),
-                                               ((0, 0, 0.5), 2)], ids=["x", "y", "z"])
+@pytest.mark.parametrize(
+    ("command", "axis"), [((0.5, 0, 0), 0), ((0, 0.5, 0), 1), ((0, 0, 0.5), 2)], ids=["x", "y", "z"]
+)
 def test_command_moves_vehicle_along_its_axis(x64, command, axis):
     """Driver convention: u_x > 0 moves +x, u_y > 0 moves +y, u_z > 0 climbs."""
     veh, ap = bebop2(F64), bebop2_autopilot(F64)
-    x, _ = _plant_rollout(_hover_plant(veh), jnp.asarray(command, F64), jnp.zeros(3), veh, ap,
-                          1e-3, n=1000)
+    x, _ = _plant_rollout(
+        _hover_plant(veh), jnp.asarray(command, F64), jnp.zeros(3), veh, ap, 1e-3, n=1000
+    )
     v = np.asarray(x.body.vel)
     assert v[axis] > 0.1
     others = np.delete(v, axis)
@@ -345,8 +407,9 @@ def _flatten_state(x):
     return np.concatenate([np.ravel(np.asarray(leaf)) for leaf in jax.tree.leaves(x)])
 
 
-@pytest.mark.parametrize(("method", "order", "h0"), [("rk4", 4, 0.004), ("midpoint", 2, 0.002),
-                                                     ("euler", 1, 0.001)])
+@pytest.mark.parametrize(
+    ("method", "order", "h0"), [("rk4", 4, 0.004), ("midpoint", 2, 0.002), ("euler", 1, 0.001)]
+)
 def test_integrator_convergence_order(x64, method, order, h0):
     veh, ap = bebop2(F64), bebop2_autopilot(F64)
     x0 = _hover_plant(veh)
@@ -390,11 +453,20 @@ def test_integrator_scratch_is_carried_and_changes_nothing(x64, method):
 
 # --- 7. attitude loop -----------------------------------------------------------------------
 
+
 def _pitch_step(u_x=0.2, t_end=2.0, h=1e-3):
     veh, ap = bebop2(F64), bebop2_autopilot(F64)
     n = round(t_end / h)
-    _, xs = _plant_rollout(_hover_plant(veh), jnp.asarray([u_x, 0.0, 0.0], F64), jnp.zeros(3),
-                           veh, ap, h, n=n, record=True)
+    _, xs = _plant_rollout(
+        _hover_plant(veh),
+        jnp.asarray([u_x, 0.0, 0.0], F64),
+        jnp.zeros(3),
+        veh,
+        ap,
+        h,
+        n=n,
+        record=True,
+    )
     t = h * np.arange(1, n + 1)
     theta_ref = float(setpoints(jnp.asarray([u_x, 0.0, 0.0]), ap)[1])
     return t, np.asarray(xs.body.euler[:, 1]), theta_ref, np.asarray(xs.body.euler), veh
@@ -408,9 +480,11 @@ def test_attitude_step_matches_documented_second_order(x64):
     dev = np.max(np.abs(y - target))
     rise_sim = crossing_time(t, y, 0.9) - crossing_time(t, y, 0.1)
     rise_2nd = crossing_time(t, target, 0.9) - crossing_time(t, target, 0.1)
-    print(f"attitude step: max |theta/theta* - 2nd order| = {dev:.4f}, rise 10-90% "
-          f"sim {rise_sim:.4f} s vs 2nd order {rise_2nd:.4f} s "
-          f"({rise_sim / rise_2nd - 1:+.2%}), final {y[-1]:.5f}")
+    print(
+        f"attitude step: max |theta/theta* - 2nd order| = {dev:.4f}, rise 10-90% "
+        f"sim {rise_sim:.4f} s vs 2nd order {rise_2nd:.4f} s "
+        f"({rise_sim / rise_2nd - 1:+.2%}), final {y[-1]:.5f}"
+    )
     assert dev < 0.05
     assert abs(rise_sim / rise_2nd - 1.0) < 0.10
     assert abs(y[-1] - 1.0) < 1e-3
@@ -427,7 +501,7 @@ def test_attitude_step_matches_loop_with_motor_lag(x64):
     t, theta, theta_ref, _, veh = _pitch_step()
     w, z, tm = ATT_OMEGA, ATT_ZETA, float(veh.motor_tau)
     # states: theta, q, alpha = tau_actual / I_y ; alpha' = (w^2 (1 - theta) - 2 z w q - alpha)/tm
-    a_mat = np.array([[0, 1, 0], [0, 0, 1], [-w**2 / tm, -2 * z * w / tm, -1 / tm]])
+    a_mat = np.array([[0, 1, 0], [0, 0, 1], [-(w**2) / tm, -2 * z * w / tm, -1 / tm]])
     b_vec = np.array([0, 0, w**2 / tm])
     sel = slice(None, None, 20)
     exact = linear_step(a_mat, b_vec, np.array([1.0, 0, 0]), t[sel])
@@ -438,18 +512,29 @@ def test_attitude_step_matches_loop_with_motor_lag(x64):
 
 # --- 8. vertical-speed loop -------------------------------------------------------------------
 
+
 def test_vertical_speed_step(x64):
     veh, ap = bebop2(F64), bebop2_autopilot(F64)
     u_z, h, t_end = 0.5, 1e-3, 3.0
     n = round(t_end / h)
-    _, xs = _plant_rollout(_hover_plant(veh), jnp.asarray([0.0, 0.0, u_z], F64), jnp.zeros(3),
-                           veh, ap, h, n=n, record=True)
+    _, xs = _plant_rollout(
+        _hover_plant(veh),
+        jnp.asarray([0.0, 0.0, u_z], F64),
+        jnp.zeros(3),
+        veh,
+        ap,
+        h,
+        n=n,
+        record=True,
+    )
     t = h * np.arange(1, n + 1)
     vz_ref = float(setpoints(jnp.asarray([0.0, 0.0, u_z]), ap)[2])
     y = np.asarray(xs.body.vel[:, 2]) / vz_ref
     t63 = crossing_time(t, y, 1.0 - math.exp(-1.0))
-    print(f"vz step: 63% at {t63:.4f} s (documented tau_vz {VZ_TAU_S} s, "
-          f"{t63 / VZ_TAU_S - 1:+.2%}); y(1 s) {y[999]:.4f}, y(3 s) {y[-1]:.4f}")
+    print(
+        f"vz step: 63% at {t63:.4f} s (documented tau_vz {VZ_TAU_S} s, "
+        f"{t63 / VZ_TAU_S - 1:+.2%}); y(1 s) {y[999]:.4f}, y(3 s) {y[-1]:.4f}"
+    )
     assert abs(t63 / VZ_TAU_S - 1.0) < 0.15
     # Exactly linear at level attitude: v' = a - c_z v, a lags the commanded
     # (v* - v)/tau + i with the motor time constant, i' = k_i (v* - v).

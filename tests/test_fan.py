@@ -56,8 +56,9 @@ def test_profile_decays_as_one_over_distance():
         xs = np.array([3.0, 4.5, 9.0])
         uc = np.array([float(jet_factor(jet, _pos(x, 0.0, jnp.float64))) for x in xs])
         np.testing.assert_allclose(uc * xs, CORE_B * D, rtol=1e-12)
-        np.testing.assert_allclose((uc * SPREAD_S * xs) ** 2, (CORE_B * D * SPREAD_S) ** 2,
-                                   rtol=1e-12)
+        np.testing.assert_allclose(
+            (uc * SPREAD_S * xs) ** 2, (CORE_B * D * SPREAD_S) ** 2, rtol=1e-12
+        )
 
 
 def test_fan_is_placed_and_peaks_where_asked():
@@ -66,14 +67,18 @@ def test_fan_is_placed_and_peaks_where_asked():
     np.testing.assert_allclose(np.asarray(w.jet.axis), [0.0, -1.0, 0.0], atol=1e-6)
     speed = float(jnp.linalg.norm(w.mean)) * np.asarray(jet_factor(w.jet, lab_path()))
     assert speed.max() == pytest.approx(4.2, rel=1e-5)
-    np.testing.assert_allclose(np.asarray(w.turb_sigma), 0.25 * float(w.mean[1]) * np.array(
-        [-1.0, -0.8, -0.8]), rtol=1e-5)  # intensity relative to the exit speed
+    np.testing.assert_allclose(
+        np.asarray(w.turb_sigma), 0.25 * float(w.mean[1]) * np.array([-1.0, -0.8, -0.8]), rtol=1e-5
+    )  # intensity relative to the exit speed
     assert float(w.jet.diameter) == pytest.approx(FAN_DIAMETER_M)
 
 
 def test_batched_fans_equal_one_at_a_time():
-    peaks, dists, az = np.array([2.0, 4.5, 3.0]), np.array([2.0, 3.5, 6.0]), np.array(
-        [0.0, 200.0, 45.0])
+    peaks, dists, az = (
+        np.array([2.0, 4.5, 3.0]),
+        np.array([2.0, 3.5, 6.0]),
+        np.array([0.0, 200.0, 45.0]),
+    )
     batch = fan_wind(peaks, dists, az, 0.3, 0.1)
     for i in range(3):
         one = fan_wind(peaks[i], dists[i], az[i], 0.3, 0.1)
@@ -85,19 +90,21 @@ def test_buffeting_adds_in_quadrature_to_the_noise():
     sensing = default_sensing()
     state = sensor_init(jnp.zeros(3), jnp.zeros(3))
     n = jnp.asarray([1.0, -2.0, 0.5])
-    out = sensor_update(sensing, state, jnp.zeros(3), n, jnp.asarray(True), 1 / 120,
-                        jitter=jnp.asarray(3e-4))
+    out = sensor_update(
+        sensing, state, jnp.zeros(3), n, jnp.asarray(True), 1 / 120, jitter=jnp.asarray(3e-4)
+    )
     std = math.hypot(float(sensing.pos_noise_std), 3e-4)
     np.testing.assert_allclose(np.asarray(out.pos), std * np.asarray(n), rtol=1e-5)
 
 
 # --- flights in the jet ---------------------------------------------------------------------
 
+
 def _hover_scenario(seconds, dtype=jnp.float32, wind=None):
     sc = fj.paper_scenario(dtype=dtype).replace(
-        reference=hover([-1.0, 0.0, 1.0], seconds, dtype=dtype))
-    return with_wind(sc, wind if wind is not None else fan_wind(4.0, 3.0, 180.0, 0.3,
-                                                                dtype=dtype))
+        reference=hover([-1.0, 0.0, 1.0], seconds, dtype=dtype)
+    )
+    return with_wind(sc, wind if wind is not None else fan_wind(4.0, 3.0, 180.0, 0.3, dtype=dtype))
 
 
 def test_turbulence_rides_on_the_local_mean():
@@ -132,29 +139,36 @@ def test_calm_jet_flies_exactly_the_calm_flight(short_paper):
     quiet = fj.simulate(with_wind(base, calm(fan)), JET_BATCH, jnp.arange(2))
     windy = fj.simulate(with_wind(base, fan), JET_BATCH, jnp.arange(2))
     for name in ("rmse", "tv", "max_error"):
-        np.testing.assert_array_equal(np.asarray(getattr(quiet, name)),
-                                      np.asarray(getattr(still, name)))
+        np.testing.assert_array_equal(
+            np.asarray(getattr(quiet, name)), np.asarray(getattr(still, name))
+        )
     assert np.all(np.asarray(windy.tv) != np.asarray(still.tv))
 
 
 def test_jet_batch_layouts_agree(short_paper):
     """One wind for all (drawn per seed, the jet tiled to the flights) and each flight alone
     (drawn per flight) fly the same flights."""
-    sc = with_wind(fj.paper_scenario().replace(reference=short_paper),
-                   fan_wind(4.5, 2.0, 180.0, 0.3, 0.2))
+    sc = with_wind(
+        fj.paper_scenario().replace(reference=short_paper), fan_wind(4.5, 2.0, 180.0, 0.3, 0.2)
+    )
     together = fj.simulate(sc, JET_BATCH, jnp.arange(2))
     for i in range(4):
-        alone = fj.simulate(sc, JET_BATCH._replace(alpha_p=float(JET_BATCH.alpha_p[i])),
-                            jnp.arange(2))
-        np.testing.assert_allclose(np.asarray(together.rmse)[i], np.asarray(alone.rmse),
-                                   rtol=2e-5)
+        alone = fj.simulate(
+            sc, JET_BATCH._replace(alpha_p=float(JET_BATCH.alpha_p[i])), jnp.arange(2)
+        )
+        np.testing.assert_allclose(np.asarray(together.rmse)[i], np.asarray(alone.rmse), rtol=2e-5)
         np.testing.assert_allclose(np.asarray(together.tv)[i], np.asarray(alone.tv), rtol=2e-4)
 
 
 def test_float32_agrees_with_float64(short_paper):
     ctrl = fj.paper_fpid(0.5, 0.5)
-    m32 = fj.simulate(with_wind(fj.paper_scenario().replace(reference=short_paper),
-                                fan_wind(4.5, 2.0, 180.0, 0.3, 0.2)), ctrl, jnp.arange(2))
+    m32 = fj.simulate(
+        with_wind(
+            fj.paper_scenario().replace(reference=short_paper), fan_wind(4.5, 2.0, 180.0, 0.3, 0.2)
+        ),
+        ctrl,
+        jnp.arange(2),
+    )
     with jax.enable_x64(True):
         ref = waypoints([[-1.0, 0.0, 1.2], [-1.0, 1.0, 1.2]], 1.5, dtype=jnp.float64)
         sc = fj.paper_scenario(dtype=jnp.float64).replace(reference=ref)
@@ -171,8 +185,7 @@ def test_numpy_oracle_agrees_in_the_mean_jet(x64):
     deterministic flights: the jet's mean field, no turbulence, no noise."""
     from sims.numpy_model import simulate_numpy
 
-    ref = waypoints([[-1.0, 0.0, 1.2], [-1.0, 0.6, 1.0], [-0.6, 0.2, 1.0]], 1.0,
-                    dtype=jnp.float64)
+    ref = waypoints([[-1.0, 0.0, 1.2], [-1.0, 0.6, 1.0], [-0.6, 0.2, 1.0]], 1.0, dtype=jnp.float64)
     sc = fj.paper_scenario(dtype=jnp.float64).replace(reference=ref)
     sc = sc.replace(sensing=sc.sensing._replace(pos_noise_std=jnp.zeros((), jnp.float64)))
     sc = with_wind(sc, fan_wind(4.5, 2.0, 170.0, 0.0, dtype=jnp.float64))
@@ -180,8 +193,9 @@ def test_numpy_oracle_agrees_in_the_mean_jet(x64):
     got = fj.simulate(sc, gains, jnp.array([0]))
     want = simulate_numpy(sc, gains)
     for name in ("rmse", "tv", "max_error"):
-        np.testing.assert_allclose(np.asarray(getattr(got, name))[..., 0], want[name],
-                                   rtol=1e-9, err_msg=name)
+        np.testing.assert_allclose(
+            np.asarray(getattr(got, name))[..., 0], want[name], rtol=1e-9, err_msg=name
+        )
     calm_ = simulate_numpy(with_wind(sc, calm(sc.wind)), gains)
     assert np.all(np.abs(want["rmse"] - calm_["rmse"]) > 1e-4)  # the jet acts
 
@@ -198,20 +212,23 @@ def test_derivatives_with_respect_to_the_fan_match_differences(x64):
     ctrl = fj.paper_fpid(0.5, 0.5)
 
     def metrics(p):
-        m = fj.simulate(with_wind(base, fan_wind(p[0], p[1], 180.0, 0.3, 0.1,
-                                                 dtype=jnp.float64)), ctrl, seeds)
+        m = fj.simulate(
+            with_wind(base, fan_wind(p[0], p[1], 180.0, 0.3, 0.1, dtype=jnp.float64)), ctrl, seeds
+        )
         return jnp.stack([m.rmse.mean(), m.tv.mean()])
 
     p = jnp.asarray([4.0, 2.5])
     jac = jax.jit(jax.jacfwd(metrics))(p)
     h = 1e-5
-    f = jax.jit(jax.vmap(metrics))(jnp.stack([p[None] + h * jnp.eye(2), p[None] - h * jnp.eye(2)]
-                                             ).reshape(4, 2))
+    f = jax.jit(jax.vmap(metrics))(
+        jnp.stack([p[None] + h * jnp.eye(2), p[None] - h * jnp.eye(2)]).reshape(4, 2)
+    )
     fd = (f[:2] - f[2:]).T / (2 * h)
     np.testing.assert_allclose(np.asarray(jac), np.asarray(fd), rtol=1e-4)
 
 
 # --- the wind models and their checks -------------------------------------------------------
+
 
 def test_models_build_and_the_preset_is_the_literature_wind():
     for name, model in WIND_MODELS.items():
@@ -227,8 +244,12 @@ def test_the_shaken_jet_peaks_at_the_papers_speed_where_the_drone_flies():
     speed along the paper's legs is the paper's 4.5 m/s, and it is fan-jet's at that peak."""
     from fpid_jax.wind_models import PEAK_MPS
 
-    place = {"fan_distance_m": np.array([2.0, 3.4, 5.5]), "fan_azimuth_deg": np.array(
-        [10.0, 73.0, 250.0]), "fan_intensity": 0.3, "fan_buffet_mm_per_mps": 0.1}
+    place = {
+        "fan_distance_m": np.array([2.0, 3.4, 5.5]),
+        "fan_azimuth_deg": np.array([10.0, 73.0, 250.0]),
+        "fan_intensity": 0.3,
+        "fan_buffet_mm_per_mps": 0.1,
+    }
     shaken = build_wind({"model": "fan-jet-shaken", **place})
     jet = shaken.jet
     speed = np.linalg.norm(np.asarray(shaken.mean), axis=-1)  # the exit speed U_0
@@ -243,22 +264,66 @@ def test_the_shaken_jet_peaks_at_the_papers_speed_where_the_drone_flies():
     assert WIND_MODELS["fan-jet-shaken"].peak(place).tolist() == [PEAK_MPS] * 3
 
 
-@pytest.mark.parametrize("entry, words", [
-    ([1, 2], "must be a table"),
-    ({"model": "typhoon"}, "is not one of"),
-    ({"model": ["fan-jet"]}, "is not one of"),
-    ({"model": "fan-jet", "fan_peak_mps": 3.0}, "needs fan_distance_m"),
-    ({"model": "fan-jet", "fan_peak_mps": 5.0, "fan_distance_m": 3.0, "fan_azimuth_deg": 0.0,
-      "fan_intensity": 0.2}, "fan_peak_mps=5.0 is outside"),
-    ({"model": "fan-jet", "fan_peak_mps": 3.0, "fan_distance_m": 1.0, "fan_azimuth_deg": 0.0,
-      "fan_intensity": 0.2}, "fan_distance_m=1.0 is outside"),
-    ({"model": "fan-jet", "fan_peak_mps": 3.0, "fan_distance_m": 3.0, "fan_azimuth_deg": 0.0,
-      "fan_intensity": float("nan")}, "fan_intensity=nan"),
-    ({"model": "fan-jet", "fan_peak_mps": 3.0, "fan_distance_m": 3.0, "fan_azimuth_deg": 0.0,
-      "fan_intensity": 0.2, "colour": 1}, "unknown parameter 'colour'"),
-    ({"model": "dryden-gusts", "wind_mean_mps": 3.0, "wind_turb_mps": 1.0,
-      "wind_gust_mps": 1.0, "wind_gust_rate_hz": 0.1}, "peaks at 5 m/s"),
-])
+@pytest.mark.parametrize(
+    "entry, words",
+    [
+        ([1, 2], "must be a table"),
+        ({"model": "typhoon"}, "is not one of"),
+        ({"model": ["fan-jet"]}, "is not one of"),
+        ({"model": "fan-jet", "fan_peak_mps": 3.0}, "needs fan_distance_m"),
+        (
+            {
+                "model": "fan-jet",
+                "fan_peak_mps": 5.0,
+                "fan_distance_m": 3.0,
+                "fan_azimuth_deg": 0.0,
+                "fan_intensity": 0.2,
+            },
+            "fan_peak_mps=5.0 is outside",
+        ),
+        (
+            {
+                "model": "fan-jet",
+                "fan_peak_mps": 3.0,
+                "fan_distance_m": 1.0,
+                "fan_azimuth_deg": 0.0,
+                "fan_intensity": 0.2,
+            },
+            "fan_distance_m=1.0 is outside",
+        ),
+        (
+            {
+                "model": "fan-jet",
+                "fan_peak_mps": 3.0,
+                "fan_distance_m": 3.0,
+                "fan_azimuth_deg": 0.0,
+                "fan_intensity": float("nan"),
+            },
+            "fan_intensity=nan",
+        ),
+        (
+            {
+                "model": "fan-jet",
+                "fan_peak_mps": 3.0,
+                "fan_distance_m": 3.0,
+                "fan_azimuth_deg": 0.0,
+                "fan_intensity": 0.2,
+                "colour": 1,
+            },
+            "unknown parameter 'colour'",
+        ),
+        (
+            {
+                "model": "dryden-gusts",
+                "wind_mean_mps": 3.0,
+                "wind_turb_mps": 1.0,
+                "wind_gust_mps": 1.0,
+                "wind_gust_rate_hz": 0.1,
+            },
+            "peaks at 5 m/s",
+        ),
+    ],
+)
 def test_wind_entries_are_checked(entry, words):
     with pytest.raises(ValueError, match=words) as err:
         check_wind(entry, "calibration.best.wind")
@@ -291,8 +356,7 @@ def test_shipped_calibration_flies_the_fitted_wind_and_older_ones_load():
         values = shipped_calibration(old)
         assert calibrated_wind(values) is None
         sc = fj.lab_scenario(fj.trajectory.paper(), True, values)
-        for a, b in zip(jax.tree.leaves(sc.wind), jax.tree.leaves(fj.paper_wind()),
-                        strict=True):
+        for a, b in zip(jax.tree.leaves(sc.wind), jax.tree.leaves(fj.paper_wind()), strict=True):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 

@@ -44,6 +44,7 @@ def test_sin_reduced(dtype):
 
     x = jnp.linspace(-np.pi / 2, np.pi / 2, 10001, dtype=dtype)
     tol = 2e-7 if dtype == jnp.float32 else 5e-16
-    np.testing.assert_allclose(np.asarray(sin_reduced(x), np.float64),
-                               np.sin(np.asarray(x, np.float64)), atol=tol)
+    np.testing.assert_allclose(
+        np.asarray(sin_reduced(x), np.float64), np.sin(np.asarray(x, np.float64)), atol=tol
+    )
     assert float(sin_reduced(jnp.zeros((), dtype))) == 0.0

@@ -36,8 +36,11 @@ def _random_terms(rng, m, count, dtype=np.float64):
     for _ in range(count):
         h = rng.uniform(0.02, 1.0, m + 1)
         c = np.sort(rng.uniform(0.05, 0.95, m - 1))
-        out.append(FOUTerm(tuple(jnp.asarray(x, dtype) for x in h),
-                           tuple(jnp.asarray(x, dtype) for x in c)))
+        out.append(
+            FOUTerm(
+                tuple(jnp.asarray(x, dtype) for x in h), tuple(jnp.asarray(x, dtype) for x in c)
+            )
+        )
     return out
 
 
@@ -57,8 +60,9 @@ def test_closed_form_is_the_rule_bases_type_reduction(x64, m):
     for term in _random_terms(rng, m, 5):
         rb = term_rule_base(term)
         assert rb.centres.shape == (2 * m + 1,)
-        np.testing.assert_allclose(term_output(s, term), rule_base_output(rb, s), rtol=0,
-                                   atol=1e-14)
+        np.testing.assert_allclose(
+            term_output(s, term), rule_base_output(rb, s), rtol=0, atol=1e-14
+        )
 
 
 @pytest.mark.parametrize("m", [2, 3])
@@ -71,17 +75,20 @@ def test_every_term_is_monotone_odd_and_through_the_corners(x64, m):
         np.testing.assert_array_equal(term_output(-s, term), -y)  # odd, exactly
         assert y[0] == -1.0 and y[-1] == 1.0 and float(term_output(0.0, term)) == 0.0
         knots = np.asarray([0.0, *[float(c) for c in term.apexes], 1.0])
-        np.testing.assert_allclose(term_output(jnp.asarray(knots), term), np.arange(m + 1) / m,
-                                   atol=1e-15)  # phi(c_j) = b_j
+        np.testing.assert_allclose(
+            term_output(jnp.asarray(knots), term), np.arange(m + 1) / m, atol=1e-15
+        )  # phi(c_j) = b_j
 
 
 def test_unit_heights_give_the_type1_curve(x64):
     s = jnp.linspace(-1.0, 1.0, 2001, dtype=jnp.float64)
     np.testing.assert_allclose(term_output(s, uniform_term([1.0, 1.0, 1.0])), s, atol=1e-15)
     bent = FOUTerm((1.0, 1.0, 1.0), (jnp.asarray(0.25),))  # through (0.25, 0.5)
-    np.testing.assert_allclose(term_output(s, bent), np.interp(s, [-1, -0.25, 0, 0.25, 1],
-                                                               [-1, -0.5, 0, 0.5, 1]),
-                               atol=1e-15)
+    np.testing.assert_allclose(
+        term_output(s, bent),
+        np.interp(s, [-1, -0.25, 0, 0.25, 1], [-1, -0.5, 0, 0.5, 1]),
+        atol=1e-15,
+    )
 
 
 def test_derivatives_match_differences(x64):
@@ -133,29 +140,36 @@ def test_paper_terms_fly_the_papers_flights(x64):
 
 def _five_set_batch(dtype=jnp.float64):
     h = lambda *v: jnp.asarray(v, dtype)  # noqa: E731  a (2,) batch per leaf
-    return fj.FOUGains(h(2.0, 1.5), h(0.1, 0.3), h(0.6, 0.9),
-                       FOUTerm((h(0.3, 0.9), h(0.8, 0.5), h(0.6, 1.0)), (h(0.4, 0.6),)),
-                       FOUTerm((h(0.5, 0.5), h(0.5, 0.7), h(0.5, 0.2)), (h(0.5, 0.3),)),
-                       FOUTerm((h(0.2, 0.7), h(0.9, 0.9), h(0.4, 0.1)), (h(0.7, 0.5),)))
+    return fj.FOUGains(
+        h(2.0, 1.5),
+        h(0.1, 0.3),
+        h(0.6, 0.9),
+        FOUTerm((h(0.3, 0.9), h(0.8, 0.5), h(0.6, 1.0)), (h(0.4, 0.6),)),
+        FOUTerm((h(0.5, 0.5), h(0.5, 0.7), h(0.5, 0.2)), (h(0.5, 0.3),)),
+        FOUTerm((h(0.2, 0.7), h(0.9, 0.9), h(0.4, 0.1)), (h(0.7, 0.5),)),
+    )
 
 
 def test_five_sets_agree_with_the_numpy_rule_base(x64):
     """Deterministic flights in float64: the simulator's closed form against the NumPy
     model's full type reduction, a batch of two controllers."""
-    ref = waypoints([[0.0, 0.0, 1.0], [1.0, 0.5, 1.2], [-0.5, -0.5, 0.8]], 2.0,
-                    dtype=jnp.float64)
+    ref = waypoints([[0.0, 0.0, 1.0], [1.0, 0.5, 1.2], [-0.5, -0.5, 0.8]], 2.0, dtype=jnp.float64)
     sc = fj.make_scenario(ref, True, jnp.float64)
-    sc = sc.replace(sensing=sc.sensing._replace(pos_noise_std=jnp.zeros((), jnp.float64)),
-                    wind=sc.wind._replace(turb_sigma=jnp.zeros(3, jnp.float64),
-                                          gust_peak=jnp.zeros((), jnp.float64)))
+    sc = sc.replace(
+        sensing=sc.sensing._replace(pos_noise_std=jnp.zeros((), jnp.float64)),
+        wind=sc.wind._replace(
+            turb_sigma=jnp.zeros(3, jnp.float64), gust_peak=jnp.zeros((), jnp.float64)
+        ),
+    )
     g = _five_set_batch()
     got = fj.simulate(sc, g, jnp.array([0]))
     want = simulate_numpy(sc, g)
     assert got.rmse.shape == (2, 1)
     np.testing.assert_array_equal(np.asarray(got.status)[..., 0], want["status"])
     for name in ("rmse", "tv", "max_error"):
-        np.testing.assert_allclose(np.asarray(getattr(got, name))[..., 0], want[name],
-                                   rtol=1e-9, err_msg=name)
+        np.testing.assert_allclose(
+            np.asarray(getattr(got, name))[..., 0], want[name], rtol=1e-9, err_msg=name
+        )
     assert abs(float(got.rmse[0, 0] - got.rmse[1, 0])) > 1e-3  # the two controllers differ
 
 
@@ -170,8 +184,9 @@ def test_a_term_out_of_its_domain_makes_the_flight_invalid():
 @pytest.mark.slow  # a float64 jvp and a difference: two programs
 def test_derivative_of_a_height_through_the_flight_matches_differences(x64):
     sc = _short(jnp.float64, seconds=2.0)
-    g0 = jax.tree.map(lambda x: x[0] if jnp.ndim(x) else jnp.asarray(x, jnp.float64),
-                      _five_set_batch())
+    g0 = jax.tree.map(
+        lambda x: x[0] if jnp.ndim(x) else jnp.asarray(x, jnp.float64), _five_set_batch()
+    )
 
     def rmse(h1):
         term = g0.term_p._replace(heights=(g0.term_p.heights[0], h1, g0.term_p.heights[2]))

@@ -35,8 +35,9 @@ def test_named_critical_values():
 
 
 def test_removable_points_exact(dtype):
-    a = jnp.concatenate([jnp.array([1e-6, 1 - 1e-6], dtype), jnp.linspace(0.001, 0.999, 999,
-                                                                          dtype=dtype)])
+    a = jnp.concatenate(
+        [jnp.array([1e-6, 1 - 1e-6], dtype), jnp.linspace(0.001, 0.999, 999, dtype=dtype)]
+    )
     for s, want in [(0.0, 0.0), (1.0, 1.0), (-1.0, -1.0)]:
         out = phi(jnp.asarray(s, dtype), a)
         assert out.dtype == dtype
@@ -76,7 +77,8 @@ def test_gradients_finite_everywhere(dtype, s, a):
     assert all(np.isfinite(np.asarray(x)) for x in g)
     assert g[0] > 0
     gr = jax.grad(lambda s_, a_: rule_base_output(paper_rule_base(a_), s_), argnums=(0, 1))(
-        jnp.asarray(s, dtype), jnp.asarray(a, dtype))
+        jnp.asarray(s, dtype), jnp.asarray(a, dtype)
+    )
     assert all(np.isfinite(np.asarray(x)) for x in gr)
 
 
@@ -111,6 +113,7 @@ def test_traced_alpha_is_not_checked():
 
 # --- the rule base against the closed form -------------------------------------------------
 
+
 def test_rule_base_equals_closed_form_float32():
     s = jnp.linspace(-1, 1, 20001, dtype=jnp.float32)
     a = jnp.linspace(0.05, 0.95, 91, dtype=jnp.float32)[:, None]
@@ -140,6 +143,7 @@ def test_type1_rule_base_is_identity(dtype):
 
 def _km_numpy(f_lo, f_hi, y):
     """Karnik-Mendel iterations, written independently in NumPy (the oracle)."""
+
     def endpoint(left):
         f = (f_lo + f_hi) / 2
         yy = np.dot(f, y) / f.sum()
@@ -155,6 +159,7 @@ def _km_numpy(f_lo, f_hi, y):
                 break
             yy = new
         return yy
+
     return endpoint(True), endpoint(False)
 
 
@@ -205,6 +210,7 @@ def test_memberships_fully_overlapping(x64):
 
 # --- Theorems 1-3, Corollary 1 (property tests) -------------------------------------------
 
+
 @given(s=sigmas, a=alphas)
 def test_theorem1_odd(s, a):
     assert float(phi(-s, a)) == -float(phi(s, a))
@@ -243,6 +249,7 @@ def test_corollary1_at_the_kink(x64):
 
 
 # --- Remark 2 ---------------------------------------------------------------------------------
+
 
 def _eps(s, a):
     return float(phi(s, a)) - s

@@ -27,11 +27,13 @@ POINTS = [[0.0, 0.0, 1.0], [1.0, 0.5, 1.2], [-0.5, -0.5, 0.8]]
 def _scenario(wind: bool, **static):
     ref = waypoints(POINTS, 2.0, dtype=jnp.float64)
     sc = fpid_jax.paper_scenario(wind=wind, dtype=jnp.float64, **static)
-    sc = sc.replace(reference=ref,
-                    sensing=sc.sensing._replace(pos_noise_std=jnp.zeros((), jnp.float64)))
+    sc = sc.replace(
+        reference=ref, sensing=sc.sensing._replace(pos_noise_std=jnp.zeros((), jnp.float64))
+    )
     if wind:  # mean wind only: no turbulence, gusts or buffeting (the noise is not shared)
-        w = sc.wind._replace(turb_sigma=jnp.zeros(3, jnp.float64),
-                             gust_peak=jnp.zeros((), jnp.float64))
+        w = sc.wind._replace(
+            turb_sigma=jnp.zeros(3, jnp.float64), gust_peak=jnp.zeros((), jnp.float64)
+        )
         if w.jet is not None:
             w = w._replace(jet=w.jet._replace(jitter=jnp.zeros_like(w.jet.jitter)))
         sc = sc.replace(wind=w)
@@ -39,9 +41,14 @@ def _scenario(wind: bool, **static):
 
 
 def _fpid_batch():
-    return FPIDGains(k_p=jnp.array([2.0, 1.5, 2.5]), k_i=jnp.array([0.1, 0.2, 0.05]),
-                     k_d=jnp.array([0.6, 0.8, 0.4]), alpha_p=jnp.array([0.3, 0.5, 0.7]),
-                     alpha_i=jnp.array([0.5, 0.4, 0.6]), alpha_d=jnp.array([0.25, 0.5, 0.75]))
+    return FPIDGains(
+        k_p=jnp.array([2.0, 1.5, 2.5]),
+        k_i=jnp.array([0.1, 0.2, 0.05]),
+        k_d=jnp.array([0.6, 0.8, 0.4]),
+        alpha_p=jnp.array([0.3, 0.5, 0.7]),
+        alpha_i=jnp.array([0.5, 0.4, 0.6]),
+        alpha_d=jnp.array([0.25, 0.5, 0.75]),
+    )
 
 
 def _compare(sc, gains, expect_status=None):
@@ -52,10 +59,16 @@ def _compare(sc, gains, expect_status=None):
     if expect_status is not None:
         np.testing.assert_array_equal(ref["status"], expect_status)
     for name in ("rmse", "tv", "max_error", "saturated_fraction"):
-        np.testing.assert_allclose(np.asarray(getattr(got, name))[..., 0], ref[name],
-                                   rtol=RTOL, atol=0, err_msg=name)
-    np.testing.assert_allclose(np.asarray(got.rmse_axis)[..., 0, :], ref["rmse_axis"],
-                               rtol=RTOL, atol=0, err_msg="rmse_axis")
+        np.testing.assert_allclose(
+            np.asarray(getattr(got, name))[..., 0], ref[name], rtol=RTOL, atol=0, err_msg=name
+        )
+    np.testing.assert_allclose(
+        np.asarray(got.rmse_axis)[..., 0, :],
+        ref["rmse_axis"],
+        rtol=RTOL,
+        atol=0,
+        err_msg="rmse_axis",
+    )
     return ref
 
 
@@ -82,8 +95,11 @@ def test_status_rule_agrees(x64):
     """A tilt limit below the 15 deg command ceiling: saturating flights crash (inf metrics),
     the gentle one stays ok."""
     gains = fpid_jax.paper_fpid(alpha_p=0.5)._replace(k_p=jnp.array([0.2, 2.0, 4.0]))
-    ref = _compare(_scenario(wind=False, tilt_limit=0.1), gains,
-                   expect_status=[STATUS_OK, STATUS_CRASHED, STATUS_CRASHED])
+    ref = _compare(
+        _scenario(wind=False, tilt_limit=0.1),
+        gains,
+        expect_status=[STATUS_OK, STATUS_CRASHED, STATUS_CRASHED],
+    )
     assert np.isfinite(ref["rmse"][0]) and np.all(np.isinf(ref["rmse"][1:]))
 
 
@@ -93,8 +109,9 @@ def test_explicit_zero_noise_equals_noise_free_sensing():
     sc = fpid_jax.make_scenario(ref)
     gains = fpid_jax.paper_fpid(alpha_p=np.array([0.3, 0.7]))
     zero = simulate_numpy(sc, gains, noise=np.zeros((sc.n_steps, 2, N_NOISE)))
-    quiet = simulate_numpy(sc.replace(sensing=sc.sensing._replace(pos_noise_std=0.0)), gains,
-                           seed=3)
+    quiet = simulate_numpy(
+        sc.replace(sensing=sc.sensing._replace(pos_noise_std=0.0)), gains, seed=3
+    )
     noisy = simulate_numpy(sc, gains, seed=3)
     for name in ("rmse", "tv", "max_error"):
         np.testing.assert_array_equal(zero[name], quiet[name])
@@ -117,9 +134,12 @@ def test_wind_step_agrees_with_turbulence_and_gusts(x64):
     rng = np.random.default_rng(1)
     means = np.array([[2.0, 0.0, 0.0], [0.3, -1.2, 0.1], [0.0, 0.0, 0.0], [1e-8, 0.0, 0.5]])
     base = fpid_jax.paper_wind(jnp.float64)
-    params = base._replace(mean=jnp.asarray(means),
-                           turb_length=jnp.asarray([[23.0, 23.0, 3.05], [0.2, 0.5, 1.0],
-                                                    [40.0, 0.001, 2.0], [5.0, 5.0, 5.0]]))
+    params = base._replace(
+        mean=jnp.asarray(means),
+        turb_length=jnp.asarray(
+            [[23.0, 23.0, 3.05], [0.2, 0.5, 1.0], [40.0, 0.001, 2.0], [5.0, 5.0, 5.0]]
+        ),
+    )
     B, G, n, dt = 4, 8, 60, 0.01
     turb0 = rng.standard_normal((5, B))
     start = np.sort(rng.uniform(0.0, 0.5, (G, B)), axis=0)
@@ -129,8 +149,9 @@ def test_wind_step_agrees_with_turbulence_and_gusts(x64):
     sc = fpid_jax.make_scenario(waypoints(POINTS, 0.1, dtype=jnp.float64), wind=params)
     P = _params(sc, fpid_jax.paper_pid())
     wind = _Wind(P, dt)
-    state = W.WindState(jnp.asarray(turb0.T), W.GustSchedule(jnp.asarray(start.T),
-                                                              jnp.asarray(amp.T)))
+    state = W.WindState(
+        jnp.asarray(turb0.T), W.GustSchedule(jnp.asarray(start.T), jnp.asarray(amp.T))
+    )
     axes = W.WindParams(0, None, 0, None, None, None, None)
     step = jax.jit(jax.vmap(W.wind_step, in_axes=(axes, 0, 0, None, None)))
     turb = WindInit(turb0, start, amp).turb
@@ -146,17 +167,18 @@ def test_sensor_latency_agrees_with_numpy(latency_s):
     """With motion-capture latency the sample instants reach back several ticks (a dynamic
     read of the simulator's shift register); both implementations agree."""
     with jax.enable_x64(True):
-        ref = waypoints([[0, 0, 1], [1, -0.5, 1.2], [0.2, 0.3, 0.9]],
-                                      [2.0, 2.0, 2.0], dtype=jnp.float64)
+        ref = waypoints(
+            [[0, 0, 1], [1, -0.5, 1.2], [0.2, 0.3, 0.9]], [2.0, 2.0, 2.0], dtype=jnp.float64
+        )
         sc = fpid_jax.make_scenario(ref, False, jnp.float64, latency_s=latency_s)
         sc = sc.replace(sensing=sc.sensing._replace(pos_noise_std=jnp.asarray(0.0)))
         g = FPIDGains(2.0, 0.1, 0.6, jnp.array([0.25, 0.5]), 0.5, 0.5)
         m = fpid_jax.simulate(sc, g, jnp.arange(1))
         r = simulate_numpy(sc, g, batch=(2,))
-        np.testing.assert_allclose(np.asarray(m.rmse).ravel(), np.asarray(r["rmse"]).ravel(),
-                                   rtol=1e-9)
-        np.testing.assert_allclose(np.asarray(m.tv).ravel(), np.asarray(r["tv"]).ravel(),
-                                   rtol=1e-9)
+        np.testing.assert_allclose(
+            np.asarray(m.rmse).ravel(), np.asarray(r["rmse"]).ravel(), rtol=1e-9
+        )
+        np.testing.assert_allclose(np.asarray(m.tv).ravel(), np.asarray(r["tv"]).ravel(), rtol=1e-9)
 
 
 @pytest.mark.parametrize("chain", ["direct", "safebebop-2017", "safebebop-2019"])

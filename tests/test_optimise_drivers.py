@@ -27,6 +27,7 @@ def line_scenario():
 
 # --- gradient driver ------------------------------------------------------------------------
 
+
 @pytest.mark.slow  # float64 reverse mode, 11 calls (~50 s); simulate's FD test: default suite
 def test_gradient_matches_finite_differences_and_driver_runs():
     """Gradient of each weight's Chebyshev value against central differences on a 1 s hover
@@ -81,13 +82,15 @@ def test_gradient_step_masks_failures():
     np.testing.assert_allclose(new.z_ok[1], state.z_ok[1])
     np.testing.assert_allclose(new.z[0], state.z[0] - 0.1, rtol=1e-5)  # Adam's first step
     np.testing.assert_allclose(new.z_ok[0], state.z[0])
-    for leaf_new, leaf_old in zip(jax.tree.leaves(new.opt_state),
-                                  jax.tree.leaves(state.opt_state), strict=True):
+    for leaf_new, leaf_old in zip(
+        jax.tree.leaves(new.opt_state), jax.tree.leaves(state.opt_state), strict=True
+    ):
         np.testing.assert_array_equal(leaf_new[1], leaf_old[1])
         assert np.all(np.isfinite(leaf_new))
 
 
 # --- NSGA-II pieces -------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("seed", range(4))
 def test_first_front_equals_numpy_non_dominated(seed):
@@ -115,8 +118,9 @@ def test_crowding_distance_hand_computed():
 
 
 def test_hv_contribution_hand_computed_and_against_hypervolume():
-    f = jnp.asarray([[0.0, 4.0], [1.0, 2.0], [3.0, 1.0], [4.0, 0.0], [5.0, 5.0], [1.0, 2.0],
-                     [np.nan, 1.0]])
+    f = jnp.asarray(
+        [[0.0, 4.0], [1.0, 2.0], [3.0, 1.0], [4.0, 0.0], [5.0, 5.0], [1.0, 2.0], [np.nan, 1.0]]
+    )
     rank = ev.non_dominated_rank(f)
     c = np.asarray(ev.hv_contribution(f, rank))
     assert np.isinf(c[0]) and np.isinf(c[3]) and np.isinf(c[4])  # extremes (a lone point too)
@@ -131,8 +135,9 @@ def test_hv_contribution_hand_computed_and_against_hypervolume():
     ref = (10.0, 10.0)
     full = hypervolume_2d(front, ref)
     for i in range(1, 8):
-        np.testing.assert_allclose(c[i], full - hypervolume_2d(np.delete(front, i, 0), ref),
-                                   rtol=1e-5)
+        np.testing.assert_allclose(
+            c[i], full - hypervolume_2d(np.delete(front, i, 0), ref), rtol=1e-5
+        )
     # against a reference point: exact for every point, extremes included; a point beyond
     # it gets minus its relative excess
     ref = (0.9, 0.95)
@@ -140,8 +145,11 @@ def test_hv_contribution_hand_computed_and_against_hypervolume():
     full = hypervolume_2d(front, ref)
     for i in range(9):
         inside = front[i, 0] < ref[0] and front[i, 1] < ref[1]
-        expect = (full - hypervolume_2d(np.delete(front, i, 0), ref) if inside else
-                  -np.sum(np.maximum(front[i] / ref - 1, 0)))
+        expect = (
+            full - hypervolume_2d(np.delete(front, i, 0), ref)
+            if inside
+            else -np.sum(np.maximum(front[i] / ref - 1, 0))
+        )
         np.testing.assert_allclose(c[i], expect, rtol=1e-5, atol=1e-7)
     assert (front[:, 0] >= ref[0]).any() or (front[:, 1] >= ref[1]).any()
 
@@ -159,8 +167,10 @@ def test_hypervolume_survival_is_greedy_least_contributor_removal():
     crit = [i for i in range(2 * n) if rank[i] == np.sort(rank)[n - 1]]
     ref = (1e3, 1e3)
     while len(keep) + len(crit) > n:
-        loss = [hypervolume_2d(f[crit], ref) - hypervolume_2d(np.delete(f[crit], j, 0), ref)
-                for j in range(len(crit))]
+        loss = [
+            hypervolume_2d(f[crit], ref) - hypervolume_2d(np.delete(f[crit], j, 0), ref)
+            for j in range(len(crit))
+        ]
         crit.pop(int(np.argmin(loss)))
     expect = {tuple(r) for r in f[keep + crit]}
     assert {tuple(r) for r in np.asarray(out.f)} == expect
@@ -179,8 +189,10 @@ def test_hypervolume_survival_is_greedy_least_contributor_removal():
             excess = np.where(out_box, np.sum(np.maximum(fc / ref - 1, 0), axis=1), -np.inf)
             crit.pop(int(np.argmax(excess)))
             continue
-        loss = [hypervolume_2d(fc, ref) - hypervolume_2d(np.delete(fc, j, 0), ref)
-                for j in range(len(crit))]
+        loss = [
+            hypervolume_2d(fc, ref) - hypervolume_2d(np.delete(fc, j, 0), ref)
+            for j in range(len(crit))
+        ]
         crit.pop(int(np.argmin(loss)))
     assert {tuple(r) for r in np.asarray(out.f)} == {tuple(r) for r in f[keep + crit]}
 
@@ -209,8 +221,9 @@ def test_nsga2_zdt1_reaches_front_and_does_not_recompile():
     assert ev.nsga2_step._cache_size() >= 1
     # another seed and length reuse it (only the operators are static)
     before = ev.nsga2_step._cache_size(), ev.nsga2_ask._cache_size()
-    other = ev.run_nsga2(_zdt1, 6, ev.NSGA2Config(population_size=40, generations=5, seed=2),
-                         ref=(1.1, 1.1))
+    other = ev.run_nsga2(
+        _zdt1, 6, ev.NSGA2Config(population_size=40, generations=5, seed=2), ref=(1.1, 1.1)
+    )
     assert (ev.nsga2_step._cache_size(), ev.nsga2_ask._cache_size()) == before
     for r in (res, other):
         assert np.all((r.archive.params >= 0) & (r.archive.params <= 1))
@@ -237,7 +250,7 @@ def test_cmaes_quadratic_reaches_front():
     res = ev.run_cmaes(_quadratic, 3, config, ref=(1.1, 1.1))
     assert np.all(np.diff(res.hv) >= 0) and np.all(np.isfinite(res.hv))
     t = np.linspace(0.0, 1.0, 2001)
-    exact = hypervolume_2d(np.stack([t ** 2, (1 - t) ** 2], -1), (1.1, 1.1))
+    exact = hypervolume_2d(np.stack([t**2, (1 - t) ** 2], -1), (1.1, 1.1))
     assert res.hv[-1] > 0.97 * exact, (res.hv[-1], exact)
     # the front's parameters lie near the segment, spread along it
     x = res.archive.front().params
@@ -247,6 +260,7 @@ def test_cmaes_quadratic_reaches_front():
 
 
 # --- tiny simulator runs ----------------------------------------------------------------------
+
 
 @pytest.mark.slow  # the driver is tested on a quadratic, on flights in the sharded test
 def test_cmaes_on_simulator(line_scenario):
@@ -303,8 +317,13 @@ def test_driver_loops_compile_once_when_sharded():
 
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     env["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
-    proc = subprocess.run([sys.executable, "-c", _TWO_DEVICE_LOOP], capture_output=True,
-                          text=True, env=env, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-c", _TWO_DEVICE_LOOP],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     # evaluate: one shape for NSGA-II (8 points), one for CMA-ES (2 x 4 = 8 points, reshaped)
     assert proc.stdout.split() == ["1", "1", "1", "1"]

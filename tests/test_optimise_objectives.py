@@ -32,11 +32,14 @@ def _metrics(rmse, tv, status):
     rmse, tv, status = (np.asarray(a) for a in (rmse, tv, status))
     ok = status == STATUS_OK
     rmse, tv = np.where(ok, rmse, np.inf), np.where(ok, tv, np.inf)
-    return fj.Metrics(rmse=jnp.asarray(rmse, jnp.float32), tv=jnp.asarray(tv, jnp.float32),
-                      rmse_axis=jnp.asarray(np.stack([rmse] * 3, -1), jnp.float32),
-                      max_error=jnp.asarray(rmse, jnp.float32),
-                      saturated_fraction=jnp.zeros(rmse.shape),
-                      status=jnp.asarray(status, jnp.int32))
+    return fj.Metrics(
+        rmse=jnp.asarray(rmse, jnp.float32),
+        tv=jnp.asarray(tv, jnp.float32),
+        rmse_axis=jnp.asarray(np.stack([rmse] * 3, -1), jnp.float32),
+        max_error=jnp.asarray(rmse, jnp.float32),
+        saturated_fraction=jnp.zeros(rmse.shape),
+        status=jnp.asarray(status, jnp.int32),
+    )
 
 
 def _cvar_oracle(x, alpha):
@@ -61,20 +64,22 @@ def test_cvar_hand_built():
     tv = [[1.0, 4.0, 2.0, 3.0]]
     m = _metrics(rmse, tv, [[0, 0, 0, 0]])
     # worst half of four seeds: the two largest of each column separately
-    np.testing.assert_allclose(objectives_from_metrics(m, tail=0.5)[0], [[0.35, 3.5]],
-                               rtol=1e-6)
+    np.testing.assert_allclose(objectives_from_metrics(m, tail=0.5)[0], [[0.35, 3.5]], rtol=1e-6)
     # worst 20% of four seeds (0.8 of a seed): the largest
-    np.testing.assert_allclose(objectives_from_metrics(m, tail=0.8)[0], [[0.4, 4.0]],
-                               rtol=1e-6)
+    np.testing.assert_allclose(objectives_from_metrics(m, tail=0.8)[0], [[0.4, 4.0]], rtol=1e-6)
     # worst 60% (2.4 seeds): (0.4 + 0.3 + 0.4 * 0.2) / 2.4
-    np.testing.assert_allclose(objectives_from_metrics(m, tail=0.4)[0][0, 0],
-                               (0.4 + 0.3 + 0.4 * 0.2) / 2.4, rtol=1e-6)
-    np.testing.assert_allclose(objectives_from_metrics(m, tail=0.0)[0],
-                               objectives_from_metrics(m)[0], rtol=1e-6)
+    np.testing.assert_allclose(
+        objectives_from_metrics(m, tail=0.4)[0][0, 0], (0.4 + 0.3 + 0.4 * 0.2) / 2.4, rtol=1e-6
+    )
+    np.testing.assert_allclose(
+        objectives_from_metrics(m, tail=0.0)[0], objectives_from_metrics(m)[0], rtol=1e-6
+    )
 
 
-@given(st.lists(st.floats(0.0, 10.0, allow_subnormal=False), min_size=1, max_size=12),
-       st.floats(0.0, 0.99))
+@given(
+    st.lists(st.floats(0.0, 10.0, allow_subnormal=False), min_size=1, max_size=12),
+    st.floats(0.0, 0.99),
+)
 def test_cvar_matches_rockafellar_uryasev(x, alpha):
     with jax.enable_x64(True):
         values = jnp.asarray(np.stack([x, x[::-1]], -1), jnp.float64)
@@ -110,16 +115,20 @@ def test_gradient_finite_with_failed_seeds(tail):
         stat, _ = seed_statistic(v, ok, tail)
         return jnp.sum(jnp.where(jnp.isfinite(stat), stat, 0.0))
 
-    v = jnp.asarray([[[0.1, 1.0], [0.2, 2.0], [0.3, 3.0]],
-                     [[0.4, 4.0], [np.inf, np.inf], [0.6, 6.0]]])
+    v = jnp.asarray(
+        [[[0.1, 1.0], [0.2, 2.0], [0.3, 3.0]], [[0.4, 4.0], [np.inf, np.inf], [0.6, 6.0]]]
+    )
     g = jax.grad(f)(v)
     assert np.all(np.isfinite(g))
     np.testing.assert_array_equal(g[1], 0.0)
     # CVaR_0.5 of three seeds: the worst 1.5 seeds, weights (0, 1/3, 2/3) on the sorted values
     expect = np.full((3, 2), 1 / 3) if tail is None else np.array([[0, 0], [1, 1], [2, 2]]) / 3
     np.testing.assert_allclose(g[0], expect, rtol=1e-6)
-    np.testing.assert_allclose(jax.jit(seed_statistic, static_argnums=2)(v, ok, tail)[0],
-                               seed_statistic(v, ok, tail)[0], rtol=1e-6)
+    np.testing.assert_allclose(
+        jax.jit(seed_statistic, static_argnums=2)(v, ok, tail)[0],
+        seed_statistic(v, ok, tail)[0],
+        rtol=1e-6,
+    )
 
 
 def test_scalarise_hand_computed():
@@ -127,16 +136,20 @@ def test_scalarise_hand_computed():
     objs = jnp.asarray([[1.0, 20.0], [2.0, 10.0], [0.5, 25.0]])
     w = jnp.asarray([0.5, 0.5])
     # normalised: (0.5, 0.5), (1, 0), (0.25, 0.75)
-    np.testing.assert_allclose(scalarise(objs, w, ideal, nadir, "weighted_sum"),
-                               [0.5, 0.5, 0.5], rtol=1e-6)
-    np.testing.assert_allclose(scalarise(objs, w, ideal, nadir, rho=0.0),
-                               [0.25, 0.5, 0.375], rtol=1e-6)
-    np.testing.assert_allclose(scalarise(objs, w, ideal, nadir),
-                               np.array([0.25, 0.5, 0.375]) + 1e-4, rtol=1e-6)
+    np.testing.assert_allclose(
+        scalarise(objs, w, ideal, nadir, "weighted_sum"), [0.5, 0.5, 0.5], rtol=1e-6
+    )
+    np.testing.assert_allclose(
+        scalarise(objs, w, ideal, nadir, rho=0.0), [0.25, 0.5, 0.375], rtol=1e-6
+    )
+    np.testing.assert_allclose(
+        scalarise(objs, w, ideal, nadir), np.array([0.25, 0.5, 0.375]) + 1e-4, rtol=1e-6
+    )
     # per-point weights broadcast
     ws = jnp.asarray([[1.0, 0.0], [0.0, 1.0], [0.2, 0.8]])
-    np.testing.assert_allclose(scalarise(objs, ws, ideal, nadir, rho=0.0), [0.5, 0.0, 0.6],
-                               rtol=1e-6)
+    np.testing.assert_allclose(
+        scalarise(objs, ws, ideal, nadir, rho=0.0), [0.5, 0.0, 0.6], rtol=1e-6
+    )
 
 
 def test_scalarise_inf_and_errors():
@@ -144,12 +157,21 @@ def test_scalarise_inf_and_errors():
     for method in ("chebyshev", "weighted_sum"):
         out = scalarise(objs, jnp.asarray([0.0, 1.0]), jnp.zeros(2), jnp.ones(2), method)
         assert np.isinf(out[0]) and out[0] > 0 and np.isfinite(out[1])
-        g = jax.grad(lambda o, m=method: scalarise(o, jnp.asarray([0.3, 0.7]), jnp.zeros(2),
-                                                   jnp.ones(2), m)[1])(objs)
+        g = jax.grad(
+            lambda o, m=method: scalarise(o, jnp.asarray([0.3, 0.7]), jnp.zeros(2), jnp.ones(2), m)[
+                1
+            ]
+        )(objs)
         assert np.all(np.isfinite(g))
     # a zero span does not divide by zero
-    assert np.isfinite(scalarise(jnp.asarray([1.0, 2.0]), jnp.asarray([0.5, 0.5]),
-                                 jnp.asarray([1.0, 0.0]), jnp.asarray([1.0, 4.0])))
+    assert np.isfinite(
+        scalarise(
+            jnp.asarray([1.0, 2.0]),
+            jnp.asarray([0.5, 0.5]),
+            jnp.asarray([1.0, 0.0]),
+            jnp.asarray([1.0, 4.0]),
+        )
+    )
     with pytest.raises(ValueError, match="method='l2' is not one of chebyshev, weighted_sum"):
         scalarise(objs, jnp.ones(2), jnp.zeros(2), jnp.ones(2), "l2")
 
@@ -161,8 +183,10 @@ def test_chebyshev_reaches_non_convex_front_weighted_sum_does_not():
     front = jnp.asarray(np.stack([f1, 1.0 - f1**2], -1))
     mid = []
     for method in ("chebyshev", "weighted_sum"):
-        picks = {int(jnp.argmin(scalarise(front, w, jnp.zeros(2), jnp.ones(2), method)))
-                 for w in jnp.asarray(weights_on_simplex(21))}
+        picks = {
+            int(jnp.argmin(scalarise(front, w, jnp.zeros(2), jnp.ones(2), method)))
+            for w in jnp.asarray(weights_on_simplex(21))
+        }
         mid.append(any(20 < i < 80 for i in picks))
     assert mid == [True, False]
 
@@ -187,6 +211,7 @@ def test_weights_on_simplex():
 
 
 # --- one tiny real simulation ---------------------------------------------------------------
+
 
 @pytest.mark.slow  # ~20 s; the pareto job flies the same chain in the default suite
 def test_evaluate_matches_simulate():
@@ -231,5 +256,5 @@ def test_evaluate_gradient_matches_finite_differences():
     g, objs = jax.grad(f, has_aux=True)(zs)
     assert np.all(np.isfinite(g)) and np.all(np.isfinite(objs))
     np.testing.assert_array_equal(g[1:], 0.0)
-    fd = (objs[1:n + 1].sum(-1) - objs[n + 1:].sum(-1)) / (2 * h)
+    fd = (objs[1 : n + 1].sum(-1) - objs[n + 1 :].sum(-1)) / (2 * h)
     np.testing.assert_allclose(g[0], fd, rtol=2e-2, atol=2e-3)

@@ -22,8 +22,9 @@ def _brute_force(p):
     for i in range(len(p)):
         if not finite[i]:
             continue
-        out[i] = not any(finite[j] and np.all(p[j] <= p[i]) and np.any(p[j] < p[i])
-                         for j in range(len(p)))
+        out[i] = not any(
+            finite[j] and np.all(p[j] <= p[i]) and np.any(p[j] < p[i]) for j in range(len(p))
+        )
     return out
 
 
@@ -31,24 +32,33 @@ def _brute_force(p):
 _values = st.one_of(st.integers(0, 4).map(float), st.just(np.inf))
 
 
-@given(st.integers(1, 3).flatmap(
-    lambda m: hnp.arrays(np.float64, st.tuples(st.integers(0, 25), st.just(m)),
-                         elements=_values)))
+@given(
+    st.integers(1, 3).flatmap(
+        lambda m: hnp.arrays(
+            np.float64, st.tuples(st.integers(0, 25), st.just(m)), elements=_values
+        )
+    )
+)
 def test_non_dominated_matches_brute_force_ties(points):
     np.testing.assert_array_equal(non_dominated(points), _brute_force(points))
 
 
-@given(hnp.arrays(np.float64, st.tuples(st.integers(0, 40), st.sampled_from([2, 3])),
-                  elements=st.floats(-1e3, 1e3, allow_subnormal=False)))
+@given(
+    hnp.arrays(
+        np.float64,
+        st.tuples(st.integers(0, 40), st.sampled_from([2, 3])),
+        elements=st.floats(-1e3, 1e3, allow_subnormal=False),
+    )
+)
 def test_non_dominated_matches_brute_force_reals(points):
     np.testing.assert_array_equal(non_dominated(points), _brute_force(points))
 
 
 def test_non_dominated_cases():
-    p = np.array([[1, 3], [2, 2], [3, 1], [2, 2], [3, 3], [np.inf, 0], [0, np.nan], [1, 3]],
-                 float)
-    np.testing.assert_array_equal(non_dominated(p),
-                                  [True, True, True, True, False, False, False, True])
+    p = np.array([[1, 3], [2, 2], [3, 1], [2, 2], [3, 3], [np.inf, 0], [0, np.nan], [1, 3]], float)
+    np.testing.assert_array_equal(
+        non_dominated(p), [True, True, True, True, False, False, False, True]
+    )
     assert non_dominated(np.zeros((0, 2))).shape == (0,)
     np.testing.assert_array_equal(non_dominated([[5.0, 5.0]]), [True])
     np.testing.assert_array_equal(non_dominated([[np.inf, np.inf]]), [False])
@@ -71,8 +81,7 @@ def test_hypervolume_hand_computed():
     # single point
     assert hypervolume_2d([[1, 2]], [4, 4]) == 6.0
     # outside the reference box, on its boundary, and failures: nothing
-    assert hypervolume_2d([[1, 3], [5, 0], [0, 4], [4, 0], [np.inf, 0], [np.nan, 1]],
-                          [4, 4]) == 3.0
+    assert hypervolume_2d([[1, 3], [5, 0], [0, 4], [4, 0], [np.inf, 0], [np.nan, 1]], [4, 4]) == 3.0
     assert hypervolume_2d([[5, 5]], [4, 4]) == 0.0
     # empty
     assert hypervolume_2d(np.zeros((0, 2)), [1, 1]) == 0.0

@@ -19,9 +19,14 @@ TOL = {"float32": 1e-6, "float64": 1e-12}
 SPACES = {
     "default": SearchSpace(),
     "frozen_alpha_i": SearchSpace(frozen={"alpha_i": 0.5}),
-    "log_gains": SearchSpace(k_p=(0.1, 10.0), k_i=(1e-3, 10.0), k_d=(0.01, 10.0),
-                             alpha_p=(0.05, 0.95), log_scale=("k_p", "k_i", "k_d"),
-                             frozen={"alpha_d": 0.25}),
+    "log_gains": SearchSpace(
+        k_p=(0.1, 10.0),
+        k_i=(1e-3, 10.0),
+        k_d=(0.01, 10.0),
+        alpha_p=(0.05, 0.95),
+        log_scale=("k_p", "k_i", "k_d"),
+        frozen={"alpha_d": 0.25},
+    ),
     "alphas_only": SearchSpace(frozen={"k_p": 2.0, "k_i": 0.1, "k_d": 0.6}),
 }
 
@@ -47,8 +52,14 @@ def _box_gains(space, u, dtype):
 def test_round_trip_params(name, dtype):
     space = SPACES[name]
     rng = np.random.default_rng(0)
-    u = np.concatenate([rng.uniform(size=(200, 6)), np.full((1, 6), 1e-4),
-                        np.full((1, 6), 1 - 1e-4), np.full((1, 6), 0.5)])
+    u = np.concatenate(
+        [
+            rng.uniform(size=(200, 6)),
+            np.full((1, 6), 1e-4),
+            np.full((1, 6), 1 - 1e-4),
+            np.full((1, 6), 0.5),
+        ]
+    )
     g = _box_gains(space, u, dtype)
     z = from_params(space, g)
     assert z.shape == (u.shape[0], space.n_free) and z.dtype == dtype
@@ -56,10 +67,16 @@ def test_round_trip_params(name, dtype):
     for p in space.free_names:
         lo, hi = space.bounds(p)
         # A log scale stretches the unit coordinate by ln(high / low) (see optimise.space).
-        tol = TOL[jnp.dtype(dtype).name] * (max(1.0, math.log(hi / lo))
-                                            if p in space.log_scale else 1.0)
-        np.testing.assert_allclose(np.asarray(getattr(back, p)), np.asarray(getattr(g, p)),
-                                   rtol=tol, atol=tol * 1e-3 * (hi - lo), err_msg=p)
+        tol = TOL[jnp.dtype(dtype).name] * (
+            max(1.0, math.log(hi / lo)) if p in space.log_scale else 1.0
+        )
+        np.testing.assert_allclose(
+            np.asarray(getattr(back, p)),
+            np.asarray(getattr(g, p)),
+            rtol=tol,
+            atol=tol * 1e-3 * (hi - lo),
+            err_msg=p,
+        )
 
 
 @pytest.mark.parametrize("name", sorted(SPACES))
@@ -90,9 +107,14 @@ def test_bounds_hold_for_extreme_z(name, dtype):
     space = SPACES[name]
     k = space.n_free
     rng = np.random.default_rng(2)
-    z = np.concatenate([np.full((1, k), 50.0), np.full((1, k), -50.0),
-                        rng.choice([-50.0, 50.0, 0.0, 17.0, -17.0], size=(64, k)),
-                        rng.normal(0, 20, (64, k))])
+    z = np.concatenate(
+        [
+            np.full((1, k), 50.0),
+            np.full((1, k), -50.0),
+            rng.choice([-50.0, 50.0, 0.0, 17.0, -17.0], size=(64, k)),
+            rng.normal(0, 20, (64, k)),
+        ]
+    )
     g = _leaves(to_params(space, jnp.asarray(z, dtype)))
     for p in space.free_names:
         lo, hi = space.bounds(p)
@@ -102,8 +124,9 @@ def test_bounds_hold_for_extreme_z(name, dtype):
             assert np.all((g[p] > 0) & (g[p] < 1))
     # and the alphas stay usable by the fuzzy mapping
     for p in ("alpha_p", "alpha_i", "alpha_d"):
-        assert np.all(np.isfinite(fj.fuzzy.phi(jnp.linspace(-1, 1, 5)[:, None],
-                                               jnp.asarray(g[p], dtype))))
+        assert np.all(
+            np.isfinite(fj.fuzzy.phi(jnp.linspace(-1, 1, 5)[:, None], jnp.asarray(g[p], dtype)))
+        )
 
 
 @pytest.mark.parametrize("name", sorted(SPACES))
@@ -127,8 +150,9 @@ def test_gradient_finite_and_analytic(name, x64):
     space = SPACES[name]
     k = space.n_free
     z = jnp.asarray(np.random.default_rng(4).normal(0, 2, k))
-    jac = jax.jacfwd(lambda z: jnp.stack([getattr(to_params(space, z), p)
-                                          for p in space.free_names]))(z)
+    jac = jax.jacfwd(
+        lambda z: jnp.stack([getattr(to_params(space, z), p) for p in space.free_names])
+    )(z)
     u = jax.nn.sigmoid(z)
     expect = []
     for i, p in enumerate(space.free_names):
@@ -188,19 +212,18 @@ def test_sample_uniform_in_box():
         lo, hi = space.bounds(p)
         x = g[p].astype(np.float64)
         assert np.all((x >= lo) & (x <= hi))
-        u = (np.log(x / lo) / np.log(hi / lo) if p in space.log_scale
-             else (x - lo) / (hi - lo))
+        u = np.log(x / lo) / np.log(hi / lo) if p in space.log_scale else (x - lo) / (hi - lo)
         assert stats.kstest(u, "uniform").pvalue > 1e-3, p
     assert sample(space, jax.random.key(1), (2, 3)).shape == (2, 3, space.n_free)
-    assert not np.allclose(sample(space, jax.random.key(1), 5), sample(space, jax.random.key(2),
-                                                                        5))
+    assert not np.allclose(sample(space, jax.random.key(1), 5), sample(space, jax.random.key(2), 5))
 
 
 def test_n_free_and_all_frozen():
     assert n_free(SearchSpace()) == 6
     assert SPACES["alphas_only"].free_names == ("alpha_p", "alpha_i", "alpha_d")
-    everything = SearchSpace(frozen=dict(zip(PARAM_NAMES, (2.0, 0.1, 0.6, 0.5, 0.5, 0.5),
-                                             strict=True)))
+    everything = SearchSpace(
+        frozen=dict(zip(PARAM_NAMES, (2.0, 0.1, 0.6, 0.5, 0.5, 0.5), strict=True))
+    )
     assert n_free(everything) == 0
     g = to_params(everything, jnp.zeros((3, 0)))
     np.testing.assert_array_equal(g.k_p, [2.0, 2.0, 2.0])
@@ -212,26 +235,30 @@ def test_paper_gains_round_trip():
     z = from_params(space, fj.paper_fpid(0.25, 0.75))
     assert z.shape == (6,)
     g = to_params(space, z)
-    np.testing.assert_allclose([float(x) for x in g[:6]], [2.0, 0.1, 0.6, 0.25, 0.5, 0.75],
-                               rtol=1e-6)
+    np.testing.assert_allclose(
+        [float(x) for x in g[:6]], [2.0, 0.1, 0.6, 0.25, 0.5, 0.75], rtol=1e-6
+    )
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"k_p": (5.0, 1.0)}, r"k_p bounds \(5, 1\).*0 <= low < high < inf"),
-    ({"k_i": (-1.0, 1.0)}, r"k_i bounds \(-1, 1\)"),
-    ({"k_d": (0.0, math.inf)}, r"k_d bounds \(0, inf\)"),
-    ({"k_d": (0.0, math.nan)}, r"k_d bounds"),
-    ({"alpha_p": (0.0, 0.5)}, r"alpha_p bounds \(0, 0.5\).*0 < low < high < 1"),
-    ({"alpha_d": (0.5, 1.0)}, r"alpha_d bounds \(0.5, 1\)"),
-    ({"alpha_i": (0.5,)}, r"alpha_i bounds .* pair"),
-    ({"frozen": {"alpha_i": 1.5}}, r"frozen alpha_i=1.5 is outside its range \[0.01, 0.99\]"),
-    ({"frozen": {"k_p": 11.0}}, r"frozen k_p=11 is outside its range \[0, 10\]"),
-    ({"frozen": {"k_p": math.nan}}, r"frozen k_p=nan"),
-    ({"frozen": {"k_x": 1.0}}, r"frozen names \['k_x'\]"),
-    ({"log_scale": ("k_p",)}, r"k_p is on a log scale.*low > 0"),
-    ({"log_scale": ("gain",)}, r"log_scale names \['gain'\]"),
-    ({"k_e": 0.0}, r"k_e=0 is outside"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"k_p": (5.0, 1.0)}, r"k_p bounds \(5, 1\).*0 <= low < high < inf"),
+        ({"k_i": (-1.0, 1.0)}, r"k_i bounds \(-1, 1\)"),
+        ({"k_d": (0.0, math.inf)}, r"k_d bounds \(0, inf\)"),
+        ({"k_d": (0.0, math.nan)}, r"k_d bounds"),
+        ({"alpha_p": (0.0, 0.5)}, r"alpha_p bounds \(0, 0.5\).*0 < low < high < 1"),
+        ({"alpha_d": (0.5, 1.0)}, r"alpha_d bounds \(0.5, 1\)"),
+        ({"alpha_i": (0.5,)}, r"alpha_i bounds .* pair"),
+        ({"frozen": {"alpha_i": 1.5}}, r"frozen alpha_i=1.5 is outside its range \[0.01, 0.99\]"),
+        ({"frozen": {"k_p": 11.0}}, r"frozen k_p=11 is outside its range \[0, 10\]"),
+        ({"frozen": {"k_p": math.nan}}, r"frozen k_p=nan"),
+        ({"frozen": {"k_x": 1.0}}, r"frozen names \['k_x'\]"),
+        ({"log_scale": ("k_p",)}, r"k_p is on a log scale.*low > 0"),
+        ({"log_scale": ("gain",)}, r"log_scale names \['gain'\]"),
+        ({"k_e": 0.0}, r"k_e=0 is outside"),
+    ],
+)
 def test_bad_space_raises(kwargs, match):
     with pytest.raises(ValueError, match=match):
         SearchSpace(**kwargs)
@@ -251,22 +278,35 @@ def test_bad_inputs_raise():
 
 # --- the richer families -------------------------------------------------------------------
 
-FAMILY_SPACES = {"per-axis": SearchSpace(family="per-axis"),
-                 "fou5": SearchSpace(family="fou5"),
-                 "fou7_frozen": SearchSpace(family="fou7", frozen={"h0_i": 0.5},
-                                            box={"h1_p": (0.2, 0.9)})}
+FAMILY_SPACES = {
+    "per-axis": SearchSpace(family="per-axis"),
+    "fou5": SearchSpace(family="fou5"),
+    "fou7_frozen": SearchSpace(family="fou7", frozen={"h0_i": 0.5}, box={"h1_p": (0.2, 0.9)}),
+}
 
 
 @pytest.mark.parametrize("name", sorted(FAMILY_SPACES))
 def test_family_round_trip_and_domain(name, dtype):
     space = FAMILY_SPACES[name]
     rng = np.random.default_rng(1)
-    z = jnp.asarray(np.concatenate([rng.normal(0, 3, (64, space.n_free)),
-                                    np.full((1, space.n_free), 40.0),
-                                    np.full((1, space.n_free), -40.0)]), dtype)
+    z = jnp.asarray(
+        np.concatenate(
+            [
+                rng.normal(0, 3, (64, space.n_free)),
+                np.full((1, space.n_free), 40.0),
+                np.full((1, space.n_free), -40.0),
+            ]
+        ),
+        dtype,
+    )
     g = to_params(space, z)
-    assert bool(np.all(fj.controllers.controller_valid(
-        jax.tree.map(lambda x: jnp.moveaxis(x, -1, 0) if name == "per-axis" else x, g))))
+    assert bool(
+        np.all(
+            fj.controllers.controller_valid(
+                jax.tree.map(lambda x: jnp.moveaxis(x, -1, 0) if name == "per-axis" else x, g)
+            )
+        )
+    )
     back = to_params(space, from_params(space, g))
     for a, b in zip(jax.tree.leaves(g), jax.tree.leaves(back), strict=True):
         np.testing.assert_allclose(b, a, rtol=0, atol=20 * TOL[jnp.dtype(dtype).name])
@@ -296,14 +336,22 @@ def test_family_sizes_and_layout():
     np.testing.assert_allclose([float(x) for x in c], [1 / 3, 2 / 3], atol=1e-12)
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    ({"family": "fou4"}, r"space='fou4' is not allowed; allowed: paper, per-axis, pid, t1, fou<N>"),
-    ({"family": "fou5", "frozen": {"alpha_p": 0.5}}, r"frozen names \['alpha_p'\]"),
-    ({"family": "fou5", "box": {"h0_p": (0.0, 1.0)}},
-     r"h0_p bounds \(0, 1\) are not allowed: they must satisfy 0 < low < high <= 1"),
-    ({"family": "fou5", "box": {"a1_d": (0.1, 1.0)}}, r"a1_d bounds \(0.1, 1\)"),
-    ({"family": "per-axis", "frozen": {"k_p": 1.0}}, r"frozen names \['k_p'\]"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (
+            {"family": "fou4"},
+            r"space='fou4' is not allowed; allowed: paper, per-axis, pid, t1, fou<N>",
+        ),
+        ({"family": "fou5", "frozen": {"alpha_p": 0.5}}, r"frozen names \['alpha_p'\]"),
+        (
+            {"family": "fou5", "box": {"h0_p": (0.0, 1.0)}},
+            r"h0_p bounds \(0, 1\) are not allowed: they must satisfy 0 < low < high <= 1",
+        ),
+        ({"family": "fou5", "box": {"a1_d": (0.1, 1.0)}}, r"a1_d bounds \(0.1, 1\)"),
+        ({"family": "per-axis", "frozen": {"k_p": 1.0}}, r"frozen names \['k_p'\]"),
+    ],
+)
 def test_bad_family_space_raises(kwargs, match):
     with pytest.raises(ValueError, match=match):
         SearchSpace(**kwargs)

@@ -15,8 +15,11 @@ from sims.options import MIN_SECONDS, FlightOptions
 def test_the_flight_is_the_lab_scenario_of_its_options(tmp_path):
     flight = FlightOptions(seconds=2.0).check()
     assert flight.duration == pytest.approx(2.0) and flight.wind
-    want = fj.lab_scenario(fj.trajectory.first_seconds(fj.trajectory.paper(), 2.0),
-                           True, fj.calibration.shipped_calibration())
+    want = fj.lab_scenario(
+        fj.trajectory.first_seconds(fj.trajectory.paper(), 2.0),
+        True,
+        fj.calibration.shipped_calibration(),
+    )
     got = flight.scenario()
     for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
@@ -32,13 +35,16 @@ def test_the_flight_is_the_lab_scenario_of_its_options(tmp_path):
     assert FlightOptions(seconds=3.0).check().first(1.0).duration == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("options, words", [
-    (FlightOptions(seconds=MIN_SECONDS / 2), "seconds"),
-    (FlightOptions(seconds=float("nan")), "seconds"),
-    (FlightOptions(trajectory="loop"), "trajectory"),
-    (FlightOptions(wind="yes"), "wind"),
-    (FlightOptions(calibration="missing.json"), "missing.json"),
-])
+@pytest.mark.parametrize(
+    "options, words",
+    [
+        (FlightOptions(seconds=MIN_SECONDS / 2), "seconds"),
+        (FlightOptions(seconds=float("nan")), "seconds"),
+        (FlightOptions(trajectory="loop"), "trajectory"),
+        (FlightOptions(wind="yes"), "wind"),
+        (FlightOptions(calibration="missing.json"), "missing.json"),
+    ],
+)
 def test_bad_options_are_refused_in_one_line(options, words):
     with pytest.raises((ValueError, FileNotFoundError), match=words) as err:
         options.check()
@@ -48,8 +54,9 @@ def test_bad_options_are_refused_in_one_line(options, words):
 def test_every_flying_command_shares_the_flight_options():
     parser = build_parser()
     for command in ("pareto", "tune", "fly"):
-        args = parser.parse_args([command, "--seconds", "1.5", "--trajectory", "hover",
-                                  "--calibration", "none"])
+        args = parser.parse_args(
+            [command, "--seconds", "1.5", "--trajectory", "hover", "--calibration", "none"]
+        )
         o = FlightOptions.from_args(args)
         assert (o.seconds, o.trajectory, str(o.calibration)) == (1.5, "hover", "none")
         assert o.wind == (command != "fly")  # fly flies calm air unless told --wind
@@ -58,7 +65,9 @@ def test_every_flying_command_shares_the_flight_options():
 def test_the_sweep_and_the_jobs_hold_one_lower_bound():
     from sims.sweep import load_config
 
-    cfg = {"parameters": {"alpha_p": {"low": 0.2, "high": 0.8, "count": 2}},
-           "scenario": {"seconds": MIN_SECONDS / 2}}
+    cfg = {
+        "parameters": {"alpha_p": {"low": 0.2, "high": 0.8, "count": 2}},
+        "scenario": {"seconds": MIN_SECONDS / 2},
+    }
     with pytest.raises(ValueError, match=f"{MIN_SECONDS:g} s"):
         load_config(cfg)

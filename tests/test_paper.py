@@ -50,8 +50,17 @@ def test_reduced_paper_run(tmp_path):
     assert out["n_flights"] == 2 * 11 * 2
     rows = list(csv.DictReader(open(tmp_path / "tables.csv")))
     assert len(rows) == 22
-    assert rows[0].keys() >= {"wind", "controller", "alpha_p", "alpha_d", "rmse_m", "tv",
-                              "rmse_std", "tv_std", "n_ok"}
+    assert rows[0].keys() >= {
+        "wind",
+        "controller",
+        "alpha_p",
+        "alpha_d",
+        "rmse_m",
+        "tv",
+        "rmse_std",
+        "tv_std",
+        "n_ok",
+    }
     assert {r["controller"] for r in rows} == {"sit2", "pid", "t1"}
     for r in rows:
         assert float(r["rmse_m"]) > 0 and np.isfinite(float(r["tv"]))
@@ -59,8 +68,13 @@ def test_reduced_paper_run(tmp_path):
     md = (tmp_path / "tables.md").read_text()
     for title in ("Table I", "Table II", "Table III", "Table IV", "Spearman"):
         assert title in md
-    for name in ("fig8_xyz_none.png", "fig9_3d_none.png", "fig10_xyz_wind.png",
-                 "fig11_3d_wind.png", "cells_spread.png"):
+    for name in (
+        "fig8_xyz_none.png",
+        "fig9_3d_none.png",
+        "fig10_xyz_wind.png",
+        "fig11_3d_wind.png",
+        "cells_spread.png",
+    ):
         assert (tmp_path / name).stat().st_size > 10_000
 
 
@@ -114,16 +128,45 @@ def test_calibrate_command_writes_a_record_the_commands_accept(tmp_path, capsys)
     from sims.cli import main
 
     out = tmp_path / "paper"
-    assert main(["paper", "--calibrate", "--global-points", "4", "--local-points", "2",
-                 "--calibration-seeds", "1", "--seeds", "2", "--seconds", "3",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "paper",
+                "--calibrate",
+                "--global-points",
+                "4",
+                "--local-points",
+                "2",
+                "--calibration-seeds",
+                "1",
+                "--seeds",
+                "2",
+                "--seconds",
+                "3",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     record = json.loads((out / "calibration.json").read_text())
     assert set(record["chains"]) == set(fj.bridge.CHAINS)
     assert record["best"]["chain"] in fj.bridge.CHAINS
-    assert set(record["fixed_at_literature"]) == set(
-        fj.calibration.FITTED[record["best"]["chain"]])
+    assert set(record["fixed_at_literature"]) == set(fj.calibration.FITTED[record["best"]["chain"]])
     text = capsys.readouterr().out
     assert "calibration safebebop-2019:" in text and str(out / "calibration.json") in text
     assert str(out / "calibration.json") in (out / "tables.md").read_text()
-    assert main(["fly", "--seconds", "1", "--calibration", str(out / "calibration.json"),
-                 "--out", str(tmp_path / "fly")]) == 0
+    assert (
+        main(
+            [
+                "fly",
+                "--seconds",
+                "1",
+                "--calibration",
+                str(out / "calibration.json"),
+                "--out",
+                str(tmp_path / "fly"),
+            ]
+        )
+        == 0
+    )

@@ -14,31 +14,55 @@ from sims.options import FlightOptions
 # The reduced runs' flight: the first 2 s of the paper's trajectory, the literature values.
 TINY = FlightOptions(seconds=2.0, calibration="none")
 
-FILES = ("front.csv", "archive.csv", "pareto.png", "hv_history.png", "controllers.yaml",
-         "controllers.json", "curves.yaml", "curves.json", "summary.json")
+FILES = (
+    "front.csv",
+    "archive.csv",
+    "pareto.png",
+    "hv_history.png",
+    "controllers.yaml",
+    "controllers.json",
+    "curves.yaml",
+    "curves.json",
+    "summary.json",
+)
 
 
 def test_tiny_run_writes_every_file(tmp_path, capsys):
     out = tmp_path / "out"
-    summary = pareto.run(out, budget=48, method="sms-emoa", opt_seeds=2, eval_seeds=2,
-                         flight=TINY, population=8,
-                         frozen={"alpha_i": 0.5})
+    summary = pareto.run(
+        out,
+        budget=48,
+        method="sms-emoa",
+        opt_seeds=2,
+        eval_seeds=2,
+        flight=TINY,
+        population=8,
+        frozen={"alpha_i": 0.5},
+    )
     for name in FILES:
         assert (out / name).stat().st_size > 0, name
     assert (out / "pareto.png").stat().st_size > 10_000
     assert not list(out.glob("*.tmp"))
 
     front = list(csv.DictReader(open(out / "front.csv")))
-    assert front and set(front[0]) >= {*op.PARAM_NAMES, "class_p", "class_i", "class_d",
-                                       "rmse_opt", "tv_opt", "rmse_eval", "tv_eval", "n_failed"}
+    assert front and set(front[0]) >= {
+        *op.PARAM_NAMES,
+        "class_p",
+        "class_i",
+        "class_d",
+        "rmse_opt",
+        "tv_opt",
+        "rmse_eval",
+        "tv_eval",
+        "n_failed",
+    }
     for r in front:
         assert {r["class_p"], r["class_i"], r["class_d"]} <= {"aggressive", "moderate", "smooth"}
         assert float(r["alpha_i"]) == pytest.approx(0.5)
         assert np.isfinite(float(r["rmse_opt"])) and np.isfinite(float(r["tv_opt"]))
     archive = list(csv.DictReader(open(out / "archive.csv")))
     assert len(archive) == 8 * 3  # initial population and 2 generations
-    assert set(archive[0]) >= {"iteration", "generation", *op.PARAM_NAMES, "rmse", "tv",
-                               "n_failed"}
+    assert set(archive[0]) >= {"iteration", "generation", *op.PARAM_NAMES, "rmse", "tv", "n_failed"}
 
     ctrl = json.loads((out / "controllers.json").read_text())
     assert set(ctrl) == {"knee", "lowest_rmse", "lowest_tv"}
@@ -50,8 +74,17 @@ def test_tiny_run_writes_every_file(tmp_path, capsys):
 
     saved = json.loads((out / "summary.json").read_text())
     assert saved == json.loads(json.dumps(summary))
-    for key in ("method", "budget", "opt_seeds", "eval_seeds", "hv_heldout_front", "hv_paper",
-                "hv_reference", "heldout_front_dominates", "wall_s"):
+    for key in (
+        "method",
+        "budget",
+        "opt_seeds",
+        "eval_seeds",
+        "hv_heldout_front",
+        "hv_paper",
+        "hv_reference",
+        "heldout_front_dominates",
+        "wall_s",
+    ):
         assert key in saved
     assert saved["opt_seeds"] == [0, 1] and saved["eval_seeds"] == [1000, 1001]
     assert saved["flights_used"] <= 48
@@ -69,37 +102,47 @@ def test_waypoint_file_and_calm_air(tmp_path):
     wp = tmp_path / "route.csv"
     wp.write_text("x,y,z,hold\n0, 0, 1, 1\n0.5, 0, 1, 1\n")
     out = tmp_path / "out"
-    summary = pareto.run(out, budget=32, method="nsga2", opt_seeds=2, eval_seeds=2,
-                         flight=dataclasses.replace(TINY, waypoints=wp, wind=False),
-                         population=8, progress=False)
+    summary = pareto.run(
+        out,
+        budget=32,
+        method="nsga2",
+        opt_seeds=2,
+        eval_seeds=2,
+        flight=dataclasses.replace(TINY, waypoints=wp, wind=False),
+        population=8,
+        progress=False,
+    )
     assert summary["trajectory"] == str(wp) and summary["wind"] is False
     assert summary["seconds"] == pytest.approx(2.0)
     assert len(summary["paper"]) == 11 and summary["hv_heldout_front"] >= 0
 
 
-@pytest.mark.parametrize("kwargs, option", [
-    (dict(flight=FlightOptions(trajectory="spiral")), "trajectory='spiral'"),
-    (dict(flight=FlightOptions(trajectory="hover", seconds=30.0)), "seconds"),
-    (dict(flight=FlightOptions(waypoints="/nonexistent/route.csv")), "route.csv"),
-    (dict(flight=FlightOptions(wind="yes")), "wind"),
-    (dict(flight={"seconds": 2.0}), "flight=.* must be a sims.options.FlightOptions"),
-    (dict(budget=0), "budget"),
-    (dict(budget=-5), "budget"),
-    (dict(method="annealing"), "method"),
-    (dict(opt_seeds=0), "opt_seeds"),
-    (dict(eval_seeds=0), "eval_seeds"),
-    (dict(flight=FlightOptions(seconds=0.0)), "seconds"),
-    (dict(flight=FlightOptions(seconds=500.0)), "seconds"),
-    (dict(population=7), "population"),
-    (dict(frozen={"k_x": 1.0}), "frozen"),
-    (dict(frozen={"k_p": 11.0}), "frozen k_p"),
-    (dict(frozen={"alpha_p": 1.0}), "frozen alpha_p"),
-    (dict(frozen=dict.fromkeys(op.PARAM_NAMES, 0.5)), "frozen"),
-    (dict(space="fou4"), "space='fou4'"),
-    (dict(space="fou5", frozen={"alpha_p": 0.5}), "frozen names"),
-    (dict(export_knob=5), "export_knob needs the method that learns the front, psl"),
-    (dict(method="psl", export_knob=1), "export_knob"),
-])
+@pytest.mark.parametrize(
+    "kwargs, option",
+    [
+        (dict(flight=FlightOptions(trajectory="spiral")), "trajectory='spiral'"),
+        (dict(flight=FlightOptions(trajectory="hover", seconds=30.0)), "seconds"),
+        (dict(flight=FlightOptions(waypoints="/nonexistent/route.csv")), "route.csv"),
+        (dict(flight=FlightOptions(wind="yes")), "wind"),
+        (dict(flight={"seconds": 2.0}), "flight=.* must be a sims.options.FlightOptions"),
+        (dict(budget=0), "budget"),
+        (dict(budget=-5), "budget"),
+        (dict(method="annealing"), "method"),
+        (dict(opt_seeds=0), "opt_seeds"),
+        (dict(eval_seeds=0), "eval_seeds"),
+        (dict(flight=FlightOptions(seconds=0.0)), "seconds"),
+        (dict(flight=FlightOptions(seconds=500.0)), "seconds"),
+        (dict(population=7), "population"),
+        (dict(frozen={"k_x": 1.0}), "frozen"),
+        (dict(frozen={"k_p": 11.0}), "frozen k_p"),
+        (dict(frozen={"alpha_p": 1.0}), "frozen alpha_p"),
+        (dict(frozen=dict.fromkeys(op.PARAM_NAMES, 0.5)), "frozen"),
+        (dict(space="fou4"), "space='fou4'"),
+        (dict(space="fou5", frozen={"alpha_p": 0.5}), "frozen names"),
+        (dict(export_knob=5), "export_knob needs the method that learns the front, psl"),
+        (dict(method="psl", export_knob=1), "export_knob"),
+    ],
+)
 def test_bad_options_raise_before_flying(tmp_path, kwargs, option):
     with pytest.raises((ValueError, FileNotFoundError), match=option) as err:
         pareto.run(tmp_path / "out", **kwargs)
@@ -119,9 +162,18 @@ def test_richer_space_and_knob_fly_back_from_their_files(tmp_path):
     from sims.controller_files import load_curves
 
     out = tmp_path / "out"
-    summary = pareto.run(out, budget=64, method="psl", opt_seeds=2, eval_seeds=2, flight=TINY,
-                         population=8, space="fou5", export_knob=3,
-                         progress=False)
+    summary = pareto.run(
+        out,
+        budget=64,
+        method="psl",
+        opt_seeds=2,
+        eval_seeds=2,
+        flight=TINY,
+        population=8,
+        space="fou5",
+        export_knob=3,
+        progress=False,
+    )
     assert summary["space"] == "fou5" and len(summary["parameters"]) == 15
     assert not (out / "controllers.yaml").exists()  # no ROS keys for a five-set term
     front = list(csv.DictReader(open(out / "front.csv")))
@@ -130,12 +182,14 @@ def test_richer_space_and_knob_fly_back_from_their_files(tmp_path):
     assert [float(r["t"]) for r in knob] == [0.0, 0.5, 1.0]
     assert len(summary["knob"]["rmse_eval"]) == 3
     entries = load_curves(out / "curves.yaml")
-    assert set(entries) == {"knee", "lowest_rmse", "lowest_tv"} and set(load_curves(
-        out / "knob.json")) == {"t=0.000", "t=0.500", "t=1.000"}
+    assert set(entries) == {"knee", "lowest_rmse", "lowest_tv"} and set(
+        load_curves(out / "knob.json")
+    ) == {"t=0.000", "t=0.500", "t=1.000"}
     params = json.loads((out / "curves.json").read_text())["controllers"]["knee"]["parameters"]
     space = op.SearchSpace(family="fou5")
-    g = space.controller_family.build({k: jnp.asarray(v, jnp.float32)
-                                       for k, v in params.items()}, 0.5, 0.5)
+    g = space.controller_family.build(
+        {k: jnp.asarray(v, jnp.float32) for k, v in params.items()}, 0.5, 0.5
+    )
     sc = TINY.check().scenario()
     seeds = jnp.arange(1000, 1002)
     a = fj.simulate(sc, g, seeds)

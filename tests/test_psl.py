@@ -30,8 +30,9 @@ def test_bernstein_is_a_partition_of_unity_and_the_knob_interpolates_its_ends():
 
 def test_trade_off_weights_match_the_simplex_weights():
     n = 9
-    np.testing.assert_allclose(psl.trade_off_weights(np.arange(n) / (n - 1)),
-                               op.weights_on_simplex(n), atol=1e-12)
+    np.testing.assert_allclose(
+        psl.trade_off_weights(np.arange(n) / (n - 1)), op.weights_on_simplex(n), atol=1e-12
+    )
 
 
 def test_the_start_fits_points_on_a_curve():
@@ -53,7 +54,7 @@ def test_a_tiny_run_learns_and_times_its_simulator_calls():
     space = op.SearchSpace(frozen={"alpha_i": 0.5, "k_i": 0.1})
     problem = op.Problem(sc, space, jnp.arange(2), np.array([1.0, 50.0]))
     phases, info = psl.drive(problem, budget=8 * 2 * 4, population=8, seed=0)
-    (name, archive), = phases
+    ((name, archive),) = phases
     assert name == "psl" and info["steps"] == 3
     assert np.asarray(info["knob"]).shape == (psl.CONTROL_POINTS, space.n_free)
     assert archive.size == 8 * 4 and np.all(np.isfinite(archive.objectives))
@@ -61,16 +62,18 @@ def test_a_tiny_run_learns_and_times_its_simulator_calls():
 
 
 def _run(space, method, seed, hv, share=0.9):
-    return {"space": space, "method": method, "seed": seed, "hv_heldout": hv,
-            "sim_share": share}
+    return {"space": space, "method": method, "seed": seed, "hv_heldout": hv, "sim_share": share}
 
 
 def test_targets_follow_their_rules():
     runs = []
     for s in range(8):
-        runs += [_run("paper", "sms-emoa", s, 10 + 0.1 * s), _run("paper", "psl", s, 9.0),
-                 _run("fou5", "sms-emoa", s, 11 + 0.1 * s, 0.7),
-                 _run("fou5", "psl", s, 13 + 0.1 * s)]
+        runs += [
+            _run("paper", "sms-emoa", s, 10 + 0.1 * s),
+            _run("paper", "psl", s, 9.0),
+            _run("fou5", "sms-emoa", s, 11 + 0.1 * s, 0.7),
+            _run("fou5", "psl", s, 13 + 0.1 * s),
+        ]
     t = _targets(runs, ("paper", "fou5"), ("sms-emoa", "psl"))
     g = t["gradient_beats_evolution"]["fou5"]
     assert g["best_gradient_method"] == "psl" and g["met"]
@@ -81,10 +84,15 @@ def test_targets_follow_their_rules():
     assert t["sim_share"]["sms-emoa"]["median"] == pytest.approx(0.8)  # of 0.9s and 0.7s
     assert t["sim_share"]["psl"]["met"]
     assert "paper" not in t["gradient_beats_evolution"]  # the target is for richer spaces
-    close = [dict(r, hv_heldout=r["hv_heldout"] - 1.9) if r["method"] == "psl" and
-             r["space"] == "fou5" else r for r in runs]
-    assert not _targets(close, ("paper", "fou5"), ("sms-emoa", "psl"))[
-        "gradient_beats_evolution"]["fou5"]["met"]
+    close = [
+        dict(r, hv_heldout=r["hv_heldout"] - 1.9)
+        if r["method"] == "psl" and r["space"] == "fou5"
+        else r
+        for r in runs
+    ]
+    assert not _targets(close, ("paper", "fou5"), ("sms-emoa", "psl"))["gradient_beats_evolution"][
+        "fou5"
+    ]["met"]
 
 
 def test_smoothed_scalarisations_are_central_differences_of_each_points_own_weights():
@@ -99,8 +107,9 @@ def test_smoothed_scalarisations_are_central_differences_of_each_points_own_weig
     z = op.sample(space, __import__("jax").random.key(3), 3)
     weights = jnp.asarray(op.weights_on_simplex(3), jnp.float32)
     ideal, nadir = jnp.zeros(2), jnp.asarray([1.0, 50.0])
-    values, grads, objs, _ = scalarised_value_and_grad(z, weights, ideal, nadir, sc, seeds,
-                                                       space, "chebyshev", None, "smoothed")
+    values, grads, objs, _ = scalarised_value_and_grad(
+        z, weights, ideal, nadir, sc, seeds, space, "chebyshev", None, "smoothed"
+    )
     assert grads.shape == z.shape
     h = fj.sensitivity.DEFAULT_SMOOTHING_STEP
     for i in range(3):
@@ -108,8 +117,9 @@ def test_smoothed_scalarisations_are_central_differences_of_each_points_own_weig
             shift = jnp.zeros(space.n_free).at[k].set(h)
             up, _ = evaluate(sc, space, (z[i] + shift)[None], seeds)
             dn, _ = evaluate(sc, space, (z[i] - shift)[None], seeds)
-            fd = (scalarise(up, weights[i], ideal, nadir) - scalarise(dn, weights[i], ideal,
-                                                                    nadir)) / (2 * h)
+            fd = (
+                scalarise(up, weights[i], ideal, nadir) - scalarise(dn, weights[i], ideal, nadir)
+            ) / (2 * h)
             assert float(grads[i, k]) == pytest.approx(float(fd[0]), rel=1e-3, abs=1e-5)
     want = scalarise(objs, weights, ideal, nadir)
     np.testing.assert_allclose(values, want, rtol=1e-6)

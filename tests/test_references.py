@@ -17,8 +17,11 @@ OLD_NAMES = ("Older records",)  # a line that quotes the old names on purpose
 
 def _module(parts):
     p = ROOT.joinpath(*parts)
-    return p / "__init__.py" if (p / "__init__.py").exists() else (
-        p.with_suffix(".py") if p.with_suffix(".py").exists() else None)
+    return (
+        p / "__init__.py"
+        if (p / "__init__.py").exists()
+        else (p.with_suffix(".py") if p.with_suffix(".py").exists() else None)
+    )
 
 
 def _top_names(path: Path) -> set:
@@ -36,13 +39,16 @@ def _top_names(path: Path) -> set:
 
 
 def test_dotted_names_resolve():
-    files = ([p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")]
-             + sorted((ROOT / "docs").glob("*.md")) + [ROOT / "README.md"])
+    files = (
+        [p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")]
+        + sorted((ROOT / "docs").glob("*.md"))
+        + [ROOT / "README.md"]
+    )
     stale = []
     for f in files:
         lines = f.read_text().splitlines()
         for i, line in enumerate(lines, 1):
-            if any(w in "\n".join(lines[max(0, i - 3):i]) for w in OLD_NAMES):
+            if any(w in "\n".join(lines[max(0, i - 3) : i]) for w in OLD_NAMES):
                 continue
             for m in NAME.finditer(line):
                 parts = m.group(1).split(".")

@@ -13,8 +13,10 @@ from fpid_jax.rng import normal_batch_last, threefry2x32
 
 def test_threefry_equals_jax_primitive():
     rng = np.random.default_rng(0)
-    k0, k1, x0, x1 = (jnp.asarray(rng.integers(0, 2**32, 4096, dtype=np.uint64)
-                                  .astype(np.uint32)) for _ in range(4))
+    k0, k1, x0, x1 = (
+        jnp.asarray(rng.integers(0, 2**32, 4096, dtype=np.uint64).astype(np.uint32))
+        for _ in range(4)
+    )
     want = jex_random.threefry2x32_p.bind(k0, k1, x0, x1)
     got = jax.jit(threefry2x32)(k0, k1, x0, x1)
     for w, g in zip(want, got, strict=True):
@@ -25,13 +27,13 @@ def test_threefry_equals_jax_primitive():
 def test_normal_batch_last_is_jax_random_normal(shape):
     # Keys as the simulator derives them: seed -> split -> fold_in(chunk) -> split.
     seeds = jnp.arange(-3, 61)
-    keys = jax.vmap(lambda s: jax.random.split(
-        jax.random.fold_in(jax.random.split(jax.random.key(s))[1], 5))[0])(seeds)
+    keys = jax.vmap(
+        lambda s: jax.random.split(jax.random.fold_in(jax.random.split(jax.random.key(s))[1], 5))[0]
+    )(seeds)
     want = jax.vmap(lambda k: jax.random.normal(k, shape, jnp.float32), out_axes=-1)(keys)
     got = jax.jit(normal_batch_last, static_argnums=1)(keys, shape)
     assert got.shape == shape + (seeds.shape[0],) and got.dtype == jnp.float32
-    np.testing.assert_array_equal(np.asarray(got).view(np.uint32),
-                                  np.asarray(want).view(np.uint32))
+    np.testing.assert_array_equal(np.asarray(got).view(np.uint32), np.asarray(want).view(np.uint32))
 
 
 def test_normal_batch_last_statistics():

@@ -36,8 +36,11 @@ def case():
     with jax.enable_x64(True):
         ref = tr.first_seconds(tr.paper(dtype=jnp.float64), 2.0, 0.01)
         sc = se.for_gradients(fj.make_scenario(ref, True, jnp.float64))
-        pts = [fj.paper_fpid(0.25, 0.25), fj.paper_fpid(0.5, 0.5),
-               fj.FPIDGains(2.5, 0.2, 0.5, 0.4, 0.6, 0.7)]
+        pts = [
+            fj.paper_fpid(0.25, 0.25),
+            fj.paper_fpid(0.5, 0.5),
+            fj.FPIDGains(2.5, 0.2, 0.5, 0.4, 0.6, 0.7),
+        ]
         z = jnp.stack([op.from_params(SPACE, g, jnp.float64) for g in pts])
         n = SPACE.n_free
         out = {"sc": sc, "z": z}
@@ -54,8 +57,13 @@ def _assert_matches_fd(values, jac, fd):
     assert values.shape == (3, 2) and jac.shape == (3, 2, SPACE.n_free)
     assert np.all(np.isfinite(values))
     for j in range(2):  # RMSE and TV have different scales
-        np.testing.assert_allclose(jac[:, j], fd[:, j], rtol=1e-4,
-                                   atol=1e-6 * np.abs(fd[:, j]).max(), err_msg=f"column {j}")
+        np.testing.assert_allclose(
+            jac[:, j],
+            fd[:, j],
+            rtol=1e-4,
+            atol=1e-6 * np.abs(fd[:, j]).max(),
+            err_msg=f"column {j}",
+        )
 
 
 def test_forward_mode_matches_finite_differences(case):
@@ -65,9 +73,12 @@ def test_forward_mode_matches_finite_differences(case):
 @pytest.mark.slow  # a float64 reverse-mode compile (~25 s); forward mode: default suite
 def test_reverse_mode_matches_finite_differences_and_forward_mode(case):
     with jax.enable_x64(True):
-        values, jac = jax.tree.map(np.asarray, jax.jit(
-            lambda z, sc: se.value_and_jacobian(_objectives, z, sc, mode="reverse"))(
-            case["z"], case["sc"]))
+        values, jac = jax.tree.map(
+            np.asarray,
+            jax.jit(lambda z, sc: se.value_and_jacobian(_objectives, z, sc, mode="reverse"))(
+                case["z"], case["sc"]
+            ),
+        )
     _assert_matches_fd(values, jac, case["fd"])
     np.testing.assert_allclose(jac, case["forward"][1], rtol=1e-9, atol=1e-12)
 
@@ -114,6 +125,7 @@ def _paper_fpid64():
 def test_failed_rows_have_zero_jacobian():
     """A row whose values are not finite (a failed point) gets a zero Jacobian in both modes,
     the others keep theirs; unknown modes are refused."""
+
     def f(z):
         return jnp.where(z[:, :1] > 0, jnp.inf, z[:, :2] ** 2 + z[:, 1:])
 
@@ -129,8 +141,9 @@ def test_failed_rows_have_zero_jacobian():
 def test_smoothed_mode_is_the_central_difference():
     """Smoothed differences are exact for a quadratic, average a wiggle away, and return the
     centre's values and auxiliary outputs; the row structure is kept for any batch shape."""
+
     def f(z):
-        out = jnp.stack([jnp.sum(z ** 2, -1), z[..., 0] * z[..., 1]], -1)
+        out = jnp.stack([jnp.sum(z**2, -1), z[..., 0] * z[..., 1]], -1)
         return out, {"first": z[..., 0]}
 
     z = jnp.asarray([[[1.0, 2.0], [0.5, -1.0]]])  # batch (1, 2), n = 2
@@ -140,6 +153,6 @@ def test_smoothed_mode_is_the_central_difference():
     expect = jnp.stack([2 * z, jnp.stack([z[..., 1], z[..., 0]], -1)], -2)
     np.testing.assert_allclose(jac, expect, rtol=1e-6)
     # a wiggle of period 2h has zero central difference: the slope underneath remains
-    wiggly = lambda z: (3 * z + 0.01 * jnp.sin(jnp.pi * z / 0.25))  # noqa: E731
+    wiggly = lambda z: 3 * z + 0.01 * jnp.sin(jnp.pi * z / 0.25)  # noqa: E731
     _, jw = se.value_and_jacobian(wiggly, jnp.asarray([[0.3]]), mode="smoothed", step=0.25)
     np.testing.assert_allclose(jw, [[[3.0]]], rtol=1e-5)

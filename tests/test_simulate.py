@@ -30,8 +30,9 @@ def _fpid(dtype=F32, **kw):
 
 def _quiet(sc):
     """No sensor noise (wind is chosen when the scenario is built)."""
-    return sc.replace(sensing=sc.sensing._replace(
-        pos_noise_std=jnp.zeros_like(sc.sensing.pos_noise_std)))
+    return sc.replace(
+        sensing=sc.sensing._replace(pos_noise_std=jnp.zeros_like(sc.sensing.pos_noise_std))
+    )
 
 
 def _truncate(sc, seconds):
@@ -47,8 +48,7 @@ def _line(dtype=F32, wind=True, **static):
 
 
 def _hover(dtype=F32, wind=False, seconds=2.0, **static):
-    return fj.make_scenario(tr.hover([0.5, -0.3, 1.0], seconds, dtype=dtype), wind, dtype,
-                            **static)
+    return fj.make_scenario(tr.hover([0.5, -0.3, 1.0], seconds, dtype=dtype), wind, dtype, **static)
 
 
 def _np(m):
@@ -57,11 +57,14 @@ def _np(m):
 
 # --- 9. shapes ----------------------------------------------------------------------------------
 
+
 def test_shapes():
     sc = _hover(seconds=1.0)
     rng = np.random.default_rng(0)
-    g = _fpid(k_p=jnp.asarray(rng.uniform(1.5, 2.5, (2, 3)), F32),
-              alpha_p=jnp.asarray(rng.uniform(0.2, 0.8, (2, 3)), F32))
+    g = _fpid(
+        k_p=jnp.asarray(rng.uniform(1.5, 2.5, (2, 3)), F32),
+        alpha_p=jnp.asarray(rng.uniform(0.2, 0.8, (2, 3)), F32),
+    )
     # fly: metrics as simulate, trajectories with the time axis after the batch axes.
     m, trj = fj.fly(sc, g, jnp.arange(4))
     for name in ("rmse", "tv", "max_error", "saturated_fraction", "status"):
@@ -84,13 +87,15 @@ def test_shapes():
 
 # --- 10. vmap against a Python loop ----------------------------------------------------------
 
+
 def test_batch_equals_loop():
     sc = _line(F32, wind=True)
     alphas = [0.3, 0.5, 0.7]
     kps = [1.6, 2.0, 2.4]
     seeds = jnp.arange(2)
-    batched = _np(fj.simulate(sc, _fpid(alpha_p=jnp.asarray(alphas, F32),
-                                        k_p=jnp.asarray(kps, F32)), seeds))
+    batched = _np(
+        fj.simulate(sc, _fpid(alpha_p=jnp.asarray(alphas, F32), k_p=jnp.asarray(kps, F32)), seeds)
+    )
     worst = 0.0
     for i, (a, kp) in enumerate(zip(alphas, kps, strict=True)):
         single = _np(fj.simulate(sc, _fpid(alpha_p=a, k_p=kp), seeds))
@@ -125,8 +130,13 @@ def test_fast_rollout_equals_the_plain_oracle(air):
         alphas = jnp.asarray([0.3, 0.6], F64)
         seeds = jnp.arange(2)
         fast = fj.fly(sc, _fpid(F64, alpha_p=alphas), seeds)
-        plain = jax.jit(jax.vmap(lambda a: jax.vmap(lambda s: oracle.fly_one(
-            sc, _fpid(F64, alpha_p=a), s, record=True))(seeds)))(alphas)
+        plain = jax.jit(
+            jax.vmap(
+                lambda a: jax.vmap(
+                    lambda s: oracle.fly_one(sc, _fpid(F64, alpha_p=a), s, record=True)
+                )(seeds)
+            )
+        )(alphas)
         for x, y in zip(jax.tree.leaves(fast), jax.tree.leaves(plain), strict=True):
             np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-9, atol=1e-12)
 
@@ -140,13 +150,18 @@ def test_blocks_equal_one_block():
     from fpid_jax import batch
 
     sc = _line(F32, wind=True)
-    cases = [(_fpid(alpha_p=jnp.linspace(0.2, 0.8, 5, dtype=F32)), jnp.arange(2)),
-             (_fpid(), jnp.arange(5))]
+    cases = [
+        (_fpid(alpha_p=jnp.linspace(0.2, 0.8, 5, dtype=F32)), jnp.arange(2)),
+        (_fpid(), jnp.arange(5)),
+    ]
 
     def fly_all(sc):
-        return [jax.tree.map(np.asarray, jax.jit(
-            lambda sc, g, s: batch.flights(sc, g, s, record=True))(sc, g, s))
-            for g, s in cases]
+        return [
+            jax.tree.map(
+                np.asarray, jax.jit(lambda sc, g, s: batch.flights(sc, g, s, record=True))(sc, g, s)
+            )
+            for g, s in cases
+        ]
 
     one = fly_all(sc)
     blocks = fly_all(sc.replace(block_flights=2))
@@ -177,10 +192,12 @@ def test_batched_wind_and_trajectories_equal_loop():
         single = _np(fj.simulate(one, _fpid(alpha_p=alphas[i]), seeds))
         m1, t1 = jax.tree.map(np.asarray, fj.fly(sc, _fpid(alpha_p=alphas[i]), seeds))
         for name in ("rmse", "tv", "rmse_axis", "max_error", "status"):
-            np.testing.assert_allclose(getattr(batched, name)[i], getattr(single, name),
-                                       rtol=1e-5, atol=0, err_msg=name)
-            np.testing.assert_allclose(getattr(m_fly, name)[i], getattr(m1, name),
-                                       rtol=1e-5, atol=0, err_msg=name)
+            np.testing.assert_allclose(
+                getattr(batched, name)[i], getattr(single, name), rtol=1e-5, atol=0, err_msg=name
+            )
+            np.testing.assert_allclose(
+                getattr(m_fly, name)[i], getattr(m1, name), rtol=1e-5, atol=0, err_msg=name
+            )
         np.testing.assert_array_equal(trj.wind[i], t1.wind)  # the same wind, bit for bit
         np.testing.assert_allclose(trj.pos[i], t1.pos, rtol=0, atol=1e-5)
         np.testing.assert_allclose(trj.measured[i], t1.measured, rtol=0, atol=1e-5)
@@ -193,8 +210,9 @@ def _options(flags):
     out = {}
     for f in flags:
         name, value = f.lstrip("-").split("=")
-        out[name] = {"true": True, "false": False}.get(value, int(value) if value.isdigit()
-                                                           else value)
+        out[name] = {"true": True, "false": False}.get(
+            value, int(value) if value.isdigit() else value
+        )
     return out
 
 
@@ -207,8 +225,10 @@ def test_codegen_flags_change_no_result():
     from fpid_jax.parallel import CODEGEN_FLAGS
 
     fpid = _options(CODEGEN_FLAGS)
-    defaults = {"xla_cpu_copy_insertion_use_region_analysis": False,
-                "xla_cpu_prefer_vector_width": 256}
+    defaults = {
+        "xla_cpu_copy_insertion_use_region_analysis": False,
+        "xla_cpu_prefer_vector_width": 256,
+    }
     assert set(fpid) == set(defaults)
     sc = _line(F32, wind=True)
     gains = _fpid(alpha_p=jnp.linspace(0.2, 0.8, 6, dtype=F32))
@@ -233,13 +253,20 @@ def test_import_changes_nothing_and_one_call_sets_up_the_cpu():
     from fpid_jax.parallel import CODEGEN_FLAGS
 
     clean = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    code = ("import os; before = os.environ.get('XLA_FLAGS', ''); import fpid_jax; "
-            "assert os.environ.get('XLA_FLAGS', '') == before, 'import changed XLA_FLAGS'; "
-            "n = fpid_jax.parallel.use_all_cpu_cores(3); print(n); "
-            "print(os.environ['XLA_FLAGS'])")
+    code = (
+        "import os; before = os.environ.get('XLA_FLAGS', ''); import fpid_jax; "
+        "assert os.environ.get('XLA_FLAGS', '') == before, 'import changed XLA_FLAGS'; "
+        "n = fpid_jax.parallel.use_all_cpu_cores(3); print(n); "
+        "print(os.environ['XLA_FLAGS'])"
+    )
     user = "--xla_cpu_prefer_vector_width=256"
-    out = subprocess.run([sys.executable, "-c", code], env={**clean, "XLA_FLAGS": user},
-                         capture_output=True, text=True, check=True).stdout.splitlines()
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        env={**clean, "XLA_FLAGS": user},
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.splitlines()
     assert out[0] == "3"
     flags = out[1].split()
     assert user in flags and "--xla_cpu_prefer_vector_width=512" not in flags
@@ -248,6 +275,7 @@ def test_import_changes_nothing_and_one_call_sets_up_the_cpu():
 
 
 # --- 11. seeds --------------------------------------------------------------------------------
+
 
 def test_seeds_reproducible_and_distinct():
     sc = _line(F32, wind=True)
@@ -271,6 +299,7 @@ def test_seeds_reproducible_and_distinct():
 
 # --- 12. no recompilation ------------------------------------------------------------------------
 
+
 def test_no_recompilation_on_second_call():
     """Same shapes as test_batch_equals_loop (scalar gains, and k_p, alpha_p batched by 3),
     so when that test ran first no call here compiles at all. (Batching another set of
@@ -283,11 +312,14 @@ def test_no_recompilation_on_second_call():
     jax.block_until_ready(fj.simulate(sc, batch, seeds))
     size = fj.simulate._cache_size()
     # Other values of the gains, of the seeds and of the scenario's leaves: same programs.
-    sc2 = sc.replace(vehicle=sc.vehicle._replace(mass=jnp.asarray(0.6, F32)),
-                     wind=sc.wind._replace(mean=jnp.asarray([0.0, 1.0, 0.0], F32)))
+    sc2 = sc.replace(
+        vehicle=sc.vehicle._replace(mass=jnp.asarray(0.6, F32)),
+        wind=sc.wind._replace(mean=jnp.asarray([0.0, 1.0, 0.0], F32)),
+    )
     single2 = _fpid(alpha_p=0.45, k_d=0.5, k_i=0.2)
-    batch2 = _fpid(alpha_p=jnp.asarray([0.35, 0.45, 0.55], F32),
-                   k_p=jnp.asarray([1.5, 1.9, 2.1], F32), k_d=0.7)
+    batch2 = _fpid(
+        alpha_p=jnp.asarray([0.35, 0.45, 0.55], F32), k_p=jnp.asarray([1.5, 1.9, 2.1], F32), k_d=0.7
+    )
     t0 = time.perf_counter()
     m1 = jax.block_until_ready(fj.simulate(sc2, single2, jnp.asarray([7, 8])))
     m2 = jax.block_until_ready(fj.simulate(sc, batch2, seeds))
@@ -300,6 +332,7 @@ def test_no_recompilation_on_second_call():
 
 
 # --- 13. float32 against float64 ----------------------------------------------------------------
+
 
 def _paper_both_dtypes(make):
     m32 = _np(fj.simulate(make(F32), _fpid(F32), jnp.arange(1)))
@@ -318,8 +351,11 @@ def _no_truncation(sc):
 # with it the two dtypes' RMSE differ by 5.4e-4 (calm) and 2.9e-3 (the fan's wind, whose
 # commands cross more boundaries) relative, without it (the rest of the chain, the jet
 # included) by at most 1e-4, on the Fig. 2 chain by 2e-6 (measured).
-CHAINS_F32_F64 = {"direct": (lambda sc: sc, 1e-4), "bridge-untruncated": (_no_truncation, 1e-4),
-                  "bridge-calibrated": (lambda sc: sc, 5e-3)}
+CHAINS_F32_F64 = {
+    "direct": (lambda sc: sc, 1e-4),
+    "bridge-untruncated": (_no_truncation, 1e-4),
+    "bridge-calibrated": (lambda sc: sc, 5e-3),
+}
 
 
 @pytest.mark.slow  # two 80 s flights per dtype and case (~60 s in all)
@@ -331,13 +367,16 @@ def test_float32_matches_float64_paper_scenario(wind, case):
     chain and on the calibrated chain without the driver's truncation, 5e-3 with it. The
     random draws are made in float32 and cast, so both dtypes fly the same noise and wind."""
     change, tol = CHAINS_F32_F64[case]
-    m32, m64 = _paper_both_dtypes(lambda dtype: change(
-        fj.paper_scenario(wind, dtype=dtype, calibrated=case != "direct")))
+    m32, m64 = _paper_both_dtypes(
+        lambda dtype: change(fj.paper_scenario(wind, dtype=dtype, calibrated=case != "direct"))
+    )
     assert m32.status[0] == m64.status[0] == STATUS_OK
     d_rmse = abs(float(m32.rmse[0]) / float(m64.rmse[0]) - 1)
     d_tv = abs(float(m32.tv[0]) / float(m64.tv[0]) - 1)
-    print(f"float32 vs float64 ({case}, {'wind' if wind else 'calm'}): rmse {m64.rmse[0]:.6f} m "
-          f"rel diff {d_rmse:.1e}; tv {m64.tv[0]:.4f} rel diff {d_tv:.1e}")
+    print(
+        f"float32 vs float64 ({case}, {'wind' if wind else 'calm'}): rmse {m64.rmse[0]:.6f} m "
+        f"rel diff {d_rmse:.1e}; tv {m64.tv[0]:.4f} rel diff {d_tv:.1e}"
+    )
     assert d_rmse < tol
     assert d_tv < tol
     np.testing.assert_allclose(m32.rmse_axis[0], m64.rmse_axis[0], rtol=tol)
@@ -388,8 +427,11 @@ def test_chunk_checkpointing_changes_no_value_or_gradient():
             return jnp.mean(m.tv), m
 
         (_, m), g = jax.value_and_grad(loss, has_aux=True)(g0)  # one compile per flag
-        out[flag] = (np.asarray(m.rmse), np.asarray(m.tv),
-                     np.array([float(getattr(g, n)) for n in GAIN_LEAVES]))
+        out[flag] = (
+            np.asarray(m.rmse),
+            np.asarray(m.tv),
+            np.array([float(getattr(g, n)) for n in GAIN_LEAVES]),
+        )
     np.testing.assert_array_equal(out[True][0], out[False][0])
     np.testing.assert_array_equal(out[True][1], out[False][1])
     np.testing.assert_allclose(out[True][2], out[False][2], rtol=1e-4)
@@ -422,8 +464,10 @@ def test_gradients_match_finite_differences(x64):
     assert np.all(mb.saturated_fraction == 0.0) and np.all(mb.status == STATUS_OK)
     rm = mb.rmse.mean(axis=-1)
     fd = (rm[0::2] - rm[1::2]) / (2 * steps)
-    ad = np.asarray([float(getattr(grad_g, n)) for n in GAIN_LEAVES]
-                    + [float(grad_v.motor_tau), float(grad_v.drag[0]), float(grad_v.mass)])
+    ad = np.asarray(
+        [float(getattr(grad_g, n)) for n in GAIN_LEAVES]
+        + [float(grad_v.motor_tau), float(grad_v.drag[0]), float(grad_v.mass)]
+    )
     names = GAIN_LEAVES + VEHICLE_LEAVES
     for name, a, f in zip(names, ad, fd, strict=True):
         print(f"d rmse / d {name:9s}: grad {a:+.8e}  FD {f:+.8e}  rel {f / a - 1:+.1e}")
@@ -435,11 +479,14 @@ def test_gradients_match_finite_differences(x64):
 
 # --- 15. status ---------------------------------------------------------------------------------
 
+
 def _status_batch(ref_start, ref_end, k_p, k_i, mass):
-    sc = _quiet(fj.make_scenario(tr.straight_line(ref_start, ref_end, 0.5, hold_s=1.0), False,
-                                 F32))
-    pid = fj.PIDGains(k_p=jnp.asarray(k_p, F32), k_i=jnp.asarray(k_i, F32),
-                      k_d=jnp.asarray([0.6, 0.0, 0.6, 0.6], F32))
+    sc = _quiet(fj.make_scenario(tr.straight_line(ref_start, ref_end, 0.5, hold_s=1.0), False, F32))
+    pid = fj.PIDGains(
+        k_p=jnp.asarray(k_p, F32),
+        k_i=jnp.asarray(k_i, F32),
+        k_d=jnp.asarray([0.6, 0.0, 0.6, 0.6], F32),
+    )
     veh = sc.vehicle._replace(mass=jnp.asarray(mass, F32))
     return _np(fj.simulate(sc.replace(vehicle=veh), pid, jnp.arange(2)))
 
@@ -449,8 +496,13 @@ def test_status_of_failed_flights():
     descend at full rate into the floor); a 5 kg vehicle (needs 49 N, four rotors give 16 N);
     a NaN gain (a controller out of its domain: invalid, not flown). Quiet air, so every row
     is deterministic."""
-    m = _status_batch([0.0, 0.0, 1.0], [1.0, 0.5, 1.5], [2.0, -50.0, 2.0, 2.0],
-                      [0.1, 0.0, 0.1, np.nan], [0.5, 0.5, 5.0, 0.5])
+    m = _status_batch(
+        [0.0, 0.0, 1.0],
+        [1.0, 0.5, 1.5],
+        [2.0, -50.0, 2.0, 2.0],
+        [0.1, 0.0, 0.1, np.nan],
+        [0.5, 0.5, 5.0, 0.5],
+    )
     print("status (normal, k_p = -50, 5 kg, k_i = nan):", m.status[:, 0].tolist())
     assert np.all(m.status[0] == STATUS_OK)
     assert np.all(np.isfinite(m.rmse[0])) and np.all(np.isfinite(m.tv[0]))
@@ -469,14 +521,22 @@ def test_status_of_fly_away():
     whole flight (positive feedback, saturated command) and ends tens of metres off; it hits
     neither the floor nor the tilt limit (the autopilot never tilts beyond tilt_max = 15 deg),
     so ``status`` reports ok with a finite rmse."""
-    m = _status_batch([0.0, 0.0, 1.5], [1.0, 0.5, 1.0], [-50.0, -50.0, 2.0, 2.0],
-                      [0.0, 0.0, 0.1, 0.1], [0.5, 0.5, 0.5, 0.5])
-    print(f"fly-away: status {m.status[0].tolist()}, rmse {m.rmse[0].tolist()}, "
-          f"max error {m.max_error[0].tolist()}, saturated {m.saturated_fraction[0].tolist()}")
+    m = _status_batch(
+        [0.0, 0.0, 1.5],
+        [1.0, 0.5, 1.0],
+        [-50.0, -50.0, 2.0, 2.0],
+        [0.0, 0.0, 0.1, 0.1],
+        [0.5, 0.5, 0.5, 0.5],
+    )
+    print(
+        f"fly-away: status {m.status[0].tolist()}, rmse {m.rmse[0].tolist()}, "
+        f"max error {m.max_error[0].tolist()}, saturated {m.saturated_fraction[0].tolist()}"
+    )
     assert np.all(m.status[0] != STATUS_OK)
 
 
 # --- 16. hover ------------------------------------------------------------------------------------
+
 
 def test_quiet_hover_stays_put(dtype):
     # As long as _line: in float32 the program of test_seeds_reproducible_and_distinct's calm air.
@@ -490,6 +550,7 @@ def test_quiet_hover_stays_put(dtype):
 
 # --- 17. physics step convergence ---------------------------------------------------------------
 
+
 def _substep_study(substeps, finest, seconds):
     out = {}
     with jax.enable_x64(True):
@@ -501,8 +562,10 @@ def _substep_study(substeps, finest, seconds):
     ref = out[finest]
     rel = {s: (abs(out[s][0] / ref[0] - 1), abs(out[s][1] / ref[1] - 1)) for s in substeps}
     for s in substeps:
-        print(f"substeps {s:2d}: rmse {out[s][0]:.10f} (rel {rel[s][0]:.1e}), "
-              f"tv {out[s][1]:.8f} (rel {rel[s][1]:.1e}) against substeps {finest}")
+        print(
+            f"substeps {s:2d}: rmse {out[s][0]:.10f} (rel {rel[s][0]:.1e}), "
+            f"tv {out[s][1]:.8f} (rel {rel[s][1]:.1e}) against substeps {finest}"
+        )
     return rel
 
 

@@ -31,14 +31,21 @@ def base():
 
 def _gains(theta):
     """Two parameter sets whose k_p and alpha_p move with theta (2,)."""
-    return fj.FPIDGains(theta[0] + jnp.asarray([0.0, 1.5], F64), 0.3, 0.5,
-                        theta[1] + jnp.asarray([0.0, -0.1], F64), 0.5, 0.5)
+    return fj.FPIDGains(
+        theta[0] + jnp.asarray([0.0, 1.5], F64),
+        0.3,
+        0.5,
+        theta[1] + jnp.asarray([0.0, -0.1], F64),
+        0.5,
+        0.5,
+    )
 
 
 def _objective(sc):
     def f(theta):
         m = fj.simulate(sc, _gains(theta), SEEDS)
         return jnp.stack([jnp.mean(m.rmse), jnp.mean(m.tv)])
+
     return f
 
 
@@ -64,8 +71,11 @@ def test_for_gradients_refuses_an_unknown_option(base):
 def _value_and_jacfwd(sc):
     """``theta -> (value, forward-mode Jacobian)`` in one program (jacfwd's own, keeping y)."""
     f = _objective(sc)
-    return jax.jit(lambda t: jax.vmap(lambda v: jax.jvp(f, (t,), (v,)), out_axes=(None, -1))(
-        jnp.eye(2, dtype=F64)))
+    return jax.jit(
+        lambda t: jax.vmap(lambda v: jax.jvp(f, (t,), (v,)), out_axes=(None, -1))(
+            jnp.eye(2, dtype=F64)
+        )
+    )
 
 
 @pytest.fixture(scope="module")
@@ -75,8 +85,10 @@ def jacobians(base):
     with jax.enable_x64(True):
         theta = jnp.asarray(THETA, F64)
         surrogate = base.replace(tangent_window_s=1.0, soft_bound=True)
-        out = {name: [np.asarray(a) for a in _value_and_jacfwd(sc)(theta)]
-               for name, sc in (("exact", base), ("surrogate", surrogate))}
+        out = {
+            name: [np.asarray(a) for a in _value_and_jacfwd(sc)(theta)]
+            for name, sc in (("exact", base), ("surrogate", surrogate))
+        }
         out["plain"] = [np.asarray(jax.jit(_objective(sc))(theta)) for sc in (base, surrogate)]
         yield out
 
@@ -109,24 +121,26 @@ def test_forward_equals_reverse_with_the_surrogates(base, jacobians):
     with jax.enable_x64(True):
         surrogate = base.replace(tangent_window_s=1.0, soft_bound=True)
         rev = jax.jit(jax.jacrev(_objective(surrogate)))(jnp.asarray(THETA, F64))
-    np.testing.assert_allclose(np.asarray(rev), jacobians["surrogate"][1], rtol=1e-9,
-                               atol=1e-12)
+    np.testing.assert_allclose(np.asarray(rev), jacobians["surrogate"][1], rtol=1e-9, atol=1e-12)
 
 
 def test_tangents_before_the_first_cut_are_exact_and_restart_after_it(base, x64):
     """Recorded positions: their derivative is the exact one up to the first cut (1 s); a
     tick after it the state's tangent has been dropped, so it is far smaller."""
+
     def positions(sc):
         def f(k_p):
             g = fj.FPIDGains(k_p, 0.3, 0.5, 0.3, 0.5, 0.5)
             _, traj = fj.fly(sc, g, SEEDS[:1])
             return traj.pos[0]  # (n, 3)
+
         return f
 
     k_p = jnp.asarray(2.5, F64)
     _, exact = jax.jit(lambda k: jax.jvp(positions(base), (k,), (jnp.ones_like(k),)))(k_p)
-    _, cut = jax.jit(lambda k: jax.jvp(positions(base.replace(tangent_window_s=1.0)), (k,),
-                                       (jnp.ones_like(k),)))(k_p)
+    _, cut = jax.jit(
+        lambda k: jax.jvp(positions(base.replace(tangent_window_s=1.0)), (k,), (jnp.ones_like(k),))
+    )(k_p)
     exact, cut = np.asarray(exact), np.asarray(cut)
     np.testing.assert_allclose(cut[:100], exact[:100], rtol=1e-12, atol=1e-15)
     assert np.linalg.norm(cut[100]) < 1e-2 * np.linalg.norm(exact[100])
@@ -137,7 +151,8 @@ def test_soft_clip_keeps_the_value_and_takes_tanh_s_slope(x64):
     b = jnp.asarray(0.3, F64)
     np.testing.assert_array_equal(np.asarray(soft_clip(u, b)), np.asarray(jnp.clip(u, -b, b)))
     for wrt in (0, 1):
-        want = jax.vmap(jax.grad(lambda x, m: m * jnp.tanh(x / m), argnums=wrt),
-                        in_axes=(0, None))(u, b)
+        want = jax.vmap(jax.grad(lambda x, m: m * jnp.tanh(x / m), argnums=wrt), in_axes=(0, None))(
+            u, b
+        )
         got = jax.vmap(jax.grad(soft_clip, argnums=wrt), in_axes=(0, None))(u, b)
         np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=1e-12, atol=1e-15)

@@ -90,8 +90,11 @@ def _assert_same(out: Path, ref: Path, rtol: float = 0.0) -> None:
             if rtol and pa.types.is_floating(x.type):
                 # A spread over seeds is a difference of nearly equal values: its error scales
                 # with the mean, not with itself.
-                scale = (np.abs(b.column(name[:-4] + "_mean").to_numpy())
-                         if name.endswith("_std") else np.abs(y.to_numpy()))
+                scale = (
+                    np.abs(b.column(name[:-4] + "_mean").to_numpy())
+                    if name.endswith("_std")
+                    else np.abs(y.to_numpy())
+                )
                 x, y = x.to_numpy(), y.to_numpy()
                 finite = np.isfinite(y)
                 np.testing.assert_array_equal(x[~finite], y[~finite], err_msg=name)
@@ -117,6 +120,7 @@ def ref(tmp_path_factory, config_file) -> Path:
 
 # --- config validation ----------------------------------------------------------------------
 
+
 def _with(change) -> dict:
     raw = _tiny()
     change(raw)
@@ -125,52 +129,91 @@ def _with(change) -> dict:
 
 BAD = [
     (lambda r: r.update(seed=3), "sweep config: seed: unknown key; allowed: controller"),
-    (lambda r: r["parameters"].update(alpha_q=0.5),
-     "parameters.alpha_q: unknown key; allowed: alpha_p, alpha_i"),
-    (lambda r: r["parameters"].update(alpha_p={"low": 0.0, "high": 0.5, "count": 3}),
-     "parameters.alpha_p.low: 0.0 is outside the allowed range (0, 1)"),
-    (lambda r: r["parameters"].update(alpha_d={"values": [0.5, 1.0]}),
-     "parameters.alpha_d.values[1]: 1.0 is outside the allowed range (0, 1)"),
-    (lambda r: r["parameters"].update(k_p=10.5),
-     "parameters.k_p: 10.5 is outside the allowed range [0, 10]"),
-    (lambda r: r["parameters"].update(mass={"values": [0.2]}),
-     "parameters.mass.values[0]: 0.2 is outside the allowed range [0.3, 1] kg"),
-    (lambda r: r["parameters"].update(alpha_p={"low": 0.2, "high": 0.8, "count": 0}),
-     "parameters.alpha_p.count: is 0: the design would be empty"),
-    (lambda r: r["parameters"].update(mass={"values": []}),
-     "parameters.mass.values: the list is empty: the design would be empty"),
-    (lambda r: r.update(parameters={"alpha_p": 0.3}),
-     "parameters: nothing is swept: the design is empty"),
-    (lambda r: (r["design"].update(method="sobol", n=0),
-                r.update(parameters={"k_p": {"low": 1.0, "high": 3.0}})),
-     "design.n: is 0: the design is empty"),
-    (lambda r: r.update(controller="fuzzy"),
-     "controller: 'fuzzy' is not one of 'sit2', 't1' or 'pid'"),
-    (lambda r: r.update(controller="t1"),
-     "parameters.alpha_p: not a parameter of controller 't1'"),
-    (lambda r: r["design"].update(method="halton"),
-     "design.method: 'halton' is not one of 'grid', 'random', 'sobol' or 'lhs'"),
-    (lambda r: r["design"].update(method="lhs", n=8),
-     "parameters.alpha_p.count: count is only for design.method = 'grid'"),
+    (
+        lambda r: r["parameters"].update(alpha_q=0.5),
+        "parameters.alpha_q: unknown key; allowed: alpha_p, alpha_i",
+    ),
+    (
+        lambda r: r["parameters"].update(alpha_p={"low": 0.0, "high": 0.5, "count": 3}),
+        "parameters.alpha_p.low: 0.0 is outside the allowed range (0, 1)",
+    ),
+    (
+        lambda r: r["parameters"].update(alpha_d={"values": [0.5, 1.0]}),
+        "parameters.alpha_d.values[1]: 1.0 is outside the allowed range (0, 1)",
+    ),
+    (
+        lambda r: r["parameters"].update(k_p=10.5),
+        "parameters.k_p: 10.5 is outside the allowed range [0, 10]",
+    ),
+    (
+        lambda r: r["parameters"].update(mass={"values": [0.2]}),
+        "parameters.mass.values[0]: 0.2 is outside the allowed range [0.3, 1] kg",
+    ),
+    (
+        lambda r: r["parameters"].update(alpha_p={"low": 0.2, "high": 0.8, "count": 0}),
+        "parameters.alpha_p.count: is 0: the design would be empty",
+    ),
+    (
+        lambda r: r["parameters"].update(mass={"values": []}),
+        "parameters.mass.values: the list is empty: the design would be empty",
+    ),
+    (
+        lambda r: r.update(parameters={"alpha_p": 0.3}),
+        "parameters: nothing is swept: the design is empty",
+    ),
+    (
+        lambda r: (
+            r["design"].update(method="sobol", n=0),
+            r.update(parameters={"k_p": {"low": 1.0, "high": 3.0}}),
+        ),
+        "design.n: is 0: the design is empty",
+    ),
+    (
+        lambda r: r.update(controller="fuzzy"),
+        "controller: 'fuzzy' is not one of 'sit2', 't1' or 'pid'",
+    ),
+    (lambda r: r.update(controller="t1"), "parameters.alpha_p: not a parameter of controller 't1'"),
+    (
+        lambda r: r["design"].update(method="halton"),
+        "design.method: 'halton' is not one of 'grid', 'random', 'sobol' or 'lhs'",
+    ),
+    (
+        lambda r: r["design"].update(method="lhs", n=8),
+        "parameters.alpha_p.count: count is only for design.method = 'grid'",
+    ),
     (lambda r: r["design"].update(n=8), "design.n: only for method random, sobol or lhs"),
-    (lambda r: r["parameters"].update(alpha_p={"low": 0.2, "high": 0.8}),
-     "parameters.alpha_p.count: missing"),
-    (lambda r: r["parameters"].update(alpha_p={"low": 0.2, "high": 0.8, "cnt": 3}),
-     "parameters.alpha_p.cnt: unknown key"),
-    (lambda r: r["parameters"].update(alpha_p={"low": 0.8, "high": 0.2, "count": 3}),
-     "parameters.alpha_p.low: 0.8 is above high = 0.2"),
-    (lambda r: r["scenario"].update(wind="none"),
-     "parameters.wind_scale: needs scenario.wind = 'paper'"),
-    (lambda r: r["scenario"].update(trajectory="spiral"),
-     "scenario.trajectory: 'spiral' is not one of paper, hover"),
+    (
+        lambda r: r["parameters"].update(alpha_p={"low": 0.2, "high": 0.8}),
+        "parameters.alpha_p.count: missing",
+    ),
+    (
+        lambda r: r["parameters"].update(alpha_p={"low": 0.2, "high": 0.8, "cnt": 3}),
+        "parameters.alpha_p.cnt: unknown key",
+    ),
+    (
+        lambda r: r["parameters"].update(alpha_p={"low": 0.8, "high": 0.2, "count": 3}),
+        "parameters.alpha_p.low: 0.8 is above high = 0.2",
+    ),
+    (
+        lambda r: r["scenario"].update(wind="none"),
+        "parameters.wind_scale: needs scenario.wind = 'paper'",
+    ),
+    (
+        lambda r: r["scenario"].update(trajectory="spiral"),
+        "scenario.trajectory: 'spiral' is not one of paper, hover",
+    ),
     (lambda r: r["scenario"].update(seconds=0.01), "scenario.seconds: 0.01 is below"),
     (lambda r: r["scenario"].update(colour="red"), "scenario.colour: unknown key"),
     (lambda r: r.update(seeds=0), "seeds: 0 is outside the allowed range [1, 100000]"),
     (lambda r: r.update(seeds=True), "seeds: expected an integer, got true/false"),
-    (lambda r: r["parameters"].update(k_d="high"),
-     "parameters.k_d: expected a number in [0, 10], got a string"),
-    (lambda r: r["scenario"].update(calibration={"drag_scale": 9.0}),
-     "scenario.calibration.drag_scale: 9.0 is outside the allowed range [0.1, 3] x"),
+    (
+        lambda r: r["parameters"].update(k_d="high"),
+        "parameters.k_d: expected a number in [0, 10], got a string",
+    ),
+    (
+        lambda r: r["scenario"].update(calibration={"drag_scale": 9.0}),
+        "scenario.calibration.drag_scale: 9.0 is outside the allowed range [0.1, 3] x",
+    ),
 ]
 
 
@@ -229,6 +272,7 @@ def test_waypoints_and_calibration_enter_the_hash(tmp_path):
 
 # --- designs and chunks ---------------------------------------------------------------------
 
+
 def test_grid_design_order_and_size():
     cfg = sweep.load_config(_tiny())
     d = sweep.design(cfg)
@@ -243,10 +287,15 @@ def test_grid_design_order_and_size():
 
 @pytest.mark.parametrize("method", ["random", "sobol", "lhs"])
 def test_random_designs_in_range_and_seeded(method):
-    raw = {"controller": "sit2", "design": {"method": method, "n": 64},
-           "parameters": {"alpha_p": {"low": 0.01, "high": 0.99},
-                          "k_p": {"low": 0.0, "high": 10.0},
-                          "mass": {"low": 0.3, "high": 1.0}}}
+    raw = {
+        "controller": "sit2",
+        "design": {"method": method, "n": 64},
+        "parameters": {
+            "alpha_p": {"low": 0.01, "high": 0.99},
+            "k_p": {"low": 0.0, "high": 10.0},
+            "mass": {"low": 0.3, "high": 1.0},
+        },
+    }
     cfg = sweep.load_config(raw)
     d = sweep.design(cfg)
     assert cfg.n_configs == 64 and all(v.shape == (64,) for v in d.values())
@@ -282,6 +331,7 @@ def test_chunk_plan_rule():
 
 # --- results --------------------------------------------------------------------------------
 
+
 def test_results_tables(ref):
     flights, configs = sweep.load_results(ref)
     m = json.loads((ref / "manifest.json").read_text())
@@ -290,9 +340,21 @@ def test_results_tables(ref):
     assert m["config_hash"] == sweep.load_config(_tiny()).hash
     assert m["fpid_jax_version"] and m["runs"][0]["flights"] == 128
     assert flights.num_rows == 128 and configs.num_rows == 64
-    assert flights.column_names == ["config", "seed", "alpha_p", "mass", "wind_scale", "rmse",
-                                    "tv", "rmse_x", "rmse_y", "rmse_z", "max_error",
-                                    "saturated_fraction", "status"]
+    assert flights.column_names == [
+        "config",
+        "seed",
+        "alpha_p",
+        "mass",
+        "wind_scale",
+        "rmse",
+        "tv",
+        "rmse_x",
+        "rmse_y",
+        "rmse_z",
+        "max_error",
+        "saturated_fraction",
+        "status",
+    ]
     np.testing.assert_array_equal(flights.column("config").to_numpy(), np.repeat(range(64), 2))
     np.testing.assert_array_equal(flights.column("seed").to_numpy(), np.tile([7, 8], 64))
     status = np.array(flights.column("status").to_pylist())
@@ -317,11 +379,18 @@ def test_results_read_by_pandas(ref):
 
 
 def test_aggregate_marks_failed_seeds():
-    flights = pa.table({"config": [0, 0, 1, 1], "seed": [0, 1, 0, 1], "k_p": [1.0, 1, 2, 2],
-                        "rmse": [0.1, 0.3, 0.2, np.inf], "tv": [1.0, 3, 2, np.inf],
-                        "max_error": [0.2, 0.4, 0.3, np.inf],
-                        "saturated_fraction": [0.0, 0.5, 0.1, 0.3],
-                        "status": ["ok", "ok", "ok", "diverged"]})
+    flights = pa.table(
+        {
+            "config": [0, 0, 1, 1],
+            "seed": [0, 1, 0, 1],
+            "k_p": [1.0, 1, 2, 2],
+            "rmse": [0.1, 0.3, 0.2, np.inf],
+            "tv": [1.0, 3, 2, np.inf],
+            "max_error": [0.2, 0.4, 0.3, np.inf],
+            "saturated_fraction": [0.0, 0.5, 0.1, 0.3],
+            "status": ["ok", "ok", "ok", "diverged"],
+        }
+    )
     c = aggregate(flights, 2, ["k_p"]).to_pydict()
     assert c["n_ok"] == [2, 1]
     assert c["rmse_mean"][0] == pytest.approx(0.2) and c["rmse_mean"][1] == np.inf
@@ -361,15 +430,19 @@ def test_resume_repairs_any_interrupted_state(ref, config_file, tmp_path):
 @pytest.fixture
 def quiet_env(monkeypatch):
     """main() asks XLA for one device per core unless XLA_FLAGS says otherwise."""
-    monkeypatch.setenv("XLA_FLAGS", os.environ.get("XLA_FLAGS", "") +
-                       " --xla_force_host_platform_device_count=1")
+    monkeypatch.setenv(
+        "XLA_FLAGS", os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=1"
+    )
 
 
 def test_different_config_is_refused(ref, tmp_path, capsys, quiet_env):
     before = (ref / "manifest.json").read_text()
     other = _with(lambda r: r.update(seeds=3))
-    with pytest.raises(ValueError, match=r"holds a sweep of a different config .*use another "
-                       r"output folder or delete"):
+    with pytest.raises(
+        ValueError,
+        match=r"holds a sweep of a different config .*use another "
+        r"output folder or delete",
+    ):
         sweep.run_sweep(other, ref, progress=False)
     assert (ref / "manifest.json").read_text() == before
     cfg = tmp_path / "other.toml"
@@ -391,11 +464,17 @@ def test_complete_folder_is_not_flown_again(ref):
 
 # --- subprocesses: kill, sharding, distributed ----------------------------------------------
 
+
 def _kill_after_first_chunk(cmd, out: Path, env, wait_s: float, before_kill=None) -> None:
     """Start ``cmd`` (pausing after each chunk), SIGKILL it once its first chunk is written
     (``before_kill()`` runs just before)."""
-    proc = subprocess.Popen(cmd + ["--pause-after-chunk", "3"], cwd=ROOT, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        cmd + ["--pause-after-chunk", "3"],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     first = out / "chunks" / "chunk_000000.parquet"
     deadline = time.monotonic() + wait_s
     while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
@@ -415,8 +494,7 @@ def test_resume_after_sigkill_is_identical(ref, config_file, tmp_path, env):
     m = json.loads((out / "manifest.json").read_text())
     assert m["status"] == "running" and not (out / "flights.parquet").exists()
     assert sum(c["status"] == "done" for c in m["chunks"]) < 4
-    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True,
-                          timeout=120)
+    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     _assert_same(out, ref)
     assert json.loads((out / "manifest.json").read_text())["status"] == "complete"
@@ -441,7 +519,7 @@ def test_corrupted_chunk_data_is_flown_again(ref, config_file, tmp_path, capsys)
     chunk = out / "chunks" / "chunk_000001.parquet"
     data = bytearray(chunk.read_bytes())
     middle = len(data) // 3
-    data[middle:middle + 64] = bytes(64)  # the footer (end of file) is untouched
+    data[middle : middle + 64] = bytes(64)  # the footer (end of file) is untouched
     chunk.write_bytes(bytes(data))
     assert pq.read_metadata(chunk).num_rows == CHUNK  # the footer still reads
     sweep.run_sweep(config_file, out, chunk_flights=CHUNK, progress=True)
@@ -454,8 +532,12 @@ def test_kill_during_merge_leaves_no_temporary_file(ref, config_file, tmp_path):
     of the results, the manifest and a chunk) is removed by the next run, whose results equal
     the uninterrupted run's."""
     out = _unmerged_copy(ref, tmp_path / "merge_killed")
-    for name in (".flights.parquet.tmp-999999-dead", ".configs.parquet.tmp-999999-dead",
-                 ".manifest.json.tmp-999999-dead", "chunks/.chunk_000002.parquet.tmp-9-dead"):
+    for name in (
+        ".flights.parquet.tmp-999999-dead",
+        ".configs.parquet.tmp-999999-dead",
+        ".manifest.json.tmp-999999-dead",
+        "chunks/.chunk_000002.parquet.tmp-9-dead",
+    ):
         (out / name).write_bytes(b"PAR1 half a file")
     sweep.run_sweep(config_file, out, chunk_flights=CHUNK, progress=False)
     left = [p.name for p in out.rglob("*") if ".tmp-" in p.name]
@@ -465,8 +547,7 @@ def test_kill_during_merge_leaves_no_temporary_file(ref, config_file, tmp_path):
 
 
 @pytest.mark.slow  # six real kills of a merge-only run and their resumes (~60 s)
-def test_sigkill_at_any_moment_of_the_merge_resumes_identically(ref, config_file, tmp_path,
-                                                                env):
+def test_sigkill_at_any_moment_of_the_merge_resumes_identically(ref, config_file, tmp_path, env):
     """A run with every chunk done has only the merge (and its manifest writes) left; SIGKILL
     it at spread moments of its life, from start-up to the last write, and resume each: the
     results equal the uninterrupted run's and no temporary file is left."""
@@ -478,8 +559,9 @@ def test_sigkill_at_any_moment_of_the_merge_resumes_identically(ref, config_file
     for k, fraction in enumerate((0.3, 0.5, 0.7, 0.8, 0.9, 0.97)):
         out = _unmerged_copy(ref, tmp_path / f"kill{k}")
         cmd = _cli(config_file, out, "--chunk-flights", CHUNK, "--devices", 1)
-        proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL)
+        proc = subprocess.Popen(
+            cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        )
         time.sleep(fraction * life)
         proc.send_signal(signal.SIGKILL)
         proc.wait()
@@ -510,9 +592,14 @@ def test_sharded_equals_unsharded(ref, config_file, tmp_path, env):
 
     devices = 2 if len(jax.local_devices()) == 1 else 1
     out = tmp_path / "sharded"
-    run = subprocess.run(_cli(config_file, out, "--chunk-flights", CHUNK, "--devices",
-                              devices), cwd=ROOT, env=env, capture_output=True, text=True,
-                         timeout=120)
+    run = subprocess.run(
+        _cli(config_file, out, "--chunk-flights", CHUNK, "--devices", devices),
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert run.returncode == 0, run.stderr
     assert json.loads((out / "manifest.json").read_text())["runs"][0]["devices"] == devices
     # Same rows, same statuses; float32 metrics to ~1e-6 relative (XLA optimises the program of
@@ -530,11 +617,30 @@ def _free_port() -> int:
 def test_two_process_distributed_equals_single(ref, config_file, tmp_path, env):
     out = tmp_path / "dist"
     port = _free_port()
-    procs = [subprocess.Popen(
-        _cli(config_file, out, "--chunk-flights", CHUNK, "--devices", 1, "--coordinator",
-             f"127.0.0.1:{port}", "--num-processes", 2, "--process-id", i),
-        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        for i in range(2)]
+    procs = [
+        subprocess.Popen(
+            _cli(
+                config_file,
+                out,
+                "--chunk-flights",
+                CHUNK,
+                "--devices",
+                1,
+                "--coordinator",
+                f"127.0.0.1:{port}",
+                "--num-processes",
+                2,
+                "--process-id",
+                i,
+            ),
+            cwd=ROOT,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for i in range(2)
+    ]
     try:
         outs = [p.communicate(timeout=150) for p in procs]
     finally:
@@ -552,8 +658,9 @@ def test_two_process_distributed_equals_single(ref, config_file, tmp_path, env):
 def test_independent_processes_share_chunks(ref, config_file, tmp_path):
     out = tmp_path / "indep"
     for pid in (1, 0):  # one after the other, as on machines without a coordinator
-        sweep.run_sweep(config_file, out, chunk_flights=CHUNK, progress=False,
-                        num_processes=2, process_id=pid)
+        sweep.run_sweep(
+            config_file, out, chunk_flights=CHUNK, progress=False, num_processes=2, process_id=pid
+        )
         m = json.loads((out / "manifest.json").read_text())
         assert m["status"] == ("running" if pid == 1 else "complete")
     assert [c["process"] for c in m["chunks"]] == [0, 1, 0, 1]
@@ -573,11 +680,12 @@ def _workers_of(out: Path) -> list[int]:
     return pids
 
 
-@pytest.mark.skipif(not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
-                    reason="needs two CPU cores (Linux)")
+@pytest.mark.skipif(
+    not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
+    reason="needs two CPU cores (Linux)",
+)
 @pytest.mark.slow  # kills and resumes two workers (~35 s); one process's kill -9: default suite
-def test_local_workers_die_with_the_command_and_resume_identically(ref, config_file,
-                                                                   tmp_path, env):
+def test_local_workers_die_with_the_command_and_resume_identically(ref, config_file, tmp_path, env):
     """--workers 2: two pinned one-device processes; SIGKILL of the command kills them too,
     and the same command resumes to the result of the one-device run, bit for bit."""
     out = tmp_path / "workers"
@@ -592,8 +700,7 @@ def test_local_workers_die_with_the_command_and_resume_identically(ref, config_f
         time.sleep(0.05)
     assert not _workers_of(out), "a worker outlived the killed command"
     assert json.loads((out / "manifest.json").read_text())["status"] == "running"
-    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True,
-                          timeout=180)
+    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr
     assert "flights.parquet" in done.stdout
     _assert_same(out, ref)
@@ -603,9 +710,10 @@ def test_local_workers_die_with_the_command_and_resume_identically(ref, config_f
 
 
 def test_workers_option_is_checked(config_file, tmp_path, capsys, quiet_env):
-    for extra, message in ((["--workers", "0"], "--workers=0 must be between 1 and"),
-                           (["--workers", "2", "--devices", "2"],
-                            "does not combine with --devices")):
+    for extra, message in (
+        (["--workers", "0"], "--workers=0 must be between 1 and"),
+        (["--workers", "2", "--devices", "2"], "does not combine with --devices"),
+    ):
         assert sweep.main([str(config_file), str(tmp_path / "w"), *extra]) == 2
         assert message in capsys.readouterr().err
     assert not (tmp_path / "w").exists()
@@ -624,30 +732,57 @@ def test_default_layout_is_one_worker_per_core(monkeypatch):
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     assert default_workers(p.parse_args(["out"])) == cores
     assert default_workers(p.parse_args(["out", "--devices", "2"])) == 1
-    assert default_workers(p.parse_args(["out", "--num-processes", "2",
-                                               "--process-id", "0"])) == 1
+    assert default_workers(p.parse_args(["out", "--num-processes", "2", "--process-id", "0"])) == 1
     monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
     assert default_workers(p.parse_args(["out"])) == 1
     monkeypatch.setenv("XLA_FLAGS", "")
     seen = {}
-    monkeypatch.setattr(sweep, "main", lambda argv, prog: seen.update(
-        argv=argv, flags=os.environ.get("XLA_FLAGS")) or 0)
+    monkeypatch.setattr(
+        sweep,
+        "main",
+        lambda argv, prog: seen.update(argv=argv, flags=os.environ.get("XLA_FLAGS")) or 0,
+    )
     assert sims.cli.main(["sweep", "out"]) == 0
     assert seen == {"argv": ["out"], "flags": ""}
 
 
 # --- command line and plots -----------------------------------------------------------------
 
+
 def test_command_line_options_build_the_config(config_file, quiet_env):
     p = sweep.build_parser()
-    args = p.parse_args([str(config_file), "out", "--seeds", "3", "--param",
-                         "alpha_d=0.1:0.9:5", "--param", "k_p=2.5", "--param",
-                         "mass=0.4,0.6", "--wind", "none"])
+    args = p.parse_args(
+        [
+            str(config_file),
+            "out",
+            "--seeds",
+            "3",
+            "--param",
+            "alpha_d=0.1:0.9:5",
+            "--param",
+            "k_p=2.5",
+            "--param",
+            "mass=0.4,0.6",
+            "--wind",
+            "none",
+        ]
+    )
     cfg = sweep.load_config(config_from_args(args))
     assert cfg.seeds == 3 and cfg.fixed["k_p"] == 2.5 and cfg.wind == "none"
     assert cfg.swept == ("alpha_p", "alpha_d", "mass") and cfg.n_configs == 4 * 5 * 2
-    only = p.parse_args(["out", "--method", "sobol", "--n", "16", "--param",
-                         "alpha_p=0.1:0.9", "--controller", "sit2"])
+    only = p.parse_args(
+        [
+            "out",
+            "--method",
+            "sobol",
+            "--n",
+            "16",
+            "--param",
+            "alpha_p=0.1:0.9",
+            "--controller",
+            "sit2",
+        ]
+    )
     cfg = sweep.load_config(config_from_args(only))
     assert cfg.method == "sobol" and cfg.n_configs == 16 and cfg.seeds == 10
     assert sweep.main(["out", "--param", "alpha_p=0:0.5:3", "--no-progress"]) == 2
@@ -655,8 +790,7 @@ def test_command_line_options_build_the_config(config_file, quiet_env):
 
 def test_plot(ref, tmp_path, quiet_env):
     paths = plot_sweep(ref, "alpha_p", "wind_scale", fixed={"mass": 0.5}, out=tmp_path)
-    assert [p.name for p in paths] == ["sweep_heatmap_alpha_p_wind_scale.png",
-                                       "sweep_pareto.png"]
+    assert [p.name for p in paths] == ["sweep_heatmap_alpha_p_wind_scale.png", "sweep_pareto.png"]
     assert all(p.stat().st_size > 10_000 for p in paths)
     with pytest.raises(ValueError, match="'k_p' is not a swept parameter"):
         plot_sweep(ref, "alpha_p", "k_p", out=tmp_path)
@@ -668,8 +802,12 @@ def test_non_dominated_and_heatmap_grid():
     a = np.array([1.0, 2.0, 3.0, 2.0, np.inf, 0.5])
     b = np.array([3.0, 2.0, 1.0, 2.5, 0.0, 4.0])
     np.testing.assert_array_equal(non_dominated(a, b), [True, True, True, False, False, True])
-    cols = {"x": np.array([0.0, 0, 1, 1]), "y": np.array([0.0, 1, 0, 1]),
-            "z": np.array([5.0, 5, 6, 7]), "v": np.array([1.0, 2, np.inf, 4])}
+    cols = {
+        "x": np.array([0.0, 0, 1, 1]),
+        "y": np.array([0.0, 1, 0, 1]),
+        "z": np.array([5.0, 5, 6, 7]),
+        "v": np.array([1.0, 2, np.inf, 4]),
+    }
     xs, ys, grid = heatmap_grid(cols, "x", "y", "v")
     np.testing.assert_array_equal(xs, [0, 1])
     assert grid[0, 0] == 1 and grid[1, 0] == 2 and np.isinf(grid[0, 1]) and grid[1, 1] == 4
@@ -688,8 +826,16 @@ def test_benchmark_reduced(tmp_path, monkeypatch):
     from sims.bench.sweep import run
 
     monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "jax_cache"))
-    path = run(tmp_path, n_configs=1024, n_seeds=2, seconds=2.0, ratio_configs=1024,
-               ratio_seeds=2, ratio_chunk_flights=512, chunk_flights=512)
+    path = run(
+        tmp_path,
+        n_configs=1024,
+        n_seeds=2,
+        seconds=2.0,
+        ratio_configs=1024,
+        ratio_seeds=2,
+        ratio_chunk_flights=512,
+        chunk_flights=512,
+    )
     rec = json.loads(path.read_text())
     assert rec["main"]["flights"] == 2048 and rec["main"]["n_chunks"] == 4
     assert rec["main"]["peak_rss_mib"] > 0 and rec["projected_full_wall_s"] > 0

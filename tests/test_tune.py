@@ -19,8 +19,17 @@ from optimise.tune_cmaes import CMAESTuneConfig, feasibility_first
 from sims.cli import main
 from sims.controller_files import controller_from_entry, load_controllers
 
-QUICK = ["--seconds", "3", "--opt-seeds", "2", "--eval-seeds", "2", "--calibration", "none",
-         "--quiet"]
+QUICK = [
+    "--seconds",
+    "3",
+    "--opt-seeds",
+    "2",
+    "--eval-seeds",
+    "2",
+    "--calibration",
+    "none",
+    "--quiet",
+]
 
 
 @pytest.fixture(autouse=True)
@@ -49,8 +58,12 @@ def test_goal_terms():
     f, g = goal_terms(objs, Goal("max_rmse", 0.25), (0.3, 100.0))
     np.testing.assert_allclose(f, [1.0, 1.5])
     np.testing.assert_allclose(g, [0.3 / 0.25 - 1, 0.2 / 0.25 - 1])
-    for kind, value in (("weight", 2.0), ("max_tv", float("nan")), ("max_rmse", 0.0),
-                        ("mystery", 1.0)):
+    for kind, value in (
+        ("weight", 2.0),
+        ("max_tv", float("nan")),
+        ("max_rmse", 0.0),
+        ("mystery", 1.0),
+    ):
         with pytest.raises(ValueError):
             Goal(kind, value)
 
@@ -66,8 +79,14 @@ def test_projected_step_keeps_the_linearised_budget():
     assert b @ d == pytest.approx(-0.1) and np.linalg.norm(d) == pytest.approx(0.5)
     np.testing.assert_allclose(projected_step(a, b, -10.0, 0.5), -0.5 * b / np.sqrt(2))
     np.testing.assert_allclose(projected_step(np.zeros(2), np.zeros(2), 0.0, 0.5), 0.0)
-    for bad in ({"constraint": "barrier"}, {"radius": 0.0}, {"radius": 2.0},
-                {"final_radius": 0.5}, {"margin_se": -1.0}, {"margin_se": float("nan")}):
+    for bad in (
+        {"constraint": "barrier"},
+        {"radius": 0.0},
+        {"radius": 2.0},
+        {"final_radius": 0.5},
+        {"margin_se": -1.0},
+        {"margin_se": float("nan")},
+    ):
         with pytest.raises(ValueError, match=next(iter(bad))):
             TuneConfig(**bad)
 
@@ -75,10 +94,22 @@ def test_projected_step_keeps_the_linearised_budget():
 def test_controller_files_read_what_pareto_writes(tmp_path):
     (tmp_path / "c.yaml").write_text(
         "# a comment\nknee:\n  k_p: 0.5 # inline\n  k_i: 0.1\n  k_d: 1.0\n  alpha_p: 0.4\n"
-        "  alpha_i: 0.05\n  alpha_d: 0.99\n")
-    (tmp_path / "c.json").write_text(json.dumps(
-        {"knee": {"k_p": 0.5, "k_i": 0.1, "k_d": 1.0, "alpha_p": 0.4, "alpha_i": 0.05,
-                  "alpha_d": 0.99}}))
+        "  alpha_i: 0.05\n  alpha_d: 0.99\n"
+    )
+    (tmp_path / "c.json").write_text(
+        json.dumps(
+            {
+                "knee": {
+                    "k_p": 0.5,
+                    "k_i": 0.1,
+                    "k_d": 1.0,
+                    "alpha_p": 0.4,
+                    "alpha_i": 0.05,
+                    "alpha_d": 0.99,
+                }
+            }
+        )
+    )
     a, b = (load_controllers(tmp_path / n) for n in ("c.yaml", "c.json"))
     assert a == b
     g = controller_from_entry(a["knee"], "knee")
@@ -99,8 +130,13 @@ def test_feasibility_first_ranks_every_feasible_candidate_first():
     assert list(np.argsort(fit)) == [2, 0, 3, 1, 4]
     np.testing.assert_array_equal(fit[[0, 2]], f[[0, 2]])
     assert np.all(np.isfinite(fit)) and np.all(np.isfinite(np.float32(fit)))
-    for bad in ({"generations": 0}, {"population_size": 2}, {"std_init": 0.0},
-                {"std_init": float("nan")}, {"margin_se": -1.0}):
+    for bad in (
+        {"generations": 0},
+        {"population_size": 2},
+        {"std_init": 0.0},
+        {"std_init": float("nan")},
+        {"margin_se": -1.0},
+    ):
         with pytest.raises(ValueError, match=next(iter(bad))):
             CMAESTuneConfig(**bad)
 
@@ -118,13 +154,29 @@ def _written_flown_back_and_restarted(out, again, method_argv):
         assert (out / name).stat().st_size > 0
     s = json.loads((out / "summary.json").read_text())
     g = controller_from_entry(load_controllers(out / "tuned.yaml")["tuned"], "tuned")
-    np.testing.assert_allclose(_flown_back(g), [s["heldout"]["tuned"]["rmse"],
-                                                s["heldout"]["tuned"]["tv"]], rtol=2e-3)
-    assert main(["tune", *method_argv, "--start", f"{out / 'tuned.yaml'}:tuned", "--steps", "1",
-                 "--out", str(again), *QUICK]) == 0
+    np.testing.assert_allclose(
+        _flown_back(g), [s["heldout"]["tuned"]["rmse"], s["heldout"]["tuned"]["tv"]], rtol=2e-3
+    )
+    assert (
+        main(
+            [
+                "tune",
+                *method_argv,
+                "--start",
+                f"{out / 'tuned.yaml'}:tuned",
+                "--steps",
+                "1",
+                "--out",
+                str(again),
+                *QUICK,
+            ]
+        )
+        == 0
+    )
     s2 = json.loads((again / "summary.json").read_text())
-    assert s2["start_params"] == pytest.approx(json.loads((out / "tuned.json").read_text())
-                                               ["tuned"], rel=1e-5)
+    assert s2["start_params"] == pytest.approx(
+        json.loads((out / "tuned.json").read_text())["tuned"], rel=1e-5
+    )
     return s
 
 
@@ -153,9 +205,11 @@ def test_the_pid_cell_is_tuned_in_its_gains_and_flies_back_as_a_pid(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert set(s["tuned"]) == set(s["start_params"]) == {"k_p", "k_i", "k_d"}
     assert s["start_params"] == pytest.approx({"k_p": 2.0, "k_i": 0.1, "k_d": 0.6})
-    np.testing.assert_allclose(_flown_back(fj.PIDGains(**s["tuned"])),
-                               [s["heldout"]["tuned"]["rmse"], s["heldout"]["tuned"]["tv"]],
-                               rtol=2e-3)
+    np.testing.assert_allclose(
+        _flown_back(fj.PIDGains(**s["tuned"])),
+        [s["heldout"]["tuned"]["rmse"], s["heldout"]["tuned"]["tv"]],
+        rtol=2e-3,
+    )
 
 
 def test_frozen_names_hold_the_start_value():
@@ -194,8 +248,23 @@ def test_gradient_tuning_writes_a_controller_that_flies_back(tmp_path, capsys):
     writes its files, and its tuned.yaml flown again gives the held-out numbers it reported; a
     second tuning starts from that file."""
     out = tmp_path / "t"
-    assert main(["tune", "--method", "gradient", "--weight", "0.5", "--steps", "6", "--out",
-                 str(out), *QUICK]) == 0
+    assert (
+        main(
+            [
+                "tune",
+                "--method",
+                "gradient",
+                "--weight",
+                "0.5",
+                "--steps",
+                "6",
+                "--out",
+                str(out),
+                *QUICK,
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     assert "before:" in printed and "after:" in printed
     s = _written_flown_back_and_restarted(out, tmp_path / "again", ["--method", "gradient"])
@@ -209,7 +278,22 @@ def test_gradient_tuning_writes_a_controller_that_flies_back(tmp_path, capsys):
 def test_gradient_tuning_keeps_the_budget(tmp_path):
     """Under a TV budget below the start's, the gradient step's chosen point is within it."""
     out = tmp_path / "b"
-    assert main(["tune", "--method", "gradient", "--max-tv", "14", "--steps", "12", "--out",
-                 str(out), *QUICK]) == 0
+    assert (
+        main(
+            [
+                "tune",
+                "--method",
+                "gradient",
+                "--max-tv",
+                "14",
+                "--steps",
+                "12",
+                "--out",
+                str(out),
+                *QUICK,
+            ]
+        )
+        == 0
+    )
     s = json.loads((out / "summary.json").read_text())
     assert s["optimisation"]["start"][1] > 14 >= s["optimisation"]["tuned"][1]

@@ -20,11 +20,18 @@ E_V = np.array([-0.8, 0.6, 0.0])
 E_W = np.array([0.0, 0.0, 1.0])
 
 
-def _params(dtype=jnp.float32, mean=(0.6, 0.8, 0.0), sigma=(1.0, 0.7, 0.4),
-            length=(T_TEST,) * 3, peak=0.0, rate=0.0, duration=2.0, direction=(0.6, 0.8, 0.0)):
+def _params(
+    dtype=jnp.float32,
+    mean=(0.6, 0.8, 0.0),
+    sigma=(1.0, 0.7, 0.4),
+    length=(T_TEST,) * 3,
+    peak=0.0,
+    rate=0.0,
+    duration=2.0,
+    direction=(0.6, 0.8, 0.0),
+):
     a = partial(jnp.asarray, dtype=dtype)
-    return W.WindParams(a(mean), a(sigma), a(length), a(peak), a(rate), a(duration),
-                        a(direction))
+    return W.WindParams(a(mean), a(sigma), a(length), a(peak), a(rate), a(duration), a(direction))
 
 
 def _rollout_from(params, state, noise, dt):
@@ -177,8 +184,11 @@ def test_gust_schedule_seeding():
 
 
 def test_rotation_and_min_speed():
-    for mean, e in [((0.0, 3.0, 0.0), (0.0, 1.0, 0.0)), ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0)),
-                    ((0.0, 0.0, 2.0), (1.0, 0.0, 0.0))]:
+    for mean, e in [
+        ((0.0, 3.0, 0.0), (0.0, 1.0, 0.0)),
+        ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0)),
+        ((0.0, 0.0, 2.0), (1.0, 0.0, 0.0)),
+    ]:
         params = _params(mean=mean, sigma=(1.0, 0.0, 0.0))
         d = np.asarray(_rollout(params, jax.random.key(0), 100, 0.01)) - np.asarray(mean)
         assert np.allclose(np.cross(d, np.asarray(e)), 0, atol=1e-6) and np.any(d != 0)
@@ -198,19 +208,31 @@ def test_float32_float64_agree_and_no_promotion():
         np.testing.assert_allclose(w32, w64, rtol=0, atol=2e-5)
         # float32 inputs stay float32 with x64 enabled (no float64 constants sneak in).
         f32 = jnp.float32
-        new, w = W.wind_step(p32, W.wind_init(p32, jax.random.key(0), 10.0), noise[0].astype(f32),
-                             0.3, 0.01)
-        leaves = [w, *jax.tree.leaves(new), *jax.tree.leaves(W.paper_wind(f32)),
-                  *jax.tree.leaves(W.no_wind(f32)), *W.dryden_low_altitude(5.0, 3.0, f32),
-                  W.gust_speed(new.gusts, p32.gust_duration, 1.0)]
+        new, w = W.wind_step(
+            p32, W.wind_init(p32, jax.random.key(0), 10.0), noise[0].astype(f32), 0.3, 0.01
+        )
+        leaves = [
+            w,
+            *jax.tree.leaves(new),
+            *jax.tree.leaves(W.paper_wind(f32)),
+            *jax.tree.leaves(W.no_wind(f32)),
+            *W.dryden_low_altitude(5.0, 3.0, f32),
+            W.gust_speed(new.gusts, p32.gust_duration, 1.0),
+        ]
         assert all(x.dtype == f32 for x in leaves)
         assert all(x.dtype == jnp.float64 for x in jax.tree.leaves(W.paper_wind(jnp.float64)))
 
 
 def test_grad_matches_finite_differences():
     with jax.enable_x64(True):
-        params = _params(jnp.float64, mean=(2.0, 0.5, 0.1), sigma=(0.5, 0.4, 0.3),
-                         length=(2.0, 2.0, 1.0), peak=1.5, rate=3.0)
+        params = _params(
+            jnp.float64,
+            mean=(2.0, 0.5, 0.1),
+            sigma=(0.5, 0.4, 0.3),
+            length=(2.0, 2.0, 1.0),
+            peak=1.5,
+            rate=3.0,
+        )
         key = jax.random.key(21)
 
         def speed(p):
@@ -226,8 +248,10 @@ def test_grad_matches_finite_differences():
                 lo = params._replace(**{name: x.at[i].add(-eps)})
                 fd = (f(hi) - f(lo)) / (2 * eps)
                 np.testing.assert_allclose(getattr(g, name)[i], fd, rtol=1e-6, atol=1e-9)
-        fd = (f(params._replace(gust_peak=params.gust_peak + eps))
-              - f(params._replace(gust_peak=params.gust_peak - eps))) / (2 * eps)
+        fd = (
+            f(params._replace(gust_peak=params.gust_peak + eps))
+            - f(params._replace(gust_peak=params.gust_peak - eps))
+        ) / (2 * eps)
         np.testing.assert_allclose(g.gust_peak, fd, rtol=1e-6, atol=1e-9)
         assert np.all(np.asarray(g.turb_sigma) != 0) and float(g.gust_peak) != 0
 
@@ -278,8 +302,11 @@ def test_wind_series_equals_stepping(x64):
 
 @pytest.mark.slow  # ~15 s of statistics; test_wind_series_equals_stepping checks the series
 def test_wind_series_interpolated_statistics():
-    p = W.paper_wind()._replace(mean=jnp.array([2.0, 0.0, 0.0]), gust_peak=jnp.asarray(0.0),
-                              turb_length=jnp.array([1.0, 1.0, 1.0]))  # T = 0.5 s
+    p = W.paper_wind()._replace(
+        mean=jnp.array([2.0, 0.0, 0.0]),
+        gust_peak=jnp.asarray(0.0),
+        turb_length=jnp.array([1.0, 1.0, 1.0]),
+    )  # T = 0.5 s
     every, m = 5, 8000
 
     def one(key):
@@ -300,20 +327,23 @@ def test_wind_series_batch_last_equals_one_flight_at_a_time():
     b = 6
     p = W.paper_wind()
     scale = jnp.linspace(0.5, 1.5, b)
-    ps = p._replace(mean=p.mean[:, None] * scale[None],
-                    turb_sigma=p.turb_sigma[:, None] * scale[None],
-                    gust_peak=p.gust_peak * scale, gust_rate=jnp.full((b,), 0.5),
-                    gust_direction=jnp.broadcast_to(p.gust_direction[:, None], (3, b)),
-                    turb_length=jnp.broadcast_to(p.turb_length[:, None], (3, b)),
-                    gust_duration=jnp.broadcast_to(p.gust_duration, (b,)))
+    ps = p._replace(
+        mean=p.mean[:, None] * scale[None],
+        turb_sigma=p.turb_sigma[:, None] * scale[None],
+        gust_peak=p.gust_peak * scale,
+        gust_rate=jnp.full((b,), 0.5),
+        gust_direction=jnp.broadcast_to(p.gust_direction[:, None], (3, b)),
+        turb_length=jnp.broadcast_to(p.turb_length[:, None], (3, b)),
+        gust_duration=jnp.broadcast_to(p.gust_duration, (b,)),
+    )
     keys = jax.random.split(jax.random.key(4), b)
-    states = jax.vmap(lambda q, k: W.wind_init(q, k, 20.0), in_axes=(-1, 0), out_axes=-1)(
-        ps, keys)
+    states = jax.vmap(lambda q, k: W.wind_init(q, k, 20.0), in_axes=(-1, 0), out_axes=-1)(ps, keys)
     noise = jax.random.normal(jax.random.key(5), (40, W.N_WIND_NOISE, b))
     s_all, w_all = jax.jit(W.wind_series, static_argnums=5)(ps, states, noise, 1.5, 0.01, 5)
     assert w_all.shape == (200, 3, b) and s_all.turb.shape == (5, b)
-    one = jax.jit(jax.vmap(lambda q, s, n: W.wind_series(q, s, n, 1.5, 0.01, 5),
-                           in_axes=-1, out_axes=-1))
+    one = jax.jit(
+        jax.vmap(lambda q, s, n: W.wind_series(q, s, n, 1.5, 0.01, 5), in_axes=-1, out_axes=-1)
+    )
     s_one, w_one = one(ps, states, noise)
     np.testing.assert_allclose(w_all, w_one, rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(s_all.turb, s_one.turb, rtol=1e-6, atol=1e-6)

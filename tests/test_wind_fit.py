@@ -42,13 +42,16 @@ def lab(monkeypatch):
 def _staged(lab):
     """Both staged variants fitted on the synthetic lab: their shared stage 1 and records."""
     shared = {}
-    fits = {name: cw._fitter(cw.FITS[name], None, None, lab, 64, 16, 0, shared)
-            for name in ("fan-jet-staged", "fan-jet-staged-tv")}
+    fits = {
+        name: cw._fitter(cw.FITS[name], None, None, lab, 64, 16, 0, shared)
+        for name in ("fan-jet-staged", "fan-jet-staged-tv")
+    }
     assert len(shared) == 1  # the variants share stage 1
     names = cw.WIND_MODELS["fan-jet-buffet"].params
     score = cw.Scorer(wind_fit.Flyer(None, "fan-jet-buffet", None, wind_fit.Pool(names)), lab)
-    return next(iter(shared.values())), {n: cw._record(cw.FITS[n], f, lab, 0, score)
-                                         for n, f in fits.items()}
+    return next(iter(shared.values())), {
+        n: cw._record(cw.FITS[n], f, lab, 0, score) for n, f in fits.items()
+    }
 
 
 def test_staged_fit_fits_the_jet_without_buffeting_then_the_buffeting_alone(lab):
@@ -117,8 +120,14 @@ def test_staged_fit_flies_the_buffet_model(monkeypatch):
     for module in (wind_fit, cw):
         monkeypatch.setattr(module, "STAGE2_GRID", 3)
         monkeypatch.setattr(module, "STAGE2_REFINE", 2)
-    rec = cw.calibrate_wind(fj.calibration.shipped_calibration(), n_global=2, n_local=0,
-                            n_seeds=1, seconds=1.0, models=("fan-jet-staged",))
+    rec = cw.calibrate_wind(
+        fj.calibration.shipped_calibration(),
+        n_global=2,
+        n_local=0,
+        n_seeds=1,
+        seconds=1.0,
+        models=("fan-jet-staged",),
+    )
     fit = rec["models"]["fan-jet-staged"]
     assert rec["chosen"] == "fan-jet-staged" and rec["wind"]["model"] == "fan-jet-buffet"
     assert fit["stage2"]["grid"] == 3  # refinements clipped at the box's ends fly fewer

@@ -30,8 +30,30 @@ from .pid import PIDGains
 from .t1 import T1Gains
 from .table import CurveGains
 
-__all__ = ["CURVE_GAINS", "CURVE_TERMS", "PAPER_K_DE", "PAPER_K_E", "ROS_KEYS",
-           "AxisFPIDGains", "CurveGains", "FOUGains", "FPIDGains", "MixedGains", "PIDGains",
-           "T1Gains", "axis_ndims", "check_axis_gains", "controller_init", "controller_step",
-           "controller_valid", "fou_gains", "fuzzy_law", "has_curves", "horizontal_vertical",
-           "mix_controllers", "oracle_fuzzy_law", "per_axis", "scaling_valid"]
+__all__ = [
+    "CURVE_GAINS",
+    "CURVE_TERMS",
+    "PAPER_K_DE",
+    "PAPER_K_E",
+    "ROS_KEYS",
+    "AxisFPIDGains",
+    "CurveGains",
+    "FOUGains",
+    "FPIDGains",
+    "MixedGains",
+    "PIDGains",
+    "T1Gains",
+    "axis_ndims",
+    "check_axis_gains",
+    "controller_init",
+    "controller_step",
+    "controller_valid",
+    "fou_gains",
+    "fuzzy_law",
+    "has_curves",
+    "horizontal_vertical",
+    "mix_controllers",
+    "oracle_fuzzy_law",
+    "per_axis",
+    "scaling_valid",
+]

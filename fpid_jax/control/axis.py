@@ -47,9 +47,11 @@ class AxisFPIDGains(_Fields):
             if not shape:
                 x = jnp.broadcast_to(jnp.asarray(x), (3,))
             elif shape[-1] != 3:
-                raise ValueError(f"{type(self).__name__}.{name} has shape {shape}; its last "
-                                 "axis must be the 3 axes x, y, z (a scalar is taken for all "
-                                 "three)")
+                raise ValueError(
+                    f"{type(self).__name__}.{name} has shape {shape}; its last "
+                    "axis must be the 3 axes x, y, z (a scalar is taken for all "
+                    "three)"
+                )
             out.append(x)
         return type(self)(*out)
 
@@ -57,13 +59,15 @@ class AxisFPIDGains(_Fields):
 def per_axis(gains: FPIDGains) -> AxisFPIDGains:
     """The same controller with its gains written per axis (every leaf broadcast to
     ``(..., 3)``): it flies the same flights."""
-    return AxisFPIDGains(*(jnp.broadcast_to(jnp.asarray(x)[..., None],
-                                            jnp.shape(x) + (3,)) for x in gains))
+    return AxisFPIDGains(
+        *(jnp.broadcast_to(jnp.asarray(x)[..., None], jnp.shape(x) + (3,)) for x in gains)
+    )
 
 
 def horizontal_vertical(horizontal: FPIDGains, vertical: FPIDGains) -> AxisFPIDGains:
     """The 12-parameter controller: ``horizontal`` on x and y, ``vertical`` on z (leaves of
     the two broadcast together)."""
+
     def stack(h, v):
         h, v = jnp.broadcast_arrays(jnp.asarray(h), jnp.asarray(v))
         return jnp.stack([h, h, v], axis=-1)

@@ -38,10 +38,24 @@ import numpy as np
 
 from ..fuzzy.mapping import clip_unit
 
-__all__ = ["CURVE_GAINS", "CURVE_TERMS", "PAPER_K_DE", "PAPER_K_E", "all_axes",
-           "axis_ndims", "check_axis_gains", "controller_init", "controller_step",
-           "controller_valid", "finite", "fuzzy_law", "has_curves", "oracle_clip",
-           "oracle_fuzzy_law", "scaling_valid"]
+__all__ = [
+    "CURVE_GAINS",
+    "CURVE_TERMS",
+    "PAPER_K_DE",
+    "PAPER_K_E",
+    "all_axes",
+    "axis_ndims",
+    "check_axis_gains",
+    "controller_init",
+    "controller_step",
+    "controller_valid",
+    "finite",
+    "fuzzy_law",
+    "has_curves",
+    "oracle_clip",
+    "oracle_fuzzy_law",
+    "scaling_valid",
+]
 
 PAPER_K_E = 0.5  # 1/m: 1 / (maximum position error of 2 m), Section IV.B
 PAPER_K_DE = 0.5  # s/m: velocity-error scaling of the authors' deployed code
@@ -50,6 +64,7 @@ CURVE_GAINS = ("k_p", "k_i", "k_d", "k_e", "k_de")  # its five numbers per axis
 
 
 # --- what the flight, the curves and the NumPy model call ------------------------------------
+
 
 def controller_init(gains, dtype=jnp.float32):
     """Controller state: the integral of the (mapped) error per axis, (3,)."""
@@ -86,13 +101,15 @@ def has_curves(gains) -> bool:
 
 # --- the shared laws and checks ---------------------------------------------------------------
 
+
 def _normalised_law(gains, integral, err_p, err_v, dt, clip, curve):
     """The normalised fuzzy PID law of the module docstring, given the clip and the curves."""
     s = clip(gains.k_e * err_p)
     sd = clip(gains.k_de * err_v)
     integral = integral + curve("i", s) * dt
-    u = ((gains.k_p * curve("p", s) + gains.k_i * integral) / gains.k_e
-         + gains.k_d * curve("d", sd) / gains.k_de)
+    u = (gains.k_p * curve("p", s) + gains.k_i * integral) / gains.k_e + gains.k_d * curve(
+        "d", sd
+    ) / gains.k_de
     return integral, u
 
 
@@ -121,8 +138,11 @@ def finite(*xs):
 
 def scaling_valid(gains):
     """The gains finite and the input scalings finite and > 0."""
-    return (finite(gains.k_p, gains.k_i, gains.k_d, gains.k_e, gains.k_de)
-            & (gains.k_e > 0) & (gains.k_de > 0))
+    return (
+        finite(gains.k_p, gains.k_i, gains.k_d, gains.k_e, gains.k_de)
+        & (gains.k_e > 0)
+        & (gains.k_de > 0)
+    )
 
 
 def all_axes(ok):

@@ -28,8 +28,11 @@ def oracle_term(s, term):
     for i in range(n):
         left = centres[i - 1] if i > 0 else centres[0] - 1.0
         right = centres[i + 1] if i < n - 1 else centres[-1] + 1.0
-        mu = np.clip(np.minimum((s - left) / (centres[i] - left),
-                                (right - s) / (right - centres[i])), 0.0, 1.0)
+        mu = np.clip(
+            np.minimum((s - left) / (centres[i] - left), (right - s) / (right - centres[i])),
+            0.0,
+            1.0,
+        )
         up.append(mu)
         lo.append(heights[i] * mu)
     y_l, y_r = np.inf, -np.inf
@@ -77,13 +80,24 @@ class FOUGains(NamedTuple):
         return oracle_fuzzy_law(self, integral, err_p, err_v, dt)
 
     def valid(self):
-        return (scaling_valid(self) & term_valid(self.term_p) & term_valid(self.term_i)
-                & term_valid(self.term_d))
+        return (
+            scaling_valid(self)
+            & term_valid(self.term_p)
+            & term_valid(self.term_i)
+            & term_valid(self.term_d)
+        )
 
 
 def fou_gains(gains) -> FOUGains:
     """The paper's controller (``FPIDGains``) written with three-set generalised terms: it
     flies the same flights (eq. 9 is the term's special case)."""
-    return FOUGains(gains.k_p, gains.k_i, gains.k_d, paper_term(gains.alpha_p),
-                    paper_term(gains.alpha_i), paper_term(gains.alpha_d), gains.k_e,
-                    gains.k_de)
+    return FOUGains(
+        gains.k_p,
+        gains.k_i,
+        gains.k_d,
+        paper_term(gains.alpha_p),
+        paper_term(gains.alpha_i),
+        paper_term(gains.alpha_d),
+        gains.k_e,
+        gains.k_de,
+    )

@@ -75,5 +75,9 @@ class FPIDGains(NamedTuple):
 
     def ros(self) -> dict:
         """The authors' ROS keys per axis (x, y, z), as floats."""
-        return {axis: {k: float(np.broadcast_to(np.asarray(getattr(self, k)), (3,))[a])
-                       for k in ROS_KEYS} for a, axis in enumerate("xyz")}
+        return {
+            axis: {
+                k: float(np.broadcast_to(np.asarray(getattr(self, k)), (3,))[a]) for k in ROS_KEYS
+            }
+            for a, axis in enumerate("xyz")
+        }

@@ -51,9 +51,12 @@ class MixedGains:
 
     def with_gain(self, name: str, value) -> MixedGains:
         """Every element's gain ``name`` (of every member that has one) set to ``value``."""
-        members = tuple(m._replace(**{name: jnp.full_like(jnp.asarray(getattr(m, name),
-                                                                      float), value)})
-                        if name in m._fields else m for m in self.members)
+        members = tuple(
+            m._replace(**{name: jnp.full_like(jnp.asarray(getattr(m, name), float), value)})
+            if name in m._fields
+            else m
+            for m in self.members
+        )
         return dataclasses.replace(self, members=members)
 
 
@@ -68,9 +71,11 @@ def mix_controllers(controllers) -> MixedGains:
     kinds = list(dict.fromkeys(type(c) for c in controllers))
     for k in kinds:
         if getattr(k, "axis_rank", None) != 0 or k is MixedGains:
-            raise TypeError(f"controller={k.__name__} cannot be mixed: give unbatched "
-                            "controllers of kinds whose gains the three axes share "
-                            "(FPIDGains, T1Gains, PIDGains, FOUGains)")
+            raise TypeError(
+                f"controller={k.__name__} cannot be mixed: give unbatched "
+                "controllers of kinds whose gains the three axes share "
+                "(FPIDGains, T1Gains, PIDGains, FOUGains)"
+            )
     members = []
     for k in kinds:
         filler = next(c for c in controllers if type(c) is k)

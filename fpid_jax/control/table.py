@@ -39,13 +39,18 @@ class CurveGains:
         """The interpolated curve ``term`` ('p', 'i', 'd') of every axis at ``s (3, ...)``."""
         j = CURVE_TERMS.index(term)
         grid = jnp.asarray(self.sigma, s.dtype)
-        return jnp.stack([jnp.interp(s[a], grid, jnp.asarray(self.tables[a][j], s.dtype))
-                          for a in range(3)])
+        return jnp.stack(
+            [jnp.interp(s[a], grid, jnp.asarray(self.tables[a][j], s.dtype)) for a in range(3)]
+        )
 
     def oracle_curve(self, term: str, s):
         j = CURVE_TERMS.index(term)
-        return np.stack([np.interp(s[a], np.asarray(self.sigma), np.asarray(self.tables[a][j]))
-                         for a in range(3)])
+        return np.stack(
+            [
+                np.interp(s[a], np.asarray(self.sigma), np.asarray(self.tables[a][j]))
+                for a in range(3)
+            ]
+        )
 
     def step(self, integral, err_p, err_v, dt):
         return fuzzy_law(self, integral, err_p, err_v, dt)
@@ -66,11 +71,14 @@ class CurveGains:
             if not shape:
                 x = jnp.broadcast_to(jnp.asarray(x), (3,))
             elif shape[-1] != 3:
-                raise ValueError(f"CurveGains.{name} has shape {shape}; its last axis must be "
-                                 "the 3 axes x, y, z (a scalar is taken for all three)")
+                raise ValueError(
+                    f"CurveGains.{name} has shape {shape}; its last axis must be "
+                    "the 3 axes x, y, z (a scalar is taken for all three)"
+                )
             out[name] = x
         return dataclasses.replace(self, **out)
 
 
-jax.tree_util.register_dataclass(CurveGains, data_fields=list(CURVE_GAINS),
-                                 meta_fields=["sigma", "tables"])
+jax.tree_util.register_dataclass(
+    CurveGains, data_fields=list(CURVE_GAINS), meta_fields=["sigma", "tables"]
+)

@@ -47,8 +47,15 @@ import numpy as np
 from .mapping import check_alpha, clip_unit, float_dtype
 from .rulebase import IT2RuleBase
 
-__all__ = ["FOUTerm", "check_term", "paper_term", "term_output", "term_rule_base",
-           "term_valid", "uniform_term"]
+__all__ = [
+    "FOUTerm",
+    "check_term",
+    "paper_term",
+    "term_output",
+    "term_rule_base",
+    "term_valid",
+    "uniform_term",
+]
 
 
 class FOUTerm(NamedTuple):
@@ -82,8 +89,10 @@ def uniform_term(heights, dtype=None) -> FOUTerm:
     heights = tuple(jnp.asarray(h, dtype) for h in heights)
     m = len(heights) - 1
     dtype = dtype or float_dtype(*heights)
-    return FOUTerm(tuple(h.astype(dtype) for h in heights),
-                   tuple(jnp.asarray(j / m, dtype) for j in range(1, m)))
+    return FOUTerm(
+        tuple(h.astype(dtype) for h in heights),
+        tuple(jnp.asarray(j / m, dtype) for j in range(1, m)),
+    )
 
 
 def _knots(term: FOUTerm, dtype):
@@ -91,8 +100,9 @@ def _knots(term: FOUTerm, dtype):
     if m < 1:
         raise ValueError(f"a term needs at least 2 heights (3 sets); it has {m + 1}")
     if len(term.apexes) != m - 1:
-        raise ValueError(f"a term with {m + 1} heights needs {m - 1} inner apexes; it has "
-                         f"{len(term.apexes)}")
+        raise ValueError(
+            f"a term with {m + 1} heights needs {m - 1} inner apexes; it has {len(term.apexes)}"
+        )
     zero, one = jnp.zeros((), dtype), jnp.ones((), dtype)
     return [zero, *(jnp.asarray(c, dtype) for c in term.apexes), one]
 
@@ -166,19 +176,22 @@ def check_term(term: FOUTerm, name: str = "term") -> None:
         return
     m = len(term.heights) - 1
     if m < 1 or len(term.apexes) != m - 1:
-        raise ValueError(f"{name} has {m + 1} heights and {len(term.apexes)} apexes; it "
-                         "needs M + 1 >= 2 heights and M - 1 apexes")
+        raise ValueError(
+            f"{name} has {m + 1} heights and {len(term.apexes)} apexes; it "
+            "needs M + 1 >= 2 heights and M - 1 apexes"
+        )
     for j, h in enumerate(term.heights):
         a = np.asarray(h, np.float64)
         bad = ~(np.isfinite(a) & (a > 0) & (a <= 1))
         if np.any(bad):
-            raise ValueError(f"{name} height h_{j}={float(a[bad].flat[0])!r} is outside "
-                             "(0, 1]")
+            raise ValueError(f"{name} height h_{j}={float(a[bad].flat[0])!r} is outside (0, 1]")
     prev = np.zeros(())
     for j, c in enumerate(term.apexes, start=1):
         a = np.asarray(c, np.float64)
         bad = ~(np.isfinite(a) & (a > prev) & (a < 1))
         if np.any(bad):
-            raise ValueError(f"{name} apex c_{j}={float(a[bad].flat[0])!r} must lie in "
-                             f"(c_{j - 1}, 1) = ({float(np.min(prev)):g}, 1)")
+            raise ValueError(
+                f"{name} apex c_{j}={float(a[bad].flat[0])!r} must lie in "
+                f"(c_{j - 1}, 1) = ({float(np.min(prev)):g}, 1)"
+            )
         prev = a

@@ -177,6 +177,7 @@ def curve_class(alpha):
     """
     check_alpha(alpha)
     a = np.asarray(alpha, dtype=np.float64)
-    out = np.where(a <= ALPHA_C1, CURVE_CLASSES[0], np.where(a >= ALPHA_C2, CURVE_CLASSES[2],
-                                                              CURVE_CLASSES[1]))
+    out = np.where(
+        a <= ALPHA_C1, CURVE_CLASSES[0], np.where(a >= ALPHA_C2, CURVE_CLASSES[2], CURVE_CLASSES[1])
+    )
     return str(out) if out.ndim == 0 else out

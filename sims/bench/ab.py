@@ -63,37 +63,53 @@ for line in sys.stdin:
 
 def _export(rev: str, dest: Path) -> str:
     """Commit ``rev``'s tree into ``dest``; returns the full commit hash."""
-    found = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--verify", "--quiet",
-                            f"{rev}^{{commit}}"], capture_output=True, text=True)
+    found = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", "--verify", "--quiet", f"{rev}^{{commit}}"],
+        capture_output=True,
+        text=True,
+    )
     if found.returncode:
         raise ValueError(f"--base {rev!r} is not a commit of {ROOT}")
     sha = found.stdout.strip()
     tar = dest / "tree.tar"
-    subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", "-o", str(tar), sha],
-                   check=True)
+    subprocess.run(
+        ["git", "-C", str(ROOT), "archive", "--format=tar", "-o", str(tar), sha], check=True
+    )
     with tarfile.open(tar) as t:
         t.extractall(dest / "tree", filter="data")
     return sha
 
 
 def _head() -> str:
-    sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True,
-                         text=True).stdout.strip()
-    dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--",
-                            "fpid_jax"], capture_output=True, text=True).stdout.strip()
+    sha = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True
+    ).stdout.strip()
+    dirty = subprocess.run(
+        ["git", "-C", str(ROOT), "status", "--porcelain", "--", "fpid_jax"],
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
     return sha + (" + uncommitted changes in fpid_jax" if dirty else "")
 
 
 def _start(tree: Path, batch: int, seconds: float, env: dict) -> tuple[subprocess.Popen, dict]:
-    proc = subprocess.Popen([sys.executable, "-c", _WORKER, str(batch), str(seconds)],
-                            cwd=tree, env={**env, "PYTHONPATH": str(tree)}, text=True,
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _WORKER, str(batch), str(seconds)],
+        cwd=tree,
+        env={**env, "PYTHONPATH": str(tree)},
+        text=True,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+    )
     head = proc.stdout.readline().split()
     if not head or head[0] != "ready":
         proc.kill()
         raise RuntimeError(f"the worker of {tree} did not start (exit {proc.wait()})")
-    return proc, {"compile_and_first_call_s": float(head[1]), "metrics_sha256": head[2],
-                  "devices": int(head[3])}
+    return proc, {
+        "compile_and_first_call_s": float(head[1]),
+        "metrics_sha256": head[2],
+        "devices": int(head[3]),
+    }
 
 
 def measure(base: str, batch: int = 4096, seconds: float = 80.0, rounds: int = 8) -> dict:
@@ -110,7 +126,7 @@ def measure(base: str, batch: int = 4096, seconds: float = 80.0, rounds: int = 8
                 procs[name], info[name] = _start(tree, batch, seconds, env)
             times = {"base": [], "head": []}
             for r in range(rounds):
-                for name in (("base", "head") if r % 2 == 0 else ("head", "base")):
+                for name in ("base", "head") if r % 2 == 0 else ("head", "base"):
                     procs[name].stdin.write("run\n")
                     procs[name].stdin.flush()
                     times[name].append(float(procs[name].stdout.readline()))
@@ -121,37 +137,51 @@ def measure(base: str, batch: int = 4096, seconds: float = 80.0, rounds: int = 8
                 p.wait(timeout=60)
     ratios = [b / h for b, h in zip(times["base"], times["head"], strict=True)]
     med = {k: float(np.median(v)) for k, v in times.items()}
-    return {"base_commit": sha, "head": _head(), "batch": batch, "flight_s": seconds,
-            "rounds": rounds, "xla_flags": env["XLA_FLAGS"], "workers": info,
-            "run_s": times, "median_s": med,
-            "sim_s_per_s": {k: batch * seconds / v for k, v in med.items()},
-            "head_over_base_speed_per_round": ratios,
-            "head_over_base_speed_median": float(np.median(ratios)),
-            "identical_metrics": info["base"]["metrics_sha256"]
-            == info["head"]["metrics_sha256"]}
+    return {
+        "base_commit": sha,
+        "head": _head(),
+        "batch": batch,
+        "flight_s": seconds,
+        "rounds": rounds,
+        "xla_flags": env["XLA_FLAGS"],
+        "workers": info,
+        "run_s": times,
+        "median_s": med,
+        "sim_s_per_s": {k: batch * seconds / v for k, v in med.items()},
+        "head_over_base_speed_per_round": ratios,
+        "head_over_base_speed_median": float(np.median(ratios)),
+        "identical_metrics": info["base"]["metrics_sha256"] == info["head"]["metrics_sha256"],
+    }
 
 
-def run(base: str, out: Path, batch: int = 4096, seconds: float = 80.0, rounds: int = 8
-        ) -> Path:
+def run(base: str, out: Path, batch: int = 4096, seconds: float = 80.0, rounds: int = 8) -> Path:
     from ..options import DEFAULT_FLIGHT
 
     # Each tree flies its own default model; this tree's is named (the base's is its commit's).
-    rec = bench_record("ab", __doc__.split("\n\n")[1].replace("\n", " "),
-                       head_model=DEFAULT_FLIGHT.check().record(),
-                       **measure(base, batch, seconds, rounds))
+    rec = bench_record(
+        "ab",
+        __doc__.split("\n\n")[1].replace("\n", " "),
+        head_model=DEFAULT_FLIGHT.check().record(),
+        **measure(base, batch, seconds, rounds),
+    )
     write_json_atomic(out, rec)
-    print(f"head/base speed {rec['head_over_base_speed_median']:.3f} (median of {rounds} "
-          f"rounds), identical metrics: {rec['identical_metrics']}; wrote {out}")
+    print(
+        f"head/base speed {rec['head_over_base_speed_median']:.3f} (median of {rounds} "
+        f"rounds), identical metrics: {rec['identical_metrics']}; wrote {out}"
+    )
     return Path(out)
 
 
 def main(argv=None, prog: str = "fpid bench ab") -> int:
-    p = argparse.ArgumentParser(prog=prog, description=__doc__.split(
-        "\n\n")[0].replace("\n", " "))
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0].replace("\n", " "))
     p.add_argument("--base", required=True, help="the commit to compare with (any git rev)")
     p.add_argument("--batch", type=int_arg, default=4096, help="flights per call (default 4096)")
-    p.add_argument("--seconds", type=float_arg, default=80.0,
-                   help="flight length in s, in [0.8, 80] (default 80)")
+    p.add_argument(
+        "--seconds",
+        type=float_arg,
+        default=80.0,
+        help="flight length in s, in [0.8, 80] (default 80)",
+    )
     p.add_argument("--rounds", type=int_arg, default=8, help="alternating rounds (default 8)")
     add_out_argument(p, "relayering_ab.json")
     args = p.parse_args(argv)

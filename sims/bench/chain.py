@@ -33,8 +33,9 @@ from .records import (
 )
 
 
-def run(out: Path, flights: int = 4096, seeds: int = 8, rounds: int = 7,
-        seconds: float = 80.0) -> dict:
+def run(
+    out: Path, flights: int = 4096, seeds: int = 8, rounds: int = 7, seconds: float = 80.0
+) -> dict:
     ref = fj.trajectory.first_seconds(fj.trajectory.paper(), seconds, fj.scenario.CONTROL_DT)
     configs = flights // seeds
     ctrl = fj.paper_fpid()._replace(k_p=jnp.linspace(1.5, 2.5, configs))
@@ -44,11 +45,12 @@ def run(out: Path, flights: int = 4096, seeds: int = 8, rounds: int = 7,
     scenarios = {chain: fj.make_scenario(ref, True, chain=chain) for chain in CHAINS}
     scenarios["v2 (preset wind)"] = fj.lab_scenario(ref, True, v2)
     scenarios["v3 (fan jet, every tick)"] = fj.lab_scenario(
-        ref, True, fj.calibration.shipped_calibration(version=3))
-    scenarios[f"v{version} ({now['wind']['model']}, every tick)"] = fj.lab_scenario(ref, True,
-                                                                                  now)
+        ref, True, fj.calibration.shipped_calibration(version=3)
+    )
+    scenarios[f"v{version} ({now['wind']['model']}, every tick)"] = fj.lab_scenario(ref, True, now)
     scenarios[f"v{version} chain, preset wind every tick"] = fj.lab_scenario(
-        ref, True, {k: v for k, v in now.items() if k != "wind"}, turbulence_every=1)
+        ref, True, {k: v for k, v in now.items() if k != "wind"}, turbulence_every=1
+    )
     calls = {}
     for name, sc in scenarios.items():
         f = jax.jit(lambda c, s, sc=sc: fj.simulate(sc, c, s).rmse)
@@ -56,13 +58,31 @@ def run(out: Path, flights: int = 4096, seeds: int = 8, rounds: int = 7,
         calls[name] = lambda f=f: jax.block_until_ready(f(ctrl, jnp.arange(seeds)))
     times = interleaved(calls, rounds, alternate=True)
     med = {k: float(np.median(v)) for k, v in times.items()}
-    rows = [{"chain": k, "median_s": med[k], "flights_per_s": configs * seeds / med[k],
-             "ratio_to_direct": med[k] / med["direct"]} for k in scenarios]
+    rows = [
+        {
+            "chain": k,
+            "median_s": med[k],
+            "flights_per_s": configs * seeds / med[k],
+            "ratio_to_direct": med[k] / med["direct"],
+        }
+        for k in scenarios
+    ]
     for r in rows:
-        print(f"{r['chain']:>34}: {r['median_s']:.2f} s, {r['flights_per_s']:.0f} flights/s, "
-              f"x{r['ratio_to_direct']:.2f}")
-    write_bench_record(out, "chain", __doc__, flights=configs * seeds, seeds=seeds,
-                       rounds=rounds, flight_s=seconds, devices=len(jax.devices()), rows=rows)
+        print(
+            f"{r['chain']:>34}: {r['median_s']:.2f} s, {r['flights_per_s']:.0f} flights/s, "
+            f"x{r['ratio_to_direct']:.2f}"
+        )
+    write_bench_record(
+        out,
+        "chain",
+        __doc__,
+        flights=configs * seeds,
+        seeds=seeds,
+        rounds=rounds,
+        flight_s=seconds,
+        devices=len(jax.devices()),
+        rows=rows,
+    )
     return {"rows": rows}
 
 

@@ -31,8 +31,13 @@ __all__ = ["measure", "run"]
 DEFAULT_FLIGHTS = (1920, 2560, 3200, 4160, 5120, 8320, 16640, 33280)
 
 
-def measure(flights: list[int], n_seeds: int = 10, seconds: float = 8.0, rounds: int = 12,
-            progress: bool = True) -> dict:
+def measure(
+    flights: list[int],
+    n_seeds: int = 10,
+    seconds: float = 8.0,
+    rounds: int = 12,
+    progress: bool = True,
+) -> dict:
     """Interleaved timings of ``fpid_jax.simulate`` at each batch of ``flights``."""
     import jax
     import jax.numpy as jnp
@@ -50,18 +55,33 @@ def measure(flights: list[int], n_seeds: int = 10, seconds: float = 8.0, rounds:
         compiled = fpid_jax.simulate.lower(sc, gains, seeds).compile()
         jax.block_until_ready(compiled(sc, gains, seeds))
         calls[b] = (compiled, gains)
-    wall = interleaved({b: lambda c=c: jax.block_until_ready(c[0](sc, c[1], seeds))
-                        for b, c in calls.items()}, rounds, alternate=True, progress=progress)
+    wall = interleaved(
+        {b: lambda c=c: jax.block_until_ready(c[0](sc, c[1], seeds)) for b, c in calls.items()},
+        rounds,
+        alternate=True,
+        progress=progress,
+    )
     times = {b: [t / (sc.n_steps * b) * 1e9 for t in wall[b]] for b in flights}
     first = np.asarray(times[flights[0]])
-    rows = [{"flights": b, "parameter_sets": b // n_seeds,
-             "flights_per_device": b // len(jax.local_devices()),
-             "ns_per_flight_tick_median": float(np.median(times[b])),
-             "ns_per_flight_tick": [round(t, 2) for t in times[b]],
-             "speed_over_first_median": float(np.median(first / np.asarray(times[b])))}
-            for b in flights]
-    return {"devices": len(jax.local_devices()), "seeds": n_seeds, "flight_s": seconds,
-            "ticks": sc.n_steps, "rounds": rounds, "batches": rows}
+    rows = [
+        {
+            "flights": b,
+            "parameter_sets": b // n_seeds,
+            "flights_per_device": b // len(jax.local_devices()),
+            "ns_per_flight_tick_median": float(np.median(times[b])),
+            "ns_per_flight_tick": [round(t, 2) for t in times[b]],
+            "speed_over_first_median": float(np.median(first / np.asarray(times[b]))),
+        }
+        for b in flights
+    ]
+    return {
+        "devices": len(jax.local_devices()),
+        "seeds": n_seeds,
+        "flight_s": seconds,
+        "ticks": sc.n_steps,
+        "rounds": rounds,
+        "batches": rows,
+    }
 
 
 def run(out: Path, flights: list[int], n_seeds: int, seconds: float, rounds: int) -> Path:
@@ -69,9 +89,11 @@ def run(out: Path, flights: list[int], n_seeds: int, seconds: float, rounds: int
 
     rec = measure(flights, n_seeds, seconds, rounds)
     for r in rec["batches"]:
-        print(f"{r['flights']:6d} flights ({r['flights_per_device']} per device): "
-              f"{r['ns_per_flight_tick_median']:6.1f} ns per flight-tick, "
-              f"x{r['speed_over_first_median']:.3f} the speed of {flights[0]}")
+        print(
+            f"{r['flights']:6d} flights ({r['flights_per_device']} per device): "
+            f"{r['ns_per_flight_tick_median']:6.1f} ns per flight-tick, "
+            f"x{r['speed_over_first_median']:.3f} the speed of {flights[0]}"
+        )
     return write_bench_record(out, "chunk", __doc__, scenario=SCENARIO, **rec)
 
 

@@ -30,8 +30,12 @@ def study(substeps=(1, 2, 4, 8), reference: int = 16, seed: int = 0) -> dict:
         for sub in (*substeps, reference):
             sc = fj.paper_scenario(wind=wind, dtype=jnp.float64, substeps=sub)
             m, tr = fj.fly(sc, gains, jnp.asarray([seed]))
-            runs[sub] = (np.asarray(tr.pos), np.asarray(tr.euler), np.asarray(m.rmse),
-                         np.asarray(m.tv))
+            runs[sub] = (
+                np.asarray(tr.pos),
+                np.asarray(tr.euler),
+                np.asarray(m.rmse),
+                np.asarray(m.tv),
+            )
         ref = runs[reference]
         out["wind" if wind else "none"] = {
             str(sub): {
@@ -39,7 +43,9 @@ def study(substeps=(1, 2, 4, 8), reference: int = 16, seed: int = 0) -> dict:
                 "max_attitude_deviation_rad": float(np.abs(runs[sub][1] - ref[1]).max()),
                 "max_rel_rmse_change": float(np.abs(runs[sub][2] / ref[2] - 1).max()),
                 "max_rel_tv_change": float(np.abs(runs[sub][3] / ref[3] - 1).max()),
-            } for sub in substeps}
+            }
+            for sub in substeps
+        }
     return out
 
 
@@ -47,11 +53,14 @@ def run(out_dir: Path = Path("results/bench")) -> Path:
     """The study, in float64, recorded in ``physics_step.json`` in ``out_dir``."""
     with jax.enable_x64(True):
         result = study()
-    record = {"benchmark": "physics_step", "command": "fpid bench convergence",
-              "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-              "setting": "paper scenario, float64, PS-1 and PS-5, seed 0; deviations against "
-                         "RK4 with 16 steps per 10 ms tick",
-              "results": result}
+    record = {
+        "benchmark": "physics_step",
+        "command": "fpid bench convergence",
+        "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "setting": "paper scenario, float64, PS-1 and PS-5, seed 0; deviations against "
+        "RK4 with 16 steps per 10 ms tick",
+        "results": result,
+    }
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "physics_step.json"
     write_json_atomic(path, record)

@@ -41,8 +41,9 @@ VARIANTS = {
 }
 
 
-def measure(batch: int = 4096, seconds: float = 4.0, rounds: int = 12,
-            progress: bool = True) -> dict:
+def measure(
+    batch: int = 4096, seconds: float = 4.0, rounds: int = 12, progress: bool = True
+) -> dict:
     """Interleaved timings of ``fpid_jax.simulate`` compiled with each of ``VARIANTS``."""
     import jax
     import jax.numpy as jnp
@@ -63,25 +64,42 @@ def measure(batch: int = 4096, seconds: float = 4.0, rounds: int = 12,
         compiled = lowered.compile(compiler_options=options)
         results[name] = jax.tree.map(np.asarray, compiled(sc, gains, seeds))
         calls[name] = compiled
-    times = interleaved({name: lambda c=c: jax.block_until_ready(c(sc, gains, seeds))
-                         for name, c in calls.items()}, rounds, alternate=True,
-                        progress=progress)
+    times = interleaved(
+        {name: lambda c=c: jax.block_until_ready(c(sc, gains, seeds)) for name, c in calls.items()},
+        rounds,
+        alternate=True,
+        progress=progress,
+    )
     base = np.asarray(times["xla_defaults"])
     flight_s = batch * sc.n_steps * float(sc.dt)
     rows = {}
     for name in VARIANTS:
-        same = all(np.array_equal(a, b, equal_nan=True) for a, b in zip(
-            jax.tree.leaves(results[name]), jax.tree.leaves(results["xla_defaults"]),
-            strict=True))
+        same = all(
+            np.array_equal(a, b, equal_nan=True)
+            for a, b in zip(
+                jax.tree.leaves(results[name]),
+                jax.tree.leaves(results["xla_defaults"]),
+                strict=True,
+            )
+        )
         t = np.asarray(times[name])
-        rows[name] = {"compiler_options": VARIANTS[name],
-                      "sim_s_per_s_median": float(flight_s / np.median(t)),
-                      "speed_over_defaults_median": float(np.median(base / t)),
-                      "speed_over_defaults": [round(float(x), 3) for x in base / t],
-                      "run_s": [round(float(x), 4) for x in t],
-                      "identical_to_defaults": bool(same)}
-    return {"devices": len(jax.local_devices()), "batch": batch, "seeds": 1,
-            "flight_s": seconds, "ticks": sc.n_steps, "rounds": rounds, "variants": rows}
+        rows[name] = {
+            "compiler_options": VARIANTS[name],
+            "sim_s_per_s_median": float(flight_s / np.median(t)),
+            "speed_over_defaults_median": float(np.median(base / t)),
+            "speed_over_defaults": [round(float(x), 3) for x in base / t],
+            "run_s": [round(float(x), 4) for x in t],
+            "identical_to_defaults": bool(same),
+        }
+    return {
+        "devices": len(jax.local_devices()),
+        "batch": batch,
+        "seeds": 1,
+        "flight_s": seconds,
+        "ticks": sc.n_steps,
+        "rounds": rounds,
+        "variants": rows,
+    }
 
 
 def run(out: Path, batch: int, seconds: float, rounds: int) -> Path:
@@ -89,9 +107,11 @@ def run(out: Path, batch: int, seconds: float, rounds: int) -> Path:
 
     rec = measure(batch, seconds, rounds)
     for name, r in rec["variants"].items():
-        print(f"{name:22s} {r['sim_s_per_s_median']:9.0f} sim-s/s, "
-              f"x{r['speed_over_defaults_median']:.3f} the defaults' speed"
-              f"{'' if r['identical_to_defaults'] else ' (RESULTS DIFFER)'}")
+        print(
+            f"{name:22s} {r['sim_s_per_s_median']:9.0f} sim-s/s, "
+            f"x{r['speed_over_defaults_median']:.3f} the defaults' speed"
+            f"{'' if r['identical_to_defaults'] else ' (RESULTS DIFFER)'}"
+        )
     return write_bench_record(out, "flags", __doc__, scenario=SCENARIO, **rec)
 
 
@@ -101,8 +121,12 @@ def main(argv=None, prog: str = "fpid bench flags") -> int:
     ap.add_argument("--batch", type=int_arg, default=4096)
     ap.add_argument("--seconds", type=float_arg, default=4.0)
     ap.add_argument("--rounds", type=int_arg, default=12)
-    ap.add_argument("--devices", type=int_arg, default=None,
-                    help="host devices (default: XLA_FLAGS's count, else 2)")
+    ap.add_argument(
+        "--devices",
+        type=int_arg,
+        default=None,
+        help="host devices (default: XLA_FLAGS's count, else 2)",
+    )
     args = ap.parse_args(argv)
     args.out = record_file(ap, args.out, "flags.json")
     if args.batch < 1:
@@ -114,8 +138,7 @@ def main(argv=None, prog: str = "fpid bench flags") -> int:
     from fpid_jax.parallel import use_all_cpu_cores, with_device_count
 
     if args.devices is not None:
-        os.environ["XLA_FLAGS"] = with_device_count(os.environ.get("XLA_FLAGS", ""),
-                                                    args.devices)
+        os.environ["XLA_FLAGS"] = with_device_count(os.environ.get("XLA_FLAGS", ""), args.devices)
     use_all_cpu_cores(2)  # two host devices unless XLA_FLAGS sets the count
     print(f"wrote {run(args.out, args.batch, args.seconds, args.rounds)}")
     return 0

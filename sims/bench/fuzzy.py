@@ -71,8 +71,9 @@ def measure(n: int, seed: int = 0) -> dict:
         row[name] = {"evals_per_s": n / t, "median_s": t, "reps": reps}
     base = row["numpy_phi_forward"]["evals_per_s"]
     row["ratio_phi_over_numpy"] = row["phi_forward"]["evals_per_s"] / base
-    row["ratio_phi_over_rule_base"] = (row["phi_forward"]["evals_per_s"]
-                                       / row["rule_base_forward"]["evals_per_s"])
+    row["ratio_phi_over_rule_base"] = (
+        row["phi_forward"]["evals_per_s"] / row["rule_base_forward"]["evals_per_s"]
+    )
     return row
 
 
@@ -82,12 +83,15 @@ def run(out_dir: Path, max_exp: int = 7) -> Path:
     for e in range(3, max_exp + 1):
         row = measure(10**e)
         rows.append(row)
-        print(f"n=1e{e}: phi {row['phi_forward']['evals_per_s']:.3g}/s "
-              f"(x{row['ratio_phi_over_numpy']:.1f} NumPy), rule base "
-              f"{row['rule_base_forward']['evals_per_s']:.3g}/s "
-              f"(phi/rule x{row['ratio_phi_over_rule_base']:.1f}), phi+grad "
-              f"{row['phi_value_and_grad']['evals_per_s']:.3g}/s, rule+grad "
-              f"{row['rule_base_value_and_grad']['evals_per_s']:.3g}/s", flush=True)
+        print(
+            f"n=1e{e}: phi {row['phi_forward']['evals_per_s']:.3g}/s "
+            f"(x{row['ratio_phi_over_numpy']:.1f} NumPy), rule base "
+            f"{row['rule_base_forward']['evals_per_s']:.3g}/s "
+            f"(phi/rule x{row['ratio_phi_over_rule_base']:.1f}), phi+grad "
+            f"{row['phi_value_and_grad']['evals_per_s']:.3g}/s, rule+grad "
+            f"{row['rule_base_value_and_grad']['evals_per_s']:.3g}/s",
+            flush=True,
+        )
     record = {
         "benchmark": "fuzzy",
         "command": "fpid bench fuzzy" + ("" if max_exp == 7 else f" --max-exp {max_exp}"),
@@ -95,7 +99,7 @@ def run(out_dir: Path, max_exp: int = 7) -> Path:
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "machine": machine_info(),
         "method": "median wall time of one call over >= 3 repeats (>= 0.3 s in total) after a "
-                  "compiling warm-up; inputs sigma ~ U(-1, 1), alpha ~ U(0.05, 0.95) per element",
+        "compiling warm-up; inputs sigma ~ U(-1, 1), alpha ~ U(0.05, 0.95) per element",
         "targets": {"phi_over_numpy_at_1e6": ">= 5", "phi_over_rule_base": "<= 10"},
         "rows": rows,
     }
@@ -109,8 +113,14 @@ def run(out_dir: Path, max_exp: int = 7) -> Path:
 
 def main(argv=None, prog: str = "fpid bench fuzzy") -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
-    p.add_argument("--max-exp", type=int_arg, default=7, choices=range(3, 8), metavar="{3..7}",
-                   help="largest batch size as a power of ten (default: 7)")
+    p.add_argument(
+        "--max-exp",
+        type=int_arg,
+        default=7,
+        choices=range(3, 8),
+        metavar="{3..7}",
+        help="largest batch size as a power of ten (default: 7)",
+    )
     add_out_argument(p, "fuzzy.json")
     args = p.parse_args(argv)
     check_out_files("--out", args.out, ("fuzzy.json",))

@@ -42,14 +42,23 @@ SEEDS = 4
 TV_SCALE = 300.0
 # Scenario parameters appended to the paper's six, in order: (part, field, component or None).
 SCENARIO_PARAMS = (
-    ("controller", "k_e", None), ("controller", "k_de", None),
-    ("vehicle", "mass", None), ("vehicle", "drag", 0), ("vehicle", "drag", 1),
+    ("controller", "k_e", None),
+    ("controller", "k_de", None),
+    ("vehicle", "mass", None),
+    ("vehicle", "drag", 0),
+    ("vehicle", "drag", 1),
     ("vehicle", "drag", 2),
-    ("vehicle", "inertia", 0), ("vehicle", "inertia", 1), ("vehicle", "inertia", 2),
-    ("vehicle", "motor_tau", None), ("vehicle", "rotor_thrust_max", None),
-    ("autopilot", "tilt_max", None), ("autopilot", "vz_max", None),
-    ("autopilot", "att_omega", None), ("autopilot", "att_zeta", None),
-    ("autopilot", "vz_tau", None), ("autopilot", "vz_ki", None),
+    ("vehicle", "inertia", 0),
+    ("vehicle", "inertia", 1),
+    ("vehicle", "inertia", 2),
+    ("vehicle", "motor_tau", None),
+    ("vehicle", "rotor_thrust_max", None),
+    ("autopilot", "tilt_max", None),
+    ("autopilot", "vz_max", None),
+    ("autopilot", "att_omega", None),
+    ("autopilot", "att_zeta", None),
+    ("autopilot", "vz_tau", None),
+    ("autopilot", "vz_ki", None),
     ("sensing", "vel_cutoff_hz", None),
 )
 
@@ -64,7 +73,7 @@ def build(theta, sc, space):
     gains = op.to_params(space, theta[:, :6])
     parts = {"vehicle": sc.vehicle, "autopilot": sc.autopilot, "sensing": sc.sensing}
     c = theta.shape[0]
-    for k, (part, field, comp) in enumerate(SCENARIO_PARAMS[:theta.shape[1] - 6]):
+    for k, (part, field, comp) in enumerate(SCENARIO_PARAMS[: theta.shape[1] - 6]):
         scale = 1.0 + theta[:, 6 + k]
         if part == "controller":
             gains = gains._replace(**{field: getattr(gains, field) * scale})
@@ -79,8 +88,9 @@ def build(theta, sc, space):
     return sc.replace(**parts), gains
 
 
-def measure(flights: int, params: int, mode: str, seconds: float = 20.0,
-            block: int | None = None) -> dict:
+def measure(
+    flights: int, params: int, mode: str, seconds: float = 20.0, block: int | None = None
+) -> dict:
     """One configuration in this process: forward flight and value-and-gradient times."""
     import jax
     import jax.numpy as jnp
@@ -118,79 +128,126 @@ def measure(flights: int, params: int, mode: str, seconds: float = 20.0,
     t0 = time.perf_counter()
     values, jac = jax.block_until_ready(grad(theta, grad_sc))
     compile_grad = time.perf_counter() - t0
-    times = interleaved({"forward": lambda: jax.block_until_ready(forward(theta, base)),
-                         "gradient": lambda: jax.block_until_ready(grad(theta, grad_sc))},
-                        3, alternate=True)
+    times = interleaved(
+        {
+            "forward": lambda: jax.block_until_ready(forward(theta, base)),
+            "gradient": lambda: jax.block_until_ready(grad(theta, grad_sc)),
+        },
+        3,
+        alternate=True,
+    )
     med = {k: float(np.median(v)) for k, v in times.items()}
     jac = np.asarray(jac)
-    return {"flights": points * SEEDS, "params": params, "mode": mode, "flight_s": seconds,
-            "block_flights": grad_sc.block_flights, "devices": len(jax.devices()),
-            "forward_s": round(med["forward"], 4), "gradient_s": round(med["gradient"], 4),
-            "ratio": round(med["gradient"] / med["forward"], 2),
-            "forward_runs_s": [round(t, 4) for t in times["forward"]],
-            "gradient_runs_s": [round(t, 4) for t in times["gradient"]],
-            "first_calls_s": {"forward": round(compile_forward, 1),
-                              "gradient": round(compile_grad, 1)},
-            "peak_rss_gib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
-                                  3),
-            "finite_rows": int(np.all(np.isfinite(np.asarray(values)), axis=1).sum()),
-            "sum_abs_grad": float(np.abs(jac).sum())}
+    return {
+        "flights": points * SEEDS,
+        "params": params,
+        "mode": mode,
+        "flight_s": seconds,
+        "block_flights": grad_sc.block_flights,
+        "devices": len(jax.devices()),
+        "forward_s": round(med["forward"], 4),
+        "gradient_s": round(med["gradient"], 4),
+        "ratio": round(med["gradient"] / med["forward"], 2),
+        "forward_runs_s": [round(t, 4) for t in times["forward"]],
+        "gradient_runs_s": [round(t, 4) for t in times["gradient"]],
+        "first_calls_s": {"forward": round(compile_forward, 1), "gradient": round(compile_grad, 1)},
+        "peak_rss_gib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20, 3),
+        "finite_rows": int(np.all(np.isfinite(np.asarray(values)), axis=1).sum()),
+        "sum_abs_grad": float(np.abs(jac).sum()),
+    }
 
 
 def _one(flights, params, mode, seconds, block=None) -> dict:
-    cmd = [sys.executable, "-m", "sims.bench.gradient", "--one", str(flights), str(params),
-           mode, str(seconds)] + ([str(block)] if block else [])
+    cmd = [
+        sys.executable,
+        "-m",
+        "sims.bench.gradient",
+        "--one",
+        str(flights),
+        str(params),
+        mode,
+        str(seconds),
+    ] + ([str(block)] if block else [])
     proc = subprocess.run(cmd, capture_output=True, text=True, check=True)
     row = json.loads(proc.stdout.strip().splitlines()[-1])
-    print(f"{flights} flights, {params} params, {mode}, {seconds:g} s, block "
-          f"{row['block_flights']}: {row['gradient_s']} s = {row['ratio']}x forward, "
-          f"{row['peak_rss_gib']} GiB", file=sys.stderr, flush=True)
+    print(
+        f"{flights} flights, {params} params, {mode}, {seconds:g} s, block "
+        f"{row['block_flights']}: {row['gradient_s']} s = {row['ratio']}x forward, "
+        f"{row['peak_rss_gib']} GiB",
+        file=sys.stderr,
+        flush=True,
+    )
     return row
 
 
-def run(out: Path = Path("results/bench/gradient.json"), seconds: float = 20.0,
-        quick: bool = False) -> dict:
+def run(
+    out: Path = Path("results/bench/gradient.json"), seconds: float = 20.0, quick: bool = False
+) -> dict:
     from .records import write_bench_record
 
     sizes, counts = ((256,), (6,)) if quick else ((256, 4096), (6, 12, 24))
-    rows = [_one(f, p, m, seconds) for f in sizes for p in counts
-            for m in ("forward", "reverse")]
-    blocks = [] if quick else [_one(4096, 6, m, seconds, b) for m in ("forward", "reverse")
-                               for b in (32, 64, 128, 512)]
-    lengths = [] if quick else [_one(1024, 6, m, s) for m in ("forward", "reverse")
-                                for s in (10.0, 40.0, 80.0)]
+    rows = [_one(f, p, m, seconds) for f in sizes for p in counts for m in ("forward", "reverse")]
+    blocks = (
+        []
+        if quick
+        else [
+            _one(4096, 6, m, seconds, b) for m in ("forward", "reverse") for b in (32, 64, 128, 512)
+        ]
+    )
+    lengths = (
+        []
+        if quick
+        else [_one(1024, 6, m, s) for m in ("forward", "reverse") for s in (10.0, 40.0, 80.0)]
+    )
     best = {}
     for r in rows:
         key = (r["flights"], r["params"])
         if key not in best or r["gradient_s"] < best[key]["gradient_s"]:
             best[key] = r
-    summary = [{"flights": f, "params": p, "fastest_mode": r["mode"], "ratio": r["ratio"]}
-               for (f, p), r in sorted(best.items())]
-    write_bench_record(out, "gradient", __doc__, rows=rows, block_sizes=blocks,
-                       flight_lengths=lengths, fastest=summary,
-                       target="at 6 parameters and 4,096 flights an exact value-and-gradient "
-                              "costs at most 4x a forward flight; peak memory does not grow "
-                              "with flight length")
+    summary = [
+        {"flights": f, "params": p, "fastest_mode": r["mode"], "ratio": r["ratio"]}
+        for (f, p), r in sorted(best.items())
+    ]
+    write_bench_record(
+        out,
+        "gradient",
+        __doc__,
+        rows=rows,
+        block_sizes=blocks,
+        flight_lengths=lengths,
+        fastest=summary,
+        target="at 6 parameters and 4,096 flights an exact value-and-gradient "
+        "costs at most 4x a forward flight; peak memory does not grow "
+        "with flight length",
+    )
     return {"rows": rows, "fastest": summary}
 
 
 def main(argv=None, prog: str = "fpid bench gradient") -> int:
     from .records import add_out_argument
 
-    p = argparse.ArgumentParser(prog=prog, description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--one", nargs="+", default=None,
-                   metavar="FLIGHTS PARAMS MODE SECONDS [BLOCK]",
-                   help="measure one configuration in this process and print a JSON line")
-    p.add_argument("--seconds", type=float_arg, default=20.0,
-                   help="flight length of the main table (default: 20)")
+    p = argparse.ArgumentParser(
+        prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument(
+        "--one",
+        nargs="+",
+        default=None,
+        metavar="FLIGHTS PARAMS MODE SECONDS [BLOCK]",
+        help="measure one configuration in this process and print a JSON line",
+    )
+    p.add_argument(
+        "--seconds",
+        type=float_arg,
+        default=20.0,
+        help="flight length of the main table (default: 20)",
+    )
     p.add_argument("--quick", action="store_true", help="256 flights, 6 parameters only")
     add_out_argument(p, "gradient.json")
     args = p.parse_args(argv)
     if args.one is not None:
         f, n, mode, s, *rest = args.one
-        print(json.dumps(measure(int(f), int(n), mode, float(s),
-                                 int(rest[0]) if rest else None)))
+        print(json.dumps(measure(int(f), int(n), mode, float(s), int(rest[0]) if rest else None)))
         return 0
     from ..inputs import check_float, check_out_files
     from ..options import MIN_SECONDS
@@ -199,8 +256,10 @@ def main(argv=None, prog: str = "fpid bench gradient") -> int:
     check_out_files("--out", args.out, ("gradient.json",))
     record = run(args.out / "gradient.json", args.seconds, args.quick)
     for r in record["fastest"]:
-        print(f"{r['flights']} flights, {r['params']} parameters: {r['fastest_mode']} mode, "
-              f"{r['ratio']}x a forward flight")
+        print(
+            f"{r['flights']} flights, {r['params']} parameters: {r['fastest_mode']} mode, "
+            f"{r['ratio']}x a forward flight"
+        )
     return 0
 
 

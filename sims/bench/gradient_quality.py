@@ -71,9 +71,14 @@ def aggressive_points(space, key, n):
     import optimise as op
 
     u = jax.random.uniform(key, (6, n))
-    g = fj.FPIDGains(k_p=3 + 5 * u[0], k_i=0.05 + 0.2 * u[1], k_d=0.2 + 0.8 * u[2],
-                     alpha_p=0.01 + 0.19 * u[3], alpha_i=0.05 + 0.9 * u[4],
-                     alpha_d=0.01 + 0.19 * u[5])
+    g = fj.FPIDGains(
+        k_p=3 + 5 * u[0],
+        k_i=0.05 + 0.2 * u[1],
+        k_d=0.2 + 0.8 * u[2],
+        alpha_p=0.01 + 0.19 * u[3],
+        alpha_i=0.05 + 0.9 * u[4],
+        alpha_d=0.01 + 0.19 * u[5],
+    )
     return op.from_params(space, jax.tree.map(lambda a: jnp.asarray(a, jnp.float32), g))
 
 
@@ -96,29 +101,46 @@ def _compare(g, fd: dict, where: dict, rows, spread):
     the smoothed differences ``fd[h]`` (c, 2, d): seed spread, cosines, errors and norm
     ratios by seed groups and estimators, appended to the lists with ``where`` (names)."""
     mean = g.mean(axis=2)
-    spread.append({**where, "points": int(g.shape[0]),
-                   **{f"{o}_seed_spread": float(np.median(
-                       np.linalg.norm(g[:, j].std(axis=1), axis=-1)
-                       / np.maximum(np.linalg.norm(mean[:, j], axis=-1), 1e-300)))
-                      for j, o in enumerate(OBJECTIVES)}})
+    spread.append(
+        {
+            **where,
+            "points": int(g.shape[0]),
+            **{
+                f"{o}_seed_spread": float(
+                    np.median(
+                        np.linalg.norm(g[:, j].std(axis=1), axis=-1)
+                        / np.maximum(np.linalg.norm(mean[:, j], axis=-1), 1e-300)
+                    )
+                )
+                for j, o in enumerate(OBJECTIVES)
+            },
+        }
+    )
     d = g.shape[-1]
     for h in STEPS:
         ref = fd[h]  # (c, 2, d)
         for k in GROUPS:
             groups = g.reshape(g.shape[0], 2, SEEDS // k, k, d)
-            for est_name, ad in (("mean", groups.mean(axis=3)),
-                                 ("clipped", _clipped_mean(groups))):
+            for est_name, ad in (("mean", groups.mean(axis=3)), ("clipped", _clipped_mean(groups))):
                 for j, o in enumerate(OBJECTIVES):
                     cos = _cos(ad[:, j], ref[:, j, None])
                     fd_norm = np.maximum(np.linalg.norm(ref[:, j, None], axis=-1), 1e-300)
                     rel = np.linalg.norm(ad[:, j] - ref[:, j, None], axis=-1) / fd_norm
                     ratio = np.linalg.norm(ad[:, j], axis=-1) / fd_norm
-                    rows.append({**where, "fd_step": h, "seeds": k, "estimator": est_name,
-                                 "objective": o, "points": int(g.shape[0]),
-                                 "cosine_median": float(np.median(cos)),
-                                 "cosine_q25": float(np.quantile(cos, 0.25)),
-                                 "relative_error_median": float(np.median(rel)),
-                                 "norm_ratio_median": float(np.median(ratio))})
+                    rows.append(
+                        {
+                            **where,
+                            "fd_step": h,
+                            "seeds": k,
+                            "estimator": est_name,
+                            "objective": o,
+                            "points": int(g.shape[0]),
+                            "cosine_median": float(np.median(cos)),
+                            "cosine_q25": float(np.quantile(cos, 0.25)),
+                            "relative_error_median": float(np.median(rel)),
+                            "norm_ratio_median": float(np.median(ratio)),
+                        }
+                    )
 
 
 def choose(rows) -> dict:
@@ -127,12 +149,20 @@ def choose(rows) -> dict:
     longest = max(x["flight_s"] for x in rows)
     worst = {}
     for x in rows:
-        if (x["flight_s"] == longest and x["seeds"] == SEEDS and x["fd_step"] == 0.1
-                and x["estimator"] == "mean"):
+        if (
+            x["flight_s"] == longest
+            and x["seeds"] == SEEDS
+            and x["fd_step"] == 0.1
+            and x["estimator"] == "mean"
+        ):
             worst[x["derivative"]] = min(worst.get(x["derivative"], 1.0), x["cosine_median"])
     best = max(worst, key=worst.get)
-    return {"flight_s": longest, "derivative": best, "options": DERIVATIVES.get(best),
-            "worst_cosine": worst}
+    return {
+        "flight_s": longest,
+        "derivative": best,
+        "options": DERIVATIVES.get(best),
+        "worst_cosine": worst,
+    }
 
 
 def _differences(mean_fn, z, sc, d: int, seeds):
@@ -160,14 +190,27 @@ def _ceiling(fd, other, region, ok, length) -> list:
         for h in STEPS:
             for j, o in enumerate(OBJECTIVES):
                 if sel.any():
-                    rows.append({"region": r, "flight_s": length, "fd_step": h, "objective": o,
-                                 "cosine_median": float(np.median(
-                                     _cos(fd[h][sel, j], other[h][sel, j])))})
+                    rows.append(
+                        {
+                            "region": r,
+                            "flight_s": length,
+                            "fd_step": h,
+                            "objective": o,
+                            "cosine_median": float(
+                                np.median(_cos(fd[h][sel, j], other[h][sel, j]))
+                            ),
+                        }
+                    )
     return rows
 
 
-def measure(n_typical: int = 56, n_aggressive: int = 36, lengths=LENGTHS,
-            derivatives=tuple(DERIVATIVES), calibration: Path | None = None) -> dict:
+def measure(
+    n_typical: int = 56,
+    n_aggressive: int = 36,
+    lengths=LENGTHS,
+    derivatives=tuple(DERIVATIVES),
+    calibration: Path | None = None,
+) -> dict:
     import jax
     import jax.numpy as jnp
 
@@ -180,8 +223,12 @@ def measure(n_typical: int = 56, n_aggressive: int = 36, lengths=LENGTHS,
 
     flight = FlightOptions(calibration=calibration).check()
     space = op.SearchSpace()
-    z = jnp.concatenate([op.sample(space, jax.random.key(1), n_typical),
-                         aggressive_points(space, jax.random.key(2), n_aggressive)])
+    z = jnp.concatenate(
+        [
+            op.sample(space, jax.random.key(1), n_typical),
+            aggressive_points(space, jax.random.key(2), n_aggressive),
+        ]
+    )
     region = np.array(["typical"] * n_typical + ["aggressive"] * n_aggressive)
     n, d = z.shape
     seeds = jnp.arange(SEEDS)
@@ -189,8 +236,9 @@ def measure(n_typical: int = 56, n_aggressive: int = 36, lengths=LENGTHS,
     def per_flight(z, sc):  # (C, 2 S): RMSE of every seed, then TV of every seed
         m = flights(sc, op.to_params(space, z), seeds, False)
         ok = m.status == STATUS_OK
-        return jnp.concatenate([jnp.where(ok, m.rmse, jnp.nan),
-                                jnp.where(ok, m.tv, jnp.nan)], axis=-1)
+        return jnp.concatenate(
+            [jnp.where(ok, m.rmse, jnp.nan), jnp.where(ok, m.tv, jnp.nan)], axis=-1
+        )
 
     def mean_objectives(z, sc, seeds):
         return op.objectives_from_metrics(flights(sc, op.to_params(space, z), seeds, False))
@@ -207,23 +255,38 @@ def measure(n_typical: int = 56, n_aggressive: int = 36, lengths=LENGTHS,
             dsc = se.for_gradients(sc, **DERIVATIVES[name])
             values, jac = (np.asarray(a, np.float64) for a in jac_fn(z, dsc))
             grads = jac.reshape(n, 2, SEEDS, d)  # (C, 2S, d) -> per-flight gradients
-            ok = (fd_ok & np.all(np.isfinite(values), axis=1)
-                  & np.all(np.isfinite(grads), axis=(1, 2, 3)))
-            excluded[f"{name}, {length:g} s"] = {r: int(np.sum(~ok & (region == r)))
-                                                 for r in ("typical", "aggressive")}
+            ok = (
+                fd_ok
+                & np.all(np.isfinite(values), axis=1)
+                & np.all(np.isfinite(grads), axis=(1, 2, 3))
+            )
+            excluded[f"{name}, {length:g} s"] = {
+                r: int(np.sum(~ok & (region == r))) for r in ("typical", "aggressive")
+            }
             for r in ("typical", "aggressive"):
                 sel = ok & (region == r)
                 if sel.any():
-                    _compare(grads[sel], {h: fd[h][sel] for h in STEPS},
-                             {"derivative": name, "region": r, "flight_s": length}, rows,
-                             spread)
+                    _compare(
+                        grads[sel],
+                        {h: fd[h][sel] for h in STEPS},
+                        {"derivative": name, "region": r, "flight_s": length},
+                        rows,
+                        spread,
+                    )
             print(f"{length:g} s, {name} done", file=sys.stderr, flush=True)
-    return {"points": {"typical": n_typical, "aggressive": n_aggressive}, "seeds": SEEDS,
-            "derivatives": {k: DERIVATIVES[k] for k in derivatives},
-            "chain": flight.scenario().chain,
-            "calibration": flight.calibration, "calibration_file": flight.calibration_label,
-            "excluded_points": excluded, "agreement": rows, "ceiling": ceiling,
-            "seed_spread": spread, "choice": choose(rows)}
+    return {
+        "points": {"typical": n_typical, "aggressive": n_aggressive},
+        "seeds": SEEDS,
+        "derivatives": {k: DERIVATIVES[k] for k in derivatives},
+        "chain": flight.scenario().chain,
+        "calibration": flight.calibration,
+        "calibration_file": flight.calibration_label,
+        "excluded_points": excluded,
+        "agreement": rows,
+        "ceiling": ceiling,
+        "seed_spread": spread,
+        "choice": choose(rows),
+    }
 
 
 def figure(record: dict, path: Path) -> None:
@@ -237,39 +300,61 @@ def figure(record: dict, path: Path) -> None:
     x = np.arange(len(names))
 
     def pick(r, o, key):
-        by = {y["derivative"]: y[key] for y in record["agreement"]
-              if y["region"] == r and y["objective"] == o and y["flight_s"] == longest
-              and y["seeds"] == SEEDS and y["fd_step"] == 0.1 and y["estimator"] == "mean"}
+        by = {
+            y["derivative"]: y[key]
+            for y in record["agreement"]
+            if y["region"] == r
+            and y["objective"] == o
+            and y["flight_s"] == longest
+            and y["seeds"] == SEEDS
+            and y["fd_step"] == 0.1
+            and y["estimator"] == "mean"
+        }
         return [by.get(k, np.nan) for k in names]
 
     for ax, r in zip(axes[:2], ("typical", "aggressive"), strict=True):
         for i, o in enumerate(OBJECTIVES):
-            ax.bar(x + (i - 0.5) * 0.38, pick(r, o, "cosine_median"), 0.38, color=f"C{i}",
-                   label=o.upper())
+            ax.bar(
+                x + (i - 0.5) * 0.38,
+                pick(r, o, "cosine_median"),
+                0.38,
+                color=f"C{i}",
+                label=o.upper(),
+            )
             for c in record["ceiling"]:
-                if (c["region"] == r and c["objective"] == o and c["fd_step"] == 0.1
-                        and c["flight_s"] == longest):
-                    ax.axhline(c["cosine_median"], c=f"C{i}", lw=0.8, ls=":",
-                               label=f"ceiling, {o.upper()}")
+                if (
+                    c["region"] == r
+                    and c["objective"] == o
+                    and c["fd_step"] == 0.1
+                    and c["flight_s"] == longest
+                ):
+                    ax.axhline(
+                        c["cosine_median"], c=f"C{i}", lw=0.8, ls=":", label=f"ceiling, {o.upper()}"
+                    )
         ax.set_xticks(x, names, rotation=40, ha="right", fontsize=7)
         ax.set_ylim(-1.02, 1.02)
         ax.set_ylabel("median cosine with the smoothed FD gradient (h = 0.1)")
         ax.set_title(f"{r} points, {longest:g} s, {SEEDS} seeds")
         ax.legend(fontsize=7)
     ax = axes[2]
-    for i, (r, o) in enumerate((("typical", "rmse"), ("typical", "tv"),
-                                ("aggressive", "rmse"), ("aggressive", "tv"))):
-        ax.plot(x, pick(r, o, "norm_ratio_median"), "-o", ms=3, c=f"C{i}",
-                label=f"{r}, {o.upper()}")
+    for i, (r, o) in enumerate(
+        (("typical", "rmse"), ("typical", "tv"), ("aggressive", "rmse"), ("aggressive", "tv"))
+    ):
+        ax.plot(
+            x, pick(r, o, "norm_ratio_median"), "-o", ms=3, c=f"C{i}", label=f"{r}, {o.upper()}"
+        )
     ax.set_yscale("log")
     ax.axhline(1.0, c="0.6", lw=0.6)
     ax.set_xticks(x, names, rotation=40, ha="right", fontsize=7)
     ax.set_ylabel("median |AD| / |FD|")
     ax.set_title("gradient norm against the differences'")
     ax.legend(fontsize=7)
-    fig.suptitle(f"Derivatives through {longest:g}-s flights against smoothed finite "
-                 "differences (fpid bench gradient-quality)\nchain "
-                 f"{record['chain']}, calibration {record['calibration_file']}", fontsize=10)
+    fig.suptitle(
+        f"Derivatives through {longest:g}-s flights against smoothed finite "
+        "differences (fpid bench gradient-quality)\nchain "
+        f"{record['chain']}, calibration {record['calibration_file']}",
+        fontsize=10,
+    )
     fig.tight_layout()
     write_png_atomic(path, fig)
     plt.close(fig)
@@ -287,13 +372,23 @@ def run(out: Path, n_typical: int, n_aggressive: int, lengths=LENGTHS) -> dict:
 def main(argv=None, prog: str = "fpid bench gradient-quality") -> int:
     from .records import add_out_argument, record_file
 
-    p = argparse.ArgumentParser(prog=prog, description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--typical", type=int_arg, default=56, help="random points (default 56)")
-    p.add_argument("--aggressive", type=int_arg, default=36,
-                   help="points of the aggressive corner (default 36)")
-    p.add_argument("--lengths", type=float_arg, nargs="+", default=list(LENGTHS),
-                   help="flight lengths in s, each in [1, 80] (default 80)")
+    p.add_argument(
+        "--aggressive",
+        type=int_arg,
+        default=36,
+        help="points of the aggressive corner (default 36)",
+    )
+    p.add_argument(
+        "--lengths",
+        type=float_arg,
+        nargs="+",
+        default=list(LENGTHS),
+        help="flight lengths in s, each in [1, 80] (default 80)",
+    )
     add_out_argument(p, "gradient_quality.json")
     args = p.parse_args(argv)
     if args.typical < 1 or args.aggressive < 1:
@@ -304,16 +399,22 @@ def main(argv=None, prog: str = "fpid bench gradient-quality") -> int:
     record = run(args.out, args.typical, args.aggressive, tuple(args.lengths))
     for x in record["agreement"]:
         if x["fd_step"] == 0.1 and x["seeds"] == SEEDS and x["estimator"] == "mean":
-            print(f"{x['derivative']:>22} {x['region']:>10} {x['flight_s']:>4g} s "
-                  f"{x['objective']:>4}: cosine {x['cosine_median']:+.2f}, norm ratio "
-                  f"{x['norm_ratio_median']:.3g}")
+            print(
+                f"{x['derivative']:>22} {x['region']:>10} {x['flight_s']:>4g} s "
+                f"{x['objective']:>4}: cosine {x['cosine_median']:+.2f}, norm ratio "
+                f"{x['norm_ratio_median']:.3g}"
+            )
     for c in record["ceiling"]:
         if c["fd_step"] == 0.1:
-            print(f"{'ceiling':>22} {c['region']:>10} {c['flight_s']:>4g} s "
-                  f"{c['objective']:>4}: cosine {c['cosine_median']:+.2f}")
+            print(
+                f"{'ceiling':>22} {c['region']:>10} {c['flight_s']:>4g} s "
+                f"{c['objective']:>4}: cosine {c['cosine_median']:+.2f}"
+            )
     choice = record["choice"]
-    print(f"chosen: {choice['derivative']} (worst median cosine "
-          f"{choice['worst_cosine'][choice['derivative']]:+.2f})")
+    print(
+        f"chosen: {choice['derivative']} (worst median cosine "
+        f"{choice['worst_cosine'][choice['derivative']]:+.2f})"
+    )
     return 0
 
 

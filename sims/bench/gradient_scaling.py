@@ -39,8 +39,9 @@ def chosen_derivative() -> dict:
     """The surrogate options ``fpid bench gradient-quality`` chose (its committed record)."""
     from ..documents import read_document
 
-    return dict(read_document(QUALITY, "benchmark record", 1 << 24,
-                              kinds=("json",))["choice"]["options"])
+    return dict(
+        read_document(QUALITY, "benchmark record", 1 << 24, kinds=("json",))["choice"]["options"]
+    )
 
 
 def measure(family: str, points: int, seconds: float) -> dict:
@@ -81,21 +82,37 @@ def measure(family: str, points: int, seconds: float) -> dict:
     times = interleaved(calls, 3, alternate=True)
     med = {k: float(np.median(v)) for k, v in times.items()}
     base = med["forward flight"]
-    return {"family": family, "params": space.n_free, "points": points,
-            "flights": points * SEEDS, "flight_s": float(sc.duration),
-            "derivative": derivative, "median_s": {k: round(v, 4) for k, v in med.items()},
-            "ratio_to_forward_flight": {k: round(med[k] / base, 2) for k in MODES},
-            "runs_s": {k: [round(t, 4) for t in v] for k, v in times.items()},
-            "first_calls_s": first}
+    return {
+        "family": family,
+        "params": space.n_free,
+        "points": points,
+        "flights": points * SEEDS,
+        "flight_s": float(sc.duration),
+        "derivative": derivative,
+        "median_s": {k: round(v, 4) for k, v in med.items()},
+        "ratio_to_forward_flight": {k: round(med[k] / base, 2) for k in MODES},
+        "runs_s": {k: [round(t, 4) for t in v] for k, v in times.items()},
+        "first_calls_s": first,
+    }
 
 
 def _one(family: str, points: int, seconds: float) -> dict:
-    cmd = [sys.executable, "-m", "sims.bench.gradient_scaling", "--one", family, str(points),
-           str(seconds)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "sims.bench.gradient_scaling",
+        "--one",
+        family,
+        str(points),
+        str(seconds),
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=True)
     row = json.loads(proc.stdout.strip().splitlines()[-1])
-    print(f"{family} ({row['params']} parameters): {row['ratio_to_forward_flight']} x a "
-          "forward flight", flush=True)
+    print(
+        f"{family} ({row['params']} parameters): {row['ratio_to_forward_flight']} x a "
+        "forward flight",
+        flush=True,
+    )
     return row
 
 
@@ -106,12 +123,25 @@ def main(argv=None, prog: str = "fpid bench gradient-scaling") -> int:
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     add_out_argument(p, RECORD)
-    p.add_argument("--points", type=int_arg, default=64,
-                   help="parameter sets (each on 4 wind seeds; default 64: 256 flights)")
-    p.add_argument("--seconds", type=float_arg, default=20.0,
-                   help="flight length (default 20 s of the paper's 80)")
-    p.add_argument("--one", nargs=3, default=None, metavar=("FAMILY", "POINTS", "SECONDS"),
-                   help=argparse.SUPPRESS)
+    p.add_argument(
+        "--points",
+        type=int_arg,
+        default=64,
+        help="parameter sets (each on 4 wind seeds; default 64: 256 flights)",
+    )
+    p.add_argument(
+        "--seconds",
+        type=float_arg,
+        default=20.0,
+        help="flight length (default 20 s of the paper's 80)",
+    )
+    p.add_argument(
+        "--one",
+        nargs=3,
+        default=None,
+        metavar=("FAMILY", "POINTS", "SECONDS"),
+        help=argparse.SUPPRESS,
+    )
     args = p.parse_args(argv)
     if args.one is not None:
         family, points, seconds = args.one

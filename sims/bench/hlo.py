@@ -33,7 +33,8 @@ __all__ = ["census", "run"]
 _ELEMENTWISE = (
     "add|subtract|multiply|divide|select|compare|round-nearest-even|maximum|minimum|negate|"
     "abs|sqrt|rsqrt|exponential|exponential-minus-one|log|log-plus-one|clamp|and|or|not|xor|"
-    "floor|sign|power|tanh|is-finite|convert|shift-left|shift-right-logical|remainder")
+    "floor|sign|power|tanh|is-finite|convert|shift-left|shift-right-logical|remainder"
+)
 _OP = re.compile(r"^\s*(?:ROOT )?%[\w.\-]+ = (\w+)\[([\d,]*)\]\S* (" + _ELEMENTWISE + r")\(")
 _FUSION = re.compile(r"%([\w.\-]+) = \S+ fusion\(.*calls=(%[\w.\-]+)(.*)")
 _SPLIT = "outer_dimension_partitions"
@@ -89,8 +90,14 @@ def census(batch: int = 2048, seconds: float = 2.0, own_seeds: bool = False) -> 
     for name, block in comps.items():
         for m in _WHILE.finditer(block):
             trip = _TRIP.search(m.group(3))
-            loops.append({"while": m.group(1), "in": name, "body": m.group(2),
-                          "trip_count": int(trip.group(1)) if trip else None})
+            loops.append(
+                {
+                    "while": m.group(1),
+                    "in": name,
+                    "body": m.group(2),
+                    "trip_count": int(trip.group(1)) if trip else None,
+                }
+            )
     parent = {loop["body"]: loop for loop in loops}
 
     def executions(loop) -> int:
@@ -109,18 +116,29 @@ def census(batch: int = 2048, seconds: float = 2.0, own_seeds: bool = False) -> 
             trig += has_trig
         per_tick = executions(loop) / sc.n_steps
         role = {1.0: "tick", 4.0: "RK4 stages (x4 per tick)"}.get(per_tick, "per chunk or once")
-        rows.append({"role": role, "trip_count": loop["trip_count"], "per_tick": per_tick,
-                     "kernels_per_iteration": len(fusions),
-                     "ops_per_flight_per_iteration": ops / per_device,
-                     "sincos_fusions_per_iteration": trig,
-                     "split_fusions_per_iteration": sum(_SPLIT in rest for *_, rest in fusions)})
+        rows.append(
+            {
+                "role": role,
+                "trip_count": loop["trip_count"],
+                "per_tick": per_tick,
+                "kernels_per_iteration": len(fusions),
+                "ops_per_flight_per_iteration": ops / per_device,
+                "sincos_fusions_per_iteration": trig,
+                "split_fusions_per_iteration": sum(_SPLIT in rest for *_, rest in fusions),
+            }
+        )
     per_tick = sum(r["ops_per_flight_per_iteration"] * r["per_tick"] for r in rows)
-    return {"flights": batch, "flight_s": seconds, "loops": rows,
-            "ops_per_flight_tick": per_tick,
-            "kernels_per_tick": sum(r["kernels_per_iteration"] * r["per_tick"] for r in rows),
-            "split_fusions_per_tick": sum(r["split_fusions_per_iteration"] * r["per_tick"]
-                                          for r in rows),
-            "split_fusions_total": text.count(_SPLIT)}
+    return {
+        "flights": batch,
+        "flight_s": seconds,
+        "loops": rows,
+        "ops_per_flight_tick": per_tick,
+        "kernels_per_tick": sum(r["kernels_per_iteration"] * r["per_tick"] for r in rows),
+        "split_fusions_per_tick": sum(
+            r["split_fusions_per_iteration"] * r["per_tick"] for r in rows
+        ),
+        "split_fusions_total": text.count(_SPLIT),
+    }
 
 
 def run(out: Path, batch: int = 2048) -> Path:
@@ -129,24 +147,33 @@ def run(out: Path, batch: int = 2048) -> Path:
     rec = census(batch)
     for r in rec["loops"]:
         if r["per_tick"]:
-            print(f"{r['role']:26s} x{r['per_tick']:<6.3g} kernels {r['kernels_per_iteration']:3d}"
-                  f"  ops/flight {r['ops_per_flight_per_iteration']:8.1f}"
-                  f"  sincos fusions {r['sincos_fusions_per_iteration']}"
-                  f"  split {r['split_fusions_per_iteration']}")
-    print(f"ops per flight-tick {rec['ops_per_flight_tick']:.0f}, "
-          f"kernels per tick {rec['kernels_per_tick']:.1f}, "
-          f"split fusions per tick {rec['split_fusions_per_tick']:.2f} "
-          f"({rec['split_fusions_total']} in the program)")
+            print(
+                f"{r['role']:26s} x{r['per_tick']:<6.3g} kernels {r['kernels_per_iteration']:3d}"
+                f"  ops/flight {r['ops_per_flight_per_iteration']:8.1f}"
+                f"  sincos fusions {r['sincos_fusions_per_iteration']}"
+                f"  split {r['split_fusions_per_iteration']}"
+            )
+    print(
+        f"ops per flight-tick {rec['ops_per_flight_tick']:.0f}, "
+        f"kernels per tick {rec['kernels_per_tick']:.1f}, "
+        f"split fusions per tick {rec['split_fusions_per_tick']:.2f} "
+        f"({rec['split_fusions_total']} in the program)"
+    )
     own = census(batch, own_seeds=True)
-    print(f"each flight its own seed: ops per flight-tick {own['ops_per_flight_tick']:.0f}, "
-          f"kernels per tick {own['kernels_per_tick']:.1f}, "
-          f"split fusions per tick {own['split_fusions_per_tick']:.2f} "
-          f"({own['split_fusions_total']} in the program)")
-    rec["own_seeds"] = {"flights": own["flights"], "parameter_sets": 1,
-                        "ops_per_flight_tick": own["ops_per_flight_tick"],
-                        "kernels_per_tick": own["kernels_per_tick"],
-                        "split_fusions_per_tick": own["split_fusions_per_tick"],
-                        "split_fusions_total": own["split_fusions_total"]}
+    print(
+        f"each flight its own seed: ops per flight-tick {own['ops_per_flight_tick']:.0f}, "
+        f"kernels per tick {own['kernels_per_tick']:.1f}, "
+        f"split fusions per tick {own['split_fusions_per_tick']:.2f} "
+        f"({own['split_fusions_total']} in the program)"
+    )
+    rec["own_seeds"] = {
+        "flights": own["flights"],
+        "parameter_sets": 1,
+        "ops_per_flight_tick": own["ops_per_flight_tick"],
+        "kernels_per_tick": own["kernels_per_tick"],
+        "split_fusions_per_tick": own["split_fusions_per_tick"],
+        "split_fusions_total": own["split_fusions_total"],
+    }
     return write_bench_record(out, "hlo", __doc__, scenario=SCENARIO, **rec)
 
 

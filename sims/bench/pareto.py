@@ -73,9 +73,14 @@ PAIR_WINDOW_S = 900  # runs of one seed at most this far apart were measured sid
 
 def _stats(values) -> dict:
     v = np.asarray(values, np.float64)
-    return {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if v.size > 1 else 0.0,
-            "min": float(v.min()), "max": float(v.max()), "median": float(np.median(v)),
-            "n": int(v.size)}
+    return {
+        "mean": float(v.mean()),
+        "std": float(v.std(ddof=1)) if v.size > 1 else 0.0,
+        "min": float(v.min()),
+        "max": float(v.max()),
+        "median": float(np.median(v)),
+        "n": int(v.size),
+    }
 
 
 def _summarise(records: list[dict], budget: int) -> dict:
@@ -98,6 +103,7 @@ def _side_by_side(ours: list[dict], base: list[dict]) -> list[tuple[dict, dict]]
     """Runs of the same optimiser seed made one after the other (dates within
     ``PAIR_WINDOW_S``; two records without dates, as in hand-made ones, pair by seed alone):
     their wall times were measured under the same load of the machine."""
+
     def when(r):
         d = r.get("date_utc")
         return None if d is None else time.mktime(time.strptime(d, "%Y-%m-%dT%H:%M:%SZ"))
@@ -109,8 +115,9 @@ def _side_by_side(ours: list[dict], base: list[dict]) -> list[tuple[dict, dict]]
         if b is None:
             continue
         ta, tb = when(a), when(b)
-        if (ta is None and tb is None) or (ta is not None and tb is not None
-                                             and abs(ta - tb) <= PAIR_WINDOW_S):
+        if (ta is None and tb is None) or (
+            ta is not None and tb is not None and abs(ta - tb) <= PAIR_WINDOW_S
+        ):
             out.append((a, b))
     return out
 
@@ -120,39 +127,54 @@ def _versus(ours: list[dict], base: list[dict]) -> dict:
     a = np.array([r["hv_heldout"] for r in ours])
     b = np.array([r["hv_heldout"] for r in base])
     diff = float(a.mean() - b.mean())
-    se = math.sqrt((a.var(ddof=1) / a.size if a.size > 1 else 0.0)
-                   + (b.var(ddof=1) / b.size if b.size > 1 else 0.0))
+    se = math.sqrt(
+        (a.var(ddof=1) / a.size if a.size > 1 else 0.0)
+        + (b.var(ddof=1) / b.size if b.size > 1 else 0.0)
+    )
     pairs = _side_by_side(ours, base)
     if pairs:
         wall = float(np.median([a["opt_wall_s"] / b["opt_wall_s"] for a, b in pairs]))
     else:
-        wall = float(np.median([r["opt_wall_s"] for r in ours])
-                     / np.median([r["opt_wall_s"] for r in base]))
+        wall = float(
+            np.median([r["opt_wall_s"] for r in ours]) / np.median([r["opt_wall_s"] for r in base])
+        )
     hv_better, hv_not_worse = diff > 2 * se, diff >= -2 * se
     wall_better, wall_not_worse = wall < WALL_BETTER, wall <= WALL_NOT_WORSE
-    return {"hv_mean_difference": diff, "hv_difference_se": se,
-            "wall_median_ratio": wall, "wall_pairs": len(pairs), "hv_better": bool(hv_better),
-            "hv_not_worse": bool(hv_not_worse), "wall_better": bool(wall_better),
-            "wall_not_worse": bool(wall_not_worse),
-            "met": bool((hv_better and wall_not_worse) or (wall_better and hv_not_worse))}
+    return {
+        "hv_mean_difference": diff,
+        "hv_difference_se": se,
+        "wall_median_ratio": wall,
+        "wall_pairs": len(pairs),
+        "hv_better": bool(hv_better),
+        "hv_not_worse": bool(hv_not_worse),
+        "wall_better": bool(wall_better),
+        "wall_not_worse": bool(wall_not_worse),
+        "met": bool((hv_better and wall_not_worse) or (wall_better and hv_not_worse)),
+    }
 
 
 def _targets(records, budget, default_method) -> dict:
     ours = [r for r in records if r["method"] == default_method and r["budget"] == budget]
     base = [r for r in records if r["method"] == BASELINE and r["budget"] == budget]
     best = max(records, key=lambda r: r["hv_heldout"])
-    out = {"default_method": default_method,
-           "best_hv_heldout": {k: best[k] for k in ("method", "budget", "seed", "hv_heldout")}}
+    out = {
+        "default_method": default_method,
+        "best_hv_heldout": {k: best[k] for k in ("method", "budget", "seed", "hv_heldout")},
+    }
     if ours:
         mean = float(np.mean([r["hv_heldout"] for r in ours]))
         low = float(np.min([r["hv_heldout"] for r in ours]))
-        out["dominates_paper"] = {"runs": len(ours),
-                                  "runs_met": sum(r["strictly_dominates_all"] for r in ours),
-                                  "met": all(r["strictly_dominates_all"] for r in ours)}
-        out["hv_fraction_of_best"] = {"mean": mean / best["hv_heldout"],
-                                      "worst_run": low / best["hv_heldout"],
-                                      "target": HV_TARGET,
-                                      "met": mean >= HV_TARGET * best["hv_heldout"]}
+        out["dominates_paper"] = {
+            "runs": len(ours),
+            "runs_met": sum(r["strictly_dominates_all"] for r in ours),
+            "met": all(r["strictly_dominates_all"] for r in ours),
+        }
+        out["hv_fraction_of_best"] = {
+            "mean": mean / best["hv_heldout"],
+            "worst_run": low / best["hv_heldout"],
+            "target": HV_TARGET,
+            "met": mean >= HV_TARGET * best["hv_heldout"],
+        }
         if base:
             out["versus_pymoo"] = _versus(ours, base)
             out["versus_pymoo_halves"] = _halves(ours, base)
@@ -167,40 +189,61 @@ def _halves(ours: list[dict], base: list[dict]) -> list[dict]:
     if len(common) < 8:
         return []
     out = []
-    for part in (common[:len(common) // 2], common[len(common) // 2:]):
+    for part in (common[: len(common) // 2], common[len(common) // 2 :]):
         keep = set(part)
         v = _versus([r for r in ours if r["seed"] in keep], [r for r in base if r["seed"] in keep])
-        out.append({"seeds": [part[0], part[-1]], **{k: v[k] for k in (
-            "hv_mean_difference", "hv_difference_se", "wall_median_ratio", "wall_pairs")}})
+        out.append(
+            {
+                "seeds": [part[0], part[-1]],
+                **{
+                    k: v[k]
+                    for k in (
+                        "hv_mean_difference",
+                        "hv_difference_se",
+                        "wall_median_ratio",
+                        "wall_pairs",
+                    )
+                },
+            }
+        )
     return out
 
 
 def _table(summary: dict) -> list[str]:
-    lines = ["| method | runs | held-out HV mean ± std [min, max] | optimisation-seed HV mean | "
-             "wall s (median) | flights/s | runs dominating all 11 |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| method | runs | held-out HV mean ± std [min, max] | optimisation-seed HV mean | "
+        "wall s (median) | flights/s | runs dominating all 11 |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for method, s in sorted(summary.items(), key=lambda kv: -kv[1]["hv_heldout"]["mean"]):
         h = s["hv_heldout"]
-        lines.append(f"| {method} | {s['runs']} | {h['mean']:.2f} ± {h['std']:.2f} "
-                     f"[{h['min']:.2f}, {h['max']:.2f}] | {s['hv_opt']['mean']:.2f} | "
-                     f"{s['wall_s']['median']:.1f} | {s['flights_per_s']['median']:.0f} | "
-                     f"{s['runs_strictly_dominating_all']}/{s['runs']} |")
+        lines.append(
+            f"| {method} | {s['runs']} | {h['mean']:.2f} ± {h['std']:.2f} "
+            f"[{h['min']:.2f}, {h['max']:.2f}] | {s['hv_opt']['mean']:.2f} | "
+            f"{s['wall_s']['median']:.1f} | {s['flights_per_s']['median']:.0f} | "
+            f"{s['runs_strictly_dominating_all']}/{s['runs']} |"
+        )
     return lines
 
 
 def _gradient_cost(summary: dict) -> str:
     if "gradient" not in summary or "random" not in summary:
         return ""
-    ratio = (summary["random"]["flights_per_s"]["median"]
-             / summary["gradient"]["flights_per_s"]["median"])
-    return (f" Measured here, one costs {ratio:.1f} forward flights of wall time (flights/s of "
-            "random search over those of the gradient method).")
+    ratio = (
+        summary["random"]["flights_per_s"]["median"]
+        / summary["gradient"]["flights_per_s"]["median"]
+    )
+    return (
+        f" Measured here, one costs {ratio:.1f} forward flights of wall time (flights/s of "
+        "random search over those of the gradient method)."
+    )
 
 
 def _pairs_text(v: dict) -> str:
     n = v.get("wall_pairs", 0)
-    return (f"over {n} seeds run side by side" if n else
-            "of the medians; no seed was run side by side")
+    return (
+        f"over {n} seeds run side by side" if n else "of the medians; no seed was run side by side"
+    )
 
 
 def _markdown(record: dict) -> str:
@@ -226,13 +269,11 @@ def _markdown(record: dict) -> str:
         *_table(record["summary"]),
         "",
         "Wall time is the optimisation alone, after every batch shape was compiled. A gradient "
-        "flight (forward and adjoint) counts as one flight."
-        + _gradient_cost(record["summary"]),
+        "flight (forward and adjoint) counts as one flight." + _gradient_cost(record["summary"]),
         "",
     ]
     for b, summary in record.get("summary_long", {}).items():
-        lines += [f"## {int(b) / cfg['budget']:g}x budget ({b} flights)", "", *_table(summary),
-                  ""]
+        lines += [f"## {int(b) / cfg['budget']:g}x budget ({b} flights)", "", *_table(summary), ""]
     lines += ["## Targets", ""]
     if "dominates_paper" in t:
         d, h = t["dominates_paper"], t["hv_fraction_of_best"]
@@ -254,12 +295,14 @@ def _markdown(record: dict) -> str:
             f"median wall-time ratio {v['wall_median_ratio']:.2f} "
             f"({_pairs_text(v)}): "
             f"{'met' if v['met'] else 'NOT met'} (better on one, not worse on the other; the "
-            "rule is in `sims/bench/pareto.py`).")
+            "rule is in `sims/bench/pareto.py`)."
+        )
         for hv in t.get("versus_pymoo_halves", []):
             lines.append(
                 f"  - Seeds {hv['seeds'][0]}-{hv['seeds'][1]} alone: HV difference "
                 f"{hv['hv_mean_difference']:+.2f} (standard error {hv['hv_difference_se']:.2f}), "
-                f"wall-time ratio {hv['wall_median_ratio']:.2f} ({_pairs_text(hv)}).")
+                f"wall-time ratio {hv['wall_median_ratio']:.2f} ({_pairs_text(hv)})."
+            )
     lines += ["", "![hypervolume and fronts per method](compare.png)", ""]
     return "\n".join(lines)
 
@@ -276,13 +319,23 @@ def _figure(path: Path, record: dict) -> None:
     for r in runs:
         long = r["budget"] != budget
         label = f"{r['method']}{' (long)' if long else ''}"
-        ax1.plot(r["flights_history"], r["hv_history"], "--" if long else "-",
-                 c=colours[r["method"]], lw=1, alpha=0.8,
-                 label=None if label in labelled else label)
+        ax1.plot(
+            r["flights_history"],
+            r["hv_history"],
+            "--" if long else "-",
+            c=colours[r["method"]],
+            lw=1,
+            alpha=0.8,
+            label=None if label in labelled else label,
+        )
         labelled.add(label)
     ax1.axhline(record["hv_paper"], c="k", ls=":", lw=1, label="paper's 11 configurations")
-    ax1.set(xscale="log", xlabel="simulated flights", ylabel="HV of the archive front "
-            "(optimisation seeds)", title="Hypervolume against flights, every run")
+    ax1.set(
+        xscale="log",
+        xlabel="simulated flights",
+        ylabel="HV of the archive front (optimisation seeds)",
+        title="Hypervolume against flights, every run",
+    )
     ax1.grid(alpha=0.3, which="both")
     ax1.legend(fontsize=7)
     for method, c in colours.items():  # the held-out front of each method's best run
@@ -295,9 +348,13 @@ def _figure(path: Path, record: dict) -> None:
     paper = np.array([[p["rmse"], p["tv"]] for p in record["paper"].values()])
     ok = np.all(np.isfinite(paper), axis=1)
     ax2.scatter(paper[ok, 0], paper[ok, 1], marker="^", c="k", s=30, label="paper's configs")
-    ax2.set(xscale="log", yscale="log", xlabel="RMSE [m], held-out seeds",
-            ylabel="TV, held-out seeds", title=f"Held-out front of each method's best run "
-            f"({budget} flights)")
+    ax2.set(
+        xscale="log",
+        yscale="log",
+        xlabel="RMSE [m], held-out seeds",
+        ylabel="TV, held-out seeds",
+        title=f"Held-out front of each method's best run ({budget} flights)",
+    )
     ax2.grid(alpha=0.3, which="both")
     ax2.legend(fontsize=7)
     fig.tight_layout()
@@ -314,13 +371,23 @@ def render(record: dict, out_md: Path) -> None:
     write_text_atomic(out_md, _markdown(record))
 
 
-def run(out_json: Path = Path("results/bench/pareto.json"),
-        out_md: Path = Path("results/pareto/compare.md"), budget: int = op.FORWARD_BUDGET,
-        runs: int = 3,
-        methods=DEFAULT_METHODS, long_factor: int = 10, long_methods=DEFAULT_LONG_METHODS,
-        long_runs: int = 1, opt_seeds: int = 4, eval_seeds: int = 10,
-        seconds: float | None = None, calibration: Path | None = None, population: int = 64,
-        default_method: str | None = None, progress: bool = True) -> dict:
+def run(
+    out_json: Path = Path("results/bench/pareto.json"),
+    out_md: Path = Path("results/pareto/compare.md"),
+    budget: int = op.FORWARD_BUDGET,
+    runs: int = 3,
+    methods=DEFAULT_METHODS,
+    long_factor: int = 10,
+    long_methods=DEFAULT_LONG_METHODS,
+    long_runs: int = 1,
+    opt_seeds: int = 4,
+    eval_seeds: int = 10,
+    seconds: float | None = None,
+    calibration: Path | None = None,
+    population: int = 64,
+    default_method: str | None = None,
+    progress: bool = True,
+) -> dict:
     """Run the comparison and write its record, table and figure (see the module docstring).
 
     Raises:
@@ -338,15 +405,20 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
     long_factor = pa.check_int("long_factor", long_factor, 1, 1000)
     for m in dict.fromkeys((*methods, *long_methods)):  # every option, before anything runs
         _, opt_seeds, eval_seeds, population, space = pa.validate(
-            budget, m, opt_seeds, eval_seeds, None, population)
+            budget, m, opt_seeds, eval_seeds, None, population
+        )
     out_json, out_md = Path(out_json), Path(out_md)
     t0 = time.perf_counter()
     flight = FlightOptions(seconds=seconds, calibration=calibration).check()
-    config = {"budget": budget, "opt_seeds": opt_seeds, "eval_seeds": eval_seeds,
-              "seconds": float(seconds) if seconds is not None else 80.0,
-              "population": population,
-              "calibration": flight.calibration,
-              "calibration_file": flight.calibration_label}
+    config = {
+        "budget": budget,
+        "opt_seeds": opt_seeds,
+        "eval_seeds": eval_seeds,
+        "seconds": float(seconds) if seconds is not None else 80.0,
+        "population": population,
+        "calibration": flight.calibration,
+        "calibration_file": flight.calibration_label,
+    }
     # seed-major, so that the methods alternate and a drift of the machine's load is shared
     plan = [(m, budget, s) for s in range(runs) for m in methods]
     if long_factor > 1:
@@ -354,9 +426,14 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
     command = _command(budget, runs, methods, long_methods, long_factor, seconds)
     record = previous_record(out_json, config) or {"commands": [], "config": config, "runs": []}
     record.setdefault("commands", [record.get("command", "fpid bench pareto")])
-    record["config"].update(runs=runs, methods=list(methods), long_factor=long_factor,
-                            long_methods=list(long_methods), long_runs=long_runs,
-                            out_json=str(out_json))
+    record["config"].update(
+        runs=runs,
+        methods=list(methods),
+        long_factor=long_factor,
+        long_methods=list(long_methods),
+        long_runs=long_runs,
+        out_json=str(out_json),
+    )
     record["complete"] = False
     done = {(r["method"], r["budget"], r["seed"]) for r in record["runs"]}
     todo = [p for p in plan if p not in done]
@@ -367,17 +444,23 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
         sc = flight.scenario()
         seeds_opt = jnp.arange(opt_seeds)
         seeds_eval = jnp.arange(pa.EVAL_SEED_BASE, pa.EVAL_SEED_BASE + eval_seeds)
-        paper_objs, ref = _paper_and_warm_up(record, out_json, sc, space, seeds_opt,
-                                             seeds_eval, population, todo)
+        paper_objs, ref = _paper_and_warm_up(
+            record, out_json, sc, space, seeds_opt, seeds_eval, population, todo
+        )
     for i, (method, b, seed) in enumerate(todo):
-        o = pa.optimise_and_evaluate(sc, space, seeds_opt, seeds_eval, method, b, population,
-                                     seed, ref)
+        o = pa.optimise_and_evaluate(
+            sc, space, seeds_opt, seeds_eval, method, b, population, seed, ref
+        )
         record["runs"].append(_run_record(o, method, b, seed, opt_seeds, paper_objs))
         write_json_atomic(out_json, record)
         if progress:
-            print(f"[fpid bench pareto] {i + 1}/{len(todo)} {method} budget {b} seed {seed}: "
-                  f"held-out HV {o.hv_eval:.3f}, {o.opt_wall:.1f} s "
-                  f"({time.perf_counter() - t0:.0f} s total)", file=sys.stderr, flush=True)
+            print(
+                f"[fpid bench pareto] {i + 1}/{len(todo)} {method} budget {b} seed {seed}: "
+                f"held-out HV {o.hv_eval:.3f}, {o.opt_wall:.1f} s "
+                f"({time.perf_counter() - t0:.0f} s total)",
+                file=sys.stderr,
+                flush=True,
+            )
     record["reused_runs"] = len(plan) - len(todo)
     record["summary"] = _summarise(record["runs"], budget)
     longer = sorted({r["budget"] for r in record["runs"]} - {budget})
@@ -395,14 +478,19 @@ def run(out_json: Path = Path("results/bench/pareto.json"),
 def _command(budget, runs, methods, long_methods, long_factor, seconds) -> str:
     """The command line that asks for this comparison (options left at their default left
     out)."""
-    argv = ["fpid bench pareto"] + ([f"--budget {budget}"] if budget != op.FORWARD_BUDGET
-                                    else []) \
-        + ([f"--runs {runs}"] if runs != 3 else []) \
-        + ([f"--methods {','.join(methods)}"] if methods != DEFAULT_METHODS else []) \
-        + ([f"--long-methods {','.join(long_methods)}"]
-           if long_methods != DEFAULT_LONG_METHODS else []) \
-        + ([f"--long-factor {long_factor}"] if long_factor != 10 else []) \
+    argv = (
+        ["fpid bench pareto"]
+        + ([f"--budget {budget}"] if budget != op.FORWARD_BUDGET else [])
+        + ([f"--runs {runs}"] if runs != 3 else [])
+        + ([f"--methods {','.join(methods)}"] if methods != DEFAULT_METHODS else [])
+        + (
+            [f"--long-methods {','.join(long_methods)}"]
+            if long_methods != DEFAULT_LONG_METHODS
+            else []
+        )
+        + ([f"--long-factor {long_factor}"] if long_factor != 10 else [])
         + ([f"--seconds {seconds:g}"] if seconds is not None else [])
+    )
     return " ".join(argv)
 
 
@@ -412,37 +500,55 @@ def _paper_and_warm_up(record, out_json, sc, space, seeds_opt, seeds_eval, popul
     ``(paper objectives, reference point)``."""
     paper_objs, paper_failed, ref = pa.paper_reference(sc, seeds_eval)
     if ref is None:
-        raise RuntimeError("none of the paper's configurations flew finite on the "
-                           "held-out seeds: no common hypervolume reference point")
+        raise RuntimeError(
+            "none of the paper's configurations flew finite on the "
+            "held-out seeds: no common hypervolume reference point"
+        )
     if "hv_reference" in record and not np.allclose(record["hv_reference"], ref):
-        raise RuntimeError(f"{out_json} was made with another reference point "
-                           f"{record['hv_reference']} (now {list(ref)}): move it away")
+        raise RuntimeError(
+            f"{out_json} was made with another reference point "
+            f"{record['hv_reference']} (now {list(ref)}): move it away"
+        )
     record.update(
-        machine=machine_info(), hv_reference=[float(r) for r in ref],
+        machine=machine_info(),
+        hv_reference=[float(r) for r in ref],
         hv_paper=op.hypervolume_2d(paper_objs, ref),
-        paper={label: {"rmse": float(p[0]), "tv": float(p[1]), "n_failed": int(nf)}
-               for label, p, nf in zip(PAPER_CELLS, paper_objs, paper_failed, strict=True)},
-        warm_up_s=round(op.warm_up(op.Problem(sc, space, seeds_opt, ref), population,
-                                   {m for m, _, _ in todo}), 1) if todo else 0.0)
+        paper={
+            label: {"rmse": float(p[0]), "tv": float(p[1]), "n_failed": int(nf)}
+            for label, p, nf in zip(PAPER_CELLS, paper_objs, paper_failed, strict=True)
+        },
+        warm_up_s=round(
+            op.warm_up(op.Problem(sc, space, seeds_opt, ref), population, {m for m, _, _ in todo}),
+            1,
+        )
+        if todo
+        else 0.0,
+    )
     return paper_objs, ref
 
 
 def _run_record(o, method: str, budget: int, seed: int, opt_seeds: int, paper_objs) -> dict:
     """One run's entry of the record."""
     dom = pa.dominance_of(o.eval_objs[o.eval_mask], paper_objs)
-    return {"method": method, "budget": budget, "seed": seed,
-            "flights_used": int(o.archive.size * opt_seeds),
-            "opt_wall_s": round(o.opt_wall, 2), "hv_heldout": o.hv_eval,
-            "hv_opt": float(o.hv[-1]) if o.hv.size else 0.0,
-            "n_front_opt": int(o.front.size), "n_front_heldout": int(o.eval_mask.sum()),
-            "n_paper_strictly_dominated": sum(d["strictly"] for d in dom.values()),
-            "strictly_dominates_all": all(d["strictly"] for d in dom.values()),
-            "driver": {k: v for k, v in o.info.items() if isinstance(v, int | float | str)},
-            "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "load_average": [round(x, 2) for x in os.getloadavg()],
-            "flights_history": np.cumsum(np.bincount(o.archive.batch) * opt_seeds).tolist(),
-            "hv_history": [float(h) for h in o.hv],
-            "front_heldout": o.eval_objs[o.eval_mask].tolist()}
+    return {
+        "method": method,
+        "budget": budget,
+        "seed": seed,
+        "flights_used": int(o.archive.size * opt_seeds),
+        "opt_wall_s": round(o.opt_wall, 2),
+        "hv_heldout": o.hv_eval,
+        "hv_opt": float(o.hv[-1]) if o.hv.size else 0.0,
+        "n_front_opt": int(o.front.size),
+        "n_front_heldout": int(o.eval_mask.sum()),
+        "n_paper_strictly_dominated": sum(d["strictly"] for d in dom.values()),
+        "strictly_dominates_all": all(d["strictly"] for d in dom.values()),
+        "driver": {k: v for k, v in o.info.items() if isinstance(v, int | float | str)},
+        "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "load_average": [round(x, 2) for x in os.getloadavg()],
+        "flights_history": np.cumsum(np.bincount(o.archive.batch) * opt_seeds).tolist(),
+        "hv_history": [float(h) for h in o.hv],
+        "front_heldout": o.eval_objs[o.eval_mask].tolist(),
+    }
 
 
 def main(argv=None, prog: str = "fpid bench pareto") -> int:
@@ -450,29 +556,62 @@ def main(argv=None, prog: str = "fpid bench pareto") -> int:
     from ..inputs import check_out_files
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
-    p.add_argument("--budget", type=int_arg, default=op.FORWARD_BUDGET,
-                   help=f"simulated flights per run (default: {op.FORWARD_BUDGET})")
-    p.add_argument("--runs", type=int_arg, default=3,
-                   help="optimiser seeds per method (default: 3)")
-    p.add_argument("--methods", type=method_list, default=DEFAULT_METHODS,
-                   help=f"comma-separated methods (default: {','.join(DEFAULT_METHODS)})")
-    p.add_argument("--long-methods", type=method_list, default=DEFAULT_LONG_METHODS,
-                   help="methods also run at --long-factor x the budget, one seed (default: "
-                   f"{','.join(DEFAULT_LONG_METHODS)})")
-    p.add_argument("--long-factor", type=int_arg, default=10,
-                   help="budget factor of the long runs (default: 10; 1: none)")
-    p.add_argument("--seconds", type=float_arg, default=None,
-                   help="shorten the paper's 80 s flight to this many seconds (quick runs)")
+    p.add_argument(
+        "--budget",
+        type=int_arg,
+        default=op.FORWARD_BUDGET,
+        help=f"simulated flights per run (default: {op.FORWARD_BUDGET})",
+    )
+    p.add_argument(
+        "--runs", type=int_arg, default=3, help="optimiser seeds per method (default: 3)"
+    )
+    p.add_argument(
+        "--methods",
+        type=method_list,
+        default=DEFAULT_METHODS,
+        help=f"comma-separated methods (default: {','.join(DEFAULT_METHODS)})",
+    )
+    p.add_argument(
+        "--long-methods",
+        type=method_list,
+        default=DEFAULT_LONG_METHODS,
+        help="methods also run at --long-factor x the budget, one seed (default: "
+        f"{','.join(DEFAULT_LONG_METHODS)})",
+    )
+    p.add_argument(
+        "--long-factor",
+        type=int_arg,
+        default=10,
+        help="budget factor of the long runs (default: 10; 1: none)",
+    )
+    p.add_argument(
+        "--seconds",
+        type=float_arg,
+        default=None,
+        help="shorten the paper's 80 s flight to this many seconds (quick runs)",
+    )
     add_out_argument(p, "pareto.json")
-    p.add_argument("--compare", type=Path, default=Path("results/pareto/compare.md"),
-                   help="the comparison table (default: results/pareto/compare.md)")
+    p.add_argument(
+        "--compare",
+        type=Path,
+        default=Path("results/pareto/compare.md"),
+        help="the comparison table (default: results/pareto/compare.md)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     args = p.parse_args(argv)
     check_out_files("--out", args.out, ("pareto.json",))
     check_out_files("--compare", args.compare.parent, (args.compare.name, "compare.png"))
-    run(args.out / "pareto.json", args.compare, budget=args.budget, runs=args.runs,
-        methods=args.methods, long_factor=args.long_factor, long_methods=args.long_methods,
-        seconds=args.seconds, progress=not args.quiet)
+    run(
+        args.out / "pareto.json",
+        args.compare,
+        budget=args.budget,
+        runs=args.runs,
+        methods=args.methods,
+        long_factor=args.long_factor,
+        long_methods=args.long_methods,
+        seconds=args.seconds,
+        progress=not args.quiet,
+    )
     return 0
 
 

@@ -22,18 +22,28 @@ def machine_info() -> dict:
     import jax
     import numpy as np
 
-    return {"cpu_count": os.cpu_count(), "platform": platform.platform(),
-            "python": sys.version.split()[0], "jax": jax.__version__, "numpy": np.__version__,
-            "devices": [str(d) for d in jax.devices()],
-            "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")}
+    return {
+        "cpu_count": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": sys.version.split()[0],
+        "jax": jax.__version__,
+        "numpy": np.__version__,
+        "devices": [str(d) for d in jax.devices()],
+        "XLA_FLAGS": os.environ.get("XLA_FLAGS", ""),
+    }
 
 
 def bench_record(name: str, method: str, **fields) -> dict:
     """The head of a results/bench record of ``fpid bench <name>`` (what, when, on
     which machine, how), then ``fields``."""
-    return {"benchmark": name, "command": f"fpid bench {name}",
-            "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "machine": machine_info(), "method": method, **fields}
+    return {
+        "benchmark": name,
+        "command": f"fpid bench {name}",
+        "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "machine": machine_info(),
+        "method": method,
+        **fields,
+    }
 
 
 def write_bench_record(out: Path, name: str, module_doc: str, **fields) -> Path:
@@ -50,8 +60,12 @@ DEFAULT_OUT = Path("results/bench")
 
 def add_out_argument(p, record: str) -> None:
     """The ``--out`` option every benchmark has: the folder its record ``record`` goes to."""
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT,
-                   help=f"folder of the record {record} (default: {DEFAULT_OUT})")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=DEFAULT_OUT,
+        help=f"folder of the record {record} (default: {DEFAULT_OUT})",
+    )
 
 
 def record_file(p, out: Path, record: str) -> Path:
@@ -64,15 +78,14 @@ def record_file(p, out: Path, record: str) -> Path:
     return Path(out) / record
 
 
-def interleaved(calls: dict, rounds: int, alternate: bool = False,
-                progress: bool = False) -> dict:
+def interleaved(calls: dict, rounds: int, alternate: bool = False, progress: bool = False) -> dict:
     """Wall times (s) of ``rounds`` rounds of each call in turn, so that a drift of the shared
     machine's load is shared by all; with ``alternate`` the order is reversed every other
     round (no call always runs first)."""
     names = list(calls)
     times = {k: [] for k in names}
     for r in range(rounds):
-        for k in (names[::-1] if alternate and r % 2 else names):
+        for k in names[::-1] if alternate and r % 2 else names:
             t0 = time.perf_counter()
             calls[k]()
             times[k].append(time.perf_counter() - t0)
@@ -105,11 +118,14 @@ def previous_record(out_json: Path, config: dict) -> dict | None:
         raise ValueError(f"{err}{hint}") from None
     missing = [k for k in config if k not in checked.config]
     if missing:
-        raise ValueError(f"{out_json}: not a comparison record (config.{missing[0]}: missing)"
-                         f"{hint}")
+        raise ValueError(
+            f"{out_json}: not a comparison record (config.{missing[0]}: missing){hint}"
+        )
     old = {k: checked.config[k] for k in config}
     if old != json.loads(json.dumps(config)):
         diff = {k: (old[k], config[k]) for k in config if old[k] != config[k]}
-        raise ValueError(f"{out_json} holds a comparison of another configuration "
-                         f"{diff} (old, new); move it away or choose another --out")
+        raise ValueError(
+            f"{out_json} holds a comparison of another configuration "
+            f"{diff} (old, new); move it away or choose another --out"
+        )
     return record

@@ -31,8 +31,9 @@ def _keys(b: int):
 
 
 CASES = {
-    "vmap_jax_random_normal": jax.jit(lambda k: jax.vmap(
-        lambda key: jax.random.normal(key, SHAPE, jnp.float32), out_axes=-1)(k)),
+    "vmap_jax_random_normal": jax.jit(
+        lambda k: jax.vmap(lambda key: jax.random.normal(key, SHAPE, jnp.float32), out_axes=-1)(k)
+    ),
     "normal_batch_last": jax.jit(lambda k: normal_batch_last(k, SHAPE)),
 }
 
@@ -48,24 +49,36 @@ def measure(b: int, rounds: int = 15) -> dict:
             times[name].append(time.perf_counter() - t0)
     n = b * int(np.prod(SHAPE))
     med = {name: float(np.median(t)) for name, t in times.items()}
-    return {"flights": b, "normals_per_call": n,
-            "median_s": med,
-            "ns_per_normal": {name: t / n * 1e9 for name, t in med.items()},
-            "speedup": med["vmap_jax_random_normal"] / med["normal_batch_last"],
-            "bit_identical": bool(np.array_equal(outs["vmap_jax_random_normal"].view(np.uint32),
-                                                 outs["normal_batch_last"].view(np.uint32)))}
+    return {
+        "flights": b,
+        "normals_per_call": n,
+        "median_s": med,
+        "ns_per_normal": {name: t / n * 1e9 for name, t in med.items()},
+        "speedup": med["vmap_jax_random_normal"] / med["normal_batch_last"],
+        "bit_identical": bool(
+            np.array_equal(
+                outs["vmap_jax_random_normal"].view(np.uint32),
+                outs["normal_batch_last"].view(np.uint32),
+            )
+        ),
+    }
 
 
 def run(out: Path, batches=(256, 4096)) -> Path:
     rows = [measure(b) for b in batches]
     for r in rows:
-        print(f"B={r['flights']}: {r['ns_per_normal']['vmap_jax_random_normal']:.2f} -> "
-              f"{r['ns_per_normal']['normal_batch_last']:.2f} ns/normal "
-              f"(x{r['speedup']:.2f}), bit identical: {r['bit_identical']}")
+        print(
+            f"B={r['flights']}: {r['ns_per_normal']['vmap_jax_random_normal']:.2f} -> "
+            f"{r['ns_per_normal']['normal_batch_last']:.2f} ns/normal "
+            f"(x{r['speedup']:.2f}), bit identical: {r['bit_identical']}"
+        )
     record = bench_record(
-        "rng", f"one jitted call draws a {SHAPE} block of float32 standard normals for each "
+        "rng",
+        f"one jitted call draws a {SHAPE} block of float32 standard normals for each "
         "of B flights (own key each, flights on the trailing axis); the two cases "
-        "interleaved, 15 rounds, median wall time; one device", rows=rows)
+        "interleaved, 15 rounds, median wall time; one device",
+        rows=rows,
+    )
     return write_json_atomic(Path(out), record)
 
 

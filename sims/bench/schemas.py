@@ -92,8 +92,9 @@ def _fresh_s(code: str, rounds: int) -> list[float] | None:
     """Seconds of ``code`` in ``rounds`` fresh interpreters (None if it does not run)."""
     out = []
     for _ in range(rounds):
-        proc = subprocess.run([sys.executable, "-c", code + _TAIL], capture_output=True,
-                              text=True, timeout=300)
+        proc = subprocess.run(
+            [sys.executable, "-c", code + _TAIL], capture_output=True, text=True, timeout=300
+        )
         if proc.returncode:
             return None
         out.append(float(proc.stdout.strip().splitlines()[-1]))
@@ -111,9 +112,12 @@ def run(out_dir, rounds: int = 5, reps: int = 20) -> dict:
         space: dict = {}
         # dont_inherit: this module's postponed annotations would hide the schema's types
         exec(compile(code, f"<{name} schema>", "exec", dont_inherit=True), space)  # noqa: S102
-        rows[name] = {"installed": True, "import_and_declare_s_all": fresh,
-                      "import_and_declare_s": float(np.median(fresh)),
-                      "validate_document_s": _median_s(lambda s=space: s["check"](doc), reps)}
+        rows[name] = {
+            "installed": True,
+            "import_and_declare_s_all": fresh,
+            "import_and_declare_s": float(np.median(fresh)),
+            "validate_document_s": _median_s(lambda s=space: s["check"](doc), reps),
+        }
     jax_s = _fresh_s("import time; t0 = time.perf_counter()\nimport jax", rounds)
     for row in rows.values():
         if row["installed"] and jax_s:  # what a command pays before it reads any file
@@ -121,11 +125,18 @@ def run(out_dir, rounds: int = 5, reps: int = 20) -> dict:
     from ..schemas import CurvesFile, validate
 
     shipped = _median_s(lambda: validate(CurvesFile, doc, "curves"), reps)
-    fields = {"arguments": {"rounds": rounds, "reps": reps},
-              "document": {"controllers": 3, "points": len(doc["sigma"]),
-                           "json_bytes": len(json.dumps(doc))},
-              "libraries": rows, "jax_import_s": float(np.median(jax_s)) if jax_s else None,
-              "shipped_curves_schema_validate_s": shipped, "chosen": "pydantic"}
+    fields = {
+        "arguments": {"rounds": rounds, "reps": reps},
+        "document": {
+            "controllers": 3,
+            "points": len(doc["sigma"]),
+            "json_bytes": len(json.dumps(doc)),
+        },
+        "libraries": rows,
+        "jax_import_s": float(np.median(jax_s)) if jax_s else None,
+        "shipped_curves_schema_validate_s": shipped,
+        "chosen": "pydantic",
+    }
     path = write_bench_record(out_dir / "schemas.json", "schemas", __doc__, **fields)
     print(f"wrote {path}")
     return fields
@@ -133,8 +144,9 @@ def run(out_dir, rounds: int = 5, reps: int = 20) -> dict:
 
 def main(argv=None, prog: str = "fpid bench schemas") -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
-    p.add_argument("--rounds", type=int_arg, default=5,
-                   help="fresh interpreters per library (default: 5)")
+    p.add_argument(
+        "--rounds", type=int_arg, default=5, help="fresh interpreters per library (default: 5)"
+    )
     add_out_argument(p, "schemas.json")
     args = p.parse_args(argv)
     if args.rounds < 1:
@@ -143,12 +155,16 @@ def main(argv=None, prog: str = "fpid bench schemas") -> int:
     record = run(args.out, rounds=args.rounds)
     for name, row in record["libraries"].items():
         if row["installed"]:
-            print(f"{name}: import and declare {row['import_and_declare_s'] * 1e3:.0f} ms, "
-                  f"validate {row['validate_document_s'] * 1e3:.2f} ms")
+            print(
+                f"{name}: import and declare {row['import_and_declare_s'] * 1e3:.0f} ms, "
+                f"validate {row['validate_document_s'] * 1e3:.2f} ms"
+            )
         else:
             print(f"{name}: not installed (pip install '.[compare]')")
-    print(f"jax import {record['jax_import_s'] * 1e3:.0f} ms; shipped schema validates in "
-          f"{record['shipped_curves_schema_validate_s'] * 1e3:.2f} ms")
+    print(
+        f"jax import {record['jax_import_s'] * 1e3:.0f} ms; shipped schema validates in "
+        f"{record['shipped_curves_schema_validate_s'] * 1e3:.2f} ms"
+    )
     return 0
 
 

@@ -57,8 +57,18 @@ from sims.inputs import (  # noqa: E402
     int_arg,
 )
 
-__all__ = ["SCENARIO", "bench_gains", "bench_scenario", "measure_in_subprocess", "measure_jax",
-           "measure_layouts", "measure_numpy", "measure_seeds", "plain_layout", "run"]
+__all__ = [
+    "SCENARIO",
+    "bench_gains",
+    "bench_scenario",
+    "measure_in_subprocess",
+    "measure_jax",
+    "measure_layouts",
+    "measure_numpy",
+    "measure_seeds",
+    "plain_layout",
+    "run",
+]
 
 SMALL_BATCH = 4096  # up to here the run time is the median of >= JAX_MIN_REPS calls
 JAX_MIN_REPS = 5  # the shared machine's speed wanders by +-20 % within a minute
@@ -110,8 +120,9 @@ def bench_scenario(seconds: float | None = None):
     shortened to ``seconds / 8`` each (a quick run with the same structure)."""
     sc = fpid_jax.paper_scenario(wind=True)
     if seconds is not None and seconds != len(PAPER_WAYPOINTS) * PAPER_HOLD_S:
-        ref = waypoints(PAPER_WAYPOINTS, seconds / len(PAPER_WAYPOINTS), sc.dt,
-                        dtype=sc.reference.p.dtype)
+        ref = waypoints(
+            PAPER_WAYPOINTS, seconds / len(PAPER_WAYPOINTS), sc.dt, dtype=sc.reference.p.dtype
+        )
         sc = sc.replace(reference=ref)
     return sc
 
@@ -170,15 +181,25 @@ def measure_jax(batch: int, seconds: float | None = None) -> dict:
     run_s = float(np.median(times))
     flight_s = sc.duration
     return {
-        "batch": batch, "flights": batch, "flight_s": flight_s, "n_steps": sc.n_steps,
-        "first_call_s": t_first, "compile_s": compile_s, "run_s": run_s,
-        "run_s_all": times, "reps": len(times),
+        "batch": batch,
+        "flights": batch,
+        "flight_s": flight_s,
+        "n_steps": sc.n_steps,
+        "first_call_s": t_first,
+        "compile_s": compile_s,
+        "run_s": run_s,
+        "run_s_all": times,
+        "reps": len(times),
         "sim_s_per_s": batch * flight_s / run_s,
-        "peak_rss_mib": peak, "peak_rss_increase_mib": peak - base,
-        "rss_before_mib": rss0, "ru_maxrss_before_mib": ru0, "ru_maxrss_after_mib": ru1,
+        "peak_rss_mib": peak,
+        "peak_rss_increase_mib": peak - base,
+        "rss_before_mib": rss0,
+        "ru_maxrss_before_mib": ru0,
+        "ru_maxrss_after_mib": ru1,
         "peak_reset": reset,
-        "status_counts": {name: int(np.sum(status == i))
-                          for i, name in enumerate(fpid_jax.STATUS_NAMES)},
+        "status_counts": {
+            name: int(np.sum(status == i)) for i, name in enumerate(fpid_jax.STATUS_NAMES)
+        },
         "rmse_mean_ok_m": float(np.mean(rmse[status == 0])) if np.any(status == 0) else None,
         "devices": [str(d) for d in jax.devices()],
     }
@@ -203,36 +224,50 @@ def plain_layout(sc, gains, seeds):
         return fly_one(sc.replace(reference=reference), g_i, s_i)
 
     mesh = Mesh(np.array(jax.local_devices()), ("flights",))
-    f = jax.shard_map(jax.vmap(one, in_axes=(0, 0, None)), mesh=mesh,
-                      in_specs=(P("flights"), P("flights"), P()), out_specs=P("flights"),
-                      check_vma=False)
+    f = jax.shard_map(
+        jax.vmap(one, in_axes=(0, 0, None)),
+        mesh=mesh,
+        in_specs=(P("flights"), P("flights"), P()),
+        out_specs=P("flights"),
+        check_vma=False,
+    )
     return f(g, s, sc.reference)
 
 
-def measure_layouts(batch: int, seconds: float | None = None, reps: int = LAYOUT_REPS
-                    ) -> dict:
+def measure_layouts(batch: int, seconds: float | None = None, reps: int = LAYOUT_REPS) -> dict:
     """``fpid_jax.simulate`` (batch-last) and :func:`plain_layout` on the same flights,
     called in turn ``reps`` times each (a drift of the machine's load is shared); medians,
     their ratio, and the largest relative difference of the RMSEs."""
     sc = bench_scenario(seconds)
     gains = bench_gains(batch)
     seeds = jnp.arange(1)
-    progs = {"batch_last": fpid_jax.simulate.lower(sc, gains, seeds).compile(),
-             "plain": jax.jit(plain_layout).lower(sc, gains, seeds).compile()}
+    progs = {
+        "batch_last": fpid_jax.simulate.lower(sc, gains, seeds).compile(),
+        "plain": jax.jit(plain_layout).lower(sc, gains, seeds).compile(),
+    }
     out = {k: jax.block_until_ready(f(sc, gains, seeds)) for k, f in progs.items()}
-    times = interleaved({k: lambda f=f: jax.block_until_ready(f(sc, gains, seeds))
-                          for k, f in progs.items()}, reps)
+    times = interleaved(
+        {k: lambda f=f: jax.block_until_ready(f(sc, gains, seeds)) for k, f in progs.items()}, reps
+    )
     med = {k: float(np.median(v)) for k, v in times.items()}
     a = np.asarray(out["batch_last"].rmse, np.float64).ravel()
     b = np.asarray(out["plain"].rmse, np.float64).ravel()
     ok = np.isfinite(a) & np.isfinite(b)
-    return {"batch": batch, "flight_s": sc.duration, "run_s_all": times, "median_s": med,
-            "sim_s_per_s": {k: batch * sc.duration / v for k, v in med.items()},
-            "plain_over_batch_last": med["plain"] / med["batch_last"],
-            "max_rel_rmse_difference": float(np.max(np.abs(a[ok] / b[ok] - 1)))
-            if ok.any() else None,
-            "same_status": bool(np.array_equal(np.asarray(out["batch_last"].status).ravel(),
-                                               np.asarray(out["plain"].status).ravel()))}
+    return {
+        "batch": batch,
+        "flight_s": sc.duration,
+        "run_s_all": times,
+        "median_s": med,
+        "sim_s_per_s": {k: batch * sc.duration / v for k, v in med.items()},
+        "plain_over_batch_last": med["plain"] / med["batch_last"],
+        "max_rel_rmse_difference": float(np.max(np.abs(a[ok] / b[ok] - 1))) if ok.any() else None,
+        "same_status": bool(
+            np.array_equal(
+                np.asarray(out["batch_last"].status).ravel(),
+                np.asarray(out["plain"].status).ravel(),
+            )
+        ),
+    }
 
 
 def measure_seeds(batch: int, seconds: float | None = None, reps: int = LAYOUT_REPS) -> dict:
@@ -242,45 +277,57 @@ def measure_seeds(batch: int, seconds: float | None = None, reps: int = LAYOUT_R
     Flights that share a seed share the drawing of their noise and wind (``fpid_jax.rollout``),
     so the first two do less work than the third; medians per layout."""
     sc = bench_scenario(seconds)
-    layouts = {"sets_x_1_seed": (bench_gains(batch), jnp.arange(1)),
-               "sets_x_10_seeds": (bench_gains(batch // 10), jnp.arange(10)),
-               "1_set_x_seeds": (bench_gains(1), jnp.arange(batch))}
+    layouts = {
+        "sets_x_1_seed": (bench_gains(batch), jnp.arange(1)),
+        "sets_x_10_seeds": (bench_gains(batch // 10), jnp.arange(10)),
+        "1_set_x_seeds": (bench_gains(1), jnp.arange(batch)),
+    }
     progs = {k: fpid_jax.simulate.lower(sc, g, s).compile() for k, (g, s) in layouts.items()}
-    calls = {k: lambda f=f, k=k: jax.block_until_ready(f(sc, *layouts[k]))
-             for k, f in progs.items()}
+    calls = {
+        k: lambda f=f, k=k: jax.block_until_ready(f(sc, *layouts[k])) for k, f in progs.items()
+    }
     for call in calls.values():
         call()
     times = interleaved(calls, reps)
-    flights = {k: int(np.prod(jnp.shape(g.alpha_p))) * int(s.shape[0])
-               for k, (g, s) in layouts.items()}
+    flights = {
+        k: int(np.prod(jnp.shape(g.alpha_p))) * int(s.shape[0]) for k, (g, s) in layouts.items()
+    }
     med = {k: float(np.median(v)) for k, v in times.items()}
-    return {"batch": batch, "flight_s": sc.duration, "flights": flights, "run_s_all": times,
-            "median_s": med,
-            "sim_s_per_s": {k: flights[k] * sc.duration / v for k, v in med.items()}}
+    return {
+        "batch": batch,
+        "flight_s": sc.duration,
+        "flights": flights,
+        "run_s_all": times,
+        "median_s": med,
+        "sim_s_per_s": {k: flights[k] * sc.duration / v for k, v in med.items()},
+    }
 
 
-def measure_in_subprocess(batch: int, seconds: float | None,
-                          xla_flags: str | None = None) -> dict:
+def measure_in_subprocess(batch: int, seconds: float | None, xla_flags: str | None = None) -> dict:
     """``measure_jax`` in a fresh interpreter so the peak resident set is this batch's;
     ``xla_flags`` replaces this process's ``XLA_FLAGS`` there."""
     cmd = [sys.executable, "-m", "sims.bench.sim", "--one", str(batch)]
     if seconds is not None:
         cmd += ["--seconds", repr(float(seconds))]
-    env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") if xla_flags is None
-                                      else xla_flags))
+    env = dict(
+        os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") if xla_flags is None else xla_flags)
+    )
     root = Path(__file__).resolve().parents[2]  # the repository, whose sims this runs
-    proc = subprocess.run(cmd, env=env, cwd=root, stdout=subprocess.PIPE, text=True,
-                          check=False)
+    proc = subprocess.run(cmd, env=env, cwd=root, stdout=subprocess.PIPE, text=True, check=False)
     if proc.returncode != 0:
-        return {"batch": batch, "error": f"subprocess exited with {proc.returncode}",
-                "subprocess": True}
+        return {
+            "batch": batch,
+            "error": f"subprocess exited with {proc.returncode}",
+            "subprocess": True,
+        }
     row = json.loads(proc.stdout.strip().splitlines()[-1])
     row["subprocess"] = True
     return row
 
 
-def measure_numpy(batch: int, seconds: float | None = None,
-                  numpy_seconds: float = NUMPY_SECONDS) -> dict:
+def measure_numpy(
+    batch: int, seconds: float | None = None, numpy_seconds: float = NUMPY_SECONDS
+) -> dict:
     """Simulated seconds per second of the float64 NumPy model on the first
     ``numpy_seconds`` of the same flights."""
     from sims.numpy_model import simulate_numpy
@@ -291,22 +338,34 @@ def measure_numpy(batch: int, seconds: float | None = None,
     gains = bench_gains(batch)
     times = _repeat(lambda: simulate_numpy(sc, gains, seed=0), 1, MIN_REPEAT_S)
     run_s = float(np.median(times))
-    return {"batch": batch, "timed_flight_s": sc.duration, "n_steps": n, "run_s": run_s,
-            "reps": len(times), "sim_s_per_s": batch * sc.duration / run_s}
+    return {
+        "batch": batch,
+        "timed_flight_s": sc.duration,
+        "n_steps": n,
+        "run_s": run_s,
+        "reps": len(times),
+        "sim_s_per_s": batch * sc.duration / run_s,
+    }
 
 
 def _progress(kind: str, row: dict) -> None:
     if "error" in row:
         print(f"{kind} batch={row['batch']}: {row['error']}", flush=True)
     elif kind == "jax":
-        print(f"jax   batch={row['batch']:>6}: compile {row['compile_s']:.2f} s, run "
-              f"{row['run_s']:.3f} s (x{row['reps']}), {row['sim_s_per_s']:.3g} sim s/s, "
-              f"peak RSS {row['peak_rss_mib']:.0f} MiB "
-              f"(+{row['peak_rss_increase_mib']:.0f})"
-              + (" [subprocess]" if row.get("subprocess") else ""), flush=True)
+        print(
+            f"jax   batch={row['batch']:>6}: compile {row['compile_s']:.2f} s, run "
+            f"{row['run_s']:.3f} s (x{row['reps']}), {row['sim_s_per_s']:.3g} sim s/s, "
+            f"peak RSS {row['peak_rss_mib']:.0f} MiB "
+            f"(+{row['peak_rss_increase_mib']:.0f})"
+            + (" [subprocess]" if row.get("subprocess") else ""),
+            flush=True,
+        )
     else:
-        print(f"numpy batch={row['batch']:>6}: {row['run_s']:.3f} s for {row['timed_flight_s']:g}"
-              f" s flights (x{row['reps']}), {row['sim_s_per_s']:.3g} sim s/s", flush=True)
+        print(
+            f"numpy batch={row['batch']:>6}: {row['run_s']:.3f} s for {row['timed_flight_s']:g}"
+            f" s flights (x{row['reps']}), {row['sim_s_per_s']:.3g} sim s/s",
+            flush=True,
+        )
 
 
 def _targets(jax_rows: dict, numpy_rows: dict) -> dict:
@@ -331,16 +390,21 @@ def _targets(jax_rows: dict, numpy_rows: dict) -> dict:
     return out
 
 
-def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 4096),
-        seconds=None, subprocess_from: int = 65536,
-        numpy_seconds: float = NUMPY_SECONDS, layout_batches=(4096,)) -> Path:
+def run(
+    out_dir: Path,
+    batches=(1, 256, 4096, 65536),
+    numpy_batches=(1, 256, 4096),
+    seconds=None,
+    subprocess_from: int = 65536,
+    numpy_seconds: float = NUMPY_SECONDS,
+    layout_batches=(4096,),
+) -> Path:
     """Measure the JAX simulator at ``batches`` and the NumPy model at ``numpy_batches``;
     write ``sim.json`` into ``out_dir`` (atomically) and return its path."""
     sc = bench_scenario(seconds)
     jax_rows, numpy_rows = {}, {}
     for b in sorted(batches):
-        row = (measure_in_subprocess(b, seconds) if b >= subprocess_from
-               else measure_jax(b, seconds))
+        row = measure_in_subprocess(b, seconds) if b >= subprocess_from else measure_jax(b, seconds)
         jax_rows[b] = row
         _progress("jax", row)
     for b in sorted(numpy_batches):
@@ -349,17 +413,26 @@ def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 409
     layouts = []
     for b in sorted(layout_batches):
         layouts.append(row := measure_layouts(b, seconds))
-        print(f"layout batch={b}: batch-last {row['sim_s_per_s']['batch_last']:.3g}, plain "
-              f"{row['sim_s_per_s']['plain']:.3g} sim s/s, ratio "
-              f"{row['plain_over_batch_last']:.2f}", flush=True)
+        print(
+            f"layout batch={b}: batch-last {row['sim_s_per_s']['batch_last']:.3g}, plain "
+            f"{row['sim_s_per_s']['plain']:.3g} sim s/s, ratio "
+            f"{row['plain_over_batch_last']:.2f}",
+            flush=True,
+        )
     seed_rows = []
     for b in sorted(layout_batches):
         seed_rows.append(row := measure_seeds(b, seconds))
-        print(f"seeds batch={b}: " + ", ".join(f"{k} {v:.3g}" for k, v in
-                                                row["sim_s_per_s"].items()) + " sim s/s",
-              flush=True)
-    ratios = {str(b): jax_rows[b]["sim_s_per_s"] / numpy_rows[b]["sim_s_per_s"]
-              for b in sorted(numpy_rows) if b in jax_rows and "error" not in jax_rows[b]}
+        print(
+            f"seeds batch={b}: "
+            + ", ".join(f"{k} {v:.3g}" for k, v in row["sim_s_per_s"].items())
+            + " sim s/s",
+            flush=True,
+        )
+    ratios = {
+        str(b): jax_rows[b]["sim_s_per_s"] / numpy_rows[b]["sim_s_per_s"]
+        for b in sorted(numpy_rows)
+        if b in jax_rows and "error" not in jax_rows[b]
+    }
     for b, r in ratios.items():
         print(f"jax/numpy at batch={b}: x{r:.1f}", flush=True)
     targets = _targets(jax_rows, numpy_rows)
@@ -371,9 +444,14 @@ def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 409
     record = {
         "benchmark": "sim",
         "command": "fpid bench sim",
-        "arguments": {"batches": list(batches), "numpy_batches": list(numpy_batches),
-                      "seconds": seconds, "subprocess_from": subprocess_from,
-                      "numpy_seconds": numpy_seconds, "layout_batches": list(layout_batches)},
+        "arguments": {
+            "batches": list(batches),
+            "numpy_batches": list(numpy_batches),
+            "seconds": seconds,
+            "subprocess_from": subprocess_from,
+            "numpy_seconds": numpy_seconds,
+            "layout_batches": list(layout_batches),
+        },
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "machine": machine_info(),
         "scenario": _scenario_record(sc, seconds),
@@ -396,46 +474,56 @@ def run(out_dir: Path, batches=(1, 256, 4096, 65536), numpy_batches=(1, 256, 409
 
 def _scenario_record(sc, seconds) -> dict:
     """What the benchmark flew: the scenario and the model (chain, calibration, wind)."""
-    return {"name": "paper_scenario(wind=True)", "flight_s": sc.duration,
-            "n_steps": sc.n_steps, "dt_s": sc.dt, "substeps": sc.substeps,
-            "integrator": sc.integrator, "dtype": str(sc.reference.p.dtype),
-            "reference": ("paper: 8 waypoints x 10 s" if seconds is None else
-                          f"paper waypoints, {sc.duration / 8:g} s each"),
-            "chain": sc.chain, "calibration": calibration_label(SHIPPED),
-            "wind": shipped_calibration().get("wind", {}).get(
-                "model", "dryden-gusts preset"), "sensing_noise": True}
+    return {
+        "name": "paper_scenario(wind=True)",
+        "flight_s": sc.duration,
+        "n_steps": sc.n_steps,
+        "dt_s": sc.dt,
+        "substeps": sc.substeps,
+        "integrator": sc.integrator,
+        "dtype": str(sc.reference.p.dtype),
+        "reference": (
+            "paper: 8 waypoints x 10 s"
+            if seconds is None
+            else f"paper waypoints, {sc.duration / 8:g} s each"
+        ),
+        "chain": sc.chain,
+        "calibration": calibration_label(SHIPPED),
+        "wind": shipped_calibration().get("wind", {}).get("model", "dryden-gusts preset"),
+        "sensing_noise": True,
+    }
 
 
 def _method_record(subprocess_from: int, numpy_seconds: float) -> dict:
     """How each figure of the record is measured."""
     return {
         "jax": "fpid_jax.simulate (jit, all devices); compile_s = ahead-of-time "
-               f"lower + compile; run_s = median of >= {JAX_MIN_REPS} calls "
-               f"(>= {JAX_MIN_TOTAL_S:g} s in total, at most {MAX_REPS}) for batch <= "
-               f"{SMALL_BATCH}, of >= 1 call above; "
-               "sim_s_per_s = batch * flight_s / run_s; peak_rss_mib = the process's peak "
-               "resident set over the measurement: VmHWM after resetting it to the "
-               "current RSS just before the first call (/proc/self/clear_refs), falling "
-               "back to ru_maxrss where that is not possible; peak_rss_increase_mib = "
-               "peak minus the RSS before the first call; ru_maxrss_before/after_mib = "
-               "getrusage(RUSAGE_SELF).ru_maxrss around the measurement, as reported "
-               "(Linux: the larger of VmHWM and, in a subprocess, the parent's RSS at "
-               "fork, which the child inherits at exec, hence VmHWM); batch >= "
-               f"{subprocess_from} runs alone in a fresh subprocess "
-               "(python -m sims.bench.sim --one BATCH)",
+        f"lower + compile; run_s = median of >= {JAX_MIN_REPS} calls "
+        f"(>= {JAX_MIN_TOTAL_S:g} s in total, at most {MAX_REPS}) for batch <= "
+        f"{SMALL_BATCH}, of >= 1 call above; "
+        "sim_s_per_s = batch * flight_s / run_s; peak_rss_mib = the process's peak "
+        "resident set over the measurement: VmHWM after resetting it to the "
+        "current RSS just before the first call (/proc/self/clear_refs), falling "
+        "back to ru_maxrss where that is not possible; peak_rss_increase_mib = "
+        "peak minus the RSS before the first call; ru_maxrss_before/after_mib = "
+        "getrusage(RUSAGE_SELF).ru_maxrss around the measurement, as reported "
+        "(Linux: the larger of VmHWM and, in a subprocess, the parent's RSS at "
+        "fork, which the child inherits at exec, hence VmHWM); batch >= "
+        f"{subprocess_from} runs alone in a fresh subprocess "
+        "(python -m sims.bench.sim --one BATCH)",
         "numpy": "sims.numpy_model.simulate_numpy, float64, time loop in Python, batch "
-                 f"vectorised; timed on the first {numpy_seconds:g} s of the flight only "
-                 "(its cost per tick is constant, so simulated s per wall s does not "
-                 "depend on the flight length); median of >= 1 call",
+        f"vectorised; timed on the first {numpy_seconds:g} s of the flight only "
+        "(its cost per tick is constant, so simulated s per wall s does not "
+        "depend on the flight length); median of >= 1 call",
         "layout": "sims.bench.sim.measure_layouts: simulate (fpid_jax.rollout: flights "
-                  "on the trailing axis, per-seed draws, look-ahead, trig scratch) "
-                  "against sims.bench.sim.plain_layout (fpid_jax.oracle: the same "
-                  "flights one flight's scan vmapped, none of those tricks), both on all "
-                  f"devices, {LAYOUT_REPS} interleaved calls each, medians",
+        "on the trailing axis, per-seed draws, look-ahead, trig scratch) "
+        "against sims.bench.sim.plain_layout (fpid_jax.oracle: the same "
+        "flights one flight's scan vmapped, none of those tricks), both on all "
+        f"devices, {LAYOUT_REPS} interleaved calls each, medians",
         "seeds": "sims.bench.sim.measure_seeds: the same number of flights as batch x 1 "
-                 "seed, batch // 10 x 10 seeds and 1 x batch seeds (each flight its own "
-                 "noise and wind: the most work), all devices, "
-                 f"{LAYOUT_REPS} interleaved calls each, medians",
+        "seed, batch // 10 x 10 seeds and 1 x batch seeds (each flight its own "
+        "noise and wind: the most work), all devices, "
+        f"{LAYOUT_REPS} interleaved calls each, medians",
     }
 
 
@@ -446,12 +534,19 @@ def _int_list(text: str) -> tuple[int, ...]:
 def main(argv=None, prog: str = "fpid bench sim") -> int:
     from .records import add_out_argument
 
-    p = argparse.ArgumentParser(prog=prog, description=__doc__.split(
-        "\n\n")[0])
-    p.add_argument("--one", type=int_arg, metavar="BATCH",
-                   help="measure one JAX batch size and print its JSON row")
-    p.add_argument("--seconds", type=float_arg, default=None,
-                   help="flight length in s (default: the paper's 80 s)")
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    p.add_argument(
+        "--one",
+        type=int_arg,
+        metavar="BATCH",
+        help="measure one JAX batch size and print its JSON row",
+    )
+    p.add_argument(
+        "--seconds",
+        type=float_arg,
+        default=None,
+        help="flight length in s (default: the paper's 80 s)",
+    )
     p.add_argument("--batches", type=_int_list, default=(1, 256, 4096, 65536))
     p.add_argument("--numpy-batches", type=_int_list, default=(1, 256, 4096))
     add_out_argument(p, "sim.json")
@@ -460,8 +555,12 @@ def main(argv=None, prog: str = "fpid bench sim") -> int:
         check_float("--seconds", args.seconds, 0.8, 80.0)
     if args.one is not None:
         row = measure_jax(args.one, args.seconds)
-        print(f"(subprocess) batch={args.one}: run {row['run_s']:.3f} s, peak RSS "
-              f"{row['peak_rss_mib']:.0f} MiB", file=sys.stderr, flush=True)
+        print(
+            f"(subprocess) batch={args.one}: run {row['run_s']:.3f} s, peak RSS "
+            f"{row['peak_rss_mib']:.0f} MiB",
+            file=sys.stderr,
+            flush=True,
+        )
         print(json.dumps(row), flush=True)
         return 0
     check_out_files("--out", args.out, ("sim.json",))

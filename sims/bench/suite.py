@@ -36,21 +36,37 @@ def profile() -> dict:
         rows_dir.mkdir()
         # XLA_FLAGS left out: the fpid command set this process's (two CPU devices), and the
         # suite runs as the README's command does from a shell, one device a worker.
-        env = {**{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
-               "FPID_SUITE_PROFILE": str(rows_dir), "JAX_COMPILATION_CACHE_DIR": str(cache),
-               "PYTHONPATH": str(root)}
+        env = {
+            **{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
+            "FPID_SUITE_PROFILE": str(rows_dir),
+            "JAX_COMPILATION_CACHE_DIR": str(cache),
+            "PYTHONPATH": str(root),
+        }
         t0 = time.perf_counter()
-        done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p",
-                               "sims.bench.suite_profile"], cwd=root, env=env,
-                              capture_output=True, text=True)
+        done = subprocess.run(
+            [sys.executable, "-m", "pytest", "-q", "-p", "sims.bench.suite_profile"],
+            cwd=root,
+            env=env,
+            capture_output=True,
+            text=True,
+        )
         wall = time.perf_counter() - t0
-        rows = [json.loads(line) for f in sorted(rows_dir.glob("*.jsonl"))
-                for line in f.read_text().splitlines()]
+        rows = [
+            json.loads(line)
+            for f in sorted(rows_dir.glob("*.jsonl"))
+            for line in f.read_text().splitlines()
+        ]
     if done.returncode != 0:
         lines = done.stdout.strip().splitlines() or ["?"]
         failed = [line for line in lines if line.startswith(("FAILED", "ERROR"))]
-        raise SystemExit("\n".join([f"fpid bench suite: the suite failed (exit "
-                                     f"{done.returncode}): {lines[-1]}", *failed]))
+        raise SystemExit(
+            "\n".join(
+                [
+                    f"fpid bench suite: the suite failed (exit {done.returncode}): {lines[-1]}",
+                    *failed,
+                ]
+            )
+        )
     keys = ("wall_s", "compile_s", "compiles", "trace_s", "lower_s")
     files = collections.defaultdict(lambda: dict.fromkeys(keys, 0.0))
     for r in rows:
@@ -68,15 +84,26 @@ def profile() -> dict:
             p["compiles"] += 1
             p["files"].add(r["id"].split("::")[0])
     big = sorted(programs.items(), key=lambda kv: -kv[1]["compile_s"])[:TOP]
-    return {"suite_wall_s": wall, "summary_line": done.stdout.strip().splitlines()[-1],
-            "tests": len(rows), "totals": total,
-            "compile_share": (total["compile_s"] + total["trace_s"] + total["lower_s"])
-            / total["wall_s"],
-            "by_file": dict(sorted(files.items(), key=lambda kv: -kv[1]["wall_s"])),
-            "slowest": [{k: r.get(k, 0.0) for k in ("id", *keys)} for r in slowest],
-            "programs_min_s": PROGRAM_MIN_S,
-            "programs": [{"name": n, "compile_s": p["compile_s"], "compiles": p["compiles"],
-                          "files": sorted(p["files"])} for n, p in big]}
+    return {
+        "suite_wall_s": wall,
+        "summary_line": done.stdout.strip().splitlines()[-1],
+        "tests": len(rows),
+        "totals": total,
+        "compile_share": (total["compile_s"] + total["trace_s"] + total["lower_s"])
+        / total["wall_s"],
+        "by_file": dict(sorted(files.items(), key=lambda kv: -kv[1]["wall_s"])),
+        "slowest": [{k: r.get(k, 0.0) for k in ("id", *keys)} for r in slowest],
+        "programs_min_s": PROGRAM_MIN_S,
+        "programs": [
+            {
+                "name": n,
+                "compile_s": p["compile_s"],
+                "compiles": p["compiles"],
+                "files": sorted(p["files"]),
+            }
+            for n, p in big
+        ],
+    }
 
 
 def main(argv=None, prog: str = "fpid bench suite") -> int:
@@ -86,8 +113,10 @@ def main(argv=None, prog: str = "fpid bench suite") -> int:
     path = record_file(p, args.out, RECORD)
     result = profile()
     write_bench_record(path, "suite", __doc__, **result)
-    print(f"suite {result['suite_wall_s']:.0f} s ({result['summary_line']}); compile share "
-          f"{100 * result['compile_share']:.0f} %; wrote {path}")
+    print(
+        f"suite {result['suite_wall_s']:.0f} s ({result['summary_line']}); compile share "
+        f"{100 * result['compile_share']:.0f} %; wrote {path}"
+    )
     return 0
 
 

@@ -14,10 +14,12 @@ from pathlib import Path
 import jax.monitoring
 import pytest
 
-_EVENTS = {"/jax/core/compile/backend_compile_duration": "compile_s",
-           "/jax/core/compile/jaxpr_trace_duration": "trace_s",
-           "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower_s",
-           "/jax/compilation_cache/compile_time_saved_sec": "cache_saved_s"}
+_EVENTS = {
+    "/jax/core/compile/backend_compile_duration": "compile_s",
+    "/jax/core/compile/jaxpr_trace_duration": "trace_s",
+    "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower_s",
+    "/jax/compilation_cache/compile_time_saved_sec": "cache_saved_s",
+}
 _now: dict = {}
 
 

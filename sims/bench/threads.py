@@ -83,9 +83,14 @@ def measure(variant: str) -> dict:
     grad = jax.jit(lambda z, sc: se.value_and_jacobian(scalar, z, sc))
     grad_s, (values, jac) = timed(lambda: grad(z, grad_sc))
     checksum = float(np.asarray(m.rmse, np.float64).sum() + np.abs(np.asarray(jac)).sum())
-    return {"variant": variant, "XLA_FLAGS": os.environ.get("XLA_FLAGS", ""),
-            "devices": len(jax.devices()), "simulate_s": round(sim_s, 4),
-            "gradient_s": round(grad_s, 4), "checksum": checksum}
+    return {
+        "variant": variant,
+        "XLA_FLAGS": os.environ.get("XLA_FLAGS", ""),
+        "devices": len(jax.devices()),
+        "simulate_s": round(sim_s, 4),
+        "gradient_s": round(grad_s, 4),
+        "checksum": checksum,
+    }
 
 
 def run(out: Path, rounds: int) -> dict:
@@ -93,39 +98,63 @@ def run(out: Path, rounds: int) -> dict:
 
     rows = []
     for r in range(rounds):
-        for v in (VARIANTS if r % 2 == 0 else VARIANTS[::-1]):
-            proc = subprocess.run([sys.executable, "-m", "sims.bench.threads", "--one", v],
-                                  capture_output=True, text=True, check=True)
+        for v in VARIANTS if r % 2 == 0 else VARIANTS[::-1]:
+            proc = subprocess.run(
+                [sys.executable, "-m", "sims.bench.threads", "--one", v],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
             rows.append(json.loads(proc.stdout.strip().splitlines()[-1]) | {"round": r})
-            print(f"round {r + 1}/{rounds} {v}: simulate {rows[-1]['simulate_s']} s, "
-                  f"gradient {rows[-1]['gradient_s']} s", file=sys.stderr, flush=True)
+            print(
+                f"round {r + 1}/{rounds} {v}: simulate {rows[-1]['simulate_s']} s, "
+                f"gradient {rows[-1]['gradient_s']} s",
+                file=sys.stderr,
+                flush=True,
+            )
 
     def ratios(key):  # per round, shared pool over single-thread kernels (above 1: faster)
         out = []
         for r in range(rounds):
-            a, b = (next(x for x in rows if x["round"] == r and x["variant"] == v)
-                    for v in VARIANTS)
+            a, b = (
+                next(x for x in rows if x["round"] == r and x["variant"] == v) for v in VARIANTS
+            )
             out.append(a[key] / b[key])
         return out
 
     import numpy as np
 
-    summary = {k: {"median_speedup": float(np.median(ratios(k))),
-                   "per_round": [round(x, 3) for x in ratios(k)]}
-               for k in ("simulate_s", "gradient_s")}
+    summary = {
+        k: {
+            "median_speedup": float(np.median(ratios(k))),
+            "per_round": [round(x, 3) for x in ratios(k)],
+        }
+        for k in ("simulate_s", "gradient_s")
+    }
     identical = len({x["checksum"] for x in rows}) == 1
-    write_bench_record(out, "threads", __doc__, rows=rows, speedup_of_single_thread=summary,
-                       identical_results=identical)
+    write_bench_record(
+        out,
+        "threads",
+        __doc__,
+        rows=rows,
+        speedup_of_single_thread=summary,
+        identical_results=identical,
+    )
     return {"speedup": summary, "identical": identical}
 
 
 def main(argv=None, prog: str = "fpid bench threads") -> int:
     from .records import add_out_argument, record_file
 
-    p = argparse.ArgumentParser(prog=prog, description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--one", choices=VARIANTS, default=None,
-                   help="measure one variant in this process and print a JSON line")
+    p = argparse.ArgumentParser(
+        prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument(
+        "--one",
+        choices=VARIANTS,
+        default=None,
+        help="measure one variant in this process and print a JSON line",
+    )
     p.add_argument("--rounds", type=int_arg, default=4, help="rounds of both variants (default 4)")
     add_out_argument(p, "threads.json")
     args = p.parse_args(argv)

@@ -49,9 +49,11 @@ def ps5_heldout():
 
 
 # How the budget is searched: fpid tune's options for each.
-WAYS = {"cmaes": ["--method", "cmaes"],
-        "projected": ["--method", "gradient", "--constraint", "projected"],
-        "lagrangian": ["--method", "gradient", "--constraint", "lagrangian"]}
+WAYS = {
+    "cmaes": ["--method", "cmaes"],
+    "projected": ["--method", "gradient", "--constraint", "projected"],
+    "lagrangian": ["--method", "gradient", "--constraint", "lagrangian"],
+}
 
 
 def one_run(flag: str, value: float, way: str) -> dict:
@@ -60,19 +62,41 @@ def one_run(flag: str, value: float, way: str) -> dict:
     root = Path(__file__).resolve().parents[2]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "tune"
-        argv = [sys.executable, "-m", "sims.cli", "tune", *WAYS[way], "--start", "PS-5", flag,
-                repr(value), "--quiet", "--out", str(out)]
+        argv = [
+            sys.executable,
+            "-m",
+            "sims.cli",
+            "tune",
+            *WAYS[way],
+            "--start",
+            "PS-5",
+            flag,
+            repr(value),
+            "--quiet",
+            "--out",
+            str(out),
+        ]
         t0 = time.perf_counter()
-        done = subprocess.run(argv, cwd=tmp, capture_output=True, text=True,
-                              env={**os.environ, "PYTHONPATH": str(root)})
+        done = subprocess.run(
+            argv,
+            cwd=tmp,
+            capture_output=True,
+            text=True,
+            env={**os.environ, "PYTHONPATH": str(root)},
+        )
         wall = time.perf_counter() - t0
         run = {"argv": ["fpid", *argv[3:-1], "DIR"], "wall_s": round(wall, 1)}
         if done.returncode != 0:
             return {**run, "failed": (done.stderr.strip().splitlines() or ["?"])[-1]}
         s = json.loads((out / "summary.json").read_text())
-    return {**run, "tuned": s["tuned"], "chosen_step": s["chosen_step"],
-            "optimisation": s["optimisation"]["tuned"], "heldout": s["heldout"]["tuned"],
-            "front_best_within_budget": s["committed_front_best_within_budget"]}
+    return {
+        **run,
+        "tuned": s["tuned"],
+        "chosen_step": s["chosen_step"],
+        "optimisation": s["optimisation"]["tuned"],
+        "heldout": s["heldout"]["tuned"],
+        "front_best_within_budget": s["committed_front_best_within_budget"],
+    }
 
 
 def verdict(run: dict, kind: str, value: float) -> dict:
@@ -87,8 +111,13 @@ def verdict(run: dict, kind: str, value: float) -> dict:
         within, near = h["tv"] <= value, h["rmse"] <= RMSE_SLACK * front["rmse"]
         gap = h["rmse"] / front["rmse"] - 1.0
     fast = run["wall_s"] < WALL_TARGET_S
-    return {"under_90_s": fast, "within_budget_heldout": within, "near_front": near,
-            "gap_to_front": gap, "met": fast and within and near}
+    return {
+        "under_90_s": fast,
+        "within_budget_heldout": within,
+        "near_front": near,
+        "gap_to_front": gap,
+        "met": fast and within and near,
+    }
 
 
 def other_seeds(sc, params: dict):
@@ -115,14 +144,18 @@ def study(ways=tuple(WAYS)) -> dict:
             r = one_run(flag, value, c)
             r["verdict"] = verdict(r, kind, value)
             if "tuned" in r:
-                r["other_seeds"] = dict(zip(("rmse", "tv"), other_seeds(sc, r["tuned"]),
-                                            strict=True))
+                r["other_seeds"] = dict(
+                    zip(("rmse", "tv"), other_seeds(sc, r["tuned"]), strict=True)
+                )
             runs[f"{kind} {c}"] = r
             shown = {k: r.get(k) for k in ("wall_s", "heldout", "failed", "verdict")}
             print(f"{kind} {c}: {json.dumps(shown)}", flush=True)
-    return {"ps5_heldout": {"rmse": float(ps5[0]), "tv": float(ps5[1])},
-            "ps5_other_seeds": dict(zip(("rmse", "tv"), other, strict=True)),
-            "budgets": {k: v for k, (_, v) in goals.items()}, "runs": runs}
+    return {
+        "ps5_heldout": {"rmse": float(ps5[0]), "tv": float(ps5[1])},
+        "ps5_other_seeds": dict(zip(("rmse", "tv"), other, strict=True)),
+        "budgets": {k: v for k, (_, v) in goals.items()},
+        "runs": runs,
+    }
 
 
 def main(argv=None, prog: str = "fpid bench tune") -> int:
@@ -130,10 +163,15 @@ def main(argv=None, prog: str = "fpid bench tune") -> int:
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     add_out_argument(p, RECORD)
-    p.add_argument("--way", choices=list(WAYS), action="append", default=None,
-                   help="the ways of searching under the budget to run: CMA-ES (fpid tune's "
-                   "default), the projected gradient step, the augmented Lagrangian (default: "
-                   "all three)")
+    p.add_argument(
+        "--way",
+        choices=list(WAYS),
+        action="append",
+        default=None,
+        help="the ways of searching under the budget to run: CMA-ES (fpid tune's "
+        "default), the projected gradient step, the augmented Lagrangian (default: "
+        "all three)",
+    )
     args = p.parse_args(argv)
     path = record_file(p, args.out, RECORD)
     result = study(tuple(args.way or WAYS))

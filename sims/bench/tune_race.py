@@ -73,14 +73,17 @@ def _heldout(z, sc, space, eval_seeds):
     (one compiled program for every run)."""
     n, size = len(z), HELDOUT_BATCH
     padded = np.concatenate([z, np.repeat(z[:1], -n % size, axis=0)])
-    out = [np.asarray(objectives_and_se(jnp.asarray(padded[i:i + size]), sc, eval_seeds,
-                                        space)[0], np.float64)
-           for i in range(0, len(padded), size)]
+    out = [
+        np.asarray(
+            objectives_and_se(jnp.asarray(padded[i : i + size]), sc, eval_seeds, space)[0],
+            np.float64,
+        )
+        for i in range(0, len(padded), size)
+    ]
     return np.concatenate(out)[:n]
 
 
-def _race(z, objectives, margins, ends, clock, goal, scale, wall_s, levels, sc, space,
-          eval_seeds):
+def _race(z, objectives, margins, ends, clock, goal, scale, wall_s, levels, sc, space, eval_seeds):
     """What one run reached: its incumbent after each step or generation (the points
     evaluated up to ``ends[k]``, as ``tune`` chooses), flown on the held-out seeds; the clock
     at the first incumbent meeting each target; the incumbent at the end."""
@@ -91,26 +94,65 @@ def _race(z, objectives, margins, ends, clock, goal, scale, wall_s, levels, sc, 
     for level, met in levels.items():
         ok = met(held)
         reach[f"{level:g}"] = float(clock[int(np.argmax(ok))]) if ok.any() else None
-    return {"wall_s": wall_s, "time_to_target_s": reach,
-            "heldout_final": [float(v) for v in held[-1]],
-            "heldout_by_time": {"clock_s": [float(c) for c in clock],
-                                "rmse": held[:, 0].tolist(), "tv": held[:, 1].tolist()}}
+    return {
+        "wall_s": wall_s,
+        "time_to_target_s": reach,
+        "heldout_final": [float(v) for v in held[-1]],
+        "heldout_by_time": {
+            "clock_s": [float(c) for c in clock],
+            "rmse": held[:, 0].tolist(),
+            "tv": held[:, 1].tolist(),
+        },
+    }
 
 
 def run_tune(sc, space, z0, seeds, goal, eval_seeds, levels, margin_se=TuneConfig.margin_se):
     """``optimise.tune.tune`` as ``fpid tune`` runs it, on the clock."""
     clock, t0 = [], time.perf_counter()
-    result = tune(sc, space, z0, seeds, goal, TuneConfig(margin_se=margin_se),
-                  report=lambda *a: clock.append(time.perf_counter() - t0))
+    result = tune(
+        sc,
+        space,
+        z0,
+        seeds,
+        goal,
+        TuneConfig(margin_se=margin_se),
+        report=lambda *a: clock.append(time.perf_counter() - t0),
+    )
     wall = time.perf_counter() - t0
     ends = np.arange(1, len(clock) + 1)
-    return {"steps": len(clock) - 1, **_race(
-        result.z, result.objectives, result.margin, ends, np.asarray(clock), goal,
-        result.scale, wall, levels, sc, space, eval_seeds)}
+    return {
+        "steps": len(clock) - 1,
+        **_race(
+            result.z,
+            result.objectives,
+            result.margin,
+            ends,
+            np.asarray(clock),
+            goal,
+            result.scale,
+            wall,
+            levels,
+            sc,
+            space,
+            eval_seeds,
+        ),
+    }
 
 
-def run_cmaes(sc, space, z0, seeds, goal, eval_seeds, levels, seed, cap_s, population, std,
-              margin_se=TuneConfig.margin_se):
+def run_cmaes(
+    sc,
+    space,
+    z0,
+    seeds,
+    goal,
+    eval_seeds,
+    levels,
+    seed,
+    cap_s,
+    population,
+    std,
+    margin_se=TuneConfig.margin_se,
+):
     """``optimise.tune_cmaes`` from ``z0`` on the goal, on the clock, until ``cap_s`` (at
     least one generation)."""
     clock, t0 = [], time.perf_counter()
@@ -119,13 +161,32 @@ def run_cmaes(sc, space, z0, seeds, goal, eval_seeds, levels, seed, cap_s, popul
         clock.append(time.perf_counter() - t0)
         return clock[-1] >= cap_s and len(clock) > 1
 
-    config = CMAESTuneConfig(generations=100_000, population_size=population, std_init=std,
-                             seed=seed, margin_se=margin_se)
+    config = CMAESTuneConfig(
+        generations=100_000,
+        population_size=population,
+        std_init=std,
+        seed=seed,
+        margin_se=margin_se,
+    )
     result = tune_cmaes(sc, space, z0, seeds, goal, config, report)
     ends = np.arange(1, len(clock) + 1)
-    return {"generations": len(clock) - 1, **_race(
-        result.z, result.objectives, result.margin, ends, np.asarray(clock), goal,
-        result.scale, clock[-1], levels, sc, space, eval_seeds)}
+    return {
+        "generations": len(clock) - 1,
+        **_race(
+            result.z,
+            result.objectives,
+            result.margin,
+            ends,
+            np.asarray(clock),
+            goal,
+            result.scale,
+            clock[-1],
+            levels,
+            sc,
+            space,
+            eval_seeds,
+        ),
+    }
 
 
 def _median_time(runs, method: str, level: str) -> float | None:
@@ -143,8 +204,14 @@ def _at_time(run: dict, t: float) -> list[float]:
     return [by["rmse"][k], by["tv"][k]]
 
 
-def study(n_sets: int, cap_factor: float, population: int, std: float,
-          margin_se: float = TuneConfig.margin_se, opt_seeds: int = OPT_SEEDS) -> dict:
+def study(
+    n_sets: int,
+    cap_factor: float,
+    population: int,
+    std: float,
+    margin_se: float = TuneConfig.margin_se,
+    opt_seeds: int = OPT_SEEDS,
+) -> dict:
     sc, space, z0, eval_seeds, ps5, front = _setup()
     goals = {"max_rmse": Goal("max_rmse", float(ps5[0])), "max_tv": Goal("max_tv", float(ps5[1]))}
     warm, never = jnp.arange(opt_seeds), {1.0: lambda h: h[:, 0] < 0}
@@ -152,8 +219,7 @@ def study(n_sets: int, cap_factor: float, population: int, std: float,
     run_tune(sc, space, z0, warm, goals["max_tv"], eval_seeds, never)
     compile_tune = time.perf_counter() - t0
     t0 = time.perf_counter()
-    run_cmaes(sc, space, z0, warm, goals["max_tv"], eval_seeds, never, 999, 0.0,
-              population, std)
+    run_cmaes(sc, space, z0, warm, goals["max_tv"], eval_seeds, never, 999, 0.0, population, std)
     compile_cmaes = time.perf_counter() - t0
     out = {}
     for kind, goal in goals.items():
@@ -163,51 +229,86 @@ def study(n_sets: int, cap_factor: float, population: int, std: float,
             seeds = jnp.arange(opt_seeds * i, opt_seeds * (i + 1))
             t = run_tune(sc, space, z0, seeds, goal, eval_seeds, levels, margin_se)
             cap = max(MIN_CAP_S, cap_factor * t["wall_s"])
-            c = run_cmaes(sc, space, z0, seeds, goal, eval_seeds, levels, i, cap,
-                          population, std, margin_se)
-            runs.append({"opt_seeds": [int(seeds[0]), int(seeds[-1])], "cmaes_cap_s": cap,
-                         "tune": t, "cmaes": c,
-                         "cmaes_at_tune_wall": _at_time(c, t["wall_s"])})
-            print(f"{kind} set {i}: tune {t['time_to_target_s']} ({t['wall_s']:.1f} s, "
-                  f"{t['heldout_final']}), cmaes {c['time_to_target_s']} (at tune's wall "
-                  f"{runs[-1]['cmaes_at_tune_wall']}, at {cap:.0f} s {c['heldout_final']})",
-                  flush=True)
+            c = run_cmaes(
+                sc, space, z0, seeds, goal, eval_seeds, levels, i, cap, population, std, margin_se
+            )
+            runs.append(
+                {
+                    "opt_seeds": [int(seeds[0]), int(seeds[-1])],
+                    "cmaes_cap_s": cap,
+                    "tune": t,
+                    "cmaes": c,
+                    "cmaes_at_tune_wall": _at_time(c, t["wall_s"]),
+                }
+            )
+            print(
+                f"{kind} set {i}: tune {t['time_to_target_s']} ({t['wall_s']:.1f} s, "
+                f"{t['heldout_final']}), cmaes {c['time_to_target_s']} (at tune's wall "
+                f"{runs[-1]['cmaes_at_tune_wall']}, at {cap:.0f} s {c['heldout_final']})",
+                flush=True,
+            )
         names = [f"{v:g}" for v in LEVELS[kind]]
         out[kind] = {
-            "budget": goal.value, "front_best_within_budget": [float(v) for v in
-                                                              best_on_front(front, goal)],
-            "levels": LEVELS[kind], "runs": runs,
-            "median_time_to_target_s": {m: {v: _median_time(runs, m, v) for v in names}
-                                        for m in ("tune", "cmaes")},
-            "reached": {m: {v: sum(r[m]["time_to_target_s"][v] is not None for r in runs)
-                            for v in names} for m in ("tune", "cmaes")},
+            "budget": goal.value,
+            "front_best_within_budget": [float(v) for v in best_on_front(front, goal)],
+            "levels": LEVELS[kind],
+            "runs": runs,
+            "median_time_to_target_s": {
+                m: {v: _median_time(runs, m, v) for v in names} for m in ("tune", "cmaes")
+            },
+            "reached": {
+                m: {v: sum(r[m]["time_to_target_s"][v] is not None for r in runs) for v in names}
+                for m in ("tune", "cmaes")
+            },
             "median_heldout": {
                 "tune": np.median([r["tune"]["heldout_final"] for r in runs], axis=0).tolist(),
-                "cmaes_at_tune_wall": np.median([r["cmaes_at_tune_wall"] for r in runs],
-                                                axis=0).tolist(),
-                "cmaes_at_cap": np.median([r["cmaes"]["heldout_final"] for r in runs],
-                                          axis=0).tolist()}}
-    return {"compile_s": {"tune": compile_tune, "cmaes": compile_cmaes},
-            "ps5_heldout": [float(v) for v in ps5], "goals": out}
+                "cmaes_at_tune_wall": np.median(
+                    [r["cmaes_at_tune_wall"] for r in runs], axis=0
+                ).tolist(),
+                "cmaes_at_cap": np.median(
+                    [r["cmaes"]["heldout_final"] for r in runs], axis=0
+                ).tolist(),
+            },
+        }
+    return {
+        "compile_s": {"tune": compile_tune, "cmaes": compile_cmaes},
+        "ps5_heldout": [float(v) for v in ps5],
+        "goals": out,
+    }
 
 
 def main(argv=None, prog: str = "fpid bench tune-race") -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     add_out_argument(p, RECORD)
-    p.add_argument("--sets", type=int_arg, default=8,
-                   help="seed sets (default 8: the median of 8)")
-    p.add_argument("--cap-factor", type=float_arg, default=3.0,
-                   help="CMA-ES's time limit as a multiple of tune's (default 3)")
-    p.add_argument("--population", type=int_arg, default=16,
-                   help="CMA-ES candidates a generation (default 16)")
-    p.add_argument("--std", type=float_arg, default=0.3,
-                   help="CMA-ES's first step size in the unconstrained coordinates (default 0.3)")
-    p.add_argument("--margin-se", type=float_arg, default=TuneConfig.margin_se,
-                   help="the budget's margin in standard errors, as fpid tune --margin-se "
-                   f"(default {TuneConfig.margin_se:g})")
-    p.add_argument("--opt-seeds", type=int_arg, default=OPT_SEEDS,
-                   help=f"optimisation seeds of a set, as fpid tune --opt-seeds (default "
-                   f"{OPT_SEEDS})")
+    p.add_argument("--sets", type=int_arg, default=8, help="seed sets (default 8: the median of 8)")
+    p.add_argument(
+        "--cap-factor",
+        type=float_arg,
+        default=3.0,
+        help="CMA-ES's time limit as a multiple of tune's (default 3)",
+    )
+    p.add_argument(
+        "--population", type=int_arg, default=16, help="CMA-ES candidates a generation (default 16)"
+    )
+    p.add_argument(
+        "--std",
+        type=float_arg,
+        default=0.3,
+        help="CMA-ES's first step size in the unconstrained coordinates (default 0.3)",
+    )
+    p.add_argument(
+        "--margin-se",
+        type=float_arg,
+        default=TuneConfig.margin_se,
+        help="the budget's margin in standard errors, as fpid tune --margin-se "
+        f"(default {TuneConfig.margin_se:g})",
+    )
+    p.add_argument(
+        "--opt-seeds",
+        type=int_arg,
+        default=OPT_SEEDS,
+        help=f"optimisation seeds of a set, as fpid tune --opt-seeds (default {OPT_SEEDS})",
+    )
     args = p.parse_args(argv)
     try:
         check_int("--sets", args.sets, 1, 64)
@@ -219,14 +320,25 @@ def main(argv=None, prog: str = "fpid bench tune-race") -> int:
     except ValueError as err:
         p.error(one_line(err))
     path = record_file(p, args.out, RECORD)
-    result = study(args.sets, args.cap_factor, args.population, args.std, args.margin_se,
-                   args.opt_seeds)
+    result = study(
+        args.sets, args.cap_factor, args.population, args.std, args.margin_se, args.opt_seeds
+    )
     model = DEFAULT_FLIGHT.check().record()
-    write_bench_record(path, "tune-race", __doc__, model=model,
-                       config={"sets": args.sets, "cap_factor": args.cap_factor,
-                               "population": args.population, "std": args.std,
-                               "margin_se": args.margin_se, "opt_seeds": args.opt_seeds},
-                       **result)
+    write_bench_record(
+        path,
+        "tune-race",
+        __doc__,
+        model=model,
+        config={
+            "sets": args.sets,
+            "cap_factor": args.cap_factor,
+            "population": args.population,
+            "std": args.std,
+            "margin_se": args.margin_se,
+            "opt_seeds": args.opt_seeds,
+        },
+        **result,
+    )
     print(f"wrote {path}")
     return 0
 

@@ -86,6 +86,17 @@ from .search import (
 )
 from .setup import EVAL_SEED_BASE, check_int, validate
 
-__all__ = ["EVAL_BUCKET", "EVAL_SEED_BASE", "HV_SCALE", "Outcome", "check_int",
-           "dominance_of", "evaluate_bucketed", "optimise_and_evaluate", "paper_reference",
-           "reference_point", "run", "validate"]
+__all__ = [
+    "EVAL_BUCKET",
+    "EVAL_SEED_BASE",
+    "HV_SCALE",
+    "Outcome",
+    "check_int",
+    "dominance_of",
+    "evaluate_bucketed",
+    "optimise_and_evaluate",
+    "paper_reference",
+    "reference_point",
+    "run",
+    "validate",
+]

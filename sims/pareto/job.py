@@ -41,9 +41,20 @@ from .search import (
 from .setup import EVAL_SEED_BASE, validate
 
 # What the job writes into its folder (checked before it flies).
-OUTPUTS = ("front.csv", "archive.csv", "pareto.png", "hv_history.png", "summary.json",
-           "curves.yaml", "curves.json", "controllers.yaml", "controllers.json", "knob.yaml",
-           "knob.json", "knob.csv")
+OUTPUTS = (
+    "front.csv",
+    "archive.csv",
+    "pareto.png",
+    "hv_history.png",
+    "summary.json",
+    "curves.yaml",
+    "curves.json",
+    "controllers.yaml",
+    "controllers.json",
+    "knob.yaml",
+    "knob.json",
+    "knob.csv",
+)
 
 __all__ = ["progress_report", "run"]
 
@@ -52,8 +63,10 @@ CHOSEN = ("knee", "lowest_rmse", "lowest_tv")
 
 def progress_report(progress: Progress):
     """The drivers' ``report`` callback feeding ``progress`` (flights, and the phase)."""
+
     def report(phase: str, iteration: int, total: int, flights: int) -> None:
         progress.update(flights, at=f"{phase} {iteration}/{total}")
+
     return report
 
 
@@ -66,34 +79,59 @@ def write_knob(out_dir: Path, sc, space, theta, n: int, seeds_eval, which: str, 
     objs, failed = evaluate_bucketed(sc, space, z, seeds_eval)
     params = gains_table(space, z)
     names = [f"t={v:.3f}" for v in t]
-    table = {name: {k: float(params[i, j]) for j, k in enumerate(space.names)}
-             for i, name in enumerate(names)}
-    doc = curves_document(dict(zip(names, controllers_of(space, z), strict=True)),
-                          note=which.replace("three points of the optimisation front (knee, "
-                                             "lowest RMSE, lowest TV, among those with no "
-                                             "failed held-out flight)",
-                                             f"the learnt front at {n} trade-offs t (0: "
-                                             "lowest TV, 1: lowest RMSE)"),
-                          parameters=table, family=space.family)
-    doc["knob"] = {"model": "cubic Bezier curve in the search space's unconstrained "
-                            "coordinates (optimise.psl.knob_points; optimise.to_params)",
-                   "control_points_z": [list(map(float, row)) for row in theta]}
+    table = {
+        name: {k: float(params[i, j]) for j, k in enumerate(space.names)}
+        for i, name in enumerate(names)
+    }
+    doc = curves_document(
+        dict(zip(names, controllers_of(space, z), strict=True)),
+        note=which.replace(
+            "three points of the optimisation front (knee, "
+            "lowest RMSE, lowest TV, among those with no "
+            "failed held-out flight)",
+            f"the learnt front at {n} trade-offs t (0: lowest TV, 1: lowest RMSE)",
+        ),
+        parameters=table,
+        family=space.family,
+    )
+    doc["knob"] = {
+        "model": "cubic Bezier curve in the search space's unconstrained "
+        "coordinates (optimise.psl.knob_points; optimise.to_params)",
+        "control_points_z": [list(map(float, row)) for row in theta],
+    }
     for suffix in (".yaml", ".json"):
         write_text_atomic(out_dir / f"knob{suffix}", curves_text(doc, suffix))
-    rows = [[float(t[i]), *map(float, params[i]), float(objs[i, 0]), float(objs[i, 1]),
-             int(failed[i])] for i in range(n)]
-    write_text_atomic(out_dir / "knob.csv", csv_text(["t", *space.names, "rmse_eval",
-                                                      "tv_eval", "n_failed"], rows))
-    return {"points": n, "rmse_eval": [float(v) for v in objs[:, 0]],
-            "tv_eval": [float(v) for v in objs[:, 1]], "n_failed": [int(v) for v in failed],
-            "hv_heldout": float(op.hypervolume_2d(objs[op.non_dominated(objs)], ref))}
+    rows = [
+        [float(t[i]), *map(float, params[i]), float(objs[i, 0]), float(objs[i, 1]), int(failed[i])]
+        for i in range(n)
+    ]
+    write_text_atomic(
+        out_dir / "knob.csv",
+        csv_text(["t", *space.names, "rmse_eval", "tv_eval", "n_failed"], rows),
+    )
+    return {
+        "points": n,
+        "rmse_eval": [float(v) for v in objs[:, 0]],
+        "tv_eval": [float(v) for v in objs[:, 1]],
+        "n_failed": [int(v) for v in failed],
+        "hv_heldout": float(op.hypervolume_2d(objs[op.non_dominated(objs)], ref)),
+    }
 
 
-def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHOD,
-        opt_seeds: int = 4, eval_seeds: int = 10, flight: FlightOptions = DEFAULT_FLIGHT,
-        frozen: Mapping[str, float] | None = None, seed: int = 0, progress: bool = True,
-        population: int | None = None, space: str = op.DEFAULT_SPACE,
-        export_knob: int | None = None) -> dict:
+def run(
+    out_dir: Path,
+    budget: int | None = None,
+    method: str = op.DEFAULT_METHOD,
+    opt_seeds: int = 4,
+    eval_seeds: int = 10,
+    flight: FlightOptions = DEFAULT_FLIGHT,
+    frozen: Mapping[str, float] | None = None,
+    seed: int = 0,
+    progress: bool = True,
+    population: int | None = None,
+    space: str = op.DEFAULT_SPACE,
+    export_knob: int | None = None,
+) -> dict:
     """Optimise the RMSE/TV trade-off, evaluate the front on held-out seeds, write the results.
 
     Args:
@@ -130,33 +168,59 @@ def run(out_dir: Path, budget: int | None = None, method: str = op.DEFAULT_METHO
         flight.
     """
     flight = checked_flight(flight)
-    job = _checked(out_dir, budget, method, opt_seeds, eval_seeds, frozen, seed, population,
-                   space, export_knob, flight)
+    job = _checked(
+        out_dir,
+        budget,
+        method,
+        opt_seeds,
+        eval_seeds,
+        frozen,
+        seed,
+        population,
+        space,
+        export_knob,
+        flight,
+    )
     t_start = time.perf_counter()
     sc = flight.scenario()
     prog = Progress(job.budget, "fpid pareto", enabled=progress)
     # The paper's eleven configurations on the held-out seeds first: they set the reference.
     paper_objs, paper_failed, ref = paper_reference(sc, job.seeds_eval)
-    out = optimise_and_evaluate(sc, job.space, job.seeds_opt, job.seeds_eval, method,
-                                job.budget, job.population, job.seed, ref,
-                                progress_report(prog))
+    out = optimise_and_evaluate(
+        sc,
+        job.space,
+        job.seeds_opt,
+        job.seeds_eval,
+        method,
+        job.budget,
+        job.population,
+        job.seed,
+        ref,
+        progress_report(prog),
+    )
     prog.close()
     picks = _picks(out)
     gains_front = gains_table(job.space, out.front.params)
-    chosen = {name: {k: float(gains_front[i, j]) for j, k in enumerate(job.space.names)}
-              for name, i in picks.items()}
+    chosen = {
+        name: {k: float(gains_front[i, j]) for j, k in enumerate(job.space.names)}
+        for name, i in picks.items()
+    }
     _write_tables(job, out)
     knob = _write_controllers(job, out, sc, picks, chosen)
     _write_figures(job, out, sc, picks, paper_objs)
-    summary = _summary(job, out, picks, (paper_objs, paper_failed), knob,
-                       time.perf_counter() - t_start)
+    summary = _summary(
+        job, out, picks, (paper_objs, paper_failed), knob, time.perf_counter() - t_start
+    )
     write_json_atomic(job.out_dir / "summary.json", summary)
     if progress:
         n_dom = sum(d["strictly"] for d in summary["heldout_front_dominates"].values())
-        print(f"[fpid pareto] {summary['flights_used']} flights in {out.opt_wall:.1f} s; "
-              f"held-out front hypervolume {out.hv_eval:.4g} against the paper's "
-              f"{summary['hv_paper']:.4g}; strictly dominates {n_dom}/11 paper configurations; "
-              f"wall {summary['wall_s']:.1f} s; wrote {job.out_dir}", file=sys.stderr)
+        print(
+            f"[fpid pareto] {summary['flights_used']} flights in {out.opt_wall:.1f} s; "
+            f"held-out front hypervolume {out.hv_eval:.4g} against the paper's "
+            f"{summary['hv_paper']:.4g}; strictly dominates {n_dom}/11 paper configurations; "
+            f"wall {summary['wall_s']:.1f} s; wrote {job.out_dir}",
+            file=sys.stderr,
+        )
     return summary
 
 
@@ -177,21 +241,44 @@ class _Job:
     seeds_eval: object
 
 
-def _checked(out_dir, budget, method, opt_seeds, eval_seeds, frozen, seed, population,
-             space_name, export_knob, flight) -> _Job:
+def _checked(
+    out_dir,
+    budget,
+    method,
+    opt_seeds,
+    eval_seeds,
+    frozen,
+    seed,
+    population,
+    space_name,
+    export_knob,
+    flight,
+) -> _Job:
     """Every option of a run, checked before anything flies."""
     budget, opt_seeds, eval_seeds, population, space = validate(
-        budget, method, opt_seeds, eval_seeds, frozen, population, space_name)
+        budget, method, opt_seeds, eval_seeds, frozen, population, space_name
+    )
     if export_knob is not None:
         if method != "psl":
-            raise ValueError(f"export_knob needs the method that learns the front, psl; the "
-                             f"method is {method}")
+            raise ValueError(
+                f"export_knob needs the method that learns the front, psl; the method is {method}"
+            )
         export_knob = check_int("export_knob", export_knob, 2, 101)
     seed = check_seed("seed", seed)
     out_dir = check_out_files("out", out_dir, OUTPUTS)
-    return _Job(out_dir, budget, method, opt_seeds, population, space, seed, export_knob,
-                flight, jnp.arange(opt_seeds),
-                jnp.arange(EVAL_SEED_BASE, EVAL_SEED_BASE + eval_seeds))
+    return _Job(
+        out_dir,
+        budget,
+        method,
+        opt_seeds,
+        population,
+        space,
+        seed,
+        export_knob,
+        flight,
+        jnp.arange(opt_seeds),
+        jnp.arange(EVAL_SEED_BASE, EVAL_SEED_BASE + eval_seeds),
+    )
 
 
 def _picks(out) -> dict:
@@ -202,8 +289,11 @@ def _picks(out) -> dict:
     ok = np.flatnonzero(out.eval_failed == 0)
     ok = ok if ok.size else np.arange(out.front.size)
     f_ok = f_opt[ok]
-    return {"knee": int(ok[op.knee_point(f_ok)]), "lowest_rmse": int(ok[np.argmin(f_ok[:, 0])]),
-            "lowest_tv": int(ok[np.argmin(f_ok[:, 1])])}
+    return {
+        "knee": int(ok[op.knee_point(f_ok)]),
+        "lowest_rmse": int(ok[np.argmin(f_ok[:, 0])]),
+        "lowest_tv": int(ok[np.argmin(f_ok[:, 1])]),
+    }
 
 
 def _write_tables(job: _Job, out) -> None:
@@ -213,29 +303,59 @@ def _write_tables(job: _Job, out) -> None:
     f_opt, eval_objs = front.objectives, out.eval_objs
     paper_space = space.family == "paper"
     classes = [curve_class(gains_front[:, j]) for j in (3, 4, 5)] if paper_space else []
-    header = (list(space.names) + (["class_p", "class_i", "class_d"] if paper_space else [])
-              + ["rmse_opt", "tv_opt", "rmse_eval", "tv_eval", "n_failed", "heldout_front",
-                 "phase", "iteration"])
-    rows = [[*map(float, gains_front[i]), *(c[i] for c in classes),
-             float(f_opt[i, 0]), float(f_opt[i, 1]), float(eval_objs[i, 0]),
-             float(eval_objs[i, 1]), int(out.eval_failed[i]), int(out.eval_mask[i]),
-             out.phase_names[int(front.info["phase"][i])], int(front.batch[i])]
-            for i in range(front.size)]
+    header = (
+        list(space.names)
+        + (["class_p", "class_i", "class_d"] if paper_space else [])
+        + [
+            "rmse_opt",
+            "tv_opt",
+            "rmse_eval",
+            "tv_eval",
+            "n_failed",
+            "heldout_front",
+            "phase",
+            "iteration",
+        ]
+    )
+    rows = [
+        [
+            *map(float, gains_front[i]),
+            *(c[i] for c in classes),
+            float(f_opt[i, 0]),
+            float(f_opt[i, 1]),
+            float(eval_objs[i, 0]),
+            float(eval_objs[i, 1]),
+            int(out.eval_failed[i]),
+            int(out.eval_mask[i]),
+            out.phase_names[int(front.info["phase"][i])],
+            int(front.batch[i]),
+        ]
+        for i in range(front.size)
+    ]
     write_text_atomic(job.out_dir / "front.csv", csv_text(header, rows))
     gains_all = gains_table(space, archive.params)
-    header = ["iteration", "phase", "generation"] + list(space.names) + ["rmse", "tv",
-                                                                         "n_failed"]
-    rows = [[int(archive.batch[i]), out.phase_names[int(archive.info["phase"][i])],
-             int(archive.info["generation"][i]), *map(float, gains_all[i]),
-             float(archive.objectives[i, 0]), float(archive.objectives[i, 1]),
-             int(archive.info["n_failed"][i])] for i in range(archive.size)]
+    header = ["iteration", "phase", "generation"] + list(space.names) + ["rmse", "tv", "n_failed"]
+    rows = [
+        [
+            int(archive.batch[i]),
+            out.phase_names[int(archive.info["phase"][i])],
+            int(archive.info["generation"][i]),
+            *map(float, gains_all[i]),
+            float(archive.objectives[i, 0]),
+            float(archive.objectives[i, 1]),
+            int(archive.info["n_failed"][i]),
+        ]
+        for i in range(archive.size)
+    ]
     write_text_atomic(job.out_dir / "archive.csv", csv_text(header, rows))
 
 
 def _which(job: _Job) -> str:
-    return (f"fpid pareto ({job.method}, space {job.space.family}, budget {job.budget} "
-            f"flights, {job.opt_seeds} optimisation seeds): three points of the optimisation "
-            "front (knee, lowest RMSE, lowest TV, among those with no failed held-out flight)")
+    return (
+        f"fpid pareto ({job.method}, space {job.space.family}, budget {job.budget} "
+        f"flights, {job.opt_seeds} optimisation seeds): three points of the optimisation "
+        "front (knee, lowest RMSE, lowest TV, among those with no failed held-out flight)"
+    )
 
 
 def _write_controllers(job: _Job, out, sc, picks: dict, chosen: dict) -> dict | None:
@@ -243,38 +363,71 @@ def _write_controllers(job: _Job, out, sc, picks: dict, chosen: dict) -> dict | 
     with ``export_knob`` the learnt front's ``knob`` files; returns the knob's summary."""
     which = _which(job)
     ctrl = controllers_of(job.space, out.front.params[list(picks.values())])
-    doc = curves_document(dict(zip(picks, ctrl, strict=True)), note=which,
-                          parameters=chosen, family=job.space.family)
+    doc = curves_document(
+        dict(zip(picks, ctrl, strict=True)), note=which, parameters=chosen, family=job.space.family
+    )
     for suffix in (".yaml", ".json"):
         write_text_atomic(job.out_dir / f"curves{suffix}", curves_text(doc, suffix))
     if job.space.family == "paper":
-        note = (which.replace(": three", ":\nthree") + "; keys as in the\nauthors' ROS "
-                "dynamic_reconfigure; k_e = k_de = 0.5.")
+        note = (
+            which.replace(": three", ":\nthree") + "; keys as in the\nauthors' ROS "
+            "dynamic_reconfigure; k_e = k_de = 0.5."
+        )
         write_text_atomic(job.out_dir / "controllers.yaml", yaml_text(chosen, note))
         write_json_atomic(job.out_dir / "controllers.json", chosen)
     if job.export_knob is None:
         return None
-    return write_knob(job.out_dir, sc, job.space, out.info["knob"], job.export_knob,
-                      job.seeds_eval, which, out.ref)
+    return write_knob(
+        job.out_dir,
+        sc,
+        job.space,
+        out.info["knob"],
+        job.export_knob,
+        job.seeds_eval,
+        which,
+        out.ref,
+    )
 
 
 def _write_figures(job: _Job, out, sc, picks: dict, paper_objs) -> None:
     """``pareto.png`` and ``hv_history.png``."""
     o = job.flight.options
-    where = (f"{Path(o.waypoints).name}" if o.waypoints is not None else
-             "paper's" if o.trajectory == "paper" else o.trajectory)
+    where = (
+        f"{Path(o.waypoints).name}"
+        if o.waypoints is not None
+        else "paper's"
+        if o.trajectory == "paper"
+        else o.trajectory
+    )
     archive, eval_objs = out.archive, out.eval_objs
     flights_used = archive.size * job.opt_seeds
-    title = (f"RMSE against TV, {where} trajectory, {'wind' if o.wind else 'calm'} "
-             f"({sc.duration:g} s), {job.method}, {flights_used} flights")
-    pareto_figure(job.out_dir / "pareto.png", archive.objectives, out.front.objectives,
-                  eval_objs, out.eval_mask, paper_objs,
-                  {k: tuple(eval_objs[i]) for k, i in picks.items()}, title)
+    title = (
+        f"RMSE against TV, {where} trajectory, {'wind' if o.wind else 'calm'} "
+        f"({sc.duration:g} s), {job.method}, {flights_used} flights"
+    )
+    pareto_figure(
+        job.out_dir / "pareto.png",
+        archive.objectives,
+        out.front.objectives,
+        eval_objs,
+        out.eval_mask,
+        paper_objs,
+        {k: tuple(eval_objs[i]) for k, i in picks.items()},
+        title,
+    )
     per_batch = np.bincount(archive.batch, minlength=archive.n_batches) * job.opt_seeds
-    batch_phase = np.array([archive.info["phase"][np.argmax(archive.batch == b)]
-                            for b in range(archive.n_batches)])
-    hv_figure(job.out_dir / "hv_history.png", out.hv, np.cumsum(per_batch), batch_phase,
-              out.ref, op.hypervolume_2d(paper_objs, out.ref), out.hv_eval)
+    batch_phase = np.array(
+        [archive.info["phase"][np.argmax(archive.batch == b)] for b in range(archive.n_batches)]
+    )
+    hv_figure(
+        job.out_dir / "hv_history.png",
+        out.hv,
+        np.cumsum(per_batch),
+        batch_phase,
+        out.ref,
+        op.hypervolume_2d(paper_objs, out.ref),
+        out.hv_eval,
+    )
 
 
 def _summary(job: _Job, out, picks: dict, paper, knob, wall: float) -> dict:
@@ -284,36 +437,56 @@ def _summary(job: _Job, out, picks: dict, paper, knob, wall: float) -> dict:
     hv_paper = op.hypervolume_2d(paper_objs, ref)
     dominance = dominance_of(eval_objs[out.eval_mask], paper_objs)
     summary = {
-        "command": "fpid pareto", "method": job.method, "budget": job.budget,
-        "flights_used": int(out.archive.size * job.opt_seeds), "population": job.population,
+        "command": "fpid pareto",
+        "method": job.method,
+        "budget": job.budget,
+        "flights_used": int(out.archive.size * job.opt_seeds),
+        "population": job.population,
         **out.info,
         "opt_seeds": [int(s) for s in job.seeds_opt],
         "eval_seeds": [int(s) for s in job.seeds_eval],
-        "trajectory": job.flight.trajectory_label, "wind": job.flight.wind,
+        "trajectory": job.flight.trajectory_label,
+        "wind": job.flight.wind,
         "seconds": float(job.flight.duration),
-        "space": job.space.family, "parameters": list(job.space.names),
-        "frozen": dict(job.space.frozen), "calibration": job.flight.calibration,
+        "space": job.space.family,
+        "parameters": list(job.space.names),
+        "frozen": dict(job.space.frozen),
+        "calibration": job.flight.calibration,
         "calibration_file": job.flight.calibration_label,
         "objectives": "mean over seeds of RMSE (eq. 10, m) and TV (eq. 11)",
-        "hv_reference": {"rmse": float(ref[0]), "tv": float(ref[1]),
-                         "rule": f"{HV_SCALE} x the worst finite objective of the paper's 11 "
-                                 "configurations on the held-out seeds"},
+        "hv_reference": {
+            "rmse": float(ref[0]),
+            "tv": float(ref[1]),
+            "rule": f"{HV_SCALE} x the worst finite objective of the paper's 11 "
+            "configurations on the held-out seeds",
+        },
         "hv_history_final": float(out.hv[-1]) if out.hv.size else 0.0,
-        "hv_heldout_front": out.hv_eval, "hv_paper": hv_paper,
+        "hv_heldout_front": out.hv_eval,
+        "hv_paper": hv_paper,
         "hv_ratio_heldout_over_paper": out.hv_eval / hv_paper if hv_paper > 0 else math.inf,
-        "n_front_opt": int(out.front.size), "n_front_heldout": int(out.eval_mask.sum()),
-        "paper": {label: {"rmse": float(p[0]), "tv": float(p[1]), "n_failed": int(nf)}
-                  for label, p, nf in zip(PAPER_CELLS, paper_objs, paper_failed, strict=True)},
+        "n_front_opt": int(out.front.size),
+        "n_front_heldout": int(out.eval_mask.sum()),
+        "paper": {
+            label: {"rmse": float(p[0]), "tv": float(p[1]), "n_failed": int(nf)}
+            for label, p, nf in zip(PAPER_CELLS, paper_objs, paper_failed, strict=True)
+        },
         "heldout_front_dominates": dominance,
         "heldout_front_strictly_dominates_all": all(d["strictly"] for d in dominance.values()),
-        "chosen": {name: {"row_in_front_csv": i, "rmse_opt": float(f_opt[i, 0]),
-                          "tv_opt": float(f_opt[i, 1]), "rmse_eval": float(eval_objs[i, 0]),
-                          "tv_eval": float(eval_objs[i, 1]),
-                          "n_failed_eval": int(out.eval_failed[i])}
-                   for name, i in picks.items()},
+        "chosen": {
+            name: {
+                "row_in_front_csv": i,
+                "rmse_opt": float(f_opt[i, 0]),
+                "tv_opt": float(f_opt[i, 1]),
+                "rmse_eval": float(eval_objs[i, 0]),
+                "tv_eval": float(eval_objs[i, 1]),
+                "n_failed_eval": int(out.eval_failed[i]),
+            }
+            for name, i in picks.items()
+        },
         "chosen_rule": "knee, lowest RMSE and lowest TV of the optimisation-seed objectives, "
-                       "among the front points with no failed held-out flight",
-        "optimisation_wall_s": round(out.opt_wall, 1), "wall_s": round(wall, 1),
+        "among the front points with no failed held-out flight",
+        "optimisation_wall_s": round(out.opt_wall, 1),
+        "wall_s": round(wall, 1),
         "simulator_share": round(out.sim_s / out.opt_wall, 3) if out.opt_wall > 0 else 0.0,
     }
     if knob is not None:

@@ -15,8 +15,15 @@ from fpid_jax.controllers import PAPER_CELLS
 
 from ..files import write_png_atomic
 
-__all__ = ["controllers_of", "csv_text", "curves_text", "gains_table", "hv_figure",
-           "pareto_figure", "yaml_text"]
+__all__ = [
+    "controllers_of",
+    "csv_text",
+    "curves_text",
+    "gains_table",
+    "hv_figure",
+    "pareto_figure",
+    "yaml_text",
+]
 
 
 def gains_table(space, z) -> np.ndarray:
@@ -39,6 +46,7 @@ def curves_text(doc: dict, suffix: str) -> str:
     if suffix == ".json":  # compact: the YAML twin is the one for reading
         return json.dumps(doc, separators=(",", ":")) + "\n"
     import yaml
+
     dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml's, where built: 4x faster
     return yaml.dump(doc, Dumper=dumper, default_flow_style=None, sort_keys=False, width=100)
 
@@ -52,37 +60,62 @@ def csv_text(header, rows) -> str:
     return buf.getvalue()
 
 
-def pareto_figure(path, all_objs, front_opt, front_eval, eval_mask, paper_objs, chosen,
-                   title):
+def pareto_figure(path, all_objs, front_opt, front_eval, eval_mask, paper_objs, chosen, title):
     from ..plots import pyplot
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(9, 6.5))
     fin = np.all(np.isfinite(all_objs), axis=1)
-    ax.scatter(all_objs[fin, 0], all_objs[fin, 1], s=4, c="0.75", lw=0,
-               label=f"all evaluations, optimisation seeds ({fin.sum()})")
+    ax.scatter(
+        all_objs[fin, 0],
+        all_objs[fin, 1],
+        s=4,
+        c="0.75",
+        lw=0,
+        label=f"all evaluations, optimisation seeds ({fin.sum()})",
+    )
     o = np.argsort(front_opt[:, 0])
-    ax.plot(front_opt[o, 0], front_opt[o, 1], "-o", c="C0", ms=3, lw=1,
-            label="front, optimisation seeds")
+    ax.plot(
+        front_opt[o, 0],
+        front_opt[o, 1],
+        "-o",
+        c="C0",
+        ms=3,
+        lw=1,
+        label="front, optimisation seeds",
+    )
     fe = front_eval[eval_mask]
     o = np.argsort(fe[:, 0])
     ax.plot(fe[o, 0], fe[o, 1], "-s", c="C3", ms=4, lw=1.4, label="front, held-out seeds")
     pf = np.all(np.isfinite(paper_objs), axis=1)
-    ax.scatter(paper_objs[pf, 0], paper_objs[pf, 1], marker="^", s=45, c="k", zorder=5,
-               label="paper's configurations, held-out seeds")
+    ax.scatter(
+        paper_objs[pf, 0],
+        paper_objs[pf, 1],
+        marker="^",
+        s=45,
+        c="k",
+        zorder=5,
+        label="paper's configurations, held-out seeds",
+    )
     labels: dict = {}  # configurations flying identically (PID and T1-FPID) share a label
     for label, (x, y) in zip(PAPER_CELLS, paper_objs, strict=True):
         if np.isfinite(x) and np.isfinite(y):
             labels.setdefault((f"{x:.4g}", f"{y:.4g}"), []).append((label, x, y))
     for group in labels.values():
         _, x, y = group[0]
-        ax.annotate(" = ".join(g[0] for g in group), (x, y), textcoords="offset points",
-                    xytext=(4, 4), fontsize=8)
+        ax.annotate(
+            " = ".join(g[0] for g in group),
+            (x, y),
+            textcoords="offset points",
+            xytext=(4, 4),
+            fontsize=8,
+        )
     for name, (x, y) in chosen.items():
         if np.isfinite(x) and np.isfinite(y):
             ax.scatter([x], [y], marker="*", s=160, c="C2", zorder=6, edgecolors="k", lw=0.5)
-            ax.annotate(name, (x, y), textcoords="offset points", xytext=(6, -12), fontsize=8,
-                        color="C2")
+            ax.annotate(
+                name, (x, y), textcoords="offset points", xytext=(6, -12), fontsize=8, color="C2"
+            )
     focus = np.concatenate([front_opt, fe, paper_objs[pf]])
     focus = focus[np.all(np.isfinite(focus), axis=1)]
     focus = focus[np.all(focus > 0, axis=1)]
@@ -92,8 +125,11 @@ def pareto_figure(path, all_objs, front_opt, front_eval, eval_mask, paper_objs, 
         ax.set_yscale("log")
         ax.set_xlim(lo[0] / 1.1, hi[0] * 1.4)
         ax.set_ylim(lo[1] / 1.2, hi[1] * 1.6)
-    ax.set(xlabel="RMSE [m] (eq. 10), mean over seeds", ylabel="TV (eq. 11), mean over seeds",
-           title=title)
+    ax.set(
+        xlabel="RMSE [m] (eq. 10), mean over seeds",
+        ylabel="TV (eq. 11), mean over seeds",
+        title=title,
+    )
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
@@ -112,9 +148,11 @@ def hv_figure(path, hv, flights, phases, ref, hv_paper, hv_eval):
         ax.axvline(flights[np.argmax(phases == p)], c="0.5", ls=":", lw=1)
     ax.axhline(hv_paper, c="k", ls="--", lw=1, label="paper's 11 configurations, held-out")
     ax.axhline(hv_eval, c="C3", ls="--", lw=1, label="front, held-out seeds")
-    ax.set(xlabel="simulated flights", ylabel="hypervolume [m x TV]",
-           title=f"Hypervolume per iteration, reference point (RMSE {ref[0]:.4g} m, "
-           f"TV {ref[1]:.4g})")
+    ax.set(
+        xlabel="simulated flights",
+        ylabel="hypervolume [m x TV]",
+        title=f"Hypervolume per iteration, reference point (RMSE {ref[0]:.4g} m, TV {ref[1]:.4g})",
+    )
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
@@ -129,5 +167,3 @@ def yaml_text(chosen: dict, header: str) -> str:
         lines.append(f"{name}:")
         lines += [f"  {k}: {v:.6g}" for k, v in params.items()]
     return "\n".join(lines) + "\n"
-
-

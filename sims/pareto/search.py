@@ -11,11 +11,21 @@ import fpid_jax as fj
 import optimise as op
 from optimise.pymoo_nsga2 import pad_rows
 
-__all__ = ["EVAL_BUCKET", "HV_SCALE", "Outcome", "dominance_of", "evaluate_bucketed",
-           "optimise_and_evaluate", "paper_reference", "reference_point"]
+__all__ = [
+    "EVAL_BUCKET",
+    "HV_SCALE",
+    "Outcome",
+    "dominance_of",
+    "evaluate_bucketed",
+    "optimise_and_evaluate",
+    "paper_reference",
+    "reference_point",
+]
 
 HV_SCALE = 1.1  # reference point = HV_SCALE x worst finite objective of the paper's configs
 EVAL_BUCKET = 64  # held-out evaluations are padded to a multiple of this many points
+
+
 class Outcome(NamedTuple):
     """One optimisation run and its front flown on the held-out seeds."""
 
@@ -65,14 +75,24 @@ def evaluate_bucketed(sc, space, z, seeds):
     points (repeating the last), so that fronts of different sizes share compiled programs."""
     z = np.asarray(z, np.float32)
     n = z.shape[0]
-    objs, n_failed = op.evaluate(sc, space, jnp.asarray(pad_rows(z, -(-n // EVAL_BUCKET)
-                                                                  * EVAL_BUCKET)), seeds)
+    objs, n_failed = op.evaluate(
+        sc, space, jnp.asarray(pad_rows(z, -(-n // EVAL_BUCKET) * EVAL_BUCKET)), seeds
+    )
     return np.asarray(objs, np.float64)[:n], np.asarray(n_failed)[:n]
 
 
-def optimise_and_evaluate(sc, space, seeds_opt, seeds_eval, method: str, budget: int,
-                          population: int, seed: int, ref, report=op.problem.no_report
-                          ) -> Outcome:
+def optimise_and_evaluate(
+    sc,
+    space,
+    seeds_opt,
+    seeds_eval,
+    method: str,
+    budget: int,
+    population: int,
+    seed: int,
+    ref,
+    report=op.problem.no_report,
+) -> Outcome:
     """Run one optimiser (validated options), then fly its front on the held-out seeds.
 
     ``ref`` is the hypervolume reference point, or None to take it from the archive front;
@@ -80,8 +100,9 @@ def optimise_and_evaluate(sc, space, seeds_opt, seeds_eval, method: str, budget:
     """
     placeholder = np.array([1.0, 1000.0]) if ref is None else ref  # drivers' own histories
     problem = op.Problem(sc, space, seeds_opt, placeholder, report)
-    archive, phase_names, driver_info, opt_wall = op.optimise(problem, method, budget,
-                                                              population, seed)
+    archive, phase_names, driver_info, opt_wall = op.optimise(
+        problem, method, budget, population, seed
+    )
     if ref is None:
         ref = reference_point(np.zeros((0, 2)), archive.objectives[archive.front_mask()])
     hv = op.hv_history(archive, ref)
@@ -91,14 +112,28 @@ def optimise_and_evaluate(sc, space, seeds_opt, seeds_eval, method: str, budget:
     front = front.select(np.sort(first))
     front = front.select(np.argsort(front.objectives[:, 0], kind="stable"))
     if front.size == 0:
-        raise ValueError("every evaluation failed: no controller of the box flew this "
-                         "scenario without crashing or diverging (try a smaller box with "
-                         "--frozen, or another trajectory)")
+        raise ValueError(
+            "every evaluation failed: no controller of the box flew this "
+            "scenario without crashing or diverging (try a smaller box with "
+            "--frozen, or another trajectory)"
+        )
     eval_objs, eval_failed = evaluate_bucketed(sc, space, front.params, seeds_eval)
     eval_mask = op.non_dominated(eval_objs)
     hv_eval = op.hypervolume_2d(eval_objs[eval_mask], ref)
-    return Outcome(archive, phase_names, driver_info, opt_wall, np.asarray(ref), hv, front,
-                   eval_objs, eval_failed, eval_mask, hv_eval, problem.clock["sim_s"])
+    return Outcome(
+        archive,
+        phase_names,
+        driver_info,
+        opt_wall,
+        np.asarray(ref),
+        hv,
+        front,
+        eval_objs,
+        eval_failed,
+        eval_mask,
+        hv_eval,
+        problem.clock["sim_s"],
+    )
 
 
 def reference_point(paper_objs, fallback_objs) -> np.ndarray:

@@ -18,12 +18,13 @@ ARCHIVE_ROW_BYTES = 512  # one evaluation in the archive, its CSV row and the fi
 def check_flights(opt_seeds, eval_seeds):
     """The seed counts of a run that optimises on ``opt_seeds`` and re-flies on ``eval_seeds``
     held-out seeds."""
-    return (check_int("opt_seeds", opt_seeds, 1, 1000),
-            check_int("eval_seeds", eval_seeds, 1, 1000))
+    return (
+        check_int("opt_seeds", opt_seeds, 1, 1000),
+        check_int("eval_seeds", eval_seeds, 1, 1000),
+    )
 
 
-def validate(budget, method, opt_seeds, eval_seeds, frozen, population,
-             space_name: str = "paper"):
+def validate(budget, method, opt_seeds, eval_seeds, frozen, population, space_name: str = "paper"):
     """The search's option checks, before anything is flown (the flight's are
     ``sims.options``'s); returns the normalised values."""
     if method not in op.METHODS:
@@ -38,19 +39,27 @@ def validate(budget, method, opt_seeds, eval_seeds, frozen, population,
     low = op.min_budget(method, population, opt_seeds)
     budget = check_int("budget", budget, low)
     # The archive keeps every evaluation (and archive.csv writes it): it must fit in memory.
-    check_fits("budget", budget, budget / opt_seeds * ARCHIVE_ROW_BYTES,
-               f"the archive of {budget / opt_seeds:.3g} evaluations")
+    check_fits(
+        "budget",
+        budget,
+        budget / opt_seeds * ARCHIVE_ROW_BYTES,
+        f"the archive of {budget / opt_seeds:.3g} evaluations",
+    )
     names = fj.families.family(space_name).names  # raises on an unknown space
     if space_name in fj.families.GAINS_ONLY:  # its front has no curves to export yet
-        raise ValueError(f"--space {space_name!r} is not allowed here; allowed: paper, "
-                         "per-axis, fou<N> (the gains-only spaces are fpid tune's, from the "
-                         "PID and T1-FPID cells)")
+        raise ValueError(
+            f"--space {space_name!r} is not allowed here; allowed: paper, "
+            "per-axis, fou<N> (the gains-only spaces are fpid tune's, from the "
+            "PID and T1-FPID cells)"
+        )
     if frozen is not None and not isinstance(frozen, Mapping):
-        raise ValueError(f"frozen={frozen!r} must be a mapping {{name: value}} with names in "
-                         f"{list(names)}")
+        raise ValueError(
+            f"frozen={frozen!r} must be a mapping {{name: value}} with names in {list(names)}"
+        )
     # raises on bad names and values
     space = op.SearchSpace(frozen=dict(frozen or {}), family=space_name)
     if space.n_free == 0:
-        raise ValueError(f"frozen freezes all {len(names)} parameters; leave at least one of "
-                         f"{list(names)} free")
+        raise ValueError(
+            f"frozen freezes all {len(names)} parameters; leave at least one of {list(names)} free"
+        )
     return budget, opt_seeds, eval_seeds, population, space

@@ -138,6 +138,21 @@ from .plan import (
 )
 from .run import run_sweep
 
-__all__ = ["BASE_GIB", "BYTES_PER_FLIGHT", "DEFAULT_MEMORY_GIB", "LANES", "MAX_CHUNK_FLIGHTS",
-           "METHODS", "SWEEPABLE", "ParamSpec", "SweepConfig", "build_parser", "chunk_plan",
-           "design", "load_config", "load_results", "main", "run_sweep"]
+__all__ = [
+    "BASE_GIB",
+    "BYTES_PER_FLIGHT",
+    "DEFAULT_MEMORY_GIB",
+    "LANES",
+    "MAX_CHUNK_FLIGHTS",
+    "METHODS",
+    "SWEEPABLE",
+    "ParamSpec",
+    "SweepConfig",
+    "build_parser",
+    "chunk_plan",
+    "design",
+    "load_config",
+    "load_results",
+    "main",
+    "run_sweep",
+]

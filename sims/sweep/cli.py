@@ -25,8 +25,9 @@ def _param_arg(text: str) -> tuple[str, object]:
     """``NAME=V`` (fixed), ``NAME=LOW:HIGH:COUNT`` (grid axis), ``NAME=LOW:HIGH`` (range) or
     ``NAME=V1,V2,...`` (grid values)."""
     if "=" not in text:
-        raise argparse.ArgumentTypeError(f"{text!r} is not NAME=VALUE, NAME=LOW:HIGH[:COUNT] or "
-                                         "NAME=V1,V2,...")
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not NAME=VALUE, NAME=LOW:HIGH[:COUNT] or NAME=V1,V2,..."
+        )
     name, spec = (s.strip() for s in text.split("=", 1))
     try:
         if ":" in spec:
@@ -41,86 +42,143 @@ def _param_arg(text: str) -> tuple[str, object]:
             return name, {"values": [float(v) for v in spec.split(",") if v.strip()]}
         return name, float(spec)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--param {text!r}: {spec!r} is not a number, "
-                                         "LOW:HIGH[:COUNT] or V1,V2,...") from None
+        raise argparse.ArgumentTypeError(
+            f"--param {text!r}: {spec!r} is not a number, LOW:HIGH[:COUNT] or V1,V2,..."
+        ) from None
 
 
 def build_parser(prog: str = "fpid sweep") -> argparse.ArgumentParser:
     """The sweep's command line: ``[CONFIG] OUT [options]``."""
     p = argparse.ArgumentParser(
-        prog=prog, description="Fly a parameter sweep in chunks into OUT (resumable: run the same "
+        prog=prog,
+        description="Fly a parameter sweep in chunks into OUT (resumable: run the same "
         "command again after an interruption). Writes OUT/manifest.json, OUT/chunks/, and at "
         "the end OUT/flights.parquet (one row per flight) and OUT/configs.parquet (one row "
         "per configuration: mean, std and worst over the seeds). Options override the "
         f"config file. Plots: {prog} plot OUT --help.",
         epilog="Config file format, chunk-size rule, resume and cluster use: see the "
-        "docstring of sims/sweep/__init__.py.")
-    p.add_argument("config", nargs="?", type=Path, default=None, metavar="CONFIG",
-                   help="TOML sweep config (optional: the options alone can describe a sweep)")
-    p.add_argument("out", type=out_path, metavar="OUT", help="output folder (resumed if it holds "
-                   "this sweep)")
+        "docstring of sims/sweep/__init__.py.",
+    )
+    p.add_argument(
+        "config",
+        nargs="?",
+        type=Path,
+        default=None,
+        metavar="CONFIG",
+        help="TOML sweep config (optional: the options alone can describe a sweep)",
+    )
+    p.add_argument(
+        "out", type=out_path, metavar="OUT", help="output folder (resumed if it holds this sweep)"
+    )
     g = p.add_argument_group("sweep (override the config)")
     g.add_argument("--controller", choices=CONTROLLERS)
     g.add_argument("--seeds", type=int_arg, help="wind/noise seeds per configuration")
     g.add_argument("--base-seed", type=int_arg, help="first seed (default 0)")
     g.add_argument("--method", choices=METHODS, help="design (default grid)")
     g.add_argument("--n", type=int_arg, help="configurations of a random/sobol/lhs design")
-    g.add_argument("--param", type=_param_arg, action="append", default=[],
-                   metavar="NAME=SPEC",
-                   help="NAME=V fixes, NAME=LOW:HIGH:COUNT is a grid axis, NAME=LOW:HIGH a "
-                   "range (random/sobol/lhs), NAME=V1,V2,... grid values; repeatable. Names: "
-                   + ", ".join(SWEEPABLE))
+    g.add_argument(
+        "--param",
+        type=_param_arg,
+        action="append",
+        default=[],
+        metavar="NAME=SPEC",
+        help="NAME=V fixes, NAME=LOW:HIGH:COUNT is a grid axis, NAME=LOW:HIGH a "
+        "range (random/sobol/lhs), NAME=V1,V2,... grid values; repeatable. Names: "
+        + ", ".join(SWEEPABLE),
+    )
     g.add_argument("--trajectory", choices=NAMED)
     g.add_argument("--waypoints", type=str, help="CSV of waypoints x,y,z,hold")
     g.add_argument("--wind", choices=WINDS)
     g.add_argument("--seconds", type=float_arg, help="fly only the first SECONDS")
-    g.add_argument("--calibration", type=str, help="calibration JSON (default: the shipped "
-                   "one; 'none': the literature values)")
+    g.add_argument(
+        "--calibration",
+        type=str,
+        help="calibration JSON (default: the shipped one; 'none': the literature values)",
+    )
     r = p.add_argument_group("running")
-    r.add_argument("--memory-gib", type=float_arg, default=None,
-                   help=f"memory budget that sets the chunk size (default "
-                   f"{DEFAULT_MEMORY_GIB:g})")
-    r.add_argument("--chunk-flights", type=int_arg, default=None,
-                   help="flights per chunk instead of the budget's")
-    r.add_argument("--devices", type=int_arg, default=None,
-                   help="CPU devices to shard over (default: one per core)")
-    r.add_argument("--workers", type=int_arg, default=None,
-                   help="fly with N local processes, each pinned to its own CPU core with one "
-                   "device and 1/N of the memory budget (default on a CPU-only machine: one "
-                   "per core; 1 (one process sharding over --devices) with an accelerator "
-                   "or when --devices, the many-process options or XLA_FLAGS' device count "
-                   "are given)")
+    r.add_argument(
+        "--memory-gib",
+        type=float_arg,
+        default=None,
+        help=f"memory budget that sets the chunk size (default {DEFAULT_MEMORY_GIB:g})",
+    )
+    r.add_argument(
+        "--chunk-flights",
+        type=int_arg,
+        default=None,
+        help="flights per chunk instead of the budget's",
+    )
+    r.add_argument(
+        "--devices",
+        type=int_arg,
+        default=None,
+        help="CPU devices to shard over (default: one per core)",
+    )
+    r.add_argument(
+        "--workers",
+        type=int_arg,
+        default=None,
+        help="fly with N local processes, each pinned to its own CPU core with one "
+        "device and 1/N of the memory budget (default on a CPU-only machine: one "
+        "per core; 1 (one process sharding over --devices) with an accelerator "
+        "or when --devices, the many-process options or XLA_FLAGS' device count "
+        "are given)",
+    )
     r.add_argument("--no-progress", action="store_true", help="no progress line")
     r.add_argument("--worker-core", type=int_arg, default=None, help=argparse.SUPPRESS)
-    r.add_argument("--pause-after-chunk", type=float_arg, default=0.0, metavar="S",
-                   help=argparse.SUPPRESS)
+    r.add_argument(
+        "--pause-after-chunk", type=float_arg, default=0.0, metavar="S", help=argparse.SUPPRESS
+    )
     d = p.add_argument_group("many processes")
-    d.add_argument("--coordinator", type=str, default=None, metavar="HOST:PORT",
-                   help="jax.distributed coordinator (process 0's address; default: env "
-                   "JAX_COORDINATOR_ADDRESS)")
-    d.add_argument("--num-processes", type=int_arg, default=None,
-                   help="number of processes (default: env JAX_NUM_PROCESSES)")
-    d.add_argument("--process-id", type=int_arg, default=None,
-                   help="this process, 0..N-1 (default: env JAX_PROCESS_ID)")
-    d.add_argument("--distributed", action="store_true",
-                   help="use jax.distributed even without --coordinator (SLURM, Open MPI, "
-                   "Kubernetes are detected by JAX)")
+    d.add_argument(
+        "--coordinator",
+        type=str,
+        default=None,
+        metavar="HOST:PORT",
+        help="jax.distributed coordinator (process 0's address; default: env "
+        "JAX_COORDINATOR_ADDRESS)",
+    )
+    d.add_argument(
+        "--num-processes",
+        type=int_arg,
+        default=None,
+        help="number of processes (default: env JAX_NUM_PROCESSES)",
+    )
+    d.add_argument(
+        "--process-id",
+        type=int_arg,
+        default=None,
+        help="this process, 0..N-1 (default: env JAX_PROCESS_ID)",
+    )
+    d.add_argument(
+        "--distributed",
+        action="store_true",
+        help="use jax.distributed even without --coordinator (SLURM, Open MPI, "
+        "Kubernetes are detected by JAX)",
+    )
     return p
 
 
 def build_plot_parser(prog: str = "fpid sweep plot") -> argparse.ArgumentParser:
     """The plot command line: ``plot OUT [options]``."""
     p = argparse.ArgumentParser(
-        prog=prog, description="Plot a finished sweep: heatmaps of mean RMSE and mean TV over "
+        prog=prog,
+        description="Plot a finished sweep: heatmaps of mean RMSE and mean TV over "
         "two swept parameters (the others averaged, or fixed with --fixed), and the (RMSE, "
         "TV) scatter of every configuration with the non-dominated ones highlighted. Writes "
-        "sweep_heatmap_X_Y.png and sweep_pareto.png into --out (default: OUT).")
+        "sweep_heatmap_X_Y.png and sweep_pareto.png into --out (default: OUT).",
+    )
     p.add_argument("out_dir", type=Path, metavar="OUT", help="the sweep's output folder")
     p.add_argument("--x", default=None, help="parameter on the x axis (default: first swept)")
     p.add_argument("--y", default=None, help="parameter on the y axis (default: second swept)")
-    p.add_argument("--fixed", action="append", default=[], metavar="NAME=VALUE",
-                   help="hold another swept parameter at VALUE (the nearest swept value) "
-                   "instead of averaging over it; repeatable")
+    p.add_argument(
+        "--fixed",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="hold another swept parameter at VALUE (the nearest swept value) "
+        "instead of averaging over it; repeatable",
+    )
     p.add_argument("--out", type=Path, default=None, help="folder for the PNGs (default: OUT)")
     return p
 
@@ -128,8 +186,10 @@ def build_plot_parser(prog: str = "fpid sweep plot") -> argparse.ArgumentParser:
 def report(out: Path, m: dict) -> None:
     """The closing line of a complete sweep."""
     if m["status"] == "complete":
-        print(f"wrote {out / 'flights.parquet'} ({m['n_flights']:,} flights) and "
-              f"{out / 'configs.parquet'} ({m['n_configs']:,} configurations)")
+        print(
+            f"wrote {out / 'flights.parquet'} ({m['n_flights']:,} flights) and "
+            f"{out / 'configs.parquet'} ({m['n_configs']:,} configurations)"
+        )
 
 
 def main(argv=None, prog: str = "fpid sweep") -> int:
@@ -159,15 +219,24 @@ def main(argv=None, prog: str = "fpid sweep") -> int:
         if args.devices is not None:
             if args.devices < 1:
                 raise ValueError(f"--devices={args.devices} must be >= 1")
-            os.environ["XLA_FLAGS"] = with_device_count(os.environ.get("XLA_FLAGS", ""),
-                                                        args.devices)
+            os.environ["XLA_FLAGS"] = with_device_count(
+                os.environ.get("XLA_FLAGS", ""), args.devices
+            )
         else:
             use_all_cpu_cores()
         cfg = load_config(config_from_args(args))  # before anything runs
         n, pid, coordinated = distribution(args)
-        out = run_sweep(cfg, args.out, args.memory_gib, args.chunk_flights,
-                        not args.no_progress, num_processes=n, process_id=pid,
-                        coordinated=coordinated, pause_s=args.pause_after_chunk)
+        out = run_sweep(
+            cfg,
+            args.out,
+            args.memory_gib,
+            args.chunk_flights,
+            not args.no_progress,
+            num_processes=n,
+            process_id=pid,
+            coordinated=coordinated,
+            pause_s=args.pause_after_chunk,
+        )
     except (ValueError, FileNotFoundError, RuntimeError) as err:
         print(f"{prog}: error: {one_line(err)}", file=sys.stderr)
         return 2

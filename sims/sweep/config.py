@@ -33,9 +33,20 @@ from ..schemas import (
 )
 from ..waypoints_files import load_waypoints_csv
 
-__all__ = ["CONTROLLERS", "FORMAT", "MAX_FLIGHTS", "METHODS", "SWEEPABLE", "WINDS",
-           "ParamSpec",
-           "SweepConfig", "config_error", "config_from_args", "load_config", "read_config_file"]
+__all__ = [
+    "CONTROLLERS",
+    "FORMAT",
+    "MAX_FLIGHTS",
+    "METHODS",
+    "SWEEPABLE",
+    "WINDS",
+    "ParamSpec",
+    "SweepConfig",
+    "config_error",
+    "config_from_args",
+    "load_config",
+    "read_config_file",
+]
 
 MAX_FLIGHTS = 10**9
 FORMAT = "fpid-sweep/1"
@@ -119,8 +130,9 @@ class SweepConfig:
         """The number of configurations of the design."""
         if self.method != "grid":
             return int(self.n)
-        return math.prod(len(p.values) if p.values is not None else p.count
-                         for p in self.parameters if p.swept)
+        return math.prod(
+            len(p.values) if p.values is not None else p.count for p in self.parameters if p.swept
+        )
 
     @property
     def n_flights(self) -> int:
@@ -130,22 +142,26 @@ class SweepConfig:
     def normalised(self) -> dict:
         """Every setting with defaults filled in: what the results depend on (hashed)."""
         return {
-            "format": FORMAT, "dtype": "float32", "controller": self.controller,
-            "seeds": self.seeds, "base_seed": self.base_seed,
+            "format": FORMAT,
+            "dtype": "float32",
+            "controller": self.controller,
+            "seeds": self.seeds,
+            "base_seed": self.base_seed,
             "design": {"method": self.method, "n": self.n},
             "parameters": {p.name: p.normalised() for p in self.parameters},
-            "scenario": {"trajectory": self.trajectory,
-                         "waypoints": [list(w) for w in self.waypoints] if self.waypoints
-                         else None,
-                         "wind": self.wind, "seconds": self.seconds,
-                         "calibration": self.calibration_values()},
+            "scenario": {
+                "trajectory": self.trajectory,
+                "waypoints": [list(w) for w in self.waypoints] if self.waypoints else None,
+                "wind": self.wind,
+                "seconds": self.seconds,
+                "calibration": self.calibration_values(),
+            },
         }
 
     @property
     def hash(self) -> str:
         """SHA-256 of the canonical JSON of :meth:`normalised` (sorted keys, no spaces)."""
-        text = json.dumps(self.normalised(), sort_keys=True, separators=(",", ":"),
-                          allow_nan=False)
+        text = json.dumps(self.normalised(), sort_keys=True, separators=(",", ":"), allow_nan=False)
         return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -168,8 +184,11 @@ def _param_spec(name: str, raw, method: str) -> ParamSpec:
         return ParamSpec(name, fixed=float(raw))
     if raw.values is not None:
         if method != "grid":
-            raise _err(f"{key}.values", f"explicit values are only for design.method = 'grid' "
-                       f"(this design is {method!r}); give low and high")
+            raise _err(
+                f"{key}.values",
+                f"explicit values are only for design.method = 'grid' "
+                f"(this design is {method!r}); give low and high",
+            )
         extra = [k for k in ("low", "high", "count") if getattr(raw, k) is not None]
         if extra:
             raise _err(f"{key}.{extra[0]}", "give either values or low/high/count, not both")
@@ -178,8 +197,11 @@ def _param_spec(name: str, raw, method: str) -> ParamSpec:
         first = {}
         for i, v in enumerate(raw.values):
             if v in first:  # each copy would fly the same configurations again
-                raise _err(f"{key}.values[{i}]", f"{v:g} repeats values[{first[v]}]: the "
-                           "design would fly duplicate configurations")
+                raise _err(
+                    f"{key}.values[{i}]",
+                    f"{v:g} repeats values[{first[v]}]: the "
+                    "design would fly duplicate configurations",
+                )
             first[v] = i
         return ParamSpec(name, values=tuple(raw.values))
     for k in ("low", "high"):
@@ -195,14 +217,22 @@ def _param_spec(name: str, raw, method: str) -> ParamSpec:
         if count == 0:
             raise _err(f"{key}.count", "is 0: the design would be empty (allowed: >= 1)")
         if count == 1 and low != high:
-            raise _err(f"{key}.count", "is 1 with low != high; give count >= 2 or fix the "
-                       "parameter to one value")
+            raise _err(
+                f"{key}.count",
+                "is 1 with low != high; give count >= 2 or fix the parameter to one value",
+            )
         if count > 1 and low == high:
-            raise _err(f"{key}.count", f"is {count} with low = high = {low:g}: the design "
-                       "would fly duplicate configurations; fix the parameter to that value")
+            raise _err(
+                f"{key}.count",
+                f"is {count} with low = high = {low:g}: the design "
+                "would fly duplicate configurations; fix the parameter to that value",
+            )
     elif count is not None:
-        raise _err(f"{key}.count", f"count is only for design.method = 'grid' (this design is "
-                   f"{method!r}: its size is design.n)")
+        raise _err(
+            f"{key}.count",
+            f"count is only for design.method = 'grid' (this design is "
+            f"{method!r}: its size is design.n)",
+        )
     return ParamSpec(name, low=low, high=high, count=count)
 
 
@@ -234,10 +264,25 @@ def load_config(path_or_dict) -> SweepConfig:
     specs = _parameters(doc.parameters, doc.controller, wind, method)
     base_seed = doc.base_seed
     if base_seed > 2**31 - 1 - doc.seeds:
-        raise _err("base_seed", f"{base_seed} is outside the allowed range "
-                   f"0..{2**31 - 1 - doc.seeds} (seeds are int32 keys)")
-    cfg = SweepConfig(doc.controller, doc.seeds, base_seed, method, n, tuple(specs),
-                      trajectory, waypoints, wind, seconds, calibration, source=src)
+        raise _err(
+            "base_seed",
+            f"{base_seed} is outside the allowed range "
+            f"0..{2**31 - 1 - doc.seeds} (seeds are int32 keys)",
+        )
+    cfg = SweepConfig(
+        doc.controller,
+        doc.seeds,
+        base_seed,
+        method,
+        n,
+        tuple(specs),
+        trajectory,
+        waypoints,
+        wind,
+        seconds,
+        calibration,
+        source=src,
+    )
     _check_size(cfg)
     return cfg
 
@@ -247,12 +292,14 @@ def _design(des) -> tuple[str, int | None]:
     method = des.method
     if method == "grid":
         if des.n is not None:
-            raise _err("design.n", "only for method random, sobol or lhs; a grid's size is the "
-                       "product of its axes' counts")
+            raise _err(
+                "design.n",
+                "only for method random, sobol or lhs; a grid's size is the "
+                "product of its axes' counts",
+            )
         return method, None
     if des.n is None:
-        raise _err("design.n", f"missing: the number of configurations of the {method} "
-                   "design")
+        raise _err("design.n", f"missing: the number of configurations of the {method} design")
     if des.n == 0:
         raise _err("design.n", "is 0: the design is empty (allowed: >= 1)")
     return method, des.n
@@ -267,8 +314,9 @@ def _scenario(sc):
         try:
             points, hold = load_waypoints_csv(sc.waypoints)
         except FileNotFoundError:
-            raise FileNotFoundError(f"sweep config: scenario.waypoints: file not found: "
-                                    f"{sc.waypoints}") from None
+            raise FileNotFoundError(
+                f"sweep config: scenario.waypoints: file not found: {sc.waypoints}"
+            ) from None
         except ValueError as e:
             raise _err("scenario.waypoints", str(e)) from None
         waypoints = tuple((*map(float, p), float(h)) for p, h in zip(points, hold, strict=True))
@@ -276,11 +324,12 @@ def _scenario(sc):
     else:
         trajectory = sc.trajectory or "paper"
         if trajectory not in NAMED:
-            raise _err("scenario.trajectory", f"{trajectory!r} is not one of "
-                       f"{', '.join(NAMED)}")
+            raise _err("scenario.trajectory", f"{trajectory!r} is not one of {', '.join(NAMED)}")
     if sc.seconds is not None and sc.seconds < MIN_SECONDS:
-        raise _err("scenario.seconds", f"{sc.seconds:g} is below the allowed minimum "
-                   f"{MIN_SECONDS:g} s (8 controller ticks)")
+        raise _err(
+            "scenario.seconds",
+            f"{sc.seconds:g} is below the allowed minimum {MIN_SECONDS:g} s (8 controller ticks)",
+        )
     # No calibration key: the shipped calibration, as every other command (its values are
     # written into the config, so the manifest records what flew); "none": the literature.
     calibration = _calibration(sc.calibration or str(SHIPPED))
@@ -293,11 +342,14 @@ def _parameters(params, controller: str, wind: str, method: str) -> list:
     allowed = _allowed_params(controller)
     for name in given:
         if name not in allowed:
-            raise _err(f"parameters.{name}", f"not a parameter of controller {controller!r} "
-                       f"(allowed: {', '.join(allowed)})")
+            raise _err(
+                f"parameters.{name}",
+                f"not a parameter of controller {controller!r} (allowed: {', '.join(allowed)})",
+            )
     if "wind_scale" in given and wind == "none":
-        raise _err("parameters.wind_scale", "needs scenario.wind = 'paper' (there is no wind "
-                   "to scale)")
+        raise _err(
+            "parameters.wind_scale", "needs scenario.wind = 'paper' (there is no wind to scale)"
+        )
     specs = []
     for name in allowed:
         if name in given:
@@ -305,8 +357,11 @@ def _parameters(params, controller: str, wind: str, method: str) -> list:
         elif not (name == "wind_scale" and wind == "none"):
             specs.append(ParamSpec(name, fixed=PARAMS[name].default))
     if not any(s.swept for s in specs):
-        raise _err("parameters", "nothing is swept: the design is empty; give at least one "
-                   "parameter a range, e.g. alpha_p = { low = 0.1, high = 0.9, count = 9 }")
+        raise _err(
+            "parameters",
+            "nothing is swept: the design is empty; give at least one "
+            "parameter a range, e.g. alpha_p = { low = 0.1, high = 0.9, count = 9 }",
+        )
     return specs
 
 
@@ -316,11 +371,16 @@ def _check_size(cfg: SweepConfig) -> None:
         if cfg.method != "grid":
             key = "design.n"
         else:  # the grid's largest axis
-            axis = max((p for p in cfg.parameters if p.swept),
-                       key=lambda p: len(p.values) if p.values is not None else p.count)
+            axis = max(
+                (p for p in cfg.parameters if p.swept),
+                key=lambda p: len(p.values) if p.values is not None else p.count,
+            )
             key = f"parameters.{axis.name}"
-        raise _err(key, f"{cfg.n_configs} configurations x {cfg.seeds} seeds = "
-                   f"{cfg.n_flights} flights is above the allowed maximum {MAX_FLIGHTS}")
+        raise _err(
+            key,
+            f"{cfg.n_configs} configurations x {cfg.seeds} seeds = "
+            f"{cfg.n_flights} flights is above the allowed maximum {MAX_FLIGHTS}",
+        )
 
 
 def _calibration(raw) -> tuple[tuple[str, float | str], ...] | None:
@@ -339,8 +399,11 @@ def _calibration(raw) -> tuple[tuple[str, float | str], ...] | None:
             raise FileNotFoundError(f"sweep config: {key}: file not found: {raw}") from None
         except ValueError as e:
             raise _err(key, str(e)) from None
-    return tuple(sorted((name, tuple(sorted(v.items())) if name == "wind" else v)
-                        for name, v in values.items()))
+    return tuple(
+        sorted(
+            (name, tuple(sorted(v.items())) if name == "wind" else v) for name, v in values.items()
+        )
+    )
 
 
 def config_from_args(args) -> dict:
@@ -350,11 +413,12 @@ def config_from_args(args) -> dict:
       args: the namespace of :func:`sims.sweep.cli.build_parser`.
     """
     if args.config is None and args.out.suffix == ".toml":
-        raise ValueError(f"OUT={args.out} looks like a config file; give CONFIG OUT (the "
-                         "output folder comes last)")
+        raise ValueError(
+            f"OUT={args.out} looks like a config file; give CONFIG OUT (the "
+            "output folder comes last)"
+        )
     raw = copy.deepcopy(read_config_file(args.config) if args.config is not None else {})
-    for key, attr in (("controller", "controller"), ("seeds", "seeds"),
-                      ("base_seed", "base_seed")):
+    for key, attr in (("controller", "controller"), ("seeds", "seeds"), ("base_seed", "base_seed")):
         if getattr(args, attr) is not None:
             raw[key] = getattr(args, attr)
     des = raw.setdefault("design", {})

@@ -19,8 +19,12 @@ def design(config: SweepConfig) -> dict[str, np.ndarray]:
     """
     specs = [config.spec(n) for n in config.swept]
     if config.method == "grid":
-        axes = [np.asarray(s.values, np.float64) if s.values is not None
-                else np.linspace(s.low, s.high, s.count) for s in specs]
+        axes = [
+            np.asarray(s.values, np.float64)
+            if s.values is not None
+            else np.linspace(s.low, s.high, s.count)
+            for s in specs
+        ]
         mesh = np.meshgrid(*axes, indexing="ij")
         return {s.name: m.reshape(-1) for s, m in zip(specs, mesh, strict=True)}
     d, n = len(specs), config.n

@@ -11,8 +11,7 @@ from .config import SweepConfig, config_error
 
 __all__ = ["METRIC_COLUMNS", "build_scenario", "chunk_inputs", "fly_chunk"]
 
-METRIC_COLUMNS = ("rmse", "tv", "rmse_x", "rmse_y", "rmse_z", "max_error",
-                  "saturated_fraction")
+METRIC_COLUMNS = ("rmse", "tv", "rmse_x", "rmse_y", "rmse_z", "max_error", "saturated_fraction")
 
 
 def build_scenario(cfg: SweepConfig):
@@ -21,6 +20,7 @@ def build_scenario(cfg: SweepConfig):
 
     import fpid_jax as fj
     from fpid_jax import trajectory as traj
+
     if cfg.trajectory == "waypoints":
         w = np.asarray(cfg.waypoints, np.float64)
         ref = traj.waypoints(w[:, :3], w[:, 3])
@@ -31,8 +31,9 @@ def build_scenario(cfg: SweepConfig):
             ref = traj.first_seconds(ref, cfg.seconds, fj.scenario.CONTROL_DT)
         except ValueError:  # load_config has checked the lower bound: it is too long
             total = int(ref.p.shape[0]) * fj.scenario.CONTROL_DT
-            raise config_error("scenario.seconds", f"{cfg.seconds:g} is longer than the "
-                               f"trajectory ({total:g} s)") from None
+            raise config_error(
+                "scenario.seconds", f"{cfg.seconds:g} is longer than the trajectory ({total:g} s)"
+            ) from None
     return fj.lab_scenario(ref, cfg.wind == "paper", cfg.calibration_values(), jnp.float32)
 
 
@@ -62,8 +63,7 @@ def chunk_inputs(cfg: SweepConfig, sc, values: dict[str, np.ndarray], idx: np.nd
     return sc, ctrl
 
 
-def fly_chunk(cfg: SweepConfig, sc, values: dict[str, np.ndarray], chunk: dict, per: int,
-              seeds):
+def fly_chunk(cfg: SweepConfig, sc, values: dict[str, np.ndarray], chunk: dict, per: int, seeds):
     """Fly one chunk (padded to ``per`` configurations) and return its flights as a pyarrow
     table, one row per flight (config, seed, swept parameters, metrics, status), with the
     config hash, chunk index and rows in its schema metadata.
@@ -89,19 +89,28 @@ def fly_chunk(cfg: SweepConfig, sc, values: dict[str, np.ndarray], chunk: dict, 
     n, s = hi - lo, cfg.seeds
     flat = lambda a: np.asarray(a)[:n].reshape(n * s, *np.shape(a)[2:])  # noqa: E731
     rows = np.repeat(np.arange(lo, hi, dtype=np.int64), s)
-    cols = {"config": rows,
-            "seed": np.tile(np.arange(s, dtype=np.int64) + cfg.base_seed, n)}
+    cols = {"config": rows, "seed": np.tile(np.arange(s, dtype=np.int64) + cfg.base_seed, n)}
     for name in cfg.swept:
         cols[name] = values[name][rows]
     axis = flat(m.rmse_axis).astype(np.float64)
-    metrics = {"rmse": flat(m.rmse), "tv": flat(m.tv), "rmse_x": axis[:, 0],
-               "rmse_y": axis[:, 1], "rmse_z": axis[:, 2], "max_error": flat(m.max_error),
-               "saturated_fraction": flat(m.saturated_fraction)}
+    metrics = {
+        "rmse": flat(m.rmse),
+        "tv": flat(m.tv),
+        "rmse_x": axis[:, 0],
+        "rmse_y": axis[:, 1],
+        "rmse_z": axis[:, 2],
+        "max_error": flat(m.max_error),
+        "saturated_fraction": flat(m.saturated_fraction),
+    }
     for k in METRIC_COLUMNS:
         cols[k] = np.asarray(metrics[k], np.float64)
     names = np.asarray(fj.STATUS_NAMES, dtype=object)
     cols["status"] = pa.array(names[flat(m.status)], pa.string())
     table = pa.table(cols)
-    return table.replace_schema_metadata({
-        "fpid_sweep_config_hash": cfg.hash, "fpid_sweep_chunk": str(chunk["index"]),
-        "fpid_sweep_rows": f"{chunk['rows'][0]}:{chunk['rows'][1]}"})
+    return table.replace_schema_metadata(
+        {
+            "fpid_sweep_config_hash": cfg.hash,
+            "fpid_sweep_chunk": str(chunk["index"]),
+            "fpid_sweep_rows": f"{chunk['rows'][0]}:{chunk['rows'][1]}",
+        }
+    )

@@ -47,8 +47,9 @@ def aggregate(flights, n_seeds: int, swept) -> object:
         cols[f"{k}_worst"] = np.where(all_ok, v.max(axis=1), inf)
     me = flights.column("max_error").to_numpy().reshape(n, n_seeds)
     cols["max_error_worst"] = np.where(all_ok, me.max(axis=1), inf)
-    cols["saturated_fraction_mean"] = (flights.column("saturated_fraction").to_numpy()
-                                       .reshape(n, n_seeds).mean(axis=1))
+    cols["saturated_fraction_mean"] = (
+        flights.column("saturated_fraction").to_numpy().reshape(n, n_seeds).mean(axis=1)
+    )
     return pa.table(cols)
 
 
@@ -63,8 +64,9 @@ def merge(out_dir: Path, m: dict, cfg: SweepConfig) -> None:
     """
     bad = [c["index"] for c in m["chunks"] if not chunk_ok(out_dir, c, cfg.hash)]
     if bad:
-        message = (f"chunks {bad[:5]} are missing or unreadable; run the same command again "
-                   "to fly them")
+        message = (
+            f"chunks {bad[:5]} are missing or unreadable; run the same command again to fly them"
+        )
 
         def reset(man):
             for c in man["chunks"]:
@@ -90,11 +92,15 @@ def _write_results(out_dir: Path, m: dict, cfg: SweepConfig) -> None:
     s = cfg.seeds
     expect_cfg = np.repeat(np.arange(cfg.n_configs, dtype=np.int64), s)
     expect_seed = np.tile(np.arange(s, dtype=np.int64) + cfg.base_seed, cfg.n_configs)
-    if (flights.num_rows != cfg.n_flights
-            or not np.array_equal(flights.column("config").to_numpy(), expect_cfg)
-            or not np.array_equal(flights.column("seed").to_numpy(), expect_seed)):
-        raise RuntimeError(f"{out_dir}: the chunks do not cover every flight exactly once; "
-                           "delete the folder and run again")
+    if (
+        flights.num_rows != cfg.n_flights
+        or not np.array_equal(flights.column("config").to_numpy(), expect_cfg)
+        or not np.array_equal(flights.column("seed").to_numpy(), expect_seed)
+    ):
+        raise RuntimeError(
+            f"{out_dir}: the chunks do not cover every flight exactly once; "
+            "delete the folder and run again"
+        )
     meta = {"fpid_sweep_config_hash": cfg.hash, "fpid_sweep_manifest": "manifest.json"}
     for name in ("flights.parquet", "configs.parquet"):  # of a merge killed mid-file
         remove_temporaries(out_dir, name)
@@ -143,7 +149,8 @@ def load_results(out_dir):
         raise FileNotFoundError(f"{out_dir}: no sweep here (manifest.json not found)")
     if m["status"] != "complete":
         done = sum(c["status"] == "done" for c in m["chunks"])
-        raise ValueError(f"{out_dir}: the sweep is not complete ({done}/{m['n_chunks']} chunks "
-                         "done); run the same sweep command again to finish it")
-    return (pq.read_table(out_dir / "flights.parquet"),
-            pq.read_table(out_dir / "configs.parquet"))
+        raise ValueError(
+            f"{out_dir}: the sweep is not complete ({done}/{m['n_chunks']} chunks "
+            "done); run the same sweep command again to finish it"
+        )
+    return (pq.read_table(out_dir / "flights.parquet"), pq.read_table(out_dir / "configs.parquet"))

@@ -12,8 +12,18 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-__all__ = ["BASE_GIB", "BYTES_PER_FLIGHT", "DEFAULT_MEMORY_GIB", "LANES", "MAX_CHUNK_FLIGHTS",
-           "chunk_name", "chunk_plan", "chunk_table", "estimate_note", "measured_rate"]
+__all__ = [
+    "BASE_GIB",
+    "BYTES_PER_FLIGHT",
+    "DEFAULT_MEMORY_GIB",
+    "LANES",
+    "MAX_CHUNK_FLIGHTS",
+    "chunk_name",
+    "chunk_plan",
+    "chunk_table",
+    "estimate_note",
+    "measured_rate",
+]
 
 LANES = 16  # flights per device per chunk come in multiples of this (16 float32 = AVX-512)
 BYTES_PER_FLIGHT = 16 * 1024  # peak memory per flight of a chunk: carry plus a noise block
@@ -22,9 +32,14 @@ MAX_CHUNK_FLIGHTS = 2048  # per process on CPU: larger chunks fly no faster per 
 DEFAULT_MEMORY_GIB = 2.0
 
 
-def chunk_plan(n_configs: int, n_seeds: int, n_devices: int, memory_gib: float | None = None,
-               chunk_flights: int | None = None,
-               max_flights: int | None = MAX_CHUNK_FLIGHTS) -> int:
+def chunk_plan(
+    n_configs: int,
+    n_seeds: int,
+    n_devices: int,
+    memory_gib: float | None = None,
+    chunk_flights: int | None = None,
+    max_flights: int | None = MAX_CHUNK_FLIGHTS,
+) -> int:
     """Configurations per chunk.
 
     Flights per chunk (``configs * n_seeds``) are a multiple of ``LANES * n_devices``, at most
@@ -45,17 +60,24 @@ def chunk_plan(n_configs: int, n_seeds: int, n_devices: int, memory_gib: float |
     budget = int((memory_gib - BASE_GIB) * 2**30 // BYTES_PER_FLIGHT)
     if budget < unit:
         need = BASE_GIB + unit * BYTES_PER_FLIGHT / 2**30
-        raise ValueError(f"memory_gib={memory_gib:g} is below the minimum {need:.3g} GiB for "
-                         f"chunks of {unit} flights ({n_seeds} seeds, {n_devices} devices)")
+        raise ValueError(
+            f"memory_gib={memory_gib:g} is below the minimum {need:.3g} GiB for "
+            f"chunks of {unit} flights ({n_seeds} seeds, {n_devices} devices)"
+        )
     if chunk_flights is not None:
-        if isinstance(chunk_flights, bool) or not isinstance(chunk_flights, int) \
-                or chunk_flights < 1:
+        if (
+            isinstance(chunk_flights, bool)
+            or not isinstance(chunk_flights, int)
+            or chunk_flights < 1
+        ):
             raise ValueError(f"chunk_flights={chunk_flights!r} must be an integer >= 1")
         if chunk_flights > budget:
-            raise ValueError(f"chunk_flights={chunk_flights} needs about "
-                             f"{BASE_GIB + chunk_flights * BYTES_PER_FLIGHT / 2**30:.3g} GiB, "
-                             f"above memory_gib={memory_gib:g}; raise the memory budget or "
-                             "lower chunk_flights")
+            raise ValueError(
+                f"chunk_flights={chunk_flights} needs about "
+                f"{BASE_GIB + chunk_flights * BYTES_PER_FLIGHT / 2**30:.3g} GiB, "
+                f"above memory_gib={memory_gib:g}; raise the memory budget or "
+                "lower chunk_flights"
+            )
         target = chunk_flights
     else:
         target = budget if max_flights is None else min(budget, max(max_flights, unit))
@@ -73,12 +95,18 @@ def check_size(n_flights: int, n_chunks: int) -> None:
     ``MAX_CHUNKS`` entries (both known before anything is flown)."""
     from ..inputs import check_fits
 
-    check_fits("flights", n_flights, n_flights * MERGE_ROW_BYTES,
-               "merging the results into flights.parquet")
+    check_fits(
+        "flights",
+        n_flights,
+        n_flights * MERGE_ROW_BYTES,
+        "merging the results into flights.parquet",
+    )
     if n_chunks > MAX_CHUNKS:
-        raise ValueError(f"{n_chunks} chunks are above the allowed {MAX_CHUNKS} (the manifest "
-                         "is rewritten after each): raise --chunk-flights or --memory-gib, or "
-                         "split the sweep")
+        raise ValueError(
+            f"{n_chunks} chunks are above the allowed {MAX_CHUNKS} (the manifest "
+            "is rewritten after each): raise --chunk-flights or --memory-gib, or "
+            "split the sweep"
+        )
 
 
 SIM_RECORD = Path(__file__).resolve().parents[2] / "results" / "bench" / "sim.json"
@@ -103,9 +131,11 @@ def estimate_note(n_flights: int, flight_s: float, rate: float | None) -> str | 
     if rate is None or n_flights * flight_s / rate < LONG_S:
         return None
     minutes = n_flights * flight_s / rate / 60
-    return (f"note: {n_flights:,} flights of {flight_s:g} s to fly: about {minutes:,.0f} min at "
-            f"the {rate:.3g} flight-seconds per second fpid bench sim measured "
-            f"(results/bench/sim.json); the sweep resumes where it stops")
+    return (
+        f"note: {n_flights:,} flights of {flight_s:g} s to fly: about {minutes:,.0f} min at "
+        f"the {rate:.3g} flight-seconds per second fpid bench sim measured "
+        f"(results/bench/sim.json); the sweep resumes where it stops"
+    )
 
 
 def chunk_name(i: int) -> str:
@@ -117,6 +147,13 @@ def chunk_table(n_configs: int, n_seeds: int, per: int) -> list[dict]:
     """The manifest's chunk list: chunk ``i`` holds configurations ``[i per, (i + 1) per)``
     (the last one fewer) and their flights' rows, all pending."""
     n_chunks = -(-n_configs // per)
-    return [{"index": i, "configs": [i * per, min((i + 1) * per, n_configs)],
-             "rows": [i * per * n_seeds, min((i + 1) * per, n_configs) * n_seeds],
-             "file": chunk_name(i), "status": "pending"} for i in range(n_chunks)]
+    return [
+        {
+            "index": i,
+            "configs": [i * per, min((i + 1) * per, n_configs)],
+            "rows": [i * per * n_seeds, min((i + 1) * per, n_configs) * n_seeds],
+            "file": chunk_name(i),
+            "status": "pending",
+        }
+        for i in range(n_chunks)
+    ]

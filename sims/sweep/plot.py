@@ -93,10 +93,12 @@ def _draw_heatmap(ax, fig, xs, ys, grid, title, x, y):
     dy = np.diff(ys).min() if len(ys) > 1 else 1.0
     extent = (xs[0] - dx / 2, xs[-1] + dx / 2, ys[0] - dy / 2, ys[-1] + dy / 2)
     regular = (len(xs) < 2 or np.allclose(np.diff(xs), dx)) and (
-        len(ys) < 2 or np.allclose(np.diff(ys), dy))
+        len(ys) < 2 or np.allclose(np.diff(ys), dy)
+    )
     if regular:
-        im = ax.imshow(shown, origin="lower", extent=extent, aspect="auto", cmap=cmap,
-                       interpolation="nearest")
+        im = ax.imshow(
+            shown, origin="lower", extent=extent, aspect="auto", cmap=cmap, interpolation="nearest"
+        )
     else:
         im = ax.pcolormesh(_edges(xs), _edges(ys), shown, cmap=cmap, shading="flat")
     if failed.any():
@@ -122,16 +124,32 @@ def _pareto_scatter(plt, cols: dict, out: Path) -> Path:
     front = non_dominated(rm, tv)
     finite = np.isfinite(rm) & np.isfinite(tv)
     fig, ax = plt.subplots(figsize=(7, 5.5))
-    ax.scatter(rm[finite & ~front], tv[finite & ~front], s=6, color="0.6", alpha=0.6,
-               rasterized=True, label=f"configurations ({int(finite.sum())})")
+    ax.scatter(
+        rm[finite & ~front],
+        tv[finite & ~front],
+        s=6,
+        color="0.6",
+        alpha=0.6,
+        rasterized=True,
+        label=f"configurations ({int(finite.sum())})",
+    )
     order = np.argsort(rm[front])
-    ax.plot(rm[front][order], tv[front][order], "-o", color="C3", ms=4,
-            label=f"non-dominated ({int(front.sum())})")
+    ax.plot(
+        rm[front][order],
+        tv[front][order],
+        "-o",
+        color="C3",
+        ms=4,
+        label=f"non-dominated ({int(front.sum())})",
+    )
     ax.set_xlabel("mean RMSE over seeds [m]")
     ax.set_ylabel("mean TV over seeds (eq. 11)")
     n_bad = int((~finite).sum())
-    ax.set_title("RMSE against TV" + (f" ({n_bad} configurations with a failed seed not shown)"
-                                      if n_bad else ""), fontsize=10)
+    ax.set_title(
+        "RMSE against TV"
+        + (f" ({n_bad} configurations with a failed seed not shown)" if n_bad else ""),
+        fontsize=10,
+    )
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -141,8 +159,9 @@ def _pareto_scatter(plt, cols: dict, out: Path) -> Path:
     return path
 
 
-def plot_sweep(out_dir, x: str | None = None, y: str | None = None, fixed: dict | None = None,
-               out=None) -> list[Path]:
+def plot_sweep(
+    out_dir, x: str | None = None, y: str | None = None, fixed: dict | None = None, out=None
+) -> list[Path]:
     """Write ``sweep_heatmap_X_Y.png`` and ``sweep_pareto.png`` for the sweep in ``out_dir``
     (into ``out``, default ``out_dir``); returns their paths.
 
@@ -166,8 +185,10 @@ def plot_sweep(out_dir, x: str | None = None, y: str | None = None, fixed: dict 
     fixed = dict(fixed or {})
     for name in fixed:
         if name not in swept:
-            raise ValueError(f"fixed: {name!r} is not a swept parameter of this sweep (swept: "
-                             f"{', '.join(swept)})")
+            raise ValueError(
+                f"fixed: {name!r} is not a swept parameter of this sweep (swept: "
+                f"{', '.join(swept)})"
+            )
     free = [n for n in swept if n not in fixed]
     if x is None:
         x = next((n for n in free), None)
@@ -175,30 +196,43 @@ def plot_sweep(out_dir, x: str | None = None, y: str | None = None, fixed: dict 
         y = next((n for n in free if n != x), None)
     for key, name in (("x", x), ("y", y)):
         if name is not None and name not in swept:
-            raise ValueError(f"{key}: {name!r} is not a swept parameter of this sweep (swept: "
-                             f"{', '.join(swept)})")
+            raise ValueError(
+                f"{key}: {name!r} is not a swept parameter of this sweep (swept: "
+                f"{', '.join(swept)})"
+            )
     if x is not None and x == y:
         raise ValueError(f"x and y are both {x!r}; give two different swept parameters")
     if x in fixed or y in fixed:
-        raise ValueError(f"fixed: {x if x in fixed else y!r} is a heatmap axis; it cannot be "
-                         "fixed too")
+        raise ValueError(
+            f"fixed: {x if x in fixed else y!r} is a heatmap axis; it cannot be fixed too"
+        )
     files = ["sweep_pareto.png"] + ([f"sweep_heatmap_{x}_{y}.png"] if x and y else [])
-    out = check_out_files("--out" if out is not None else "OUT", out if out is not None
-                          else out_dir, files)
+    out = check_out_files(
+        "--out" if out is not None else "OUT", out if out is not None else out_dir, files
+    )
     plt = _pyplot()
     paths = []
     if x is not None and y is not None:
         fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
         rest = [n for n in swept if n not in (x, y)]
-        how = ", ".join([f"{n} = {v:g}" for n, v in fixed.items()]
-                        + ([f"mean over {', '.join(n for n in rest if n not in fixed)}"]
-                           if any(n not in fixed for n in rest) else []))
-        for ax, (value, label) in zip(axes, (("rmse_mean", "mean RMSE [m]"),
-                                             ("tv_mean", "mean TV (eq. 11)")), strict=True):
+        how = ", ".join(
+            [f"{n} = {v:g}" for n, v in fixed.items()]
+            + (
+                [f"mean over {', '.join(n for n in rest if n not in fixed)}"]
+                if any(n not in fixed for n in rest)
+                else []
+            )
+        )
+        for ax, (value, label) in zip(
+            axes, (("rmse_mean", "mean RMSE [m]"), ("tv_mean", "mean TV (eq. 11)")), strict=True
+        ):
             xs, ys, grid = heatmap_grid(cols, x, y, value, fixed)
             _draw_heatmap(ax, fig, xs, ys, grid, label, x, y)
-        fig.suptitle(f"Sweep {out_dir.name}: {len(cols['config'])} configurations"
-                     + (f" ({how})" if how else ""), fontsize=10)
+        fig.suptitle(
+            f"Sweep {out_dir.name}: {len(cols['config'])} configurations"
+            + (f" ({how})" if how else ""),
+            fontsize=10,
+        )
         fig.tight_layout()
         path = out / f"sweep_heatmap_{x}_{y}.png"
         write_png_atomic(path, fig, dpi=120)

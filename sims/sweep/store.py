@@ -27,9 +27,20 @@ from .plan import (
     chunk_table,
 )
 
-__all__ = ["check_folder", "chunk_ok", "file_sha256", "is_temporary", "locked", "open_folder",
-           "peak_rss_mib", "read_manifest", "remove_temporaries", "try_merge_lock",
-           "update_manifest", "utc"]
+__all__ = [
+    "check_folder",
+    "chunk_ok",
+    "file_sha256",
+    "is_temporary",
+    "locked",
+    "open_folder",
+    "peak_rss_mib",
+    "read_manifest",
+    "remove_temporaries",
+    "try_merge_lock",
+    "update_manifest",
+    "utc",
+]
 
 _NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)  # a planted link is refused, never followed
 
@@ -48,8 +59,10 @@ def _open_lock(path: Path) -> int:
     try:
         return os.open(path, os.O_RDWR | os.O_CREAT | _NOFOLLOW, 0o644)
     except OSError as err:
-        raise ValueError(f"{path}: cannot be opened as the sweep's lock file ({err.strerror}; "
-                         "a link there is refused)") from None
+        raise ValueError(
+            f"{path}: cannot be opened as the sweep's lock file ({err.strerror}; "
+            "a link there is refused)"
+        ) from None
 
 
 @contextlib.contextmanager
@@ -155,13 +168,14 @@ def chunk_ok(out_dir: Path, chunk: dict, config_hash: str) -> bool:
     except Exception:  # noqa: BLE001 - missing, truncated (ArrowInvalid) or unreadable
         return False
     kv = md.metadata or {}
-    return (md.num_rows == chunk["rows"][1] - chunk["rows"][0]
-            and kv.get(b"fpid_sweep_config_hash") == config_hash.encode()
-            and kv.get(b"fpid_sweep_chunk") == str(chunk["index"]).encode())
+    return (
+        md.num_rows == chunk["rows"][1] - chunk["rows"][0]
+        and kv.get(b"fpid_sweep_config_hash") == config_hash.encode()
+        and kv.get(b"fpid_sweep_chunk") == str(chunk["index"]).encode()
+    )
 
 
-_OURS = {"manifest.json", ".lock", ".merge.lock", "chunks", "flights.parquet",
-         "configs.parquet"}
+_OURS = {"manifest.json", ".lock", ".merge.lock", "chunks", "flights.parquet", "configs.parquet"}
 
 
 def check_folder(out_dir: Path, cfg: SweepConfig, version: str) -> dict | None:
@@ -177,27 +191,36 @@ def check_folder(out_dir: Path, cfg: SweepConfig, version: str) -> dict | None:
             raise ValueError(
                 f"{out_dir} holds a sweep of a different config (hash "
                 f"{str(m.get('config_hash'))[:12]}, this config {cfg.hash[:12]}); use "
-                f"another output folder or delete {out_dir}")
+                f"another output folder or delete {out_dir}"
+            )
         if m.get("fpid_jax_version") != version:
             raise ValueError(
                 f"{out_dir} was started with fpid-jax {m.get('fpid_jax_version')}, this is "
                 f"{version}: the chunks would not be comparable; finish it with that "
-                "version, or use another output folder")
+                "version, or use another output folder"
+            )
         return m
-    stray = [p.name for p in out_dir.iterdir() if p.name not in _OURS
-             and not is_temporary(p.name)]
+    stray = [p.name for p in out_dir.iterdir() if p.name not in _OURS and not is_temporary(p.name)]
     chunks_dir = out_dir / "chunks"
     if not stray and chunks_dir.is_dir():
-        stray = [f"chunks/{p.name}" for p in chunks_dir.iterdir()
-                 if not is_temporary(p.name)]
+        stray = [f"chunks/{p.name}" for p in chunks_dir.iterdir() if not is_temporary(p.name)]
     if stray:
-        raise ValueError(f"{out_dir} is not empty and holds no sweep manifest "
-                         f"({stray[0]}, ...); use an empty or new folder")
+        raise ValueError(
+            f"{out_dir} is not empty and holds no sweep manifest "
+            f"({stray[0]}, ...); use an empty or new folder"
+        )
     return None
 
 
-def open_folder(out_dir: Path, cfg: SweepConfig, memory_gib, chunk_flights,
-                n_devices: int, version: str, max_flights) -> tuple[dict, bool]:
+def open_folder(
+    out_dir: Path,
+    cfg: SweepConfig,
+    memory_gib,
+    chunk_flights,
+    n_devices: int,
+    version: str,
+    max_flights,
+) -> tuple[dict, bool]:
     """Create the manifest, or check the existing one against ``cfg``; returns it and
     whether it was created now."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -209,22 +232,34 @@ def open_folder(out_dir: Path, cfg: SweepConfig, memory_gib, chunk_flights,
         if chunks_dir.is_symlink() or (chunks_dir.exists() and not chunks_dir.is_dir()):
             raise ValueError(f"{chunks_dir} is a link or a file, not the sweep's chunk folder")
         chunks_dir.mkdir(exist_ok=True)
-        per = chunk_plan(cfg.n_configs, cfg.seeds, n_devices, memory_gib, chunk_flights,
-                         max_flights)
+        per = chunk_plan(
+            cfg.n_configs, cfg.seeds, n_devices, memory_gib, chunk_flights, max_flights
+        )
         check_size(cfg.n_flights, -(-cfg.n_configs // per))
         chunks = chunk_table(cfg.n_configs, cfg.seeds, per)
         n_chunks, s = len(chunks), cfg.seeds
         m = {
-            "format": FORMAT, "status": "running", "config": cfg.source,
-            "normalised_config": cfg.normalised(), "config_hash": cfg.hash,
-            "fpid_jax_version": version, "created_utc": utc(), "updated_utc": utc(),
-            "n_configs": cfg.n_configs, "n_seeds": s, "n_flights": cfg.n_flights,
-            "swept": list(cfg.swept), "fixed": cfg.fixed,
-            "chunk_configs": per, "chunk_flights": per * s, "n_chunks": n_chunks,
+            "format": FORMAT,
+            "status": "running",
+            "config": cfg.source,
+            "normalised_config": cfg.normalised(),
+            "config_hash": cfg.hash,
+            "fpid_jax_version": version,
+            "created_utc": utc(),
+            "updated_utc": utc(),
+            "n_configs": cfg.n_configs,
+            "n_seeds": s,
+            "n_flights": cfg.n_flights,
+            "swept": list(cfg.swept),
+            "fixed": cfg.fixed,
+            "chunk_configs": per,
+            "chunk_flights": per * s,
+            "n_chunks": n_chunks,
             "memory_gib": DEFAULT_MEMORY_GIB if memory_gib is None else memory_gib,
             "estimated_peak_gib": round(BASE_GIB + per * s * BYTES_PER_FLIGHT / 2**30, 3),
             "devices_at_creation": n_devices,
-            "chunks": chunks, "runs": [],
+            "chunks": chunks,
+            "runs": [],
             "results": {"flights": "flights.parquet", "configs": "configs.parquet"},
         }
         write_json_atomic(out_dir / "manifest.json", m, indent=1)

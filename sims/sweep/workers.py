@@ -16,8 +16,15 @@ from .plan import DEFAULT_MEMORY_GIB, check_size, chunk_plan
 from .run import finish
 from .store import check_folder, peak_rss_mib, read_manifest, update_manifest
 
-__all__ = ["DISTRIBUTED_ENV", "become_worker", "cores", "default_workers", "distribution",
-           "explicit_layout", "run_workers"]
+__all__ = [
+    "DISTRIBUTED_ENV",
+    "become_worker",
+    "cores",
+    "default_workers",
+    "distribution",
+    "explicit_layout",
+    "run_workers",
+]
 
 DISTRIBUTED_ENV = ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID")
 
@@ -26,19 +33,33 @@ def distribution(args) -> tuple[int, int, bool]:
     """(num_processes, process_id, coordinated); initialises jax.distributed if asked."""
     env = os.environ
     coord = args.coordinator or env.get("JAX_COORDINATOR_ADDRESS")
-    n = args.num_processes if args.num_processes is not None else (
-        int(env["JAX_NUM_PROCESSES"]) if "JAX_NUM_PROCESSES" in env else None)
-    pid = args.process_id if args.process_id is not None else (
-        int(env["JAX_PROCESS_ID"]) if "JAX_PROCESS_ID" in env else None)
+    n = (
+        args.num_processes
+        if args.num_processes is not None
+        else (int(env["JAX_NUM_PROCESSES"]) if "JAX_NUM_PROCESSES" in env else None)
+    )
+    pid = (
+        args.process_id
+        if args.process_id is not None
+        else (int(env["JAX_PROCESS_ID"]) if "JAX_PROCESS_ID" in env else None)
+    )
     if coord or args.distributed:
         import jax
 
         if coord:
             _check_coordinator(coord)
-        print(f"waiting up to {COORDINATOR_TIMEOUT_S:g} s for the jax.distributed coordinator "
-              f"{coord or '(detected)'}", file=sys.stderr, flush=True)
-        jax.distributed.initialize(coordinator_address=coord, num_processes=n, process_id=pid,
-                                   initialization_timeout=int(COORDINATOR_TIMEOUT_S))
+        print(
+            f"waiting up to {COORDINATOR_TIMEOUT_S:g} s for the jax.distributed coordinator "
+            f"{coord or '(detected)'}",
+            file=sys.stderr,
+            flush=True,
+        )
+        jax.distributed.initialize(
+            coordinator_address=coord,
+            num_processes=n,
+            process_id=pid,
+            initialization_timeout=int(COORDINATOR_TIMEOUT_S),
+        )
         return jax.process_count(), jax.process_index(), True
     if n is None and pid is None:
         return 1, 0, False
@@ -62,8 +83,9 @@ def _check_coordinator(address: str) -> None:
     try:
         socket.getaddrinfo(host.strip("[]"), int(port))
     except OSError as err:
-        raise ValueError(f"--coordinator {address}: host {host!r} not found "
-                         f"({err.strerror or err})") from None
+        raise ValueError(
+            f"--coordinator {address}: host {host!r} not found ({err.strerror or err})"
+        ) from None
 
 
 def cores() -> list[int]:
@@ -94,8 +116,12 @@ def become_worker(core: int) -> None:
 
 def explicit_layout(args) -> str | None:
     """The option (or environment variable) that already says how to split the work."""
-    for name, v in (("--devices", args.devices), ("--num-processes", args.num_processes),
-                    ("--process-id", args.process_id), ("--coordinator", args.coordinator)):
+    for name, v in (
+        ("--devices", args.devices),
+        ("--num-processes", args.num_processes),
+        ("--process-id", args.process_id),
+        ("--coordinator", args.coordinator),
+    ):
         if v is not None:
             return name
     if args.distributed:
@@ -118,8 +144,10 @@ def _has_accelerator_plugin() -> bool:
             return True
     except Exception:  # noqa: BLE001 - broken metadata: assume none
         pass
-    return importlib.util.find_spec("jax_plugins") is not None or \
-        importlib.util.find_spec("libtpu") is not None
+    return (
+        importlib.util.find_spec("jax_plugins") is not None
+        or importlib.util.find_spec("libtpu") is not None
+    )
 
 
 def default_workers(args) -> int:
@@ -136,12 +164,12 @@ def _checked(args, n: int, usable) -> tuple:
     import fpid_jax
 
     if not 1 <= n <= len(usable):
-        raise ValueError(f"--workers={n} must be between 1 and the {len(usable)} CPU cores "
-                         "this process may use")
+        raise ValueError(
+            f"--workers={n} must be between 1 and the {len(usable)} CPU cores this process may use"
+        )
     clash = explicit_layout(args)
     if clash:
-        raise ValueError(f"--workers starts its own processes; it does not combine with "
-                         f"{clash}")
+        raise ValueError(f"--workers starts its own processes; it does not combine with {clash}")
     cfg = load_config(config_from_args(args))  # before anything runs
     check_out_files("OUT", args.out, ("manifest.json", "flights.parquet", "configs.parquet"))
     build_scenario(cfg)  # the trajectory-length check, once, before the workers start
@@ -150,8 +178,10 @@ def _checked(args, n: int, usable) -> tuple:
     try:
         per = chunk_plan(cfg.n_configs, cfg.seeds, 1, memory / n, args.chunk_flights)
     except ValueError as err:
-        raise ValueError(f"{err} (each of the {n} workers gets memory_gib / {n}; use fewer "
-                         "--workers or a larger --memory-gib)") from None
+        raise ValueError(
+            f"{err} (each of the {n} workers gets memory_gib / {n}; use fewer "
+            "--workers or a larger --memory-gib)"
+        ) from None
     check_size(cfg.n_flights, -(-cfg.n_configs // per))
     return cfg, memory
 
@@ -162,11 +192,17 @@ def _failed(rc: int, prog: str) -> int:
         print(f"{prog}: interrupted; run the same command again to resume", file=sys.stderr)
         return rc
     if rc == 2:  # a worker refused its input: running again cannot help
-        print(f"{prog}: error: a worker refused its input (its message is above); the others "
-              "were stopped", file=sys.stderr)
+        print(
+            f"{prog}: error: a worker refused its input (its message is above); the others "
+            "were stopped",
+            file=sys.stderr,
+        )
         return rc
-    print(f"{prog}: error: a worker exited with status {rc}; the others were stopped; "
-          "run the same command again to resume", file=sys.stderr)
+    print(
+        f"{prog}: error: a worker exited with status {rc}; the others were stopped; "
+        "run the same command again to resume",
+        file=sys.stderr,
+    )
     return rc if 0 < rc < 256 else 1
 
 
@@ -202,9 +238,23 @@ def run_workers(argv: list[str], args, prog: str, n: int) -> int:
     env["XLA_FLAGS"] = with_device_count(env.get("XLA_FLAGS", ""), 1)
     procs = []
     for p in range(n):
-        cmd = [sys.executable, "-m", "sims.sweep", *argv, "--workers", "1", "--no-progress",
-               "--num-processes", str(n), "--process-id", str(p), "--worker-core",
-               str(usable[p]), "--memory-gib", repr(memory / n)]
+        cmd = [
+            sys.executable,
+            "-m",
+            "sims.sweep",
+            *argv,
+            "--workers",
+            "1",
+            "--no-progress",
+            "--num-processes",
+            str(n),
+            "--process-id",
+            str(p),
+            "--worker-core",
+            str(usable[p]),
+            "--memory-gib",
+            repr(memory / n),
+        ]
         procs.append(subprocess.Popen(cmd, env=env))
 
     def stop(*_):
@@ -224,8 +274,9 @@ def run_workers(argv: list[str], args, prog: str, n: int) -> int:
         return _failed(rc, prog)
     if read_manifest(args.out)["status"] != "complete":
         finish(args.out, cfg, lambda text: None, 1, 0, False)
-    update_manifest(args.out, lambda man: man.update(
-        launcher={"workers": n, "peak_rss_mib": peak_rss_mib()}))
+    update_manifest(
+        args.out, lambda man: man.update(launcher={"workers": n, "peak_rss_mib": peak_rss_mib()})
+    )
     return 0
 
 
@@ -238,11 +289,11 @@ def _watch(procs: list, out: Path, n: int, progress: bool) -> int:
             codes = [q.poll() for q in procs]
             m = read_manifest(out) if (out / "manifest.json").exists() else None
             if m is not None:
-                done = sum(c["rows"][1] - c["rows"][0] for c in m["chunks"]
-                           if c["status"] == "done")
+                done = sum(
+                    c["rows"][1] - c["rows"][0] for c in m["chunks"] if c["status"] == "done"
+                )
                 if pr is None:
-                    pr = Progress(m["n_flights"], f"sweep ({n} workers)", "flight", progress,
-                                  done)
+                    pr = Progress(m["n_flights"], f"sweep ({n} workers)", "flight", progress, done)
                 elif done > pr.done:
                     pr.update(done - pr.done)
             failed = [c for c in codes if c not in (None, 0)]
