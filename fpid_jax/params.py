@@ -135,7 +135,8 @@ def parse_assignments(text: str | list[str], option: str = "--param") -> dict[st
         name, sep, value = item.partition("=")
         name = name.strip()
         try:
-            number = float(value) if sep and name else None
+            # ASCII only: float() also reads other scripts' digits, which no user types on purpose.
+            number = float(value) if sep and name and value.isascii() else None
         except ValueError:
             number = None
         if number is None or not math.isfinite(number):

@@ -15,6 +15,8 @@ __all__ = [
     "alpha_list",
     "frozen_pairs",
     "merged_frozen",
+    "pairs_of",
+    "set_pairs",
     "method_list",
     "space_list",
     "tune_frozen",
@@ -73,16 +75,25 @@ def space_list(text: str) -> tuple[str, ...]:
     return names
 
 
-def frozen_pairs(text: str) -> dict[str, float]:
-    try:
-        return parse_assignments(text, "--frozen")
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
+def pairs_of(option: str):
+    """The argparse type of a ``NAME=VALUE,...`` option named ``option``."""
+
+    def pairs(text: str) -> dict[str, float]:
+        try:
+            return parse_assignments(text, option)
+        except ValueError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+
+    return pairs
 
 
-def merged_frozen(frozen: list[dict] | None) -> dict | None:
-    """The ``--frozen`` options given (repeatable) as one mapping; a name given twice is
-    refused."""
+frozen_pairs = pairs_of("--frozen")
+set_pairs = pairs_of("--set")
+
+
+def merged_frozen(frozen: list[dict] | None, option: str = "--frozen") -> dict | None:
+    """The ``NAME=VALUE`` options given (repeatable: ``--frozen``, ``--set``) as one mapping; a
+    name given twice is refused."""
     if frozen is None:
         return None
     out: dict[str, float] = {}
@@ -91,7 +102,7 @@ def merged_frozen(frozen: list[dict] | None) -> dict | None:
             if name in out:
                 shown = ["the start's value" if v is None else f"{v:g}" for v in (out[name], value)]
                 raise ValueError(
-                    f"--frozen gives {name} twice ({shown[0]} and {shown[1]}); give each name once"
+                    f"{option} gives {name} twice ({shown[0]} and {shown[1]}); give each name once"
                 )
             out[name] = value
     return out

@@ -221,13 +221,14 @@ def read_calibration(path, what: str = "calibration") -> dict:
     return fj.calibration.check_calibration(values, f"{what} {path}: best")
 
 
-def calibration_label(path: Path | None) -> str:
+def calibration_label(path: Path | None, values: dict | None = None) -> str:
     """How outputs name a calibration file: the shipped one by its place in the package and
     version, another by its path, none as the literature values; each with the model it
-    flies (its chain and its wind)."""
+    flies (its chain and its wind); ``values``, the file's values where the caller has read
+    them already (a file is read once a command)."""
     if path is None:
         return "none (literature values: chain 'direct', wind the dryden-gusts preset)"
-    values = read_calibration(path)
+    values = read_calibration(path) if values is None else values
     wind = values.get("wind", {}).get("model", "the dryden-gusts preset")
     model = f"chain '{values.get('chain', 'direct')}', wind {wind}"
     if Path(path).resolve() == fj.calibration.SHIPPED.resolve():

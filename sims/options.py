@@ -1,11 +1,16 @@
-"""How a job flies, in one checked object: the trajectory (a named one or a waypoint file),
-how much of it, the air (calm or the lab's wind) and the lab's model (a calibration).
+"""Every option of every command, declared once: its name, its one range, its one default, its
+help and its section (the flight, the controller, the search, the goal, the fit, the output).
 
-Every job and benchmark builds its flights through :class:`FlightOptions`: from the command
-line (:func:`add_flight_arguments`, :meth:`FlightOptions.from_args`), a sweep config or
-keyword arguments, checked once by :meth:`FlightOptions.check` before any folder is made or
-any flight flown, which gives a :class:`Flight`: the reference, the calibration read once,
-the scenario and the label outputs print. Each limit is stated here, once.
+The command line's parsers are made from these declarations (:func:`add_options`), so a flag
+has no range or default of its own; the sweep config's schema (``sims.schemas``) and the jobs'
+Python keywords (``sims.pareto.run``, ``sims.tune.run``, ...) are tested against them
+(``tests/test_options.py``), and the jobs check their values through :meth:`Option.check`.
+
+How a job flies is one checked object, :class:`FlightOptions`: from the command line
+(:meth:`FlightOptions.from_args`), a sweep config or keyword arguments, checked once by
+:meth:`FlightOptions.check` before any folder is made or any flight flown, which gives a
+:class:`Flight`: the reference, the calibration read once, the scenario and the label outputs
+print.
 """
 
 from __future__ import annotations
@@ -21,28 +26,536 @@ from fpid_jax import trajectory as traj
 from fpid_jax.scenario import CONTROL_DT
 
 from .inputs import (
+    MAX_SEED,
     NO_CALIBRATION,
     calibration_label,
     check_float,
+    check_int,
     check_reachable,
+    fail,
     float_arg,
+    int_arg,
+    out_path,
 )
 from .inputs import resolve_calibration as _resolve
 from .waypoints_files import load_reference
 
 __all__ = [
+    "AIRS",
+    "COMMANDS",
     "DEFAULT_FLIGHT",
     "MIN_SECONDS",
+    "SECTIONS",
     "Flight",
     "FlightOptions",
-    "add_flight_arguments",
+    "Option",
+    "add_options",
     "checked_flight",
+    "declared",
 ]
 
 # The shortest flight: eight ticks, about the motion capture's 10-sample velocity window at
 # 120 Hz (a shorter one never sees a full velocity estimate).
 MIN_SECONDS = 8 * CONTROL_DT
+# The longest flight a command takes: an hour of 120-Hz ticks keeps a flight's time series
+# within memory and float32's resolution of its clock.
+MAX_SECONDS = 3600.0
 TRAJECTORIES = traj.NAMED
+# The air, one spelling for every command and config: the lab's wind of the calibration, or
+# calm air.
+AIRS = ("lab", "none")
+
+# The sections of a command's help, in the order they are shown.
+SECTIONS = {
+    "flight": "the flight (what is flown, how long, in what air, on which model)",
+    "controller": "the controller",
+    "search": "the search",
+    "goal": "the goal (one of)",
+    "fit": "the calibration fits",
+    "output": "the output",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Option:
+    """One option of a command, declared once.
+
+    Attributes:
+      name: the keyword in the Python API and the config (``opt_seeds``); the flag is
+        ``--opt-seeds``.
+      section: one of :data:`SECTIONS`.
+      help: what it does, one sentence (the range and default are added to the help).
+      default: its value when it is not given (None: the job chooses, as ``help`` says).
+      kind: ``'int'``, ``'float'``, ``'str'``, ``'path'``, ``'out'`` (an output folder),
+        ``'flag'`` (a switch) or ``'pairs'`` (``NAME=VALUE`` items, repeatable).
+      low, high: the closed range of a number.
+      choices: the allowed values of a ``'str'`` option.
+      metavar: the value's name in the help.
+      group: options of one ``group`` exclude each other (give at most one).
+    """
+
+    name: str
+    section: str
+    help: str
+    default: object = None
+    kind: str = "str"
+    low: float | None = None
+    high: float | None = None
+    choices: tuple | None = None
+    metavar: str | None = None
+    group: str | None = None
+
+    @property
+    def flag(self) -> str:
+        return "--" + self.name.replace("_", "-")
+
+    @property
+    def range_text(self) -> str:
+        if self.choices is not None:
+            return ", ".join(map(str, self.choices))
+        if self.low is None:
+            return ""
+        high = "inf" if self.high is None else f"{self.high:g}"
+        return f"[{self.low:g}, {high}]" + (" (an integer)" if self.kind == "int" else "")
+
+    def check(self, value, where: str | None = None):
+        """``value`` checked against the declared range or choices (None passes where the
+        default is None: the job chooses); a one-line ``ValueError`` naming ``where``
+        (default the option's name) otherwise."""
+        where = where or self.name
+        if value is None and self.default is None:
+            return None
+        if self.kind == "int":
+            high = None if self.high is None else int(self.high)
+            return check_int(where, value, int(self.low), high)
+        if self.kind == "float":
+            return check_float(where, value, self.low, self.high)
+        if self.choices is not None and value not in self.choices:
+            fail(where, value, f"{{{self.range_text}}}")
+        return value
+
+    def text(self) -> str:
+        """The help line: what it does, its range and its default."""
+        out = self.help
+        if self.kind in ("int", "float") and self.low is not None:
+            out += f"; in {self.range_text}"
+        if self.default is not None and self.kind != "flag":
+            out += f" (default: {self.default})"
+        return out
+
+
+def _o(*args, **kwargs) -> Option:
+    return Option(*args, **kwargs)
+
+
+_FLIGHT = (
+    _o(
+        "trajectory",
+        "flight",
+        "reference trajectory (paper: 8 waypoints x 10 s)",
+        "paper",
+        choices=TRAJECTORIES,
+    ),
+    _o(
+        "waypoints",
+        "flight",
+        "CSV of waypoints (x, y, z, hold seconds), instead of --trajectory",
+        kind="path",
+        metavar="FILE.csv",
+    ),
+    _o(
+        "seconds",
+        "flight",
+        "fly only the first SECONDS of the trajectory (quick runs; at most its length)",
+        kind="float",
+        low=MIN_SECONDS,
+        high=MAX_SECONDS,
+        metavar="SECONDS",
+    ),
+    _o(
+        "wind",
+        "flight",
+        "the air: the lab's wind of the calibration (at most 4.5 m/s) or none",
+        "lab",
+        choices=AIRS,
+    ),
+    _o(
+        "calibration",
+        "flight",
+        f"calibration JSON (default: the one shipped in the package; "
+        f"'{NO_CALIBRATION}': the literature values on the paper's Fig. 2 chain)",
+        kind="path",
+        metavar="FILE|none",
+    ),
+)
+_QUIET = _o("quiet", "output", "no progress on stderr", False, kind="flag")
+_SEEDS = {  # the seed counts of a search: optimisation and held-out
+    "eval_seeds": _o(
+        "eval_seeds",
+        "search",
+        "held-out seeds the result is flown on",
+        10,
+        kind="int",
+        low=1,
+        high=1000,
+    ),
+}
+
+
+def _out(default: str) -> Option:
+    return _o("out", "output", "output folder", Path(default), kind="out", metavar="OUT")
+
+
+def _opt_seeds(default: int) -> Option:
+    return _o(
+        "opt_seeds",
+        "search",
+        "optimisation seeds (wind and noise) each point is flown on",
+        default,
+        kind="int",
+        low=1,
+        high=1000,
+    )
+
+
+def _pareto() -> tuple[Option, ...]:
+    import optimise.drivers as op
+
+    return (
+        *_FLIGHT,
+        _o(
+            "space",
+            "controller",
+            "controller family searched: paper (its six parameters), "
+            "per-axis (12: x/y and z apart), fou<N> (gains and N-set IT2 terms, odd N), t1, pid",
+            op.DEFAULT_SPACE,
+            metavar="FAMILY",
+        ),
+        _o(
+            "frozen",
+            "controller",
+            "parameters held fixed, e.g. alpha_i=0.5,k_i=0.1",
+            kind="pairs",
+            metavar="NAME=VALUE",
+        ),
+        _o("method", "search", "optimiser", op.DEFAULT_METHOD, choices=tuple(op.METHODS)),
+        _o(
+            "budget",
+            "search",
+            f"simulated flights of the optimisation (default: "
+            f"{op.FORWARD_BUDGET}; {op.DERIVATIVE_BUDGET} for "
+            f"{', '.join(op.GRADIENT_METHODS)})",
+            kind="int",
+            low=1,
+            high=10**9,
+        ),
+        _o(
+            "population",
+            "search",
+            "batch size, an even number (default: 64)",
+            kind="int",
+            low=4,
+            high=4096,
+        ),
+        _opt_seeds(4),
+        _SEEDS["eval_seeds"],
+        _o("seed", "search", "optimiser seed", 0, kind="int", low=0, high=MAX_SEED),
+        _o(
+            "export_knob",
+            "output",
+            "with --method psl: the learnt front's controllers at N "
+            "trade-offs (knob.yaml/.json, knob.csv)",
+            kind="int",
+            low=2,
+            high=101,
+            metavar="N",
+        ),
+        _out("results/pareto"),
+        _QUIET,
+    )
+
+
+def _tune() -> tuple[Option, ...]:
+    return (
+        *_FLIGHT,
+        _o(
+            "start",
+            "controller",
+            "the start: a paper cell (PS-1..PS-9, PID, T1-FPID), a "
+            "family's default (paper, per-axis, fou<N>, t1, pid) or FILE:NAME, an entry of a "
+            "controllers or curves file",
+            "PS-5",
+            metavar="SPEC",
+        ),
+        _o(
+            "space",
+            "controller",
+            "controller family searched (default: the start's)",
+            metavar="FAMILY",
+        ),
+        _o(
+            "frozen",
+            "controller",
+            "parameters held fixed: NAME (at the start's value) or "
+            "NAME=VALUE, e.g. alpha_i,k_i=0.1",
+            kind="pairs",
+            metavar="NAME[=VALUE]",
+        ),
+        _o(
+            "weight",
+            "goal",
+            "minimise (1-W) RMSE/RMSE0 + W TV/TV0 (the default goal: W = 0.5)",
+            kind="float",
+            low=0.0,
+            high=1.0,
+            group="goal",
+            metavar="W",
+        ),
+        _o(
+            "max_tv",
+            "goal",
+            "minimise RMSE subject to TV <= X",
+            kind="float",
+            low=1e-6,
+            high=1e6,
+            group="goal",
+            metavar="X",
+        ),
+        _o(
+            "max_rmse",
+            "goal",
+            "minimise TV subject to RMSE <= X metres",
+            kind="float",
+            low=1e-6,
+            high=100.0,
+            group="goal",
+            metavar="X",
+        ),
+        _o(
+            "margin_se",
+            "goal",
+            "a budget is kept on the optimisation seeds with this many "
+            "standard errors of their mean to spare",
+            2.0,
+            kind="float",
+            low=0.0,
+            high=10.0,
+        ),
+        _o(
+            "method",
+            "search",
+            "CMA-ES (evosax, 16 candidates a generation) or gradient steps through the flights",
+            "cmaes",
+            choices=("cmaes", "gradient"),
+        ),
+        _o(
+            "steps",
+            "search",
+            "gradient steps or CMA-ES generations",
+            60,
+            kind="int",
+            low=1,
+            high=10_000,
+        ),
+        _o(
+            "learning_rate",
+            "search",
+            "Adam step size in the unconstrained coordinates (default: 0.05)",
+            kind="float",
+            low=1e-6,
+            high=10.0,
+        ),
+        _opt_seeds(32),
+        _SEEDS["eval_seeds"],
+        _o(
+            "mode",
+            "search",
+            "the gradient: exact in forward or reverse mode, or smoothed "
+            "central differences (default: chosen by the flight's length and the parameters)",
+            choices=("forward", "reverse", "smoothed"),
+        ),
+        _o(
+            "constraint",
+            "search",
+            "how a gradient step keeps a budget: a projected step on the "
+            "linearised budget (default) or Adam on an augmented Lagrangian",
+            choices=("projected", "lagrangian"),
+        ),
+        _out("results/tune"),
+        _QUIET,
+    )
+
+
+def _fly() -> tuple[Option, ...]:
+    return (
+        *_FLIGHT,
+        _o(
+            "controller",
+            "controller",
+            "a paper cell (PS-1..PS-9, PID, T1-FPID), a family's "
+            "default (paper, per-axis, fou<N>, t1, pid) or FILE:NAME, an entry of a controllers "
+            "or curves file",
+            "PS-5",
+            metavar="SPEC",
+        ),
+        _o(
+            "set",
+            "controller",
+            "parameters of the controller's family set, e.g. k_p=2.5,alpha_p=0.3",
+            kind="pairs",
+            metavar="NAME=VALUE",
+        ),
+        _o("seed", "flight", "wind and sensor-noise seed", 0, kind="int", low=0, high=MAX_SEED),
+        _out("results/fly"),
+    )
+
+
+def _paper() -> tuple[Option, ...]:
+    seconds, calibration = _FLIGHT[2], _FLIGHT[4]
+    return (
+        dataclasses.replace(
+            seconds,
+            help="fly only the first SECONDS of the paper's 80 s trajectory (quick runs)",
+            high=80.0,
+        ),
+        dataclasses.replace(
+            calibration,
+            help="calibration JSON (default: the one shipped in "
+            "the package, or with --calibrate the fresh OUT/calibration.json; "
+            f"'{NO_CALIBRATION}': the literature values)",
+        ),
+        _o("seeds", "flight", "flights per cell", 10, kind="int", low=2, high=1000),
+        _o(
+            "calibrate",
+            "fit",
+            "fit the calibration on Tables I-II first (writes OUT/calibration.json)",
+            False,
+            kind="flag",
+        ),
+        _o(
+            "global_points",
+            "fit",
+            "calibration: random candidates over the whole box",
+            384,
+            kind="int",
+            low=1,
+            high=100_000,
+        ),
+        _o(
+            "local_points",
+            "fit",
+            "calibration: candidates per round around the best one",
+            128,
+            kind="int",
+            low=0,
+            high=100_000,
+        ),
+        _o(
+            "calibration_seeds",
+            "fit",
+            "the fits: seeds per candidate and cell",
+            6,
+            kind="int",
+            low=1,
+            high=100,
+        ),
+        _o(
+            "calibrate_wind",
+            "fit",
+            "then fit the lab's wind on Tables III-IV, cross-validated "
+            "over the cells, the model chosen by its out-of-fold score (writes "
+            "OUT/calibration.json with the wind added)",
+            False,
+            kind="flag",
+        ),
+        _o(
+            "wind_global_points",
+            "fit",
+            "wind fit: random candidates per model over its box",
+            512,
+            kind="int",
+            low=1,
+            high=100_000,
+        ),
+        _o(
+            "wind_local_points",
+            "fit",
+            "wind fit: candidates per local round of each fold",
+            96,
+            kind="int",
+            low=0,
+            high=100_000,
+        ),
+        _out("results/paper"),
+    )
+
+
+def _surfaces() -> tuple[Option, ...]:
+    return (
+        _o(
+            "alphas",
+            "controller",
+            "comma-separated FOU parameters in (0, 1)",
+            "0.25,0.5,0.75",
+            metavar="A,B,...",
+        ),
+        _out("results/figures"),
+    )
+
+
+# Each command's options, declared here once (the sweep's own running options are the
+# sweep's: ``sims.sweep.cli``; its flight keys are :data:`_FLIGHT`).
+COMMANDS = {
+    "pareto": _pareto,
+    "tune": _tune,
+    "fly": _fly,
+    "paper": _paper,
+    "surfaces": _surfaces,
+    "sweep": lambda: _FLIGHT,
+}
+
+
+def declared(command: str) -> dict[str, Option]:
+    """``{name: Option}`` of ``command``, in its help's order."""
+    return {o.name: o for o in COMMANDS[command]()}
+
+
+_ARG_TYPES = {"int": int_arg, "float": float_arg, "path": Path, "out": out_path}
+
+
+def add_options(
+    p: argparse.ArgumentParser, command: str, types: dict | None = None, unset: bool = False
+) -> None:
+    """The declared options of ``command`` on ``p``, in help groups by section.
+
+    Args:
+      types: argparse types of ``'str'``/``'pairs'`` options that parse their text
+        (``{name: callable}``).
+      unset: every default None (the sweep: an option given overrides the config, one not
+        given leaves it).
+    """
+    types = types or {}
+    groups: dict[str, argparse._ArgumentGroup] = {}
+    exclusive: dict[str, argparse._MutuallyExclusiveGroup] = {}
+    for o in declared(command).values():
+        g = groups.get(o.section) or groups.setdefault(
+            o.section, p.add_argument_group(SECTIONS[o.section])
+        )
+        if o.group is not None:
+            g = exclusive.get(o.group) or exclusive.setdefault(
+                o.group, g.add_mutually_exclusive_group()
+            )
+        default = None if unset else o.default
+        if o.kind == "flag":
+            g.add_argument(o.flag, action="store_true", help=o.text())
+            continue
+        kw = {"default": default, "help": o.text(), "metavar": o.metavar}
+        if o.choices is not None:
+            kw |= {"choices": o.choices, "metavar": None}
+        if o.kind == "pairs":
+            kw |= {"action": "append", "default": None}
+        kw["type"] = types.get(o.name, _ARG_TYPES.get(o.kind))
+        g.add_argument(o.flag, **{k: v for k, v in kw.items() if v is not None or k == "default"})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,16 +567,19 @@ class Flight:
       reference: the reference trajectory, cut to ``options.seconds``.
       calibration: the calibration's values (None: the literature values).
       calibration_path: its file (None: the literature values).
+      calibration_text: how outputs name it (``sims.inputs.calibration_label``).
     """
 
     options: FlightOptions
     reference: traj.Reference
     calibration: dict | None
     calibration_path: Path | None
+    calibration_text: str
 
     @property
     def wind(self) -> bool:
-        return self.options.wind
+        """Whether the flight is in the lab's wind (else calm air)."""
+        return self.options.wind == "lab"
 
     @property
     def duration(self) -> float:
@@ -72,7 +588,7 @@ class Flight:
 
     def first(self, seconds: float) -> Flight:
         """The same flight cut to its first ``seconds`` (checked as the option is)."""
-        check_float("seconds", seconds, MIN_SECONDS, self.duration)
+        check_float("seconds", seconds, MIN_SECONDS, min(self.duration, MAX_SECONDS))
         return dataclasses.replace(
             self,
             options=dataclasses.replace(self.options, seconds=seconds),
@@ -95,7 +611,7 @@ class Flight:
 
     @property
     def calibration_label(self) -> str:
-        return calibration_label(self.calibration_path)
+        return self.calibration_text
 
     @property
     def label(self) -> str:
@@ -121,14 +637,15 @@ class Flight:
 
 @dataclasses.dataclass(frozen=True)
 class FlightOptions:
-    """How a job flies, unchecked.
+    """How a job flies, unchecked: the fields are the declared flight options (their ranges
+    and defaults are those of :func:`declared`'s ``flight`` section).
 
     Attributes:
       trajectory: a name of ``fpid_jax.trajectory.NAMED`` (default the paper's).
-      waypoints: a waypoint CSV file (x, y, z, hold seconds); overrides ``trajectory``.
+      waypoints: a waypoint CSV file (x, y, z, hold seconds); instead of ``trajectory``.
       seconds: fly only the first ``seconds`` (None: all of it); at least
         :data:`MIN_SECONDS`, at most the trajectory's length.
-      wind: the lab's wind of the calibration (True) or calm air.
+      wind: ``'lab'``, the lab's wind of the calibration, or ``'none'``, calm air.
       calibration: a calibration JSON, ``'none'`` for the literature values, or None for the
         one shipped in the package.
     """
@@ -136,75 +653,39 @@ class FlightOptions:
     trajectory: str = "paper"
     waypoints: Path | None = None
     seconds: float | None = None
-    wind: bool = True
+    wind: str = "lab"
     calibration: str | Path | None = None
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> FlightOptions:
-        """The options of a command line made with :func:`add_flight_arguments`."""
-        wind = (not args.calm) if hasattr(args, "calm") else bool(getattr(args, "wind", False))
-        return cls(args.trajectory, args.waypoints, args.seconds, wind, args.calibration)
+        """The options of a command line made with :func:`add_options`."""
+        return cls(**{f.name: getattr(args, f.name) for f in dataclasses.fields(cls)})
 
     def check(self) -> Flight:
         """Every option checked (one-line ``ValueError`` / ``FileNotFoundError`` naming it),
         the trajectory built and the calibration read, once."""
-        if not isinstance(self.wind, bool):
-            raise ValueError(f"wind={self.wind!r} must be True or False")
+        options = declared("sweep")
+        options["wind"].check(self.wind)
         if self.waypoints is not None:
+            if self.trajectory != options["trajectory"].default:
+                raise ValueError(
+                    f"waypoints={str(self.waypoints)[:80]!r} and trajectory="
+                    f"{self.trajectory!r} both say what is flown; give one"
+                )
             ref, where = load_reference(Path(self.waypoints)), str(self.waypoints)
-        elif self.trajectory in TRAJECTORIES:
-            ref, where = traj.named(self.trajectory), f"trajectory {self.trajectory}"
         else:
-            raise ValueError(
-                f"trajectory={self.trajectory!r} is not one of {', '.join(TRAJECTORIES)}"
-            )
+            options["trajectory"].check(self.trajectory)
+            ref, where = traj.named(self.trajectory), f"trajectory {self.trajectory}"
         check_reachable(ref, where)  # the whole file: a cut flight would hide a bad waypoint
         calib, path = _resolve(self.calibration)
-        flight = Flight(dataclasses.replace(self, seconds=None), ref, calib, path)
+        flight = Flight(
+            dataclasses.replace(self, seconds=None),
+            ref,
+            calib,
+            path,
+            calibration_label(path, calib),
+        )
         return flight if self.seconds is None else flight.first(self.seconds)
-
-
-def add_flight_arguments(p: argparse.ArgumentParser, wind: str = "calm") -> None:
-    """The flight options of a command: ``--trajectory``, ``--waypoints``, ``--seconds``,
-    ``--calibration``, and ``--calm`` (wind by default) or ``--wind`` (calm by default)."""
-    p.add_argument(
-        "--trajectory",
-        choices=TRAJECTORIES,
-        default="paper",
-        help="reference trajectory (default: paper, 8 waypoints x 10 s)",
-    )
-    p.add_argument(
-        "--waypoints",
-        type=Path,
-        default=None,
-        help="CSV of waypoints (x, y, z, hold seconds); overrides --trajectory",
-    )
-    p.add_argument(
-        "--seconds",
-        type=float_arg,
-        default=None,
-        help=f"fly only the first SECONDS of the trajectory (at least "
-        f"{MIN_SECONDS:g} s; quick runs)",
-    )
-    p.add_argument(
-        "--calibration",
-        type=Path,
-        default=None,
-        help="calibration JSON (default: the one shipped in the package; "
-        f"'{NO_CALIBRATION}': the literature values on the paper's Fig. 2 chain)",
-    )
-    if wind == "calm":
-        p.add_argument(
-            "--calm",
-            action="store_true",
-            help="no wind (default: the lab's wind of the calibration, at most 4.5 m/s)",
-        )
-    else:
-        p.add_argument(
-            "--wind",
-            action="store_true",
-            help="the lab's wind of the calibration (at most 4.5 m/s)",
-        )
 
 
 # The jobs' default: the paper's trajectory, whole, in the lab's wind, the shipped calibration.

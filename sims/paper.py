@@ -31,13 +31,11 @@ from .files import write_json_atomic, write_png_atomic, write_text_atomic
 from .inputs import (
     MAX_CALIBRATION_BYTES,
     calibration_label,
-    check_float,
-    check_int,
     check_out_files,
     resolve_calibration,
 )
 from .lab import WINDS, load_paper_tables
-from .options import MIN_SECONDS
+from .options import declared
 
 # What the job writes into its folder (checked before it flies).
 OUTPUTS = (
@@ -470,10 +468,68 @@ def side_by_side(
 
 def check_options(out_dir: Path, n_seeds: int, seconds: float | None) -> Path:
     """The experiment's options, before anything flies; returns the output folder."""
-    check_int("seeds", n_seeds, 2, 1000)
-    if seconds is not None:
-        check_float("seconds", seconds, MIN_SECONDS, traj.PAPER_HOLD_S * len(traj.PAPER_WAYPOINTS))
+    options = declared("paper")
+    options["seeds"].check(n_seeds)
+    options["seconds"].check(seconds)
     return check_out_files("out", out_dir, OUTPUTS)
+
+
+def run_with_fits(
+    out_dir: Path,
+    calibration: Path | None = None,
+    n_seeds: int = 10,
+    seconds: float | None = None,
+    calibrate: bool = False,
+    calibrate_wind: bool = False,
+    global_points: int = 384,
+    local_points: int = 128,
+    calibration_seeds: int = 6,
+    wind_global_points: int = 512,
+    wind_local_points: int = 96,
+) -> dict:
+    """``fpid paper``: the fits asked for (``calibrate``: the vehicle and chain on Tables
+    I-II; ``calibrate_wind``: then the wind on Tables III-IV), each writing
+    ``out_dir/calibration.json``, then :func:`run` on the result. Every option is checked
+    (``sims.options``' ``paper`` section) before anything flies."""
+    check_options(out_dir, n_seeds, seconds)
+    options = declared("paper")
+    for name, value in (
+        ("global_points", global_points),
+        ("local_points", local_points),
+        ("calibration_seeds", calibration_seeds),
+        ("wind_global_points", wind_global_points),
+        ("wind_local_points", wind_local_points),
+    ):
+        options[name].check(value)
+    if (calibrate or calibrate_wind) and calibration is not None:
+        resolve_calibration(calibration)  # a named file is checked before a fit too
+    if calibrate_wind:
+        from .calibrate_wind import check_options as check_wind_fit
+
+        check_wind_fit(wind_global_points, wind_local_points, calibration_seeds)
+        if str(calibration) == "none" and not calibrate:
+            raise ValueError(
+                "--calibrate-wind fits the wind on a calibration; --calibration none has none "
+                "(give a file or leave the default)"
+            )
+    if calibrate:
+        from .calibrate import fit_and_write as fit_vehicle
+
+        calibration = fit_vehicle(
+            out_dir / "calibration.json", global_points, local_points, calibration_seeds
+        )
+    if calibrate_wind:
+        from .calibrate_wind import fit_and_write
+
+        calibration = fit_and_write(
+            out_dir / "calibration.json",
+            calibration,
+            wind_global_points,
+            wind_local_points,
+            calibration_seeds,
+            seconds,
+        )
+    return run(out_dir, calibration, n_seeds=n_seeds, seconds=seconds)
 
 
 def _value_text(name: str, value) -> str:
@@ -492,6 +548,7 @@ def run(
     """Fly the experiment, write tables.csv, tables.md, summary.json and the figures."""
     out_dir = check_options(out_dir, n_seeds, seconds)
     calib, calibration = resolve_calibration(calibration, fj.calibration.SHIPPED)
+    calibration_text = calibration_label(calibration, calib)
     paper = load_paper_tables()
     t_start = time.perf_counter()
     m, wall_first = run_experiment(calib, n_seeds, seconds)
@@ -499,7 +556,7 @@ def run(
     rows = summarise(m)
     agree = agreement(rows, paper)
     note = (
-        f"Simulator calibrated ({calibration_label(calibration)}: "
+        f"Simulator calibrated ({calibration_text}: "
         + ", ".join(_value_text(k, v) for k, v in calib.items())
         + "): the vehicle and the chain by `fpid paper --calibrate` on Tables I-II only"
         + (
@@ -531,7 +588,7 @@ def run(
         "batched_call_with_compile_s": round(wall_first, 2),
         "total_s": round(time.perf_counter() - t_start, 1),
         "calibration": calib,
-        "calibration_file": calibration_label(calibration),
+        "calibration_file": calibration_text,
         "agreement": agree,
         **extra,
         "figures": [p.name for p in figs],

@@ -241,7 +241,8 @@ SWEEPABLE = (
 )
 SWEEP_METHODS = ("grid", "random", "sobol", "lhs")
 SWEEP_CONTROLLERS = ("sit2", "t1", "pid")
-SWEEP_WINDS = ("none", "paper")
+# The air, as every command spells it (sims.options.AIRS; tests/test_options.py holds them equal).
+SWEEP_WINDS = ("lab", "none")
 
 
 def _spec(name: str) -> Any:
@@ -274,7 +275,7 @@ class SweepScenario(BaseModel):
     model_config = STRICT
     trajectory: Name = None
     waypoints: Annotated[str, StringConstraints(min_length=1, max_length=4096)] = None
-    wind: Literal[SWEEP_WINDS] = "paper"
+    wind: Literal[SWEEP_WINDS] = "lab"
     seconds: Finite = None
     calibration: Annotated[
         Union[  # noqa: UP007

@@ -292,7 +292,7 @@ def run(
     )
     title = (
         f"fpid tune ({method}) from {label}: {text}; {where} trajectory, "
-        f"{'wind' if o.wind else 'calm'} ({sc.duration:g} s)"
+        f"{'wind' if flight.wind else 'calm'} ({sc.duration:g} s)"
     )
     tuning_figure(
         out_dir / "tuning.png",
@@ -402,7 +402,7 @@ def _default_flight(flight: Flight) -> bool:
         o.seconds is None
         and o.waypoints is None
         and o.trajectory == "paper"
-        and o.wind
+        and flight.wind
         and flight.calibration_path == fj.calibration.SHIPPED
     )
 

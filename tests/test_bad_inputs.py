@@ -288,18 +288,21 @@ CASES = [
     (["paper", "--calibrate", "--calibration-seeds", "0"], "seeds"),
     (["paper", "--calibrate", "--calibration-seeds", "100000"], "seeds"),
     # --- fpid fly -------------------------------------------------------------------------
-    (F + ["--controller", "lqr"], "--controller"),
-    (F + ["--k-p", "nan"], "k_p"),
-    (F + ["--k-p", "inf"], "k_p"),
-    (F + ["--k-p", "-1"], "k_p"),
-    (F + ["--k-p", "11"], "k_p"),
-    (F + ["--k-i", "1e300"], "k_i"),
-    (F + ["--k-d", "x"], "--k-d"),
-    (F + ["--alpha-p", "0"], "alpha_p"),
-    (F + ["--alpha-p", "1"], "alpha_p"),
-    (F + ["--alpha-p", "1.5"], "alpha_p"),
-    (F + ["--alpha-i", "nan"], "alpha_i"),
-    (F + ["--alpha-d", "-0.2"], "alpha_d"),
+    (F + ["--controller", "lqr"], "lqr"),
+    (F + ["--set", "k_p=nan"], "k_p"),
+    (F + ["--set", "k_p=inf"], "k_p"),
+    (F + ["--set", "k_p=-1"], "k_p"),
+    (F + ["--set", "k_p=11"], "k_p"),
+    (F + ["--set", "k_i=1e300"], "k_i"),
+    (F + ["--set", "k_d=x"], "--set"),
+    (F + ["--set", "alpha_p=0"], "alpha_p"),
+    (F + ["--set", "alpha_p=1"], "alpha_p"),
+    (F + ["--set", "alpha_p=1.5"], "alpha_p"),
+    (F + ["--set", "alpha_i=nan"], "alpha_i"),
+    (F + ["--set", "alpha_d=-0.2"], "alpha_d"),
+    (F + ["--set", "k_p=1", "--set", "k_p=2"], "k_p twice"),
+    (F + ["--controller", "pid", "--set", "alpha_p=0.3"], "alpha_p"),
+    (F + ["--wind", "calm"], "--wind"),
     (F + ["--trajectory", "moon"], "--trajectory"),
     (F + ["--waypoints", "missing.csv"], "missing.csv"),
     (F + ["--waypoints", "wp_long.csv"], "hold"),
@@ -394,13 +397,13 @@ CASES = [
     (P + ["--space", "fou5", "--frozen", "alpha_p=0.5"], "frozen names"),
     (P + ["--export-knob", "5"], "export_knob needs the method that learns the front"),
     (P + ["--method", "psl", "--export-knob", "1"], "export_knob"),
-    (F + ["--curves", "missing.yaml:knee"], "not found"),
-    (F + ["--curves", "curves.json"], "is not FILE:NAME"),
-    (F + ["--curves", "curves.json:knee"], "no entry 'knee'"),
-    (F + ["--curves", "curves_schema.json:a"], "schema: 'other' is not one of"),
-    (F + ["--curves", "curves_nan.json:a"], "a.axes.y.phi_i[1]: not a finite number"),
-    (F + ["--curves", "curves_down.json:a"], "a.axes.y.phi_i: the curve must stay in [-1, 1]"),
-    (F + ["--curves", "curves_bad.yaml:a"], "not YAML"),
+    (F + ["--controller", "missing.yaml:knee"], "not found"),
+    (F + ["--controller", "curves.json"], "is not FILE:NAME"),
+    (F + ["--controller", "curves.json:knee"], "no entry 'knee'"),
+    (F + ["--controller", "curves_schema.json:a"], "schema: 'other' is not one of"),
+    (F + ["--controller", "curves_nan.json:a"], "a.axes.y.phi_i[1]: not a finite number"),
+    (F + ["--controller", "curves_down.json:a"], "a.axes.y.phi_i: the curve must stay in [-1, 1]"),
+    (F + ["--controller", "curves_bad.yaml:a"], "not YAML"),
     (["bench", "spaces", "--spaces", "fou4"], "--spaces"),
     (["bench", "spaces", "--spaces", "paper,t1"], "--spaces"),
     (["bench", "spaces", "--wall", "0"], "wall_s"),
@@ -899,8 +902,8 @@ SCHEMA_CASES = (
     ]
     + [(T + ["--start", f"@{n}:knee"], needle) for n, (_, needle) in CTL_FILES.items()]
     + [(["sweep", f"@{n}", "out"], needle) for n, (_, needle) in SWEEP_FILES.items()]
-    + [(F + ["--curves", f"@{n}.json:a"], needle) for n, (_, needle) in CURVES_BAD.items()]
-    + [(F + ["--curves", f"@{n}:a"], needle) for n, (_, needle) in CURVES_TEXT.items()]
+    + [(F + ["--controller", f"@{n}.json:a"], needle) for n, (_, needle) in CURVES_BAD.items()]
+    + [(F + ["--controller", f"@{n}:a"], needle) for n, (_, needle) in CURVES_TEXT.items()]
 )
 
 # Output paths: each file a job writes, planted as a folder or a link in its --out.
@@ -956,7 +959,7 @@ LENIENT_CASES = [
     (T + ["--method", "gradient", "--learning-rate", "2"], "learning_rate"),
     (T + ["--max-tv", "1_0"], "--max-tv"),
     (T + ["--weight", "\uff10.5"], "--weight"),
-    (F + ["--k-p", "\uff12"], "--k-p"),
+    (F + ["--set", "k_p=\uff12"], "--set"),
     (F + ["--seconds", "0x10"], "--seconds"),
     (F + ["--seed", "1e3"], "--seed"),
     (["paper", "--seeds", "\u0663"], "--seeds"),
@@ -974,17 +977,6 @@ LENIENT_CASES = [
     ),
     (["surfaces", "--alphas", "0.5,0.5"], "--alphas gives 0.5 twice"),
     (["surfaces", "--alphas", "\u0663"], "--alphas"),
-] + [
-    (F + ["--curves", "@ok.csv:a", flag, value], flag)
-    for flag, value in (
-        ("--k-p", "3"),
-        ("--k-i", "0.2"),
-        ("--k-d", "0.5"),
-        ("--alpha-p", "0.3"),
-        ("--alpha-i", "0.3"),
-        ("--alpha-d", "0.3"),
-        ("--controller", "pid"),
-    )
 ]
 
 
@@ -1068,7 +1060,7 @@ def test_an_output_path_is_checked_before_the_work(
         (F + ["--calibration", "cal.json"], "not readable"),
         (F + ["--waypoints", "wp.csv"], "not readable"),
         (T + ["--start", "ctl.yaml:knee"], "not readable"),
-        (F + ["--curves", "curves.json:a"], "not readable"),
+        (F + ["--controller", "curves.json:a"], "not readable"),
         (S + ["out"], "not readable"),
     ],
 )
@@ -1115,7 +1107,7 @@ PATH_CASES = [
     (F + ["--waypoints", f"{_LONG}.csv"], "waypoints file"),
     (F + ["--waypoints", "loop.csv"], "waypoints file"),
     (T + ["--start", f"{_LONG}.yaml:knee"], "controllers file"),
-    (F + ["--curves", f"{_LONG}.yaml:a"], "curves file"),
+    (F + ["--controller", f"{_LONG}.yaml:a"], "curves file"),
     (["sweep", f"{_LONG}.toml", "out"], "sweep config"),
     (["sweep", "@sweep.toml", "loop/x"], "leads nowhere"),
     (["sweep", "plot", _LONG], "File name too long"),

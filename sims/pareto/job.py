@@ -402,7 +402,7 @@ def _write_figures(job: _Job, out, sc, picks: dict, paper_objs) -> None:
     archive, eval_objs = out.archive, out.eval_objs
     flights_used = archive.size * job.opt_seeds
     title = (
-        f"RMSE against TV, {where} trajectory, {'wind' if o.wind else 'calm'} "
+        f"RMSE against TV, {where} trajectory, {'wind' if job.flight.wind else 'calm'} "
         f"({sc.duration:g} s), {job.method}, {flights_used} flights"
     )
     pareto_figure(

@@ -7,7 +7,7 @@ atomically. Killed at any moment, the same command continues where it stopped.
 
 Config (TOML; the same options exist on the command line, where they override the file)::
 
-    controller = "sit2"          # sit2 | t1 | pid
+    controller = "paper"         # a family (paper | per-axis | fou<N> | t1 | pid) or FILE:NAME
     seeds = 10                   # wind/noise seeds per configuration
     base_seed = 0                # flight j of every configuration uses seed base_seed + j
 
@@ -24,7 +24,7 @@ Config (TOML; the same options exist on the command line, where they override th
     [scenario]
     trajectory = "paper"         # paper | hover | line | circle | figure8
     # waypoints = "route.csv"    # x, y, z, hold CSV (instead of trajectory)
-    wind = "paper"               # none | paper
+    wind = "lab"                 # lab | none
     # seconds = 10.0             # fly only the first SECONDS of the trajectory
     # calibration = "results/paper/calibration.json"  # default: the shipped one; "none"
 
@@ -33,7 +33,7 @@ Parameters (``SWEEPABLE``; ranges, units and defaults are those of :mod:`fpid_ja
 in [0, 10]; ``mass`` in [0.3, 1.0] kg (the simulated vehicle's; the autopilot keeps its
 nominal 0.5 kg, so this is a model mismatch); ``drag_scale`` in [0.1, 3] (multiplies the
 scenario's linear drag, calibrated or not); ``wind_scale`` in [0, 3] (multiplies the mean
-wind, the turbulence sigmas and the gust peak; needs ``wind = "paper"``). Unspecified
+wind, the turbulence sigmas and the gust peak; needs ``wind = "lab"``). Unspecified
 parameters keep the paper's values (k_p 2, k_i 0.1, k_d 0.6, alphas 0.5, Bebop 2 mass,
 scales 1). A calibration (a file or a table; without one the calibration shipped in the
 package, ``"none"`` for the literature values) sets the control chain and the parameters of

@@ -9,10 +9,10 @@ import sys
 from pathlib import Path
 
 from fpid_jax.params import parse_assignments
-from fpid_jax.trajectory import NAMED
 
 from ..inputs import float_arg, int_arg, one_line, os_error_line, out_path
-from .config import CONTROLLERS, METHODS, SWEEPABLE, WINDS, config_from_args, load_config
+from ..options import add_options
+from .config import METHODS, SWEEPABLE, config_from_args, load_config
 from .plan import DEFAULT_MEMORY_GIB
 from .run import run_sweep
 from .store import read_manifest
@@ -71,7 +71,12 @@ def build_parser(prog: str = "fpid sweep") -> argparse.ArgumentParser:
         "out", type=out_path, metavar="OUT", help="output folder (resumed if it holds this sweep)"
     )
     g = p.add_argument_group("sweep (override the config)")
-    g.add_argument("--controller", choices=CONTROLLERS)
+    g.add_argument(
+        "--controller",
+        metavar="SPEC",
+        help="the controller: a family (paper, per-axis, fou<N>, t1, pid; its parameters "
+        "swept), a paper cell or FILE:NAME (default: paper)",
+    )
     g.add_argument("--seeds", type=int_arg, help="wind/noise seeds per configuration")
     g.add_argument("--base-seed", type=int_arg, help="first seed (default 0)")
     g.add_argument("--method", choices=METHODS, help="design (default grid)")
@@ -86,15 +91,7 @@ def build_parser(prog: str = "fpid sweep") -> argparse.ArgumentParser:
         "range (random/sobol/lhs), NAME=V1,V2,... grid values; repeatable. Names: "
         + ", ".join(SWEEPABLE),
     )
-    g.add_argument("--trajectory", choices=NAMED)
-    g.add_argument("--waypoints", type=str, help="CSV of waypoints x,y,z,hold")
-    g.add_argument("--wind", choices=WINDS)
-    g.add_argument("--seconds", type=float_arg, help="fly only the first SECONDS")
-    g.add_argument(
-        "--calibration",
-        type=str,
-        help="calibration JSON (default: the shipped one; 'none': the literature values)",
-    )
+    add_options(p, "sweep", unset=True)  # the flight, declared once for every command
     r = p.add_argument_group("running")
     r.add_argument(
         "--memory-gib",

@@ -434,10 +434,10 @@ def config_from_args(args) -> dict:
         sc["trajectory"] = args.trajectory
     if args.waypoints is not None:
         sc.pop("trajectory", None)
-        sc["waypoints"] = args.waypoints
+        sc["waypoints"] = str(args.waypoints)
     for key in ("wind", "seconds", "calibration"):
-        if getattr(args, key) is not None:
-            sc[key] = getattr(args, key)
+        if (value := getattr(args, key)) is not None:
+            sc[key] = str(value) if isinstance(value, Path) else value
     params = raw.setdefault("parameters", {})
     given = set()
     for name, spec in args.param:

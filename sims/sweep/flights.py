@@ -34,7 +34,7 @@ def build_scenario(cfg: SweepConfig):
             raise config_error(
                 "scenario.seconds", f"{cfg.seconds:g} is longer than the trajectory ({total:g} s)"
             ) from None
-    return fj.lab_scenario(ref, cfg.wind == "paper", cfg.calibration_values(), jnp.float32)
+    return fj.lab_scenario(ref, cfg.wind == "lab", cfg.calibration_values(), jnp.float32)
 
 
 def chunk_inputs(cfg: SweepConfig, sc, values: dict[str, np.ndarray], idx: np.ndarray):
