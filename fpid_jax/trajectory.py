@@ -35,6 +35,7 @@ __all__ = [
     "MAX_DURATION_S",
     "NAMED",
     "PAPER_HOLD_S",
+    "PAPER_SECONDS",
     "PAPER_WAYPOINTS",
     "Reference",
     "circle",
@@ -82,6 +83,7 @@ PAPER_WAYPOINTS.setflags(write=False)
 
 #: s. Hover time at each of the paper's waypoints.
 PAPER_HOLD_S: float = 10.0
+PAPER_SECONDS: float = PAPER_HOLD_S * len(PAPER_WAYPOINTS)  # s, the whole experiment
 
 #: s. The longest reference a builder makes: an hour (a Bebop 2 battery lasts about 25 min);
 #: a longer table would only cost memory.

@@ -415,8 +415,9 @@ def _paper() -> tuple[Option, ...]:
     return (
         dataclasses.replace(
             seconds,
-            help="fly only the first SECONDS of the paper's 80 s trajectory (quick runs)",
-            high=80.0,
+            help=f"fly only the first SECONDS of the paper's {traj.PAPER_SECONDS:g} s trajectory "
+            "(quick runs)",
+            high=traj.PAPER_SECONDS,
         ),
         dataclasses.replace(
             calibration,

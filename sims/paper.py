@@ -571,7 +571,7 @@ def run(
     )
     n_flights = int(np.prod(m.rmse.shape))
     note += (
-        f" {n_flights} flights of {(seconds or 80):g} s in one batched call: "
+        f" {n_flights} flights of {(seconds or traj.PAPER_SECONDS):g} s in one batched call: "
         f"{wall:.1f} s compiled ({wall_first:.1f} s with compilation)."
     )
     report, extra = side_by_side(calib, calibration, n_seeds, seconds)
@@ -582,7 +582,7 @@ def run(
     summary = {
         "command": "fpid paper",
         "n_seeds": n_seeds,
-        "seconds": seconds or 80.0,
+        "seconds": seconds or traj.PAPER_SECONDS,
         "n_flights": n_flights,
         "batched_call_s": round(wall, 2),
         "batched_call_with_compile_s": round(wall_first, 2),
