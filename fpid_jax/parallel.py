@@ -12,7 +12,7 @@ and a batched simulation keeps about one core busy. With
 
 ``CODEGEN_FLAGS`` change how XLA compiles the simulator's loops, not what they compute (bit
 for bit the results of XLA's defaults; ``tests/test_simulate.py`` checks it), and make it
-faster on this project's CPU (``fpid bench flags``, docs/performance.md):
+faster on this project's CPU (``python -m lab flags``, docs/performance.md):
 
 - ``--xla_cpu_copy_insertion_use_region_analysis=true``: a more precise live-range analysis
   when XLA decides which loop-carried buffers to copy (with the default, each RK4 stage

@@ -60,7 +60,7 @@ def plant_derivative(x: FlightState, command, wind, vehicle, autopilot, trig=Non
     )
 
 
-# The trig scratch (a speed trick, ``fpid bench hlo`` counts its effect): each stage
+# The trig scratch (a speed trick, ``python -m lab hlo`` counts its effect): each stage
 # writes the Euler angles' sines and cosines, shared by eq. (2) and the autopilot, into a
 # buffer carried through the RK4 stages, with one spare row so the write stays a
 # dynamic-update-slice of part of it. XLA's CPU compiler never splits such an in-place fusion

@@ -9,7 +9,7 @@ trailing axis, bit for bit the numbers that ``jax.vmap`` of ``jax.random.normal`
 Why not vmap ``jax.random.normal``: on the CPU, JAX lowers its Threefry-2x32 primitive to a
 rolled XLA loop over the rounds, which does not vectorise; here the 20 rounds are unrolled
 into plain uint32 adds, rotations and xors over the (draw, flight) grid, which XLA fuses
-into one vectorised loop (``fpid bench rng``, ``results/bench/rng.json``).
+into one vectorised loop (``python -m lab rng``, ``results/bench/rng.json``).
 
 The stream: Threefry-2x32 with 20 rounds (Salmon et al., "Parallel random numbers: as easy
 as 1, 2, 3", SC 2011) keyed by the flight's key, on the counter pair (0, i) for the i-th

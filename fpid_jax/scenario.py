@@ -36,7 +36,7 @@ __all__ = [
 
 CONTROL_DT = 0.01  # s, the 100 Hz command rate of the paper (Section IV.B)
 PHYSICS_SUBSTEPS = 1  # RK4 steps per controller tick: the convergence study (python -m
-# sims.bench.convergence, results/bench/physics_step.json; docs/model.md) finds one step per
+# lab.bench.convergence, results/bench/physics_step.json; docs/model.md) finds one step per
 # tick well inside the motion-capture noise and the float32-float64 agreement.
 TURBULENCE_EVERY = 5  # ticks: the Dryden filter is stepped at 20 Hz; its shortest time
 #                       constant in the paper preset is L_w / V = 1.5 s (variance loss 0.6 %)
@@ -44,7 +44,7 @@ TURBULENCE_EVERY = 5  # ticks: the Dryden filter is stepped at 20 Hz; its shorte
 # (fpid_jax.fan): its turbulence is stepped every tick, which costs 3 % of a flight.
 JET_TURBULENCE_EVERY = 1
 # Flights one device flies at once by default: past a few thousand flights a tick's working
-# set outgrows the core's L2 cache (fpid bench chunk measures the time per
+# set outgrows the core's L2 cache (python -m lab chunk measures the time per
 # flight-tick against the batch).
 BLOCK_FLIGHTS = 2048
 FLOOR_Z_M = 0.0  # m, the ground: a flight below it has crashed

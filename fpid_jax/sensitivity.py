@@ -42,7 +42,7 @@ __all__ = [
 MODES = ("forward", "reverse", "smoothed")
 
 #: Step of the ``'smoothed'`` mode's central differences, in the unconstrained coordinates of
-#: ``optimise.SearchSpace`` (``fpid bench gradient-quality`` compares 0.01 and 0.1).
+#: ``optimise.SearchSpace`` (``python -m lab gradient-quality`` compares 0.01 and 0.1).
 DEFAULT_SMOOTHING_STEP = 0.1
 
 #: Flights per device per block when derivatives are taken (``fpid bench gradient``
@@ -116,7 +116,7 @@ def value_and_jacobian(
         same call as the rows themselves (2n + 1 evaluations), the derivative of the
         objective averaged over the step. Over long flights the exact derivative of a flight
         follows its chaotic detail, and the smoothed one is what a descent needs
-        (``fpid bench gradient-quality``).
+        (``python -m lab gradient-quality``).
       has_aux: ``f`` returns ``(values, aux)``; ``aux`` is returned as it is.
 
     Returns:

@@ -121,7 +121,9 @@ TABLE: dict[str, Method] = {
 }
 DRIVERS = {name: m.drive for name, m in TABLE.items()}
 METHODS = tuple(TABLE)
-DEFAULT_METHOD = "sms-emoa"  # chosen by measurement: fpid bench pareto, results/pareto/compare.md
+DEFAULT_METHOD = (
+    "sms-emoa"  # chosen by measurement: python -m lab pareto, results/pareto/compare.md
+)
 # The controller family fpid pareto searches unless told, chosen by measurement (fpid bench
 # spaces, results/spaces/compare.md): no richer family's held-out hypervolume beat the paper's
 # beyond two standard errors at equal wall time, and the paper's front is the one the lab's ROS

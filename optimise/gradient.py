@@ -108,7 +108,7 @@ class GradientConfig:
 #: Up to this many free parameters forward mode is the faster (``fpid bench gradient``).
 FORWARD_MAX_PARAMS = 8
 #: s. Beyond this flight length the exact gradient of a flight stops pointing where the
-#: smoothed objective falls (``fpid bench gradient-quality``: median cosine with
+#: smoothed objective falls (``python -m lab gradient-quality``: median cosine with
 #: smoothed differences >= 0.96 at 20 s with 4 seeds, 0.6 at 40 s, <= 0.3 at 80 s for RMSE).
 EXACT_MAX_FLIGHT_S = 30.0
 

@@ -40,7 +40,7 @@ class Problem:
         (progress bars; the optimisers themselves print nothing).
       clock: ``{"sim_s": seconds, "calls": n}`` spent inside simulator calls (flights and
         their derivatives, waited for) by the drivers, for the share of a search's wall time
-        the simulator gets (``fpid bench spaces``).
+        the simulator gets (``python -m lab spaces``).
     """
 
     scenario: object

@@ -1,5 +1,5 @@
 """pymoo's NSGA-II on the same box and the same batched evaluator as ``optimise.nsga2``: a
-cross-check of ours and the baseline of ``fpid bench pareto``. pymoo is optional
+cross-check of ours and the baseline of ``python -m lab pareto``. pymoo is optional
 (``pip install -e '.[compare]'``).
 
 pymoo's defaults: random sampling, binary tournament, SBX (eta 15, probability 0.9),

@@ -33,7 +33,7 @@ projected step needs no multiplier: the constraint's balance is solved at every 
 Gradients: exact, through the simulator in forward or reverse mode, on flights up to
 ``EXACT_MAX_FLIGHT_S``, and by smoothed central differences on longer ones, where the exact
 gradient of a flight follows its chaotic detail (``fpid_jax.sensitivity``,
-``fpid bench gradient-quality``).
+``python -m lab gradient-quality``).
 
 Every evaluated point is kept (the path); the result is the best point of the path on the
 optimisation seeds: the lowest goal among the points within the budget less its margin (or,
@@ -142,7 +142,7 @@ class TuneConfig:
     # Two: a held-out mean of 10 other seeds differs from 8 seeds' by about 1.3 of their
     # standard errors (PS-5's TV read 0.6 % higher, 1.6 of them), so two keep the held-out
     # budget about 9 times in 10; on fpid tune's 32 seeds CMA-ES kept it in 15 of 16 runs
-    # (fpid bench tune-race --opt-seeds 32).
+    # (python -m lab tune-race --opt-seeds 32).
     margin_se: float = 2.0
 
     def __post_init__(self):

@@ -19,7 +19,7 @@ so no fold's choice sees its held-out cells (``sims.wind_fit``). That is the ``j
 strategy; :data:`FITS` adds ``staged`` fits of the buffeted models (inside every fold, the jet
 with no buffeting, then the buffeting alone at that jet, on the wind objective or one weighting
 the TV rises :data:`STAGED_TV_RISE_WEIGHT`). The shipped command cross-validates every fit of
-:data:`FITS`; ``sims.wind_experiments`` runs named ones as experiments (no calibration
+:data:`FITS`; ``lab.wind_experiments`` runs named ones as experiments (no calibration
 written). Two schemes:
 
 - leave one cell out (11 folds): each cell's prediction comes from the fit on the other ten;

@@ -42,7 +42,7 @@ __all__ = [
 NO_CALIBRATION = "none"  # the calibration option's value for the literature values
 MAX_SEED = 2**31 - 1  # seeds are int32 keys (jax.random.key)
 # Peak memory per flight of one batched simulate call (the scan carry and one chunk of noise
-# and wind; fpid bench chunk and the sweep's chunk rule measure it).
+# and wind; python -m lab chunk and the sweep's chunk rule measure it).
 BYTES_PER_FLIGHT = 16 * 1024
 
 

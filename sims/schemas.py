@@ -12,8 +12,8 @@ Kinds: :class:`CalibrationRecord` (``fpid paper --calibrate`` records), :class:`
 (``curves.yaml``/``knob.yaml`` of ``fpid pareto``), :data:`ControllersFile`
 (``controllers.yaml``, ``tuned.yaml``), :class:`SweepDocument` (``fpid sweep`` configs),
 :class:`Waypoint` (one row of a waypoints CSV), :class:`SweepManifest` (a sweep folder's
-``manifest.json``, read back to resume), :class:`ComparisonRecord` (``fpid bench pareto``'s
-record, read back to continue). pydantic was chosen over msgspec by ``fpid bench schemas``
+``manifest.json``, read back to resume), :class:`ComparisonRecord` (``python -m lab pareto``'s
+record, read back to continue). pydantic was chosen over msgspec by ``python -m lab schemas``
 (docs/performance.md).
 """
 
@@ -375,7 +375,7 @@ class SimBenchRecord(BaseModel):
 
 
 class ComparisonRecord(BaseModel):
-    """What ``fpid bench pareto`` needs of its record to continue it."""
+    """What ``python -m lab pareto`` needs of its record to continue it."""
 
     model_config = ConfigDict(strict=True, extra="allow", frozen=True)
     config: Annotated[dict[Name, JsonValue], Field(max_length=MAX_ENTRIES)]

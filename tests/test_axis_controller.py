@@ -13,7 +13,7 @@ import pytest
 import fpid_jax as fj
 from fpid_jax.metrics import STATUS_INVALID, STATUS_OK
 from fpid_jax.trajectory import first_seconds, paper, waypoints
-from sims.numpy_model import simulate_numpy
+from lab.numpy_model import simulate_numpy
 
 SEEDS = jnp.arange(2)
 

@@ -2,7 +2,8 @@
 stderr naming the option or key (no traceback), before any output folder is created or any
 flight flown, and leave no new file anywhere in its working folder.
 
-The cases run in-process (``sims.cli.main``): the checks come before JAX starts flying, so a
+The cases run in-process (``sims.cli.main``; ``lab.__main__.main`` for a case that starts with
+"lab", ``python -m lab``): the checks come before JAX starts flying, so a
 case takes milliseconds; a case that started work instead of refusing fails by its time
 limit. Files the cases read (waypoints, calibrations, configs, sweep folders) are made by
 ``_materials`` in a fresh folder per case.
@@ -17,6 +18,7 @@ from pathlib import Path
 
 import pytest
 
+from lab.__main__ import main as lab_main
 from sims.cli import main
 from sims.inputs import read_calibration
 
@@ -382,10 +384,14 @@ CASES = [
     (["sweep", "plot", "sw_shape"], "manifest"),
     (["sweep", "plot", "sw_foreign"], "sw_foreign"),
     (["sweep", "plot", "a_file"], "a_file"),
-    # --- fpid bench -----------------------------------------------------------------------
+    # --- fpid bench, python -m lab (a case starting "lab") ----------------------------------
     (["bench", "nothing"], "NAME"),
-    (["bench", "fuzzy", "--max-exp", "9"], "--max-exp"),
-    (["bench", "fuzzy", "--out", "a_file"], "--out"),
+    (["bench", "fuzzy"], "NAME"),
+    (["lab", "nothing"], "NAME"),
+    (["lab", "sim-oracles", "--seconds", "0"], "seconds"),
+    (["lab", "wind", "fit", "o.json", "--models", "calm"], "--models"),
+    (["lab", "fuzzy", "--max-exp", "9"], "--max-exp"),
+    (["lab", "fuzzy", "--out", "a_file"], "--out"),
     (["bench", "sim", "--seconds", "nan"], "seconds"),
     (["bench", "sim", "--seconds", "0"], "seconds"),
     (["bench", "sim", "--out", "a_file"], "--out"),
@@ -401,32 +407,32 @@ CASES = [
     (F + ["--curves", "curves_nan.json:a"], "a.axes.y.phi_i[1]: not a finite number"),
     (F + ["--curves", "curves_down.json:a"], "a.axes.y.phi_i: the curve must stay in [-1, 1]"),
     (F + ["--curves", "curves_bad.yaml:a"], "not YAML"),
-    (["bench", "spaces", "--spaces", "fou4"], "--spaces"),
-    (["bench", "spaces", "--spaces", "paper,t1"], "--spaces"),
-    (["bench", "spaces", "--wall", "0"], "wall_s"),
-    (["bench", "spaces", "--runs", "0"], "runs"),
-    (["bench", "spaces", "--methods", "magic"], "--methods"),
-    (["bench", "pareto", "--runs", "0"], "runs"),
-    (["bench", "pareto", "--runs", "1000"], "runs"),
-    (["bench", "pareto", "--methods", "magic"], "--methods"),
-    (["bench", "pareto", "--methods", ""], "--methods"),
-    (["bench", "pareto", "--long-factor", "0"], "long_factor"),
-    (["bench", "pareto", "--budget", "1"], "budget"),
-    (["bench", "pareto", "--seconds", "nan"], "seconds"),
-    (["bench", "pareto", "--out", "a_file"], "--out"),
-    (["bench", "tune-race", "--sets", "0"], "--sets"),
-    (["bench", "tune-race", "--std", "nan"], "--std"),
-    (["bench", "tune-race", "--cap-factor", "1000"], "--cap-factor"),
-    (["bench", "tune-race", "--population", "2"], "--population"),
-    (["bench", "tune-race", "--margin-se", "-1"], "--margin-se"),
-    (["bench", "tune-race", "--opt-seeds", "1"], "--opt-seeds"),
-    (["bench", "tune-race", "--opt-seeds", "1e3"], "--opt-seeds"),
-    (["bench", "tune-race", "--out", "a_file"], "--out"),
-    (["bench", "suite", "--out", "a_file"], "--out"),
-    (["bench", "gradient-scaling", "--points", "0"], "--points"),
-    (["bench", "gradient-scaling", "--seconds", "nan"], "--seconds"),
-    (["bench", "gradient-scaling", "--out", "a_file"], "--out"),
-    (["bench", "pareto", "--compare", "a_file/x.md"], "--compare"),
+    (["lab", "spaces", "--spaces", "fou4"], "--spaces"),
+    (["lab", "spaces", "--spaces", "paper,t1"], "--spaces"),
+    (["lab", "spaces", "--wall", "0"], "wall_s"),
+    (["lab", "spaces", "--runs", "0"], "runs"),
+    (["lab", "spaces", "--methods", "magic"], "--methods"),
+    (["lab", "pareto", "--runs", "0"], "runs"),
+    (["lab", "pareto", "--runs", "1000"], "runs"),
+    (["lab", "pareto", "--methods", "magic"], "--methods"),
+    (["lab", "pareto", "--methods", ""], "--methods"),
+    (["lab", "pareto", "--long-factor", "0"], "long_factor"),
+    (["lab", "pareto", "--budget", "1"], "budget"),
+    (["lab", "pareto", "--seconds", "nan"], "seconds"),
+    (["lab", "pareto", "--out", "a_file"], "--out"),
+    (["lab", "tune-race", "--sets", "0"], "--sets"),
+    (["lab", "tune-race", "--std", "nan"], "--std"),
+    (["lab", "tune-race", "--cap-factor", "1000"], "--cap-factor"),
+    (["lab", "tune-race", "--population", "2"], "--population"),
+    (["lab", "tune-race", "--margin-se", "-1"], "--margin-se"),
+    (["lab", "tune-race", "--opt-seeds", "1"], "--opt-seeds"),
+    (["lab", "tune-race", "--opt-seeds", "1e3"], "--opt-seeds"),
+    (["lab", "tune-race", "--out", "a_file"], "--out"),
+    (["lab", "suite", "--out", "a_file"], "--out"),
+    (["lab", "gradient-scaling", "--points", "0"], "--points"),
+    (["lab", "gradient-scaling", "--seconds", "nan"], "--seconds"),
+    (["lab", "gradient-scaling", "--out", "a_file"], "--out"),
+    (["lab", "pareto", "--compare", "a_file/x.md"], "--compare"),
     # --- the command itself ---------------------------------------------------------------
     ([], "COMMAND"),
     (["teleport"], "teleport"),
@@ -926,15 +932,16 @@ OUT_CASES = [
     for kind in ("folder", "link")
 ]
 OUT_CASES += [
-    (["bench", b, "--out", "o"], rec, kind)
-    for b, rec in (
-        ("fuzzy", "fuzzy.json"),
-        ("sim", "sim.json"),
-        ("gradient", "gradient.json"),
-        ("pareto", "pareto.json"),
-        ("spaces", "spaces.json"),
-        ("chunk", "chunk.json"),
-        ("rng", "rng.json"),
+    ([prog, b, "--out", "o"], rec, kind)
+    for prog, b, rec in (
+        ("lab", "fuzzy", "fuzzy.json"),
+        ("bench", "sim", "sim.json"),
+        ("bench", "gradient", "gradient.json"),
+        ("lab", "sim-oracles", "sim_oracles.json"),
+        ("lab", "pareto", "pareto.json"),
+        ("lab", "spaces", "spaces.json"),
+        ("lab", "chunk", "chunk.json"),
+        ("lab", "rng", "rng.json"),
     )
     for kind in ("folder", "link")
 ]
@@ -964,10 +971,10 @@ LENIENT_CASES = [
     (S_M + ["--seeds", "\u0663"], "--seeds"),
     (S_M + ["--seconds", "1_0"], "--seconds"),
     (["bench", "sim", "--seconds", "\uff11"], "--seconds"),
-    (["bench", "fuzzy", "--max-exp", "\u0663"], "--max-exp"),
-    (["bench", "ab", "--base", "no-such-commit"], "--base"),
-    (["bench", "spaces", "--spaces", "fou5,fou5"], "--spaces gives 'fou5' twice"),
-    (["bench", "pareto", "--methods", "random,random"], "--methods gives 'random' twice"),
+    (["lab", "fuzzy", "--max-exp", "\u0663"], "--max-exp"),
+    (["lab", "ab", "--base", "no-such-commit"], "--base"),
+    (["lab", "spaces", "--spaces", "fou5,fou5"], "--spaces gives 'fou5' twice"),
+    (["lab", "pareto", "--methods", "random,random"], "--methods gives 'random' twice"),
     (
         S_M + ["--param", "alpha_p=0.1:0.9:3", "--param", "alpha_p=0.2:0.8:3"],
         "--param gives alpha_p twice",
@@ -998,7 +1005,7 @@ def _run_case(argv, m_dir: Path, cwd: Path, capsys) -> tuple[int, str]:
     signal.alarm(20)  # refusing takes milliseconds; flying or expanding would take longer
     try:
         try:
-            rc = main(list(argv))
+            rc = lab_main(argv[1:]) if argv[:1] == ["lab"] else main(list(argv))
         except SystemExit as err:  # argparse
             rc = err.code
     except _Timeout:

@@ -1,4 +1,4 @@
-"""sims.bench.hlo: the census of the compiled simulator, and the structure it guards (the
+"""lab.bench.hlo: the census of the compiled simulator, and the structure it guards (the
 documented speed property that no fusion of the flight loop is split over XLA's threads)."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import pytest
 
 from fpid_jax.fastmath import sincos
-from sims.bench.hlo import _SPLIT, census
+from lab.bench.hlo import _SPLIT, census
 
 pytestmark = pytest.mark.perf  # asserts on XLA's compiled program: its own group
 

@@ -1,4 +1,4 @@
-"""``fpid bench pareto`` reduced (2 s flights, population 8), its comparison rule on
+"""``python -m lab pareto`` reduced (2 s flights, population 8), its comparison rule on
 hand-made records, pymoo's NSGA-II as a driver, and its option checks."""
 
 import json
@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from sims.bench import pareto as bp
+from lab.bench import pareto as bp
 
 
 def _rec(method, hv, wall, budget=100, seed=0, dominates=True):

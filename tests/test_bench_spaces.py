@@ -1,4 +1,4 @@
-"""``fpid bench spaces``, reduced: two spaces, two methods, one seed, 1 s of search on
+"""``python -m lab spaces``, reduced: two spaces, two methods, one seed, 1 s of search on
 0.5 s flights; the record, its targets and its files, and a second call that reuses it."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from sims.bench import spaces
+from lab.bench import spaces
 
 
 @pytest.mark.slow  # compiles the warm-up of two spaces (~1 min)

@@ -53,7 +53,7 @@ def _scenario(dtype):
 
 
 def test_a_new_kind_flies_everywhere(x64):
-    from sims.numpy_model import simulate_numpy
+    from lab.numpy_model import simulate_numpy
 
     sc = _scenario(jnp.float64)
     kind = TanhGains(2.0, 0.1, 0.6, jnp.array([0.5, 2.0, 4.0]))

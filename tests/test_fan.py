@@ -183,7 +183,7 @@ def test_float32_agrees_with_float64(short_paper):
 def test_numpy_oracle_agrees_in_the_mean_jet(x64):
     """The independent NumPy model (its jet restated from the documentation) flies the same
     deterministic flights: the jet's mean field, no turbulence, no noise."""
-    from sims.numpy_model import simulate_numpy
+    from lab.numpy_model import simulate_numpy
 
     ref = waypoints([[-1.0, 0.0, 1.2], [-1.0, 0.6, 1.0], [-0.6, 0.2, 1.0]], 1.0, dtype=jnp.float64)
     sc = fj.paper_scenario(dtype=jnp.float64).replace(reference=ref)

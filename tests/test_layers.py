@@ -1,4 +1,4 @@
-"""The house's shape: imports point one way (sims -> optimise -> fpid_jax), the core never
+"""The house's shape: imports point one way (lab -> sims -> optimise -> fpid_jax), the core never
 loads plotting or file formats, no import cycle inside a package, no module over 600 lines,
 no function over 100, no side effect at import.
 
@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("fpid_jax", "optimise", "sims")
+PACKAGES = ("fpid_jax", "optimise", "sims", "lab")
 MODULE_LINES, FUNCTION_LINES = 600, 100
 
 
@@ -51,10 +51,10 @@ def test_no_function_over_100_lines():
 def test_importing_the_packages_changes_no_environment():
     """No XLA flag, no device count, no JAX backend started by an import."""
     code = (
-        "import os; before = dict(os.environ); import fpid_jax, optimise, sims.cli; "
+        "import os; before = dict(os.environ); import fpid_jax, optimise, sims.cli, lab.__main__; "
         "import jax._src.xla_bridge as xb; "
         "assert dict(os.environ) == before, 'environment changed'; "
         "assert not xb._backends, 'a JAX backend started'"
     )
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=120)
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, cwd=ROOT, timeout=120)

@@ -1,4 +1,4 @@
-"""The independent NumPy model (sims/numpy_model.py) as an oracle for fpid_jax.simulate.
+"""The independent NumPy model (lab/numpy_model.py) as an oracle for fpid_jax.simulate.
 
 Random numbers cannot be shared between the two (jax.random vs numpy.random), so the flights
 compared here are deterministic: sensing noise std 0 and either no wind or a mean wind only
@@ -18,7 +18,7 @@ import fpid_jax
 from fpid_jax.controllers import FPIDGains, PIDGains, T1Gains
 from fpid_jax.metrics import STATUS_CRASHED, STATUS_OK
 from fpid_jax.trajectory import waypoints
-from sims.numpy_model import N_NOISE, simulate_numpy
+from lab.numpy_model import N_NOISE, simulate_numpy
 
 RTOL = 1e-9
 POINTS = [[0.0, 0.0, 1.0], [1.0, 0.5, 1.2], [-0.5, -0.5, 0.8]]
@@ -129,7 +129,7 @@ def test_wind_step_agrees_with_turbulence_and_gusts(x64):
     step by step on the same state, gust schedule and normals (Dryden turbulence rotated to
     the mean-wind direction, exact discretisation, 1-cosine gusts)."""
     from fpid_jax import wind as W
-    from sims.numpy_model import WindInit, _params, _Wind
+    from lab.numpy_model import WindInit, _params, _Wind
 
     rng = np.random.default_rng(1)
     means = np.array([[2.0, 0.0, 0.0], [0.3, -1.2, 0.1], [0.0, 0.0, 0.0], [1e-8, 0.0, 0.5]])

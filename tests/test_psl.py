@@ -1,5 +1,5 @@
 """Pareto set learning (optimise.psl) and the equal-wall-time comparison's bookkeeping
-(sims.bench.spaces): the Bezier model's algebra, the start's fit, a tiny run through the
+(lab.bench.spaces): the Bezier model's algebra, the start's fit, a tiny run through the
 simulator that improves its scalarisations, the simulator clock, and the targets' rules on
 made-up runs."""
 
@@ -14,8 +14,8 @@ import pytest
 import fpid_jax as fj
 import optimise as op
 from fpid_jax.trajectory import first_seconds, paper
+from lab.bench.spaces import _targets
 from optimise import psl
-from sims.bench.spaces import _targets
 
 
 def test_bernstein_is_a_partition_of_unity_and_the_knob_interpolates_its_ends():

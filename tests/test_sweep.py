@@ -823,7 +823,7 @@ def test_non_dominated_and_heatmap_grid():
 def test_benchmark_reduced(tmp_path, monkeypatch):
     """The benchmark's reduced version (a few thousand short flights), in CI: its four sweeps
     share a persistent compilation cache (two distinct programs)."""
-    from sims.bench.sweep import run
+    from lab.bench.sweep import run
 
     monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "jax_cache"))
     path = run(
@@ -846,16 +846,36 @@ def test_benchmark_reduced(tmp_path, monkeypatch):
     assert rec["workers"]["ratio_steady_flights_per_s"] > 0
 
 
-def test_a_long_sweep_says_how_long_before_it_flies(tmp_path):
+def test_a_long_sweep_says_how_long_before_it_flies(tmp_path, monkeypatch):
     """The estimate comes from fpid bench sim's record; a short sweep says nothing, a long one
     its minutes; a record that is not one gives no estimate rather than a wrong one."""
-    from sims.sweep.plan import estimate_note, measured_rate
+    from sims.sweep.plan import SIM_RECORD, estimate_note, measured_rate
 
-    rate = measured_rate()
-    assert rate is not None and rate > 0  # the committed results/bench/sim.json
-    assert estimate_note(10, 80.0, rate) is None
-    note = estimate_note(100_000 * 10, 80.0, rate)
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "nobody"))  # no record of the user's
+    measured = measured_rate()
+    assert measured is not None and measured[0] > 0 and measured[1] == SIM_RECORD  # shipped
+    rate = measured[0]
+    assert estimate_note(10, 80.0, measured) is None
+    note = estimate_note(100_000 * 10, 80.0, measured)
     assert f"{100_000 * 10 * 80.0 / rate / 60:,.0f} min" in note and "resumes" in note
+    assert "shipped record" in note and "fpid bench sim' measures yours" in note
     bad = tmp_path / "sim.json"
     bad.write_text('{"targets": {"jax_sim_s_per_s_at_4096": {"value": "fast"}}}')
     assert measured_rate(bad) is None and estimate_note(10**9, 80.0, None) is None
+
+
+def test_the_estimate_prefers_the_users_own_record(tmp_path, monkeypatch):
+    """A record of fpid bench sim in the user's data folder is read before the shipped one;
+    an unreadable one falls back to the shipped."""
+    from sims.sweep.plan import SIM_RECORD, estimate_note, measured_rate
+
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path))
+    own = tmp_path / "fpid-jax" / "bench" / "sim.json"
+    own.parent.mkdir(parents=True)
+    own.write_text('{"targets": {"jax_sim_s_per_s_at_4096": {"value": 1000.0}}}')
+    assert measured_rate() == (1000.0, own)
+    note = estimate_note(3000, 80.0, measured_rate())
+    assert "about 4 min at the 1e+03 flight-seconds" in note and "your own record" in note
+    assert str(own) in note
+    own.write_text("{}")
+    assert measured_rate()[1] == SIM_RECORD

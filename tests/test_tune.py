@@ -232,7 +232,7 @@ def test_an_unreachable_budget_is_refused_and_nothing_written(tmp_path, capsys):
 
 def test_mode_follows_flight_length_and_parameter_count():
     """Exact gradients on short flights (forward mode for few parameters, reverse for many),
-    smoothed differences on long ones, as fpid bench gradient-quality found."""
+    smoothed differences on long ones, as python -m lab gradient-quality found."""
     from optimise.gradient import EXACT_MAX_FLIGHT_S, pick_mode
 
     assert pick_mode(6, None, 80.0) == "smoothed"

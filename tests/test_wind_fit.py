@@ -4,8 +4,9 @@ functions of the wind's numbers, so the staged fit's bookkeeping is checked in a
 import numpy as np
 import pytest
 
+from lab import wind_experiments
 from sims import calibrate_wind as cw
-from sims import wind_experiments, wind_fit
+from sims import wind_fit
 
 JET_BEST = {"fan_peak_mps": 3.0, "fan_distance_m": 3.0, "fan_azimuth_deg": 90.0}
 BUFFET_BEST = 0.2  # where the synthetic TV meets the lab's

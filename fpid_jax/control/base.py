@@ -11,7 +11,7 @@ may carry any leading batch shape) that answers, in its own file:
 - ``valid()``: whether its parameters lie in their domain (traced values, any batch shape; a
   flight of an invalid controller is not flown);
 - ``oracle_step(...)``: the same update in float64 NumPy, written from the paper's equations
-  apart from the JAX law, for the NumPy model (``sims.numpy_model``); leaves and errors carry
+  apart from the JAX law, for the NumPy model (``lab.numpy_model``); leaves and errors carry
   the flights on their last axis;
 - a fuzzy PID kind also has ``curve(term, s)``, its proportional ('p'), integral ('i') and
   derivative ('d') mappings of [-1, 1] (``s`` (3, ...) with the axes first), and

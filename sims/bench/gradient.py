@@ -14,8 +14,8 @@ per device per block, ``Scenario.block_flights``) against time, and peak memory 
 flight length (forward mode carries no trajectory; reverse mode keeps one carry per 100-tick
 chunk).
 
-``fpid bench gradient`` (or ``fpid bench gradient``) writes
-``results/bench/gradient.json``.
+``fpid bench gradient`` writes ``gradient.json`` into the user's own records
+(``$XDG_DATA_HOME/fpid-jax/bench``, ``--out`` to choose).
 """
 
 from __future__ import annotations
@@ -180,9 +180,8 @@ def _one(flights, params, mode, seconds, block=None) -> dict:
     return row
 
 
-def run(
-    out: Path = Path("results/bench/gradient.json"), seconds: float = 20.0, quick: bool = False
-) -> dict:
+def run(out: Path, seconds: float = 20.0, quick: bool = False) -> dict:
+    """Measure every configuration, each in a fresh process; write the record ``out``."""
     from .records import write_bench_record
 
     sizes, counts = ((256,), (6,)) if quick else ((256, 4096), (6, 12, 24))
@@ -224,7 +223,7 @@ def run(
 
 
 def main(argv=None, prog: str = "fpid bench gradient") -> int:
-    from .records import add_out_argument
+    from .records import add_out_argument, user_bench_dir
 
     p = argparse.ArgumentParser(
         prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -243,7 +242,7 @@ def main(argv=None, prog: str = "fpid bench gradient") -> int:
         help="flight length of the main table (default: 20)",
     )
     p.add_argument("--quick", action="store_true", help="256 flights, 6 parameters only")
-    add_out_argument(p, "gradient.json")
+    add_out_argument(p, "gradient.json", user_bench_dir())
     args = p.parse_args(argv)
     if args.one is not None:
         f, n, mode, s, *rest = args.one

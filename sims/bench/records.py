@@ -33,12 +33,12 @@ def machine_info() -> dict:
     }
 
 
-def bench_record(name: str, method: str, **fields) -> dict:
-    """The head of a results/bench record of ``fpid bench <name>`` (what, when, on
-    which machine, how), then ``fields``."""
+def bench_record(name: str, method: str, program: str = "fpid bench", **fields) -> dict:
+    """The head of the record of ``<program> <name>`` (what, when, on which machine, how),
+    then ``fields``."""
     return {
         "benchmark": name,
-        "command": f"fpid bench {name}",
+        "command": f"{program} {name}",
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "machine": machine_info(),
         "method": method,
@@ -46,25 +46,34 @@ def bench_record(name: str, method: str, **fields) -> dict:
     }
 
 
-def write_bench_record(out: Path, name: str, module_doc: str, **fields) -> Path:
-    """Write the record of ``fpid bench <name>`` to ``out`` (atomically): the head
+def write_bench_record(
+    out: Path, name: str, module_doc: str, program: str = "fpid bench", **fields
+) -> Path:
+    """Write the record of ``<program> <name>`` to ``out`` (atomically): the head
     of :func:`bench_record`, its method being the second paragraph of the benchmark module's
     docstring ``module_doc`` on one line, then ``fields``."""
     method = module_doc.split("\n\n")[1].replace("\n", " ")
     Path(out).parent.mkdir(parents=True, exist_ok=True)
-    return write_json_atomic(Path(out), bench_record(name, method, **fields))
+    return write_json_atomic(Path(out), bench_record(name, method, program, **fields))
 
 
-DEFAULT_OUT = Path("results/bench")
+DEFAULT_OUT = Path("results/bench")  # the lab's records, in a checkout
 
 
-def add_out_argument(p, record: str) -> None:
+def user_bench_dir() -> Path:
+    """The folder of this user's own records of ``fpid bench``:
+    ``$XDG_DATA_HOME/fpid-jax/bench``, by default ``~/.local/share/fpid-jax/bench``."""
+    data = os.environ.get("XDG_DATA_HOME") or Path.home() / ".local" / "share"
+    return Path(data) / "fpid-jax" / "bench"
+
+
+def add_out_argument(p, record: str, default: Path = DEFAULT_OUT) -> None:
     """The ``--out`` option every benchmark has: the folder its record ``record`` goes to."""
     p.add_argument(
         "--out",
         type=Path,
-        default=DEFAULT_OUT,
-        help=f"folder of the record {record} (default: {DEFAULT_OUT})",
+        default=default,
+        help=f"folder of the record {record} (default: {default})",
     )
 
 

@@ -1,26 +1,23 @@
-"""Benchmark of the flight simulator, recorded in results/bench/sim.json (``fpid bench sim``).
+"""The flight simulator's speed on this machine: ``fpid bench sim`` records it in the user's
+own ``sim.json`` (``$XDG_DATA_HOME/fpid-jax/bench``, ``--out`` to choose), where a sweep's
+time estimate reads it (``sims.sweep.plan``).
 
 Measured: the jitted ``fpid_jax.simulate`` on the paper's wind scenario
 (``paper_scenario(wind=True)``: 80 s, eight waypoints, the shipped calibration's chain and
 wind, sensor noise, all on; float32; the record names the model) with the paper's PS-5
 SI-IT2-FPID gains whose ``alpha_p`` is spread over [0.05, 0.95] across the batch (every
 flight differs; one seed, so all share the wind), on all JAX devices (``fpid bench sim`` asks
-for one host device per core); and the independent float64 NumPy model
-(``sims.numpy_model``) on the same scenario as the baseline.
+for one host device per core).
 
-Per JAX batch size: compile time (ahead-of-time lower + compile of the jitted call),
+Per batch size: compile time (ahead-of-time lower + compile of the jitted call),
 run time (median of >= 5 calls and >= 5 s of calls for batches <= 4096, of >= 1 call
 above), simulated flight-seconds per wall-second, and the peak resident set over the
 measurement (VmHWM reset just before it on Linux; ``ru_maxrss`` before and after is recorded
-too).
-Batches of ``subprocess_from`` flights and more are measured in a fresh process
-(the module run with ``--one BATCH``) so their peak memory is theirs alone. The NumPy
-model's cost per tick does not depend on the flight length, so it is timed on the first
-``numpy_seconds`` of the flight only (default 10 s = 1000 ticks) and reported as simulated
-seconds per second, and as the JAX/NumPy ratio at equal batch.
+too). Batches of ``subprocess_from`` flights and more are measured in a fresh process
+(the module run with ``--one BATCH``) so their peak memory is theirs alone.
 
-Command line: ``fpid bench sim`` (everything), ``fpid bench sim --one BATCH [--seconds S]``
-(one JAX batch size, prints one JSON line).
+Command line: ``fpid bench sim`` (every batch size), ``fpid bench sim --one BATCH
+[--seconds S]`` (one batch size, prints one JSON line).
 """
 
 from __future__ import annotations
@@ -46,8 +43,8 @@ import numpy as np  # noqa: E402
 
 import fpid_jax  # noqa: E402
 from fpid_jax.calibration import SHIPPED, shipped_calibration  # noqa: E402
-from fpid_jax.trajectory import PAPER_HOLD_S, PAPER_WAYPOINTS, Reference, waypoints  # noqa: E402
-from sims.bench.records import interleaved, machine_info
+from fpid_jax.trajectory import PAPER_HOLD_S, PAPER_WAYPOINTS, waypoints  # noqa: E402
+from sims.bench.records import add_out_argument, machine_info, user_bench_dir  # noqa: E402
 from sims.files import write_json_atomic  # noqa: E402
 from sims.inputs import (  # noqa: E402
     calibration_label,
@@ -63,23 +60,16 @@ __all__ = [
     "bench_scenario",
     "measure_in_subprocess",
     "measure_jax",
-    "measure_layouts",
-    "measure_numpy",
-    "measure_seeds",
-    "plain_layout",
+    "repeat",
     "run",
 ]
 
 SMALL_BATCH = 4096  # up to here the run time is the median of >= JAX_MIN_REPS calls
 JAX_MIN_REPS = 5  # the shared machine's speed wanders by +-20 % within a minute
 JAX_MIN_TOTAL_S = 5.0  # and small batches repeat until this much time is spent (max MAX_REPS)
-MIN_REPEAT_S = 1.0  # the NumPy model repeats until this much time is spent (max MAX_REPS)
 MAX_REPS = 10
-NUMPY_SECONDS = 10.0
-LAYOUT_REPS = 3  # interleaved calls of each layout in measure_layouts
 TARGETS = {
-    "jax_sim_s_per_s_at_4096": 200_000.0,  # >=
-    "jax_over_numpy_at_4096": 10.0,  # >=
+    "jax_sim_s_per_s_at_4096": 200_000.0,  # >=; a sweep's time estimate reads this value
     "peak_rss_gib_at_65536": 4.0,  # <=
 }
 
@@ -127,11 +117,6 @@ def bench_scenario(seconds: float | None = None):
     return sc
 
 
-def _first_ticks(sc, n: int):
-    ref = sc.reference
-    return sc.replace(reference=Reference(p=ref.p[:n], v=ref.v[:n]))
-
-
 def bench_gains(batch: int):
     """PS-5 (alpha_p = alpha_d = 0.5) with alpha_p spread over [0.05, 0.95] (0.5 for one)."""
     alpha_p = np.linspace(0.05, 0.95, batch) if batch > 1 else np.array([0.5])
@@ -144,7 +129,9 @@ def _timed(call) -> float:
     return time.perf_counter() - t0
 
 
-def _repeat(call, min_reps: int, min_total: float) -> list[float]:
+def repeat(call, min_reps: int, min_total: float) -> list[float]:
+    """Wall times (s) of ``call``: at least ``min_reps`` calls, more until ``min_total`` s are
+    spent (at most ``MAX_REPS``)."""
     times = []
     while len(times) < min_reps or (sum(times) < min_total and len(times) < MAX_REPS):
         times.append(_timed(call))
@@ -170,7 +157,7 @@ def measure_jax(batch: int, seconds: float | None = None) -> dict:
 
     t_first = _timed(call)
     small = batch <= SMALL_BATCH
-    times = _repeat(call, JAX_MIN_REPS if small else 1, JAX_MIN_TOTAL_S if small else 0.0)
+    times = repeat(call, JAX_MIN_REPS if small else 1, JAX_MIN_TOTAL_S if small else 0.0)
     ru1 = _ru_maxrss_mib()
     hwm = _proc_status_mib("VmHWM")
     peak = hwm if reset and hwm is not None else ru1
@@ -205,104 +192,6 @@ def measure_jax(batch: int, seconds: float | None = None) -> dict:
     }
 
 
-def plain_layout(sc, gains, seeds):
-    """The same flights as ``fpid_jax.simulate`` flown by ``fpid_jax.oracle`` (one flight's
-    scan, vmapped over the flights, none of the rollout's tricks), sharded over the devices
-    like ``simulate``. Only for the side-by-side ratio of :func:`measure_layouts`; one seed,
-    gains with a (B,) batch, an unbatched scenario, B a multiple of the device count."""
-    from jax.sharding import Mesh
-    from jax.sharding import PartitionSpec as P
-
-    from fpid_jax.oracle import fly_one
-
-    n = jnp.shape(gains.alpha_p)[0]
-    dtype = sc.reference.p.dtype
-    g = jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x, dtype), (n,)), gains)
-    s = jnp.broadcast_to(jnp.asarray(seeds)[0], (n,))
-
-    def one(g_i, s_i, reference):
-        return fly_one(sc.replace(reference=reference), g_i, s_i)
-
-    mesh = Mesh(np.array(jax.local_devices()), ("flights",))
-    f = jax.shard_map(
-        jax.vmap(one, in_axes=(0, 0, None)),
-        mesh=mesh,
-        in_specs=(P("flights"), P("flights"), P()),
-        out_specs=P("flights"),
-        check_vma=False,
-    )
-    return f(g, s, sc.reference)
-
-
-def measure_layouts(batch: int, seconds: float | None = None, reps: int = LAYOUT_REPS) -> dict:
-    """``fpid_jax.simulate`` (batch-last) and :func:`plain_layout` on the same flights,
-    called in turn ``reps`` times each (a drift of the machine's load is shared); medians,
-    their ratio, and the largest relative difference of the RMSEs."""
-    sc = bench_scenario(seconds)
-    gains = bench_gains(batch)
-    seeds = jnp.arange(1)
-    progs = {
-        "batch_last": fpid_jax.simulate.lower(sc, gains, seeds).compile(),
-        "plain": jax.jit(plain_layout).lower(sc, gains, seeds).compile(),
-    }
-    out = {k: jax.block_until_ready(f(sc, gains, seeds)) for k, f in progs.items()}
-    times = interleaved(
-        {k: lambda f=f: jax.block_until_ready(f(sc, gains, seeds)) for k, f in progs.items()}, reps
-    )
-    med = {k: float(np.median(v)) for k, v in times.items()}
-    a = np.asarray(out["batch_last"].rmse, np.float64).ravel()
-    b = np.asarray(out["plain"].rmse, np.float64).ravel()
-    ok = np.isfinite(a) & np.isfinite(b)
-    return {
-        "batch": batch,
-        "flight_s": sc.duration,
-        "run_s_all": times,
-        "median_s": med,
-        "sim_s_per_s": {k: batch * sc.duration / v for k, v in med.items()},
-        "plain_over_batch_last": med["plain"] / med["batch_last"],
-        "max_rel_rmse_difference": float(np.max(np.abs(a[ok] / b[ok] - 1))) if ok.any() else None,
-        "same_status": bool(
-            np.array_equal(
-                np.asarray(out["batch_last"].status).ravel(),
-                np.asarray(out["plain"].status).ravel(),
-            )
-        ),
-    }
-
-
-def measure_seeds(batch: int, seconds: float | None = None, reps: int = LAYOUT_REPS) -> dict:
-    """``fpid_jax.simulate`` on about ``batch`` flights split three ways, called in turn
-    ``reps`` times each: ``batch`` parameter sets x 1 seed (the main rows), ``batch // 10``
-    x 10 seeds (a sweep's chunk), 1 x ``batch`` seeds (every flight its own wind and noise).
-    Flights that share a seed share the drawing of their noise and wind (``fpid_jax.rollout``),
-    so the first two do less work than the third; medians per layout."""
-    sc = bench_scenario(seconds)
-    layouts = {
-        "sets_x_1_seed": (bench_gains(batch), jnp.arange(1)),
-        "sets_x_10_seeds": (bench_gains(batch // 10), jnp.arange(10)),
-        "1_set_x_seeds": (bench_gains(1), jnp.arange(batch)),
-    }
-    progs = {k: fpid_jax.simulate.lower(sc, g, s).compile() for k, (g, s) in layouts.items()}
-    calls = {
-        k: lambda f=f, k=k: jax.block_until_ready(f(sc, *layouts[k])) for k, f in progs.items()
-    }
-    for call in calls.values():
-        call()
-    times = interleaved(calls, reps)
-    flights = {
-        k: int(np.prod(jnp.shape(g.alpha_p))) * int(s.shape[0]) for k, (g, s) in layouts.items()
-    }
-    med = {k: float(np.median(v)) for k, v in times.items()}
-    return {
-        "batch": batch,
-        "flight_s": sc.duration,
-        "flights": flights,
-        "run_s_all": times,
-        "median_s": med,
-        "sim_s_per_s": {k: flights[k] * sc.duration / v for k, v in med.items()},
-    }
-
-
 def measure_in_subprocess(batch: int, seconds: float | None, xla_flags: str | None = None) -> dict:
     """``measure_jax`` in a fresh interpreter so the peak resident set is this batch's;
     ``xla_flags`` replaces this process's ``XLA_FLAGS`` there."""
@@ -325,60 +214,27 @@ def measure_in_subprocess(batch: int, seconds: float | None, xla_flags: str | No
     return row
 
 
-def measure_numpy(
-    batch: int, seconds: float | None = None, numpy_seconds: float = NUMPY_SECONDS
-) -> dict:
-    """Simulated seconds per second of the float64 NumPy model on the first
-    ``numpy_seconds`` of the same flights."""
-    from sims.numpy_model import simulate_numpy
-
-    sc = bench_scenario(seconds)
-    n = min(sc.n_steps, max(1, round(numpy_seconds / sc.dt)))
-    sc = _first_ticks(sc, n)
-    gains = bench_gains(batch)
-    times = _repeat(lambda: simulate_numpy(sc, gains, seed=0), 1, MIN_REPEAT_S)
-    run_s = float(np.median(times))
-    return {
-        "batch": batch,
-        "timed_flight_s": sc.duration,
-        "n_steps": n,
-        "run_s": run_s,
-        "reps": len(times),
-        "sim_s_per_s": batch * sc.duration / run_s,
-    }
-
-
-def _progress(kind: str, row: dict) -> None:
+def progress_line(row: dict) -> str:
+    """One batch size's figures on one line."""
     if "error" in row:
-        print(f"{kind} batch={row['batch']}: {row['error']}", flush=True)
-    elif kind == "jax":
-        print(
-            f"jax   batch={row['batch']:>6}: compile {row['compile_s']:.2f} s, run "
-            f"{row['run_s']:.3f} s (x{row['reps']}), {row['sim_s_per_s']:.3g} sim s/s, "
-            f"peak RSS {row['peak_rss_mib']:.0f} MiB "
-            f"(+{row['peak_rss_increase_mib']:.0f})"
-            + (" [subprocess]" if row.get("subprocess") else ""),
-            flush=True,
-        )
-    else:
-        print(
-            f"numpy batch={row['batch']:>6}: {row['run_s']:.3f} s for {row['timed_flight_s']:g}"
-            f" s flights (x{row['reps']}), {row['sim_s_per_s']:.3g} sim s/s",
-            flush=True,
-        )
+        return f"jax   batch={row['batch']}: {row['error']}"
+    return (
+        f"jax   batch={row['batch']:>6}: compile {row['compile_s']:.2f} s, run "
+        f"{row['run_s']:.3f} s (x{row['reps']}), {row['sim_s_per_s']:.3g} sim s/s, "
+        f"peak RSS {row['peak_rss_mib']:.0f} MiB "
+        f"(+{row['peak_rss_increase_mib']:.0f})"
+        + (" [subprocess]" if row.get("subprocess") else "")
+    )
 
 
-def _targets(jax_rows: dict, numpy_rows: dict) -> dict:
-    def val(rows, b, key):
-        row = rows.get(b)
+def _targets(jax_rows: dict) -> dict:
+    def val(b, key):
+        row = jax_rows.get(b)
         return None if row is None or "error" in row else row[key]
 
-    sps = val(jax_rows, 4096, "sim_s_per_s")
-    np_sps = val(numpy_rows, 4096, "sim_s_per_s")
-    rss = val(jax_rows, 65536, "peak_rss_mib")
+    rss = val(65536, "peak_rss_mib")
     got = {
-        "jax_sim_s_per_s_at_4096": sps,
-        "jax_over_numpy_at_4096": sps / np_sps if sps and np_sps else None,
+        "jax_sim_s_per_s_at_4096": val(4096, "sim_s_per_s"),
         "peak_rss_gib_at_65536": rss / 1024 if rss is not None else None,
     }
     out = {}
@@ -393,49 +249,18 @@ def _targets(jax_rows: dict, numpy_rows: dict) -> dict:
 def run(
     out_dir: Path,
     batches=(1, 256, 4096, 65536),
-    numpy_batches=(1, 256, 4096),
     seconds=None,
     subprocess_from: int = 65536,
-    numpy_seconds: float = NUMPY_SECONDS,
-    layout_batches=(4096,),
 ) -> Path:
-    """Measure the JAX simulator at ``batches`` and the NumPy model at ``numpy_batches``;
-    write ``sim.json`` into ``out_dir`` (atomically) and return its path."""
+    """Measure the simulator at ``batches``; write ``sim.json`` into ``out_dir`` (atomically)
+    and return its path."""
     sc = bench_scenario(seconds)
-    jax_rows, numpy_rows = {}, {}
+    jax_rows = {}
     for b in sorted(batches):
         row = measure_in_subprocess(b, seconds) if b >= subprocess_from else measure_jax(b, seconds)
         jax_rows[b] = row
-        _progress("jax", row)
-    for b in sorted(numpy_batches):
-        numpy_rows[b] = row = measure_numpy(b, seconds, numpy_seconds)
-        _progress("numpy", row)
-    layouts = []
-    for b in sorted(layout_batches):
-        layouts.append(row := measure_layouts(b, seconds))
-        print(
-            f"layout batch={b}: batch-last {row['sim_s_per_s']['batch_last']:.3g}, plain "
-            f"{row['sim_s_per_s']['plain']:.3g} sim s/s, ratio "
-            f"{row['plain_over_batch_last']:.2f}",
-            flush=True,
-        )
-    seed_rows = []
-    for b in sorted(layout_batches):
-        seed_rows.append(row := measure_seeds(b, seconds))
-        print(
-            f"seeds batch={b}: "
-            + ", ".join(f"{k} {v:.3g}" for k, v in row["sim_s_per_s"].items())
-            + " sim s/s",
-            flush=True,
-        )
-    ratios = {
-        str(b): jax_rows[b]["sim_s_per_s"] / numpy_rows[b]["sim_s_per_s"]
-        for b in sorted(numpy_rows)
-        if b in jax_rows and "error" not in jax_rows[b]
-    }
-    for b, r in ratios.items():
-        print(f"jax/numpy at batch={b}: x{r:.1f}", flush=True)
-    targets = _targets(jax_rows, numpy_rows)
+        print(progress_line(row), flush=True)
+    targets = _targets(jax_rows)
     for key, t in targets.items():
         v = "not measured" if t["value"] is None else f"{t['value']:.4g}"
         state = {True: "met", False: "NOT met", None: "-"}[t["met"]]
@@ -446,23 +271,16 @@ def run(
         "command": "fpid bench sim",
         "arguments": {
             "batches": list(batches),
-            "numpy_batches": list(numpy_batches),
             "seconds": seconds,
             "subprocess_from": subprocess_from,
-            "numpy_seconds": numpy_seconds,
-            "layout_batches": list(layout_batches),
         },
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "machine": machine_info(),
-        "scenario": _scenario_record(sc, seconds),
-        "controller": "paper_fpid (PS-5) with alpha_p = linspace(0.05, 0.95, batch), one seed",
-        "method": _method_record(subprocess_from, numpy_seconds),
+        "scenario": scenario_record(sc, seconds),
+        "controller": CONTROLLER,
+        "method": {"jax": _method_jax(subprocess_from)},
         "targets": targets,
         "jax": [jax_rows[b] for b in sorted(jax_rows)],
-        "numpy": [numpy_rows[b] for b in sorted(numpy_rows)],
-        "jax_over_numpy": ratios,
-        "layout": layouts,
-        "seeds": seed_rows,
     }
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -472,7 +290,10 @@ def run(
     return path
 
 
-def _scenario_record(sc, seconds) -> dict:
+CONTROLLER = "paper_fpid (PS-5) with alpha_p = linspace(0.05, 0.95, batch), one seed"
+
+
+def scenario_record(sc, seconds) -> dict:
     """What the benchmark flew: the scenario and the model (chain, calibration, wind)."""
     return {
         "name": "paper_scenario(wind=True)",
@@ -494,10 +315,10 @@ def _scenario_record(sc, seconds) -> dict:
     }
 
 
-def _method_record(subprocess_from: int, numpy_seconds: float) -> dict:
-    """How each figure of the record is measured."""
-    return {
-        "jax": "fpid_jax.simulate (jit, all devices); compile_s = ahead-of-time "
+def _method_jax(subprocess_from: int) -> str:
+    """How each figure of a row is measured."""
+    return (
+        "fpid_jax.simulate (jit, all devices); compile_s = ahead-of-time "
         f"lower + compile; run_s = median of >= {JAX_MIN_REPS} calls "
         f"(>= {JAX_MIN_TOTAL_S:g} s in total, at most {MAX_REPS}) for batch <= "
         f"{SMALL_BATCH}, of >= 1 call above; "
@@ -510,36 +331,22 @@ def _method_record(subprocess_from: int, numpy_seconds: float) -> dict:
         "(Linux: the larger of VmHWM and, in a subprocess, the parent's RSS at "
         "fork, which the child inherits at exec, hence VmHWM); batch >= "
         f"{subprocess_from} runs alone in a fresh subprocess "
-        "(python -m sims.bench.sim --one BATCH)",
-        "numpy": "sims.numpy_model.simulate_numpy, float64, time loop in Python, batch "
-        f"vectorised; timed on the first {numpy_seconds:g} s of the flight only "
-        "(its cost per tick is constant, so simulated s per wall s does not "
-        "depend on the flight length); median of >= 1 call",
-        "layout": "sims.bench.sim.measure_layouts: simulate (fpid_jax.rollout: flights "
-        "on the trailing axis, per-seed draws, look-ahead, trig scratch) "
-        "against sims.bench.sim.plain_layout (fpid_jax.oracle: the same "
-        "flights one flight's scan vmapped, none of those tricks), both on all "
-        f"devices, {LAYOUT_REPS} interleaved calls each, medians",
-        "seeds": "sims.bench.sim.measure_seeds: the same number of flights as batch x 1 "
-        "seed, batch // 10 x 10 seeds and 1 x batch seeds (each flight its own "
-        "noise and wind: the most work), all devices, "
-        f"{LAYOUT_REPS} interleaved calls each, medians",
-    }
+        "(python -m sims.bench.sim --one BATCH)"
+    )
 
 
-def _int_list(text: str) -> tuple[int, ...]:
+def int_list(text: str) -> tuple[int, ...]:
+    """``"1,256"`` as ``(1, 256)``."""
     return tuple(int(v) for v in text.split(",") if v.strip())
 
 
 def main(argv=None, prog: str = "fpid bench sim") -> int:
-    from .records import add_out_argument
-
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument(
         "--one",
         type=int_arg,
         metavar="BATCH",
-        help="measure one JAX batch size and print its JSON row",
+        help="measure one batch size and print its JSON row",
     )
     p.add_argument(
         "--seconds",
@@ -547,9 +354,13 @@ def main(argv=None, prog: str = "fpid bench sim") -> int:
         default=None,
         help="flight length in s (default: the paper's 80 s)",
     )
-    p.add_argument("--batches", type=_int_list, default=(1, 256, 4096, 65536))
-    p.add_argument("--numpy-batches", type=_int_list, default=(1, 256, 4096))
-    add_out_argument(p, "sim.json")
+    p.add_argument(
+        "--batches",
+        type=int_list,
+        default=(1, 256, 4096, 65536),
+        help="batch sizes, comma-separated (default: 1,256,4096,65536)",
+    )
+    add_out_argument(p, "sim.json", user_bench_dir())
     args = p.parse_args(argv)
     if args.seconds is not None:  # each of the 8 waypoints is held seconds / 8, >= 0.1 s
         check_float("--seconds", args.seconds, 0.8, 80.0)
@@ -564,7 +375,7 @@ def main(argv=None, prog: str = "fpid bench sim") -> int:
         print(json.dumps(row), flush=True)
         return 0
     check_out_files("--out", args.out, ("sim.json",))
-    run(args.out, args.batches, args.numpy_batches, args.seconds)
+    run(args.out, args.batches, args.seconds)
     return 0
 
 

@@ -8,7 +8,7 @@ the calibration shipped in the package, ``fpid_jax/data/calibration.json``; ``fl
 search is over a controller family (``space``, :mod:`fpid_jax.families`): by default the
 three gains and the three FOU parameters, or the 12 per-axis ones, or the gains and the
 generalised N-set IT2 terms (:class:`optimise.SearchSpace`, some parameters optionally
-frozen). The default space and method are those ``fpid bench spaces`` measured best at equal
+frozen). The default space and method are those ``python -m lab spaces`` measured best at equal
 wall time (``results/spaces/compare.md``).
 
 Seeds. The optimiser sees ``opt_seeds`` wind seeds ``0 .. opt_seeds - 1`` (common random
@@ -44,11 +44,11 @@ or on flights beyond 30 s the ``2 n + 1`` copies of its smoothed differences). M
   step; with ``export_knob`` its controllers at any trade-off are written.
 - ``'random'``: uniform random points of the box, in batches of ``population``.
 - ``'pymoo-nsga2'``: pymoo's NSGA-II with the same population, generations, box and batched
-  evaluator as ``'nsga2'`` (a cross-check and the baseline of ``fpid bench pareto``; needs the
+  evaluator as ``'nsga2'`` (a cross-check and the baseline of ``python -m lab pareto``; needs the
   optional pymoo, ``pip install -e '.[compare]'``).
 
 Each method's default budget and its other properties are its entry of
-``optimise.drivers.TABLE``; ``fpid bench pareto`` (``results/pareto/compare.md``) measures every
+``optimise.drivers.TABLE``; ``python -m lab pareto`` (``results/pareto/compare.md``) measures every
 method at equal budgets.
 
 Hypervolume reference point: 1.1 times the worst finite RMSE and the worst finite TV of the

@@ -3,7 +3,7 @@
 A chunk's flights are a multiple of ``LANES`` per device (each device's share is then whole
 SIMD vectors, so results do not depend on the chunk size), and its estimated peak memory
 ``BASE_GIB + flights * BYTES_PER_FLIGHT / 2**30`` stays within the memory budget. The
-constants carry a margin over the measured peaks; ``fpid bench chunk`` measures
+constants carry a margin over the measured peaks; ``python -m lab chunk`` measures
 them (docs/performance.md).
 """
 
@@ -109,32 +109,56 @@ def check_size(n_flights: int, n_chunks: int) -> None:
         )
 
 
-SIM_RECORD = Path(__file__).resolve().parents[2] / "results" / "bench" / "sim.json"
+SIM_RECORD = Path(__file__).resolve().parents[2] / "results" / "bench" / "sim.json"  # shipped
 LONG_S = 120.0  # a sweep expected to fly longer than this says so before it starts
 
 
-def measured_rate(record: Path = SIM_RECORD) -> float | None:
+def sim_records() -> tuple[Path, Path]:
+    """The records of ``fpid bench sim`` a sweep's estimate may read, first found first: the
+    user's own (``$XDG_DATA_HOME/fpid-jax/bench/sim.json``), then the one shipped in a
+    checkout (``results/bench/sim.json``)."""
+    from ..bench.records import user_bench_dir
+
+    return user_bench_dir() / "sim.json", SIM_RECORD
+
+
+def measured_rate(record: Path | None = None) -> tuple[float, Path] | None:
     """Flight-seconds simulated per second at 4,096 flights, as ``fpid bench sim`` measured
-    and recorded it (None without a readable record, e.g. an installed package)."""
+    and recorded it, and the record read: ``record``, else the first readable of
+    :func:`sim_records` (None without one, e.g. an installed package never measured)."""
     from ..documents import read_document
     from ..schemas import SimBenchRecord, validate
 
-    try:
-        doc = read_document(record, "benchmark record", 64 << 20, kinds=("json",))
-        return validate(SimBenchRecord, doc, str(record)).targets.jax_sim_s_per_s_at_4096.value
-    except (ValueError, FileNotFoundError):
+    for path in (record,) if record is not None else sim_records():
+        try:
+            doc = read_document(path, "benchmark record", 64 << 20, kinds=("json",))
+            rate = validate(SimBenchRecord, doc, str(path)).targets.jax_sim_s_per_s_at_4096.value
+            return rate, path
+        except (ValueError, FileNotFoundError):
+            continue
+    return None
+
+
+def estimate_note(
+    n_flights: int, flight_s: float, measured: tuple[float, Path] | None
+) -> str | None:
+    """The line a long sweep prints before it flies: how long, from the rate and the record
+    :func:`measured_rate` gives (None: no estimate)."""
+    if measured is None:
         return None
-
-
-def estimate_note(n_flights: int, flight_s: float, rate: float | None) -> str | None:
-    """The line a long sweep prints before it flies: how long, from the measured rate."""
-    if rate is None or n_flights * flight_s / rate < LONG_S:
+    rate, record = measured
+    if n_flights * flight_s / rate < LONG_S:
         return None
     minutes = n_flights * flight_s / rate / 60
+    whose = (
+        "the shipped record, measured on the project's machine; 'fpid bench sim' measures yours"
+        if Path(record).resolve() == SIM_RECORD
+        else "your own record"
+    )
     return (
         f"note: {n_flights:,} flights of {flight_s:g} s to fly: about {minutes:,.0f} min at "
         f"the {rate:.3g} flight-seconds per second fpid bench sim measured "
-        f"(results/bench/sim.json); the sweep resumes where it stops"
+        f"({record}: {whose}); the sweep resumes where it stops"
     )
 
 

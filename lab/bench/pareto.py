@@ -1,4 +1,4 @@
-"""``fpid bench pareto``: every optimiser of ``fpid pareto`` at equal budgets, several seeds.
+"""``python -m lab pareto``: every optimiser of ``fpid pareto`` at equal budgets, several seeds.
 
 Each method of :data:`optimise.drivers.METHODS` (pymoo's NSGA-II included, with the same box,
 population, generations and batched evaluator as ours) runs ``runs`` times (optimiser seeds
@@ -54,12 +54,13 @@ import numpy as np
 
 import optimise as op
 from fpid_jax.controllers import PAPER_CELLS
+from sims import pareto as pa
+from sims.bench.records import add_out_argument, machine_info, previous_record
+from sims.files import write_json_atomic
+from sims.inputs import float_arg, int_arg
+from sims.options import FlightOptions
 
-from .. import pareto as pa
-from ..files import write_json_atomic, write_png_atomic, write_text_atomic
-from ..inputs import float_arg, int_arg
-from ..options import FlightOptions
-from .records import add_out_argument, machine_info, previous_record
+from .pareto_report import render
 
 __all__ = ["DEFAULT_LONG_METHODS", "DEFAULT_METHODS", "run"]
 
@@ -209,168 +210,6 @@ def _halves(ours: list[dict], base: list[dict]) -> list[dict]:
     return out
 
 
-def _table(summary: dict) -> list[str]:
-    lines = [
-        "| method | runs | held-out HV mean ± std [min, max] | optimisation-seed HV mean | "
-        "wall s (median) | flights/s | runs dominating all 11 |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for method, s in sorted(summary.items(), key=lambda kv: -kv[1]["hv_heldout"]["mean"]):
-        h = s["hv_heldout"]
-        lines.append(
-            f"| {method} | {s['runs']} | {h['mean']:.2f} ± {h['std']:.2f} "
-            f"[{h['min']:.2f}, {h['max']:.2f}] | {s['hv_opt']['mean']:.2f} | "
-            f"{s['wall_s']['median']:.1f} | {s['flights_per_s']['median']:.0f} | "
-            f"{s['runs_strictly_dominating_all']}/{s['runs']} |"
-        )
-    return lines
-
-
-def _gradient_cost(summary: dict) -> str:
-    if "gradient" not in summary or "random" not in summary:
-        return ""
-    ratio = (
-        summary["random"]["flights_per_s"]["median"]
-        / summary["gradient"]["flights_per_s"]["median"]
-    )
-    return (
-        f" Measured here, one costs {ratio:.1f} forward flights of wall time (flights/s of "
-        "random search over those of the gradient method)."
-    )
-
-
-def _pairs_text(v: dict) -> str:
-    n = v.get("wall_pairs", 0)
-    return (
-        f"over {n} seeds run side by side" if n else "of the medians; no seed was run side by side"
-    )
-
-
-def _markdown(record: dict) -> str:
-    cfg, t = record["config"], record["targets"]
-    lines = [
-        "# Optimisers compared at equal budgets",
-        "",
-        f"Made by `{'`, then `'.join(record['commands'])}` on "
-        f"{record['machine']['cpu_count']} CPU cores ({len(record['machine']['devices'])} JAX "
-        f"devices); each command reuses the runs already in the record "
-        f"`{cfg['out_json']}` and adds the missing ones.",
-        "",
-        f"Scenario: the paper's wind scenario ({cfg['seconds']:g} s), calibrated by "
-        f"`{cfg['calibration_file']}`. Objectives: mean over {cfg['opt_seeds']} optimisation "
-        f"wind seeds of RMSE (eq. 10, m) and TV (eq. 11). Each front is flown again on "
-        f"{cfg['eval_seeds']} held-out seeds; hypervolume (HV, m x TV) against the reference "
-        f"point RMSE {record['hv_reference'][0]:.4g} m, TV {record['hv_reference'][1]:.4g} "
-        f"(1.1 x the worst of the paper's eleven configurations on the held-out seeds), whose "
-        f"own HV is {record['hv_paper']:.2f}.",
-        "",
-        f"## Budget {cfg['budget']} flights (runs: optimiser seeds 0, 1, ...)",
-        "",
-        *_table(record["summary"]),
-        "",
-        "Wall time is the optimisation alone, after every batch shape was compiled. A gradient "
-        "flight (forward and adjoint) counts as one flight." + _gradient_cost(record["summary"]),
-        "",
-    ]
-    for b, summary in record.get("summary_long", {}).items():
-        lines += [f"## {int(b) / cfg['budget']:g}x budget ({b} flights)", "", *_table(summary), ""]
-    lines += ["## Targets", ""]
-    if "dominates_paper" in t:
-        d, h = t["dominates_paper"], t["hv_fraction_of_best"]
-        b = t["best_hv_heldout"]
-        lines += [
-            f"- Default method `{t['default_method']}`: its held-out front strictly dominates "
-            f"all eleven paper configurations in {d['runs_met']}/{d['runs']} runs "
-            f"({'met' if d['met'] else 'NOT met'}).",
-            f"- Its mean held-out HV is {100 * h['mean']:.1f} % (worst run "
-            f"{100 * h['worst_run']:.1f} %) of the best HV of any run, {b['hv_heldout']:.2f} "
-            f"({b['method']}, budget {b['budget']}, seed {b['seed']}); target "
-            f"{100 * h['target']:.0f} % ({'met' if h['met'] else 'NOT met'}).",
-        ]
-    if "versus_pymoo" in t:
-        v = t["versus_pymoo"]
-        lines.append(
-            f"- Against pymoo's NSGA-II at equal budget: HV difference "
-            f"{v['hv_mean_difference']:+.2f} (standard error {v['hv_difference_se']:.2f}), "
-            f"median wall-time ratio {v['wall_median_ratio']:.2f} "
-            f"({_pairs_text(v)}): "
-            f"{'met' if v['met'] else 'NOT met'} (better on one, not worse on the other; the "
-            "rule is in `sims/bench/pareto.py`)."
-        )
-        for hv in t.get("versus_pymoo_halves", []):
-            lines.append(
-                f"  - Seeds {hv['seeds'][0]}-{hv['seeds'][1]} alone: HV difference "
-                f"{hv['hv_mean_difference']:+.2f} (standard error {hv['hv_difference_se']:.2f}), "
-                f"wall-time ratio {hv['wall_median_ratio']:.2f} ({_pairs_text(hv)})."
-            )
-    lines += ["", "![hypervolume and fronts per method](compare.png)", ""]
-    return "\n".join(lines)
-
-
-def _figure(path: Path, record: dict) -> None:
-    from ..plots import pyplot
-
-    plt = pyplot()
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 5))
-    budget = record["config"]["budget"]
-    runs = record["runs"]
-    colours = {m: f"C{i}" for i, m in enumerate(dict.fromkeys(r["method"] for r in runs))}
-    labelled = set()
-    for r in runs:
-        long = r["budget"] != budget
-        label = f"{r['method']}{' (long)' if long else ''}"
-        ax1.plot(
-            r["flights_history"],
-            r["hv_history"],
-            "--" if long else "-",
-            c=colours[r["method"]],
-            lw=1,
-            alpha=0.8,
-            label=None if label in labelled else label,
-        )
-        labelled.add(label)
-    ax1.axhline(record["hv_paper"], c="k", ls=":", lw=1, label="paper's 11 configurations")
-    ax1.set(
-        xscale="log",
-        xlabel="simulated flights",
-        ylabel="HV of the archive front (optimisation seeds)",
-        title="Hypervolume against flights, every run",
-    )
-    ax1.grid(alpha=0.3, which="both")
-    ax1.legend(fontsize=7)
-    for method, c in colours.items():  # the held-out front of each method's best run
-        same = [r for r in runs if r["method"] == method and r["budget"] == budget]
-        if not same:
-            continue
-        f = np.asarray(max(same, key=lambda r: r["hv_heldout"])["front_heldout"])
-        f = f[np.argsort(f[:, 0])]
-        ax2.plot(f[:, 0], f[:, 1], "-o", ms=2, lw=1, c=c, label=method)
-    paper = np.array([[p["rmse"], p["tv"]] for p in record["paper"].values()])
-    ok = np.all(np.isfinite(paper), axis=1)
-    ax2.scatter(paper[ok, 0], paper[ok, 1], marker="^", c="k", s=30, label="paper's configs")
-    ax2.set(
-        xscale="log",
-        yscale="log",
-        xlabel="RMSE [m], held-out seeds",
-        ylabel="TV, held-out seeds",
-        title=f"Held-out front of each method's best run ({budget} flights)",
-    )
-    ax2.grid(alpha=0.3, which="both")
-    ax2.legend(fontsize=7)
-    fig.tight_layout()
-    write_png_atomic(path, fig)
-    plt.close(fig)
-
-
-def render(record: dict, out_md: Path) -> None:
-    """The table ``out_md`` and ``compare.png`` beside it, from a complete record (so that
-    both can be made again from ``results/bench/pareto.json`` without flying)."""
-    out_md = Path(out_md)
-    out_md.parent.mkdir(parents=True, exist_ok=True)
-    _figure(out_md.with_name("compare.png"), record)
-    write_text_atomic(out_md, _markdown(record))
-
-
 def run(
     out_json: Path = Path("results/bench/pareto.json"),
     out_md: Path = Path("results/pareto/compare.md"),
@@ -397,12 +236,9 @@ def run(
     default_method = op.DEFAULT_METHOD if default_method is None else default_method
     if not methods:
         raise ValueError(f"methods is empty; allowed: one or more of {', '.join(op.METHODS)}")
-    for m in (*methods, *long_methods, default_method):
-        if m not in op.METHODS:
-            raise ValueError(f"method {m!r} is not allowed; allowed: {', '.join(op.METHODS)}")
-    runs = pa.check_int("runs", runs, 1, 100)
-    long_runs = pa.check_int("long_runs", long_runs, 1, 100)
-    long_factor = pa.check_int("long_factor", long_factor, 1, 1000)
+    runs, long_runs, long_factor = _checked_counts(
+        (*methods, *long_methods, default_method), runs, long_runs, long_factor
+    )
     for m in dict.fromkeys((*methods, *long_methods)):  # every option, before anything runs
         _, opt_seeds, eval_seeds, population, space = pa.validate(
             budget, m, opt_seeds, eval_seeds, None, population
@@ -425,7 +261,7 @@ def run(
         plan += [(m, budget * long_factor, s) for m in long_methods for s in range(long_runs)]
     command = _command(budget, runs, methods, long_methods, long_factor, seconds)
     record = previous_record(out_json, config) or {"commands": [], "config": config, "runs": []}
-    record.setdefault("commands", [record.get("command", "fpid bench pareto")])
+    record.setdefault("commands", [record.get("command", "python -m lab pareto")])
     record["config"].update(
         runs=runs,
         methods=list(methods),
@@ -455,7 +291,7 @@ def run(
         write_json_atomic(out_json, record)
         if progress:
             print(
-                f"[fpid bench pareto] {i + 1}/{len(todo)} {method} budget {b} seed {seed}: "
+                f"[python -m lab pareto] {i + 1}/{len(todo)} {method} budget {b} seed {seed}: "
                 f"held-out HV {o.hv_eval:.3f}, {o.opt_wall:.1f} s "
                 f"({time.perf_counter() - t0:.0f} s total)",
                 file=sys.stderr,
@@ -471,15 +307,32 @@ def run(
     write_json_atomic(out_json, record)
     render(record, out_md)
     if progress:
-        print(f"[fpid bench pareto] wrote {out_json}, {out_md}", file=sys.stderr)
+        print(f"[python -m lab pareto] wrote {out_json}, {out_md}", file=sys.stderr)
     return record
+
+
+def _checked_counts(methods, runs: int, long_runs: int, long_factor: int) -> tuple[int, int, int]:
+    """``runs``, ``long_runs`` and ``long_factor`` checked, once every one of ``methods`` (the
+    short, the long and the default one) is known to be an optimiser.
+
+    Raises:
+      ValueError: on an unknown method or a count out of its range (named).
+    """
+    for m in methods:
+        if m not in op.METHODS:
+            raise ValueError(f"method {m!r} is not allowed; allowed: {', '.join(op.METHODS)}")
+    return (
+        pa.check_int("runs", runs, 1, 100),
+        pa.check_int("long_runs", long_runs, 1, 100),
+        pa.check_int("long_factor", long_factor, 1, 1000),
+    )
 
 
 def _command(budget, runs, methods, long_methods, long_factor, seconds) -> str:
     """The command line that asks for this comparison (options left at their default left
     out)."""
     argv = (
-        ["fpid bench pareto"]
+        ["python -m lab pareto"]
         + ([f"--budget {budget}"] if budget != op.FORWARD_BUDGET else [])
         + ([f"--runs {runs}"] if runs != 3 else [])
         + ([f"--methods {','.join(methods)}"] if methods != DEFAULT_METHODS else [])
@@ -551,9 +404,9 @@ def _run_record(o, method: str, budget: int, seed: int, opt_seeds: int, paper_ob
     }
 
 
-def main(argv=None, prog: str = "fpid bench pareto") -> int:
-    from ..cli_types import method_list
-    from ..inputs import check_out_files
+def main(argv=None, prog: str = "python -m lab pareto") -> int:
+    from sims.cli_types import method_list
+    from sims.inputs import check_out_files
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument(

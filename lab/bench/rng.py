@@ -1,4 +1,4 @@
-"""Benchmark of the simulator's noise draws: ``fpid bench rng``, recorded in
+"""Benchmark of the simulator's noise draws: ``python -m lab rng``, recorded in
 results/bench/rng.json.
 
 Side by side in one process, interleaved: one chunk of sensor noise for B flights (a
@@ -19,9 +19,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from fpid_jax.rng import normal_batch_last
-
-from ..files import write_json_atomic
-from .records import add_out_argument, bench_record, record_file
+from lab.bench import bench_record
+from sims.bench.records import add_out_argument, record_file
+from sims.files import write_json_atomic
 
 SHAPE = (100, 3)
 
@@ -82,7 +82,7 @@ def run(out: Path, batches=(256, 4096)) -> Path:
     return write_json_atomic(Path(out), record)
 
 
-def main(argv=None, prog: str = "fpid bench rng") -> int:
+def main(argv=None, prog: str = "python -m lab rng") -> int:
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     add_out_argument(ap, "rng.json")
     args = ap.parse_args(argv)

@@ -17,10 +17,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from fpid_jax.fuzzy import paper_rule_base, phi, rule_base_output
-
-from ..files import write_json_atomic
-from ..inputs import check_out_files, int_arg
-from .records import add_out_argument, machine_info
+from sims.bench.records import add_out_argument, machine_info
+from sims.files import write_json_atomic
+from sims.inputs import check_out_files, int_arg
 
 
 def numpy_phi(sigma: np.ndarray, alpha: np.ndarray) -> np.ndarray:
@@ -94,7 +93,7 @@ def run(out_dir: Path, max_exp: int = 7) -> Path:
         )
     record = {
         "benchmark": "fuzzy",
-        "command": "fpid bench fuzzy" + ("" if max_exp == 7 else f" --max-exp {max_exp}"),
+        "command": "python -m lab fuzzy" + ("" if max_exp == 7 else f" --max-exp {max_exp}"),
         "dtype": "float32",
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "machine": machine_info(),
@@ -111,7 +110,7 @@ def run(out_dir: Path, max_exp: int = 7) -> Path:
     return path
 
 
-def main(argv=None, prog: str = "fpid bench fuzzy") -> int:
+def main(argv=None, prog: str = "python -m lab fuzzy") -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument(
         "--max-exp",

@@ -20,7 +20,7 @@ seeds, h = 0.1, over regions and objectives) is highest. Points with a failed fl
 left out (counted). ``--lengths`` adds shorter flights (the exact derivative's decay with
 length).
 
-``fpid bench gradient-quality`` writes ``results/bench/gradient_quality.json`` and
+``python -m lab gradient-quality`` writes ``results/bench/gradient_quality.json`` and
 ``results/bench/gradient_quality.png``.
 """
 
@@ -38,7 +38,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from ..inputs import float_arg, int_arg  # noqa: E402
+from sims.inputs import float_arg, int_arg  # noqa: E402
 
 __all__ = ["DERIVATIVES", "aggressive_points", "choose", "measure", "run"]
 
@@ -218,8 +218,7 @@ def measure(
     from fpid_jax import sensitivity as se
     from fpid_jax.batch import flights
     from fpid_jax.metrics import STATUS_OK
-
-    from ..options import FlightOptions
+    from sims.options import FlightOptions
 
     flight = FlightOptions(calibration=calibration).check()
     space = op.SearchSpace()
@@ -290,8 +289,8 @@ def measure(
 
 
 def figure(record: dict, path: Path) -> None:
-    from ..files import write_png_atomic
-    from ..plots import pyplot
+    from sims.files import write_png_atomic
+    from sims.plots import pyplot
 
     plt = pyplot()
     longest = record["choice"]["flight_s"]
@@ -351,7 +350,7 @@ def figure(record: dict, path: Path) -> None:
     ax.legend(fontsize=7)
     fig.suptitle(
         f"Derivatives through {longest:g}-s flights against smoothed finite "
-        "differences (fpid bench gradient-quality)\nchain "
+        "differences (python -m lab gradient-quality)\nchain "
         f"{record['chain']}, calibration {record['calibration_file']}",
         fontsize=10,
     )
@@ -361,7 +360,7 @@ def figure(record: dict, path: Path) -> None:
 
 
 def run(out: Path, n_typical: int, n_aggressive: int, lengths=LENGTHS) -> dict:
-    from .records import write_bench_record
+    from lab.bench import write_bench_record
 
     record = measure(n_typical, n_aggressive, lengths)
     write_bench_record(out, "gradient-quality", __doc__, **record)
@@ -369,8 +368,8 @@ def run(out: Path, n_typical: int, n_aggressive: int, lengths=LENGTHS) -> dict:
     return record
 
 
-def main(argv=None, prog: str = "fpid bench gradient-quality") -> int:
-    from .records import add_out_argument, record_file
+def main(argv=None, prog: str = "python -m lab gradient-quality") -> int:
+    from sims.bench.records import add_out_argument, record_file
 
     p = argparse.ArgumentParser(
         prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter

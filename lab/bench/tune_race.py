@@ -31,19 +31,20 @@ import numpy as np
 
 import optimise as op
 from fpid_jax.controllers import paper_cell
+from lab.bench import write_bench_record
 from optimise.tune import Goal, TuneConfig, choose, objectives_and_se, tune
 from optimise.tune_cmaes import CMAESTuneConfig, tune_cmaes
+from sims.bench.records import add_out_argument, record_file
+from sims.inputs import check_float, check_int, float_arg, int_arg, one_line
+from sims.options import DEFAULT_FLIGHT
+from sims.pareto.setup import EVAL_SEED_BASE
+from sims.tune import COMMITTED_FRONT, OPT_SEEDS, best_on_front, committed_front
 
-from ..inputs import check_float, check_int, float_arg, int_arg, one_line
-from ..options import DEFAULT_FLIGHT
-from ..pareto.setup import EVAL_SEED_BASE
-from ..tune import COMMITTED_FRONT, OPT_SEEDS, best_on_front, committed_front
-from .records import add_out_argument, record_file, write_bench_record
 from .tune import ps5_heldout
 
 RECORD = "tune_race.json"
 # The other objective against the committed front's best within the budget: issue 27's
-# target first (sims.bench.tune), then the front itself and beyond it.
+# target first (lab.bench.tune), then the front itself and beyond it.
 LEVELS = {"max_rmse": (1.10, 1.00, 0.90), "max_tv": (1.01, 1.00, 0.99)}
 MIN_CAP_S = 30.0
 HELDOUT_BATCH = 64
@@ -277,7 +278,7 @@ def study(
     }
 
 
-def main(argv=None, prog: str = "fpid bench tune-race") -> int:
+def main(argv=None, prog: str = "python -m lab tune-race") -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     add_out_argument(p, RECORD)
     p.add_argument("--sets", type=int_arg, default=8, help="seed sets (default 8: the median of 8)")

@@ -1,4 +1,4 @@
-"""XLA's CPU code generation flags for the simulator, side by side: ``fpid bench flags``,
+"""XLA's CPU code generation flags for the simulator, side by side: ``python -m lab flags``,
 recorded in results/bench/flags.json; it is the evidence for ``fpid_jax.parallel.CODEGEN_FLAGS``.
 
 ``fpid_jax.simulate`` on the paper wind scenario (float32; the same eight waypoints with
@@ -20,14 +20,14 @@ import argparse
 import os
 from pathlib import Path
 
-from ..inputs import float_arg, int_arg
-from .records import (
+from lab.bench import write_bench_record
+from sims.bench.records import (
     add_out_argument,
     bench_arg_error,
     interleaved,
     record_file,
-    write_bench_record,
 )
+from sims.inputs import float_arg, int_arg
 
 __all__ = ["VARIANTS", "measure", "run"]
 
@@ -51,8 +51,7 @@ def measure(
 
     import fpid_jax
     from fpid_jax.parallel import CODEGEN_FLAGS
-
-    from .sim import bench_gains, bench_scenario
+    from sims.bench.sim import bench_gains, bench_scenario
 
     fpid = {f.lstrip("-").split("=")[0]: f.split("=")[1] for f in CODEGEN_FLAGS}
     if fpid != {k: str(v).lower() for k, v in VARIANTS["fpid (CODEGEN_FLAGS)"].items()}:
@@ -103,7 +102,7 @@ def measure(
 
 
 def run(out: Path, batch: int, seconds: float, rounds: int) -> Path:
-    from .sim import SCENARIO
+    from sims.bench.sim import SCENARIO
 
     rec = measure(batch, seconds, rounds)
     for name, r in rec["variants"].items():
@@ -115,7 +114,7 @@ def run(out: Path, batch: int, seconds: float, rounds: int) -> Path:
     return write_bench_record(out, "flags", __doc__, scenario=SCENARIO, **rec)
 
 
-def main(argv=None, prog: str = "fpid bench flags") -> int:
+def main(argv=None, prog: str = "python -m lab flags") -> int:
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     add_out_argument(ap, "flags.json")
     ap.add_argument("--batch", type=int_arg, default=4096)

@@ -3,7 +3,7 @@ cache, each test's wall time and the seconds JAX compiled in it, by test file.
 
 ``python -m pytest -q`` (the default selection, one pytest-xdist worker per core) is run once
 in a subprocess at the repository root with an empty ``JAX_COMPILATION_CACHE_DIR`` in a
-temporary folder (a fresh clone's state) and the plugin ``sims.bench.suite_profile``, which
+temporary folder (a fresh clone's state) and the plugin ``lab.bench.suite_profile``, which
 records per test its wall time, XLA's backend compile seconds and their count, and the
 tracing and lowering seconds (``jax.monitoring``). Recorded: the suite's wall time, the
 summed test time, its compile share, per file the sums, the slowest tests, and the programs
@@ -22,7 +22,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from .records import add_out_argument, record_file, write_bench_record
+from lab.bench import write_bench_record
+from sims.bench.records import add_out_argument, record_file
+
 from .suite_profile import PROGRAM_MIN_S
 
 RECORD = "suite.json"
@@ -44,7 +46,7 @@ def profile() -> dict:
         }
         t0 = time.perf_counter()
         done = subprocess.run(
-            [sys.executable, "-m", "pytest", "-q", "-p", "sims.bench.suite_profile"],
+            [sys.executable, "-m", "pytest", "-q", "-p", "lab.bench.suite_profile"],
             cwd=root,
             env=env,
             capture_output=True,
@@ -62,7 +64,7 @@ def profile() -> dict:
         raise SystemExit(
             "\n".join(
                 [
-                    f"fpid bench suite: the suite failed (exit {done.returncode}): {lines[-1]}",
+                    f"python -m lab suite: the suite failed (exit {done.returncode}): {lines[-1]}",
                     *failed,
                 ]
             )
@@ -106,7 +108,7 @@ def profile() -> dict:
     }
 
 
-def main(argv=None, prog: str = "fpid bench suite") -> int:
+def main(argv=None, prog: str = "python -m lab suite") -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     add_out_argument(p, RECORD)
     args = p.parse_args(argv)

@@ -7,7 +7,7 @@ parameters, ``fpid_jax.sensitivity.value_and_jacobian`` of the two objectives (R
 means) of ``--points`` random points in each family's box is timed in ``forward`` mode (n
 tangents), ``reverse`` mode (2 cotangents through the checkpointed adjoint) and ``smoothed``
 (central differences, 2n + 1 points flown in one call), the exact modes with the derivative
-``fpid bench gradient-quality`` chose (its record's ``choice``: the soft bound and tangents cut
+``python -m lab gradient-quality`` chose (its record's ``choice``: the soft bound and tangents cut
 every 40 s), side by side in one process with the forward flight of the same points (median of
 three calls after the first, which compiles; the ratio is that of the medians). Each family
 runs in a fresh process, so compiled programs and memory are its own.
@@ -36,8 +36,8 @@ QUALITY = Path(__file__).resolve().parents[2] / "results" / "bench" / "gradient_
 
 
 def chosen_derivative() -> dict:
-    """The surrogate options ``fpid bench gradient-quality`` chose (its committed record)."""
-    from ..documents import read_document
+    """The surrogate options ``python -m lab gradient-quality`` chose (its committed record)."""
+    from sims.documents import read_document
 
     return dict(
         read_document(QUALITY, "benchmark record", 1 << 24, kinds=("json",))["choice"]["options"]
@@ -53,9 +53,8 @@ def measure(family: str, points: int, seconds: float) -> dict:
     import optimise as op
     from fpid_jax.flight import simulate
     from fpid_jax.sensitivity import for_gradients, value_and_jacobian
-
-    from ..options import FlightOptions
-    from .records import interleaved
+    from sims.bench.records import interleaved
+    from sims.options import FlightOptions
 
     sc = FlightOptions(seconds=seconds).check().scenario()
     derivative = chosen_derivative()
@@ -100,7 +99,7 @@ def _one(family: str, points: int, seconds: float) -> dict:
     cmd = [
         sys.executable,
         "-m",
-        "sims.bench.gradient_scaling",
+        "lab.bench.gradient_scaling",
         "--one",
         family,
         str(points),
@@ -116,10 +115,11 @@ def _one(family: str, points: int, seconds: float) -> dict:
     return row
 
 
-def main(argv=None, prog: str = "fpid bench gradient-scaling") -> int:
-    from ..inputs import check_float, check_int, float_arg, int_arg, one_line
-    from ..options import FlightOptions
-    from .records import add_out_argument, record_file, write_bench_record
+def main(argv=None, prog: str = "python -m lab gradient-scaling") -> int:
+    from lab.bench import write_bench_record
+    from sims.bench.records import add_out_argument, record_file
+    from sims.inputs import check_float, check_int, float_arg, int_arg, one_line
+    from sims.options import FlightOptions
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     add_out_argument(p, RECORD)

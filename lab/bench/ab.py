@@ -1,5 +1,5 @@
 """``fpid_jax.simulate`` of this tree against another commit's, side by side:
-``fpid bench ab --base REV``, recorded in results/bench/relayering_ab.json by
+``python -m lab ab --base REV``, recorded in results/bench/relayering_ab.json by
 default.
 
 The commit ``REV`` is exported (``git archive``) to a temporary folder, and two worker
@@ -27,9 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files import write_json_atomic
-from ..inputs import float_arg, int_arg
-from .records import add_out_argument, bench_record, record_file
+from lab.bench import bench_record
+from sims.bench.records import add_out_argument, record_file
+from sims.files import write_json_atomic
+from sims.inputs import float_arg, int_arg
 
 __all__ = ["measure", "run"]
 
@@ -155,7 +156,7 @@ def measure(base: str, batch: int = 4096, seconds: float = 80.0, rounds: int = 8
 
 
 def run(base: str, out: Path, batch: int = 4096, seconds: float = 80.0, rounds: int = 8) -> Path:
-    from ..options import DEFAULT_FLIGHT
+    from sims.options import DEFAULT_FLIGHT
 
     # Each tree flies its own default model; this tree's is named (the base's is its commit's).
     rec = bench_record(
@@ -172,7 +173,7 @@ def run(base: str, out: Path, batch: int = 4096, seconds: float = 80.0, rounds: 
     return Path(out)
 
 
-def main(argv=None, prog: str = "fpid bench ab") -> int:
+def main(argv=None, prog: str = "python -m lab ab") -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0].replace("\n", " "))
     p.add_argument("--base", required=True, help="the commit to compare with (any git rev)")
     p.add_argument("--batch", type=int_arg, default=4096, help="flights per call (default 4096)")

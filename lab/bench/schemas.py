@@ -19,8 +19,9 @@ import time
 
 import numpy as np
 
-from ..inputs import check_out_files, int_arg
-from .records import add_out_argument, write_bench_record
+from lab.bench import write_bench_record
+from sims.bench.records import add_out_argument
+from sims.inputs import check_out_files, int_arg
 
 _PYDANTIC = """
 import time; t0 = time.perf_counter()
@@ -71,8 +72,7 @@ _TAIL = "\nprint(time.perf_counter() - t0)\n"
 def _document() -> dict:
     """A curves document of three controllers at 401 points, as the tool writes them."""
     from fpid_jax.controllers import paper_fpid
-
-    from ..controller_files import curves_document
+    from sims.controller_files import curves_document
 
     doc = curves_document({n: paper_fpid(a) for n, a in (("a", 0.25), ("b", 0.5), ("c", 0.75))})
     return json.loads(json.dumps(doc))
@@ -122,7 +122,7 @@ def run(out_dir, rounds: int = 5, reps: int = 20) -> dict:
     for row in rows.values():
         if row["installed"] and jax_s:  # what a command pays before it reads any file
             row["import_over_jax_import"] = row["import_and_declare_s"] / float(np.median(jax_s))
-    from ..schemas import CurvesFile, validate
+    from sims.schemas import CurvesFile, validate
 
     shipped = _median_s(lambda: validate(CurvesFile, doc, "curves"), reps)
     fields = {
@@ -142,7 +142,7 @@ def run(out_dir, rounds: int = 5, reps: int = 20) -> dict:
     return fields
 
 
-def main(argv=None, prog: str = "fpid bench schemas") -> int:
+def main(argv=None, prog: str = "python -m lab schemas") -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument(
         "--rounds", type=int_arg, default=5, help="fresh interpreters per library (default: 5)"

@@ -1,4 +1,4 @@
-"""``fpid bench spaces``: every optimiser in every controller family, at equal wall time.
+"""``python -m lab spaces``: every optimiser in every controller family, at equal wall time.
 
 Gradients cost more per flight than a forward flight (the smoothed differences of an 80 s
 flight fly ``2 n + 1`` copies of each point), so the unit of the comparison is the wall-clock
@@ -50,13 +50,13 @@ import optimise as op
 from fpid_jax.controllers import PAPER_CELLS
 from fpid_jax.curves import control_curves
 from fpid_jax.fuzzy import phi
+from sims import pareto as pa
+from sims.bench.records import add_out_argument, machine_info, previous_record
+from sims.files import write_json_atomic, write_png_atomic, write_text_atomic
+from sims.inputs import check_float, float_arg, int_arg
+from sims.options import FlightOptions
 
-from .. import pareto as pa
-from ..files import write_json_atomic, write_png_atomic, write_text_atomic
-from ..inputs import check_float, float_arg, int_arg
-from ..options import FlightOptions
 from .pareto import _stats
-from .records import add_out_argument, machine_info, previous_record
 
 __all__ = ["DEFAULT_METHODS", "DEFAULT_SPACES", "run"]
 
@@ -215,7 +215,7 @@ def _markdown(record: dict) -> str:
 
 
 def _figures(out_dir: Path, record: dict) -> None:
-    from ..plots import pyplot
+    from sims.plots import pyplot
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8.5, 6))
@@ -344,12 +344,7 @@ def run(
         "runs": [],
         "pilots": {},
     }
-    command = " ".join(
-        ["fpid bench spaces", f"--wall {wall_s:g}", f"--runs {runs}"]
-        + ([f"--spaces {','.join(spaces)}"] if spaces != DEFAULT_SPACES else [])
-        + ([f"--methods {','.join(methods)}"] if methods != DEFAULT_METHODS else [])
-        + ([f"--seconds {seconds:g}"] if seconds is not None else [])
-    )
+    command = _command(spaces, methods, wall_s, runs, seconds)
     if command not in record["commands"]:
         record["commands"].append(command)
     record["command"] = command
@@ -361,21 +356,7 @@ def run(
     sc = flight.scenario()
     seeds_opt = jnp.arange(opt_seeds)
     seeds_eval = jnp.arange(pa.EVAL_SEED_BASE, pa.EVAL_SEED_BASE + eval_seeds)
-    paper_objs, paper_failed, ref = pa.paper_reference(sc, seeds_eval)
-    if ref is None:
-        raise RuntimeError(
-            "none of the paper's configurations flew finite on the held-out "
-            "seeds: no common hypervolume reference point"
-        )
-    record.update(
-        machine=machine_info(),
-        hv_reference=[float(r) for r in ref],
-        hv_paper=op.hypervolume_2d(paper_objs, ref),
-        paper={
-            label: {"rmse": float(p[0]), "tv": float(p[1]), "n_failed": int(nf)}
-            for label, p, nf in zip(PAPER_CELLS, paper_objs, paper_failed, strict=True)
-        },
-    )
+    ref = _paper_reference(record, sc, seeds_eval)
     budgets = _pilots(
         record,
         out_json,
@@ -405,14 +386,7 @@ def run(
         record["runs"].append(rec)
         write_json_atomic(out_json, record)
         if progress:
-            print(
-                f"[fpid bench spaces] {i + 1}/{len(todo)} {space} {method} seed {seed}: "
-                f"held-out HV {o.hv_eval:.3f}, {o.opt_wall:.1f} s, "
-                f"{rec['sim_share']:.0%} in the simulator "
-                f"({time.perf_counter() - t0:.0f} s total)",
-                file=sys.stderr,
-                flush=True,
-            )
+            print(f"[python -m lab spaces] {i + 1}/{len(todo)} {_line(rec, t0)}", file=sys.stderr)
     record["summary"] = _summary(record["runs"])
     record["targets"] = _targets(record["runs"], spaces, methods)
     record["knees"] = _knees(record["runs"], spaces, checked)
@@ -421,8 +395,53 @@ def run(
     write_json_atomic(out_json, record)
     render(record, out_dir)
     if progress:
-        print(f"[fpid bench spaces] wrote {out_json}, {out_dir / 'compare.md'}", file=sys.stderr)
+        print(f"[python -m lab spaces] wrote {out_json}, {out_dir / 'compare.md'}", file=sys.stderr)
     return record
+
+
+def _line(rec: dict, t0: float) -> str:
+    """One run's progress line, ``t0`` the comparison's start (``time.perf_counter``)."""
+    return (
+        f"{rec['space']} {rec['method']} seed {rec['seed']}: held-out HV {rec['hv_heldout']:.3f}, "
+        f"{rec['opt_wall_s']:.1f} s, {rec['sim_share']:.0%} in the simulator "
+        f"({time.perf_counter() - t0:.0f} s total)"
+    )
+
+
+def _command(spaces, methods, wall_s: float, runs: int, seconds: float | None) -> str:
+    """The command line that asks for this comparison (options left at their default left
+    out)."""
+    return " ".join(
+        ["python -m lab spaces", f"--wall {wall_s:g}", f"--runs {runs}"]
+        + ([f"--spaces {','.join(spaces)}"] if spaces != DEFAULT_SPACES else [])
+        + ([f"--methods {','.join(methods)}"] if methods != DEFAULT_METHODS else [])
+        + ([f"--seconds {seconds:g}"] if seconds is not None else [])
+    )
+
+
+def _paper_reference(record: dict, sc, seeds_eval):
+    """The hypervolume reference point of every space (from the paper's eleven configurations
+    flown on the held-out seeds ``seeds_eval``), recorded in ``record`` with their figures.
+
+    Raises:
+      RuntimeError: if none of them flew finite.
+    """
+    paper_objs, paper_failed, ref = pa.paper_reference(sc, seeds_eval)
+    if ref is None:
+        raise RuntimeError(
+            "none of the paper's configurations flew finite on the held-out "
+            "seeds: no common hypervolume reference point"
+        )
+    record.update(
+        machine=machine_info(),
+        hv_reference=[float(r) for r in ref],
+        hv_paper=op.hypervolume_2d(paper_objs, ref),
+        paper={
+            label: {"rmse": float(p[0]), "tv": float(p[1]), "n_failed": int(nf)}
+            for label, p, nf in zip(PAPER_CELLS, paper_objs, paper_failed, strict=True)
+        },
+    )
+    return ref
 
 
 def _checked_spaces(spaces, methods, opt_seeds, eval_seeds, population):
@@ -461,7 +480,7 @@ def _pilots(
             )
             if progress:
                 print(
-                    f"[fpid bench spaces] pilot {space} {m}: "
+                    f"[python -m lab spaces] pilot {space} {m}: "
                     f"{pilots[m]['flights_per_s']:.0f} flights/s -> budget "
                     f"{budgets[space, m]}",
                     file=sys.stderr,
@@ -517,9 +536,9 @@ def _knees(runs: list, spaces, checked) -> dict:
     return knees
 
 
-def main(argv=None, prog: str = "fpid bench spaces") -> int:
-    from ..cli_types import method_list, space_list
-    from ..inputs import check_out_files
+def main(argv=None, prog: str = "python -m lab spaces") -> int:
+    from sims.cli_types import method_list, space_list
+    from sims.inputs import check_out_files
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument(

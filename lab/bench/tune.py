@@ -39,9 +39,8 @@ def ps5_heldout():
     import fpid_jax as fj
     import optimise as op
     from fpid_jax.controllers import paper_cell
-
-    from ..options import DEFAULT_FLIGHT
-    from ..pareto.setup import EVAL_SEED_BASE
+    from sims.options import DEFAULT_FLIGHT
+    from sims.pareto.setup import EVAL_SEED_BASE
 
     sc = DEFAULT_FLIGHT.check().scenario()
     m = fj.simulate(sc, paper_cell("PS-5"), jnp.arange(EVAL_SEED_BASE, EVAL_SEED_BASE + 10))
@@ -158,8 +157,9 @@ def study(ways=tuple(WAYS)) -> dict:
     }
 
 
-def main(argv=None, prog: str = "fpid bench tune") -> int:
-    from .records import add_out_argument, record_file, write_bench_record
+def main(argv=None, prog: str = "python -m lab tune") -> int:
+    from lab.bench import write_bench_record
+    from sims.bench.records import add_out_argument, record_file
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     add_out_argument(p, RECORD)

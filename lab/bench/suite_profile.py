@@ -1,8 +1,8 @@
-"""A pytest plugin for ``fpid bench suite``: each test's wall time and the seconds JAX spent
+"""A pytest plugin for ``python -m lab suite``: each test's wall time and the seconds JAX spent
 tracing, lowering and compiling inside it (``jax.monitoring``'s duration events; each
 compile of at least ``PROGRAM_MIN_S`` by its function's name), one JSON
 line per test into ``$FPID_SUITE_PROFILE/<worker>.jsonl``. Loaded with ``-p
-sims.bench.suite_profile``; without the variable it records nothing."""
+lab.bench.suite_profile``; without the variable it records nothing."""
 
 from __future__ import annotations
 

@@ -1,16 +1,20 @@
-"""Wind-fit experiments beside ``fpid paper --calibrate-wind`` (``sims.calibrate_wind``): each
-writes its own record to ``results/paper/`` with the command that makes it, and changes no
+"""Wind-fit experiments beside ``fpid paper --calibrate-wind`` (``sims.calibrate_wind``):
+``python -m lab wind fit|reseed|levels OUT ...``; each writes its own record (to
+``results/paper/`` in the records shipped) with the command that makes it, and changes no
 calibration.
 
-- :func:`fit_and_record`: cross-validate named fits (keys of ``FITS``, staged ones too);
-- :func:`stage_two_levels`: a staged fit's leave-one-out jets flown at fixed levels of its
-  stage-2 parameter (does stage 1 or stage 2 set a figure?);
-- :func:`reseeded`, :func:`reseed_and_record`: a fit's leave-one-out winds flown again on
-  fresh seed sets (how much of its out-of-fold figures is the flights' noise).
+- ``fit``, :func:`fit_and_record`: cross-validate named fits (keys of ``FITS``, staged ones
+  too);
+- ``levels``, :func:`levels_and_record`: a staged fit's leave-one-out jets flown at fixed
+  levels of its stage-2 parameter (:func:`stage_two_levels`: does stage 1 or stage 2 set a
+  figure?);
+- ``reseed``, :func:`reseed_and_record`: a fit's leave-one-out winds flown again on fresh seed
+  sets (:func:`reseeded`: how much of its out-of-fold figures is the flights' noise).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,13 +25,21 @@ import numpy as np
 import fpid_jax as fj
 from fpid_jax.controllers import PAPER_CELLS
 from fpid_jax.wind_models import WIND_MODELS
+from sims.calibrate_wind import FITS, Lab, calibrate_wind, calm_lab, fidelity, print_fits
+from sims.files import write_json_atomic
+from sims.inputs import check_int, resolve_calibration
+from sims.wind_fit import Flyer, Pool
 
-from .calibrate_wind import FITS, Lab, calibrate_wind, calm_lab, fidelity, print_fits
-from .files import write_json_atomic
-from .inputs import check_int, resolve_calibration
-from .wind_fit import Flyer, Pool
+__all__ = [
+    "fit_and_record",
+    "levels_and_record",
+    "main",
+    "reseed_and_record",
+    "reseeded",
+    "stage_two_levels",
+]
 
-__all__ = ["fit_and_record", "reseed_and_record", "reseeded", "stage_two_levels"]
+PROG = "python -m lab wind"
 
 
 def fit_and_record(
@@ -45,10 +57,10 @@ def fit_and_record(
     calib, _ = resolve_calibration(calibration)
     record = calibrate_wind(calib, n_global, n_local, n_seeds, seconds=seconds, models=models)
     record["command"] = (
-        'python -c "from fpid_jax.parallel import use_all_cpu_cores; use_all_cpu_cores(); '
-        f"from sims.wind_experiments import fit_and_record; fit_and_record({str(out)!r}, "
-        f"{list(models)!r}, n_global={n_global}, n_local={n_local}, n_seeds={n_seeds}, "
-        f'seconds={seconds!r})"'
+        f"{PROG} fit {out} --models {','.join(models)} --n-global {n_global} "
+        f"--n-local {n_local} --n-seeds {n_seeds}"
+        + ("" if seconds is None else f" --seconds {seconds:g}")
+        + ("" if calibration is None else f" --calibration {calibration}")
     )
     print_fits(record)
     out = Path(out)
@@ -165,10 +177,10 @@ def reseed_and_record(
             f"{sp['tv_rho']['std']:.2f}, TV rise x{sp['tv_rise']['mean']:.2f})"
         )
     doc = {
-        "command": (
-            'python -c "from sims.wind_experiments import reseed_and_record; '
-            f'reseed_and_record({str(out)!r}, {[tuple(s) for s in sources]!r}, {n_sets})"'
-        ),
+        "command": f"{PROG} reseed {out} "
+        + " ".join(f"--source {path}:{name}" for path, name in sources)
+        + f" --sets {n_sets}"
+        + ("" if calibration is None else f" --calibration {calibration}"),
         "what": reseeded.__doc__.split("\n\n")[0].replace("\n    ", " "),
         "results": results,
     }
@@ -177,3 +189,97 @@ def reseed_and_record(
     write_json_atomic(out, doc)
     print(f"wrote {out}")
     return doc
+
+
+def levels_and_record(
+    out, records: Sequence[str], name: str, levels: Sequence[float], calibration=None
+) -> dict:
+    """An experiment: :func:`stage_two_levels` of the fit ``name`` in each experiment's record
+    file of ``records``, printed and written to ``out`` with the command that makes it."""
+    runs = {}
+    for path in records:
+        record = json.loads(Path(path).read_text())
+        runs[str(path)] = r = stage_two_levels(record, name, levels, calibration)
+        print(f"{path}: {r}")
+    doc = {
+        "command": f"{PROG} levels {out} --fit {name} --levels "
+        + ",".join(f"{v:g}" for v in levels)
+        + "".join(f" {path}" for path in records)
+        + ("" if calibration is None else f" --calibration {calibration}"),
+        "runs": runs,
+    }
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out, doc)
+    print(f"wrote {out}")
+    return doc
+
+
+def _source(text: str) -> tuple[str, str]:
+    path, sep, name = text.rpartition(":")
+    if not sep or not path or name not in FITS:
+        raise argparse.ArgumentTypeError(f"{text!r}: not FILE:FIT with FIT one of {list(FITS)}")
+    return path, name
+
+
+def _fits(text: str) -> list[str]:
+    names = [n for n in text.split(",") if n]
+    bad = [n for n in names if n not in FITS]
+    if not names or bad:
+        raise argparse.ArgumentTypeError(f"{text!r}: each must be one of {list(FITS)}")
+    return names
+
+
+def _levels(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: not numbers, comma-separated") from None
+
+
+def _parser(prog: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    p.add_argument("--calibration", default=None, help="calibration file (default: the shipped)")
+    sub = p.add_subparsers(dest="experiment", required=True, metavar="fit|reseed|levels")
+    f = sub.add_parser("fit", help="cross-validate named fits; write their wind-fit record")
+    f.add_argument("out", type=Path, help="the record to write (JSON)")
+    f.add_argument("--models", type=_fits, required=True, help="fits, comma-separated")
+    f.add_argument("--n-global", type=int, default=512, help="global samples (default: 512)")
+    f.add_argument("--n-local", type=int, default=96, help="local samples (default: 96)")
+    f.add_argument("--n-seeds", type=int, default=6, help="wind seeds per flight (default: 6)")
+    f.add_argument("--seconds", type=float, default=None, help="flight length (default: 80 s)")
+    r = sub.add_parser("reseed", help="a fit's leave-one-out winds on fresh seed sets")
+    r.add_argument("out", type=Path, help="the record to write (JSON)")
+    r.add_argument(
+        "--source",
+        type=_source,
+        action="append",
+        required=True,
+        help="FILE:FIT, a record (a calibration's wind_fit or an experiment's) and a fit in it",
+    )
+    r.add_argument("--sets", type=int, default=4, help="fresh seed sets (default: 4)")
+    lv = sub.add_parser("levels", help="a staged fit's jets at fixed stage-2 levels")
+    lv.add_argument("out", type=Path, help="the record to write (JSON)")
+    lv.add_argument("records", nargs="+", help="experiment records (of 'fit') holding the fit")
+    lv.add_argument("--fit", type=_fits, required=True, help="the staged fit")
+    lv.add_argument("--levels", type=_levels, required=True, help="values, comma-separated")
+    return p
+
+
+def main(argv=None, prog: str = PROG) -> int:
+    args = _parser(prog).parse_args(argv)
+    if args.experiment == "fit":
+        fit_and_record(
+            args.out,
+            args.models,
+            args.calibration,
+            args.n_global,
+            args.n_local,
+            args.n_seeds,
+            args.seconds,
+        )
+    elif args.experiment == "reseed":
+        reseed_and_record(args.out, args.source, args.sets, args.calibration)
+    else:
+        levels_and_record(args.out, args.records, args.fit[0], args.levels, args.calibration)
+    return 0

@@ -21,7 +21,7 @@ time with the default (one worker per core), and its ratio to the sharded proces
 
 A reduced run (``--configs``, ``--seeds``, ``--seconds``) records the same fields plus the
 projection of the full benchmark's wall time from its steady-state rate; its targets are
-reported as not measured. Command line: ``fpid bench sweep [--configs N]
+reported as not measured. Command line: ``python -m lab sweep [--configs N]
 [--seeds S] [--seconds T] [--ratio-configs M] [--out results/bench]``.
 """
 
@@ -39,7 +39,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..inputs import float_arg, int_arg
+from sims.inputs import float_arg, int_arg
 
 __all__ = ["run"]
 
@@ -215,6 +215,19 @@ def _targets(main: dict, full: bool, ratio) -> dict:
     }
 
 
+def _machine() -> dict:
+    """This machine, and its load when the sweeps are done (another job's share)."""
+    import jax
+
+    return {
+        "cpu_count": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": sys.version.split()[0],
+        "jax": jax.__version__,
+        "load_average_at_end": list(os.getloadavg()),
+    }
+
+
 def run(
     out_dir=Path("results/bench"),
     n_configs: int = FULL["n_configs"],
@@ -257,11 +270,9 @@ def run(
         flights_full / (rate * main["flight_s"] / 80.0) + main["first_chunk_s"] if rate else None
     )
     targets = _targets(main, full, ratio)
-    import jax
-
     record = {
         "benchmark": "sweep",
-        "command": "fpid bench sweep"
+        "command": "python -m lab sweep"
         + (
             ""
             if full
@@ -270,13 +281,7 @@ def run(
         ),
         "full_size": full,
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "machine": {
-            "cpu_count": os.cpu_count(),
-            "platform": platform.platform(),
-            "python": sys.version.split()[0],
-            "jax": jax.__version__,
-            "load_average_at_end": list(os.getloadavg()),
-        },
+        "machine": _machine(),
         "design": "Sobol (scrambled, seed 0) over alpha_p, alpha_i, alpha_d in [0.05, 0.95]; "
         "paper gains; paper scenario with wind",
         "main": main,
@@ -325,8 +330,8 @@ def run(
     return path
 
 
-def main(argv=None, prog: str = "fpid bench sweep") -> int:
-    from .records import add_out_argument
+def main(argv=None, prog: str = "python -m lab sweep") -> int:
+    from sims.bench.records import add_out_argument
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("--configs", type=int_arg, default=FULL["n_configs"])

@@ -3,7 +3,7 @@
 Writes ``results/bench/physics_step.json``: for RK4 with 1, 2, 4 and 8 steps per 10 ms tick,
 the largest position and attitude deviation over the flight and the relative change of RMSE
 and TV, against 16 steps per tick, in float64, for PS-1 and PS-5 (the most oscillatory and a
-moderate setting) with and without wind. Run: ``fpid bench convergence``.
+moderate setting) with and without wind. Run: ``python -m lab convergence``.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..files import write_json_atomic
+from sims.files import write_json_atomic
 
 
 def study(substeps=(1, 2, 4, 8), reference: int = 16, seed: int = 0) -> dict:
@@ -55,7 +55,7 @@ def run(out_dir: Path = Path("results/bench")) -> Path:
         result = study()
     record = {
         "benchmark": "physics_step",
-        "command": "fpid bench convergence",
+        "command": "python -m lab convergence",
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "setting": "paper scenario, float64, PS-1 and PS-5, seed 0; deviations against "
         "RK4 with 16 steps per 10 ms tick",
@@ -68,8 +68,8 @@ def run(out_dir: Path = Path("results/bench")) -> Path:
     return path
 
 
-def main(argv=None, prog: str = "fpid bench convergence") -> int:
-    from .records import add_out_argument
+def main(argv=None, prog: str = "python -m lab convergence") -> int:
+    from sims.bench.records import add_out_argument
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     add_out_argument(p, "physics_step.json")

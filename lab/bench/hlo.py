@@ -1,4 +1,4 @@
-"""The simulator's compiled XLA program, counted: ``fpid bench hlo``, recorded in
+"""The simulator's compiled XLA program, counted: ``python -m lab hlo``, recorded in
 results/bench/hlo.json.
 
 Compiles ``fpid_jax.simulate`` on the paper wind scenario for B flights on one device (B
@@ -25,8 +25,9 @@ import argparse
 import re
 from pathlib import Path
 
-from ..inputs import int_arg
-from .records import add_out_argument, record_file, write_bench_record
+from lab.bench import write_bench_record
+from sims.bench.records import add_out_argument, record_file
+from sims.inputs import int_arg
 
 __all__ = ["census", "run"]
 
@@ -77,8 +78,7 @@ def census(batch: int = 2048, seconds: float = 2.0, own_seeds: bool = False) -> 
     import jax.numpy as jnp
 
     import fpid_jax
-
-    from .sim import bench_gains, bench_scenario
+    from sims.bench.sim import bench_gains, bench_scenario
 
     sc = bench_scenario(seconds)
     gains = bench_gains(1 if own_seeds else batch)
@@ -142,7 +142,7 @@ def census(batch: int = 2048, seconds: float = 2.0, own_seeds: bool = False) -> 
 
 
 def run(out: Path, batch: int = 2048) -> Path:
-    from .sim import SCENARIO
+    from sims.bench.sim import SCENARIO
 
     rec = census(batch)
     for r in rec["loops"]:
@@ -177,7 +177,7 @@ def run(out: Path, batch: int = 2048) -> Path:
     return write_bench_record(out, "hlo", __doc__, scenario=SCENARIO, **rec)
 
 
-def main(argv=None, prog: str = "fpid bench hlo") -> int:
+def main(argv=None, prog: str = "python -m lab hlo") -> int:
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     add_out_argument(ap, "hlo.json")
     ap.add_argument("--batch", type=int_arg, default=2048)

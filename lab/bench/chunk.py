@@ -1,4 +1,4 @@
-"""Simulator speed against the number of flights per call: ``fpid bench chunk``,
+"""Simulator speed against the number of flights per call: ``python -m lab chunk``,
 recorded in results/bench/chunk.json; it sets ``fpid sweep``'s chunk size on CPU.
 
 ``fpid_jax.simulate`` on the paper wind scenario (the same eight waypoints with shorter holds,
@@ -17,14 +17,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..inputs import float_arg, int_arg
-from .records import (
+from lab.bench import write_bench_record
+from sims.bench.records import (
     add_out_argument,
     bench_arg_error,
     interleaved,
     record_file,
-    write_bench_record,
 )
+from sims.inputs import float_arg, int_arg
 
 __all__ = ["measure", "run"]
 
@@ -44,8 +44,7 @@ def measure(
     import numpy as np
 
     import fpid_jax
-
-    from .sim import bench_gains, bench_scenario
+    from sims.bench.sim import bench_gains, bench_scenario
 
     sc = bench_scenario(seconds)
     seeds = jnp.arange(n_seeds)
@@ -85,7 +84,7 @@ def measure(
 
 
 def run(out: Path, flights: list[int], n_seeds: int, seconds: float, rounds: int) -> Path:
-    from .sim import SCENARIO
+    from sims.bench.sim import SCENARIO
 
     rec = measure(flights, n_seeds, seconds, rounds)
     for r in rec["batches"]:
@@ -97,7 +96,7 @@ def run(out: Path, flights: list[int], n_seeds: int, seconds: float, rounds: int
     return write_bench_record(out, "chunk", __doc__, scenario=SCENARIO, **rec)
 
 
-def main(argv=None, prog: str = "fpid bench chunk") -> int:
+def main(argv=None, prog: str = "python -m lab chunk") -> int:
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     add_out_argument(ap, "chunk.json")
     ap.add_argument("--flights", type=int_arg, nargs="+", default=list(DEFAULT_FLIGHTS))

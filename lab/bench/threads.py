@@ -1,5 +1,5 @@
 """Kernels on their device's thread, or split over XLA's shared thread pool, side by side:
-``fpid bench threads``, recorded in results/bench/threads.json: the evidence that
+``python -m lab threads``, recorded in results/bench/threads.json: the evidence that
 ``THREAD_FLAGS`` below did not pay, so ``fpid_jax.parallel`` does not set them.
 
 With one XLA device per core, each device runs its program on its own thread, and XLA's CPU
@@ -36,7 +36,7 @@ import subprocess  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from ..inputs import int_arg  # noqa: E402
+from sims.inputs import int_arg  # noqa: E402
 
 __all__ = ["THREAD_FLAGS", "VARIANTS", "measure", "run"]
 
@@ -94,13 +94,13 @@ def measure(variant: str) -> dict:
 
 
 def run(out: Path, rounds: int) -> dict:
-    from .records import write_bench_record
+    from lab.bench import write_bench_record
 
     rows = []
     for r in range(rounds):
         for v in VARIANTS if r % 2 == 0 else VARIANTS[::-1]:
             proc = subprocess.run(
-                [sys.executable, "-m", "sims.bench.threads", "--one", v],
+                [sys.executable, "-m", "lab.bench.threads", "--one", v],
                 capture_output=True,
                 text=True,
                 check=True,
@@ -143,8 +143,8 @@ def run(out: Path, rounds: int) -> dict:
     return {"speedup": summary, "identical": identical}
 
 
-def main(argv=None, prog: str = "fpid bench threads") -> int:
-    from .records import add_out_argument, record_file
+def main(argv=None, prog: str = "python -m lab threads") -> int:
+    from sims.bench.records import add_out_argument, record_file
 
     p = argparse.ArgumentParser(
         prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter

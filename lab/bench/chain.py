@@ -1,4 +1,4 @@
-"""Benchmark of the models' cost: ``fpid bench chain``, recorded in results/bench/chain.json.
+"""Benchmark of the models' cost: ``python -m lab chain``, recorded in results/bench/chain.json.
 
 Side by side in one process, interleaved (alternating order): the paper's wind scenario (80 s)
 flown by a batch of PS-5 controllers on each chain of ``fpid_jax.bridge.CHAINS`` with the
@@ -22,15 +22,14 @@ import numpy as np
 
 import fpid_jax as fj
 from fpid_jax.bridge import CHAINS
-
-from ..inputs import float_arg, int_arg
-from .records import (
+from lab.bench import write_bench_record
+from sims.bench.records import (
     add_out_argument,
     bench_arg_error,
     interleaved,
     record_file,
-    write_bench_record,
 )
+from sims.inputs import float_arg, int_arg
 
 
 def run(
@@ -86,7 +85,7 @@ def run(
     return {"rows": rows}
 
 
-def main(argv=None, prog: str = "fpid bench chain") -> int:
+def main(argv=None, prog: str = "python -m lab chain") -> int:
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     add_out_argument(ap, "chain.json")
     ap.add_argument("--rounds", type=int_arg, default=7)

@@ -1,0 +1,124 @@
+"""``python -m lab NAME [options]``: the lab's benchmarks and experiments, from a checkout.
+
+:data:`BENCHMARKS` names them and their modules; each module's ``main(argv, prog)`` parses
+its own options, so ``python -m lab --help`` imports none of them. Like ``fpid``, it asks XLA
+for one CPU device per core and a persistent compilation cache before JAX starts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+from pathlib import Path
+
+# name: (module in lab, what it measures or does)
+BENCHMARKS = {
+    "sim-oracles": (
+        "bench.sim_oracles",
+        "the simulator against the float64 NumPy model and the plain oracle "
+        "(one flight's scan vmapped), and by the way its flights share seeds",
+    ),
+    "fuzzy": ("bench.fuzzy", "evaluations per second of phi and of the IT2 rule base"),
+    "gradient-quality": (
+        "bench.gradient_quality",
+        "exact, truncated and soft-bound gradients against smoothed differences",
+    ),
+    "gradient-scaling": (
+        "bench.gradient_scaling",
+        "value and gradient against the parameter count (6, 15, 45): forward, reverse, smoothed",
+    ),
+    "pareto": ("bench.pareto", "every optimiser at equal budgets over optimiser seeds"),
+    "spaces": ("bench.spaces", "every optimiser in each controller family at equal wall time"),
+    "chain": ("bench.chain", "the control chains and wind models side by side"),
+    "chunk": ("bench.chunk", "time per flight-tick against the flights per call"),
+    "flags": ("bench.flags", "XLA's code generation flags, side by side"),
+    "hlo": ("bench.hlo", "the compiled program counted: operations and kernels per flight-tick"),
+    "rng": ("bench.rng", "the batch-last normals against a vmapped jax.random.normal"),
+    "threads": (
+        "bench.threads",
+        "kernels kept on their device's thread against XLA's shared pool",
+    ),
+    "sweep": ("bench.sweep", "the million-flight sweep: sharded, workers, one process"),
+    "convergence": ("bench.convergence", "RK4 steps per tick against a 16-step solution"),
+    "ab": ("bench.ab", "simulate of this tree against another commit's, side by side"),
+    "tune": (
+        "bench.tune",
+        "fpid tune from PS-5 at its own RMSE and TV against the committed front, "
+        "by the way the budget is kept",
+    ),
+    "tune-race": (
+        "bench.tune_race",
+        "fpid tune against CMA-ES on the same budgeted goal: wall time to the "
+        "target (PS-5's RMSE at a lower TV) over seed sets",
+    ),
+    "suite": (
+        "bench.suite",
+        "the default test suite from a cold compilation cache: its time, by file "
+        "and test, and how much of it compiles (needs the test extra)",
+    ),
+    "schemas": (
+        "bench.schemas",
+        "the typed-validation libraries for the files read, side by side",
+    ),
+    "wind": (
+        "wind_experiments",
+        "wind-fit experiments beside fpid paper --calibrate-wind: cross-validated fits, "
+        "fresh seed sets, stage-2 levels (each writes its own record; no calibration changes)",
+    ),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m lab",
+        description="The lab's benchmarks and experiments on the project itself, run from a "
+        "checkout; each writes its record (a JSON file) into the folder its --out names "
+        "(default results/bench) with the command that made it. "
+        + "; ".join(f"'{name}': {text}" for name, (_, text) in BENCHMARKS.items())
+        + ".",
+    )
+    p.add_argument(
+        "name", choices=BENCHMARKS, metavar="NAME", help=f"which one: {', '.join(BENCHMARKS)}"
+    )
+    p.add_argument(
+        "rest", nargs=argparse.REMAINDER, help="its own options ('python -m lab NAME --help')"
+    )
+    return p
+
+
+def _use_compilation_cache() -> None:
+    """The persistent XLA compilation cache ``fpid`` uses (``JAX_COMPILATION_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/fpid-jax/xla``): a second run skips the first's compilations."""
+    import jax
+
+    cache = os.environ.get("JAX_COMPILATION_CACHE_DIR") or str(
+        Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "fpid-jax" / "xla"
+    )
+    jax.config.update("jax_compilation_cache_dir", cache)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+
+
+def main(argv=None) -> int:
+    from fpid_jax.parallel import use_all_cpu_cores
+    from sims.inputs import one_line, os_error_line
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser().parse_args(argv)
+    prog = f"python -m lab {args.name}"
+    use_all_cpu_cores()
+    _use_compilation_cache()
+    module = importlib.import_module(f"lab.{BENCHMARKS[args.name][0]}")
+    try:
+        return module.main(args.rest, prog=prog)
+    except (ValueError, FileNotFoundError) as err:
+        print(f"{prog}: error: {one_line(err)}", file=sys.stderr)
+        return 2
+    except OSError as err:  # a path the checks could not foresee (a name too long, a loop)
+        print(f"{prog}: error: {os_error_line(err)}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
