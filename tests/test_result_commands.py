@@ -1,0 +1,128 @@
+"""Every record under results/ names the command that made it (its ``command``, ``commands``,
+or a comparison table's "Made by"), and that command still runs as written: each is run with
+``--help`` appended, which must print its usage and exit 0 without starting JAX. One
+subprocess per program (``fpid``, ``python -m lab``, ``python -m sims.sweep``) runs all of its
+commands through the program's own entry point, so the check stays fast."""
+
+import json
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results"
+MADE_BY = re.compile(r"Made by `((?:fpid|python) [^`]+)`")  # a command, not a function
+
+# Runs each (program, argv) of a JSON list through the program's entry point, in this order.
+_DRIVER = """
+import contextlib, io, json, runpy, sys
+results = []
+for program, argv in json.loads(sys.argv[1]):
+    out = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(out):
+            if program == "fpid":
+                from sims.cli import main
+                main(argv)
+            else:  # python -m MODULE
+                sys.argv = [program, *argv]
+                runpy.run_module(program, run_name="__main__", alter_sys=True)
+        rc = 0
+    except SystemExit as err:
+        rc = err.code if isinstance(err.code, int) else (0 if err.code is None else 1)
+    results.append((rc, out.getvalue()))
+import jax._src.xla_bridge as xb
+print(json.dumps({"results": results, "jax_started": bool(xb._backends)}))
+"""
+
+
+def _commands_in(doc) -> list[str]:
+    """The ``command`` and ``commands`` strings anywhere in a JSON document."""
+    if isinstance(doc, list):
+        return [c for item in doc for c in _commands_in(item)]
+    if not isinstance(doc, dict):
+        return []
+    found = []
+    for key, value in doc.items():
+        if key == "command" and isinstance(value, str):
+            found.append(value)
+        elif key == "commands" and isinstance(value, list):
+            found += [c for c in value if isinstance(c, str)]
+        else:
+            found += _commands_in(value)
+    return found
+
+
+def record_commands() -> dict[str, list[str]]:
+    """Every command a record under results/ states: ``{command: [records stating it]}``."""
+    out: dict[str, list[str]] = {}
+    for path in sorted(RESULTS.rglob("*")):
+        if path.suffix == ".json":
+            commands = _commands_in(json.loads(path.read_text()))
+        elif path.suffix == ".md":
+            commands = MADE_BY.findall(path.read_text())
+        else:
+            continue
+        for c in commands:
+            out.setdefault(c, []).append(str(path.relative_to(ROOT)))
+    return out
+
+
+def _program(command: str) -> tuple[str, list[str]]:
+    """``("fpid", argv)`` or ``(MODULE, argv)`` of ``python -m MODULE argv``."""
+    words = shlex.split(command)
+    if words[0] == "fpid":
+        return "fpid", words[1:]
+    assert words[:2] == ["python", "-m"], f"not a command of this project: {command}"
+    return words[2], words[3:]
+
+
+def test_every_benchmark_record_states_a_command():
+    commands = record_commands()
+    stated = {r for records in commands.values() for r in records}
+    for path in sorted((RESULTS / "bench").rglob("*.json")):
+        rel = str(path.relative_to(ROOT))
+        assert rel in stated, f"{rel} states no command"
+    assert len(commands) >= 30
+
+
+def test_every_record_command_runs_as_written():
+    commands = record_commands()
+    groups: dict[str, list[tuple[str, list[str]]]] = {}
+    for command in sorted(commands):
+        program, argv = _program(command)
+        groups.setdefault(program, []).append((command, argv))
+    assert set(groups) <= {"fpid", "lab", "sims.sweep"}, sorted(groups)
+    for program, cases in groups.items():
+        runs = json.dumps([(program, argv + ["--help"]) for _, argv in cases])
+        proc = subprocess.run(
+            [sys.executable, "-c", _DRIVER, runs],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        done = json.loads(proc.stdout.strip().splitlines()[-1])
+        assert not done["jax_started"], f"{program} --help started JAX"
+        for (command, _), (rc, text) in zip(cases, done["results"], strict=True):
+            where = ", ".join(commands[command])
+            assert rc == 0 and "usage:" in text, f"{command} ({where}): exit {rc}\n{text[-500:]}"
+
+
+def test_python_m_lab_lists_its_benchmarks():
+    """``python -m lab --help`` from the checkout names every entry of its table."""
+    from lab.__main__ import BENCHMARKS
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "lab", "--help"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    text = "".join(proc.stdout.split())  # argparse wraps lines at spaces and hyphens
+    assert all(f"'{name}'" in text for name in BENCHMARKS)
