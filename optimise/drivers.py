@@ -121,10 +121,8 @@ TABLE: dict[str, Method] = {
 }
 DRIVERS = {name: m.drive for name, m in TABLE.items()}
 METHODS = tuple(TABLE)
-DEFAULT_METHOD = (
-    "sms-emoa"  # chosen by measurement: python -m lab pareto, results/pareto/compare.md
-)
-# The controller family fpid pareto searches unless told, chosen by measurement (fpid bench
+DEFAULT_METHOD = "sms-emoa"  # chosen by measurement: results/pareto/compare.md (lab pareto)
+# The controller family fpid pareto searches unless told, chosen by measurement (python -m lab
 # spaces, results/spaces/compare.md): no richer family's held-out hypervolume beat the paper's
 # beyond two standard errors at equal wall time, and the paper's front is the one the lab's ROS
 # parameters can carry.

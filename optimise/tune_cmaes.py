@@ -12,9 +12,10 @@ algorithms"). A failed flight ranks last. The path returned is each generation's
 candidate (:func:`optimise.tune.choose` of the generation), so the result's choice over the
 path is the choice over every candidate evaluated.
 
-On ``python -m lab tune-race`` (the default model, PS-5's own RMSE and TV as budgets) it reaches
-issue 27's targets and the committed front sooner than the projected gradient step, and goes
-beyond the front where the step stalls.
+On the lab's tune race (the default model, PS-5's own RMSE and TV as budgets) it reaches the
+tuning targets (a TV within 10 % of the front's lowest at the RMSE budget, an RMSE within 1 %
+of its best under the TV budget) and the committed front sooner than the projected gradient
+step, and goes beyond the front where the step stalls.
 """
 
 from __future__ import annotations

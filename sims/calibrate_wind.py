@@ -19,8 +19,8 @@ so no fold's choice sees its held-out cells (``sims.wind_fit``). That is the ``j
 strategy; :data:`FITS` adds ``staged`` fits of the buffeted models (inside every fold, the jet
 with no buffeting, then the buffeting alone at that jet, on the wind objective or one weighting
 the TV rises :data:`STAGED_TV_RISE_WEIGHT`). The shipped command cross-validates every fit of
-:data:`FITS`; ``lab.wind_experiments`` runs named ones as experiments (no calibration
-written). Two schemes:
+:data:`FITS`; the lab's ``python -m lab wind`` (in a checkout) runs named ones as experiments
+(no calibration written). Two schemes:
 
 - leave one cell out (11 folds): each cell's prediction comes from the fit on the other ten;
   the 11 out-of-fold predictions give the reported rank correlations, errors and rises;

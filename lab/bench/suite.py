@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import importlib.util
 import json
 import os
 import subprocess
@@ -25,13 +26,14 @@ from pathlib import Path
 from lab.bench import write_bench_record
 from sims.bench.records import add_out_argument, record_file
 
-from .suite_profile import PROGRAM_MIN_S
-
 RECORD = "suite.json"
 TOP = 25
 
 
 def profile() -> dict:
+    """The suite run once from a cold cache, its figures (the module docstring)."""
+    from .suite_profile import PROGRAM_MIN_S  # loads pytest: not for --help
+
     root = Path(__file__).resolve().parents[2]
     with tempfile.TemporaryDirectory() as tmp:
         rows_dir, cache = Path(tmp) / "rows", Path(tmp) / "cache"
@@ -113,6 +115,8 @@ def main(argv=None, prog: str = "python -m lab suite") -> int:
     add_out_argument(p, RECORD)
     args = p.parse_args(argv)
     path = record_file(p, args.out, RECORD)
+    if importlib.util.find_spec("pytest") is None or importlib.util.find_spec("xdist") is None:
+        p.error("the suite needs the test extra: pip install -e '.[test]'")
     result = profile()
     write_bench_record(path, "suite", __doc__, **result)
     print(

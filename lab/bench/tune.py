@@ -7,7 +7,7 @@ the default; the projected gradient step; the earlier augmented Lagrangian), ``f
 run as a subprocess into an empty temporary folder; recorded: its wall time (start-up, compilation,
 tuning, held-out flights and files), the tuned controller's held-out RMSE and TV, the committed
 front's best held-out point within the budget (results/pareto/front.csv), the same controller
-on 64 further seeds (2000-2063), and whether issue 27's targets hold: under 90 s, within the
+on 64 further seeds (2000-2063), and whether the tuning targets hold: under 90 s, within the
 budget on the held-out seeds, and a TV within 10 % of the front's lowest at that RMSE (or an
 RMSE within 1 % of its best under that TV). A run that keeps no point of its path within the
 budget is recorded as failed, with its one-line error.
@@ -25,9 +25,9 @@ import time
 from pathlib import Path
 
 RECORD = "tune.json"
-WALL_TARGET_S = 90.0  # issue 27: each run in under 90 s
-TV_SLACK = 1.10  # issue 27: a TV within 10 % of the front's lowest at the RMSE budget
-RMSE_SLACK = 1.01  # issue 27: an RMSE within 1 % of the front's best under the TV budget
+WALL_TARGET_S = 90.0  # the tuning targets: each run in under 90 s
+TV_SLACK = 1.10  # a TV within 10 % of the front's lowest at the RMSE budget
+RMSE_SLACK = 1.01  # an RMSE within 1 % of the front's best under the TV budget
 OTHER_SEEDS = range(2000, 2064)  # 64 seeds neither the tuning nor its held-out check flew
 
 
@@ -99,7 +99,8 @@ def one_run(flag: str, value: float, way: str) -> dict:
 
 
 def verdict(run: dict, kind: str, value: float) -> dict:
-    """Issue 27's targets for one run (held-out seeds)."""
+    """The tuning targets (:data:`WALL_TARGET_S`, :data:`TV_SLACK`, :data:`RMSE_SLACK`) for one
+    run (held-out seeds)."""
     if "failed" in run:
         return {"met": False}
     h, front = run["heldout"], run["front_best_within_budget"]

@@ -1,5 +1,5 @@
 """``fpid tune``'s projected gradient step against CMA-ES (evosax) on the same budgeted goal: wall
-time until each reaches issue 27's target, median over seed sets.
+time until each reaches the tuning target (``lab.bench.tune``), median over seed sets.
 
 Both minimise the same goal from PS-5 on the same ``--opt-seeds`` optimisation seeds (as
 ``fpid tune``), on the default model, in one process, side by side: for ``--max-rmse`` (PS-5's
@@ -43,7 +43,7 @@ from sims.tune import COMMITTED_FRONT, OPT_SEEDS, best_on_front, committed_front
 from .tune import ps5_heldout
 
 RECORD = "tune_race.json"
-# The other objective against the committed front's best within the budget: issue 27's
+# The other objective against the committed front's best within the budget: the tuning
 # target first (lab.bench.tune), then the front itself and beyond it.
 LEVELS = {"max_rmse": (1.10, 1.00, 0.90), "max_tv": (1.01, 1.00, 0.99)}
 MIN_CAP_S = 30.0
@@ -61,7 +61,7 @@ def _setup():
 
 def _met(goal, front, level: float):
     """``met(heldout (n, 2)) -> (n,) bool``: within the budget and the other objective at most
-    ``level`` times the committed front's best within it (issue 27's target at the first of
+    ``level`` times the committed front's best within it (the tuning target at the first of
     ``LEVELS``)."""
     best = best_on_front(front, goal)
     if goal.kind == "max_rmse":
