@@ -543,14 +543,12 @@ def _bench_parser(sub) -> None:
 
     p = sub.add_parser(
         "bench",
-        help="measure this machine: the simulator's rate or the gradient's cost "
-        "('fpid bench NAME --help' for its options)",
-        description="Run a benchmark on this machine; it writes its record (a JSON file) into "
-        "the folder its --out names (default $XDG_DATA_HOME/fpid-jax/bench, where a sweep's "
-        "time estimate reads it). "
+        help="measure this machine ('fpid bench NAME --help' for its options)",
+        description="Run a benchmark on this machine; its record (JSON) goes into --out (default "
+        "$XDG_DATA_HOME/fpid-jax/bench, which a sweep's estimate reads). The experiments on the "
+        "project itself are the lab's, in a checkout: 'python -m lab --help'. "
         + "; ".join(f"'{name}': {text}" for name, (_, text) in BENCHMARKS.items())
-        + ". The experiments on the project itself are the lab's, from a checkout: "
-        "'python -m lab --help'.",
+        + ".",
     )
     p.add_argument(
         "name", choices=BENCHMARKS, metavar="NAME", help=f"which benchmark: {', '.join(BENCHMARKS)}"
