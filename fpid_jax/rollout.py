@@ -1,9 +1,9 @@
 """Many flights at once: the ticks of ``fpid_jax.tick`` as one ``lax.scan``, the flights on
 the trailing axis of every array, their wind and noise drawn a chunk at a time.
 
-The speed tricks of the flight loop live here, each measured by a command of ``sims.bench``
-(docs/performance.md tells the story); ``fpid_jax.oracle`` flies the same flights without
-them, as the test oracle.
+The speed tricks of the flight loop live here, each measured by a benchmark of the lab
+(``python -m lab NAME`` in a checkout; docs/performance.md tells the story);
+``fpid_jax.oracle`` flies the same flights without them, as the test oracle.
 
 - Flights last: every leaf carries the flights on its trailing axis (a scalar parameter is
   (B,), a 3-vector (3, B)) and the per-flight formulas index components on the leading axis,

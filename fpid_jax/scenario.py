@@ -36,7 +36,7 @@ __all__ = [
 
 CONTROL_DT = 0.01  # s, the 100 Hz command rate of the paper (Section IV.B)
 PHYSICS_SUBSTEPS = 1  # RK4 steps per controller tick: the convergence study (python -m
-# lab.bench.convergence, results/bench/physics_step.json; docs/model.md) finds one step per
+# lab convergence, results/bench/physics_step.json; docs/model.md) finds one step per
 # tick well inside the motion-capture noise and the float32-float64 agreement.
 TURBULENCE_EVERY = 5  # ticks: the Dryden filter is stepped at 20 Hz; its shortest time
 #                       constant in the paper preset is L_w / V = 1.5 s (variance loss 0.6 %)

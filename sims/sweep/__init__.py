@@ -63,7 +63,7 @@ Python and pyarrow, and ``BYTES_PER_FLIGHT`` one flight of a chunk (the scan car
 CPU a chunk is also at most ``MAX_CHUNK_FLIGHTS`` flights per process, where the time per
 flight-tick has stopped falling, so the default budget (divided among the workers) does not
 bind there; on a GPU the budget alone sets it. The measurements: ``python -m
-lab.bench.chunk`` and docs/performance.md. The chunk layout is fixed when the folder is
+lab chunk`` (in a checkout) and docs/performance.md. The chunk layout is fixed when the folder is
 created; a resume uses the folder's.
 
 Output folder::
