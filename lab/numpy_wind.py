@@ -1,4 +1,4 @@
-"""The wind of the NumPy oracle (``sims.numpy_model``): mean wind, the Dryden turbulence's
+"""The wind of the NumPy oracle (``lab.numpy_model``): mean wind, the Dryden turbulence's
 exact discretisation and 1-cosine gusts, restated in float64 NumPy from the documentation of
 ``fpid_jax.wind``, one ``(B,)`` row per scalar component."""
 
