@@ -544,9 +544,9 @@ def _bench_parser(sub) -> None:
     p = sub.add_parser(
         "bench",
         help="measure this machine ('fpid bench NAME --help' for its options)",
-        description="Run a benchmark on this machine; its record (JSON) goes into --out (default "
-        "$XDG_DATA_HOME/fpid-jax/bench, which a sweep's estimate reads). The experiments on the "
-        "project itself are the lab's, in a checkout: 'python -m lab --help'. "
+        description="Run a benchmark on this machine; it writes its record (JSON) into --out "
+        "(default $XDG_DATA_HOME/fpid-jax/bench, which a sweep's estimate reads). The experiments "
+        "on the project itself are the lab's, in a checkout: 'python -m lab --help'. "
         + "; ".join(f"'{name}': {text}" for name, (_, text) in BENCHMARKS.items())
         + ".",
     )
