@@ -3,7 +3,7 @@ cache, each test's wall time and the seconds JAX compiled in it, by test file.
 
 ``python -m pytest -q`` (the default selection, one pytest-xdist worker per core) is run once
 in a subprocess at the repository root with an empty ``JAX_COMPILATION_CACHE_DIR`` in a
-temporary folder (a fresh clone's state) and the plugin ``sims.bench.suite_profile``, which
+temporary folder (a fresh clone's state) and the plugin ``lab.bench.suite_profile``, which
 records per test its wall time, XLA's backend compile seconds and their count, and the
 tracing and lowering seconds (``jax.monitoring``). Recorded: the suite's wall time, the
 summed test time, its compile share, per file the sums, the slowest tests, and the programs
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import importlib.util
 import json
 import os
 import subprocess
@@ -22,14 +23,17 @@ import tempfile
 import time
 from pathlib import Path
 
-from .records import add_out_argument, record_file, write_bench_record
-from .suite_profile import PROGRAM_MIN_S
+from lab.bench import write_bench_record
+from sims.bench.records import add_out_argument, record_file
 
 RECORD = "suite.json"
 TOP = 25
 
 
 def profile() -> dict:
+    """The suite run once from a cold cache, its figures (the module docstring)."""
+    from .suite_profile import PROGRAM_MIN_S  # loads pytest: not for --help
+
     root = Path(__file__).resolve().parents[2]
     with tempfile.TemporaryDirectory() as tmp:
         rows_dir, cache = Path(tmp) / "rows", Path(tmp) / "cache"
@@ -44,7 +48,7 @@ def profile() -> dict:
         }
         t0 = time.perf_counter()
         done = subprocess.run(
-            [sys.executable, "-m", "pytest", "-q", "-p", "sims.bench.suite_profile"],
+            [sys.executable, "-m", "pytest", "-q", "-p", "lab.bench.suite_profile"],
             cwd=root,
             env=env,
             capture_output=True,
@@ -62,7 +66,7 @@ def profile() -> dict:
         raise SystemExit(
             "\n".join(
                 [
-                    f"fpid bench suite: the suite failed (exit {done.returncode}): {lines[-1]}",
+                    f"python -m lab suite: the suite failed (exit {done.returncode}): {lines[-1]}",
                     *failed,
                 ]
             )
@@ -106,11 +110,13 @@ def profile() -> dict:
     }
 
 
-def main(argv=None, prog: str = "fpid bench suite") -> int:
+def main(argv=None, prog: str = "python -m lab suite") -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     add_out_argument(p, RECORD)
     args = p.parse_args(argv)
     path = record_file(p, args.out, RECORD)
+    if importlib.util.find_spec("pytest") is None or importlib.util.find_spec("xdist") is None:
+        p.error("the suite needs the test extra: pip install -e '.[test]'")
     result = profile()
     write_bench_record(path, "suite", __doc__, **result)
     print(
