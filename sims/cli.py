@@ -14,8 +14,9 @@ import sys
 from pathlib import Path
 
 from .cli_types import alpha_list, frozen_pairs, merged_frozen, set_pairs, tune_frozen
+from .flight import FlightOptions
 from .inputs import check_out_files, one_line, os_error_line
-from .options import FlightOptions, add_options, declared
+from .options import add_options, declared
 
 # Each job's module: what it writes into --out (its ``OUTPUTS``), checked before it flies.
 _JOBS = {

@@ -14,8 +14,8 @@ from fpid_jax.params import CONTROLLER
 
 from .controller_files import load_curves, parse_spec
 from .files import write_json_atomic
+from .flight import Flight
 from .inputs import check_out_files, check_seed
-from .options import Flight
 from .plots import path3d_figure, xyz_figure
 
 # What the job writes into its folder (checked before it flies).
@@ -51,7 +51,7 @@ def curves_controller_of(spec: str):
 
 
 def run(out_dir: Path, controller, flight: Flight, seed: int, label: str) -> dict:
-    """Fly ``controller`` once as ``flight`` says (a checked ``sims.options.FlightOptions``),
+    """Fly ``controller`` once as ``flight`` says (a checked ``sims.flight.FlightOptions``),
     print and return the metrics, write ``xyz.png``, ``path3d.png`` and ``metrics.json``
     into ``out_dir``."""
     out_dir = check_out_files("out", out_dir, OUTPUTS)

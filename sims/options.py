@@ -6,11 +6,7 @@ has no range or default of its own; the sweep config's schema (``sims.schemas``)
 Python keywords (``sims.pareto.run``, ``sims.tune.run``, ...) are tested against them
 (``tests/test_options.py``), and the jobs check their values through :meth:`Option.check`.
 
-How a job flies is one checked object, :class:`FlightOptions`: from the command line
-(:meth:`FlightOptions.from_args`), a sweep config or keyword arguments, checked once by
-:meth:`FlightOptions.check` before any folder is made or any flight flown, which gives a
-:class:`Flight`: the reference, the calibration read once, the scenario and the label outputs
-print.
+How a job flies is one checked object made of the flight section: ``sims.flight``.
 """
 
 from __future__ import annotations
@@ -19,38 +15,29 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-import jax.numpy as jnp
-
-import fpid_jax as fj
 from fpid_jax import trajectory as traj
 from fpid_jax.scenario import CONTROL_DT
 
 from .inputs import (
     MAX_SEED,
     NO_CALIBRATION,
-    calibration_label,
     check_float,
     check_int,
-    check_reachable,
     fail,
     float_arg,
     int_arg,
     out_path,
 )
-from .inputs import resolve_calibration as _resolve
-from .waypoints_files import load_reference
 
 __all__ = [
     "AIRS",
     "COMMANDS",
-    "DEFAULT_FLIGHT",
+    "MAX_SECONDS",
     "MIN_SECONDS",
     "SECTIONS",
-    "Flight",
-    "FlightOptions",
     "Option",
     "add_options",
-    "checked_flight",
+    "check_options",
     "declared",
 ]
 
@@ -275,6 +262,95 @@ def _pareto() -> tuple[Option, ...]:
     )
 
 
+# fpid tune's goal: a weight or a budget, and the budget's margin.
+_TUNE_GOAL = (
+    _o(
+        "weight",
+        "goal",
+        "minimise (1-W) RMSE/RMSE0 + W TV/TV0 (the default goal: W = 0.5)",
+        kind="float",
+        low=0.0,
+        high=1.0,
+        group="goal",
+        metavar="W",
+    ),
+    _o(
+        "max_tv",
+        "goal",
+        "minimise RMSE subject to TV <= X",
+        kind="float",
+        low=1e-6,
+        high=1e6,
+        group="goal",
+        metavar="X",
+    ),
+    _o(
+        "max_rmse",
+        "goal",
+        "minimise TV subject to RMSE <= X metres",
+        kind="float",
+        low=1e-6,
+        high=100.0,
+        group="goal",
+        metavar="X",
+    ),
+    _o(
+        "margin_se",
+        "goal",
+        "a budget is kept on the optimisation seeds with this many "
+        "standard errors of their mean to spare",
+        2.0,
+        kind="float",
+        low=0.0,
+        high=10.0,
+    ),
+)
+
+
+_TUNE_SEARCH = (
+    _o(
+        "method",
+        "search",
+        "CMA-ES (evosax, 16 candidates a generation) or gradient steps through the flights",
+        "cmaes",
+        choices=("cmaes", "gradient"),
+    ),
+    _o(
+        "steps",
+        "search",
+        "gradient steps or CMA-ES generations",
+        60,
+        kind="int",
+        low=1,
+        high=10_000,
+    ),
+    _o(
+        "learning_rate",
+        "search",
+        "Adam step size in the unconstrained coordinates (default: 0.05)",
+        kind="float",
+        low=1e-6,
+        high=10.0,
+    ),
+    _opt_seeds(32),
+    _SEEDS["eval_seeds"],
+    _o(
+        "mode",
+        "search",
+        "the gradient: exact in forward or reverse mode, or smoothed "
+        "central differences (default: chosen by the flight's length and the parameters)",
+        choices=("forward", "reverse", "smoothed"),
+    ),
+    _o(
+        "constraint",
+        "search",
+        "how a gradient step keeps a budget: a projected step on the "
+        "linearised budget (default) or Adam on an augmented Lagrangian",
+        choices=("projected", "lagrangian"),
+    ),
+)
+
+
 def _tune() -> tuple[Option, ...]:
     return (
         *_FLIGHT,
@@ -301,86 +377,8 @@ def _tune() -> tuple[Option, ...]:
             kind="pairs",
             metavar="NAME[=VALUE]",
         ),
-        _o(
-            "weight",
-            "goal",
-            "minimise (1-W) RMSE/RMSE0 + W TV/TV0 (the default goal: W = 0.5)",
-            kind="float",
-            low=0.0,
-            high=1.0,
-            group="goal",
-            metavar="W",
-        ),
-        _o(
-            "max_tv",
-            "goal",
-            "minimise RMSE subject to TV <= X",
-            kind="float",
-            low=1e-6,
-            high=1e6,
-            group="goal",
-            metavar="X",
-        ),
-        _o(
-            "max_rmse",
-            "goal",
-            "minimise TV subject to RMSE <= X metres",
-            kind="float",
-            low=1e-6,
-            high=100.0,
-            group="goal",
-            metavar="X",
-        ),
-        _o(
-            "margin_se",
-            "goal",
-            "a budget is kept on the optimisation seeds with this many "
-            "standard errors of their mean to spare",
-            2.0,
-            kind="float",
-            low=0.0,
-            high=10.0,
-        ),
-        _o(
-            "method",
-            "search",
-            "CMA-ES (evosax, 16 candidates a generation) or gradient steps through the flights",
-            "cmaes",
-            choices=("cmaes", "gradient"),
-        ),
-        _o(
-            "steps",
-            "search",
-            "gradient steps or CMA-ES generations",
-            60,
-            kind="int",
-            low=1,
-            high=10_000,
-        ),
-        _o(
-            "learning_rate",
-            "search",
-            "Adam step size in the unconstrained coordinates (default: 0.05)",
-            kind="float",
-            low=1e-6,
-            high=10.0,
-        ),
-        _opt_seeds(32),
-        _SEEDS["eval_seeds"],
-        _o(
-            "mode",
-            "search",
-            "the gradient: exact in forward or reverse mode, or smoothed "
-            "central differences (default: chosen by the flight's length and the parameters)",
-            choices=("forward", "reverse", "smoothed"),
-        ),
-        _o(
-            "constraint",
-            "search",
-            "how a gradient step keeps a budget: a projected step on the "
-            "linearised budget (default) or Adam on an augmented Lagrangian",
-            choices=("projected", "lagrangian"),
-        ),
+        *_TUNE_GOAL,
+        *_TUNE_SEARCH,
         _out("results/tune"),
         _QUIET,
     )
@@ -516,6 +514,13 @@ COMMANDS = {
 }
 
 
+def check_options(command: str, **values) -> dict:
+    """``values`` (``name=value`` of ``command``'s options) each checked against its
+    declaration; returns them checked (one-line ``ValueError`` naming the first bad one)."""
+    options = declared(command)
+    return {name: options[name].check(value) for name, value in values.items()}
+
+
 def declared(command: str) -> dict[str, Option]:
     """``{name: Option}`` of ``command``, in its help's order."""
     return {o.name: o for o in COMMANDS[command]()}
@@ -557,145 +562,3 @@ def add_options(
             kw |= {"action": "append", "default": None}
         kw["type"] = types.get(o.name, _ARG_TYPES.get(o.kind))
         g.add_argument(o.flag, **{k: v for k, v in kw.items() if v is not None or k == "default"})
-
-
-@dataclasses.dataclass(frozen=True)
-class Flight:
-    """A checked :class:`FlightOptions`: what the job flies.
-
-    Attributes:
-      options: the options it was checked from.
-      reference: the reference trajectory, cut to ``options.seconds``.
-      calibration: the calibration's values (None: the literature values).
-      calibration_path: its file (None: the literature values).
-      calibration_text: how outputs name it (``sims.inputs.calibration_label``).
-    """
-
-    options: FlightOptions
-    reference: traj.Reference
-    calibration: dict | None
-    calibration_path: Path | None
-    calibration_text: str
-
-    @property
-    def wind(self) -> bool:
-        """Whether the flight is in the lab's wind (else calm air)."""
-        return self.options.wind == "lab"
-
-    @property
-    def duration(self) -> float:
-        """s, the flight's length."""
-        return int(self.reference.p.shape[0]) * CONTROL_DT
-
-    def first(self, seconds: float) -> Flight:
-        """The same flight cut to its first ``seconds`` (checked as the option is)."""
-        check_float("seconds", seconds, MIN_SECONDS, min(self.duration, MAX_SECONDS))
-        return dataclasses.replace(
-            self,
-            options=dataclasses.replace(self.options, seconds=seconds),
-            reference=traj.first_seconds(self.reference, seconds, CONTROL_DT),
-        )
-
-    def scenario(self, wind: bool | None = None, dtype=jnp.float32, **static) -> fj.Scenario:
-        """The scenario (``wind`` None: the options' air)."""
-        ref = self.reference
-        if jnp.dtype(dtype) != ref.p.dtype:
-            ref = traj.Reference(jnp.asarray(ref.p, dtype), jnp.asarray(ref.v, dtype))
-        return fj.lab_scenario(
-            ref, self.wind if wind is None else wind, self.calibration, dtype, **static
-        )
-
-    @property
-    def trajectory_label(self) -> str:
-        o = self.options
-        return str(o.waypoints) if o.waypoints is not None else o.trajectory
-
-    @property
-    def calibration_label(self) -> str:
-        return self.calibration_text
-
-    @property
-    def label(self) -> str:
-        """One line for outputs: the trajectory, its length, the air and the model."""
-        where = (
-            Path(self.options.waypoints).name
-            if self.options.waypoints is not None
-            else f"{self.options.trajectory} trajectory"
-        )
-        air = "the lab's wind" if self.wind else "calm air"
-        return f"{where}, {self.duration:g} s, {air}; calibration {self.calibration_label}"
-
-    def record(self) -> dict:
-        """The flight's part of a job's summary."""
-        return {
-            "trajectory": self.trajectory_label,
-            "wind": self.wind,
-            "seconds": float(self.duration),
-            "calibration": self.calibration,
-            "calibration_file": self.calibration_label,
-        }
-
-
-@dataclasses.dataclass(frozen=True)
-class FlightOptions:
-    """How a job flies, unchecked: the fields are the declared flight options (their ranges
-    and defaults are those of :func:`declared`'s ``flight`` section).
-
-    Attributes:
-      trajectory: a name of ``fpid_jax.trajectory.NAMED`` (default the paper's).
-      waypoints: a waypoint CSV file (x, y, z, hold seconds); instead of ``trajectory``.
-      seconds: fly only the first ``seconds`` (None: all of it); at least
-        :data:`MIN_SECONDS`, at most the trajectory's length.
-      wind: ``'lab'``, the lab's wind of the calibration, or ``'none'``, calm air.
-      calibration: a calibration JSON, ``'none'`` for the literature values, or None for the
-        one shipped in the package.
-    """
-
-    trajectory: str = "paper"
-    waypoints: Path | None = None
-    seconds: float | None = None
-    wind: str = "lab"
-    calibration: str | Path | None = None
-
-    @classmethod
-    def from_args(cls, args: argparse.Namespace) -> FlightOptions:
-        """The options of a command line made with :func:`add_options`."""
-        return cls(**{f.name: getattr(args, f.name) for f in dataclasses.fields(cls)})
-
-    def check(self) -> Flight:
-        """Every option checked (one-line ``ValueError`` / ``FileNotFoundError`` naming it),
-        the trajectory built and the calibration read, once."""
-        options = declared("sweep")
-        options["wind"].check(self.wind)
-        if self.waypoints is not None:
-            if self.trajectory != options["trajectory"].default:
-                raise ValueError(
-                    f"waypoints={str(self.waypoints)[:80]!r} and trajectory="
-                    f"{self.trajectory!r} both say what is flown; give one"
-                )
-            ref, where = load_reference(Path(self.waypoints)), str(self.waypoints)
-        else:
-            options["trajectory"].check(self.trajectory)
-            ref, where = traj.named(self.trajectory), f"trajectory {self.trajectory}"
-        check_reachable(ref, where)  # the whole file: a cut flight would hide a bad waypoint
-        calib, path = _resolve(self.calibration)
-        flight = Flight(
-            dataclasses.replace(self, seconds=None),
-            ref,
-            calib,
-            path,
-            calibration_label(path, calib),
-        )
-        return flight if self.seconds is None else flight.first(self.seconds)
-
-
-# The jobs' default: the paper's trajectory, whole, in the lab's wind, the shipped calibration.
-DEFAULT_FLIGHT = FlightOptions()
-
-
-def checked_flight(flight: FlightOptions) -> Flight:
-    """``flight`` checked (:meth:`FlightOptions.check`); a job's ``flight`` argument that is
-    not a :class:`FlightOptions` is refused in one line."""
-    if not isinstance(flight, FlightOptions):
-        raise ValueError(f"flight={flight!r} must be a sims.options.FlightOptions")
-    return flight.check()

@@ -35,7 +35,7 @@ from .inputs import (
     resolve_calibration,
 )
 from .lab import WINDS, load_paper_tables
-from .options import declared
+from .options import check_options as declared_checks
 
 # What the job writes into its folder (checked before it flies).
 OUTPUTS = (
@@ -468,9 +468,7 @@ def side_by_side(
 
 def check_options(out_dir: Path, n_seeds: int, seconds: float | None) -> Path:
     """The experiment's options, before anything flies; returns the output folder."""
-    options = declared("paper")
-    options["seeds"].check(n_seeds)
-    options["seconds"].check(seconds)
+    declared_checks("paper", seeds=n_seeds, seconds=seconds)
     return check_out_files("out", out_dir, OUTPUTS)
 
 
@@ -492,15 +490,13 @@ def run_with_fits(
     ``out_dir/calibration.json``, then :func:`run` on the result. Every option is checked
     (``sims.options``' ``paper`` section) before anything flies."""
     check_options(out_dir, n_seeds, seconds)
-    options = declared("paper")
-    for name, value in (
-        ("global_points", global_points),
-        ("local_points", local_points),
-        ("calibration_seeds", calibration_seeds),
-        ("wind_global_points", wind_global_points),
-        ("wind_local_points", wind_local_points),
-    ):
-        options[name].check(value)
+    sizes = (global_points, local_points, calibration_seeds)
+    declared_checks(
+        "paper",
+        **dict(zip(("global_points", "local_points", "calibration_seeds"), sizes, strict=True)),
+        wind_global_points=wind_global_points,
+        wind_local_points=wind_local_points,
+    )
     if (calibrate or calibrate_wind) and calibration is not None:
         resolve_calibration(calibration)  # a named file is checked before a fit too
     if calibrate_wind:
@@ -515,9 +511,7 @@ def run_with_fits(
     if calibrate:
         from .calibrate import fit_and_write as fit_vehicle
 
-        calibration = fit_vehicle(
-            out_dir / "calibration.json", global_points, local_points, calibration_seeds
-        )
+        calibration = fit_vehicle(out_dir / "calibration.json", *sizes)
     if calibrate_wind:
         from .calibrate_wind import fit_and_write
 

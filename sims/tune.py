@@ -28,8 +28,8 @@ from optimise.tune_cmaes import CMAESTuneConfig, tune_cmaes
 
 from .controller_files import controller_from_entry, load_controllers, parse_spec
 from .files import write_json_atomic, write_png_atomic, write_text_atomic
+from .flight import DEFAULT_FLIGHT, Flight, FlightOptions, checked_flight
 from .inputs import check_float, check_int, check_out_files
-from .options import DEFAULT_FLIGHT, Flight, FlightOptions, checked_flight
 from .pareto.outputs import yaml_text
 from .pareto.setup import EVAL_SEED_BASE, check_flights
 from .progress import Progress

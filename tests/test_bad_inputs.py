@@ -490,7 +490,7 @@ def _api_cases():
     import fpid_jax as fj
     from fpid_jax import trajectory as tr
     from sims import fly, paper, pareto, surfaces
-    from sims.options import FlightOptions
+    from sims.flight import FlightOptions
 
     sc = fj.make_scenario(tr.hover([0.0, 0.0, 1.0], 0.1), False)
     empty = sc.replace(reference=tr.Reference(sc.reference.p[:0], sc.reference.v[:0]))

@@ -1,5 +1,5 @@
-"""One way from options to a flight (sims.options): checked once, one limit per option, the
-same scenario every job flies, and the command line's flight options shared."""
+"""One way from options to a flight (sims.options, sims.flight): checked once, one limit per
+option, the same scenario every job flies, and the command line's flight options shared."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ import pytest
 
 import fpid_jax as fj
 from sims.cli import build_parser
-from sims.options import MIN_SECONDS, FlightOptions
+from sims.flight import FlightOptions
+from sims.options import MIN_SECONDS
 
 
 def test_the_flight_is_the_lab_scenario_of_its_options(tmp_path):
@@ -133,7 +134,8 @@ def test_the_jobs_keywords_have_the_declared_defaults():
     ``sims.paper.run_with_fits``) default to the declared values."""
     import inspect
 
-    from sims.options import DEFAULT_FLIGHT, declared
+    from sims.flight import DEFAULT_FLIGHT
+    from sims.options import declared
     from sims.paper import run_with_fits
     from sims.pareto import run as pareto_run
     from sims.tune import run as tune_run

@@ -9,7 +9,7 @@ import pytest
 
 import optimise as op
 from sims import pareto
-from sims.options import FlightOptions
+from sims.flight import FlightOptions
 
 # The reduced runs' flight: the first 2 s of the paper's trajectory, the literature values.
 TINY = FlightOptions(seconds=2.0, calibration="none")
@@ -124,7 +124,7 @@ def test_waypoint_file_and_calm_air(tmp_path):
         (dict(flight=FlightOptions(trajectory="hover", seconds=30.0)), "seconds"),
         (dict(flight=FlightOptions(waypoints="/nonexistent/route.csv")), "route.csv"),
         (dict(flight=FlightOptions(wind="yes")), "wind"),
-        (dict(flight={"seconds": 2.0}), "flight=.* must be a sims.options.FlightOptions"),
+        (dict(flight={"seconds": 2.0}), "flight=.* must be a sims.flight.FlightOptions"),
         (dict(budget=0), "budget"),
         (dict(budget=-5), "budget"),
         (dict(method="annealing"), "method"),

@@ -156,7 +156,7 @@ def measure(base: str, batch: int = 4096, seconds: float = 80.0, rounds: int = 8
 
 
 def run(base: str, out: Path, batch: int = 4096, seconds: float = 80.0, rounds: int = 8) -> Path:
-    from sims.options import DEFAULT_FLIGHT
+    from sims.flight import DEFAULT_FLIGHT
 
     # Each tree flies its own default model; this tree's is named (the base's is its commit's).
     rec = bench_record(

@@ -218,7 +218,7 @@ def measure(
     from fpid_jax import sensitivity as se
     from fpid_jax.batch import flights
     from fpid_jax.metrics import STATUS_OK
-    from sims.options import FlightOptions
+    from sims.flight import FlightOptions
 
     flight = FlightOptions(calibration=calibration).check()
     space = op.SearchSpace()

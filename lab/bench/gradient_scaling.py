@@ -54,7 +54,7 @@ def measure(family: str, points: int, seconds: float) -> dict:
     from fpid_jax.flight import simulate
     from fpid_jax.sensitivity import for_gradients, value_and_jacobian
     from sims.bench.records import interleaved
-    from sims.options import FlightOptions
+    from sims.flight import FlightOptions
 
     sc = FlightOptions(seconds=seconds).check().scenario()
     derivative = chosen_derivative()
@@ -118,8 +118,8 @@ def _one(family: str, points: int, seconds: float) -> dict:
 def main(argv=None, prog: str = "python -m lab gradient-scaling") -> int:
     from lab.bench import write_bench_record
     from sims.bench.records import add_out_argument, record_file
+    from sims.flight import FlightOptions
     from sims.inputs import check_float, check_int, float_arg, int_arg, one_line
-    from sims.options import FlightOptions
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     add_out_argument(p, RECORD)

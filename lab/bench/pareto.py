@@ -57,8 +57,8 @@ from fpid_jax.controllers import PAPER_CELLS
 from sims import pareto as pa
 from sims.bench.records import add_out_argument, machine_info, previous_record
 from sims.files import write_json_atomic
+from sims.flight import FlightOptions
 from sims.inputs import float_arg, int_arg
-from sims.options import FlightOptions
 
 from .pareto_report import render
 

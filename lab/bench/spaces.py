@@ -53,8 +53,8 @@ from fpid_jax.fuzzy import phi
 from sims import pareto as pa
 from sims.bench.records import add_out_argument, machine_info, previous_record
 from sims.files import write_json_atomic, write_png_atomic, write_text_atomic
+from sims.flight import FlightOptions
 from sims.inputs import check_float, float_arg, int_arg
-from sims.options import FlightOptions
 
 from .pareto import _stats
 

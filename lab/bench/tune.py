@@ -39,7 +39,7 @@ def ps5_heldout():
     import fpid_jax as fj
     import optimise as op
     from fpid_jax.controllers import paper_cell
-    from sims.options import DEFAULT_FLIGHT
+    from sims.flight import DEFAULT_FLIGHT
     from sims.pareto.setup import EVAL_SEED_BASE
 
     sc = DEFAULT_FLIGHT.check().scenario()

@@ -35,8 +35,8 @@ from lab.bench import write_bench_record
 from optimise.tune import Goal, TuneConfig, choose, objectives_and_se, tune
 from optimise.tune_cmaes import CMAESTuneConfig, tune_cmaes
 from sims.bench.records import add_out_argument, record_file
+from sims.flight import DEFAULT_FLIGHT
 from sims.inputs import check_float, check_int, float_arg, int_arg, one_line
-from sims.options import DEFAULT_FLIGHT
 from sims.pareto.setup import EVAL_SEED_BASE
 from sims.tune import COMMITTED_FRONT, OPT_SEEDS, best_on_front, committed_front
 

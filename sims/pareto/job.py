@@ -19,8 +19,8 @@ from optimise.psl import knob_points
 
 from ..controller_files import curves_document
 from ..files import write_json_atomic, write_text_atomic
+from ..flight import DEFAULT_FLIGHT, Flight, FlightOptions, checked_flight
 from ..inputs import check_int, check_out_files, check_seed
-from ..options import DEFAULT_FLIGHT, Flight, FlightOptions, checked_flight
 from ..progress import Progress
 from .outputs import (
     controllers_of,
@@ -140,7 +140,7 @@ def run(
       method: one of ``METHODS`` (see the module docstring).
       opt_seeds: wind seeds ``0 .. opt_seeds - 1`` of the optimisation, in [1, 1000].
       eval_seeds: held-out seeds ``1000 .. 1000 + eval_seeds - 1``, in [1, 1000].
-      flight: what is flown (``sims.options.FlightOptions``: the trajectory or a waypoint file,
+      flight: what is flown (``sims.flight.FlightOptions``: the trajectory or a waypoint file,
         how many seconds of it, the lab's wind of the calibration or calm air, the
         calibration); the paper's eleven configurations fly the same scenario.
       frozen: parameters held fixed, ``{name: value}`` (names of the space's family, values

@@ -92,6 +92,12 @@ def build_parser(prog: str = "fpid sweep") -> argparse.ArgumentParser:
         + ", ".join(SWEEPABLE),
     )
     add_options(p, "sweep", unset=True)  # the flight, declared once for every command
+    _running_arguments(p)
+    return p
+
+
+def _running_arguments(p: argparse.ArgumentParser) -> None:
+    """How the sweep runs: memory, chunks, devices, workers, and many processes."""
     r = p.add_argument_group("running")
     r.add_argument(
         "--memory-gib",
@@ -153,7 +159,6 @@ def build_parser(prog: str = "fpid sweep") -> argparse.ArgumentParser:
         help="use jax.distributed even without --coordinator (SLURM, Open MPI, "
         "Kubernetes are detected by JAX)",
     )
-    return p
 
 
 def build_plot_parser(prog: str = "fpid sweep plot") -> argparse.ArgumentParser:
