@@ -9,7 +9,6 @@ from . import (
     bridge,
     control,
     curves,
-    families,
     fan,
     fuzzy,
     parallel,
@@ -21,7 +20,7 @@ from . import (
 )
 from .autopilot import Autopilot, bebop2_autopilot
 from .calibration import apply_calibration, shipped_calibration
-from .controllers import (
+from .control import (
     AxisFPIDGains,
     FOUGains,
     FPIDGains,
@@ -31,6 +30,8 @@ from .controllers import (
     fou_gains,
     horizontal_vertical,
     mix_controllers,
+    paper_cell,
+    paper_cells,
     paper_fpid,
     paper_pid,
     paper_t1,
@@ -69,7 +70,6 @@ __all__ = [
     "curves",
     "default_sensing",
     "fan",
-    "families",
     "fly",
     "fou_gains",
     "fuzzy",
@@ -79,6 +79,8 @@ __all__ = [
     "make_scenario",
     "mix_controllers",
     "no_wind",
+    "paper_cell",
+    "paper_cells",
     "paper_fpid",
     "paper_pid",
     "paper_scenario",

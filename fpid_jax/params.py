@@ -29,13 +29,16 @@ import numpy as np
 
 from .autopilot import ATT_OMEGA, TILT_MAX_DEG, VZ_MAX_MPS
 from .bridge import MAX_V
-from .controllers import PAPER_ALPHA_I, PAPER_K_D, PAPER_K_DE, PAPER_K_E, PAPER_K_I, PAPER_K_P
+from .control.base import ALPHA_NAMES, GAIN_NAMES, PAPER_K_DE, PAPER_K_E, SEARCH_NAMES
+from .control.paper import PAPER_ALPHA_I, PAPER_K_D, PAPER_K_I, PAPER_K_P
 from .sensing import POS_NOISE_STD_M, VEL_CUTOFF_HZ
 from .vehicle import BEBOP2_MASS_KG
 
 __all__ = [
     "ALPHA_NAMES",
+    "APEX",
     "CONTROLLER",
+    "HEIGHT",
     "GAIN_NAMES",
     "PARAMS",
     "SCENARIO",
@@ -53,7 +56,7 @@ class Param:
 
     Attributes:
       name: the key used everywhere (config files, options, outputs).
-      low, high: the allowed range; ``open`` excludes both ends.
+      low, high: the allowed range; ``open`` excludes both ends, ``low_open`` the low one.
       unit: its unit ('' if dimensionless).
       default: the value when nobody sets it (the paper's, or the Bebop 2's).
       box: ``(low, high)`` explored by default by searches and fits (inside the range).
@@ -74,6 +77,7 @@ class Param:
     doc: str
     open: bool = False
     log: bool = False
+    low_open: bool = False
     ros: str | None = None
     setter: Callable | None = dataclasses.field(default=None, repr=False, compare=False)
 
@@ -81,12 +85,14 @@ class Param:
         """Whether ``v`` is a finite number in the allowed range."""
         if not math.isfinite(v):
             return False
-        return self.low < v < self.high if self.open else self.low <= v <= self.high
+        if self.open:
+            return self.low < v < self.high
+        return (self.low < v if self.low_open else self.low <= v) and v <= self.high
 
     @property
     def range_text(self) -> str:
         """The allowed range as text, e.g. ``(0, 1)`` or ``[0.3, 1] kg``."""
-        a, b = ("(", ")") if self.open else ("[", "]")
+        a, b = ("(", ")") if self.open else ("(" if self.low_open else "[", "]")
         return f"{a}{self.low:g}, {self.high:g}{b}" + (f" {self.unit}" if self.unit else "")
 
     def check(self, value, where: str | None = None) -> float:
@@ -278,6 +284,33 @@ CONTROLLER: dict[str, Param] = {
         ),
     )
 }
+
+# The generalised N-set terms' numbers (fpid_jax.fuzzy.fou), named per term and set by the
+# fou<N> families of fpid_jax.control (h0_p, a1_p, ...): one range each.
+HEIGHT = Param(
+    "height",
+    0.0,
+    1.0,
+    "",
+    0.5,
+    (0.01, 1.0),
+    "fpid_jax.fuzzy.fou: a lower-MF height in (0, 1] (1 is a type-1 set); the box keeps off 0, "
+    "where the set's lower membership vanishes, as the FOU parameters' box does",
+    "lower-MF height of one set of a generalised IT2 term",
+    low_open=True,
+)
+APEX = Param(
+    "apex",
+    0.0,
+    1.0,
+    "",
+    0.5,
+    (0.05, 0.95),
+    "fpid_jax.fuzzy.fou: an apex fraction in (0, 1) keeps the apexes ordered; the box keeps "
+    "two apexes at least 5 % of the span left to them apart",
+    "apex fraction of one inner set of a generalised IT2 term",
+    open=True,
+)
 
 SCENARIO: dict[str, Param] = {
     p.name: p
@@ -504,6 +537,4 @@ WIND: dict[str, Param] = {
 }
 
 PARAMS: dict[str, Param] = {**CONTROLLER, **SCENARIO}
-GAIN_NAMES = ("k_p", "k_i", "k_d")
-ALPHA_NAMES = ("alpha_p", "alpha_i", "alpha_d")
-SEARCH_NAMES = GAIN_NAMES + ALPHA_NAMES  # the six parameters of the paper's search space
+# GAIN_NAMES, ALPHA_NAMES and SEARCH_NAMES (the paper's six) come from fpid_jax.control.base.

@@ -112,7 +112,7 @@ def tick(
 
     Args:
       sc: the scenario (its vehicle, autopilot and sensing leaves those of this flight).
-      gains: the controller's parameters (``fpid_jax.controllers``).
+      gains: the controller's parameters (``fpid_jax.control``).
       state: the flight at the start of the tick.
       inp: the tick's reference and sampling schedule.
       noise: (3,) standard normals of this tick's motion-capture sample.

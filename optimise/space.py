@@ -1,7 +1,8 @@
 """The search space of the SI-IT2-FPID: box bounds, frozen parameters, unconstrained coordinates.
 
-A space searches one controller family (:mod:`fpid_jax.families`): the paper's six
-parameters (default), the 12 per-axis ones, or the gains and generalised N-set terms.
+A space searches one controller family (:mod:`fpid_jax.control`, ``family``): the paper's six
+parameters (default), the 12 per-axis ones, the gains and generalised N-set terms, the gains
+of the PID, the T1-FPID or a table controller.
 
 An optimiser works on an unconstrained vector ``z`` of shape ``(..., n_free)``; the gains are
 ``to_params(space, z)``. Each free parameter ``x`` with bounds ``[low, high]`` is
@@ -39,9 +40,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from fpid_jax.families import APEX_BOX, HEIGHT_BOX, Family
-from fpid_jax.families import family as family_of
-from fpid_jax.params import CONTROLLER, GAIN_NAMES, SEARCH_NAMES
+from fpid_jax.control import Family
+from fpid_jax.control import family as family_of
+from fpid_jax.params import APEX, CONTROLLER, GAIN_NAMES, HEIGHT, SEARCH_NAMES
 
 __all__ = [
     "ALPHA_BOUNDS",
@@ -56,6 +57,8 @@ __all__ = [
 ]
 
 PARAM_NAMES = SEARCH_NAMES
+HEIGHT_BOX = HEIGHT.box  # a lower-MF height's default bounds
+APEX_BOX = APEX.box  # an apex fraction's
 GAIN_BOUNDS = CONTROLLER["k_p"].box
 ALPHA_BOUNDS = CONTROLLER["alpha_p"].box
 
@@ -89,8 +92,10 @@ class SearchSpace:
         ``per-axis`` family the default of both axes' copies (``k_p_xy``, ``k_p_z``).
       alpha_p, alpha_i, alpha_d: ``(low, high)`` bounds of the FOU parameters, inside (0, 1)
         (default ``ALPHA_BOUNDS``), likewise.
-      family: the controller family (:mod:`fpid_jax.families`): ``'paper'`` (the six
-        parameters, default), ``'per-axis'`` (12) or ``'fou<N>'`` (the gains and N-set terms).
+      family: the controller family, a name of ``fpid_jax.control.family`` (``'paper'``, the
+        six parameters, default; ``'per-axis'`` (12), ``'fou<N>'`` (the gains and N-set
+        terms), ``'pid'``, ``'t1'``, ``'table'``) or a :class:`fpid_jax.control.Family` (a
+        table family holds its tables).
       box: bounds of any of the family's parameters by name, ``{name: (low, high)}``, over
         the defaults (heights ``HEIGHT_BOX``, apex fractions ``APEX_BOX``).
       frozen: parameters held fixed, ``{name: value}`` (stored as a tuple of pairs in the
@@ -115,7 +120,7 @@ class SearchSpace:
     log_scale: tuple[str, ...] = ()
     k_e: float = CONTROLLER["k_e"].default
     k_de: float = CONTROLLER["k_de"].default
-    family: str = "paper"
+    family: str | Family = "paper"
     box: Mapping[str, tuple[float, float]] | tuple[tuple[str, tuple[float, float]], ...] = ()
 
     def __post_init__(self):
@@ -175,8 +180,13 @@ class SearchSpace:
 
     @property
     def controller_family(self) -> Family:
-        """The :class:`fpid_jax.families.Family` of ``family``."""
+        """The :class:`fpid_jax.control.Family` of ``family``."""
         return family_of(self.family)
+
+    @property
+    def family_name(self) -> str:
+        """The family's name (what outputs record)."""
+        return self.controller_family.name
 
     @property
     def names(self) -> tuple[str, ...]:

@@ -34,7 +34,7 @@ import fpid_jax as fj
 from fpid_jax import trajectory as traj
 from fpid_jax.bridge import CHAINS
 from fpid_jax.calibration import FITTED
-from fpid_jax.controllers import PAPER_CELLS, paper_cells
+from fpid_jax.control import PAPER_CELLS, paper_cells
 from fpid_jax.params import SCENARIO
 
 from .files import write_json_atomic

@@ -48,7 +48,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import fpid_jax as fj
-from fpid_jax.controllers import PAPER_CELLS, paper_cells
+from fpid_jax.control import PAPER_CELLS, paper_cells
 from fpid_jax.params import WIND
 from fpid_jax.wind_models import WIND_MODELS, build_wind
 

@@ -1,10 +1,13 @@
 """Controller files: the ``controllers.yaml`` / ``controllers.json`` that ``fpid pareto`` and
-``fpid tune`` write, read back into SI-IT2-FPID parameters; and the curves files
-(``curves.yaml`` / ``curves.json``, any fuzzy PID as tables: :func:`curves_document` makes
-them, :func:`load_curves` reads them).
+``fpid tune`` write, read back into controllers; the curves files (``curves.yaml`` /
+``curves.json``, any fuzzy PID as tables: :func:`curves_document` makes them,
+:func:`load_curves` reads them); and :func:`resolve_controller`, the one place a controller
+spec becomes a controller (``fpid_jax.control.resolve`` for cells and families, the files
+here).
 
 A controllers file maps entry names to parameter tables, keys as in the authors' ROS
-dynamic_reconfigure (``k_p, k_i, k_d, alpha_p, alpha_i, alpha_d``, optionally ``k_e, k_de``)::
+dynamic_reconfigure (``k_p, k_i, k_d, alpha_p, alpha_i, alpha_d``, optionally ``k_e, k_de``),
+or, for a gains-only family, ``family: pid`` (or ``t1``) and its three gains::
 
     knee:
       k_p: 0.58985
@@ -22,13 +25,24 @@ from pathlib import Path
 
 import numpy as np
 
-from fpid_jax.control import ROS_KEYS, FPIDGains, check_axis_gains
-from fpid_jax.curves import AXES, control_curves, curve_grid
+from fpid_jax.control import (
+    PAPER_CELLS,
+    ROS_KEYS,
+    SPEC_TEXT,
+    FPIDGains,
+    Resolved,
+    check_axis_gains,
+    family,
+    resolve,
+    resolved_of,
+    with_overrides,
+)
+from fpid_jax.curves import AXES, control_curves, curve_grid, curves_controller
 from fpid_jax.curves import DEFAULT_POINTS as CURVE_POINTS
 from fpid_jax.params import CONTROLLER
 
 from .documents import read_document
-from .schemas import ControllerEntry, ControllersFile, CurvesFile, validate
+from .schemas import ControllerEntry, ControllersFile, CurvesFile, GainsEntry, validate
 
 __all__ = [
     "REQUIRED_KEYS",
@@ -38,35 +52,90 @@ __all__ = [
     "load_controllers",
     "load_curves",
     "parse_spec",
+    "resolve_controller",
 ]
 
 REQUIRED_KEYS = ROS_KEYS
 OPTIONAL_KEYS = ("k_e", "k_de")
+FILE_SPEC_TEXT = (
+    f"{SPEC_TEXT}, or FILE:NAME (an entry of a controllers or curves file, e.g. "
+    "results/pareto/controllers.yaml:knee)"
+)
 MAX_FILE_BYTES = 1 << 20  # a controllers file is a few hundred bytes; refuse what is not one
 
 
 def load_controllers(path: str | os.PathLike) -> dict[str, dict[str, float]]:
     """Every entry of a controllers file (``.yaml``/``.yml`` or ``.json``), checked by its
-    schema (``sims.schemas.ControllersFile``: the ROS keys, every value in its range).
+    schema (``sims.schemas.ControllersFile``: the ROS keys, or a gains-only family and its
+    gains, every value in its range).
 
     Raises:
       FileNotFoundError: no such file.
       ValueError: one line naming the file, the key path (for YAML a line) and what is
         allowed.
     """
-    doc = read_document(path, "controllers file", MAX_FILE_BYTES)
+    return _controllers_of(read_document(path, "controllers file", MAX_FILE_BYTES), path)
+
+
+def _controllers_of(doc, path) -> dict[str, dict]:
     entries = validate(ControllersFile, doc, f"controllers file {Path(path)}")
     return {name: e.model_dump(exclude_none=True) for name, e in entries.items()}
 
 
-def controller_from_entry(entry: dict[str, float], where: str) -> FPIDGains:
-    """SI-IT2-FPID parameters of one entry, checked by the controllers file's own entry schema
+def controller_from_entry(entry: dict, where: str):
+    """The controller of one entry, checked by the controllers file's own entry schema
     (``sims.schemas.ControllerEntry``: every key known, every value in its range; ``where``
-    names the entry in messages)."""
-    checked = validate(ControllerEntry, entry, where).model_dump(exclude_none=True)
-    return FPIDGains(
-        **{k: checked.get(k, CONTROLLER[k].default) for k in REQUIRED_KEYS + OPTIONAL_KEYS}
-    )
+    names the entry in messages): SI-IT2-FPID parameters for the ROS keys, else its
+    family's controller."""
+    return _entry_resolved(entry, where, where).controller
+
+
+def _entry_resolved(entry: dict, where: str, label: str) -> Resolved:
+    """The :class:`Resolved` of one controllers-file entry."""
+    if "family" not in entry:
+        checked = validate(ControllerEntry, entry, where).model_dump(exclude_none=True)
+        c = FPIDGains(
+            **{k: checked.get(k, CONTROLLER[k].default) for k in REQUIRED_KEYS + OPTIONAL_KEYS}
+        )
+        return resolved_of(c, label, {k: checked[k] for k in OPTIONAL_KEYS if k in checked})
+    checked = validate(GainsEntry, entry, where).model_dump(exclude_none=True)
+    fam = family(checked.pop("family"))
+    scalings = {k: checked.pop(k) for k in OPTIONAL_KEYS if k in checked}
+    return resolved_of(fam.build(checked, **scalings), label, scalings)
+
+
+def resolve_controller(spec: str, overrides: dict | None = None) -> Resolved:
+    """A controller spec resolved: a paper cell or a family name
+    (``fpid_jax.control.resolve``), or ``FILE:NAME``, an entry of a controllers file
+    (``controllers.yaml``/``.json``, ``tuned.yaml``: its family's controller) or of a curves
+    file (``curves.yaml``/``.json``: the table family, its tables fixed); with ``overrides``
+    ``{name: value}`` in the family's parameter names, each checked against its range.
+
+    Returns:
+      ``Resolved(family, values, controller, label)`` (and the entry's input scalings).
+
+    Raises:
+      FileNotFoundError: the file does not exist.
+      ValueError: one line naming the spec, the entry or the parameter and what is allowed.
+    """
+    if not isinstance(spec, str) or ":" not in spec or spec in PAPER_CELLS:
+        return resolve(spec, overrides, allowed=FILE_SPEC_TEXT)
+    path, name = parse_spec(spec)
+    doc = read_document(path, "controller file", MAX_CURVES_BYTES)
+    if isinstance(doc, dict) and "schema" in doc:  # a curves file: the tables fly
+        entries = _curves_of(doc, path)
+        _has(entries, name, path)
+        out = resolved_of(curves_controller(entries[name]), f"{name} ({path.name}, tables)")
+    else:
+        entries = _controllers_of(doc, path)
+        _has(entries, name, path)
+        out = _entry_resolved(entries[name], f"controllers file {path}: {name}", spec)
+    return with_overrides(out, overrides)
+
+
+def _has(entries: dict, name: str, path: Path) -> None:
+    if name not in entries:
+        raise ValueError(f"{path}: no entry {name!r}; entries: {', '.join(entries)}")
 
 
 def parse_spec(spec: str) -> tuple[Path, str]:
@@ -94,7 +163,10 @@ def load_curves(path: str | os.PathLike) -> dict[str, dict]:
       FileNotFoundError: no such file.
       ValueError: one line naming the file, the key path and what is wrong.
     """
-    doc = read_document(path, "curves file", MAX_CURVES_BYTES)
+    return _curves_of(read_document(path, "curves file", MAX_CURVES_BYTES), path)
+
+
+def _curves_of(doc, path) -> dict[str, dict]:
     curves = validate(CurvesFile, doc, f"curves file {Path(path)}")
     sigma = np.asarray(curves.sigma, np.float64)
     out = {}

@@ -9,51 +9,84 @@ import jax.numpy as jnp
 import numpy as np
 
 import fpid_jax as fj
-from fpid_jax.curves import curves_controller
-from fpid_jax.params import CONTROLLER
+from fpid_jax.control import Resolved, with_overrides
 
-from .controller_files import load_curves, parse_spec
+from .controller_files import resolve_controller
 from .files import write_json_atomic
 from .inputs import check_out_files, check_seed
-from .options import Flight
+from .options import DEFAULT_FLIGHT, Flight, FlightOptions
 from .plots import path3d_figure, xyz_figure
 
 # What the job writes into its folder (checked before it flies).
 OUTPUTS = ("xyz.png", "path3d.png", "metrics.json")
 
 
+# fpid fly's old --controller words, kept while sims.cli passes them (a spec names the same).
+_OLD_KINDS = {"sit2": "paper", "t1": "t1", "pid": "pid"}
+
+
 def build_controller(
     kind: str, k_p: float, k_i: float, k_d: float, alpha_p: float, alpha_i: float, alpha_d: float
 ):
-    """Controller parameters from command-line values, checked against their ranges
-    (``fpid_jax.params``)."""
-    gains = {"k_p": k_p, "k_i": k_i, "k_d": k_d}
-    alphas = {"alpha_p": alpha_p, "alpha_i": alpha_i, "alpha_d": alpha_d}
-    for name, v in (gains | (alphas if kind == "sit2" else {})).items():
-        CONTROLLER[name].check(v)
-    if kind == "sit2":
-        return fj.FPIDGains(k_p, k_i, k_d, alpha_p, alpha_i, alpha_d)
-    if kind == "t1":
-        return fj.T1Gains(k_p, k_i, k_d)
-    if kind == "pid":
-        return fj.PIDGains(k_p, k_i, k_d)
-    raise ValueError(f"controller={kind!r} is not one of sit2, t1, pid")
+    """Controller parameters from the old command-line values (``kind`` sit2, t1 or pid),
+    checked against their ranges; :func:`resolve` is the general form."""
+    if kind not in _OLD_KINDS:
+        raise ValueError(f"controller={kind!r} is not one of {', '.join(_OLD_KINDS)}")
+    values = {"k_p": k_p, "k_i": k_i, "k_d": k_d}
+    values |= {"alpha_p": alpha_p, "alpha_i": alpha_i, "alpha_d": alpha_d}
+    fam = resolve_controller(_OLD_KINDS[kind]).family
+    return resolve_controller(fam.name, {n: values[n] for n in fam.names}).controller
 
 
 def curves_controller_of(spec: str):
     """``(controller, label)`` of ``FILE:NAME``, an entry of a curves file (checked by
     ``sims.controller_files.load_curves``; a one-line ``ValueError`` on an unknown name)."""
-    path, name = parse_spec(spec)
-    entries = load_curves(path)
-    if name not in entries:
-        raise ValueError(f"curves file {path}: no entry {name!r}; entries: {', '.join(entries)}")
-    return curves_controller(entries[name]), f"{name} ({path.name}, tables)"
+    r = resolve_controller(spec)
+    return r.controller, r.label
 
 
-def run(out_dir: Path, controller, flight: Flight, seed: int, label: str) -> dict:
-    """Fly ``controller`` once as ``flight`` says (a checked ``sims.options.FlightOptions``),
+def resolve(controller, overrides: dict | None = None, label: str | None = None) -> Resolved:
+    """What :func:`run` flies: a spec (``sims.controller_files.resolve_controller``: a paper
+    cell, a family, ``FILE:NAME``) with ``overrides``, a :class:`Resolved`, or a controller
+    pytree (its family found from its kind) named ``label``."""
+    if isinstance(controller, Resolved):
+        out = with_overrides(controller, overrides)
+    elif isinstance(controller, str):
+        out = resolve_controller(controller, overrides)
+    else:
+        if overrides:
+            raise ValueError("overrides need a controller spec, not a controller pytree")
+        if label is None:
+            raise ValueError("a controller pytree needs a label")
+        return Resolved(None, {}, controller, label)
+    return out if label is None else out._replace(label=label)
+
+
+def run(
+    out_dir: Path,
+    controller="paper",
+    flight: Flight | FlightOptions = DEFAULT_FLIGHT,
+    seed: int = 0,
+    label: str | None = None,
+    overrides: dict | None = None,
+) -> dict:
+    """Fly a controller once as ``flight`` says (``sims.options.FlightOptions``, checked here,
+    or a checked ``Flight``),
     print and return the metrics, write ``xyz.png``, ``path3d.png`` and ``metrics.json``
-    into ``out_dir``."""
+    into ``out_dir``.
+
+    Args:
+      controller: a spec (a paper cell ``PS-1..PS-9``/``PID``/``T1-FPID``, a family
+        ``paper``/``per-axis``/``fou<N>``/``t1``/``pid``/``table``, or ``FILE:NAME`` of a
+        controllers or curves file), a :class:`fpid_jax.control.Resolved`, or an unbatched
+        controller pytree (then ``label`` names it).
+      label: the label outputs print (default: the spec's).
+      overrides: ``{name: value}`` in the family's parameter names (``--set``).
+    """
+    resolved = resolve(controller, overrides, label)
+    controller, label = resolved.controller, resolved.label
+    if isinstance(flight, FlightOptions):
+        flight = flight.check()
     out_dir = check_out_files("out", out_dir, OUTPUTS)
     seed = check_seed("seed", seed)
     wind = flight.wind

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fpid_jax.controllers import PAPER_ALPHAS, PAPER_CELLS
+from fpid_jax.control import PAPER_CELLS, cell_of_row
 
 __all__ = ["PAPER_TABLES_CSV", "WINDS", "lab_tables", "load_paper_tables"]
 
@@ -24,20 +24,11 @@ def load_paper_tables(path: Path = PAPER_TABLES_CSV) -> dict:
     header, body = rows[0], rows[1:]
     for r in body:
         d = dict(zip(header, r, strict=True))
-        out[(d["wind"], _label(d["controller"], d["alpha_p"], d["alpha_d"]))] = (
+        out[(d["wind"], cell_of_row(d["controller"], d["alpha_p"], d["alpha_d"]))] = (
             float(d["rmse_m"]),
             float(d["tv"]),
         )
     return out
-
-
-def _label(controller: str, alpha_p: str, alpha_d: str) -> str:
-    if controller == "pid":
-        return "PID"
-    if controller == "t1":
-        return "T1-FPID"
-    i, j = PAPER_ALPHAS.index(float(alpha_p)), PAPER_ALPHAS.index(float(alpha_d))
-    return f"PS-{3 * i + j + 1}"
 
 
 def lab_tables(wind: str = "none") -> tuple[np.ndarray, np.ndarray]:

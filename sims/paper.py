@@ -25,7 +25,7 @@ import numpy as np
 
 import fpid_jax as fj
 from fpid_jax import trajectory as traj
-from fpid_jax.controllers import PAPER_ALPHAS, PAPER_CELLS, paper_cells
+from fpid_jax.control import PAPER_ALPHAS, PAPER_CELLS, cell_row, paper_cells
 
 from .files import write_json_atomic, write_png_atomic, write_text_atomic
 from .inputs import (
@@ -56,14 +56,6 @@ OUTPUTS = (
         )
     ),
 )
-
-
-def ps_alphas(label: str) -> tuple[float, float] | tuple[None, None]:
-    """(alpha_p, alpha_d) of a PS-n label, (None, None) for PID and T1-FPID."""
-    if not label.startswith("PS-"):
-        return None, None
-    n = int(label[3:]) - 1
-    return PAPER_ALPHAS[n // 3], PAPER_ALPHAS[n % 3]
 
 
 # --- the calibrated simulator ---------------------------------------------------------------
@@ -123,11 +115,11 @@ def summarise(m: fj.Metrics) -> list[dict]:
         for c, label in enumerate(PAPER_CELLS):
             ok = m.status[w, c] == 0
             rm, tv = m.rmse[w, c][ok], m.tv[w, c][ok]
-            a_p, a_d = ps_alphas(label)
+            word, a_p, a_d = cell_row(label)
             rows.append(
                 {
                     "wind": wind,
-                    "controller": "sit2" if a_p else ("pid" if label == "PID" else "t1"),
+                    "controller": word,
                     "alpha_p": "" if a_p is None else a_p,
                     "alpha_d": "" if a_d is None else a_d,
                     "rmse_m": float(rm.mean()) if ok.any() else float("inf"),

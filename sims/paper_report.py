@@ -15,7 +15,7 @@ import numpy as np
 
 import fpid_jax as fj
 from fpid_jax import trajectory as traj
-from fpid_jax.controllers import PAPER_CELLS, paper_cells
+from fpid_jax.control import PAPER_CELLS, paper_cells
 
 from .calibrate import spearman_rows
 from .lab import WINDS, lab_tables

@@ -19,6 +19,7 @@ record, read back to continue). pydantic was chosen over msgspec by ``fpid bench
 
 from __future__ import annotations
 
+import functools
 from typing import Annotated, Any, Literal, Union
 
 import pydantic
@@ -134,8 +135,23 @@ ControllerEntry = pydantic.create_model(
     **{k: (number(CONTROLLER[k]), ...) for k in _ROS},
     **{k: (number(CONTROLLER[k]), None) for k in ("k_e", "k_de")},
 )
+# A gains-only family's entry (fpid pareto --space pid writes them): its family and gains.
+GainsEntry = pydantic.create_model(
+    "GainsEntry",
+    __config__=STRICT,
+    family=(Literal["pid", "t1"], ...),
+    **{k: (number(CONTROLLER[k]), ...) for k in _ROS[:3]},
+    **{k: (number(CONTROLLER[k]), None) for k in ("k_e", "k_de")},
+)
+AnyControllerEntry = Annotated[
+    Union[  # noqa: UP007
+        Annotated[ControllerEntry, pydantic.Tag("~ros")],
+        Annotated[GainsEntry, pydantic.Tag("~gains")],
+    ],
+    pydantic.Discriminator(lambda v: "~gains" if isinstance(v, dict) and "family" in v else "~ros"),
+]
 ControllersFile = Annotated[
-    dict[Name, ControllerEntry], Field(min_length=1, max_length=MAX_ENTRIES)
+    dict[Name, AnyControllerEntry], Field(min_length=1, max_length=MAX_ENTRIES)
 ]
 
 Table = Annotated[list[Finite], Field(min_length=3, max_length=MAX_POINTS)]
@@ -228,6 +244,9 @@ class CurvesFile(BaseModel):
 
 # --- sweep configs -------------------------------------------------------------------------
 
+SCENARIO_SWEEPABLE = ("mass", "drag_scale", "wind_scale")  # beside the controller's
+# The paper family's sweepable parameters with the scenario's, in the grid's axis order (first
+# slowest): what a sweep of controller = "paper" takes (another family: its own, the same way).
 SWEEPABLE = (
     "alpha_p",
     "alpha_i",
@@ -235,17 +254,14 @@ SWEEPABLE = (
     "k_p",
     "k_i",
     "k_d",
-    "mass",
-    "drag_scale",
-    "wind_scale",
+    *SCENARIO_SWEEPABLE,
 )
 SWEEP_METHODS = ("grid", "random", "sobol", "lhs")
-SWEEP_CONTROLLERS = ("sit2", "t1", "pid")
 SWEEP_WINDS = ("none", "paper")
 
 
-def _spec(name: str) -> Any:
-    p = PARAMS[name]
+def _spec(name: str, p=None) -> Any:
+    p = PARAMS[name] if p is None else p
     rng = pydantic.create_model(
         f"Range_{name}",
         __config__=STRICT,
@@ -288,20 +304,29 @@ class SweepScenario(BaseModel):
     ] = None
 
 
-SweepParameters = pydantic.create_model(
-    "SweepParameters", __config__=STRICT, **{n: (_spec(n), None) for n in SWEEPABLE}
-)
+@functools.cache
+def sweep_parameters(params: tuple) -> type[BaseModel]:
+    """A document ``{parameters: {...}}``: the ``[parameters]`` table of a sweep of a family
+    (``params`` its ``(name, Param)`` pairs, the controller's and the scenario's, each a number
+    or a range in its range), alone under its key for the messages' key paths."""
+    table = pydantic.create_model(
+        "SweepParameters", __config__=STRICT, **{n: (_spec(n, p), None) for n, p in params}
+    )
+    return pydantic.create_model(
+        "SweepParametersDocument", __config__=STRICT, parameters=(table, ...)
+    )
 
 
 class SweepDocument(BaseModel):
-    """A sweep config's structure (``sims.sweep.config`` checks how its parts fit)."""
+    """A sweep config's structure (``sims.sweep.config`` checks how its parts fit, and its
+    ``[parameters]`` by :func:`sweep_parameters` of the controller's family)."""
 
     model_config = STRICT
-    controller: Literal[SWEEP_CONTROLLERS] = "sit2"
+    controller: Name = "paper"
     seeds: integer(1, 100_000) = 10
     base_seed: integer(0, 2**31 - 1) = 0
     design: SweepDesign = SweepDesign()
-    parameters: SweepParameters = SweepParameters()
+    parameters: Annotated[dict[Name, JsonValue], Field(max_length=MAX_ENTRIES)] = {}
     scenario: SweepScenario = SweepScenario()
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fpid_jax.controllers import PAPER_ALPHAS
+from fpid_jax.control import PAPER_ALPHAS
 from fpid_jax.fuzzy import ALPHA_C1, ALPHA_C2, check_alpha, curve_class, phi
 
 from .files import write_png_atomic

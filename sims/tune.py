@@ -1,9 +1,11 @@
 """``fpid tune``: tuning one controller from a start point, by CMA-ES (``optimise.tune_cmaes``,
 the default) or gradient steps through the flights (``optimise.tune``).
 
-The start is one of the paper's cells (PS-1..PS-9 in their six parameters, PID and T1-FPID in
-their three gains; default PS-5) or an entry ``FILE:NAME`` of a ``controllers.yaml``/``.json``;
-the goal a trade-off weight or a budget on one objective. Optimisation seeds 0..S-1, held-out
+The start is a controller spec (``sims.controller_files.resolve_controller``: a paper cell,
+default PS-5; a family's default; an entry ``FILE:NAME`` of a controllers or curves file); the
+search space a controller family (default the start's: PS-1..PS-9 in their six parameters, PID
+and T1-FPID in their three gains), the start expressed in it where that is exact; the goal a
+trade-off weight or a budget on one objective. Optimisation seeds 0..S-1, held-out
 seeds 1000.., as ``fpid pareto``; the same scenario (the paper's wind scenario with its
 calibration by default).
 """
@@ -16,17 +18,17 @@ import time
 from collections.abc import Mapping
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 import fpid_jax as fj
 import optimise as op
-from fpid_jax.controllers import PAPER_CELLS, mix_controllers, paper_cell
-from fpid_jax.families import GAINS_ONLY
+from fpid_jax.control import PAPER_CELLS, express, family, mix_controllers, paper_cell
 from optimise.tune import Goal, TuneConfig, tune
 from optimise.tune_cmaes import CMAESTuneConfig, tune_cmaes
 
-from .controller_files import controller_from_entry, load_controllers, parse_spec
+from .controller_files import resolve_controller
 from .files import write_json_atomic, write_png_atomic, write_text_atomic
 from .inputs import check_float, check_int, check_out_files
 from .options import DEFAULT_FLIGHT, Flight, FlightOptions, checked_flight
@@ -56,53 +58,42 @@ MAX_STEPS = 10_000
 OPT_SEEDS = 32
 
 
-# The family searched from each kind of start: the SI-IT2-FPID's six parameters, or the gains
-# of the PID and T1-FPID cells (no FOU to search).
-START_FAMILY = {fj.FPIDGains: "paper", **{kind: name for name, kind in GAINS_ONLY.items()}}
+def resolve_start(start: str, overrides: dict | None = None):
+    """``(label, resolved)`` of the start spec (``sims.controller_files.resolve_controller``:
+    a paper cell, a family, ``FILE:NAME``), ``overrides`` set."""
+    try:
+        r = resolve_controller(start, overrides)
+    except ValueError as err:
+        raise ValueError(f"--start: {err}") from None
+    return r.label, r
 
 
-def resolve_start(start: str):
-    """The start controller: a paper cell (PS-1..PS-9, PID, T1-FPID) or ``FILE:NAME``."""
-    if start in PAPER_CELLS:
-        return start, paper_cell(start)
-    if ":" not in start:
-        raise ValueError(
-            f"--start {start!r} is not allowed; allowed: one of "
-            f"{', '.join(PAPER_CELLS)} or FILE:NAME (an entry of a "
-            "controllers.yaml/.json)"
-        )
-    path, name = parse_spec(start)
-    entries = load_controllers(path)
-    if name not in entries:
-        raise ValueError(
-            f"--start {start!r}: {path} has no entry {name!r}; it has {', '.join(entries)}"
-        )
-    return start, controller_from_entry(entries[name], f"--start {start}")
-
-
-def _frozen_space(frozen, start) -> op.SearchSpace:
-    """The search space of the start's family (``START_FAMILY``) with ``frozen`` held fixed: a
-    name maps to a value, or to None for the start's value."""
+def _frozen_space(frozen, start, space=None) -> tuple[op.SearchSpace, dict]:
+    """The search space of family ``space`` (default the start's) with ``frozen`` held fixed
+    (a name maps to a value, or to None for the start's value), and the start's values in it
+    (exact, else a one-line refusal)."""
     if frozen is not None and not isinstance(frozen, Mapping):
         raise ValueError(f"frozen={frozen!r} must be a mapping {{name: value or None}}")
-    name_of = START_FAMILY[type(start)]
-    names = fj.families.family(name_of).names
-    values = {}
+    fam = start.family if space is None else family(space)
+    values = express(start, fam)
+    names = fam.names
+    fixed = {}
     for name, value in dict(frozen or {}).items():
         if name not in names:
             raise ValueError(
-                f"--frozen {name!r} is not a parameter of the start; allowed: {', '.join(names)}"
+                f"--frozen {name!r} is not a parameter of the {fam.name} space; allowed: "
+                f"{', '.join(names)}"
             )
-        values[name] = float(getattr(start, name)) if value is None else value
-    space = op.SearchSpace(frozen=values, family=name_of)
+        fixed[name] = values[name] if value is None else value
+    space = op.SearchSpace(frozen=fixed, family=fam)
     if space.n_free == 0:
         raise ValueError(f"--frozen freezes all {len(names)} parameters; leave at least one free")
     for name in space.free_names:  # the start must lie in the box of the search
-        lo, hi = getattr(space, name)
-        v = float(getattr(start, name))
+        lo, hi = space.bounds(name)
+        v = values[name]
         if not lo <= v <= hi:
             raise ValueError(f"the start's {name}={v:g} is outside the search box [{lo:g}, {hi:g}]")
-    return space
+    return space, values
 
 
 def committed_front(path: Path):
@@ -234,6 +225,8 @@ def run(
     method: str = "cmaes",
     margin_se: float = TuneConfig.margin_se,
     progress: bool = True,
+    space: str | None = None,
+    overrides: dict | None = None,
 ) -> dict:
     """Tune, evaluate the start and the tuned controller on held-out seeds, write the files.
 
@@ -241,18 +234,26 @@ def run(
     against step; the path in the RMSE-TV plane over the paper's eleven configurations and the
     committed front) and ``summary.json`` into ``out_dir``.
 
+    Args:
+      start: a controller spec (a paper cell, a family, ``FILE:NAME``), ``overrides``
+        ``{name: value}`` set on it.
+      space: the family searched (``fpid_jax.control.family``; default the start's); the
+        start is expressed in it where that is exact (a paper cell in ``per-axis``, the
+        T1-FPID in ``fou5``), else refused in one line.
+
     Raises:
       ValueError: a bad option, before any flight; or no point of the path within the budget
         (after the tuning, nothing written).
     """
-    label, start_gains = resolve_start(start)
+    label, start_r = resolve_start(start, overrides)
     if not isinstance(goal, Goal):
         raise ValueError(f"goal={goal!r} must be an optimise.tune.Goal")
     flight = checked_flight(flight)
     opt_seeds, eval_seeds = check_flights(opt_seeds, eval_seeds)
     steps = check_int("steps", steps, 1, MAX_STEPS)
     config = _config(method, steps, learning_rate, mode, constraint, margin_se)
-    space = _frozen_space(frozen, start_gains)
+    space, start_values = _frozen_space(frozen, start_r, space)
+    fam = space.controller_family
     out_dir = check_out_files("out", out_dir, OUTPUTS)
     t0 = time.perf_counter()
     sc = flight.scenario()
@@ -264,13 +265,15 @@ def run(
         prog.update(1, goal=f"{f:.4f}", rmse=f"{objs[0]:.4f}", tv=f"{objs[1]:.1f}")
 
     search = tune if method == "gradient" else tune_cmaes
-    result = search(sc, space, op.from_params(space, start_gains), seeds_opt, goal, config, report)
+    start_in_space = fam.build(start_values, space.k_e, space.k_de)
+    z0 = op.from_params(space, start_in_space)
+    result = search(sc, space, z0, seeds_opt, goal, config, report)
     prog.close()
     tune_s = time.perf_counter() - t0
     tuned = _tuned(space, result, goal)
-    held, failed, paper_objs = _held_out(sc, start_gains, tuned, seeds_eval)
+    held, failed, paper_objs = _held_out(sc, start_r.controller, start_in_space, tuned, seeds_eval)
     front = committed_front(COMMITTED_FRONT) if _default_flight(flight) else None
-    params = {k: float(getattr(tuned, k)) for k in space.names}
+    params = {k: float(v) for k, v in fam.values(tuned).items()}
     text = _goal_text(goal)
     unit = "gradient steps" if method == "gradient" else "CMA-ES generations"
     note = (
@@ -307,7 +310,7 @@ def run(
     summary = {
         "command": "fpid tune",
         "start": label,
-        "start_params": {k: float(getattr(start_gains, k)) for k in space.names},
+        "start_params": start_values,
         "goal": {"kind": goal.kind, "value": goal.value},
         "steps": steps,
         "method": method,
@@ -410,7 +413,10 @@ def _default_flight(flight: Flight) -> bool:
 def _tuned(space, result, goal: Goal):
     """The path's chosen controller; a one-line ``ValueError`` if none kept the budget."""
     tuned = op.to_params(space, jnp.asarray(result.z[result.best], jnp.float32))
-    tuned = type(tuned)(*(float(np.asarray(v)) for v in tuned))
+    fam = space.controller_family
+    tuned = fam.build(
+        {k: float(np.asarray(v)) for k, v in fam.values(tuned).items()}, space.k_e, space.k_de
+    )
     if not result.feasible:
         name = "TV" if goal.kind == "max_tv" else "RMSE"
         low = result.objectives[result.best, 1 if goal.kind == "max_tv" else 0]
@@ -423,12 +429,22 @@ def _tuned(space, result, goal: Goal):
     return tuned
 
 
-def _held_out(sc, start_gains, tuned, seeds_eval):
+def _held_out(sc, start, start_in_space, tuned, seeds_eval):
     """The start, the tuned controller and the paper's eleven on the held-out seeds, in one
-    call: (objectives of the two (2, 2), their failures, the paper's objectives (11, 2))."""
+    call where their kinds mix (else the start written in the space's family and the tuned
+    one apart from the eleven): (objectives of the two (2, 2), their failures, the paper's
+    objectives (11, 2))."""
     cells = [paper_cell(c) for c in PAPER_CELLS]
-    m = fj.simulate(sc, mix_controllers([start_gains, tuned, *cells]), seeds_eval)
-    objs, failed = (np.asarray(a) for a in op.objectives_from_metrics(m))
+    try:
+        batches = [mix_controllers([start, tuned, *cells])]
+    except TypeError:  # a per-axis or table kind does not mix with the cells
+        pair = jax.tree.map(
+            lambda a, b: jnp.stack([jnp.asarray(a), jnp.asarray(b)]), start_in_space, tuned
+        )
+        batches = [pair, mix_controllers(cells)]
+    out = [op.objectives_from_metrics(fj.simulate(sc, b, seeds_eval)) for b in batches]
+    objs = np.concatenate([np.asarray(o) for o, _ in out])
+    failed = np.concatenate([np.asarray(f) for _, f in out])
     return objs[:2].astype(np.float64), failed, objs[2:].astype(np.float64)
 
 

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import fpid_jax as fj
-from fpid_jax.controllers import PAPER_CELLS
+from fpid_jax.control import PAPER_CELLS
 from fpid_jax.wind_models import WIND_MODELS
 
 from .calibrate_wind import FITS, Lab, calibrate_wind, calm_lab, fidelity, print_fits

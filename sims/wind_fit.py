@@ -29,7 +29,7 @@ import jax
 import numpy as np
 
 import fpid_jax as fj
-from fpid_jax.controllers import PAPER_CELLS, paper_cells
+from fpid_jax.control import PAPER_CELLS, paper_cells
 from fpid_jax.params import WIND
 from fpid_jax.wind_models import PEAK_MPS, WIND_MODELS, build_wind
 

@@ -1,4 +1,4 @@
-"""Per-axis SI-IT2-FPID gains (fpid_jax.controllers.AxisFPIDGains): the paper's controller
+"""Per-axis SI-IT2-FPID gains (fpid_jax.control.AxisFPIDGains): the paper's controller
 written per axis flies the same flights; a batch equals its members flown one by one and the
 independent NumPy model; an axis out of its domain makes the flight invalid; derivatives with
 respect to one axis's gain match central differences."""

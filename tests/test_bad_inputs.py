@@ -41,7 +41,7 @@ seconds = 0.5
 
 @functools.cache
 def _curves_text() -> str:
-    from fpid_jax.controllers import paper_fpid
+    from fpid_jax.control import paper_fpid
     from sims.controller_files import curves_document
 
     return json.dumps(curves_document({"a": paper_fpid()}, points=5))

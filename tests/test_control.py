@@ -83,7 +83,7 @@ def test_mixed_batches_fly_as_their_members():
         alone = fj.simulate(sc, c, jnp.arange(2))
         np.testing.assert_allclose(np.asarray(mixed.rmse)[i], np.asarray(alone.rmse), rtol=2e-6)
         np.testing.assert_allclose(np.asarray(mixed.tv)[i], np.asarray(alone.tv), rtol=2e-5)
-    cells = fj.controllers.paper_cells().with_gain("k_i", 0.0)
+    cells = fj.control.paper_cells().with_gain("k_i", 0.0)
     assert all(float(jnp.max(jnp.abs(m.k_i))) == 0.0 for m in cells.members)
     assert jax.tree.map(jnp.shape, cells).kind == (11,)
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import fpid_jax
-from fpid_jax.controllers import FPIDGains, PIDGains, T1Gains
+from fpid_jax.control import FPIDGains, PIDGains, T1Gains
 from fpid_jax.metrics import STATUS_CRASHED, STATUS_OK
 from fpid_jax.trajectory import waypoints
 from sims.numpy_model import N_NOISE, simulate_numpy

@@ -302,7 +302,7 @@ def test_family_round_trip_and_domain(name, dtype):
     g = to_params(space, z)
     assert bool(
         np.all(
-            fj.controllers.controller_valid(
+            fj.control.controller_valid(
                 jax.tree.map(lambda x: jnp.moveaxis(x, -1, 0) if name == "per-axis" else x, g)
             )
         )
@@ -330,7 +330,7 @@ def test_family_sizes_and_layout():
     five = to_params(SearchSpace(family="fou5"), jnp.zeros((3, 15)))
     assert len(five.term_p.heights) == 3 and len(five.term_p.apexes) == 1
     np.testing.assert_allclose(five.term_p.apexes[0], 0.5, atol=1e-6)  # the box's middle
-    seven = fj.families.family("fou7")
+    seven = fj.control.family("fou7")
     d = seven.defaults()
     c = seven.build({k: jnp.asarray(v) for k, v in d.items()}, 0.5, 0.5).term_p.apexes
     np.testing.assert_allclose([float(x) for x in c], [1 / 3, 2 / 3], atol=1e-12)

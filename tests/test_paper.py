@@ -100,8 +100,8 @@ def test_calibration_objective_prefers_the_paper():
 
     m = M()
     t = paper.load_paper_tables()
-    rm = np.array([t[("none", c)][0] for c in fj.controllers.PAPER_CELLS])
-    tv = np.array([t[("none", c)][1] for c in fj.controllers.PAPER_CELLS])
+    rm = np.array([t[("none", c)][0] for c in fj.control.PAPER_CELLS])
+    tv = np.array([t[("none", c)][1] for c in fj.control.PAPER_CELLS])
     m.rmse = np.stack([rm, 2 * rm])[:, :, None]
     m.tv = np.stack([tv, tv])[:, :, None]
     m.status = np.zeros_like(m.rmse, dtype=np.int32)

@@ -4,15 +4,20 @@ functions the flight, the curve tables and the NumPy model call instead of testi
 
 Kinds: the paper's SI-IT2-FPID (``fpid``), per axis (``axis``), with generalised N-set terms
 (``fou``), given by curve tables (``table``), the T1-FPID (``t1``), the PID (``pid``), and
-batches of mixed kinds (``mixed``).
+batches of mixed kinds (``mixed``). Each kind's file also declares its family (``family``:
+the map between named scalar parameters and its pytree); ``registry`` looks families up by
+name and resolves controller specs; ``paper`` holds the paper's gains and eleven cells.
 """
 
-from .axis import AxisFPIDGains, horizontal_vertical, per_axis
+from .axis import AxisFamily, AxisFPIDGains, horizontal_vertical, per_axis
 from .base import (
+    ALPHA_NAMES,
     CURVE_GAINS,
     CURVE_TERMS,
+    GAIN_NAMES,
     PAPER_K_DE,
     PAPER_K_E,
+    SEARCH_NAMES,
     axis_ndims,
     check_axis_gains,
     controller_init,
@@ -23,37 +28,98 @@ from .base import (
     oracle_fuzzy_law,
     scaling_valid,
 )
-from .fou import FOUGains, fou_gains
-from .fpid import ROS_KEYS, FPIDGains
+from .family import Family
+from .fou import FOUFamily, FOUGains, fou_gains
+from .fpid import ROS_KEYS, FPIDGains, PaperFamily
 from .mixed import MixedGains, mix_controllers
-from .pid import PIDGains
-from .t1 import T1Gains
-from .table import CurveGains
+from .paper import (
+    PAPER_ALPHA_I,
+    PAPER_ALPHAS,
+    PAPER_CELLS,
+    PAPER_K_D,
+    PAPER_K_I,
+    PAPER_K_P,
+    cell_alphas,
+    cell_of_row,
+    cell_row,
+    paper_cell,
+    paper_cells,
+    paper_fpid,
+    paper_pid,
+    paper_t1,
+)
+from .pid import PIDFamily, PIDGains
+from .registry import (
+    FAMILY_NAMES,
+    SPEC_TEXT,
+    Resolved,
+    express,
+    family,
+    family_of,
+    resolve,
+    resolved_of,
+    with_overrides,
+)
+from .t1 import T1Family, T1Gains
+from .table import CurveGains, TableFamily
 
 __all__ = [
+    "ALPHA_NAMES",
     "CURVE_GAINS",
     "CURVE_TERMS",
+    "FAMILY_NAMES",
+    "GAIN_NAMES",
+    "PAPER_ALPHAS",
+    "PAPER_ALPHA_I",
+    "PAPER_CELLS",
+    "PAPER_K_D",
     "PAPER_K_DE",
     "PAPER_K_E",
+    "PAPER_K_I",
+    "PAPER_K_P",
     "ROS_KEYS",
+    "SEARCH_NAMES",
+    "SPEC_TEXT",
     "AxisFPIDGains",
+    "AxisFamily",
     "CurveGains",
+    "FOUFamily",
     "FOUGains",
     "FPIDGains",
+    "Family",
     "MixedGains",
+    "PIDFamily",
     "PIDGains",
+    "PaperFamily",
+    "Resolved",
+    "T1Family",
     "T1Gains",
+    "TableFamily",
     "axis_ndims",
+    "cell_alphas",
+    "cell_of_row",
+    "cell_row",
     "check_axis_gains",
     "controller_init",
     "controller_step",
     "controller_valid",
+    "express",
+    "family",
+    "family_of",
     "fou_gains",
     "fuzzy_law",
     "has_curves",
     "horizontal_vertical",
     "mix_controllers",
     "oracle_fuzzy_law",
+    "paper_cell",
+    "paper_cells",
+    "paper_fpid",
+    "paper_pid",
+    "paper_t1",
     "per_axis",
+    "resolve",
+    "resolved_of",
     "scaling_valid",
+    "with_overrides",
 ]

@@ -4,14 +4,16 @@ shares them)."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from .base import all_axes
+from .base import PAPER_K_DE, PAPER_K_E, SEARCH_NAMES, all_axes
+from .family import Family
 from .fpid import FPIDGains
 
-__all__ = ["AxisFPIDGains", "horizontal_vertical", "per_axis"]
+__all__ = ["AxisFPIDGains", "AxisFamily", "horizontal_vertical", "per_axis"]
 
 # The fields of FPIDGains, without defaults: a per-axis leaf has no scalar default.
 _Fields = NamedTuple("_Fields", [(f, jnp.ndarray) for f in FPIDGains._fields])
@@ -73,3 +75,51 @@ def horizontal_vertical(horizontal: FPIDGains, vertical: FPIDGains) -> AxisFPIDG
         return jnp.stack([h, h, v], axis=-1)
 
     return AxisFPIDGains(*(stack(h, v) for h, v in zip(horizontal, vertical, strict=True)))
+
+
+AXES = ("xy", "z")  # the per-axis family's two parameter sets: x and y share theirs
+
+
+@dataclasses.dataclass(frozen=True)
+class AxisFamily(Family):
+    """``per-axis``: the paper's six for the horizontal axes (``k_p_xy``, ..., x and y share
+    them, the vehicle is symmetric) and six for the vertical axis (``k_p_z``, ...): 12
+    parameters -> :class:`AxisFPIDGains`."""
+
+    name: str = "per-axis"
+    kind = AxisFPIDGains
+    label = "SI-IT2-FPID per axis"
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(f"{n}_{ax}" for ax in AXES for n in SEARCH_NAMES)
+
+    def base(self, name: str) -> str:
+        return name.rsplit("_", 1)[0]
+
+    def build(self, values, k_e=PAPER_K_E, k_de=PAPER_K_DE):
+        h, v = (
+            FPIDGains(**{n: values[f"{n}_{ax}"] for n in SEARCH_NAMES}, k_e=k_e, k_de=k_de)
+            for ax in AXES
+        )
+        return horizontal_vertical(h, v)
+
+    def values(self, controller) -> dict:
+        self.check_kind(controller)
+        out = {}
+        for ax, col in zip(AXES, (0, 2), strict=True):
+            for n in SEARCH_NAMES:
+                out[f"{n}_{ax}"] = jnp.asarray(getattr(controller, n))[..., col]
+        return out
+
+    def defaults(self) -> dict:
+        from .fpid import PaperFamily
+
+        base = PaperFamily().defaults()
+        return {f"{n}_{ax}": base[n] for ax in AXES for n in SEARCH_NAMES}
+
+    def express(self, controller) -> dict:
+        """Also the paper's :class:`FPIDGains` (its gains on both parameter sets)."""
+        if type(controller) is FPIDGains:
+            return {f"{n}_{ax}": getattr(controller, n) for ax in AXES for n in SEARCH_NAMES}
+        return super().express(controller)

@@ -3,15 +3,26 @@ paper's law with ``phi(.; alpha_x)`` replaced by ``term_output(., term_x)``."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
 
 from ..fuzzy.fou import FOUTerm, paper_term, term_output, term_valid
-from .base import PAPER_K_DE, PAPER_K_E, fuzzy_law, oracle_fuzzy_law, scaling_valid
+from .base import (
+    GAIN_NAMES,
+    PAPER_K_DE,
+    PAPER_K_E,
+    fuzzy_law,
+    oracle_fuzzy_law,
+    scaling_valid,
+)
+from .family import Family
+from .fpid import FPIDGains
+from .t1 import T1Gains
 
-__all__ = ["FOUGains", "fou_gains", "oracle_term"]
+__all__ = ["FOUFamily", "FOUGains", "fou_gains", "oracle_term"]
 
 
 def oracle_term(s, term):
@@ -101,3 +112,94 @@ def fou_gains(gains) -> FOUGains:
         gains.k_e,
         gains.k_de,
     )
+
+
+TERMS = ("p", "i", "d")
+
+
+@dataclasses.dataclass(frozen=True)
+class FOUFamily(Family):
+    """``fou<N>`` (odd N >= 3, e.g. ``fou5``): the gains and, per input (p, i, d), the
+    generalised N-set term of :mod:`fpid_jax.fuzzy.fou`: ``M + 1`` lower-MF heights
+    ``h0_p .. hM_p`` (centre set first) and ``M - 1`` apex fractions ``a1_p .. a(M-1)_p``
+    -> :class:`FOUGains`.
+
+    Apex fractions keep the apexes ordered for any values in (0, 1): each apex takes its
+    fraction of the way from the previous apex to 1, ``c_j = c_{j-1} + a_j (1 - c_{j-1})``
+    (``c_0 = 0``), so ``a_j = 1 / (M - j + 1)`` gives the evenly spaced ``c_j = j / M``; for
+    ``fou5`` ``a1`` is the inner apex itself.
+
+    Attributes:
+      n_sets: N, the sets per input.
+    """
+
+    name: str = "fou5"
+    n_sets: int = 5
+    kind = FOUGains
+
+    @property
+    def m(self) -> int:
+        return (self.n_sets - 1) // 2
+
+    @property
+    def label(self) -> str:
+        return f"SI-IT2-FPID ({self.n_sets} sets)"
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        heights = tuple(f"h{j}_{t}" for t in TERMS for j in range(self.m + 1))
+        apexes = tuple(f"a{j}_{t}" for t in TERMS for j in range(1, self.m))
+        return GAIN_NAMES + heights + apexes
+
+    def build(self, values, k_e=PAPER_K_E, k_de=PAPER_K_DE):
+        terms = []
+        for t in TERMS:
+            heights = tuple(values[f"h{j}_{t}"] for j in range(self.m + 1))
+            apexes, prev = [], 0.0
+            for j in range(1, self.m):
+                prev = prev + values[f"a{j}_{t}"] * (1.0 - prev)
+                apexes.append(prev)
+            terms.append(FOUTerm(heights, tuple(apexes)))
+        return FOUGains(values["k_p"], values["k_i"], values["k_d"], *terms, k_e=k_e, k_de=k_de)
+
+    def values(self, controller) -> dict:
+        self.check_kind(controller)
+        out = {n: getattr(controller, n) for n in GAIN_NAMES}
+        for t in TERMS:
+            term = getattr(controller, f"term_{t}")
+            if len(term.heights) != self.m + 1:
+                raise ValueError(
+                    f"term_{t} has {2 * len(term.heights) - 1} sets; the "
+                    f"{self.name} family has {self.n_sets}"
+                )
+            for j, h in enumerate(term.heights):
+                out[f"h{j}_{t}"] = h
+            prev = 0.0
+            for j, c in enumerate(term.apexes, start=1):
+                out[f"a{j}_{t}"] = (c - prev) / (1.0 - prev)
+                prev = c
+        return out
+
+    def defaults(self) -> dict:
+        """The paper's gains with every height 1/2 and even apexes."""
+        from .paper import paper_fpid
+
+        out = {n: float(getattr(paper_fpid(), n)) for n in GAIN_NAMES}
+        for t in TERMS:
+            out |= {f"h{j}_{t}": 0.5 for j in range(self.m + 1)}
+            out |= {f"a{j}_{t}": 1.0 / (self.m - j + 1) for j in range(1, self.m)}
+        return out
+
+    def express(self, controller) -> dict:
+        """Also the paper's SI-IT2-FPID in ``fou3`` (eq. 9 is the three-set term's special
+        case) and the T1-FPID in any ``fou<N>`` (type-1 sets, heights 1, evenly spaced: the
+        identity)."""
+        if type(controller) is FPIDGains and self.n_sets == 3:
+            return self.values(fou_gains(controller))
+        if type(controller) is T1Gains:
+            out = {n: getattr(controller, n) for n in GAIN_NAMES}
+            for t in TERMS:
+                out |= {f"h{j}_{t}": 1.0 for j in range(self.m + 1)}
+                out |= {f"a{j}_{t}": 1.0 / (self.m - j + 1) for j in range(1, self.m)}
+            return out
+        return super().express(controller)

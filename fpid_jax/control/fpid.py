@@ -3,15 +3,24 @@ mappings the closed form of eqs. (8)-(9)."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
 
 from ..fuzzy.mapping import phi
-from .base import PAPER_K_DE, PAPER_K_E, fuzzy_law, oracle_fuzzy_law, scaling_valid
+from .base import (
+    PAPER_K_DE,
+    PAPER_K_E,
+    SEARCH_NAMES,
+    fuzzy_law,
+    oracle_fuzzy_law,
+    scaling_valid,
+)
+from .family import Family
 
-__all__ = ["ROS_KEYS", "FPIDGains", "alphas_valid", "oracle_phi"]
+__all__ = ["ROS_KEYS", "FPIDGains", "PaperFamily", "alphas_valid", "oracle_phi"]
 
 # The authors' ROS dynamic_reconfigure keys of an SI-IT2-FPID (andriyukr/controllers).
 ROS_KEYS = ("k_p", "k_i", "k_d", "alpha_p", "alpha_i", "alpha_d")
@@ -81,3 +90,38 @@ class FPIDGains(NamedTuple):
             }
             for a, axis in enumerate("xyz")
         }
+
+
+@dataclasses.dataclass(frozen=True)
+class PaperFamily(Family):
+    """``paper``: the six parameters of the paper (``k_p, k_i, k_d, alpha_p, alpha_i,
+    alpha_d``), one set for the three axes -> :class:`FPIDGains`."""
+
+    name: str = "paper"
+    kind = FPIDGains
+    label = "SI-IT2-FPID"
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return SEARCH_NAMES
+
+    def build(self, values, k_e=PAPER_K_E, k_de=PAPER_K_DE):
+        return FPIDGains(**{n: values[n] for n in SEARCH_NAMES}, k_e=k_e, k_de=k_de)
+
+    def values(self, controller) -> dict:
+        self.check_kind(controller)
+        return {n: getattr(controller, n) for n in SEARCH_NAMES}
+
+    def defaults(self) -> dict:
+        from .paper import paper_fpid
+
+        return {n: float(getattr(paper_fpid(), n)) for n in SEARCH_NAMES}
+
+    def label_of(self, values) -> str:
+        """``SI-IT2-FPID (a_p=.., a_i=.., a_d=..)``, the label ``fpid fly`` has printed."""
+        a = [float(values[f"alpha_{t}"]) for t in "pid"]
+        return f"{self.label} (a_p={a[0]:g}, a_i={a[1]:g}, a_d={a[2]:g})"
+
+    def entry(self, values) -> dict:
+        """The authors' ROS keys."""
+        return {n: float(values[n]) for n in SEARCH_NAMES}

@@ -3,13 +3,15 @@ normalisation or clipping, no control curves."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from .base import finite
+from .base import GAIN_NAMES, PAPER_K_DE, PAPER_K_E, finite
+from .family import Family
 
-__all__ = ["PIDGains"]
+__all__ = ["PIDFamily", "PIDGains"]
 
 
 class PIDGains(NamedTuple):
@@ -30,3 +32,34 @@ class PIDGains(NamedTuple):
 
     def valid(self):
         return finite(self.k_p, self.k_i, self.k_d)
+
+
+@dataclasses.dataclass(frozen=True)
+class PIDFamily(Family):
+    """``pid``: the three gains of the paper's PID cell -> :class:`PIDGains` (no input
+    scalings: ``k_e``, ``k_de`` are not used)."""
+
+    name: str = "pid"
+    kind = PIDGains
+    label = "PID"
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return GAIN_NAMES
+
+    def build(self, values, k_e=PAPER_K_E, k_de=PAPER_K_DE):
+        del k_e, k_de  # the plain PID has no input scalings
+        return PIDGains(*(values[n] for n in GAIN_NAMES))
+
+    def values(self, controller) -> dict:
+        self.check_kind(controller)
+        return {n: getattr(controller, n) for n in GAIN_NAMES}
+
+    def defaults(self) -> dict:
+        from .paper import paper_pid
+
+        return {n: float(v) for n, v in zip(GAIN_NAMES, paper_pid(), strict=True)}
+
+    def entry(self, values) -> dict:
+        """Its gains, with ``family: pid`` (a PID has no curves to write)."""
+        return {"family": self.name, **{n: float(values[n]) for n in GAIN_NAMES}}

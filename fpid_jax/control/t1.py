@@ -3,13 +3,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from .base import PAPER_K_DE, PAPER_K_E, fuzzy_law, oracle_fuzzy_law, scaling_valid
+from .base import GAIN_NAMES, PAPER_K_DE, PAPER_K_E, fuzzy_law, oracle_fuzzy_law, scaling_valid
+from .family import Family
 
-__all__ = ["T1Gains"]
+__all__ = ["T1Family", "T1Gains"]
 
 
 class T1Gains(NamedTuple):
@@ -37,3 +39,28 @@ class T1Gains(NamedTuple):
 
     def valid(self):
         return scaling_valid(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class T1Family(Family):
+    """``t1``: the three gains of the paper's T1-FPID cell -> :class:`T1Gains`."""
+
+    name: str = "t1"
+    kind = T1Gains
+    label = "T1-FPID"
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return GAIN_NAMES
+
+    def build(self, values, k_e=PAPER_K_E, k_de=PAPER_K_DE):
+        return T1Gains(*(values[n] for n in GAIN_NAMES), k_e=k_e, k_de=k_de)
+
+    def values(self, controller) -> dict:
+        self.check_kind(controller)
+        return {n: getattr(controller, n) for n in GAIN_NAMES}
+
+    def defaults(self) -> dict:
+        from .paper import paper_t1
+
+        return {n: float(getattr(paper_t1(), n)) for n in GAIN_NAMES}

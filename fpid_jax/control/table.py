@@ -11,8 +11,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from .base import CURVE_GAINS, CURVE_TERMS, all_axes, fuzzy_law, oracle_fuzzy_law, scaling_valid
+from .family import Family
 
-__all__ = ["CurveGains"]
+__all__ = ["CurveGains", "TableFamily"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,3 +83,77 @@ class CurveGains:
 jax.tree_util.register_dataclass(
     CurveGains, data_fields=list(CURVE_GAINS), meta_fields=["sigma", "tables"]
 )
+
+
+TABLE_AXES = ("x", "y", "z")
+
+
+@dataclasses.dataclass(frozen=True)
+class TableFamily(Family):
+    """``table``: a :class:`CurveGains` whose tables (and input scalings) are fixed, its
+    parameters its gains per axis (``k_p_x, k_i_x, k_d_x, k_p_y, ..., k_d_z``): a curves
+    file's controller swept, tuned or searched over its gains. Build one for a controller with
+    :meth:`of`.
+
+    Attributes:
+      sigma, tables: the grid and the tables, as in :class:`CurveGains` (static).
+      k_e, k_de: the input scalings per axis x, y, z (1/m, s/m), fixed.
+    """
+
+    name: str = "table"
+    sigma: tuple = ()
+    tables: tuple = ()
+    k_e: tuple = ()
+    k_de: tuple = ()
+    kind = CurveGains
+    label = "fuzzy PID (curve tables)"
+
+    @classmethod
+    def of(cls, controller: CurveGains) -> TableFamily:
+        """The family of an unbatched ``controller``'s tables and scalings."""
+        g = controller.checked_axes()
+        scal = {k: tuple(float(v) for v in np.asarray(getattr(g, k))) for k in ("k_e", "k_de")}
+        return cls(sigma=controller.sigma, tables=controller.tables, **scal)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(f"{g}_{ax}" for ax in TABLE_AXES for g in CURVE_GAINS[:3])
+
+    def base(self, name: str) -> str:
+        return name.rsplit("_", 1)[0]
+
+    def build(self, values, k_e=None, k_de=None):
+        """The controller of ``values``; its input scalings are the family's own (``k_e``,
+        ``k_de`` are not used)."""
+        del k_e, k_de
+        leaves = jnp.broadcast_arrays(*(jnp.asarray(values[n]) for n in self.names))
+        by_name = dict(zip(self.names, leaves, strict=True))
+        gains = {
+            g: jnp.stack([by_name[f"{g}_{ax}"] for ax in TABLE_AXES], axis=-1)
+            for g in CURVE_GAINS[:3]
+        }
+        batch = jnp.shape(gains["k_p"])[:-1]
+        dtype = jnp.result_type(gains["k_p"])
+        scal = {
+            k: jnp.broadcast_to(jnp.asarray(getattr(self, k), dtype), batch + (3,))
+            for k in ("k_e", "k_de")
+        }
+        return CurveGains(**gains, **scal, sigma=self.sigma, tables=self.tables)
+
+    def values(self, controller) -> dict:
+        self.check_kind(controller)
+        if (controller.sigma, controller.tables) != (self.sigma, self.tables):
+            raise ValueError("the controller's curve tables are not this table family's")
+        g = controller.checked_axes()
+        return {
+            f"{n}_{ax}": jnp.asarray(getattr(g, n))[..., a]
+            for a, ax in enumerate(TABLE_AXES)
+            for n in CURVE_GAINS[:3]
+        }
+
+    def defaults(self) -> dict:
+        """The gains the family's tables came with are not kept: the paper's gains."""
+        from .paper import paper_fpid
+
+        p = paper_fpid()
+        return {f"{n}_{ax}": float(getattr(p, n)) for ax in TABLE_AXES for n in CURVE_GAINS[:3]}

@@ -53,7 +53,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import optimise as op
-from fpid_jax.controllers import PAPER_CELLS
+from fpid_jax.control import PAPER_CELLS
 
 from .. import pareto as pa
 from ..files import write_json_atomic, write_png_atomic, write_text_atomic

@@ -70,7 +70,7 @@ _TAIL = "\nprint(time.perf_counter() - t0)\n"
 
 def _document() -> dict:
     """A curves document of three controllers at 401 points, as the tool writes them."""
-    from fpid_jax.controllers import paper_fpid
+    from fpid_jax.control import paper_fpid
 
     from ..controller_files import curves_document
 

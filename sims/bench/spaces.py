@@ -2,7 +2,7 @@
 
 Gradients cost more per flight than a forward flight (the smoothed differences of an 80 s
 flight fly ``2 n + 1`` copies of each point), so the unit of the comparison is the wall-clock
-second, not the flight. For each space (``fpid_jax.families``: ``paper``, ``per-axis``,
+second, not the flight. For each space (``fpid_jax.control.family``: ``paper``, ``per-axis``,
 ``fou5``) and method, a pilot run (after a warm-up that compiles every batch shape) measures
 the method's flights per second of search; each measured run then gets the flight budget
 ``wall_s`` seconds of that rate buys (at least one generation), and its actual wall time is
@@ -47,7 +47,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import optimise as op
-from fpid_jax.controllers import PAPER_CELLS
+from fpid_jax.control import PAPER_CELLS
 from fpid_jax.curves import control_curves
 from fpid_jax.fuzzy import phi
 

@@ -38,7 +38,7 @@ def ps5_heldout():
 
     import fpid_jax as fj
     import optimise as op
-    from fpid_jax.controllers import paper_cell
+    from fpid_jax.control import paper_cell
 
     from ..options import DEFAULT_FLIGHT
     from ..pareto.setup import EVAL_SEED_BASE
@@ -127,7 +127,7 @@ def other_seeds(sc, params: dict):
 
     import fpid_jax as fj
     import optimise as op
-    from fpid_jax.controllers import paper_cell
+    from fpid_jax.control import paper_cell
 
     gains = paper_cell("PS-5")._replace(**params)
     m = fj.simulate(sc, gains, jnp.asarray(list(OTHER_SEEDS)))

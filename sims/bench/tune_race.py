@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import optimise as op
-from fpid_jax.controllers import paper_cell
+from fpid_jax.control import paper_cell
 from optimise.tune import Goal, TuneConfig, choose, objectives_and_se, tune
 from optimise.tune_cmaes import CMAESTuneConfig, tune_cmaes
 

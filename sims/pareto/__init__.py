@@ -5,7 +5,7 @@ and of the total variation of the command (eq. 11, dimensionless) of the SI-IT2-
 paper's wind scenario by default (:func:`fpid_jax.paper_scenario` with ``wind=True``, with
 the calibration shipped in the package, ``fpid_jax/data/calibration.json``; ``flight``, a
 ``sims.options.FlightOptions``, chooses another trajectory, a waypoint file or calm air). The
-search is over a controller family (``space``, :mod:`fpid_jax.families`): by default the
+search is over a controller family (``space``, ``fpid_jax.control.family``): by default the
 three gains and the three FOU parameters, or the 12 per-axis ones, or the gains and the
 generalised N-set IT2 terms (:class:`optimise.SearchSpace`, some parameters optionally
 frozen). The default space and method are those ``fpid bench spaces`` measured best at equal

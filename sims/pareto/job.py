@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import optimise as op
-from fpid_jax.controllers import PAPER_CELLS
+from fpid_jax.control import PAPER_CELLS, has_curves
 from fpid_jax.fuzzy import curve_class
 from optimise.psl import knob_points
 
@@ -92,7 +92,7 @@ def write_knob(out_dir: Path, sc, space, theta, n: int, seeds_eval, which: str, 
             f"the learnt front at {n} trade-offs t (0: lowest TV, 1: lowest RMSE)",
         ),
         parameters=table,
-        family=space.family,
+        family=space.family_name,
     )
     doc["knob"] = {
         "model": "cubic Bezier curve in the search space's unconstrained "
@@ -150,8 +150,10 @@ def run(
       progress: a progress bar on stderr (on a terminal) and the closing line.
       population: NSGA-II/random batch size, CMA-ES and gradient weights derived from it
         (an even integer in [4, 4096], default 64).
-      space: the controller family searched (``fpid_jax.families``): ``'paper'`` (the six
-        parameters), ``'per-axis'`` (12) or ``'fou<N>'`` (gains and N-set terms).
+      space: the controller family searched (``fpid_jax.control.family``): ``'paper'`` (the
+        six parameters), ``'per-axis'`` (12), ``'fou<N>'`` (gains and N-set terms), ``'t1'``,
+        ``'pid'`` (three gains), ``'table'`` (a table controller's gains), or a
+        :class:`fpid_jax.control.Family` (e.g. the table family of a curves file's entry).
       export_knob: with ``method='psl'``, write the learnt front's controllers at this many
         evenly spaced trade-offs (an integer in [2, 101]) to ``knob.yaml``/``knob.json``,
         flown on the held-out seeds in ``knob.csv``.
@@ -160,7 +162,8 @@ def run(
       The summary (also written to ``summary.json``).
 
     Writes ``front.csv``, ``archive.csv``, ``pareto.png``, ``hv_history.png``,
-    ``curves.yaml``/``.json``, for the paper's space ``controllers.yaml``/``.json``, with
+    ``curves.yaml``/``.json`` where the family has curves, ``controllers.yaml``/``.json`` for
+    the paper's and the PID's (``Family.entry``), with
     ``export_knob`` the ``knob`` files, and ``summary.json`` (``sims.pareto``'s docstring).
 
     Raises:
@@ -301,8 +304,10 @@ def _write_tables(job: _Job, out) -> None:
     space, front, archive = job.space, out.front, out.archive
     gains_front = gains_table(space, front.params)
     f_opt, eval_objs = front.objectives, out.eval_objs
-    paper_space = space.family == "paper"
-    classes = [curve_class(gains_front[:, j]) for j in (3, 4, 5)] if paper_space else []
+    # Remark 2's classes read eq. (9)'s curves: where one alpha per term names them.
+    alphas = [j for j, n in enumerate(space.names) if space.controller_family.role(n) == "alpha"]
+    paper_space = len(alphas) == 3
+    classes = [curve_class(gains_front[:, j]) for j in alphas] if paper_space else []
     header = (
         list(space.names)
         + (["class_p", "class_i", "class_d"] if paper_space else [])
@@ -352,29 +357,36 @@ def _write_tables(job: _Job, out) -> None:
 
 def _which(job: _Job) -> str:
     return (
-        f"fpid pareto ({job.method}, space {job.space.family}, budget {job.budget} "
+        f"fpid pareto ({job.method}, space {job.space.family_name}, budget {job.budget} "
         f"flights, {job.opt_seeds} optimisation seeds): three points of the optimisation "
         "front (knee, lowest RMSE, lowest TV, among those with no failed held-out flight)"
     )
 
 
 def _write_controllers(job: _Job, out, sc, picks: dict, chosen: dict) -> dict | None:
-    """``curves.yaml``/``.json``, for the paper's space ``controllers.yaml``/``.json``, and
-    with ``export_knob`` the learnt front's ``knob`` files; returns the knob's summary."""
+    """What the family has of the chosen controllers: ``curves.yaml``/``.json`` for a kind
+    with curves, ``controllers.yaml``/``.json`` for a family with controllers-file entries
+    (the paper's ROS keys, a PID's gains); with ``export_knob`` the learnt front's ``knob``
+    files; returns the knob's summary."""
     which = _which(job)
+    fam = job.space.controller_family
     ctrl = controllers_of(job.space, out.front.params[list(picks.values())])
-    doc = curves_document(
-        dict(zip(picks, ctrl, strict=True)), note=which, parameters=chosen, family=job.space.family
-    )
-    for suffix in (".yaml", ".json"):
-        write_text_atomic(job.out_dir / f"curves{suffix}", curves_text(doc, suffix))
-    if job.space.family == "paper":
+    if has_curves(ctrl[0]):
+        doc = curves_document(
+            dict(zip(picks, ctrl, strict=True)), note=which, parameters=chosen, family=fam.name
+        )
+        for suffix in (".yaml", ".json"):
+            write_text_atomic(job.out_dir / f"curves{suffix}", curves_text(doc, suffix))
+    entries = {name: fam.entry(values) for name, values in chosen.items()}
+    if all(e is not None for e in entries.values()):
+        # A gains-only entry names its family; the ROS keys fly with the paper's scalings.
+        scalings = "" if any("family" in e for e in entries.values()) else "; k_e = k_de = 0.5"
         note = (
             which.replace(": three", ":\nthree") + "; keys as in the\nauthors' ROS "
-            "dynamic_reconfigure; k_e = k_de = 0.5."
+            f"dynamic_reconfigure{scalings}."
         )
-        write_text_atomic(job.out_dir / "controllers.yaml", yaml_text(chosen, note))
-        write_json_atomic(job.out_dir / "controllers.json", chosen)
+        write_text_atomic(job.out_dir / "controllers.yaml", yaml_text(entries, note))
+        write_json_atomic(job.out_dir / "controllers.json", entries)
     if job.export_knob is None:
         return None
     return write_knob(
@@ -448,7 +460,7 @@ def _summary(job: _Job, out, picks: dict, paper, knob, wall: float) -> dict:
         "trajectory": job.flight.trajectory_label,
         "wind": job.flight.wind,
         "seconds": float(job.flight.duration),
-        "space": job.space.family,
+        "space": job.space.family_name,
         "parameters": list(job.space.names),
         "frozen": dict(job.space.frozen),
         "calibration": job.flight.calibration,

@@ -46,7 +46,7 @@ class Outcome(NamedTuple):
 def paper_reference(sc, seeds_eval):
     """The paper's 11 configurations on the held-out seeds: ``(objectives (11, 2) float64,
     n_failed (11,), reference point (2,) or None when no configuration flew finite)``."""
-    m = fj.simulate(sc, fj.controllers.paper_cells(), seeds_eval)
+    m = fj.simulate(sc, fj.control.paper_cells(), seeds_eval)
     paper_objs, paper_failed = (np.asarray(a) for a in op.objectives_from_metrics(m))
     paper_objs = paper_objs.astype(np.float64)
     finite = np.all(np.isfinite(paper_objs), axis=1)
@@ -60,7 +60,7 @@ def dominance_of(front_objs, paper_objs) -> dict:
     configuration that failed (inf) counts as dominated."""
     fe = np.asarray(front_objs)
     out = {}
-    for label, p in zip(fj.controllers.PAPER_CELLS, paper_objs, strict=True):
+    for label, p in zip(fj.control.PAPER_CELLS, paper_objs, strict=True):
         if not np.all(np.isfinite(p)):
             out[label] = {"strictly": True, "pareto": True}
             continue

@@ -45,19 +45,14 @@ def validate(budget, method, opt_seeds, eval_seeds, frozen, population, space_na
         budget / opt_seeds * ARCHIVE_ROW_BYTES,
         f"the archive of {budget / opt_seeds:.3g} evaluations",
     )
-    names = fj.families.family(space_name).names  # raises on an unknown space
-    if space_name in fj.families.GAINS_ONLY:  # its front has no curves to export yet
-        raise ValueError(
-            f"--space {space_name!r} is not allowed here; allowed: paper, "
-            "per-axis, fou<N> (the gains-only spaces are fpid tune's, from the "
-            "PID and T1-FPID cells)"
-        )
+    fam = fj.control.family(space_name)  # raises on an unknown space
+    names = fam.names
     if frozen is not None and not isinstance(frozen, Mapping):
         raise ValueError(
             f"frozen={frozen!r} must be a mapping {{name: value}} with names in {list(names)}"
         )
     # raises on bad names and values
-    space = op.SearchSpace(frozen=dict(frozen or {}), family=space_name)
+    space = op.SearchSpace(frozen=dict(frozen or {}), family=fam)
     if space.n_free == 0:
         raise ValueError(
             f"frozen freezes all {len(names)} parameters; leave at least one of {list(names)} free"

@@ -7,7 +7,9 @@ atomically. Killed at any moment, the same command continues where it stopped.
 
 Config (TOML; the same options exist on the command line, where they override the file)::
 
-    controller = "sit2"          # sit2 | t1 | pid
+    controller = "paper"         # a controller spec: a paper cell (PS-1..PS-9, PID, T1-FPID),
+                                 # a family (paper, per-axis, fou<N>, t1, pid, table: its
+                                 # default) or FILE:NAME (a controllers or curves file's entry)
     seeds = 10                   # wind/noise seeds per configuration
     base_seed = 0                # flight j of every configuration uses seed base_seed + j
 
@@ -28,21 +30,25 @@ Config (TOML; the same options exist on the command line, where they override th
     # seconds = 10.0             # fly only the first SECONDS of the trajectory
     # calibration = "results/paper/calibration.json"  # default: the shipped one; "none"
 
-Parameters (``SWEEPABLE``; ranges, units and defaults are those of :mod:`fpid_jax.params`):
-``alpha_p, alpha_i, alpha_d`` in the open interval (0, 1) (``sit2`` only); ``k_p, k_i, k_d``
-in [0, 10]; ``mass`` in [0.3, 1.0] kg (the simulated vehicle's; the autopilot keeps its
+Parameters (ranges, units and defaults are those of :mod:`fpid_jax.params`): every parameter
+of the controller's family (``fpid_jax.control``: for ``paper`` ``alpha_p, alpha_i, alpha_d``
+in the open interval (0, 1) and ``k_p, k_i, k_d`` in [0, 10]; for ``per-axis`` ``k_p_xy``,
+..., ``alpha_d_z``; for ``fou5`` its gains, heights ``h0_p`` .. and apex fractions ``a1_p``
+..; for ``pid`` and ``t1`` the three gains; for a table controller its gains per axis
+``k_p_x`` ..), then ``mass`` in [0.3, 1.0] kg (the simulated vehicle's; the autopilot keeps its
 nominal 0.5 kg, so this is a model mismatch); ``drag_scale`` in [0.1, 3] (multiplies the
 scenario's linear drag, calibrated or not); ``wind_scale`` in [0, 3] (multiplies the mean
 wind, the turbulence sigmas and the gust peak; needs ``wind = "paper"``). Unspecified
-parameters keep the paper's values (k_p 2, k_i 0.1, k_d 0.6, alphas 0.5, Bebop 2 mass,
-scales 1). A calibration (a file or a table; without one the calibration shipped in the
+controller parameters keep the spec's values (the family's default: the paper's k_p 2, k_i
+0.1, k_d 0.6, alphas 0.5), the scenario's the Bebop 2 mass and scales 1. A calibration (a file or a table; without one the calibration shipped in the
 package, ``"none"`` for the literature values) sets the control chain and the parameters of
 :data:`fpid_jax.calibration.CALIBRATED` within their ranges. Relative file paths (waypoints,
 calibration) are taken from the current directory. Every problem is one ``ValueError`` line
 naming the key and the allowed values, raised by :func:`load_config` before anything runs.
 
-Design (:func:`design`): ``grid`` is the Cartesian product of the axes in ``SWEEPABLE``
-order (first slowest); ``random`` is uniform in the box (NumPy ``default_rng(base_seed)``);
+Design (:func:`design`): ``grid`` is the Cartesian product of the axes in the family's
+``sweep_order`` (its curves' parameters, then its gains), then the scenario's (first slowest;
+for ``paper`` the order of ``SWEEPABLE``); ``random`` is uniform in the box (NumPy ``default_rng(base_seed)``);
 ``sobol`` (scrambled; powers of two keep its balance) and ``lhs`` come from
 ``scipy.stats.qmc`` seeded with ``base_seed``.
 

@@ -17,18 +17,21 @@ from pathlib import Path
 from pydantic import BaseModel
 
 from fpid_jax.calibration import SHIPPED, check_calibration
-from fpid_jax.params import ALPHA_NAMES, PARAMS
+from fpid_jax.control import FAMILY_NAMES, PAPER_CELLS, family
+from fpid_jax.params import PARAMS
 from fpid_jax.trajectory import NAMED
 
+from ..controller_files import resolve_controller
 from ..documents import read_document
 from ..inputs import read_calibration
 from ..options import MIN_SECONDS
 from ..schemas import (
-    SWEEP_CONTROLLERS,
+    SCENARIO_SWEEPABLE,
     SWEEP_METHODS,
     SWEEP_WINDS,
     SWEEPABLE,
     SweepDocument,
+    sweep_parameters,
     validate,
 )
 from ..waypoints_files import load_waypoints_csv
@@ -50,13 +53,16 @@ __all__ = [
 
 MAX_FLIGHTS = 10**9
 FORMAT = "fpid-sweep/1"
-METHODS, CONTROLLERS, WINDS = SWEEP_METHODS, SWEEP_CONTROLLERS, SWEEP_WINDS
-# SWEEPABLE (sims.schemas): the sweepable parameters of fpid_jax.params, in the grid's axis
-# order (first slowest).
+METHODS, WINDS = SWEEP_METHODS, SWEEP_WINDS
+# The controller specs the command line offers by name (any FILE:NAME is taken too).
+CONTROLLERS = FAMILY_NAMES + PAPER_CELLS
+# SWEEPABLE (sims.schemas): the paper family's sweepable parameters and the scenario's, in the
+# grid's axis order (first slowest); another family's are its ``sweep_order``.
 
 
-def _allowed_params(controller: str) -> tuple[str, ...]:
-    return tuple(n for n in SWEEPABLE if controller == "sit2" or n not in ALPHA_NAMES)
+def _allowed_params(fam) -> tuple[str, ...]:
+    """The parameters a sweep of family ``fam`` takes, in the grid's axis order."""
+    return fam.sweep_order + SCENARIO_SWEEPABLE
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,6 +110,13 @@ class SweepConfig:
     seconds: float | None
     calibration: tuple[tuple[str, float | str], ...] | None
     source: dict = dataclasses.field(compare=False, repr=False)
+    # The controller's family (its build) and input scalings: from ``controller`` (a spec).
+    family: object = dataclasses.field(default=None, compare=False, repr=False)
+    scalings: tuple = ()
+
+    def build_controller(self, values: dict):
+        """The controller of ``values`` (``{name: array}``, every parameter of the family)."""
+        return self.family.build(values, **dict(self.scalings))
 
     def calibration_values(self) -> dict | None:
         """The calibration as the mapping ``fpid_jax`` takes (its wind a table again)."""
@@ -113,7 +126,7 @@ class SweepConfig:
 
     @property
     def swept(self) -> tuple[str, ...]:
-        """The swept parameters, in ``SWEEPABLE`` order."""
+        """The swept parameters, in the grid's axis order."""
         return tuple(p.name for p in self.parameters if p.swept)
 
     @property
@@ -141,10 +154,17 @@ class SweepConfig:
 
     def normalised(self) -> dict:
         """Every setting with defaults filled in: what the results depend on (hashed)."""
+        fixed = {}
+        if self.family is not None and self.family != family(self.family.name):
+            # a file's table family: its tables fly, so the hash holds them
+            fixed["controller_family"] = hashlib.sha256(repr(self.family).encode()).hexdigest()
+        if self.scalings:
+            fixed["controller_scalings"] = dict(self.scalings)
         return {
             "format": FORMAT,
             "dtype": "float32",
             "controller": self.controller,
+            **fixed,
             "seeds": self.seeds,
             "base_seed": self.base_seed,
             "design": {"method": self.method, "n": self.n},
@@ -258,10 +278,17 @@ def load_config(path_or_dict) -> SweepConfig:
       FileNotFoundError: the config, waypoints or calibration file does not exist.
     """
     src, path = _read_source(path_or_dict)
-    doc = validate(SweepDocument, src, "sweep config" + (f" {path}" if path else ""))
+    source = "sweep config" + (f" {path}" if path else "")
+    doc = validate(SweepDocument, src, source)
     method, n = _design(doc.design)
     trajectory, waypoints, wind, seconds, calibration = _scenario(doc.scenario)
-    specs = _parameters(doc.parameters, doc.controller, wind, method)
+    try:
+        resolved = resolve_controller(doc.controller)
+    except FileNotFoundError as e:
+        raise FileNotFoundError(f"sweep config: controller: {e}") from None
+    except ValueError as e:
+        raise _err("controller", str(e)) from None
+    specs = _parameters(doc.parameters, doc.controller, resolved, wind, method, source)
     base_seed = doc.base_seed
     if base_seed > 2**31 - 1 - doc.seeds:
         raise _err(
@@ -282,6 +309,8 @@ def load_config(path_or_dict) -> SweepConfig:
         seconds,
         calibration,
         source=src,
+        family=resolved.family,
+        scalings=resolved.scalings,
     )
     _check_size(cfg)
     return cfg
@@ -336,16 +365,20 @@ def _scenario(sc):
     return trajectory, waypoints, sc.wind, sc.seconds, calibration
 
 
-def _parameters(params, controller: str, wind: str, method: str) -> list:
-    """``[parameters]``: every parameter of the controller, swept or fixed."""
-    given = {k: v for k, v in params if v is not None}
-    allowed = _allowed_params(controller)
-    for name in given:
+def _parameters(raw: dict, controller: str, resolved, wind: str, method: str, source: str):
+    """``[parameters]``: every parameter of the controller's family and the scenario's,
+    swept or fixed (a controller parameter not given keeps the spec's value)."""
+    fam = resolved.family
+    allowed = _allowed_params(fam)
+    for name in raw:
         if name not in allowed:
             raise _err(
                 f"parameters.{name}",
                 f"not a parameter of controller {controller!r} (allowed: {', '.join(allowed)})",
             )
+    ranges = tuple((n, fam.param(n) if n in fam.names else PARAMS[n]) for n in allowed)
+    params = validate(sweep_parameters(ranges), {"parameters": raw}, source).parameters
+    given = {k: v for k, v in params if v is not None}
     if "wind_scale" in given and wind == "none":
         raise _err(
             "parameters.wind_scale", "needs scenario.wind = 'paper' (there is no wind to scale)"
@@ -354,6 +387,8 @@ def _parameters(params, controller: str, wind: str, method: str) -> list:
     for name in allowed:
         if name in given:
             specs.append(_param_spec(name, given[name], method))
+        elif name in fam.names:
+            specs.append(ParamSpec(name, fixed=resolved.values[name]))
         elif not (name == "wind_scale" and wind == "none"):
             specs.append(ParamSpec(name, fixed=PARAMS[name].default))
     if not any(s.swept for s in specs):

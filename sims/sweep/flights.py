@@ -42,8 +42,6 @@ def chunk_inputs(cfg: SweepConfig, sc, values: dict[str, np.ndarray], idx: np.nd
     leaves, fixed ones as scalars."""
     import jax.numpy as jnp
 
-    import fpid_jax as fj
-
     dtype = sc.reference.p.dtype
 
     def val(name):
@@ -51,13 +49,7 @@ def chunk_inputs(cfg: SweepConfig, sc, values: dict[str, np.ndarray], idx: np.nd
         v = values[name][idx] if spec.swept else spec.fixed
         return jnp.asarray(v, dtype)
 
-    k = (val("k_p"), val("k_i"), val("k_d"))
-    if cfg.controller == "sit2":
-        ctrl = fj.FPIDGains(*k, val("alpha_p"), val("alpha_i"), val("alpha_d"))
-    elif cfg.controller == "t1":
-        ctrl = fj.T1Gains(*k)
-    else:
-        ctrl = fj.PIDGains(*k)
+    ctrl = cfg.build_controller({name: val(name) for name in cfg.family.names})
     for name in ("mass", "drag_scale") + (("wind_scale",) if cfg.wind != "none" else ()):
         sc = SCENARIO[name].apply(sc, val(name))
     return sc, ctrl
