@@ -40,17 +40,18 @@ nominal 0.5 kg, so this is a model mismatch); ``drag_scale`` in [0.1, 3] (multip
 scenario's linear drag, calibrated or not); ``wind_scale`` in [0, 3] (multiplies the mean
 wind, the turbulence sigmas and the gust peak; needs ``wind = "paper"``). Unspecified
 controller parameters keep the spec's values (the family's default: the paper's k_p 2, k_i
-0.1, k_d 0.6, alphas 0.5), the scenario's the Bebop 2 mass and scales 1. A calibration (a file or a table; without one the calibration shipped in the
-package, ``"none"`` for the literature values) sets the control chain and the parameters of
+0.1, k_d 0.6, alphas 0.5), the scenario's the Bebop 2 mass and scales 1. A calibration
+(a file or a table; without one the calibration shipped in the package, ``"none"`` for the
+literature values) sets the control chain and the parameters of
 :data:`fpid_jax.calibration.CALIBRATED` within their ranges. Relative file paths (waypoints,
 calibration) are taken from the current directory. Every problem is one ``ValueError`` line
 naming the key and the allowed values, raised by :func:`load_config` before anything runs.
 
 Design (:func:`design`): ``grid`` is the Cartesian product of the axes in the family's
 ``sweep_order`` (its curves' parameters, then its gains), then the scenario's (first slowest;
-for ``paper`` the order of ``SWEEPABLE``); ``random`` is uniform in the box (NumPy ``default_rng(base_seed)``);
-``sobol`` (scrambled; powers of two keep its balance) and ``lhs`` come from
-``scipy.stats.qmc`` seeded with ``base_seed``.
+for ``paper`` the order of ``SWEEPABLE``); ``random`` is uniform in the box (NumPy
+``default_rng(base_seed)``); ``sobol`` (scrambled; powers of two keep its balance) and
+``lhs`` come from ``scipy.stats.qmc`` seeded with ``base_seed``.
 
 Chunks. Chunk c holds configurations ``[c C, (c + 1) C)`` times all seeds (``C S`` flights;
 the last chunk is padded by repeating its last configuration and the padding is dropped, so
