@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "sims" / "data" / "sweep_example.toml"
 
 TINY_TOML = """
-controller = "sit2"
+controller = "paper"
 seeds = 2
 base_seed = 7
 
@@ -131,7 +131,7 @@ BAD = [
     (lambda r: r.update(seed=3), "sweep config: seed: unknown key; allowed: controller"),
     (
         lambda r: r["parameters"].update(alpha_q=0.5),
-        "parameters.alpha_q: unknown key; allowed: alpha_p, alpha_i",
+        "parameters.alpha_q: unknown key for 'paper' (allowed: alpha_p, alpha_i",
     ),
     (
         lambda r: r["parameters"].update(alpha_p={"low": 0.0, "high": 0.5, "count": 3}),
@@ -170,7 +170,7 @@ BAD = [
     ),
     (
         lambda r: r.update(controller="fuzzy"),
-        "controller: 'fuzzy' is not one of 'sit2', 't1' or 'pid'",
+        "controller: controller='fuzzy' is not allowed; allowed: a paper cell (PS-1",
     ),
     (lambda r: r.update(controller="t1"), "parameters.alpha_p: not a parameter of controller 't1'"),
     (
@@ -250,7 +250,7 @@ def test_config_file_dict_and_hash(config_file, tmp_path):
     other = _with(lambda r: r.update(base_seed=8))
     assert sweep.load_config(other).hash != a.hash
     ex = sweep.load_config(EXAMPLE)
-    assert (ex.n_configs, ex.seeds, ex.controller) == (121, 10, "sit2")
+    assert (ex.n_configs, ex.seeds, ex.controller) == (121, 10, "paper")
     assert ex.swept == ("alpha_p", "alpha_d") and ex.fixed["alpha_i"] == 0.5
     assert ex.wind == "paper" and ex.trajectory == "paper"
 
@@ -288,7 +288,7 @@ def test_grid_design_order_and_size():
 @pytest.mark.parametrize("method", ["random", "sobol", "lhs"])
 def test_random_designs_in_range_and_seeded(method):
     raw = {
-        "controller": "sit2",
+        "controller": "paper",
         "design": {"method": method, "n": 64},
         "parameters": {
             "alpha_p": {"low": 0.01, "high": 0.99},
@@ -780,7 +780,7 @@ def test_command_line_options_build_the_config(config_file, quiet_env):
             "--param",
             "alpha_p=0.1:0.9",
             "--controller",
-            "sit2",
+            "paper",
         ]
     )
     cfg = sweep.load_config(config_from_args(only))

@@ -43,7 +43,7 @@ FAMILY_NAMES = ("paper", "per-axis", "fou5", "t1", "pid", "table")
 """The families the tools offer by name (``fou<N>`` takes any odd N in [3, 15])."""
 _FIXED = {f.name: f for f in (PaperFamily(), AxisFamily(), T1Family(), PIDFamily())}
 _FOU = re.compile(r"fou([0-9]{1,3})")  # ASCII digits, the whole name (no trailing newline)
-FAMILY_TEXT = "paper, per-axis, pid, t1, table, fou<N> with odd N in [3, 15] (e.g. fou5)"
+FAMILY_TEXT = "paper, per-axis, pid, t1, fou<N> with odd N in [3, 15] (e.g. fou5), table"
 SPEC_TEXT = f"a paper cell ({', '.join(PAPER_CELLS)}) or a family ({FAMILY_TEXT})"
 
 

@@ -372,9 +372,10 @@ def _parameters(raw: dict, controller: str, resolved, wind: str, method: str, so
     allowed = _allowed_params(fam)
     for name in raw:
         if name not in allowed:
+            what = "not a parameter of controller" if name in PARAMS else "unknown key for"
             raise _err(
                 f"parameters.{name}",
-                f"not a parameter of controller {controller!r} (allowed: {', '.join(allowed)})",
+                f"{what} {controller!r} (allowed: {', '.join(allowed)})",
             )
     ranges = tuple((n, fam.param(n) if n in fam.names else PARAMS[n]) for n in allowed)
     params = validate(sweep_parameters(ranges), {"parameters": raw}, source).parameters
