@@ -121,7 +121,8 @@ def resolve_controller(spec: str, overrides: dict | None = None) -> Resolved:
     if not isinstance(spec, str) or ":" not in spec or spec in PAPER_CELLS:
         return resolve(spec, overrides, allowed=FILE_SPEC_TEXT)
     path, name = parse_spec(spec)
-    doc = read_document(path, "controller file", MAX_CURVES_BYTES)
+    # Its kind is known once it is read: a problem reading it names both.
+    doc = read_document(path, "controllers file or curves file", MAX_CURVES_BYTES)
     if isinstance(doc, dict) and "schema" in doc:  # a curves file: the tables fly
         entries = _curves_of(doc, path)
         _has(entries, name, path)

@@ -10,8 +10,9 @@ import numpy as np
 
 import fpid_jax as fj
 from fpid_jax.control import Resolved, with_overrides
+from fpid_jax.curves import curves_controller
 
-from .controller_files import resolve_controller
+from .controller_files import load_curves, parse_spec, resolve_controller
 from .files import write_json_atomic
 from .inputs import check_out_files, check_seed
 from .options import DEFAULT_FLIGHT, Flight, FlightOptions
@@ -41,8 +42,11 @@ def build_controller(
 def curves_controller_of(spec: str):
     """``(controller, label)`` of ``FILE:NAME``, an entry of a curves file (checked by
     ``sims.controller_files.load_curves``; a one-line ``ValueError`` on an unknown name)."""
-    r = resolve_controller(spec)
-    return r.controller, r.label
+    path, name = parse_spec(spec)
+    entries = load_curves(path)
+    if name not in entries:
+        raise ValueError(f"curves file {path}: no entry {name!r}; entries: {', '.join(entries)}")
+    return curves_controller(entries[name]), f"{name} ({path.name}, tables)"
 
 
 def resolve(controller, overrides: dict | None = None, label: str | None = None) -> Resolved:

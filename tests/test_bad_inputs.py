@@ -166,7 +166,7 @@ T = [
 CASES = [
     # --- fpid tune ------------------------------------------------------------------------
     (T + ["--start", "PS-10"], "--start"),
-    (T + ["--start", "pid"], "--start"),
+    (T + ["--start", "sit2"], "--start"),
     (T + ["--start", "PID", "--frozen", "alpha_p"], "alpha_p"),
     (T + ["--start", "T1-FPID", "--frozen", "k_p,k_i,k_d"], "freezes all 3"),
     (T + ["--start", "missing.yaml:knee"], "missing.yaml"),
@@ -390,7 +390,7 @@ CASES = [
     (["bench", "sim", "--seconds", "0"], "seconds"),
     (["bench", "sim", "--out", "a_file"], "--out"),
     (P + ["--space", "fou4"], "space='fou4'"),
-    (P + ["--space", "pid"], "--space 'pid'"),
+    (P + ["--space", "sit2"], "space='sit2'"),
     (P + ["--space", "fou5", "--frozen", "alpha_p=0.5"], "frozen names"),
     (P + ["--export-knob", "5"], "export_knob needs the method that learns the front"),
     (P + ["--method", "psl", "--export-knob", "1"], "export_knob"),

@@ -165,5 +165,7 @@ def yaml_text(chosen: dict, header: str) -> str:
     lines = [f"# {line}" for line in header.splitlines()]
     for name, params in chosen.items():
         lines.append(f"{name}:")
-        lines += [f"  {k}: {v:.6g}" for k, v in params.items()]
+        lines += [
+            f"  {k}: {v}" if isinstance(v, str) else f"  {k}: {v:.6g}" for k, v in params.items()
+        ]
     return "\n".join(lines) + "\n"
