@@ -27,6 +27,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, JsonValue, St
 
 from fpid_jax.bridge import CHAINS
 from fpid_jax.calibration import CALIBRATED
+from fpid_jax.control import GAINS_FAMILIES
 from fpid_jax.params import CONTROLLER, PARAMS, SCENARIO, WIND
 from fpid_jax.wind_models import PEAK_MPS, WIND_MODELS
 
@@ -139,7 +140,7 @@ ControllerEntry = pydantic.create_model(
 GainsEntry = pydantic.create_model(
     "GainsEntry",
     __config__=STRICT,
-    family=(Literal["pid", "t1"], ...),
+    family=(Literal[GAINS_FAMILIES], ...),
     **{k: (number(CONTROLLER[k]), ...) for k in _ROS[:3]},
     **{k: (number(CONTROLLER[k]), None) for k in ("k_e", "k_de")},
 )

@@ -24,7 +24,14 @@ import numpy as np
 
 import fpid_jax as fj
 import optimise as op
-from fpid_jax.control import PAPER_CELLS, express, family, mix_controllers, paper_cell
+from fpid_jax.control import (
+    PAPER_CELLS,
+    cell_alphas,
+    express,
+    family,
+    mix_controllers,
+    paper_cell,
+)
 from optimise.tune import Goal, TuneConfig, tune
 from optimise.tune_cmaes import CMAESTuneConfig, tune_cmaes
 
@@ -173,7 +180,7 @@ def tuning_figure(
         label="paper's configurations, held-out",
     )
     for label, (x, y) in zip(PAPER_CELLS, paper_objs, strict=True):
-        if label.startswith("PS-") and np.isfinite(x + y):
+        if cell_alphas(label)[0] is not None and np.isfinite(x + y):  # the PS-n cells
             a2.annotate(label, (x, y), textcoords="offset points", xytext=(3, 3), fontsize=7)
     a2.scatter(
         *held[0],

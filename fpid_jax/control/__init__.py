@@ -51,6 +51,7 @@ from .paper import (
 from .pid import PIDFamily, PIDGains
 from .registry import (
     FAMILY_NAMES,
+    GAINS_FAMILIES,
     SPEC_TEXT,
     Resolved,
     express,
@@ -68,6 +69,7 @@ __all__ = [
     "CURVE_GAINS",
     "CURVE_TERMS",
     "FAMILY_NAMES",
+    "GAINS_FAMILIES",
     "GAIN_NAMES",
     "PAPER_ALPHAS",
     "PAPER_ALPHA_I",
