@@ -37,12 +37,13 @@ from fpid_jax.control import (
     resolved_of,
     with_overrides,
 )
+from fpid_jax.control.registry import FAMILY_TEXT
 from fpid_jax.curves import AXES, control_curves, curve_grid, curves_controller
 from fpid_jax.curves import DEFAULT_POINTS as CURVE_POINTS
 from fpid_jax.params import CONTROLLER
 
 from .documents import read_document
-from .schemas import ControllerEntry, ControllersFile, CurvesFile, GainsEntry, validate
+from .schemas import ControllerEntry, ControllersFile, CurvesFile, validate
 
 __all__ = [
     "REQUIRED_KEYS",
@@ -98,10 +99,34 @@ def _entry_resolved(entry: dict, where: str, label: str) -> Resolved:
             **{k: checked.get(k, CONTROLLER[k].default) for k in REQUIRED_KEYS + OPTIONAL_KEYS}
         )
         return resolved_of(c, label, {k: checked[k] for k in OPTIONAL_KEYS if k in checked})
-    checked = validate(GainsEntry, entry, where).model_dump(exclude_none=True)
-    fam = family(checked.pop("family"))
-    scalings = {k: checked.pop(k) for k in OPTIONAL_KEYS if k in checked}
-    return resolved_of(fam.build(checked, **scalings), label, scalings)
+    return resolved_of(*_family_entry(entry, where), label)
+
+
+def _family_entry(entry: dict, where: str):
+    """``(controller, scalings)`` of a family's entry: ``family`` a name of the registry, every
+    parameter of the family and no other key (``k_e``, ``k_de`` optional), each in its range
+    (one line naming ``where``, the key and what is allowed)."""
+    entry = dict(entry)
+    try:
+        name = entry.pop("family")
+        try:
+            fam = family(name)
+        except ValueError:
+            raise ValueError(f"family: {name!r} is not one of {FAMILY_TEXT}") from None
+        if fam.entry(fam.defaults()) is None:
+            raise ValueError(f"family {fam.name!r} has no controllers-file entries (its curves do)")
+        keys = [*fam.names, *OPTIONAL_KEYS]
+        unknown = [k for k in entry if k not in keys]
+        if unknown:
+            raise ValueError(f"{unknown[0]}: unknown key; allowed: family, {', '.join(keys)}")
+        missing = [k for k in fam.names if k not in entry]
+        if missing:
+            raise ValueError(f"{missing[0]}: missing (required)")
+        values = {n: fam.check(n, entry[n]) for n in fam.names}
+        scalings = {k: CONTROLLER[k].check(entry[k], k) for k in OPTIONAL_KEYS if k in entry}
+    except ValueError as err:
+        raise ValueError(f"{where}: {err}") from None
+    return fam.build(values, **scalings), scalings
 
 
 def resolve_controller(spec: str, overrides: dict | None = None) -> Resolved:

@@ -27,7 +27,6 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, JsonValue, St
 
 from fpid_jax.bridge import CHAINS
 from fpid_jax.calibration import CALIBRATED
-from fpid_jax.control import GAINS_FAMILIES
 from fpid_jax.params import CONTROLLER, PARAMS, SCENARIO, WIND
 from fpid_jax.wind_models import PEAK_MPS, WIND_MODELS
 
@@ -136,20 +135,22 @@ ControllerEntry = pydantic.create_model(
     **{k: (number(CONTROLLER[k]), ...) for k in _ROS},
     **{k: (number(CONTROLLER[k]), None) for k in ("k_e", "k_de")},
 )
-# A gains-only family's entry (fpid pareto --space pid writes them): its family and gains.
-GainsEntry = pydantic.create_model(
-    "GainsEntry",
-    __config__=STRICT,
-    family=(Literal[GAINS_FAMILIES], ...),
-    **{k: (number(CONTROLLER[k]), ...) for k in _ROS[:3]},
-    **{k: (number(CONTROLLER[k]), None) for k in ("k_e", "k_de")},
+# Another family's entry (fpid pareto --space pid, fpid tune --space per-axis write them): its
+# family and its parameters by name, checked against the family's ranges by
+# sims.controller_files (the names depend on the family).
+FamilyEntry = pydantic.create_model(
+    "FamilyEntry",
+    __config__=ConfigDict(strict=True, extra="allow", frozen=True),
+    family=(Name, ...),
 )
 AnyControllerEntry = Annotated[
     Union[  # noqa: UP007
         Annotated[ControllerEntry, pydantic.Tag("~ros")],
-        Annotated[GainsEntry, pydantic.Tag("~gains")],
+        Annotated[FamilyEntry, pydantic.Tag("~family")],
     ],
-    pydantic.Discriminator(lambda v: "~gains" if isinstance(v, dict) and "family" in v else "~ros"),
+    pydantic.Discriminator(
+        lambda v: "~family" if isinstance(v, dict) and "family" in v else "~ros"
+    ),
 ]
 ControllersFile = Annotated[
     dict[Name, AnyControllerEntry], Field(min_length=1, max_length=MAX_ENTRIES)

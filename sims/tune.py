@@ -290,8 +290,10 @@ def run(
         + (f"; k_e = {tuned.k_e:g}, k_de = {tuned.k_de:g}" if hasattr(tuned, "k_e") else "")
         + "."
     )
-    write_text_atomic(out_dir / "tuned.yaml", yaml_text({"tuned": params}, note))
-    write_json_atomic(out_dir / "tuned.json", {"tuned": params})
+    entry = fam.entry(params)  # a controllers-file entry reads back (a table's: its gains)
+    entry = params if entry is None else entry
+    write_text_atomic(out_dir / "tuned.yaml", yaml_text({"tuned": entry}, note))
+    write_json_atomic(out_dir / "tuned.json", {"tuned": entry})
     o = flight.options
     where = (
         Path(o.waypoints).name

@@ -228,7 +228,7 @@ def _short(v) -> str:
     return text if len(text) <= 40 else text[:37] + "..."
 
 
-_TAGS = {*WIND_MODELS, "~fixed", "~range", "~file", "~table", "~ros", "~gains"}  # never a key
+_TAGS = {*WIND_MODELS, "~fixed", "~range", "~file", "~table", "~ros", "~family"}  # never a key
 
 
 def _where(loc) -> str:

@@ -51,7 +51,6 @@ from .paper import (
 from .pid import PIDFamily, PIDGains
 from .registry import (
     FAMILY_NAMES,
-    GAINS_FAMILIES,
     SPEC_TEXT,
     Resolved,
     express,
@@ -69,7 +68,6 @@ __all__ = [
     "CURVE_GAINS",
     "CURVE_TERMS",
     "FAMILY_NAMES",
-    "GAINS_FAMILIES",
     "GAIN_NAMES",
     "PAPER_ALPHAS",
     "PAPER_ALPHA_I",

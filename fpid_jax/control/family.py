@@ -15,7 +15,8 @@ name. Every family answers:
   values;
 - ``label_of(values)``: the label outputs print; ``express(controller)``: the values of another
   kind's controller where it is exactly one of this family (else a one-line ``ValueError``);
-  ``entry(values)``: its controllers-file entry, or None where it has none (its curves say it).
+  ``entry(values)``: its controllers-file entry, or None where it has none (a table family:
+  its curves file holds it).
 
 A family is a frozen dataclass: hashable and static, so a ``SearchSpace`` that holds one can be
 passed to jitted functions.
@@ -128,10 +129,9 @@ class Family:
         return self.values(controller)
 
     def entry(self, values: dict) -> dict | None:
-        """A controllers-file entry of ``values`` (``sims.controller_files``), or None where
-        the family has none (its curves file holds it)."""
-        del values
-        return None
+        """A controllers-file entry of ``values`` (``sims.controller_files``): its family and
+        its parameters by name; None where the family has none (its curves file holds it)."""
+        return {"family": self.name, **{n: float(values[n]) for n in self.names}}
 
     def check_kind(self, controller) -> None:
         """A one-line ``TypeError`` unless ``controller`` is of the family's kind."""

@@ -59,7 +59,3 @@ class PIDFamily(Family):
         from .paper import paper_pid
 
         return {n: float(v) for n, v in zip(GAIN_NAMES, paper_pid(), strict=True)}
-
-    def entry(self, values) -> dict:
-        """Its gains, with ``family: pid`` (a PID has no curves to write)."""
-        return {"family": self.name, **{n: float(values[n]) for n in GAIN_NAMES}}

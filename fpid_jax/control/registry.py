@@ -19,7 +19,6 @@ import re
 from typing import Any, NamedTuple
 
 from .axis import AxisFamily
-from .base import GAIN_NAMES
 from .family import Family, float_values
 from .fou import FOUFamily
 from .fpid import PaperFamily
@@ -30,7 +29,6 @@ from .table import CurveGains, TableFamily
 
 __all__ = [
     "FAMILY_NAMES",
-    "GAINS_FAMILIES",
     "SPEC_TEXT",
     "Resolved",
     "express",
@@ -44,8 +42,6 @@ __all__ = [
 FAMILY_NAMES = ("paper", "per-axis", "fou5", "t1", "pid", "table")
 """The families the tools offer by name (``fou<N>`` takes any odd N in [3, 15])."""
 _FIXED = {f.name: f for f in (PaperFamily(), AxisFamily(), T1Family(), PIDFamily())}
-GAINS_FAMILIES = tuple(n for n, f in _FIXED.items() if f.names == GAIN_NAMES)
-"""The families whose parameters are the three gains alone (``t1``, ``pid``)."""
 _FOU = re.compile(r"fou([0-9]{1,3})")  # ASCII digits, the whole name (no trailing newline)
 FAMILY_TEXT = "paper, per-axis, pid, t1, fou<N> with odd N in [3, 15] (e.g. fou5), table"
 SPEC_TEXT = f"a paper cell ({', '.join(PAPER_CELLS)}) or a family ({FAMILY_TEXT})"

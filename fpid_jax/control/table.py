@@ -157,3 +157,8 @@ class TableFamily(Family):
 
         p = paper_fpid()
         return {f"{n}_{ax}": float(getattr(p, n)) for ax in TABLE_AXES for n in CURVE_GAINS[:3]}
+
+    def entry(self, values) -> None:
+        """None: a table controller's tables are its curves file's."""
+        del values
+        return None
