@@ -188,7 +188,7 @@ class FOUFamily(Family):
         for t in TERMS:
             out |= {f"h{j}_{t}": 0.5 for j in range(self.m + 1)}
             out |= {f"a{j}_{t}": 1.0 / (self.m - j + 1) for j in range(1, self.m)}
-        return out
+        return {n: out[n] for n in self.names}
 
     def express(self, controller) -> dict:
         """Also the paper's SI-IT2-FPID in ``fou3`` (eq. 9 is the three-set term's special

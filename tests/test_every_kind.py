@@ -1,0 +1,232 @@
+"""Every controller kind through every job: each kind's spec resolves (``fpid_jax.control``,
+``sims.controller_files``), flies (``sims.fly.run``), sweeps (``sims.sweep.run_sweep``), tunes
+(``sims.tune.run``) and is searched (``sims.pareto.run``), all at one tiny size (1-s flights,
+2 seeds) so that each job compiles one small program per kind. Bad specs: test_bad_inputs.py.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import fpid_jax as fj
+from fpid_jax.control import FAMILY_NAMES, express, family, paper_cell
+from sims import fly, pareto, tune
+from sims.controller_files import curves_document, resolve_controller
+from sims.options import FlightOptions
+from sims.pareto.outputs import curves_text
+from sims.sweep import load_config, load_results, run_sweep
+
+SECONDS, SEEDS = 1.0, 2  # every job's flight and seed count
+TINY = FlightOptions(seconds=SECONDS, calibration="none")
+# kind: (spec, its family, a parameter to set, two values of it)
+KINDS = {
+    "paper": ("PS-3", "paper", "k_p", (1.5, 2.5)),
+    "per-axis": ("per-axis", "per-axis", "k_p_z", (1.5, 2.5)),
+    "fou5": ("fou5", "fou5", "h0_p", (0.3, 0.7)),
+    "t1": ("T1-FPID", "t1", "k_d", (0.4, 0.8)),
+    "pid": ("pid", "pid", "k_i", (0.05, 0.2)),
+    "table": ("@curves.yaml:ps3", "table", "k_p_x", (1.5, 2.5)),
+}
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    """A folder holding a curves file of PS-3 (41 points): the table kind's spec."""
+    d = tmp_path_factory.mktemp("kinds")
+    doc = curves_document({"ps3": paper_cell("PS-3")}, points=41, note="PS-3 as tables")
+    (d / "curves.yaml").write_text(curves_text(doc, ".yaml"))
+    return d
+
+
+def _spec(kind, files) -> str:
+    spec = KINDS[kind][0]
+    return spec.replace("@", f"{files}/") if spec.startswith("@") else spec
+
+
+def test_the_registry_names_every_kind():
+    assert set(FAMILY_NAMES) == set(KINDS)
+    for name in FAMILY_NAMES:
+        fam = family(name)
+        assert hash(fam) == hash(family(name)) and fam == family(name)  # static
+        values = fam.defaults()
+        assert list(values) == list(fam.names)
+        c = fam.build(values)
+        back = fam.values(c)
+        np.testing.assert_allclose(
+            [float(np.asarray(back[n])) for n in fam.names], list(values.values()), rtol=1e-6
+        )
+
+
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_a_spec_resolves_with_overrides(kind, files):
+    spec, fam, name, (value, _) = KINDS[kind]
+    r = resolve_controller(_spec(kind, files))
+    assert r.family.name == fam and set(r.values) == set(r.family.names)
+    assert express(r, r.family) == r.values
+    o = resolve_controller(_spec(kind, files), {name: value})
+    assert o.values[name] == value and o.family == r.family
+    assert float(np.asarray(o.family.values(o.controller)[name])) == pytest.approx(value)
+    with pytest.raises(ValueError, match=f"{name}=-1.0 is outside the allowed range"):
+        resolve_controller(_spec(kind, files), {name: -1.0})
+
+
+def test_labels_are_the_committed_outputs():
+    assert resolve_controller("paper").label == "SI-IT2-FPID (a_p=0.5, a_i=0.5, a_d=0.5)"
+    assert resolve_controller("paper", {"alpha_p": 0.25}).label.startswith("SI-IT2-FPID (a_p=0.25")
+    assert [resolve_controller(s).label for s in ("PS-5", "PID", "T1-FPID", "pid", "t1")] == [
+        "PS-5",
+        "PID",
+        "T1-FPID",
+        "PID",
+        "T1-FPID",
+    ]
+    # a cell is its controller, leaf for leaf
+    assert resolve_controller("PS-7").controller == paper_cell("PS-7")
+
+
+def test_a_start_is_expressed_in_another_family_only_where_exact():
+    assert express(resolve_controller("PS-3"), "per-axis")["alpha_d_z"] == 0.75
+    t1 = express(resolve_controller("T1-FPID"), "fou5")
+    assert t1["h0_p"] == 1.0 and t1["a1_p"] == 0.5
+    with pytest.raises(ValueError, match="not exactly a controller of the paper family"):
+        express(resolve_controller("T1-FPID"), "paper")
+
+
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_every_kind_flies(kind, files, tmp_path, capsys):
+    spec, _, name, (value, _) = KINDS[kind]
+    rec = fly.run(tmp_path / "fly", _spec(kind, files), TINY, 0, overrides={name: value})
+    assert rec["status"] == "ok" and rec["duration_s"] == pytest.approx(SECONDS)
+    assert (
+        json.loads((tmp_path / "fly" / "metrics.json").read_text())["controller"]
+        == rec["controller"]
+    )
+
+
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_every_kind_sweeps_its_own_parameters(kind, files, tmp_path):
+    _, fam, name, (a, b) = KINDS[kind]
+    cfg = load_config(
+        {
+            "controller": _spec(kind, files),
+            "seeds": SEEDS,
+            "parameters": {name: {"values": [a, b]}},
+            "scenario": {"seconds": SECONDS, "wind": "none", "calibration": "none"},
+        }
+    )
+    assert cfg.swept == (name,) and cfg.family.name == fam
+    run_sweep(cfg, tmp_path / "sweep", progress=False)
+    flights, _ = load_results(tmp_path / "sweep")
+    assert flights.num_rows == 2 * SEEDS
+    assert set(flights.column("status").to_pylist()) == {"ok"}
+    assert sorted(set(flights.column(name).to_pylist())) == [a, b]
+
+
+def test_a_sweep_builds_the_controllers_it_built_before():
+    """The sweep builds its controllers through the family: for paper, t1 and pid the pytree
+    the sweep built by kind before (leaf for leaf, dtypes and defaults too)."""
+    import jax
+    import jax.numpy as jnp
+
+    from sims.sweep.design import design
+    from sims.sweep.flights import build_scenario, chunk_inputs
+
+    old = {
+        "PS-3": lambda k, a: fj.FPIDGains(*k, *a),
+        "T1-FPID": lambda k, a: fj.T1Gains(*k),
+        "PID": lambda k, a: fj.PIDGains(*k),
+    }
+    for spec, make in old.items():
+        cfg = load_config(
+            {
+                "controller": spec,
+                "seeds": 1,
+                "parameters": {"k_p": {"values": [1.0, 2.0]}},
+                "scenario": {"seconds": SECONDS, "wind": "none", "calibration": "none"},
+            }
+        )
+        values = design(cfg)
+        sc = build_scenario(cfg)
+        _, ctrl = chunk_inputs(cfg, sc, values, np.arange(2))
+
+        def val(n, cfg=cfg, values=values):
+            v = values[n] if cfg.spec(n).swept else cfg.spec(n).fixed
+            return jnp.asarray(v, jnp.float32)
+
+        a = [val(n) for n in ("alpha_p", "alpha_i", "alpha_d")] if spec == "PS-3" else []
+        want = make([val(n) for n in ("k_p", "k_i", "k_d")], a)
+        assert jax.tree.structure(ctrl) == jax.tree.structure(want)
+        for x, y in zip(jax.tree.leaves(ctrl), jax.tree.leaves(want), strict=True):
+            assert type(x) is type(y) and np.asarray(x).dtype == np.asarray(y).dtype
+            np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+@pytest.mark.slow  # one CMA-ES program and the held-out flights per kind (~10 s each)
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_every_kind_tunes(kind, files, tmp_path, capsys):
+    _, fam, _, _ = KINDS[kind]
+    out = tmp_path / "tune"
+    s = tune.run(
+        out,
+        start=_spec(kind, files),
+        steps=1,
+        opt_seeds=SEEDS,
+        eval_seeds=SEEDS,
+        flight=TINY,
+        progress=False,
+    )
+    names = (
+        family(fam).names if fam != "table" else resolve_controller(_spec(kind, files)).family.names
+    )
+    assert list(s["tuned"]) == list(names) and set(s["start_params"]) == set(names)
+    if fam != "table":  # a table's tuned gains have no tables to read back with
+        again = resolve_controller(f"{out}/tuned.yaml:tuned")
+        assert again.family.name == fam
+        np.testing.assert_allclose(
+            [again.values[n] for n in names], [s["tuned"][n] for n in names], rtol=1e-5
+        )
+
+
+@pytest.mark.slow
+def test_a_cell_tunes_in_a_richer_space(tmp_path, capsys):
+    s = tune.run(
+        tmp_path / "tune",
+        start="PS-3",
+        space="per-axis",
+        steps=1,
+        opt_seeds=SEEDS,
+        eval_seeds=SEEDS,
+        flight=TINY,
+        progress=False,
+    )
+    assert len(s["tuned"]) == 12 and s["start_params"]["alpha_p_z"] == 0.25
+    with pytest.raises(ValueError, match="not exactly a controller of the paper family"):
+        tune.run(tmp_path / "t1", start="T1-FPID", space="paper", steps=1, flight=TINY)
+
+
+@pytest.mark.slow  # one small search and its held-out flights per kind (~15 s each)
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_every_kind_is_searched(kind, files, tmp_path, capsys):
+    _, fam, _, _ = KINDS[kind]
+    space = resolve_controller(_spec(kind, files)).family if fam == "table" else fam
+    out = tmp_path / "pareto"
+    s = pareto.run(
+        out,
+        budget=16,
+        method="random",
+        opt_seeds=SEEDS,
+        eval_seeds=SEEDS,
+        flight=TINY,
+        population=4,
+        space=space,
+        progress=False,
+    )
+    assert s["space"] == fam and (out / "front.csv").is_file()
+    assert (out / "curves.yaml").is_file() == (fam != "pid")  # a PID has no curves
+    assert (out / "controllers.yaml").is_file() == (fam != "table")  # a table's are its curves
+    if fam != "table":
+        knee = resolve_controller(f"{out}/controllers.yaml:knee")
+        assert knee.family.name == fam
