@@ -99,7 +99,8 @@ def _entry_resolved(entry: dict, where: str, label: str) -> Resolved:
             **{k: checked.get(k, CONTROLLER[k].default) for k in REQUIRED_KEYS + OPTIONAL_KEYS}
         )
         return resolved_of(c, label, {k: checked[k] for k in OPTIONAL_KEYS if k in checked})
-    return resolved_of(*_family_entry(entry, where), label)
+    controller, scalings = _family_entry(entry, where)
+    return resolved_of(controller, label, scalings)
 
 
 def _family_entry(entry: dict, where: str):

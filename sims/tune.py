@@ -287,7 +287,7 @@ def run(
         f"fpid tune from {label} ({text}, {steps} {unit}, {opt_seeds} optimisation "
         f"seeds): held-out RMSE {held[0, 0]:.4f} -> {held[1, 0]:.4f} m, TV {held[0, 1]:.1f} "
         f"-> {held[1, 1]:.1f}\nkeys as in the authors' ROS dynamic_reconfigure"
-        + (f"; k_e = {tuned.k_e:g}, k_de = {tuned.k_de:g}" if hasattr(tuned, "k_e") else "")
+        + _scalings_text(tuned)
         + "."
     )
     entry = fam.entry(params)  # a controllers-file entry reads back (a table's: its gains)
@@ -337,6 +337,15 @@ def run(
     write_json_atomic(out_dir / "summary.json", summary)
     _print(summary, label, text, eval_seeds, out_dir)
     return summary
+
+
+def _scalings_text(tuned) -> str:
+    """``; k_e = .., k_de = ..`` of a kind with input scalings (one value where per axis)."""
+    if not hasattr(tuned, "k_e"):  # the plain PID has none
+        return ""
+    k_e, k_de = (np.unique(np.asarray(getattr(tuned, k))) for k in ("k_e", "k_de"))
+    text = lambda v: f"{v[0]:g}" if v.size == 1 else ", ".join(f"{x:g}" for x in v)  # noqa: E731
+    return f"; k_e = {text(k_e)}, k_de = {text(k_de)}"
 
 
 METHODS = ("cmaes", "gradient")

@@ -178,7 +178,7 @@ class FOUFamily(Family):
             for j, c in enumerate(term.apexes, start=1):
                 out[f"a{j}_{t}"] = (c - prev) / (1.0 - prev)
                 prev = c
-        return out
+        return {n: out[n] for n in self.names}
 
     def defaults(self) -> dict:
         """The paper's gains with every height 1/2 and even apexes."""
@@ -201,5 +201,5 @@ class FOUFamily(Family):
             for t in TERMS:
                 out |= {f"h{j}_{t}": 1.0 for j in range(self.m + 1)}
                 out |= {f"a{j}_{t}": 1.0 / (self.m - j + 1) for j in range(1, self.m)}
-            return out
+            return {n: out[n] for n in self.names}
         return super().express(controller)
