@@ -480,8 +480,10 @@ def _api_cases():
 
     import fpid_jax as fj
     from fpid_jax import trajectory as tr
-    from sims import fly, paper, pareto, surfaces
+    from sims import fly, paper, pareto, surfaces, tune
+    from sims.controller_files import resolve_controller
     from sims.options import FlightOptions
+    from sims.sweep import load_config
 
     sc = fj.make_scenario(tr.hover([0.0, 0.0, 1.0], 0.1), False)
     empty = sc.replace(reference=tr.Reference(sc.reference.p[:0], sc.reference.v[:0]))
@@ -510,10 +512,40 @@ def _api_cases():
         (lambda d: FlightOptions(waypoints=d / "wp_far.csv").check(), "wp_far.csv"),
         (lambda d: fly.build_controller("sit2", 2.0, 0.1, 0.6, 0.5, 1.0, 0.5), "alpha_i"),
         (lambda d: surfaces.write_surfaces(d / "o", [0.5] * 9), "alphas"),
+        # controller specs and their overrides (sims.controller_files.resolve_controller)
+        (lambda d: resolve_controller("sit2"), "controller='sit2' is not allowed"),
+        (lambda d: resolve_controller("PS-10"), "PS-10"),
+        (lambda d: resolve_controller("fou4"), "fou4"),
+        (lambda d: resolve_controller(None), "None"),
+        (lambda d: resolve_controller("paper", {"alpha_p": 1.0}), "alpha_p=1.0 is outside"),
+        (lambda d: resolve_controller("pid", {"alpha_p": 0.5}), "not a parameter of the pid"),
+        (
+            lambda d: resolve_controller("fou5", {"h0_p": 0.0}),
+            "h0_p=0.0 is outside the allowed range (0, 1]",
+        ),
+        (lambda d: resolve_controller("fou5", {"a1_p": 1.0}), "a1_p=1.0"),
+        (lambda d: resolve_controller("per-axis", {"k_p_z": "2"}), "k_p_z='2' is not a number"),
+        (lambda d: resolve_controller("PS-5", {"k_p": float("nan")}), "k_p=nan"),
+        (lambda d: resolve_controller("missing.yaml:knee"), "missing.yaml"),
+        (lambda d: resolve_controller("ctl.yaml:elbow"), "elbow"),
+        (lambda d: resolve_controller("ctl.yaml:knee", {"k_q": 1.0}), "'k_q' is not a parameter"),
+        (lambda d: resolve_controller(":knee"), "FILE:NAME"),
+        (lambda d: fly.run(d / "o", "sit2", FlightOptions(seconds=0.5)), "sit2"),
+        (
+            lambda d: fly.run(d / "o", "t1", FlightOptions(seconds=0.5), overrides={"k_p": -1}),
+            "k_p",
+        ),
+        (lambda d: tune.run(d / "o", start="T1-FPID", space="paper"), "not exactly"),
+        (lambda d: tune.run(d / "o", start="PS-5", space="fou4"), "fou4"),
+        (lambda d: tune.run(d / "o", start="PS-5", overrides={"k_d": 11.0}), "k_d=11.0"),
+        (lambda d: load_config({"controller": "sit2"}), "controller: controller='sit2'"),
+        (lambda d: load_config({"controller": "fou5", "parameters": {"h0_p": 1.5}}), "h0_p"),
+        (lambda d: load_config({"controller": "pid", "parameters": {"h0_p": 0.5}}), "h0_p"),
+        (lambda d: load_config({"controller": "missing.yaml:knee"}), "missing.yaml"),
     ]
 
 
-@pytest.mark.parametrize("case", range(24))
+@pytest.mark.parametrize("case", range(47))
 def test_api_bad_input_raises_one_line(case, tmp_path, monkeypatch):
     call, needle = _api_cases()[case]
     _materials(tmp_path)
