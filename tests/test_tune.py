@@ -216,7 +216,7 @@ def test_frozen_names_hold_the_start_value():
     from sims.tune import _frozen_space
 
     start = fj.paper_fpid(0.25, 0.75)
-    space = _frozen_space({"alpha_i": None, "k_i": 0.2}, start)
+    space, _ = _frozen_space({"alpha_i": None, "k_i": 0.2}, fj.control.resolved_of(start, "s"))
     assert dict(space.frozen) == {"k_i": 0.2, "alpha_i": pytest.approx(start.alpha_i)}
     assert space.n_free == 4
 
