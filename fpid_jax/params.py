@@ -29,8 +29,6 @@ import numpy as np
 
 from .autopilot import ATT_OMEGA, TILT_MAX_DEG, VZ_MAX_MPS
 from .bridge import MAX_V
-from .control.base import ALPHA_NAMES, GAIN_NAMES, PAPER_K_DE, PAPER_K_E, SEARCH_NAMES
-from .control.paper import PAPER_ALPHA_I, PAPER_K_D, PAPER_K_I, PAPER_K_P
 from .sensing import POS_NOISE_STD_M, VEL_CUTOFF_HZ
 from .vehicle import BEBOP2_MASS_KG
 
@@ -48,6 +46,13 @@ __all__ = [
     "check_value",
     "parse_assignments",
 ]
+
+
+# The paper's controller numbers (fpid_jax.control.paper builds its cells from them).
+PAPER_K_P, PAPER_K_I, PAPER_K_D = 2.0, 0.1, 0.6  # Section IV.B
+PAPER_ALPHA_I = 0.5  # Section IV.C
+PAPER_K_E = 0.5  # 1/m: 1 / (maximum position error of 2 m), Section IV.B
+PAPER_K_DE = 0.5  # s/m: velocity-error scaling of the authors' deployed code
 
 
 @dataclasses.dataclass(frozen=True)
@@ -537,4 +542,6 @@ WIND: dict[str, Param] = {
 }
 
 PARAMS: dict[str, Param] = {**CONTROLLER, **SCENARIO}
-# GAIN_NAMES, ALPHA_NAMES and SEARCH_NAMES (the paper's six) come from fpid_jax.control.base.
+GAIN_NAMES = ("k_p", "k_i", "k_d")
+ALPHA_NAMES = ("alpha_p", "alpha_i", "alpha_d")
+SEARCH_NAMES = GAIN_NAMES + ALPHA_NAMES  # the six parameters of the paper's search space

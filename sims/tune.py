@@ -272,9 +272,10 @@ def run(
         prog.update(1, goal=f"{f:.4f}", rmse=f"{objs[0]:.4f}", tv=f"{objs[1]:.1f}")
 
     search = tune if method == "gradient" else tune_cmaes
-    start_in_space = fam.build(start_values, space.k_e, space.k_de)
-    z0 = op.from_params(space, start_in_space)
-    result = search(sc, space, z0, seeds_opt, goal, config, report)
+    start_in_space = fam.build(start_values, space.k_e, space.k_de)  # its point in the space
+    result = search(
+        sc, space, op.from_params(space, start_in_space), seeds_opt, goal, config, report
+    )
     prog.close()
     tune_s = time.perf_counter() - t0
     tuned = _tuned(space, result, goal)
@@ -286,26 +287,10 @@ def run(
     note = (
         f"fpid tune from {label} ({text}, {steps} {unit}, {opt_seeds} optimisation "
         f"seeds): held-out RMSE {held[0, 0]:.4f} -> {held[1, 0]:.4f} m, TV {held[0, 1]:.1f} "
-        f"-> {held[1, 1]:.1f}\nkeys as in the authors' ROS dynamic_reconfigure"
-        + _scalings_text(tuned)
-        + "."
+        f"-> {held[1, 1]:.1f}"
     )
-    entry = fam.entry(params)  # a controllers-file entry reads back (a table's: its gains)
-    entry = params if entry is None else entry
-    write_text_atomic(out_dir / "tuned.yaml", yaml_text({"tuned": entry}, note))
-    write_json_atomic(out_dir / "tuned.json", {"tuned": entry})
-    o = flight.options
-    where = (
-        Path(o.waypoints).name
-        if o.waypoints is not None
-        else "paper's"
-        if o.trajectory == "paper"
-        else o.trajectory
-    )
-    title = (
-        f"fpid tune ({method}) from {label}: {text}; {where} trajectory, "
-        f"{'wind' if o.wind else 'calm'} ({sc.duration:g} s)"
-    )
+    _write_tuned(out_dir, fam, tuned, params, note)
+    title = f"fpid tune ({method}) from {label}: {text}; {_where(flight, sc)}"
     tuning_figure(
         out_dir / "tuning.png",
         result,
@@ -337,6 +322,29 @@ def run(
     write_json_atomic(out_dir / "summary.json", summary)
     _print(summary, label, text, eval_seeds, out_dir)
     return summary
+
+
+def _where(flight: Flight, sc) -> str:
+    """The flight in a title: its trajectory, wind and length."""
+    o = flight.options
+    where = (
+        Path(o.waypoints).name
+        if o.waypoints is not None
+        else "paper's"
+        if o.trajectory == "paper"
+        else o.trajectory
+    )
+    return f"{where} trajectory, {'wind' if o.wind else 'calm'} ({sc.duration:g} s)"
+
+
+def _write_tuned(out_dir: Path, fam, tuned, params: dict, note: str) -> None:
+    """``tuned.yaml`` / ``tuned.json``: the tuned controller as its family's controllers-file
+    entry (it reads back; a table's: its gains), under ``note``."""
+    note += "\nkeys as in the authors' ROS dynamic_reconfigure" + _scalings_text(tuned) + "."
+    entry = fam.entry(params)
+    entry = params if entry is None else entry
+    write_text_atomic(out_dir / "tuned.yaml", yaml_text({"tuned": entry}, note))
+    write_json_atomic(out_dir / "tuned.json", {"tuned": entry})
 
 
 def _scalings_text(tuned) -> str:

@@ -46,18 +46,18 @@ def _spec(kind, files) -> str:
     return spec.replace("@", f"{files}/") if spec.startswith("@") else spec
 
 
-def test_the_registry_names_every_kind():
-    assert set(FAMILY_NAMES) == set(KINDS)
-    for name in FAMILY_NAMES:
-        fam = family(name)
-        assert hash(fam) == hash(family(name)) and fam == family(name)  # static
+def test_the_registry_names_every_kind(files):
+    assert set(FAMILY_NAMES) | {"table"} == set(KINDS)
+    table = resolve_controller(_spec("table", files)).family
+    for fam in [family(name) for name in FAMILY_NAMES] + [table]:
+        assert hash(fam) == hash(family(fam)) and fam == family(fam)  # static
         values = fam.defaults()
         assert list(values) == list(fam.names)
-        c = fam.build(values)
-        back = fam.values(c)
-        np.testing.assert_allclose(
-            [float(np.asarray(back[n])) for n in fam.names], list(values.values()), rtol=1e-6
-        )
+        back = fam.values(fam.build(values))
+        got = [float(np.asarray(back[n])) for n in fam.names]
+        np.testing.assert_allclose(got, list(values.values()), rtol=1e-6)
+    with pytest.raises(ValueError, match="takes its tables from a curves file"):
+        family("table")
 
 
 @pytest.mark.parametrize("kind", list(KINDS))

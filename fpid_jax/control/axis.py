@@ -112,12 +112,6 @@ class AxisFamily(Family):
                 out[f"{n}_{ax}"] = jnp.asarray(getattr(controller, n))[..., col]
         return out
 
-    def defaults(self) -> dict:
-        from .fpid import PaperFamily
-
-        base = PaperFamily().defaults()
-        return {f"{n}_{ax}": base[n] for ax in AXES for n in SEARCH_NAMES}
-
     def express(self, controller) -> dict:
         """Also the paper's :class:`FPIDGains` (its gains on both parameter sets)."""
         if type(controller) is FPIDGains:

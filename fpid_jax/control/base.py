@@ -37,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..fuzzy.mapping import clip_unit
+from ..params import ALPHA_NAMES, GAIN_NAMES, PAPER_K_DE, PAPER_K_E, SEARCH_NAMES
 
 __all__ = [
     "ALPHA_NAMES",
@@ -60,13 +61,9 @@ __all__ = [
     "scaling_valid",
 ]
 
-PAPER_K_E = 0.5  # 1/m: 1 / (maximum position error of 2 m), Section IV.B
-PAPER_K_DE = 0.5  # s/m: velocity-error scaling of the authors' deployed code
 CURVE_TERMS = ("p", "i", "d")  # the three mappings of a fuzzy PID
 CURVE_GAINS = ("k_p", "k_i", "k_d", "k_e", "k_de")  # its five numbers per axis
-GAIN_NAMES = ("k_p", "k_i", "k_d")  # the gains every kind has
-ALPHA_NAMES = ("alpha_p", "alpha_i", "alpha_d")  # the paper's FOU parameters
-SEARCH_NAMES = GAIN_NAMES + ALPHA_NAMES  # the six parameters of the paper's search space
+# PAPER_K_E, PAPER_K_DE (the input scalings) and the parameter names are fpid_jax.params'.
 
 
 # --- what the flight, the curves and the NumPy model call ------------------------------------

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 
+from .. import params
 from .base import ALPHA_NAMES, GAIN_NAMES, PAPER_K_DE, PAPER_K_E
 
 __all__ = ["Family", "float_values"]
@@ -77,8 +78,6 @@ class Family:
 
     def param(self, name: str):
         """The :class:`fpid_jax.params.Param` (range, default box, unit) of ``name``."""
-        from .. import params
-
         role = self.role(name)
         if role == "height":
             return params.HEIGHT
@@ -109,8 +108,10 @@ class Family:
         raise NotImplementedError
 
     def defaults(self) -> dict:
-        """``{name: float}`` of the family's default controller."""
-        raise NotImplementedError
+        """``{name: float}`` of the family's default controller: every parameter's default
+        (``fpid_jax.params``: the paper's gains and FOU parameters, heights 1/2) where the
+        family has no other."""
+        return {n: float(self.param(n).default) for n in self.names}
 
     def label_of(self, values: dict) -> str:
         """The label outputs print for the controller of ``values``."""

@@ -182,9 +182,7 @@ class FOUFamily(Family):
 
     def defaults(self) -> dict:
         """The paper's gains with every height 1/2 and even apexes."""
-        from .paper import paper_fpid
-
-        out = {n: float(getattr(paper_fpid(), n)) for n in GAIN_NAMES}
+        out = {n: float(self.param(n).default) for n in GAIN_NAMES}
         for t in TERMS:
             out |= {f"h{j}_{t}": 0.5 for j in range(self.m + 1)}
             out |= {f"a{j}_{t}": 1.0 / (self.m - j + 1) for j in range(1, self.m)}

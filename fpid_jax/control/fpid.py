@@ -112,11 +112,6 @@ class PaperFamily(Family):
         self.check_kind(controller)
         return {n: getattr(controller, n) for n in SEARCH_NAMES}
 
-    def defaults(self) -> dict:
-        from .paper import paper_fpid
-
-        return {n: float(getattr(paper_fpid(), n)) for n in SEARCH_NAMES}
-
     def label_of(self, values) -> str:
         """``SI-IT2-FPID (a_p=.., a_i=.., a_d=..)``, the label ``fpid fly`` has printed."""
         a = [float(values[f"alpha_{t}"]) for t in "pid"]

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+from ..params import PAPER_ALPHA_I, PAPER_K_D, PAPER_K_I, PAPER_K_P
 from .fpid import FPIDGains
 from .mixed import MixedGains, mix_controllers
 from .pid import PIDGains
@@ -25,8 +26,7 @@ __all__ = [
     "paper_t1",
 ]
 
-PAPER_K_P, PAPER_K_I, PAPER_K_D = 2.0, 0.1, 0.6  # Section IV.B
-PAPER_ALPHA_I = 0.5  # Section IV.C
+# PAPER_K_P, PAPER_K_I, PAPER_K_D, PAPER_ALPHA_I: fpid_jax.params (Section IV.B, IV.C).
 PAPER_ALPHAS = (0.25, 0.5, 0.75)  # alpha_p and alpha_d of PS-1..PS-9, Section IV.C
 # The eleven configurations of Tables I-IV: PS-n has alpha_p = PAPER_ALPHAS[(n - 1) // 3] and
 # alpha_d = PAPER_ALPHAS[(n - 1) % 3] (Fig. 6's panels, row-major).

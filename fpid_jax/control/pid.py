@@ -54,8 +54,3 @@ class PIDFamily(Family):
     def values(self, controller) -> dict:
         self.check_kind(controller)
         return {n: getattr(controller, n) for n in GAIN_NAMES}
-
-    def defaults(self) -> dict:
-        from .paper import paper_pid
-
-        return {n: float(v) for n, v in zip(GAIN_NAMES, paper_pid(), strict=True)}

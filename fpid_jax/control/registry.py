@@ -5,8 +5,8 @@ A spec names a controller (the file part, ``FILE:NAME``, is the sims edge's:
 ``sims.controller_files.resolve_controller``):
 
 - a paper cell, ``PS-1`` .. ``PS-9``, ``PID``, ``T1-FPID``: that cell, with the paper's gains;
-- a family, ``paper``, ``per-axis``, ``fou<N>`` (odd N in [3, 15]), ``t1``, ``pid``,
-  ``table``: its default controller (``table``: PS-5's curves as tables);
+- a family, ``paper``, ``per-axis``, ``fou<N>`` (odd N in [3, 15]), ``t1``, ``pid``: its
+  default controller (the table family's controllers are curves files' entries);
 
 plus optional overrides ``{name: value}`` in the family's parameter names, each checked against
 its range (``fpid_jax.params``).
@@ -14,7 +14,6 @@ its range (``fpid_jax.params``).
 
 from __future__ import annotations
 
-import functools
 import re
 from typing import Any, NamedTuple
 
@@ -39,30 +38,28 @@ __all__ = [
     "with_overrides",
 ]
 
-FAMILY_NAMES = ("paper", "per-axis", "fou5", "t1", "pid", "table")
-"""The families the tools offer by name (``fou<N>`` takes any odd N in [3, 15])."""
+FAMILY_NAMES = ("paper", "per-axis", "fou5", "t1", "pid")
+"""The families the tools offer by name (``fou<N>`` takes any odd N in [3, 15]); the table
+family (``table``) is a curves file entry's (``TableFamily.of``)."""
 _FIXED = {f.name: f for f in (PaperFamily(), AxisFamily(), T1Family(), PIDFamily())}
 _FOU = re.compile(r"fou([0-9]{1,3})")  # ASCII digits, the whole name (no trailing newline)
-FAMILY_TEXT = "paper, per-axis, pid, t1, fou<N> with odd N in [3, 15] (e.g. fou5), table"
+FAMILY_TEXT = "paper, per-axis, pid, t1, fou<N> with odd N in [3, 15] (e.g. fou5)"
 SPEC_TEXT = f"a paper cell ({', '.join(PAPER_CELLS)}) or a family ({FAMILY_TEXT})"
 
 
-@functools.cache
-def _default_table() -> TableFamily:
-    from ..curves import control_curves, curves_controller
-
-    return TableFamily.of(curves_controller(control_curves(paper_cell("PS-5"))))
-
-
 def family(name: str) -> Family:
-    """The family of a name (``FAMILY_NAMES``, ``fou<N>``); a one-line ``ValueError`` naming
-    the allowed ones otherwise. ``table`` is the table family of PS-5's curves."""
+    """The family of a name (``FAMILY_NAMES``, ``fou<N>``) or a :class:`Family` itself; a
+    one-line ``ValueError`` naming the allowed ones otherwise. A table family takes its tables
+    from a controller (:meth:`TableFamily.of`; at the sims edge a curves file's entry)."""
     if isinstance(name, Family):
         return name
     if name in _FIXED:
         return _FIXED[name]
     if name == "table":
-        return _default_table()
+        raise ValueError(
+            "the table family takes its tables from a curves file: give its entry FILE:NAME "
+            "(e.g. results/pareto/curves.yaml:knee)"
+        )
     m = _FOU.fullmatch(str(name))
     if m and int(m.group(1)) % 2 == 1 and 3 <= int(m.group(1)) <= 15:
         return FOUFamily(name, int(m.group(1)))

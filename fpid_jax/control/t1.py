@@ -59,8 +59,3 @@ class T1Family(Family):
     def values(self, controller) -> dict:
         self.check_kind(controller)
         return {n: getattr(controller, n) for n in GAIN_NAMES}
-
-    def defaults(self) -> dict:
-        from .paper import paper_t1
-
-        return {n: float(getattr(paper_t1(), n)) for n in GAIN_NAMES}

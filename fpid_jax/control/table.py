@@ -151,12 +151,8 @@ class TableFamily(Family):
             for n in CURVE_GAINS[:3]
         }
 
-    def defaults(self) -> dict:
-        """The gains the family's tables came with are not kept: the paper's gains."""
-        from .paper import paper_fpid
-
-        p = paper_fpid()
-        return {f"{n}_{ax}": float(getattr(p, n)) for ax in TABLE_AXES for n in CURVE_GAINS[:3]}
+    # defaults: the paper's gains on every axis (the gains the tables came with are the
+    # curves file's entry's, which resolves with them).
 
     def entry(self, values) -> None:
         """None: a table controller's tables are its curves file's."""

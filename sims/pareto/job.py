@@ -150,10 +150,8 @@ def run(
       progress: a progress bar on stderr (on a terminal) and the closing line.
       population: NSGA-II/random batch size, CMA-ES and gradient weights derived from it
         (an even integer in [4, 4096], default 64).
-      space: the controller family searched (``fpid_jax.control.family``): ``'paper'`` (the
-        six parameters), ``'per-axis'`` (12), ``'fou<N>'`` (gains and N-set terms), ``'t1'``,
-        ``'pid'`` (three gains), ``'table'`` (a table controller's gains), or a
-        :class:`fpid_jax.control.Family` (e.g. the table family of a curves file's entry).
+      space: the family searched (``fpid_jax.control.family``: ``'paper'``, ``'per-axis'``,
+        ``'fou<N>'``, ``'t1'``, ``'pid'``) or a ``Family`` (a curves file entry's table).
       export_knob: with ``method='psl'``, write the learnt front's controllers at this many
         evenly spaced trade-offs (an integer in [2, 101]) to ``knob.yaml``/``knob.json``,
         flown on the held-out seeds in ``knob.csv``.
@@ -162,8 +160,8 @@ def run(
       The summary (also written to ``summary.json``).
 
     Writes ``front.csv``, ``archive.csv``, ``pareto.png``, ``hv_history.png``,
-    ``curves.yaml``/``.json`` where the family has curves, ``controllers.yaml``/``.json`` for
-    the paper's and the PID's (``Family.entry``), with
+    ``curves.yaml``/``.json`` (a kind with curves), ``controllers.yaml``/``.json`` (a family
+    with entries), with
     ``export_knob`` the ``knob`` files, and ``summary.json`` (``sims.pareto``'s docstring).
 
     Raises:

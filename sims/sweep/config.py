@@ -155,7 +155,7 @@ class SweepConfig:
     def normalised(self) -> dict:
         """Every setting with defaults filled in: what the results depend on (hashed)."""
         fixed = {}
-        if self.family is not None and self.family != family(self.family.name):
+        if self.family is not None and self.family != _named_family(self.family.name):
             # a file's table family: its tables fly, so the hash holds them
             fixed["controller_family"] = hashlib.sha256(repr(self.family).encode()).hexdigest()
         if self.scalings:
@@ -183,6 +183,14 @@ class SweepConfig:
         """SHA-256 of the canonical JSON of :meth:`normalised` (sorted keys, no spaces)."""
         text = json.dumps(self.normalised(), sort_keys=True, separators=(",", ":"), allow_nan=False)
         return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _named_family(name: str):
+    """The registry's family of ``name``, or None where a family is not one by name alone."""
+    try:
+        return family(name)
+    except ValueError:
+        return None
 
 
 MAX_CONFIG_BYTES = 1 << 20  # a config is a few hundred bytes
