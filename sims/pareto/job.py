@@ -159,9 +159,8 @@ def run(
     Returns:
       The summary (also written to ``summary.json``).
 
-    Writes ``front.csv``, ``archive.csv``, ``pareto.png``, ``hv_history.png``,
-    ``curves.yaml``/``.json`` (a kind with curves), ``controllers.yaml``/``.json`` (a family
-    with entries), with
+    Writes ``front.csv``, ``archive.csv``, ``pareto.png``, ``hv_history.png``, ``curves``
+    (a kind with curves), ``controllers.yaml``/``.json`` (a family with entries), with
     ``export_knob`` the ``knob`` files, and ``summary.json`` (``sims.pareto``'s docstring).
 
     Raises:
