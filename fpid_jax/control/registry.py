@@ -62,7 +62,7 @@ def family(name: str) -> Family:
         )
     m = _FOU.fullmatch(str(name))
     if m and int(m.group(1)) % 2 == 1 and 3 <= int(m.group(1)) <= 15:
-        return FOUFamily(name, int(m.group(1)))
+        return FOUFamily(f"fou{int(m.group(1))}", int(m.group(1)))  # fou05 is fou5
     raise ValueError(f"space={name!r} is not allowed; allowed: {FAMILY_TEXT}")
 
 
@@ -74,9 +74,8 @@ def family_of(controller) -> Family:
     for f in _FIXED.values():
         if type(controller) is f.kind:
             return f
-    terms = getattr(controller, "term_p", None)
-    if terms is not None and type(controller) is FOUFamily.kind:
-        n = 2 * len(terms.heights) - 1
+    if type(controller) is FOUFamily.kind:
+        n = controller.term_p.n_sets
         return FOUFamily(f"fou{n}", n)
     raise ValueError(f"a {type(controller).__name__} has no controller family")
 
