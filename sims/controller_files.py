@@ -26,7 +26,6 @@ from pathlib import Path
 import numpy as np
 
 from fpid_jax.control import (
-    PAPER_CELLS,
     ROS_KEYS,
     SPEC_TEXT,
     FPIDGains,
@@ -144,7 +143,7 @@ def resolve_controller(spec: str, overrides: dict | None = None) -> Resolved:
       FileNotFoundError: the file does not exist.
       ValueError: one line naming the spec, the entry or the parameter and what is allowed.
     """
-    if not isinstance(spec, str) or ":" not in spec or spec in PAPER_CELLS:
+    if not isinstance(spec, str) or ":" not in spec:  # a cell or a family has no colon
         return resolve(spec, overrides, allowed=FILE_SPEC_TEXT)
     path, name = parse_spec(spec)
     # Its kind is known once it is read: a problem reading it names both.
