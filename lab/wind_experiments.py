@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import fpid_jax as fj
-from fpid_jax.controllers import PAPER_CELLS
+from fpid_jax.control import PAPER_CELLS
 from fpid_jax.wind_models import WIND_MODELS
 from sims.calibrate_wind import FITS, Lab, calibrate_wind, calm_lab, fidelity, print_fits
 from sims.files import write_json_atomic

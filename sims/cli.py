@@ -60,6 +60,7 @@ def _cmd_tune(args) -> int:
         args.out,
         start=args.start,
         space=args.space,
+        overrides=merged_frozen(args.set, "--set"),
         goal=Goal(kind, value),
         steps=args.steps,
         learning_rate=args.learning_rate,
@@ -85,13 +86,13 @@ def _cmd_surfaces(args) -> int:
 
 
 def _cmd_fly(args) -> int:
-    from .controller_files import resolve_controller
     from .fly import run
 
     declared("fly")["seed"].check(args.seed)
-    flight = FlightOptions.from_args(args).check()
-    resolved = resolve_controller(args.controller, merged_frozen(args.set, "--set"))
-    record = run(args.out, resolved.controller, flight, args.seed, resolved.label)
+    overrides = merged_frozen(args.set, "--set")
+    record = run(
+        args.out, args.controller, FlightOptions.from_args(args), args.seed, None, overrides
+    )
     if record["status"] != "ok":
         print(
             f"fpid fly: warning: the flight {record['status']} (metrics are inf); see "
@@ -143,7 +144,7 @@ _COMMANDS = {
         "dynamic_reconfigure where the family has them), tuning.png (goal against step or "
         "generation; the path in the RMSE-TV plane over the paper's configurations and the "
         "committed fpid pareto front) and summary.json into --out.",
-        {"frozen": tune_frozen},
+        {"frozen": tune_frozen, "set": set_pairs},
     ),
     "fly": (
         "fly one controller once, print its metrics, plot it",

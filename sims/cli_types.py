@@ -6,24 +6,22 @@ from __future__ import annotations
 import argparse
 
 from fpid_jax.params import CONTROLLER, parse_assignments
-from optimise.drivers import METHODS as PARETO_METHODS
 
 from .inputs import float_arg
 from .surfaces import MAX_ALPHAS
 
 __all__ = [
     "alpha_list",
+    "once",
     "frozen_pairs",
     "merged_frozen",
     "pairs_of",
     "set_pairs",
-    "method_list",
-    "space_list",
     "tune_frozen",
 ]
 
 
-def _once(option: str, items) -> None:
+def once(option: str, items) -> None:
     """Refuse a list option that names an item twice (it would be flown or drawn twice)."""
     seen = set()
     for item in items:
@@ -39,7 +37,7 @@ def alpha_list(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(
             f"{text[:60]!r} is not a comma-separated list of numbers"
         ) from None
-    _once("--alphas", values)
+    once("--alphas", values)
     if not values:
         raise argparse.ArgumentTypeError("give at least one alpha in (0, 1)")
     if len(values) > MAX_ALPHAS:
@@ -52,27 +50,6 @@ def alpha_list(text: str) -> list[float]:
     except ValueError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
     return values
-
-
-def space_list(text: str) -> tuple[str, ...]:
-    from fpid_jax.families import GAINS_ONLY, family
-
-    names = tuple(t.strip() for t in text.split(",") if t.strip())
-    try:
-        for name in names:
-            family(name)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-    gains_only = [n for n in names if n in GAINS_ONLY]
-    if gains_only:
-        raise argparse.ArgumentTypeError(
-            f"{gains_only[0]!r} is fpid tune's gains-only space; "
-            "allowed here: paper, per-axis, fou<N>"
-        )
-    if not names:
-        raise argparse.ArgumentTypeError("give at least one space, e.g. paper,fou5")
-    _once("--spaces", names)
-    return names
 
 
 def pairs_of(option: str):
@@ -126,15 +103,4 @@ def tune_frozen(text: str) -> dict[str, float | None]:
             out[name] = value
     if not out:
         raise argparse.ArgumentTypeError("--frozen: give NAME or NAME=VALUE")
-    return out
-
-
-def method_list(text: str) -> tuple[str, ...]:
-    out = tuple(m.strip() for m in text.split(",") if m.strip())
-    bad = [m for m in out if m not in PARETO_METHODS]
-    if bad or not out:
-        raise argparse.ArgumentTypeError(
-            f"{text!r}: methods must be a comma-separated list of {', '.join(PARETO_METHODS)}"
-        )
-    _once("--methods", out)
     return out

@@ -189,6 +189,16 @@ _SEEDS = {  # the seed counts of a search: optimisation and held-out
 }
 
 
+# Parameters of a controller spec's family set (fpid fly's controller, fpid tune's start).
+_SET = _o(
+    "set",
+    "controller",
+    "parameters of the controller's family set, e.g. k_p=2.5,alpha_p=0.3",
+    kind="pairs",
+    metavar="NAME=VALUE",
+)
+
+
 def _out(default: str) -> Option:
     return _o("out", "output", "output folder", Path(default), kind="out", metavar="OUT")
 
@@ -363,6 +373,7 @@ def _tune() -> tuple[Option, ...]:
             "PS-5",
             metavar="SPEC",
         ),
+        _SET,
         _o(
             "space",
             "controller",
@@ -393,16 +404,10 @@ def _fly() -> tuple[Option, ...]:
             "a paper cell (PS-1..PS-9, PID, T1-FPID), a family's "
             "default (paper, per-axis, fou<N>, t1, pid) or FILE:NAME, an entry of a controllers "
             "or curves file",
-            "PS-5",
+            "paper",
             metavar="SPEC",
         ),
-        _o(
-            "set",
-            "controller",
-            "parameters of the controller's family set, e.g. k_p=2.5,alpha_p=0.3",
-            kind="pairs",
-            metavar="NAME=VALUE",
-        ),
+        _SET,
         _o("seed", "flight", "wind and sensor-noise seed", 0, kind="int", low=0, high=MAX_SEED),
         _out("results/fly"),
     )

@@ -43,7 +43,7 @@ seconds = 0.5
 
 @functools.cache
 def _curves_text() -> str:
-    from fpid_jax.controllers import paper_fpid
+    from fpid_jax.control import paper_fpid
     from sims.controller_files import curves_document
 
     return json.dumps(curves_document({"a": paper_fpid()}, points=5))
@@ -168,7 +168,7 @@ T = [
 CASES = [
     # --- fpid tune ------------------------------------------------------------------------
     (T + ["--start", "PS-10"], "--start"),
-    (T + ["--start", "pid"], "--start"),
+    (T + ["--start", "sit2"], "--start"),
     (T + ["--start", "PID", "--frozen", "alpha_p"], "alpha_p"),
     (T + ["--start", "T1-FPID", "--frozen", "k_p,k_i,k_d"], "freezes all 3"),
     (T + ["--start", "missing.yaml:knee"], "missing.yaml"),
@@ -399,7 +399,7 @@ CASES = [
     (["bench", "sim", "--seconds", "0"], "seconds"),
     (["bench", "sim", "--out", "a_file"], "--out"),
     (P + ["--space", "fou4"], "space='fou4'"),
-    (P + ["--space", "pid"], "--space 'pid'"),
+    (P + ["--space", "sit2"], "space='sit2'"),
     (P + ["--space", "fou5", "--frozen", "alpha_p=0.5"], "frozen names"),
     (P + ["--export-knob", "5"], "export_knob needs the method that learns the front"),
     (P + ["--method", "psl", "--export-knob", "1"], "export_knob"),
@@ -489,8 +489,10 @@ def _api_cases():
 
     import fpid_jax as fj
     from fpid_jax import trajectory as tr
-    from sims import fly, paper, pareto, surfaces
+    from sims import fly, paper, pareto, surfaces, tune
+    from sims.controller_files import resolve_controller
     from sims.flight import FlightOptions
+    from sims.sweep import load_config
 
     sc = fj.make_scenario(tr.hover([0.0, 0.0, 1.0], 0.1), False)
     empty = sc.replace(reference=tr.Reference(sc.reference.p[:0], sc.reference.v[:0]))
@@ -519,10 +521,40 @@ def _api_cases():
         (lambda d: FlightOptions(waypoints=d / "wp_far.csv").check(), "wp_far.csv"),
         (lambda d: fly.build_controller("sit2", 2.0, 0.1, 0.6, 0.5, 1.0, 0.5), "alpha_i"),
         (lambda d: surfaces.write_surfaces(d / "o", [0.5] * 9), "alphas"),
+        # controller specs and their overrides (sims.controller_files.resolve_controller)
+        (lambda d: resolve_controller("sit2"), "controller='sit2' is not allowed"),
+        (lambda d: resolve_controller("PS-10"), "PS-10"),
+        (lambda d: resolve_controller("fou4"), "fou4"),
+        (lambda d: resolve_controller(None), "None"),
+        (lambda d: resolve_controller("paper", {"alpha_p": 1.0}), "alpha_p=1.0 is outside"),
+        (lambda d: resolve_controller("pid", {"alpha_p": 0.5}), "not a parameter of the pid"),
+        (
+            lambda d: resolve_controller("fou5", {"h0_p": 0.0}),
+            "h0_p=0.0 is outside the allowed range (0, 1]",
+        ),
+        (lambda d: resolve_controller("fou5", {"a1_p": 1.0}), "a1_p=1.0"),
+        (lambda d: resolve_controller("per-axis", {"k_p_z": "2"}), "k_p_z='2' is not a number"),
+        (lambda d: resolve_controller("PS-5", {"k_p": float("nan")}), "k_p=nan"),
+        (lambda d: resolve_controller("missing.yaml:knee"), "missing.yaml"),
+        (lambda d: resolve_controller("ctl.yaml:elbow"), "elbow"),
+        (lambda d: resolve_controller("ctl.yaml:knee", {"k_q": 1.0}), "'k_q' is not a parameter"),
+        (lambda d: resolve_controller(":knee"), "FILE:NAME"),
+        (lambda d: fly.run(d / "o", "sit2", FlightOptions(seconds=0.5)), "sit2"),
+        (
+            lambda d: fly.run(d / "o", "t1", FlightOptions(seconds=0.5), overrides={"k_p": -1}),
+            "k_p",
+        ),
+        (lambda d: tune.run(d / "o", start="T1-FPID", space="paper"), "not exactly"),
+        (lambda d: tune.run(d / "o", start="PS-5", space="fou4"), "fou4"),
+        (lambda d: tune.run(d / "o", start="PS-5", overrides={"k_d": 11.0}), "k_d=11.0"),
+        (lambda d: load_config({"controller": "sit2"}), "controller: controller='sit2'"),
+        (lambda d: load_config({"controller": "fou5", "parameters": {"h0_p": 1.5}}), "h0_p"),
+        (lambda d: load_config({"controller": "pid", "parameters": {"h0_p": 0.5}}), "h0_p"),
+        (lambda d: load_config({"controller": "missing.yaml:knee"}), "missing.yaml"),
     ]
 
 
-@pytest.mark.parametrize("case", range(24))
+@pytest.mark.parametrize("case", range(47))
 def test_api_bad_input_raises_one_line(case, tmp_path, monkeypatch):
     call, needle = _api_cases()[case]
     _materials(tmp_path)

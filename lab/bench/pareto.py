@@ -53,7 +53,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import optimise as op
-from fpid_jax.controllers import PAPER_CELLS
+from fpid_jax.control import PAPER_CELLS
 from sims import pareto as pa
 from sims.bench.records import add_out_argument, machine_info, previous_record
 from sims.files import write_json_atomic
@@ -405,7 +405,7 @@ def _run_record(o, method: str, budget: int, seed: int, opt_seeds: int, paper_ob
 
 
 def main(argv=None, prog: str = "python -m lab pareto") -> int:
-    from sims.cli_types import method_list
+    from lab.bench.arguments import method_list
     from sims.inputs import check_out_files
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])

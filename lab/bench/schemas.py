@@ -71,7 +71,7 @@ _TAIL = "\nprint(time.perf_counter() - t0)\n"
 
 def _document() -> dict:
     """A curves document of three controllers at 401 points, as the tool writes them."""
-    from fpid_jax.controllers import paper_fpid
+    from fpid_jax.control import paper_fpid
     from sims.controller_files import curves_document
 
     doc = curves_document({n: paper_fpid(a) for n, a in (("a", 0.25), ("b", 0.5), ("c", 0.75))})

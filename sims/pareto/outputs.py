@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import optimise as op
-from fpid_jax.controllers import PAPER_CELLS
+from fpid_jax.control import PAPER_CELLS
 
 from ..files import write_png_atomic
 
@@ -165,5 +165,7 @@ def yaml_text(chosen: dict, header: str) -> str:
     lines = [f"# {line}" for line in header.splitlines()]
     for name, params in chosen.items():
         lines.append(f"{name}:")
-        lines += [f"  {k}: {v:.6g}" for k, v in params.items()]
+        lines += [
+            f"  {k}: {v}" if isinstance(v, str) else f"  {k}: {v:.6g}" for k, v in params.items()
+        ]
     return "\n".join(lines) + "\n"
