@@ -17,6 +17,7 @@ from pathlib import Path
 
 from fpid_jax import trajectory as traj
 from fpid_jax.scenario import CONTROL_DT
+from optimise.tune import MAX_LEARNING_RATE
 
 from .inputs import (
     MAX_SEED,
@@ -340,7 +341,7 @@ _TUNE_SEARCH = (
         "Adam step size in the unconstrained coordinates (default: 0.05)",
         kind="float",
         low=1e-6,
-        high=10.0,
+        high=MAX_LEARNING_RATE,
     ),
     _opt_seeds(32),
     _SEEDS["eval_seeds"],

@@ -38,9 +38,10 @@ from optimise.tune_cmaes import CMAESTuneConfig, tune_cmaes
 from .controller_files import resolve_controller
 from .files import write_json_atomic, write_png_atomic, write_text_atomic
 from .flight import DEFAULT_FLIGHT, Flight, FlightOptions, checked_flight
-from .inputs import check_float, check_int, check_out_files
+from .inputs import check_out_files
+from .options import check_options
 from .pareto.outputs import yaml_text
-from .pareto.setup import EVAL_SEED_BASE, check_flights
+from .pareto.setup import EVAL_SEED_BASE
 from .progress import Progress
 
 # What the job writes into its folder (checked before it flies).
@@ -58,7 +59,6 @@ __all__ = [
 # The front fpid pareto committed in this checkout (found from the package, not the working
 # directory, so the comparison is the same from any folder; absent in an installed wheel).
 COMMITTED_FRONT = Path(__file__).resolve().parents[1] / "results" / "pareto" / "front.csv"
-MAX_STEPS = 10_000
 # The default optimisation seeds (fpid tune --opt-seeds): 32 halve the standard error a budget
 # keeps to spare against 8, which let CMA-ES reach the front under an RMSE budget
 # (python -m lab tune-race --opt-seeds 32, docs/results.md).
@@ -255,9 +255,11 @@ def run(
     label, start_r = resolve_start(start, overrides)
     if not isinstance(goal, Goal):
         raise ValueError(f"goal={goal!r} must be an optimise.tune.Goal")
+    check_options("tune", **{goal.kind: goal.value})
     flight = checked_flight(flight)
-    opt_seeds, eval_seeds = check_flights(opt_seeds, eval_seeds)
-    steps = check_int("steps", steps, 1, MAX_STEPS)
+    opt_seeds, eval_seeds, steps = check_options(
+        "tune", opt_seeds=opt_seeds, eval_seeds=eval_seeds, steps=steps
+    ).values()
     config = _config(method, steps, learning_rate, mode, constraint, margin_se)
     space, start_values = _frozen_space(frozen, start_r, space)
     fam = space.controller_family
@@ -266,17 +268,9 @@ def run(
     sc = flight.scenario()
     seeds_opt = jnp.arange(opt_seeds)
     seeds_eval = jnp.arange(EVAL_SEED_BASE, EVAL_SEED_BASE + eval_seeds)
-    prog = Progress(steps + 1, "fpid tune", unit="step", enabled=progress)
-
-    def report(k, total, objs, f):
-        prog.update(1, goal=f"{f:.4f}", rmse=f"{objs[0]:.4f}", tv=f"{objs[1]:.1f}")
-
-    search = tune if method == "gradient" else tune_cmaes
     start_in_space = fam.build(start_values, space.k_e, space.k_de)  # its point in the space
-    result = search(
-        sc, space, op.from_params(space, start_in_space), seeds_opt, goal, config, report
-    )
-    prog.close()
+    z0 = op.from_params(space, start_in_space)
+    result = _search(method, sc, space, z0, seeds_opt, goal, config, steps, progress)
     tune_s = time.perf_counter() - t0
     tuned = _tuned(space, result, goal)
     held, failed, paper_objs = _held_out(sc, start_r.controller, start_in_space, tuned, seeds_eval)
@@ -324,6 +318,20 @@ def run(
     return summary
 
 
+def _search(method, sc, space, z0, seeds, goal, config, steps: int, progress: bool):
+    """The tuning itself (CMA-ES or gradient steps from ``z0``), with its progress bar."""
+    prog = Progress(steps + 1, "fpid tune", unit="step", enabled=progress)
+
+    def report(k, total, objs, f):
+        prog.update(1, goal=f"{f:.4f}", rmse=f"{objs[0]:.4f}", tv=f"{objs[1]:.1f}")
+
+    search = tune if method == "gradient" else tune_cmaes
+    try:
+        return search(sc, space, z0, seeds, goal, config, report)
+    finally:
+        prog.close()
+
+
 def _where(flight: Flight, sc) -> str:
     """The flight in a title: its trajectory, wind and length."""
     o = flight.options
@@ -360,10 +368,16 @@ METHODS = ("cmaes", "gradient")
 
 
 def _config(method, steps, learning_rate, mode, constraint, margin_se):
-    """The search's configuration; the gradient's options refused with CMA-ES."""
-    if method not in METHODS:
-        raise ValueError(f"--method {method!r} is not one of {', '.join(METHODS)}")
-    margin_se = check_float("margin_se", margin_se, 0.0, 10.0)
+    """The search's configuration, its options checked as declared; the gradient's options
+    refused with CMA-ES."""
+    method, margin_se, learning_rate, mode, constraint = check_options(
+        "tune",
+        method=method,
+        margin_se=margin_se,
+        learning_rate=learning_rate,
+        mode=mode,
+        constraint=constraint,
+    ).values()
     if method == "gradient":
         return TuneConfig(
             steps=steps,

@@ -20,7 +20,8 @@ from optimise.psl import knob_points
 from ..controller_files import curves_document
 from ..files import write_json_atomic, write_text_atomic
 from ..flight import DEFAULT_FLIGHT, Flight, FlightOptions, checked_flight
-from ..inputs import check_int, check_out_files, check_seed
+from ..inputs import check_out_files
+from ..options import check_options
 from ..progress import Progress
 from .outputs import (
     controllers_of,
@@ -134,27 +135,10 @@ def run(
 ) -> dict:
     """Optimise the RMSE/TV trade-off, evaluate the front on held-out seeds, write the results.
 
-    Args:
-      out_dir: output folder (created).
-      budget: simulated flights for the optimisation (default ``DEFAULT_BUDGET[method]``).
-      method: one of ``METHODS`` (see the module docstring).
-      opt_seeds: wind seeds ``0 .. opt_seeds - 1`` of the optimisation, in [1, 1000].
-      eval_seeds: held-out seeds ``1000 .. 1000 + eval_seeds - 1``, in [1, 1000].
-      flight: what is flown (``sims.flight.FlightOptions``: the trajectory or a waypoint file,
-        how many seconds of it, the lab's wind of the calibration or calm air, the
-        calibration); the paper's eleven configurations fly the same scenario.
-      frozen: parameters held fixed, ``{name: value}`` (names of the space's family, values
-        in their bounds: gains [0, 10], alphas [0.01, 0.99], heights [0.01, 1], apex
-        fractions [0.05, 0.95]).
-      seed: seed of the optimiser.
-      progress: a progress bar on stderr (on a terminal) and the closing line.
-      population: NSGA-II/random batch size, CMA-ES and gradient weights derived from it
-        (an even integer in [4, 4096], default 64).
-      space: the family searched (``fpid_jax.control.family``: ``'paper'``, ``'per-axis'``,
-        ``'fou<N>'``, ``'t1'``, ``'pid'``) or a ``Family`` (a curves file entry's table).
-      export_knob: with ``method='psl'``, write the learnt front's controllers at this many
-        evenly spaced trade-offs (an integer in [2, 101]) to ``knob.yaml``/``knob.json``,
-        flown on the held-out seeds in ``knob.csv``.
+    Every keyword is an option of ``fpid pareto``, declared with its range and default in
+    ``sims.options`` (``declared("pareto")``); ``flight`` is a ``sims.flight.FlightOptions``
+    (the paper's eleven configurations fly the same scenario), ``space`` a family name or a
+    ``Family`` (a curves file entry's table), ``progress`` a progress bar on stderr.
 
     Returns:
       The summary (also written to ``summary.json``).
@@ -263,8 +247,7 @@ def _checked(
             raise ValueError(
                 f"export_knob needs the method that learns the front, psl; the method is {method}"
             )
-        export_knob = check_int("export_knob", export_knob, 2, 101)
-    seed = check_seed("seed", seed)
+    seed, export_knob = check_options("pareto", seed=seed, export_knob=export_knob).values()
     out_dir = check_out_files("out", out_dir, OUTPUTS)
     return _Job(
         out_dir,

@@ -8,6 +8,7 @@ import fpid_jax as fj
 import optimise as op
 
 from ..inputs import check_fits, check_int, fail
+from ..options import check_options, declared
 
 __all__ = ["EVAL_SEED_BASE", "check_flights", "check_int", "validate"]
 
@@ -17,23 +18,28 @@ ARCHIVE_ROW_BYTES = 512  # one evaluation in the archive, its CSV row and the fi
 
 def check_flights(opt_seeds, eval_seeds):
     """The seed counts of a run that optimises on ``opt_seeds`` and re-flies on ``eval_seeds``
-    held-out seeds."""
-    return (
-        check_int("opt_seeds", opt_seeds, 1, 1000),
-        check_int("eval_seeds", eval_seeds, 1, 1000),
-    )
+    held-out seeds, as ``fpid pareto`` declares them."""
+    return tuple(check_options("pareto", opt_seeds=opt_seeds, eval_seeds=eval_seeds).values())
 
 
 def validate(budget, method, opt_seeds, eval_seeds, frozen, population, space_name: str = "paper"):
     """The search's option checks, before anything is flown (the flight's are
-    ``sims.options``'s); returns the normalised values."""
-    if method not in op.METHODS:
-        raise ValueError(f"method={method!r} is not allowed; allowed: {', '.join(op.METHODS)}")
-    opt_seeds, eval_seeds = check_flights(opt_seeds, eval_seeds)
+    ``sims.flight``'s); returns the normalised values."""
+    method, opt_seeds, eval_seeds, population, budget = check_options(
+        "pareto",
+        method=method,
+        opt_seeds=opt_seeds,
+        eval_seeds=eval_seeds,
+        population=population,
+        budget=budget,
+    ).values()
     population = op.DEFAULT_POPULATION if population is None else population
-    population = check_int("population", population, 4, 4096)
     if population % 2:
-        fail("population", population, "[4, 4096] (an even integer)")
+        fail(
+            "population",
+            population,
+            "an even integer in " + declared("pareto")["population"].range_text,
+        )
     if budget is None:
         budget = op.DEFAULT_BUDGET[method]
     low = op.min_budget(method, population, opt_seeds)
