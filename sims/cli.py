@@ -29,8 +29,11 @@ _JOBS = {
 
 
 def _cmd_pareto(args) -> int:
+    from .controller_files import resolve_controller
     from .pareto import run
 
+    # FILE:NAME searches the family of that entry (a curves file's: its tables' gains).
+    space = resolve_controller(args.space).family if ":" in args.space else args.space
     run(
         args.out,
         budget=args.budget,
@@ -42,7 +45,7 @@ def _cmd_pareto(args) -> int:
         seed=args.seed,
         progress=not args.quiet,
         population=args.population,
-        space=args.space,
+        space=space,
         export_knob=args.export_knob,
     )
     return 0

@@ -225,7 +225,8 @@ def _pareto() -> tuple[Option, ...]:
             "space",
             "controller",
             "controller family searched: paper (its six parameters), "
-            "per-axis (12: x/y and z apart), fou<N> (gains and N-set IT2 terms, odd N), t1, pid",
+            "per-axis (12: x/y and z apart), fou<N> (gains and N-set IT2 terms, odd N), t1, pid, "
+            "or FILE:NAME (that entry's family; a curves file's: the gains of its tables)",
             op.DEFAULT_SPACE,
             metavar="FAMILY",
         ),

@@ -1,7 +1,8 @@
-"""Every controller kind through every job: each kind's spec resolves (``fpid_jax.control``,
-``sims.controller_files``), flies (``sims.fly.run``), sweeps (``sims.sweep.run_sweep``), tunes
-(``sims.tune.run``) and is searched (``sims.pareto.run``), all at one tiny size (1-s flights,
-2 seeds) so that each job compiles one small program per kind. Bad specs: test_bad_inputs.py.
+"""Every controller kind through every job from the command line: each kind's spec resolves
+(``fpid_jax.control``, ``sims.controller_files``), flies (``fpid fly``), sweeps (``fpid
+sweep``), tunes (``fpid tune``) and is searched (``fpid pareto``), all at one tiny size (1-s
+flights, 2 seeds) so that each job compiles one small program per kind.
+Bad specs: test_bad_inputs.py.
 """
 
 from __future__ import annotations
@@ -13,14 +14,14 @@ import pytest
 
 import fpid_jax as fj
 from fpid_jax.control import FAMILY_NAMES, express, family, paper_cell
-from sims import fly, pareto, tune
+from sims import fly, tune
 from sims.controller_files import curves_document, resolve_controller
 from sims.flight import FlightOptions
 from sims.pareto.outputs import curves_text
-from sims.sweep import load_config, load_results, run_sweep
+from sims.sweep import load_config, load_results
 
 SECONDS, SEEDS = 1.0, 2  # every job's flight and seed count
-TINY = FlightOptions(seconds=SECONDS, calibration="none")
+TINY = FlightOptions(seconds=SECONDS, wind="none", calibration="none")
 # kind: (spec, its family, a parameter to set, two values of it)
 KINDS = {
     "paper": ("PS-3", "paper", "k_p", (1.5, 2.5)),
@@ -95,31 +96,71 @@ def test_a_start_is_expressed_in_another_family_only_where_exact():
         express(resolve_controller("T1-FPID"), "paper")
 
 
+@pytest.fixture
+def fpid(monkeypatch):
+    """``fpid ARGS...`` run in this process (``sims.cli.main``), with the device count kept
+    (``main`` asks XLA for one device per core, which would change every later test's)."""
+    from sims.cli import main
+
+    monkeypatch.setattr("fpid_jax.parallel.use_all_cpu_cores", lambda n=None: 1)
+
+    def run(*argv) -> None:
+        assert main([str(a) for a in argv]) == 0
+
+    return run
+
+
+# The command line of a tiny run: 1-s flights in calm air on the literature model.
+TINY_ARGS = ("--seconds", SECONDS, "--wind", "none", "--calibration", "none")
+
+
 @pytest.mark.parametrize("kind", list(KINDS))
-def test_every_kind_flies(kind, files, tmp_path, capsys):
+def test_every_kind_flies_from_the_command_line(kind, files, tmp_path, fpid, capsys):
     spec, _, name, (value, _) = KINDS[kind]
-    rec = fly.run(tmp_path / "fly", _spec(kind, files), TINY, 0, overrides={name: value})
-    assert rec["status"] == "ok" and rec["duration_s"] == pytest.approx(SECONDS)
-    assert (
-        json.loads((tmp_path / "fly" / "metrics.json").read_text())["controller"]
-        == rec["controller"]
+    out = tmp_path / "fly"
+    fpid(
+        "fly",
+        "--controller",
+        _spec(kind, files),
+        "--set",
+        f"{name}={value}",
+        *TINY_ARGS,
+        "--out",
+        out,
     )
+    rec = json.loads((out / "metrics.json").read_text())
+    assert rec["status"] == "ok" and rec["duration_s"] == pytest.approx(SECONDS)
+    direct = fly.run(tmp_path / "direct", _spec(kind, files), TINY, 0, overrides={name: value})
+    assert direct["rmse_m"] == rec["rmse_m"] and direct["controller"] == rec["controller"]
 
 
 @pytest.mark.parametrize("kind", list(KINDS))
-def test_every_kind_sweeps_its_own_parameters(kind, files, tmp_path):
+def test_every_kind_sweeps_its_own_parameters(kind, files, tmp_path, fpid):
     _, fam, name, (a, b) = KINDS[kind]
-    cfg = load_config(
-        {
-            "controller": _spec(kind, files),
-            "seeds": SEEDS,
-            "parameters": {name: {"values": [a, b]}},
-            "scenario": {"seconds": SECONDS, "wind": "none", "calibration": "none"},
-        }
+    cfg = {
+        "controller": _spec(kind, files),
+        "seeds": SEEDS,
+        "parameters": {name: {"values": [a, b]}},
+        "scenario": {"seconds": SECONDS, "wind": "none", "calibration": "none"},
+    }
+    loaded = load_config(cfg)
+    assert loaded.swept == (name,) and loaded.family.name == fam
+    out = tmp_path / "sweep"
+    fpid(
+        "sweep",
+        out,
+        "--controller",
+        _spec(kind, files),
+        "--seeds",
+        SEEDS,
+        "--param",
+        f"{name}={a},{b}",
+        *TINY_ARGS,
+        "--workers",
+        1,
+        "--no-progress",
     )
-    assert cfg.swept == (name,) and cfg.family.name == fam
-    run_sweep(cfg, tmp_path / "sweep", progress=False)
-    flights, _ = load_results(tmp_path / "sweep")
+    flights, _ = load_results(out)
     assert flights.num_rows == 2 * SEEDS
     assert set(flights.column("status").to_pylist()) == {"ok"}
     assert sorted(set(flights.column(name).to_pylist())) == [a, b]
@@ -166,18 +207,25 @@ def test_a_sweep_builds_the_controllers_it_built_before():
 
 @pytest.mark.slow  # one CMA-ES program and the held-out flights per kind (~10 s each)
 @pytest.mark.parametrize("kind", list(KINDS))
-def test_every_kind_tunes(kind, files, tmp_path, capsys):
+def test_every_kind_tunes_from_the_command_line(kind, files, tmp_path, fpid, capsys):
     _, fam, _, _ = KINDS[kind]
     out = tmp_path / "tune"
-    s = tune.run(
+    fpid(
+        "tune",
+        "--start",
+        _spec(kind, files),
+        "--steps",
+        1,
+        "--opt-seeds",
+        SEEDS,
+        "--eval-seeds",
+        SEEDS,
+        *TINY_ARGS,
+        "--quiet",
+        "--out",
         out,
-        start=_spec(kind, files),
-        steps=1,
-        opt_seeds=SEEDS,
-        eval_seeds=SEEDS,
-        flight=TINY,
-        progress=False,
     )
+    s = json.loads((out / "summary.json").read_text())
     names = (
         family(fam).names if fam != "table" else resolve_controller(_spec(kind, files)).family.names
     )
@@ -209,21 +257,30 @@ def test_a_cell_tunes_in_a_richer_space(tmp_path, capsys):
 
 @pytest.mark.slow  # one small search and its held-out flights per kind (~15 s each)
 @pytest.mark.parametrize("kind", list(KINDS))
-def test_every_kind_is_searched(kind, files, tmp_path, capsys):
+def test_every_kind_is_searched_from_the_command_line(kind, files, tmp_path, fpid, capsys):
     _, fam, _, _ = KINDS[kind]
-    space = resolve_controller(_spec(kind, files)).family if fam == "table" else fam
+    space = _spec(kind, files) if fam == "table" else fam
     out = tmp_path / "pareto"
-    s = pareto.run(
+    fpid(
+        "pareto",
+        "--space",
+        space,
+        "--budget",
+        16,
+        "--method",
+        "random",
+        "--opt-seeds",
+        SEEDS,
+        "--eval-seeds",
+        SEEDS,
+        "--population",
+        4,
+        *TINY_ARGS,
+        "--quiet",
+        "--out",
         out,
-        budget=16,
-        method="random",
-        opt_seeds=SEEDS,
-        eval_seeds=SEEDS,
-        flight=TINY,
-        population=4,
-        space=space,
-        progress=False,
     )
+    s = json.loads((out / "summary.json").read_text())
     assert s["space"] == fam and (out / "front.csv").is_file()
     assert (out / "curves.yaml").is_file() == (fam != "pid")  # a PID has no curves
     assert (out / "controllers.yaml").is_file() == (fam != "table")  # a table's are its curves
