@@ -9,9 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import sys
-from pathlib import Path
 
 # name: (module in lab, what it measures or does)
 BENCHMARKS = {
@@ -88,27 +86,16 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _use_compilation_cache() -> None:
-    """The persistent XLA compilation cache ``fpid`` uses (``JAX_COMPILATION_CACHE_DIR``, else
-    ``$XDG_CACHE_HOME/fpid-jax/xla``): a second run skips the first's compilations."""
-    import jax
-
-    cache = os.environ.get("JAX_COMPILATION_CACHE_DIR") or str(
-        Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "fpid-jax" / "xla"
-    )
-    jax.config.update("jax_compilation_cache_dir", cache)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-
-
 def main(argv=None) -> int:
     from fpid_jax.parallel import use_all_cpu_cores
+    from sims.cli import use_compilation_cache
     from sims.inputs import one_line, os_error_line
 
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
     prog = f"python -m lab {args.name}"
     use_all_cpu_cores()
-    _use_compilation_cache()
+    use_compilation_cache()
     module = importlib.import_module(f"lab.{BENCHMARKS[args.name][0]}")
     try:
         return module.main(args.rest, prog=prog)

@@ -226,7 +226,7 @@ def _bench_parser(sub) -> None:
     p.set_defaults(func=_cmd_bench)
 
 
-def _use_compilation_cache() -> None:
+def use_compilation_cache() -> None:
     """A persistent XLA compilation cache for every run (``JAX_COMPILATION_CACHE_DIR``, else
     ``$XDG_CACHE_HOME/fpid-jax/xla``): a second run skips the first's compilations."""
     import jax
@@ -251,7 +251,7 @@ def main(argv=None) -> int:
         return sweep_main(argv[1:], prog="fpid sweep")
     args = build_parser().parse_args(argv)
     use_all_cpu_cores()
-    _use_compilation_cache()
+    use_compilation_cache()
     try:
         if args.command in _JOBS:  # a job writes into --out (a benchmark checks its own)
             import importlib

@@ -364,9 +364,6 @@ def _scalings_text(tuned) -> str:
     return f"; k_e = {text(k_e)}, k_de = {text(k_de)}"
 
 
-METHODS = ("cmaes", "gradient")
-
-
 def _config(method, steps, learning_rate, mode, constraint, margin_se):
     """The search's configuration, its options checked as declared; the gradient's options
     refused with CMA-ES."""
