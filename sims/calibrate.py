@@ -40,6 +40,7 @@ from fpid_jax.params import SCENARIO
 from .files import write_json_atomic
 from .inputs import BYTES_PER_FLIGHT, check_fits, check_int
 from .lab import lab_tables
+from .paper_report import spearman_rows
 
 RANK_WEIGHT = 0.1
 TV_MAGNITUDE_WEIGHT = 0.25  # the TV's magnitude counts a quarter of the RMSE's (see above)
@@ -64,19 +65,6 @@ def sample_box(rng, n: int, box: dict, params=SCENARIO) -> dict:
         else:
             out[name] = lo + u * (hi - lo)
     return out
-
-
-def _ranks(x: np.ndarray) -> np.ndarray:
-    """Ranks along the last axis (ties broken by order; the cells' means rarely tie)."""
-    return np.argsort(np.argsort(x, axis=-1, kind="stable"), axis=-1).astype(float)
-
-
-def spearman_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Spearman rho of every row of ``a`` (P, C) with ``b`` (C,)."""
-    ra, rb = _ranks(a), _ranks(b)
-    ra = ra - ra.mean(-1, keepdims=True)
-    rb = rb - rb.mean()
-    return (ra * rb).sum(-1) / np.sqrt((ra * ra).sum(-1) * (rb * rb).sum())
 
 
 def objective(m: fj.Metrics, lab_rm: np.ndarray, lab_tv: np.ndarray) -> np.ndarray:

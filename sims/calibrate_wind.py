@@ -52,10 +52,11 @@ from fpid_jax.control import PAPER_CELLS, paper_cells
 from fpid_jax.params import WIND
 from fpid_jax.wind_models import WIND_MODELS, build_wind
 
-from .calibrate import RANK_WEIGHT, TV_MAGNITUDE_WEIGHT, spearman_rows
+from .calibrate import RANK_WEIGHT, TV_MAGNITUDE_WEIGHT
 from .files import write_json_atomic
 from .inputs import BYTES_PER_FLIGHT, check_fits, check_int, resolve_calibration
 from .lab import lab_tables
+from .paper_report import spearman_rows
 from .wind_fit import STAGE2_GRID, STAGE2_REFINE, Flyer, Joint, Pool, Staged, StageOne
 
 __all__ = [

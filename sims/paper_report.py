@@ -17,7 +17,6 @@ import fpid_jax as fj
 from fpid_jax import trajectory as traj
 from fpid_jax.control import PAPER_CELLS, paper_cells
 
-from .calibrate import spearman_rows
 from .lab import WINDS, lab_tables
 from .response import step_responses, steps_of
 
@@ -28,6 +27,7 @@ __all__ = [
     "response_markdown",
     "response_table",
     "shape_checks",
+    "spearman_rows",
     "wind_effect",
     "wind_effect_markdown",
     "wind_fit_markdown",
@@ -45,6 +45,19 @@ PAPER_SHAPE = {
     "PS-8": "faster than PS-7 (Section III)",
     "PS-9": "smooth: relatively slow in converging (Fig. 8)",
 }
+
+
+def _ranks(x: np.ndarray) -> np.ndarray:
+    """Ranks along the last axis (ties broken by order; the cells' means rarely tie)."""
+    return np.argsort(np.argsort(x, axis=-1, kind="stable"), axis=-1).astype(float)
+
+
+def spearman_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Spearman rho of every row of ``a`` (P, C) with ``b`` (C,)."""
+    ra, rb = _ranks(a), _ranks(b)
+    ra = ra - ra.mean(-1, keepdims=True)
+    rb = rb - rb.mean()
+    return (ra * rb).sum(-1) / np.sqrt((ra * ra).sum(-1) * (rb * rb).sum())
 
 
 def agreement_stats(m: fj.Metrics, seed: int = 0) -> dict:

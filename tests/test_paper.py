@@ -93,6 +93,7 @@ def test_bad_inputs(tmp_path):
 
 def test_calibration_objective_prefers_the_paper():
     from sims import calibrate as calibration
+    from sims.paper_report import spearman_rows
 
     # The objective is zero for a perfect match and grows with the log-ratio.
     class M:
@@ -112,7 +113,7 @@ def test_calibration_objective_prefers_the_paper():
     flipped = rm.copy()
     flipped[order] = rm[order[::-1]]
     m.rmse = np.stack([flipped, rm])[:, :, None]
-    lab_rho = calibration.spearman_rows(flipped[None], rm)[0]
+    lab_rho = spearman_rows(flipped[None], rm)[0]
     assert lab_rho == pytest.approx(paper.spearman(flipped, rm))
     expect = np.mean(np.log(flipped / rm) ** 2) + calibration.RANK_WEIGHT * (1 - lab_rho)
     assert calibration.objective(m, rm, tv)[0] == pytest.approx(expect)
