@@ -62,9 +62,19 @@ BENCHMARKS = {
         "bench.schemas",
         "the typed-validation libraries for the files read, side by side",
     ),
+    "calibrate": (
+        "calibrate",
+        "the calibration record: the control chain and the vehicle fitted on the paper's "
+        "Tables I-II (writes OUT/calibration.json, the file fpid paper --calibration flies)",
+    ),
+    "calibrate-wind": (
+        "calibrate_wind",
+        "the lab's wind fitted on Tables III-IV on a calibration, cross-validated over the "
+        "cells (writes OUT/calibration.json with the wind added)",
+    ),
     "wind": (
         "wind_experiments",
-        "wind-fit experiments beside fpid paper --calibrate-wind: cross-validated fits, "
+        "wind-fit experiments beside calibrate-wind: cross-validated fits, "
         "fresh seed sets, stage-2 levels (each writes its own record; no calibration changes)",
     ),
 }
@@ -74,8 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m lab",
         description="The lab's benchmarks and experiments on the project itself, run from a "
-        "checkout; each writes its record (a JSON file) into the folder its --out names "
-        "(default results/bench) with the command that made it. "
+        "checkout; each writes its record (a JSON file) with the command that made it into "
+        "the folder it is given (a benchmark's --out, default results/bench). "
         + "; ".join(f"'{name}': {text}" for name, (_, text) in BENCHMARKS.items())
         + ".",
     )

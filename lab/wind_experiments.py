@@ -1,4 +1,4 @@
-"""Wind-fit experiments beside ``fpid paper --calibrate-wind`` (``sims.calibrate_wind``):
+"""Wind-fit experiments beside ``python -m lab calibrate-wind`` (``lab.calibrate_wind``):
 ``python -m lab wind fit|reseed|levels OUT ...``; each writes its own record (to
 ``results/paper/`` in the records shipped) with the command that makes it, and changes no
 calibration.
@@ -25,10 +25,10 @@ import numpy as np
 import fpid_jax as fj
 from fpid_jax.control import PAPER_CELLS
 from fpid_jax.wind_models import WIND_MODELS
-from sims.calibrate_wind import FITS, Lab, calibrate_wind, calm_lab, fidelity, print_fits
+from lab.calibrate_wind import FITS, Lab, calibrate_wind, calm_lab, fidelity, print_fits
+from lab.wind_fit import Flyer, Pool
 from sims.files import write_json_atomic
 from sims.inputs import check_int, resolve_calibration
-from sims.wind_fit import Flyer, Pool
 
 __all__ = [
     "fit_and_record",

@@ -106,10 +106,9 @@ def _cmd_fly(args) -> int:
 
 
 def _cmd_paper(args) -> int:
-    from .paper import run_with_fits
+    from .paper import run
 
-    fits = {k: getattr(args, k) for k, o in declared("paper").items() if o.section == "fit"}
-    run_with_fits(args.out, args.calibration, args.seeds, args.seconds, **fits)
+    run(args.out, args.calibration, args.seeds, args.seconds)
     return 0
 
 
@@ -166,8 +165,9 @@ _COMMANDS = {
         "compare with the paper's tables. Writes tables.csv, tables.md (Tables I-IV side by "
         "side with the paper, Spearman agreement, the paper's findings checked), "
         "summary.json, fig8/fig10 (x, y, z), fig9/fig11 (3-D) and cells_spread.png into "
-        "--out. With --calibrate it first chooses the control chain and fits at most six "
-        "global simulator parameters to Tables I-II, and writes calibration.json.",
+        "--out. The calibration it flies is made in the lab, from a checkout: 'python -m lab "
+        "calibrate' (the chain and the vehicle on Tables I-II), 'python -m lab "
+        "calibrate-wind' (the wind on Tables III-IV).",
         {},
     ),
     "surfaces": (

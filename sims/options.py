@@ -1,5 +1,5 @@
 """Every option of every command, declared once: its name, its one range, its one default, its
-help and its section (the flight, the controller, the search, the goal, the fit, the output).
+help and its section (the flight, the controller, the search, the goal, the output).
 
 The command line's parsers are made from these declarations (:func:`add_options`), so a flag
 has no range or default of its own; the sweep config's schema (``sims.schemas``) and the jobs'
@@ -59,7 +59,6 @@ SECTIONS = {
     "controller": "the controller",
     "search": "the search",
     "goal": "the goal (one of)",
-    "fit": "the calibration fits",
     "output": "the output",
 }
 
@@ -426,72 +425,10 @@ def _paper() -> tuple[Option, ...]:
         ),
         dataclasses.replace(
             calibration,
-            help="calibration JSON (default: the one shipped in "
-            "the package, or with --calibrate the fresh OUT/calibration.json; "
-            f"'{NO_CALIBRATION}': the literature values)",
+            help="calibration JSON (default: the one shipped in the package, made by 'python -m "
+            f"lab calibrate' and 'calibrate-wind'; '{NO_CALIBRATION}': the literature values)",
         ),
         _o("seeds", "flight", "flights per cell", 10, kind="int", low=2, high=1000),
-        _o(
-            "calibrate",
-            "fit",
-            "fit the calibration on Tables I-II first (writes OUT/calibration.json)",
-            False,
-            kind="flag",
-        ),
-        _o(
-            "global_points",
-            "fit",
-            "calibration: random candidates over the whole box",
-            384,
-            kind="int",
-            low=1,
-            high=100_000,
-        ),
-        _o(
-            "local_points",
-            "fit",
-            "calibration: candidates per round around the best one",
-            128,
-            kind="int",
-            low=0,
-            high=100_000,
-        ),
-        _o(
-            "calibration_seeds",
-            "fit",
-            "the fits: seeds per candidate and cell",
-            6,
-            kind="int",
-            low=1,
-            high=100,
-        ),
-        _o(
-            "calibrate_wind",
-            "fit",
-            "then fit the lab's wind on Tables III-IV, cross-validated "
-            "over the cells, the model chosen by its out-of-fold score (writes "
-            "OUT/calibration.json with the wind added)",
-            False,
-            kind="flag",
-        ),
-        _o(
-            "wind_global_points",
-            "fit",
-            "wind fit: random candidates per model over its box",
-            512,
-            kind="int",
-            low=1,
-            high=100_000,
-        ),
-        _o(
-            "wind_local_points",
-            "fit",
-            "wind fit: candidates per local round of each fold",
-            96,
-            kind="int",
-            low=0,
-            high=100_000,
-        ),
         _out("results/paper"),
     )
 

@@ -5,11 +5,11 @@ The nine SI-IT2-FPID settings PS-1..PS-9 (alpha_p, alpha_d in {0.25, 0.5, 0.75},
 wind and in the lab's wind (the calibration's), ten seeded flights each: 2 x 11 x 10 flights in one
 batched call of :func:`fpid_jax.simulate` (wind is a batch axis of the scenario, the eleven
 controllers one ``MixedGains`` batch). The simulator runs with the calibration shipped in
-the package (``fpid_jax/data/calibration.json``, a copy of ``results/paper/calibration.json``
-made by ``fpid paper --calibrate``, :mod:`sims.calibrate`), which chooses the control chain
-and fits at most six global parameters on the no-wind tables only; the wind tables are
-held-out validation. ``tables.md`` also holds the side-by-side report of
-:mod:`sims.paper_report`.
+the package (``fpid_jax/data/calibration.json``, a copy of ``results/paper/calibration.json``),
+made in the lab: ``python -m lab calibrate`` (``lab/calibrate.py``) chooses the control chain
+and fits at most six global parameters on the no-wind tables only, ``python -m lab
+calibrate-wind`` the wind on the wind tables, judged out of fold. ``tables.md`` also holds the
+side-by-side report of :mod:`sims.paper_report`.
 """
 
 from __future__ import annotations
@@ -28,12 +28,7 @@ from fpid_jax import trajectory as traj
 from fpid_jax.control import PAPER_ALPHAS, PAPER_CELLS, cell_row, paper_cells
 
 from .files import write_json_atomic, write_png_atomic, write_text_atomic
-from .inputs import (
-    MAX_CALIBRATION_BYTES,
-    calibration_label,
-    check_out_files,
-    resolve_calibration,
-)
+from .inputs import MAX_CALIBRATION_BYTES, calibration_label, check_out_files, resolve_calibration
 from .lab import WINDS, load_paper_tables
 from .options import check_options as declared_checks
 
@@ -43,7 +38,6 @@ OUTPUTS = (
     "tables.md",
     "summary.json",
     "cells_spread.png",
-    "calibration.json",
     *(
         f"fig{a}_{k}_{w}.png"
         for a, k, w in (
@@ -424,7 +418,7 @@ def side_by_side(
             "",
             f"The chain {best['chain']} refitted with one parameter held at its literature "
             f"value (objective in use: {record['best_objective']:.3f}; the objective is "
-            "`sims.calibrate.OBJECTIVE`).",
+            "`lab.calibrate.OBJECTIVE`).",
             "",
             "| held | at | objective | the others move to |",
             "|---|---|---|---|",
@@ -464,60 +458,6 @@ def check_options(out_dir: Path, n_seeds: int, seconds: float | None) -> Path:
     return check_out_files("out", out_dir, OUTPUTS)
 
 
-def run_with_fits(
-    out_dir: Path,
-    calibration: Path | None = None,
-    n_seeds: int = 10,
-    seconds: float | None = None,
-    calibrate: bool = False,
-    calibrate_wind: bool = False,
-    global_points: int = 384,
-    local_points: int = 128,
-    calibration_seeds: int = 6,
-    wind_global_points: int = 512,
-    wind_local_points: int = 96,
-) -> dict:
-    """``fpid paper``: the fits asked for (``calibrate``: the vehicle and chain on Tables
-    I-II; ``calibrate_wind``: then the wind on Tables III-IV), each writing
-    ``out_dir/calibration.json``, then :func:`run` on the result. Every option is checked
-    (``sims.options``' ``paper`` section) before anything flies."""
-    check_options(out_dir, n_seeds, seconds)
-    sizes = (global_points, local_points, calibration_seeds)
-    declared_checks(
-        "paper",
-        **dict(zip(("global_points", "local_points", "calibration_seeds"), sizes, strict=True)),
-        wind_global_points=wind_global_points,
-        wind_local_points=wind_local_points,
-    )
-    if (calibrate or calibrate_wind) and calibration is not None:
-        resolve_calibration(calibration)  # a named file is checked before a fit too
-    if calibrate_wind:
-        from .calibrate_wind import check_options as check_wind_fit
-
-        check_wind_fit(wind_global_points, wind_local_points, calibration_seeds)
-        if str(calibration) == "none" and not calibrate:
-            raise ValueError(
-                "--calibrate-wind fits the wind on a calibration; --calibration none has none "
-                "(give a file or leave the default)"
-            )
-    if calibrate:
-        from .calibrate import fit_and_write as fit_vehicle
-
-        calibration = fit_vehicle(out_dir / "calibration.json", *sizes)
-    if calibrate_wind:
-        from .calibrate_wind import fit_and_write
-
-        calibration = fit_and_write(
-            out_dir / "calibration.json",
-            calibration,
-            wind_global_points,
-            wind_local_points,
-            calibration_seeds,
-            seconds,
-        )
-    return run(out_dir, calibration, n_seeds=n_seeds, seconds=seconds)
-
-
 def _value_text(name: str, value) -> str:
     if isinstance(value, dict):  # the wind: its model and numbers
         return (
@@ -531,7 +471,9 @@ def _value_text(name: str, value) -> str:
 def run(
     out_dir: Path, calibration: Path | None = None, n_seeds: int = 10, seconds: float | None = None
 ) -> dict:
-    """Fly the experiment, write tables.csv, tables.md, summary.json and the figures."""
+    """``fpid paper``: fly the experiment on ``calibration`` (None: the shipped one; ``'none'``:
+    the literature values), write tables.csv, tables.md, summary.json and the figures. Every
+    option is checked (``sims.options``' ``paper`` section) before anything flies."""
     out_dir = check_options(out_dir, n_seeds, seconds)
     calib, calibration = resolve_calibration(calibration, fj.calibration.SHIPPED)
     calibration_text = calibration_label(calibration, calib)
@@ -544,9 +486,9 @@ def run(
     note = (
         f"Simulator calibrated ({calibration_text}: "
         + ", ".join(_value_text(k, v) for k, v in calib.items())
-        + "): the vehicle and the chain by `fpid paper --calibrate` on Tables I-II only"
+        + "): the vehicle and the chain by `python -m lab calibrate` on Tables I-II only"
         + (
-            "; the wind by `fpid paper --calibrate-wind` on Tables III-IV, judged out of "
+            "; the wind by `python -m lab calibrate-wind` on Tables III-IV, judged out of "
             "fold below."
             if "wind" in calib
             else "; Tables III-IV are held-out validation."

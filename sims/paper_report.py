@@ -109,7 +109,7 @@ def fidelity_markdown(models: list[dict]) -> list[str]:
         "cells (in brackets a 90 % bootstrap interval over the flights of each cell) and "
         "over the 9 SI-IT2 cells; |d|: mean (worst) |simulated - lab| / lab over the 11 "
         "cells. The vehicle and the chain are fitted on the no-wind tables only; a model "
-        "with a fitted wind (`fpid paper --calibrate-wind`) saw the wind tables, so its "
+        "with a fitted wind (`python -m lab calibrate-wind`) saw the wind tables, so its "
         "wind rows are in-sample and its held-out fidelity is the out-of-fold table of "
         "the wind fit below. Targets of the project: RMSE rho >= 0.8 and TV rho >= 0.85 "
         "over the 11 cells with and without wind, mean |d| RMSE <= 15 %.",
@@ -294,7 +294,7 @@ def _seeds(fit: dict) -> str:
 
 
 def wind_fit_markdown(fit: dict) -> list[str]:
-    """The wind fit's cross-validation (``fpid paper --calibrate-wind``): each model's
+    """The wind fit's cross-validation (``python -m lab calibrate-wind``): each model's
     out-of-fold figures, their spread over random splits, what the model can reach at all,
     and the chosen one against the targets."""
     lines = [

@@ -8,7 +8,7 @@ list and table bounded in length. The documents reach the schemas parsed and bou
 and depth by ``sims.documents``. :func:`validate` turns the first problem into one line
 naming the file, the key path and what is allowed.
 
-Kinds: :class:`CalibrationRecord` (``fpid paper --calibrate`` records), :class:`CurvesFile`
+Kinds: :class:`CalibrationRecord` (``python -m lab calibrate`` records), :class:`CurvesFile`
 (``curves.yaml``/``knob.yaml`` of ``fpid pareto``), :data:`ControllersFile`
 (``controllers.yaml``, ``tuned.yaml``), :class:`SweepDocument` (``fpid sweep`` configs),
 :class:`Waypoint` (one row of a waypoints CSV), :class:`SweepManifest` (a sweep folder's

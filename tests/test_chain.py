@@ -157,7 +157,7 @@ def test_paper_scenario_is_the_shipped_calibration():
     for a, b in zip(jax.tree.leaves(sc), jax.tree.leaves(same), strict=True):
         np.testing.assert_array_equal(a, b)
     assert sc.tilt_limit == same.tilt_limit and sc.velocity_estimate == same.velocity_estimate
-    # The shipped file is the record results/paper holds (made by fpid paper --calibrate).
+    # The shipped file is the record results/paper holds (made by python -m lab calibrate).
     from pathlib import Path
 
     made = Path(__file__).parents[1] / "results" / "paper" / "calibration.json"

@@ -131,17 +131,17 @@ def test_the_sweep_flies_the_declared_flight_options():
 
 def test_the_jobs_keywords_have_the_declared_defaults():
     """The Python API's keywords (``sims.pareto.run``, ``sims.tune.run``,
-    ``sims.paper.run_with_fits``) default to the declared values."""
+    ``sims.paper.run``: what the command line calls) default to the declared values."""
     import inspect
 
     from sims.flight import DEFAULT_FLIGHT
     from sims.options import declared
-    from sims.paper import run_with_fits
+    from sims.paper import run as paper_run
     from sims.pareto import run as pareto_run
     from sims.tune import run as tune_run
 
     renamed = {"n_seeds": "seeds"}
-    for command, run in (("pareto", pareto_run), ("tune", tune_run), ("paper", run_with_fits)):
+    for command, run in (("pareto", pareto_run), ("tune", tune_run), ("paper", paper_run)):
         options = declared(command)
         for name, param in inspect.signature(run).parameters.items():
             name = renamed.get(name, name)

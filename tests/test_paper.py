@@ -92,7 +92,7 @@ def test_bad_inputs(tmp_path):
 
 
 def test_calibration_objective_prefers_the_paper():
-    from sims import calibrate as calibration
+    from lab import calibrate as calibration
     from sims.paper_report import spearman_rows
 
     # The objective is zero for a perfect match and grows with the log-ratio.
@@ -123,40 +123,26 @@ def test_calibration_objective_prefers_the_paper():
 
 @pytest.mark.slow  # four chains and six refits, a few candidates each (~1.5 min of compiles)
 def test_calibrate_command_writes_a_record_the_commands_accept(tmp_path, capsys):
-    """`fpid paper --calibrate` on a tiny design: it fits every chain, refits the best with
-    each parameter at its literature value, writes OUT/calibration.json, flies the tables with
-    it, and the file is accepted by another command (--calibration)."""
+    """`python -m lab calibrate` on a tiny design: it fits every chain, refits the best with
+    each parameter at its literature value and writes OUT/calibration.json with the command
+    that makes it; `fpid paper` and `fpid fly` accept the file (--calibration)."""
+    from lab.calibrate import main as calibrate
     from sims.cli import main
 
     out = tmp_path / "paper"
-    assert (
-        main(
-            [
-                "paper",
-                "--calibrate",
-                "--global-points",
-                "4",
-                "--local-points",
-                "2",
-                "--calibration-seeds",
-                "1",
-                "--seeds",
-                "2",
-                "--seconds",
-                "3",
-                "--out",
-                str(out),
-            ]
-        )
-        == 0
-    )
+    sizes = ["--global-points", "4", "--local-points", "2", "--calibration-seeds", "1"]
+    assert calibrate([str(out), *sizes]) == 0
     record = json.loads((out / "calibration.json").read_text())
+    assert record["command"] == f"python -m lab calibrate {out} " + " ".join(sizes)
     assert set(record["chains"]) == set(fj.bridge.CHAINS)
     assert record["best"]["chain"] in fj.bridge.CHAINS
     assert set(record["fixed_at_literature"]) == set(fj.calibration.FITTED[record["best"]["chain"]])
     text = capsys.readouterr().out
     assert "calibration safebebop-2019:" in text and str(out / "calibration.json") in text
-    assert str(out / "calibration.json") in (out / "tables.md").read_text()
+    paper_argv = ["--seeds", "2", "--seconds", "3", "--out", str(out)]
+    assert main(["paper", "--calibration", str(out / "calibration.json"), *paper_argv]) == 0
+    tables = (out / "tables.md").read_text()
+    assert str(out / "calibration.json") in tables and "`python -m lab calibrate`" in tables
     assert (
         main(
             [

@@ -1,5 +1,6 @@
-"""Every record under results/ names the command that made it (its ``command``, ``commands``,
-or a comparison table's "Made by"), and that command still runs as written: each is run with
+"""Every record under results/ and every calibration record shipped in fpid_jax/data names the
+command that made it (its ``command``, ``commands``, or a comparison table's "Made by"), and
+that command still runs as written: each is run with
 ``--help`` appended, which must print its usage and exit 0 without starting JAX. One
 subprocess per program (``fpid``, ``python -m lab``, ``python -m sims.sweep``) runs all of its
 commands through the program's own entry point, so the check stays fast."""
@@ -13,6 +14,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
+SHIPPED = ROOT / "fpid_jax" / "data"  # the calibration records the package ships
 MADE_BY = re.compile(r"Made by `((?:fpid|python) [^`]+)`")  # a command, not a function
 
 # Runs each (program, argv) of a JSON list through the program's entry point, in this order.
@@ -56,9 +58,10 @@ def _commands_in(doc) -> list[str]:
 
 
 def record_commands() -> dict[str, list[str]]:
-    """Every command a record under results/ states: ``{command: [records stating it]}``."""
+    """Every command a record under results/ or fpid_jax/data states: ``{command: [records
+    stating it]}``."""
     out: dict[str, list[str]] = {}
-    for path in sorted(RESULTS.rglob("*")):
+    for path in sorted(RESULTS.rglob("*")) + sorted(SHIPPED.glob("*.json")):
         if path.suffix == ".json":
             commands = _commands_in(json.loads(path.read_text()))
         elif path.suffix == ".md":

@@ -1,12 +1,11 @@
-"""The wind fit's strategies (``sims.wind_fit``) on a synthetic lab: flights replaced by known
+"""The wind fit's strategies (``lab.wind_fit``) on a synthetic lab: flights replaced by known
 functions of the wind's numbers, so the staged fit's bookkeeping is checked in a second."""
 
 import numpy as np
 import pytest
 
-from lab import wind_experiments
-from sims import calibrate_wind as cw
-from sims import wind_fit
+from lab import calibrate_wind as cw
+from lab import wind_experiments, wind_fit
 
 JET_BEST = {"fan_peak_mps": 3.0, "fan_distance_m": 3.0, "fan_azimuth_deg": 90.0}
 BUFFET_BEST = 0.2  # where the synthetic TV meets the lab's
@@ -135,3 +134,28 @@ def test_staged_fit_flies_the_buffet_model(monkeypatch):
     assert 2 + 17 * 3 < fit["candidates_flown"] <= 2 + 17 * 3 + 17 * 2
     assert np.isfinite(fit["out_of_fold"]["objective"])
     fj.wind_models.check_wind(rec["wind"])
+
+
+def test_the_command_adds_the_wind_to_the_calibration_given(tmp_path, monkeypatch):
+    """``python -m lab calibrate-wind OUT --calibration FILE`` writes FILE's record with the
+    chosen wind in ``best`` and the fit, stating the command that makes it, in ``wind_fit``
+    (the fit itself replaced by the shipped record's, so nothing flies)."""
+    import json
+
+    from fpid_jax.calibration import SHIPPED
+    from sims.inputs import read_calibration
+
+    shipped = json.loads(SHIPPED.read_text())
+    base = {k: v for k, v in shipped.items() if k != "wind_fit"}
+    base["best"] = {k: v for k, v in shipped["best"].items() if k != "wind"}
+    (tmp_path / "base.json").write_text(json.dumps(base))
+    monkeypatch.setattr(cw, "calibrate_wind", lambda *a, **k: dict(shipped["wind_fit"]))
+    out, given = tmp_path / "out", tmp_path / "base.json"
+    assert cw.main([str(out), "--calibration", str(given), "--wind-global-points", "8"]) == 0
+    record = json.loads((out / "calibration.json").read_text())
+    assert record["best"] == shipped["best"] and record["command"] == base["command"]
+    assert record["wind_fit"]["command"] == (
+        f"python -m lab calibrate-wind {out} --calibration {given} --wind-global-points 8 "
+        "--wind-local-points 96 --calibration-seeds 6"
+    )
+    assert read_calibration(out / "calibration.json")["wind"] == shipped["best"]["wind"]

@@ -1,4 +1,4 @@
-"""``fpid paper --calibrate``: choose the control chain and fit at most six global parameters
+"""``python -m lab calibrate OUT``: choose the control chain and fit at most six global parameters
 on the paper's no-wind tables.
 
 The real Bebop 2's autopilot, the authors' bridge settings and the lab are not fully known,
@@ -17,11 +17,14 @@ inf. The search is a seeded random design over the box (log-uniform for the scal
 followed by a local refinement around the best point; every candidate of a round flies in one
 batched call (the candidates are a batch axis of the scenario).
 
-Run: ``fpid paper --calibrate`` (writes ``OUT/calibration.json``).
+Run from a checkout: ``python -m lab calibrate OUT`` (writes ``OUT/calibration.json``, the
+record ``fpid paper --calibration`` flies; ``python -m lab calibrate-wind`` then adds the
+wind, :mod:`lab.calibrate_wind`).
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 import time
 from pathlib import Path
@@ -36,11 +39,47 @@ from fpid_jax.bridge import CHAINS
 from fpid_jax.calibration import FITTED
 from fpid_jax.control import PAPER_CELLS, paper_cells
 from fpid_jax.params import SCENARIO
+from sims.files import write_json_atomic
+from sims.inputs import BYTES_PER_FLIGHT, check_fits, check_out_files, int_arg, out_path
+from sims.lab import lab_tables
+from sims.options import Option
+from sims.paper_report import spearman_rows
 
-from .files import write_json_atomic
-from .inputs import BYTES_PER_FLIGHT, check_fits, check_int
-from .lab import lab_tables
-from .paper_report import spearman_rows
+PROG = "python -m lab calibrate"
+RECORD = "calibration.json"  # the file the fits write into their OUT folder
+# The fit's sizes, each range and default stated once (the wind fit shares the seeds).
+SIZES = {
+    o.name: o
+    for o in (
+        Option(
+            "global_points",
+            "search",
+            "random candidates over the whole box",
+            384,
+            kind="int",
+            low=1,
+            high=100_000,
+        ),
+        Option(
+            "local_points",
+            "search",
+            "candidates per round around the best one",
+            128,
+            kind="int",
+            low=0,
+            high=100_000,
+        ),
+        Option(
+            "calibration_seeds",
+            "search",
+            "seeds per candidate and cell",
+            6,
+            kind="int",
+            low=1,
+            high=100,
+        ),
+    )
+}
 
 RANK_WEIGHT = 0.1
 TV_MAGNITUDE_WEIGHT = 0.25  # the TV's magnitude counts a quarter of the RMSE's (see above)
@@ -109,9 +148,8 @@ def evaluate(
 def check_options(n_global: int, n_local: int, n_seeds: int) -> None:
     """The fit's sizes, before anything flies: every candidate of a round flies the 11 cells
     on every seed in one batched call, which must fit in memory."""
-    check_int("global_points", n_global, 1)
-    check_int("local_points", n_local, 0)
-    check_int("calibration_seeds", n_seeds, 1, 100)
+    for o, n in zip(SIZES.values(), (n_global, n_local, n_seeds), strict=True):
+        o.check(n)
     for name, n in (("global_points", n_global), ("local_points", n_local)):
         flights = n * len(PAPER_CELLS) * n_seeds
         check_fits(name, n, flights * BYTES_PER_FLIGHT, f"{flights} flights in one call")
@@ -178,8 +216,16 @@ def defaults(chain: str) -> dict:
     return {k: SCENARIO[k].default for k in FITTED[chain]}
 
 
+def command(out_dir, n_global: int, n_local: int, n_seeds: int) -> str:
+    """The command line that makes the record of these sizes in ``out_dir``."""
+    return (
+        f"{PROG} {out_dir} --global-points {n_global} --local-points {n_local} "
+        f"--calibration-seeds {n_seeds}"
+    )
+
+
 def calibrate(
-    out: Path,
+    out_dir: Path,
     n_global: int = 384,
     n_local: int = 128,
     n_seeds: int = 6,
@@ -190,7 +236,7 @@ def calibrate(
 ) -> dict:
     """Fit every chain of ``chains`` and (with ``sensitivity``) refit the best chain with
     each of its parameters fixed at the literature value; the record (ranges, per-chain fits,
-    the best, the refits) goes to ``out``."""
+    the best, the refits) goes to ``out_dir/calibration.json``."""
     check_options(n_global, n_local, n_seeds)
     t0 = time.perf_counter()
     fits = {}
@@ -219,7 +265,7 @@ def calibrate(
         }
     names = sorted({k for c in chains for k in FITTED[c]})
     record = {
-        "command": "fpid paper --calibrate",
+        "command": command(out_dir, n_global, n_local, n_seeds),
         "version": 2,
         "fitted_on": "paper Tables I and II (no wind), 11 cells; Tables III-IV are held out",
         "objective": OBJECTIVE,
@@ -242,17 +288,18 @@ def calibrate(
         "best_objective": fits[winner]["objective"],
         "fixed_at_literature": fixed_at_literature,
     }
-    out = Path(out)
+    out = Path(out_dir) / RECORD
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out, record)
     return record
 
 
-def fit_and_write(out: Path, n_global: int, n_local: int, n_seeds: int) -> Path:
-    """``fpid paper --calibrate``: the fit of :func:`calibrate` into ``out``, its objectives
-    printed; returns ``out``."""
+def fit_and_write(out_dir: Path, n_global: int, n_local: int, n_seeds: int) -> Path:
+    """``python -m lab calibrate``: the fit of :func:`calibrate` into ``out_dir``, its
+    objectives printed; returns the record's path."""
     check_options(n_global, n_local, n_seeds)
-    record = calibrate(out, n_global=n_global, n_local=n_local, n_seeds=n_seeds)
+    record = calibrate(out_dir, n_global=n_global, n_local=n_local, n_seeds=n_seeds)
+    out = Path(out_dir) / RECORD
     for chain, fit in record["chains"].items():
         print(
             f"calibration {chain}: objective {fit['uncalibrated_objective']:.3f} "
@@ -266,4 +313,28 @@ def fit_and_write(out: Path, n_global: int, n_local: int, n_seeds: int) -> Path:
         )
     )
     print(f"wrote {out}")
-    return Path(out)
+    return out
+
+
+def add_sizes(p: argparse.ArgumentParser, options) -> None:
+    """The fit's size options (:class:`sims.options.Option`) on ``p``, from their declarations."""
+    for o in options:
+        p.add_argument(o.flag, type=int_arg, default=o.default, metavar="N", help=o.text())
+
+
+def parser(prog: str = PROG) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    p.add_argument("out", type=out_path, metavar="OUT", help=f"the folder {RECORD} is written to")
+    add_sizes(p, SIZES.values())
+    return p
+
+
+def main(argv=None, prog: str = PROG) -> int:
+    """Every option and the folder checked before anything flies (one line and exit 2 from
+    ``python -m lab``), then the fit."""
+    args = parser(prog).parse_args(argv)
+    sizes = (args.global_points, args.local_points, args.calibration_seeds)
+    check_options(*sizes)
+    check_out_files("OUT", args.out, (RECORD,))
+    fit_and_write(args.out, *sizes)
+    return 0

@@ -1,5 +1,5 @@
-"""How a wind model's numbers are fitted on one fold's training cells (``fpid paper
---calibrate-wind``, ``sims.calibrate_wind``): the flights, and the two strategies.
+"""How a wind model's numbers are fitted on one fold's training cells (``python -m lab
+calibrate-wind``, ``lab.calibrate_wind``): the flights, and the two strategies.
 
 - :class:`Joint`: every parameter at once. A global random design is flown once over all
   11 cells (a candidate's flights do not depend on the fold); each fold picks its best
@@ -32,8 +32,7 @@ import fpid_jax as fj
 from fpid_jax.control import PAPER_CELLS, paper_cells
 from fpid_jax.params import WIND
 from fpid_jax.wind_models import PEAK_MPS, WIND_MODELS, build_wind
-
-from .calibrate import local_box, sample_box
+from lab.calibrate import local_box, sample_box
 
 __all__ = [
     "LOCAL_HALF_WIDTHS",

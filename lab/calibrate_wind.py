@@ -1,7 +1,7 @@
-"""``fpid paper --calibrate-wind``: fit the lab's wind on the paper's wind tables, with the
+"""``python -m lab calibrate-wind OUT``: fit the lab's wind on the paper's wind tables, with the
 fidelity judged out of fold, and choose the wind model by that judgement.
 
-The no-wind calibration (``fpid paper --calibrate``, Tables I-II) stays as it is: the vehicle,
+The no-wind calibration (``python -m lab calibrate``, Tables I-II) stays as it is: the vehicle,
 the chain and the sensing are those of the calibration given. On top of it each wind model of
 ``fpid_jax.wind_models`` (four parameters each) is fitted to the 11 cells of Tables III-IV.
 
@@ -15,12 +15,12 @@ Spearman rank correlation over C, ``rise`` the wind/no-wind ratio of a cell.
 Cross-validation over the cells: the candidates of a global random design fly all 11 cells
 once (a candidate's flights do not depend on the fold); each fold then picks its best
 candidate on its training cells and refines it by two local rounds flown for that fold alone,
-so no fold's choice sees its held-out cells (``sims.wind_fit``). That is the ``joint``
+so no fold's choice sees its held-out cells (``lab.wind_fit``). That is the ``joint``
 strategy; :data:`FITS` adds ``staged`` fits of the buffeted models (inside every fold, the jet
 with no buffeting, then the buffeting alone at that jet, on the wind objective or one weighting
 the TV rises :data:`STAGED_TV_RISE_WEIGHT`). The shipped command cross-validates every fit of
-:data:`FITS`; the lab's ``python -m lab wind`` (in a checkout) runs named ones as experiments
-(no calibration written). Two schemes:
+:data:`FITS`; ``python -m lab wind`` runs named ones as experiments (no calibration
+written). Two schemes:
 
 - leave one cell out (11 folds): each cell's prediction comes from the fit on the other ten;
   the 11 out-of-fold predictions give the reported rank correlations, errors and rises;
@@ -38,7 +38,9 @@ correlation from +0.77 to +0.59 on the fit's seeds, docs/results.md).
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import json
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -51,13 +53,21 @@ import fpid_jax as fj
 from fpid_jax.control import PAPER_CELLS, paper_cells
 from fpid_jax.params import WIND
 from fpid_jax.wind_models import WIND_MODELS, build_wind
-
-from .calibrate import RANK_WEIGHT, TV_MAGNITUDE_WEIGHT
-from .files import write_json_atomic
-from .inputs import BYTES_PER_FLIGHT, check_fits, check_int, resolve_calibration
-from .lab import lab_tables
-from .paper_report import spearman_rows
-from .wind_fit import STAGE2_GRID, STAGE2_REFINE, Flyer, Joint, Pool, Staged, StageOne
+from lab.calibrate import RANK_WEIGHT, RECORD, SIZES, TV_MAGNITUDE_WEIGHT, add_sizes
+from lab.wind_fit import STAGE2_GRID, STAGE2_REFINE, Flyer, Joint, Pool, Staged, StageOne
+from sims.files import write_json_atomic
+from sims.inputs import (
+    BYTES_PER_FLIGHT,
+    NO_CALIBRATION,
+    check_fits,
+    check_out_files,
+    float_arg,
+    out_path,
+    resolve_calibration,
+)
+from sims.lab import lab_tables
+from sims.options import Option, declared
+from sims.paper_report import spearman_rows
 
 __all__ = [
     "CALIBRATION_VERSION",
@@ -72,15 +82,43 @@ __all__ = [
     "calibrate_wind",
     "calm_lab",
     "check_options",
+    "command",
     "fidelity",
     "fit_and_write",
+    "main",
     "print_fits",
     "score_seeds",
     "wind_objective",
     "write_calibration",
 ]
 
+PROG = "python -m lab calibrate-wind"
 CALIBRATION_VERSION = 4  # the shipped record's version once it holds the wind
+# The wind fit's sizes, each range and default stated once (its seeds: ``lab.calibrate``'s).
+WIND_SIZES = {
+    o.name: o
+    for o in (
+        Option(
+            "wind_global_points",
+            "search",
+            "random candidates per model over its box",
+            512,
+            kind="int",
+            low=1,
+            high=100_000,
+        ),
+        Option(
+            "wind_local_points",
+            "search",
+            "candidates per local round of each fold",
+            96,
+            kind="int",
+            low=0,
+            high=100_000,
+        ),
+        SIZES["calibration_seeds"],
+    )
+}
 
 SPLITS = 5  # random splits of the cells, six to fit and five to score
 SPLIT_TRAIN = 6
@@ -110,7 +148,7 @@ class WindFit:
       name: its key.
       model: the wind model fitted (``fpid_jax.wind_models.WIND_MODELS``).
       doc: what it is, in a line.
-      strategy: ``"joint"`` (every parameter at once) or ``"staged"`` (``sims.wind_fit``).
+      strategy: ``"joint"`` (every parameter at once) or ``"staged"`` (``lab.wind_fit``).
       last: a staged fit's stage-2 parameter (held at its default in stage 1).
       tv_rise_weight: the weight of the TV rises' term in a staged fit's stage-2 objective.
     """
@@ -370,12 +408,13 @@ def _record(fit: WindFit, fitter, lab: Lab, seed: int, score: Scorer) -> dict:
     }
 
 
-def check_options(n_global: int, n_local: int, n_seeds: int) -> None:
-    """The fit's sizes, before anything flies (one call flies a round's candidates x the 11
-    cells x the seeds, which must fit in memory)."""
-    check_int("wind_global_points", n_global, 1)
-    check_int("wind_local_points", n_local, 0)
-    check_int("calibration_seeds", n_seeds, 1, 100)
+def check_options(n_global: int, n_local: int, n_seeds: int, seconds: float | None = None) -> None:
+    """The fit's sizes and flight length, before anything flies (one call flies a round's
+    candidates x the 11 cells x the seeds, which must fit in memory; the flight is a part of
+    the paper's, as ``fpid paper --seconds`` flies)."""
+    for o, n in zip(WIND_SIZES.values(), (n_global, n_local, n_seeds), strict=True):
+        o.check(n)
+    declared("paper")["seconds"].check(seconds)
     for name, n in (("wind_global_points", n_global), ("wind_local_points", n_local)):
         flights = n * len(PAPER_CELLS) * n_seeds
         check_fits(name, n, flights * BYTES_PER_FLIGHT, f"{flights} flights in one call")
@@ -405,7 +444,7 @@ def calibrate_wind(
     """Cross-validate every fit of ``models`` (keys of :data:`FITS`; by default all of them)
     on the calibration's vehicle and chain; the record of each and the chosen one (lowest
     out-of-fold objective), whose fit on all cells is ``record["wind"]``."""
-    check_options(n_global, n_local, n_seeds)
+    check_options(n_global, n_local, n_seeds, seconds)
     unknown = [m for m in models if m not in FITS]
     if unknown:
         raise ValueError(f"wind fit {unknown[0]!r} is not one of {', '.join(FITS)}")
@@ -428,7 +467,7 @@ def calibrate_wind(
         fits[name] = _record(fit, fitter, lab, seed, score)
     chosen = min(fits, key=lambda k: fits[k]["out_of_fold"]["objective"])
     return {
-        "command": "fpid paper --calibrate-wind",
+        "command": PROG,  # the caller's command line replaces it
         "fitted_on": "paper Tables III and IV (wind), 11 cells, on the no-wind calibration",
         "objective": OBJECTIVE,
         "n_seeds": n_seeds,
@@ -481,17 +520,62 @@ def print_fits(record: dict) -> None:
     print(f"chosen: {record['chosen']}")
 
 
-def fit_and_write(
-    out, calibration, n_global: int, n_local: int, n_seeds: int, seconds: float | None = None
-) -> Path:
-    """``fpid paper --calibrate-wind``: fit every wind model on the calibration file
-    ``calibration`` (None: the shipped one), print each one's out-of-fold figures, write the
-    record with the wind added to ``out`` and return its path."""
-    import json
+def command(
+    out_dir, calibration, n_global: int, n_local: int, n_seeds: int, seconds: float | None
+) -> str:
+    """The command line that makes the wind fit of these options in ``out_dir``."""
+    return (
+        f"{PROG} {out_dir}"
+        + ("" if calibration is None else f" --calibration {calibration}")
+        + f" --wind-global-points {n_global} --wind-local-points {n_local} "
+        f"--calibration-seeds {n_seeds}" + ("" if seconds is None else f" --seconds {seconds:g}")
+    )
 
+
+def fit_and_write(
+    out_dir, calibration, n_global: int, n_local: int, n_seeds: int, seconds: float | None = None
+) -> Path:
+    """``python -m lab calibrate-wind``: fit every wind model on the calibration file
+    ``calibration`` (None: the shipped one), print each one's out-of-fold figures, write the
+    record with the wind added to ``out_dir/calibration.json`` and return its path."""
     calib, path = resolve_calibration(calibration)
     record = calibrate_wind(calib, n_global, n_local, n_seeds, seconds=seconds)
+    record["command"] = command(out_dir, calibration, n_global, n_local, n_seeds, seconds)
     print_fits(record)
+    out = Path(out_dir) / RECORD
     write_calibration(out, json.loads(Path(path).read_text()), record)
     print(f"wrote {out}")
-    return Path(out)
+    return out
+
+
+def parser(prog: str = PROG) -> argparse.ArgumentParser:
+    seconds = declared("paper")["seconds"]
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    p.add_argument("out", type=out_path, metavar="OUT", help=f"the folder {RECORD} is written to")
+    p.add_argument(
+        "--calibration",
+        type=Path,
+        metavar="FILE",
+        help="the calibration whose vehicle and chain the wind is fitted on (default: the one "
+        "shipped in the package)",
+    )
+    add_sizes(p, WIND_SIZES.values())
+    p.add_argument(seconds.flag, type=float_arg, metavar="SECONDS", help=seconds.text())
+    return p
+
+
+def main(argv=None, prog: str = PROG) -> int:
+    """Every option, the calibration and the folder checked before anything flies (one line
+    and exit 2 from ``python -m lab``), then the fit."""
+    args = parser(prog).parse_args(argv)
+    sizes = (args.wind_global_points, args.wind_local_points, args.calibration_seeds)
+    check_options(*sizes, args.seconds)
+    if str(args.calibration) == NO_CALIBRATION:
+        raise ValueError(
+            f"--calibration {NO_CALIBRATION}: the wind is fitted on a calibration's vehicle and "
+            "chain; give a file or leave the default"
+        )
+    resolve_calibration(args.calibration)
+    check_out_files("OUT", args.out, (RECORD,))
+    fit_and_write(args.out, args.calibration, *sizes, args.seconds)
+    return 0
