@@ -3,10 +3,10 @@ applied to a scenario.
 
 A calibration is a mapping ``{name: value}``: optionally ``"chain"``, a name of
 ``fpid_jax.bridge.CHAINS``, values of the scenario parameters of :mod:`fpid_jax.params`
-named in ``CALIBRATED`` (the same for every controller; ``fpid paper --calibrate`` fits the
+named in ``CALIBRATED`` (the same for every controller; ``python -m lab calibrate`` fits the
 ones ``FITTED`` lists for its chain on the paper's no-wind tables), and optionally ``"wind"``,
-the lab's wind as a model of ``fpid_jax.wind_models`` and its values (``fpid paper
---calibrate-wind`` fits it on the wind tables). On disk it is the JSON record the fit writes,
+the lab's wind as a model of ``fpid_jax.wind_models`` and its values (``python -m lab
+calibrate-wind`` fits it on the wind tables). On disk it is the JSON record the fit writes,
 whose ``best`` entry holds the values (a user's record is read by
 ``sims.inputs.read_calibration`` through its typed schema); :func:`apply_calibration` sets
 the chain and the parameters on a scenario and :func:`calibrated_wind` builds its wind.

@@ -31,7 +31,7 @@ capture's own noise. It leaves the true position (the RMSE) alone and reaches th
 through the differenced velocity. A model of the effect, fitted, not a measured spectrum.
 
 Axial fans swirl and their near field is less tidy than a nozzle's; the jet is a model of
-one, fitted (``fpid paper --calibrate-wind``), not a measurement.
+one, fitted (``python -m lab calibrate-wind``), not a measurement.
 
 Everything is written for one flight (a position ``(3,)``); the profile is elementwise over
 trailing flight axes, as the simulator calls it.

@@ -1,5 +1,5 @@
 """The wind models a scenario can fly: each builds the wind of a flight from at most four named
-numbers, the ones a wind calibration fits (``fpid paper --calibrate-wind``).
+numbers, the ones a wind calibration fits (``python -m lab calibrate-wind``).
 
 - ``dryden-gusts``: wind uniform in space, a mean along +x, Dryden turbulence and 1-cosine
   gusts (``fpid_jax.wind``; :func:`fpid_jax.wind.paper_wind` is its literature preset);
