@@ -75,12 +75,13 @@ def _cmaes_fns(population_size: int, n_dims: int, method: str):
 
 
 def _evosax(f):
-    """evosax's ``f`` traced with implicit rank promotion allowed, whatever the caller asks
-    of its own code (the tests raise on it): evosax broadcasts by it."""
+    """evosax's ``f`` traced with implicit rank promotion allowed and JAX's standard dtype
+    promotion, whatever the caller asks of its own code (the tests refuse both): evosax
+    broadcasts by rank and multiplies floats by booleans."""
 
     @functools.wraps(f)
     def call(*args):
-        with jax.numpy_rank_promotion("allow"):
+        with jax.numpy_rank_promotion("allow"), jax.numpy_dtype_promotion("standard"):
             return f(*args)
 
     return call
@@ -106,7 +107,9 @@ def run_cmaes(
     """
     w, p = config.n_weights, config.population_size
     es, init, ask, tell = _cmaes_fns(p, n_dims, config.method)
-    params = es.default_params.replace(std_init=jnp.asarray(config.std_init, dtype))
+    params = _evosax(lambda: es.default_params)().replace(
+        std_init=jnp.asarray(config.std_init, dtype)
+    )
     weights = jnp.asarray(weights_on_simplex(w), dtype)
     mean0 = jnp.zeros(n_dims, dtype) if mean0 is None else jnp.asarray(mean0, dtype)
     mean0 = jnp.broadcast_to(mean0, (w, n_dims))

@@ -279,7 +279,10 @@ def init(
 @partial(jax.jit, static_argnames=("config",))
 def _update(state: GradientState, grads, values, config: GradientConfig) -> GradientState:
     opt = make_optimizer(config)
-    updates, new_opt = jax.vmap(opt.update)(grads, state.opt_state, state.z)
+    # optax's bias correction raises a Python float to the int32 step count: JAX's standard
+    # promotion, whatever the caller asks of our code (the tests' strict promotion).
+    with jax.numpy_dtype_promotion("standard"):
+        updates, new_opt = jax.vmap(opt.update)(grads, state.opt_state, state.z)
     ok = jnp.isfinite(values)
     moved = state.z + updates
     back = state.z + config.backtrack * (state.z_ok - state.z)

@@ -102,7 +102,10 @@ def _optimizer():
 
 @jax.jit
 def _adam_step(theta, state, g_theta):
-    updates, state = _optimizer().update(g_theta, state, theta)
+    # optax's bias correction raises a Python float to the int32 step count: JAX's standard
+    # promotion, whatever the caller asks of our code (the tests' strict promotion).
+    with jax.numpy_dtype_promotion("standard"):
+        updates, state = _optimizer().update(g_theta, state, theta)
     return optax.apply_updates(theta, updates), state
 
 

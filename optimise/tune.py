@@ -366,7 +366,10 @@ def tune(
         # The augmented Lagrangian's gradient: f + (mu / 2)(max(0, lambda / mu + g)^2 - ...).
         pull = max(0.0, multiplier / config.penalty + g)
         grad = ((cf + config.penalty * pull * cg) @ jac[0])[None].astype(np.float32)
-        updates, state = opt.update(jnp.asarray(grad), state, jnp.asarray(z))
+        # optax's bias correction raises a Python float to the int32 step count: JAX's
+        # standard promotion, whatever the caller asks of our code (the tests' strict one).
+        with jax.numpy_dtype_promotion("standard"):
+            updates, state = opt.update(jnp.asarray(grad), state, jnp.asarray(z))
         z = np.asarray(jnp.asarray(z) + updates, np.float32)
         if goal.constrained and (k + 1) % config.lagrange_every == 0:
             multiplier = max(0.0, multiplier + config.penalty * g)

@@ -28,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .cmaes import _evosax  # evosax traced as its own code needs, whatever the caller's
 from .space import SearchSpace
 from .tune import (
     Goal,
@@ -80,7 +81,7 @@ def _es(population_size: int, n_dims: int):
     from evosax.algorithms import CMA_ES  # imported here: evosax pulls in flax
 
     es = CMA_ES(population_size=population_size, solution=jnp.zeros(n_dims))
-    return es, jax.jit(es.init), jax.jit(es.ask), jax.jit(es.tell)
+    return es, *(jax.jit(_evosax(f)) for f in (es.init, es.ask, es.tell))
 
 
 def feasibility_first(f, excess):
@@ -111,7 +112,9 @@ def tune_cmaes(
     seeds = jnp.asarray(seeds)
     z0 = np.asarray(z0, np.float32)
     es, init, ask, tell = _es(config.population_size, z0.size)
-    params = es.default_params.replace(std_init=jnp.asarray(config.std_init, jnp.float32))
+    params = _evosax(lambda: es.default_params)().replace(
+        std_init=jnp.asarray(config.std_init, jnp.float32)
+    )
     key, k_init = jax.random.split(jax.random.key(config.seed))
     objs, se = (
         np.asarray(a, np.float64)

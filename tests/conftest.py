@@ -33,7 +33,7 @@ def x64():
 
 def pytest_configure(config):
     """Before JAX starts in this test process (xdist's workers inherit the environment of the
-    process that starts them): implicit rank promotion an error, the flags the ``fpid``
+    process that starts them): implicit rank and dtype promotion errors, the flags the ``fpid``
     command compiles with (``fpid_jax.parallel``), and a persistent compilation cache shared
     by the workers and every subprocess (``JAX_COMPILATION_CACHE_DIR``, default
     ``.pytest_cache/jax``)."""
@@ -44,6 +44,10 @@ def pytest_configure(config):
     # carries it to the subprocesses).
     os.environ["JAX_NUMPY_RANK_PROMOTION"] = "raise"
     jax.config.update("jax_numpy_rank_promotion", "raise")
+    # Strict dtype promotion, as diffrax and equinox test: a float32 array met by a float64
+    # one (or an int by a float) must be cast where the code means it, never silently.
+    os.environ["JAX_NUMPY_DTYPE_PROMOTION"] = "strict"
+    jax.config.update("jax_numpy_dtype_promotion", "strict")
     use_codegen_flags()
     cache = os.environ.setdefault(
         "JAX_COMPILATION_CACHE_DIR", str(Path(config.rootpath) / ".pytest_cache" / "jax")
