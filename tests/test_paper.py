@@ -48,7 +48,7 @@ def test_spearman():
 def test_reduced_paper_run(tmp_path):
     out = paper.run(tmp_path, calibration="none", n_seeds=2, seconds=12.0)
     assert out["n_flights"] == 2 * 11 * 2
-    rows = list(csv.DictReader(open(tmp_path / "tables.csv")))
+    rows = list(csv.DictReader((tmp_path / "tables.csv").read_text().splitlines()))
     assert len(rows) == 22
     assert rows[0].keys() >= {
         "wind",

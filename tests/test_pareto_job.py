@@ -44,7 +44,7 @@ def test_tiny_run_writes_every_file(tmp_path, capsys):
     assert (out / "pareto.png").stat().st_size > 10_000
     assert not list(out.glob("*.tmp"))
 
-    front = list(csv.DictReader(open(out / "front.csv")))
+    front = list(csv.DictReader((out / "front.csv").read_text().splitlines()))
     assert front and set(front[0]) >= {
         *op.PARAM_NAMES,
         "class_p",
@@ -60,7 +60,7 @@ def test_tiny_run_writes_every_file(tmp_path, capsys):
         assert {r["class_p"], r["class_i"], r["class_d"]} <= {"aggressive", "moderate", "smooth"}
         assert float(r["alpha_i"]) == pytest.approx(0.5)
         assert np.isfinite(float(r["rmse_opt"])) and np.isfinite(float(r["tv_opt"]))
-    archive = list(csv.DictReader(open(out / "archive.csv")))
+    archive = list(csv.DictReader((out / "archive.csv").read_text().splitlines()))
     assert len(archive) == 8 * 3  # initial population and 2 generations
     assert set(archive[0]) >= {"iteration", "generation", *op.PARAM_NAMES, "rmse", "tv", "n_failed"}
 
@@ -176,9 +176,9 @@ def test_richer_space_and_knob_fly_back_from_their_files(tmp_path):
     )
     assert summary["space"] == "fou5" and len(summary["parameters"]) == 15
     assert not (out / "controllers.yaml").exists()  # no ROS keys for a five-set term
-    front = list(csv.DictReader(open(out / "front.csv")))
+    front = list(csv.DictReader((out / "front.csv").read_text().splitlines()))
     assert "h2_d" in front[0] and "class_p" not in front[0]
-    knob = list(csv.DictReader(open(out / "knob.csv")))
+    knob = list(csv.DictReader((out / "knob.csv").read_text().splitlines()))
     assert [float(r["t"]) for r in knob] == [0.0, 0.5, 1.0]
     assert len(summary["knob"]["rmse_eval"]) == 3
     entries = load_curves(out / "curves.yaml")
