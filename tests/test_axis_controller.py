@@ -12,19 +12,23 @@ import pytest
 
 import fpid_jax as fj
 from fpid_jax.metrics import STATUS_INVALID, STATUS_OK
-from fpid_jax.trajectory import first_seconds, paper, waypoints
+from fpid_jax.trajectory import waypoints
 from sims.numpy_model import simulate_numpy
 
-SEEDS = jnp.arange(2)
+import flights
+
+SEEDS = flights.SEEDS
 
 
-def _short(dtype=jnp.float32, seconds=4.0, wind=True):
-    return fj.make_scenario(first_seconds(paper(dtype=dtype), seconds, 0.01), wind, dtype)
+def _short(dtype=jnp.float32):
+    """The canonical test flight (tests/flights.py): the paper's FPID on it is test_simulate's
+    program, so the first flight below compiles nothing new."""
+    return flights.direct(dtype)
 
 
 def test_per_axis_copy_flies_the_same_flights():
     sc = _short()
-    g = fj.paper_fpid(0.25, 0.75)
+    g = flights.gains(fj.paper_fpid(0.25, 0.75))
     a = fj.simulate(sc, g, SEEDS)
     b = fj.simulate(sc, fj.per_axis(g), SEEDS)
     np.testing.assert_allclose(b.rmse, a.rmse, rtol=1e-6)
@@ -84,7 +88,7 @@ def test_agrees_with_the_numpy_model(x64):
 def test_leaves_must_end_with_the_three_axes():
     g = fj.per_axis(fj.paper_fpid())
     with pytest.raises(ValueError, match=r"AxisFPIDGains.k_p has shape \(2,\); its last axis"):
-        fj.simulate(_short(seconds=0.1), g._replace(k_p=jnp.ones(2)), SEEDS)
+        fj.simulate(_short(), g._replace(k_p=jnp.ones(2)), SEEDS)
     # A scalar leaf is taken for all three axes (b: test_per_axis_copy's program).
     a = fj.simulate(_short(), g._replace(k_e=0.5), SEEDS)
     b = fj.simulate(_short(), g, SEEDS)
@@ -92,7 +96,7 @@ def test_leaves_must_end_with_the_three_axes():
 
 
 def test_one_axis_out_of_its_domain_is_invalid():
-    sc = _short(seconds=1.0)
+    sc = _short()
     g = fj.per_axis(fj.paper_fpid())
     bad = g._replace(alpha_d=g.alpha_d.at[2].set(1.0))
     m = fj.simulate(sc, jax.tree.map(lambda a, b: jnp.stack([a, b]), g, bad), SEEDS)
@@ -102,7 +106,7 @@ def test_one_axis_out_of_its_domain_is_invalid():
 
 @pytest.mark.slow  # a float64 jvp and a difference: two programs
 def test_derivative_of_one_axis_gain_matches_differences(x64):
-    sc = _short(jnp.float64, seconds=2.0)
+    sc = _short(jnp.float64)
     g0 = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), fj.per_axis(fj.paper_fpid()))
 
     def rmse(kp_z):

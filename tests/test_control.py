@@ -16,6 +16,8 @@ import fpid_jax as fj
 from fpid_jax.control import PAPER_K_DE, PAPER_K_E, fuzzy_law, oracle_fuzzy_law, scaling_valid
 from fpid_jax.trajectory import waypoints
 
+import flights
+
 
 class TanhGains(NamedTuple):
     """A throwaway fuzzy PID kind: its three curves ``tanh(b s) / tanh(b)``, odd, increasing
@@ -47,9 +49,10 @@ class TanhGains(NamedTuple):
 
 
 def _scenario(dtype):
+    """The canonical test flight (tests/flights.py) in calm air, no sensor noise: the paper's
+    kinds fly the programs other files fly on it (the protocol does not depend on the chain)."""
     ref = waypoints([[0.0, 0.0, 1.0], [0.6, -0.4, 1.2]], 1.0, dtype=dtype)
-    sc = fj.paper_scenario(dtype=dtype).replace(reference=ref)
-    return sc.replace(sensing=sc.sensing._replace(pos_noise_std=jnp.zeros((), dtype)))
+    return flights.quiet(flights.direct(dtype, wind=False, ref=ref))
 
 
 def test_a_new_kind_flies_everywhere(x64):
@@ -77,10 +80,12 @@ def test_a_new_kind_flies_everywhere(x64):
 
 def test_mixed_batches_fly_as_their_members():
     sc = _scenario(jnp.float32)
-    members = [fj.paper_fpid(0.3, 0.7), fj.paper_pid(), fj.paper_t1(), fj.paper_fpid()]
-    mixed = fj.simulate(sc, fj.mix_controllers(members), jnp.arange(2))
+    # Array leaves, as tests/flights.py's flights have: the FPID's program is other files'.
+    members = [flights.gains(c) for c in (fj.paper_fpid(0.3, 0.7), fj.paper_pid(), fj.paper_t1())]
+    members.append(flights.gains(fj.paper_fpid()))
+    mixed = fj.simulate(sc, fj.mix_controllers(members), flights.SEEDS)
     for i, c in enumerate(members):
-        alone = fj.simulate(sc, c, jnp.arange(2))
+        alone = fj.simulate(sc, c, flights.SEEDS)
         np.testing.assert_allclose(np.asarray(mixed.rmse)[i], np.asarray(alone.rmse), rtol=2e-6)
         np.testing.assert_allclose(np.asarray(mixed.tv)[i], np.asarray(alone.tv), rtol=2e-5)
     cells = fj.controllers.paper_cells().with_gain("k_i", 0.0)

@@ -189,13 +189,16 @@ def test_numpy_oracle_agrees_in_the_mean_jet(x64):
     sc = fj.paper_scenario(dtype=jnp.float64).replace(reference=ref)
     sc = sc.replace(sensing=sc.sensing._replace(pos_noise_std=jnp.zeros((), jnp.float64)))
     sc = with_wind(sc, fan_wind(4.5, 2.0, 170.0, 0.0, dtype=jnp.float64))
-    gains = fj.FPIDGains(2.0, 0.1, 0.6, jnp.array([0.3, 0.7]), 0.5, 0.5)
-    got = fj.simulate(sc, gains, jnp.array([0]))
+    # test_float32_agrees_with_float64's float64 program: as long, one controller, two seeds
+    # (deterministic here, so they fly alike); a batch in the jet: test_jet_batch_layouts_agree.
+    gains = fj.paper_fpid(0.5, 0.5)
+    got = fj.simulate(sc, gains, jnp.arange(2))
     want = simulate_numpy(sc, gains)
     for name in ("rmse", "tv", "max_error"):
-        np.testing.assert_allclose(
-            np.asarray(getattr(got, name))[..., 0], want[name], rtol=1e-9, err_msg=name
-        )
+        for seed in range(2):
+            np.testing.assert_allclose(
+                np.asarray(getattr(got, name))[..., seed], want[name], rtol=1e-9, err_msg=name
+            )
     calm_ = simulate_numpy(with_wind(sc, calm(sc.wind)), gains)
     assert np.all(np.abs(want["rmse"] - calm_["rmse"]) > 1e-4)  # the jet acts
 

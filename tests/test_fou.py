@@ -24,10 +24,12 @@ from fpid_jax.fuzzy import (
     uniform_term,
 )
 from fpid_jax.metrics import STATUS_INVALID, STATUS_OK
-from fpid_jax.trajectory import first_seconds, paper, waypoints
+from fpid_jax.trajectory import waypoints
 from sims.numpy_model import simulate_numpy
 
-SEEDS = jnp.arange(2)
+import flights
+
+SEEDS = flights.SEEDS
 
 
 def _random_terms(rng, m, count, dtype=np.float64):
@@ -122,8 +124,9 @@ def test_terms_out_of_the_domain_are_refused():
     check_term(uniform_term([0.4, 1.0, 0.7]))  # in the domain: no error
 
 
-def _short(dtype=jnp.float32, seconds=4.0, wind=True):
-    return fj.make_scenario(first_seconds(paper(dtype=dtype), seconds, 0.01), wind, dtype)
+def _short(dtype=jnp.float32):
+    """The canonical test flight (tests/flights.py)."""
+    return flights.direct(dtype)
 
 
 @pytest.mark.slow  # two float64 programs; the term equals phi to 1e-15 in the default suite
@@ -176,14 +179,14 @@ def test_five_sets_agree_with_the_numpy_rule_base(x64):
 def test_a_term_out_of_its_domain_makes_the_flight_invalid():
     g = _five_set_batch(jnp.float32)
     bad = g._replace(term_d=g.term_d._replace(apexes=(jnp.asarray([0.7, 1.2], jnp.float32),)))
-    m = fj.simulate(_short(seconds=1.0), bad, SEEDS)
+    m = fj.simulate(_short(), bad, SEEDS)
     assert np.all(np.asarray(m.status[0]) == STATUS_OK)
     assert np.all(np.asarray(m.status[1]) == STATUS_INVALID)
 
 
 @pytest.mark.slow  # a float64 jvp and a difference: two programs
 def test_derivative_of_a_height_through_the_flight_matches_differences(x64):
-    sc = _short(jnp.float64, seconds=2.0)
+    sc = _short(jnp.float64)
     g0 = jax.tree.map(
         lambda x: x[0] if jnp.ndim(x) else jnp.asarray(x, jnp.float64), _five_set_batch()
     )

@@ -19,20 +19,18 @@ from fpid_jax import trajectory as tr
 from fpid_jax.metrics import STATUS_CRASHED, STATUS_INVALID, STATUS_OK
 from fpid_jax.scenario import PHYSICS_SUBSTEPS
 
+import flights
+
 F32, F64 = jnp.float32, jnp.float64
 GAIN_LEAVES = ("k_p", "k_i", "k_d", "alpha_p", "alpha_i", "alpha_d")
 
 
 def _fpid(dtype=F32, **kw):
     """The paper's FPID with array leaves of ``dtype`` (one jit signature for all values)."""
-    return jax.tree.map(lambda x: jnp.asarray(x, dtype), fj.paper_fpid()._replace(**kw))
+    return flights.gains(fj.paper_fpid(), dtype, **kw)
 
 
-def _quiet(sc):
-    """No sensor noise (wind is chosen when the scenario is built)."""
-    return sc.replace(
-        sensing=sc.sensing._replace(pos_noise_std=jnp.zeros_like(sc.sensing.pos_noise_std))
-    )
+_quiet = flights.quiet
 
 
 def _truncate(sc, seconds):
@@ -42,9 +40,8 @@ def _truncate(sc, seconds):
 
 
 def _line(dtype=F32, wind=True, **static):
-    """A 4.45 s flight: 1 s hold, 1.5 m diagonal climb at 0.5 m/s, 1 s hold."""
-    ref = tr.straight_line([0.0, 0.0, 1.0], [1.0, 0.5, 1.5], 0.5, hold_s=1.0, dtype=dtype)
-    return fj.make_scenario(ref, wind, dtype, **static)
+    """The canonical test flight (tests/flights.py): a hold, a diagonal climb, a hold."""
+    return flights.direct(dtype, wind).replace(**static)
 
 
 def _hover(dtype=F32, wind=False, seconds=2.0, **static):
@@ -90,9 +87,9 @@ def test_shapes():
 
 def test_batch_equals_loop():
     sc = _line(F32, wind=True)
-    alphas = [0.3, 0.5, 0.7]
-    kps = [1.6, 2.0, 2.4]
-    seeds = jnp.arange(2)
+    alphas = [0.3, 0.5, 0.7, 0.4]
+    kps = [1.6, 2.0, 2.4, 1.8]
+    seeds = flights.SEEDS
     batched = _np(
         fj.simulate(sc, _fpid(alpha_p=jnp.asarray(alphas, F32), k_p=jnp.asarray(kps, F32)), seeds)
     )
@@ -127,8 +124,8 @@ def test_fast_rollout_equals_the_plain_oracle(air):
         sc = _line(F64, wind=True)
         if air == "fan":
             sc = fj.scenario.with_wind(sc, fan_wind(4.5, 2.0, 200.0, 0.3, 0.2, dtype=F64))
-        alphas = jnp.asarray([0.3, 0.6], F64)
-        seeds = jnp.arange(2)
+        alphas = jnp.asarray([0.3, 0.6, 0.45, 0.75], F64)
+        seeds = flights.SEEDS
         fast = fj.fly(sc, _fpid(F64, alpha_p=alphas), seeds)
         plain = jax.jit(
             jax.vmap(
@@ -301,13 +298,13 @@ def test_seeds_reproducible_and_distinct():
 
 
 def test_no_recompilation_on_second_call():
-    """Same shapes as test_batch_equals_loop (scalar gains, and k_p, alpha_p batched by 3),
+    """Same shapes as test_batch_equals_loop (scalar gains, and k_p, alpha_p batched by 4),
     so when that test ran first no call here compiles at all. (Batching another set of
     leaves is another program, by design.)"""
     sc = _line(F32, wind=True)
     seeds = jnp.asarray([3, 4])
     single = _fpid(alpha_p=0.3)
-    batch = _fpid(alpha_p=jnp.asarray([0.3, 0.5, 0.7], F32), k_p=jnp.asarray([1.6, 2.0, 2.4], F32))
+    batch = _fpid(alpha_p=jnp.asarray([0.3, 0.5, 0.7, 0.4]), k_p=jnp.asarray([1.6, 2.0, 2.4, 1.8]))
     jax.block_until_ready(fj.simulate(sc, single, seeds))
     jax.block_until_ready(fj.simulate(sc, batch, seeds))
     size = fj.simulate._cache_size()
@@ -318,7 +315,9 @@ def test_no_recompilation_on_second_call():
     )
     single2 = _fpid(alpha_p=0.45, k_d=0.5, k_i=0.2)
     batch2 = _fpid(
-        alpha_p=jnp.asarray([0.35, 0.45, 0.55], F32), k_p=jnp.asarray([1.5, 1.9, 2.1], F32), k_d=0.7
+        alpha_p=jnp.asarray([0.35, 0.45, 0.55, 0.65]),
+        k_p=jnp.asarray([1.5, 1.9, 2.1, 2.3]),
+        k_d=0.7,
     )
     t0 = time.perf_counter()
     m1 = jax.block_until_ready(fj.simulate(sc2, single2, jnp.asarray([7, 8])))
@@ -448,7 +447,10 @@ def test_gradients_match_finite_differences(x64):
     """
     # One physics step per tick (converged to ~1e-8, see test_physics_step_is_converged):
     # the reverse-mode compile grows with the unrolled substeps (~13 s for 1, ~30 s for 2).
-    sc = _line(F64, wind=True, substeps=1)
+    # Its own 4.45 s line: on the canonical flight a gust saturates the command, and its
+    # programs (a gradient, a batch of 18) are its own either way.
+    ref = tr.straight_line([0.0, 0.0, 1.0], [1.0, 0.5, 1.5], 0.5, hold_s=1.0, dtype=F64)
+    sc = fj.make_scenario(ref, True, F64, substeps=1)
     seeds = jnp.arange(2)
     g0 = _fpid(F64, alpha_p=0.4, alpha_d=0.6)
     veh0 = sc.vehicle
@@ -539,8 +541,8 @@ def test_status_of_fly_away():
 
 
 def test_quiet_hover_stays_put(dtype):
-    # As long as _line: in float32 the program of test_seeds_reproducible_and_distinct's calm air.
-    sc = _quiet(_hover(dtype, seconds=4.45))
+    # The canonical flight's program (tests/flights.py), calm, with a hover for reference.
+    sc = _quiet(flights.direct(dtype, False, tr.hover([0.5, -0.3, 1.0], 2.0, dtype=dtype)))
     m = _np(fj.simulate(sc, _fpid(dtype), jnp.arange(2)))
     print(f"quiet hover {jnp.dtype(dtype).name}: rmse {m.rmse.max():.2e} m, tv {m.tv.max():.2e}")
     assert np.all(m.status == STATUS_OK)
