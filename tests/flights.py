@@ -8,10 +8,11 @@ here in one file is a cache hit in every other file that flies the same kind on 
 that needs another flight (a long one, a special shape) builds its own and says why.
 
 Offered: ``TICKS``, ``SEEDS`` and ``BATCH``; :func:`fit` (any reference to ``TICKS``);
-:func:`line` (the default reference); the scenarios :func:`direct` (the paper's Fig. 2 chain,
-the literature wind) and :func:`calibrated` (the shipped calibration's chain, calm air);
-:func:`quiet` and :func:`steady` (no noise; a mean wind only) and :func:`gains` (a
-controller's leaves as arrays of one dtype).
+:func:`line` (the default reference); the scenario :func:`direct` (the paper's Fig. 2 chain,
+the literature wind or calm air: one program); :func:`quiet` and :func:`steady` (no noise; a
+mean wind only) and :func:`gains` (a controller's leaves as arrays of one dtype: a Python
+float leaf is weakly typed, and its program is another). The calibrated chain and a fan's
+jet are other programs; test_fan's flights in the jet share theirs among themselves.
 """
 
 from __future__ import annotations
@@ -49,13 +50,6 @@ def direct(dtype=F32, wind=True, ref=None) -> fj.Scenario:
     wind (``wind``) or calm air (the same program) and sensor noise."""
     ref = line(dtype) if ref is None else fit(ref)
     return fj.make_scenario(ref, wind, dtype)
-
-
-def calibrated(dtype=F32, ref=None) -> fj.Scenario:
-    """The shipped calibration's chain (its bridge, its parameters) in calm air flying
-    ``ref`` (default :func:`line`); its windy twin flies a fan's jet, another program."""
-    ref = line(dtype) if ref is None else fit(ref)
-    return fj.paper_scenario(dtype=dtype).replace(reference=ref)
 
 
 def quiet(sc: fj.Scenario) -> fj.Scenario:

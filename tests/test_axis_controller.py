@@ -67,14 +67,9 @@ def test_batch_equals_members_flown_one_by_one():
 
 def test_agrees_with_the_numpy_model(x64):
     """Deterministic flights (no noise, a mean wind only) in float64 on both models."""
-    ref = waypoints([[0.0, 0.0, 1.0], [1.0, 0.5, 1.2], [-0.5, -0.5, 0.8]], 2.0, dtype=jnp.float64)
-    sc = fj.make_scenario(ref, True, jnp.float64)
-    sc = sc.replace(
-        sensing=sc.sensing._replace(pos_noise_std=jnp.zeros((), jnp.float64)),
-        wind=sc.wind._replace(
-            turb_sigma=jnp.zeros(3, jnp.float64), gust_peak=jnp.zeros((), jnp.float64)
-        ),
-    )
+    # Three waypoints in the canonical length (tests/flights.py), the mean wind only.
+    ref = waypoints([[0.0, 0.0, 1.0], [1.0, 0.5, 1.2], [-0.5, -0.5, 0.8]], 0.67, dtype=jnp.float64)
+    sc = flights.steady(flights.direct(jnp.float64, ref=ref))
     g = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), _batch())
     got = fj.simulate(sc, g, jnp.array([0]))
     want = simulate_numpy(sc, g)

@@ -535,17 +535,21 @@ def test_out_of_domain_controllers_are_invalid_not_flown():
     from fpid_jax import trajectory as tr
     from fpid_jax.metrics import STATUS_INVALID, STATUS_OK
 
-    sc = fj.make_scenario(tr.hover([0.0, 0.0, 1.0], 0.5), False)
+    import flights
+
+    sc = flights.direct(wind=False, ref=tr.hover([0.0, 0.0, 1.0], 0.5))
     alpha = jnp.asarray([0.5, 0.0, 1.0, 1.5, jnp.nan, 0.5])
     k_p = jnp.asarray([2.0, 2.0, 2.0, 2.0, 2.0, jnp.inf])
-    m = fj.simulate(sc, fj.paper_fpid(alpha)._replace(k_p=k_p), jnp.arange(1))
-    status = np.asarray(m.status)[:, 0]
-    assert status[0] == STATUS_OK and np.all(status[1:] == STATUS_INVALID)
-    assert np.all(np.isposinf(np.asarray(m.rmse)[1:])) and np.isfinite(m.rmse[0, 0])
+    m = fj.simulate(sc, flights.gains(fj.paper_fpid(), alpha_p=alpha, k_p=k_p), flights.SEEDS)
+    status = np.asarray(m.status)
+    assert np.all(status[0] == STATUS_OK) and np.all(status[1:] == STATUS_INVALID)
+    assert np.all(np.isposinf(np.asarray(m.rmse)[1:])) and np.all(np.isfinite(m.rmse[0]))
     assert fj.STATUS_NAMES[STATUS_INVALID] == "invalid"
-    mixed = fj.mix_controllers([fj.paper_fpid(1.0), fj.paper_pid(), fj.paper_t1()])
-    s = np.asarray(fj.simulate(sc, mixed, jnp.arange(1)).status)[:, 0]
-    assert s.tolist() == [STATUS_INVALID, STATUS_OK, STATUS_OK]  # only sit2 rows read alpha
+    # Four members as test_control's mixed batch: its program.
+    members = (fj.paper_fpid(1.0), fj.paper_pid(), fj.paper_t1(), fj.paper_fpid())
+    mixed = fj.mix_controllers([flights.gains(c) for c in members])
+    s = np.asarray(fj.simulate(sc, mixed, flights.SEEDS).status)
+    assert s[:, 0].tolist() == [STATUS_INVALID, STATUS_OK, STATUS_OK, STATUS_OK]  # sit2 reads alpha
 
 
 # === Every file kind through its schema (issue 29) ===========================================

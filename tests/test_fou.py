@@ -156,14 +156,9 @@ def _five_set_batch(dtype=jnp.float64):
 def test_five_sets_agree_with_the_numpy_rule_base(x64):
     """Deterministic flights in float64: the simulator's closed form against the NumPy
     model's full type reduction, a batch of two controllers."""
-    ref = waypoints([[0.0, 0.0, 1.0], [1.0, 0.5, 1.2], [-0.5, -0.5, 0.8]], 2.0, dtype=jnp.float64)
-    sc = fj.make_scenario(ref, True, jnp.float64)
-    sc = sc.replace(
-        sensing=sc.sensing._replace(pos_noise_std=jnp.zeros((), jnp.float64)),
-        wind=sc.wind._replace(
-            turb_sigma=jnp.zeros(3, jnp.float64), gust_peak=jnp.zeros((), jnp.float64)
-        ),
-    )
+    # Three waypoints in the canonical length (tests/flights.py), the mean wind only.
+    ref = waypoints([[0.0, 0.0, 1.0], [1.0, 0.5, 1.2], [-0.5, -0.5, 0.8]], 0.67, dtype=jnp.float64)
+    sc = flights.steady(flights.direct(jnp.float64, ref=ref))
     g = _five_set_batch()
     got = fj.simulate(sc, g, jnp.array([0]))
     want = simulate_numpy(sc, g)

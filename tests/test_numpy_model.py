@@ -181,7 +181,11 @@ def test_sensor_latency_agrees_with_numpy(latency_s):
         np.testing.assert_allclose(np.asarray(m.tv).ravel(), np.asarray(r["tv"]).ravel(), rtol=1e-9)
 
 
-@pytest.mark.parametrize("chain", ["direct", "safebebop-2017", "safebebop-2019"])
+# The direct chain's flights against the NumPy model are also test_axis_controller's,
+# test_fou's and test_control's (each its own kind on it): slow here.
+@pytest.mark.parametrize(
+    "chain", [pytest.param("direct", marks=pytest.mark.slow), "safebebop-2017", "safebebop-2019"]
+)
 def test_control_chains_agree(x64, chain):
     """The chains between controller and drone, written twice: the velocity estimate (low
     pass or moving average, doubled or not), the bridge's bound, PI, feedback and the
