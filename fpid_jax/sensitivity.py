@@ -18,11 +18,18 @@ adds is the two things that make them pay on many flights:
 
 Noise and wind do not depend on any controller parameter: JAX carries no tangent and no
 cotangent through them (symbolic zeros), whatever mode.
+
+Which derivative an optimiser takes is this module's policy, one measured table
+(:func:`choose_derivative`): the mode by the family's number of free parameters, and on flights
+longer than ``EXACT_MAX_FLIGHT_S`` the surrogate ``python -m lab gradient-quality`` chose (the
+soft bound and tangents cut every 20 s, ``fpid_jax.surrogates``). The exact derivative of a
+long flight is taken only when the caller names it (``derivative="exact"``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -32,8 +39,16 @@ from .metrics import Metrics
 
 __all__ = [
     "DEFAULT_SMOOTHING_STEP",
+    "DERIVATIVES",
+    "Derivative",
+    "EXACT",
+    "EXACT_MAX_FLIGHT_S",
     "GRADIENT_BLOCK_FLIGHTS",
     "MODES",
+    "MODE_BY_PARAMS",
+    "SURROGATE",
+    "SURROGATE_BY_LENGTH",
+    "choose_derivative",
     "for_gradients",
     "simulate_jvp",
     "value_and_jacobian",
@@ -50,16 +65,126 @@ DEFAULT_SMOOTHING_STEP = 0.1
 GRADIENT_BLOCK_FLIGHTS = 256
 
 
-def for_gradients(scenario, **derivative):
+#: The derivative a caller may name: ``'surrogate'`` (``SURROGATE`` whatever the flight's
+#: length) or ``'exact'`` (the plain transformation of the flight, however long); None: the
+#: policy (``SURROGATE_BY_LENGTH``).
+DERIVATIVES = ("surrogate", "exact")
+
+EXACT = {"tangent_window_s": None, "soft_bound": False}
+#: The surrogate of long flights: ``results/bench/gradient_quality.json``, key ``choice`` (80-s
+#: flights, 16 seeds, h = 0.1): its worst median cosine with smoothed differences over the two
+#: regions and objectives is 0.44, the exact derivative's -0.33.
+SURROGATE = {"tangent_window_s": 20.0, "soft_bound": True}
+
+#: s. The longest flight whose exact derivative the study found good: seed-averaged exact
+#: gradients against smoothed differences (16 seeds, h = 0.1), median cosine 0.98 / 0.96 (RMSE
+#: / TV, typical points) and 0.96 / 0.91 (aggressive) at 20 s, 0.62 for RMSE at 40 s
+#: (``results/bench/gradient_quality.json`` as commit 3fae3c1 recorded it, flights of 10, 20,
+#: 40 and 80 s; the present record has 80 s only). A 20-s window never cuts such a flight.
+EXACT_MAX_FLIGHT_S = 20.0
+
+#: (longest flight s or None for any, surrogate settings): the first row that holds.
+SURROGATE_BY_LENGTH = ((EXACT_MAX_FLIGHT_S, EXACT), (None, SURROGATE))
+
+#: (most free parameters or None for any, mode): the first row that holds. Time of the
+#: value and Jacobian of 64 points x 4 seeds against their forward flight, with the
+#: surrogate (``results/bench/gradient_scaling.json``, 20-s flights): forward 5.7x, reverse
+#: 13.7x, smoothed 9.3x at 6 parameters (``paper``); 16.5x, 19.6x, 34.1x at 15 (``fou5``);
+#: 73.2x, 74.8x, 72.0x at 45 (``fou15``), where smoothed's 2 % lies inside forward mode's
+#: spread (3.7 to 5.0 s a call) and costs 91 flights a point. Beyond 45 nothing is measured:
+#: reverse mode, whose two cotangents do not multiply with n as forward mode's n tangents do
+#: (``results/bench/gradient.json``: 11.4x against 24.9x at 24 parameters).
+MODE_BY_PARAMS = ((45, "forward"), (None, "reverse"))
+
+
+class Derivative(NamedTuple):
+    """How an optimiser's derivatives are taken (hashable: a static argument of jit).
+
+    Attributes:
+      mode: one of ``MODES``.
+      tangent_window_s: s, the window of the tangents (``Scenario.tangent_window_s``); None:
+        never cut.
+      soft_bound: the bridge's bound differentiated softly (``Scenario.soft_bound``).
+    """
+
+    mode: str
+    tangent_window_s: float | None = None
+    soft_bound: bool = False
+
+    @property
+    def settings(self) -> dict:
+        """The scenario's derivative settings (``Scenario.replace(**settings)``)."""
+        return {"tangent_window_s": self.tangent_window_s, "soft_bound": self.soft_bound}
+
+    @property
+    def exact(self) -> bool:
+        """Whether no surrogate changes the derivative (smoothed differences: always)."""
+        return self.settings == EXACT
+
+    def flights_per_point(self, n_free: int) -> int:
+        """Flights a differentiated point flies per seed: ``2 n + 1`` for smoothed differences,
+        else 1 (the exact modes' derivative costs time, not flights)."""
+        return 2 * n_free + 1 if self.mode == "smoothed" else 1
+
+    def record(self) -> dict:
+        """What a summary says of it: the mode and the surrogate (None: exact)."""
+        if self.mode == "smoothed" or self.exact:
+            return {"mode": self.mode, "surrogate": None}
+        return {"mode": self.mode, "surrogate": self.settings}
+
+
+def _first(rows, x):
+    return next(v for bound, v in rows if bound is None or x <= bound)
+
+
+def choose_derivative(
+    n_free: int, flight_s: float, mode: str | None = None, derivative: str | None = None
+) -> Derivative:
+    """The derivative of an ``n_free``-parameter family on flights of ``flight_s`` seconds.
+
+    Args:
+      n_free: free parameters.
+      flight_s: s, the flight's length.
+      mode: one of ``MODES``, or None: ``MODE_BY_PARAMS``.
+      derivative: one of ``DERIVATIVES``, or None: ``SURROGATE_BY_LENGTH`` (exact up to
+        ``EXACT_MAX_FLIGHT_S``, the surrogate beyond). Smoothed differences fly the values,
+        which no surrogate changes: they carry none.
+
+    Raises:
+      ValueError: an unknown ``mode`` or ``derivative``.
+    """
+    if mode is not None and mode not in MODES:
+        raise ValueError(f"mode={mode!r} is not one of {', '.join(MODES)}")
+    if derivative is not None and derivative not in DERIVATIVES:
+        raise ValueError(f"derivative={derivative!r} is not one of {', '.join(DERIVATIVES)}")
+    mode = _first(MODE_BY_PARAMS, n_free) if mode is None else mode
+    if mode == "smoothed":
+        return Derivative(mode)
+    settings = {
+        None: _first(SURROGATE_BY_LENGTH, flight_s),
+        "exact": EXACT,
+        "surrogate": SURROGATE,
+    }[derivative]
+    return Derivative(mode, **settings)
+
+
+def for_gradients(scenario, derivative: Derivative | str | None = None, **options):
     """``scenario`` flown in blocks of at most ``GRADIENT_BLOCK_FLIGHTS`` flights per device:
-    the same flights and results (to float rounding), faster derivatives. ``derivative``
-    sets how they are taken (``tangent_window_s``, ``soft_bound``: ``fpid_jax.surrogates``;
-    the values unchanged); the scenario's own settings otherwise."""
-    unknown = set(derivative) - {"tangent_window_s", "soft_bound"}
+    the same flights and results (to float rounding), faster derivatives, taken as
+    ``derivative`` says: None, the policy for the flight's length (``SURROGATE_BY_LENGTH``);
+    ``'exact'`` or ``'surrogate'`` (``DERIVATIVES``); or a :class:`Derivative`'s settings.
+    ``options`` (``tangent_window_s``, ``soft_bound``: ``fpid_jax.surrogates``) set single
+    settings over that; the values are unchanged whatever the derivative."""
+    unknown = set(options) - set(EXACT)
     if unknown:
         raise TypeError(f"for_gradients() got unknown options {sorted(unknown)}")
+    if isinstance(derivative, Derivative):
+        settings = derivative.settings
+    else:
+        settings = choose_derivative(0, scenario.duration, "forward", derivative).settings
     return scenario.replace(
-        block_flights=min(scenario.block_flights, GRADIENT_BLOCK_FLIGHTS), **derivative
+        block_flights=min(scenario.block_flights, GRADIENT_BLOCK_FLIGHTS),
+        **{**settings, **options},
     )
 
 

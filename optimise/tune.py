@@ -30,10 +30,12 @@ per ten steps; until it arrives the path follows TV downhill out of the budget (
 moves every coordinate by the learning rate whatever the balance of the two gradients. The
 projected step needs no multiplier: the constraint's balance is solved at every step.
 
-Gradients: exact, through the simulator in forward or reverse mode, on flights up to
-``EXACT_MAX_FLIGHT_S``, and by smoothed central differences on longer ones, where the exact
-gradient of a flight follows its chaotic detail (``fpid_jax.sensitivity``,
-``python -m lab gradient-quality``).
+Gradients: through the simulator, as ``fpid_jax.sensitivity.choose_derivative`` says: forward
+mode up to 45 free parameters, reverse mode beyond (or the ``mode`` named, smoothed central
+differences among them); exact on flights up to ``EXACT_MAX_FLIGHT_S``, and on longer ones
+with the surrogate ``python -m lab gradient-quality`` chose (the soft bound, tangents cut
+every 20 s), since there the exact gradient of a flight follows its chaotic detail. The
+exact derivative of a long flight is taken only when named (``derivative='exact'``).
 
 Every evaluated point is kept (the path); the result is the best point of the path on the
 optimisation seeds: the lowest goal among the points within the budget less its margin (or,
@@ -54,9 +56,8 @@ import numpy as np
 import optax
 
 from fpid_jax.flight import simulate
-from fpid_jax.sensitivity import for_gradients, value_and_jacobian
+from fpid_jax.sensitivity import DERIVATIVES, choose_derivative, for_gradients, value_and_jacobian
 
-from .gradient import pick_mode
 from .objectives import objectives_from_metrics
 from .space import SearchSpace, to_params
 
@@ -117,8 +118,10 @@ class TuneConfig:
       clip_norm: largest gradient norm per step.
       penalty: ``mu`` of the augmented Lagrangian (on the relative budget excess).
       lagrange_every: steps between multiplier updates.
-      mode: ``'forward'``, ``'reverse'``, ``'smoothed'`` or None (by flight length and
-        parameter count, ``optimise.gradient.pick_mode``).
+      mode: ``'forward'``, ``'reverse'``, ``'smoothed'`` or None (by the parameter count,
+        ``fpid_jax.sensitivity.choose_derivative``).
+      derivative: ``'exact'``, ``'surrogate'`` or None (the surrogate on flights beyond
+        ``fpid_jax.sensitivity.EXACT_MAX_FLIGHT_S``, exact on shorter ones).
       constraint: how a budget is kept, one of ``CONSTRAINTS`` (module docstring); a weight
         always uses Adam (``learning_rate``, ``clip_norm``).
       radius: the projected step's first length, in unconstrained coordinates.
@@ -133,6 +136,7 @@ class TuneConfig:
     penalty: float = 10.0
     lagrange_every: int = 10
     mode: str | None = None
+    derivative: str | None = None
     constraint: str = "projected"
     # PS-5 is 4.8 units from the front's point at its RMSE (the FOU terms travel most), so
     # 60 steps must average 0.08; 0.15 falling to 0.02 covers 5 units and ends 4x finer than
@@ -161,6 +165,10 @@ class TuneConfig:
             )
         if not (isinstance(self.lagrange_every, int) and self.lagrange_every >= 1):
             raise ValueError(f"lagrange_every={self.lagrange_every!r} must be an integer >= 1")
+        if self.derivative is not None and self.derivative not in DERIVATIVES:
+            raise ValueError(
+                f"derivative={self.derivative!r} is not one of {', '.join(DERIVATIVES)}"
+            )
         if self.constraint not in CONSTRAINTS:
             raise ValueError(
                 f"constraint={self.constraint!r} is not one of {', '.join(CONSTRAINTS)}"
@@ -323,8 +331,9 @@ def tune(
     """
     config = TuneConfig() if config is None else config
     seeds = jnp.asarray(seeds)
-    sc = for_gradients(scenario)
-    mode = pick_mode(space.n_free, config.mode, scenario.duration)
+    chosen = choose_derivative(space.n_free, scenario.duration, config.mode, config.derivative)
+    sc = for_gradients(scenario, chosen)
+    mode = chosen.mode
     adam = not goal.constrained or config.constraint == "lagrangian"
     opt = optax.chain(optax.clip_by_global_norm(config.clip_norm), optax.adam(config.learning_rate))
     z = np.asarray(z0, np.float32)[None]

@@ -72,6 +72,7 @@ def _cmd_tune(args) -> int:
         flight=FlightOptions.from_args(args),
         frozen=merged_frozen(args.frozen, "--frozen"),
         mode=args.mode,
+        derivative=args.derivative,
         constraint=args.constraint,
         method=args.method,
         margin_se=args.margin_se,

@@ -349,9 +349,19 @@ _TUNE_SEARCH = (
     _o(
         "mode",
         "search",
-        "the gradient: exact in forward or reverse mode, or smoothed "
-        "central differences (default: chosen by the flight's length and the parameters)",
+        "the gradient: forward or reverse mode, or smoothed central differences (2n + 1 "
+        "flights a point); default: forward mode up to 45 parameters, reverse beyond. On "
+        "flights over 20 s forward and reverse take the surrogate's derivative (soft bound, "
+        "tangents cut every 20 s), not the exact one, unless --derivative exact",
         choices=("forward", "reverse", "smoothed"),
+    ),
+    _o(
+        "derivative",
+        "search",
+        "what forward and reverse mode differentiate: the surrogate (soft bound, tangents "
+        "cut every 20 s) or the exact flight; default: exact up to 20 s, the surrogate on "
+        "longer flights, where the exact gradient follows the flight's chaotic detail",
+        choices=("surrogate", "exact"),
     ),
     _o(
         "constraint",

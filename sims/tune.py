@@ -32,6 +32,7 @@ from fpid_jax.control import (
     mix_controllers,
     paper_cell,
 )
+from fpid_jax.sensitivity import choose_derivative
 from optimise.tune import Goal, TuneConfig, tune
 from optimise.tune_cmaes import CMAESTuneConfig, tune_cmaes
 
@@ -230,6 +231,7 @@ def run(
     mode: str | None = None,
     constraint: str | None = None,
     method: str = "cmaes",
+    derivative: str | None = None,
     margin_se: float = TuneConfig.margin_se,
     progress: bool = True,
     space: str | None = None,
@@ -260,7 +262,7 @@ def run(
     opt_seeds, eval_seeds, steps = check_options(
         "tune", opt_seeds=opt_seeds, eval_seeds=eval_seeds, steps=steps
     ).values()
-    config = _config(method, steps, learning_rate, mode, constraint, margin_se)
+    config = _config(method, steps, learning_rate, mode, constraint, margin_se, derivative)
     space, start_values = _frozen_space(frozen, start_r, space)
     fam = space.controller_family
     out_dir = check_out_files("out", out_dir, OUTPUTS)
@@ -302,7 +304,7 @@ def run(
         "goal": {"kind": goal.kind, "value": goal.value},
         "steps": steps,
         "method": method,
-        **_method_record(config, goal, result, space, sc),
+        **_method_record(config, goal, result, space, sc, opt_seeds),
         "frozen": dict(space.frozen),
         "opt_seeds": [int(s) for s in seeds_opt],
         "eval_seeds": [int(s) for s in seeds_eval],
@@ -364,21 +366,23 @@ def _scalings_text(tuned) -> str:
     return f"; k_e = {text(k_e)}, k_de = {text(k_de)}"
 
 
-def _config(method, steps, learning_rate, mode, constraint, margin_se):
+def _config(method, steps, learning_rate, mode, constraint, margin_se, derivative=None):
     """The search's configuration, its options checked as declared; the gradient's options
     refused with CMA-ES."""
-    method, margin_se, learning_rate, mode, constraint = check_options(
+    method, margin_se, learning_rate, mode, constraint, derivative = check_options(
         "tune",
         method=method,
         margin_se=margin_se,
         learning_rate=learning_rate,
         mode=mode,
         constraint=constraint,
+        derivative=derivative,
     ).values()
     if method == "gradient":
         return TuneConfig(
             steps=steps,
             mode=mode,
+            derivative=derivative,
             constraint=constraint or "projected",
             learning_rate=0.05 if learning_rate is None else learning_rate,
             margin_se=margin_se,
@@ -388,6 +392,7 @@ def _config(method, steps, learning_rate, mode, constraint, margin_se):
         for n, v in (
             ("--learning-rate", learning_rate),
             ("--mode", mode),
+            ("--derivative", derivative),
             ("--constraint", constraint),
         )
         if v is not None
@@ -397,8 +402,9 @@ def _config(method, steps, learning_rate, mode, constraint, margin_se):
     return CMAESTuneConfig(generations=steps, margin_se=margin_se)
 
 
-def _method_record(config, goal: Goal, result, space, sc) -> dict:
-    """The search's settings in the summary."""
+def _method_record(config, goal: Goal, result, space, sc, n_seeds: int) -> dict:
+    """The search's settings in the summary; for gradient steps the derivative taken (its
+    mode, and its surrogate or None for the exact one) and the flights they flew."""
     kept = (
         None
         if not goal.constrained
@@ -414,9 +420,11 @@ def _method_record(config, goal: Goal, result, space, sc) -> dict:
             },
             "constraint": kept and {"method": "feasibility first", **kept},
         }
+    chosen = choose_derivative(space.n_free, sc.duration, config.mode, config.derivative)
     return {
         "learning_rate": config.learning_rate,
-        "mode": op.gradient.pick_mode(space.n_free, config.mode, sc.duration),
+        **chosen.record(),
+        "flights": len(result.z) * n_seeds * chosen.flights_per_point(space.n_free),
         "constraint": kept
         and {
             "method": config.constraint,

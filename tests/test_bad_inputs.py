@@ -198,6 +198,8 @@ CASES = [
     (T + ["--margin-se", "nan"], "margin"),
     (T + ["--method", "gradient", "--margin-se", "11"], "margin"),
     (T + ["--method", "cmaes", "--mode", "forward"], "--mode"),
+    (T + ["--method", "cmaes", "--derivative", "exact"], "--derivative"),
+    (T + ["--method", "gradient", "--derivative", "rough"], "--derivative"),
     (T + ["--method", "cmaes", "--learning-rate", "0.1"], "--learning-rate"),
     (T + ["--method", "cmaes", "--max-tv", "10", "--constraint", "lagrangian"], "--constraint"),
     (T + ["--opt-seeds", "0"], "opt_seeds"),

@@ -156,3 +156,28 @@ def test_smoothed_mode_is_the_central_difference():
     wiggly = lambda z: 3 * z + 0.01 * jnp.sin(jnp.pi * z / 0.25)  # noqa: E731
     _, jw = se.value_and_jacobian(wiggly, jnp.asarray([[0.3]]), mode="smoothed", step=0.25)
     np.testing.assert_allclose(jw, [[[3.0]]], rtol=1e-5)
+
+
+def test_for_gradients_takes_the_surrogate_on_long_flights_only():
+    """for_gradients: exact up to EXACT_MAX_FLIGHT_S, the chosen surrogate beyond; 'exact' and
+    'surrogate' when named; single settings over either; a Derivative's own settings."""
+
+    def settings(sc):
+        return {k: getattr(sc, k) for k in se.EXACT}
+
+    long = fj.paper_scenario()
+    short = fj.make_scenario(tr.first_seconds(tr.paper(), se.EXACT_MAX_FLIGHT_S, 0.01), True)
+    assert long.duration > se.EXACT_MAX_FLIGHT_S >= short.duration
+    assert settings(se.for_gradients(long)) == se.SURROGATE
+    assert settings(se.for_gradients(short)) == se.EXACT
+    assert settings(se.for_gradients(long, "exact")) == se.EXACT
+    assert settings(se.for_gradients(short, "surrogate")) == se.SURROGATE
+    assert settings(se.for_gradients(long, "exact", soft_bound=True)) == {
+        "tangent_window_s": None,
+        "soft_bound": True,
+    }
+    assert settings(se.for_gradients(short, se.Derivative("reverse", 5.0, True))) == {
+        "tangent_window_s": 5.0,
+        "soft_bound": True,
+    }
+    assert se.for_gradients(long).block_flights <= se.GRADIENT_BLOCK_FLIGHTS

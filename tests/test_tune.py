@@ -230,16 +230,69 @@ def test_an_unreachable_budget_is_refused_and_nothing_written(tmp_path, capsys):
     assert not none.exists()
 
 
-def test_mode_follows_flight_length_and_parameter_count():
-    """Exact gradients on short flights (forward mode for few parameters, reverse for many),
-    smoothed differences on long ones, as python -m lab gradient-quality found."""
-    from optimise.gradient import EXACT_MAX_FLIGHT_S, pick_mode
+def test_derivative_follows_flight_length_and_parameter_count():
+    """Forward mode up to 45 free parameters, reverse beyond; exact on flights up to 20 s,
+    the chosen surrogate on longer ones, whatever mode is named; the exact derivative of a
+    long flight only when named (fpid_jax.sensitivity's table)."""
+    from fpid_jax.sensitivity import EXACT_MAX_FLIGHT_S, SURROGATE, Derivative, choose_derivative
 
-    assert pick_mode(6, None, 80.0) == "smoothed"
-    assert pick_mode(6, None, EXACT_MAX_FLIGHT_S) == "forward"
-    assert pick_mode(24, None, 10.0) == "reverse"
-    assert pick_mode(6, "reverse", 80.0) == "reverse"
-    assert pick_mode(6) == "forward"
+    assert choose_derivative(6, 80.0) == Derivative("forward", **SURROGATE)
+    assert choose_derivative(6, EXACT_MAX_FLIGHT_S) == Derivative("forward")
+    assert choose_derivative(45, 10.0).mode == "forward"
+    assert choose_derivative(90, 10.0) == Derivative("reverse")
+    assert choose_derivative(6, 80.0, "reverse") == Derivative("reverse", **SURROGATE)
+    assert choose_derivative(6, 80.0, "forward", "exact") == Derivative("forward")
+    assert choose_derivative(6, 10.0, "forward", "surrogate").settings == SURROGATE
+    assert choose_derivative(6, 80.0, "smoothed").record() == {
+        "mode": "smoothed",
+        "surrogate": None,
+    }
+    assert choose_derivative(6, 80.0).record() == {"mode": "forward", "surrogate": SURROGATE}
+    assert choose_derivative(6, 80.0, "smoothed").flights_per_point(6) == 13
+    assert choose_derivative(6, 80.0).flights_per_point(6) == 1
+    with pytest.raises(ValueError, match="derivative='rough'"):
+        choose_derivative(6, 80.0, derivative="rough")
+    with pytest.raises(ValueError, match="derivative"):
+        TuneConfig(derivative="rough")
+
+
+@pytest.mark.parametrize(
+    "mode, derivative, settings",
+    [
+        (None, None, "surrogate"),
+        ("forward", None, "surrogate"),
+        ("reverse", None, "surrogate"),
+        ("forward", "exact", "exact"),
+    ],
+)
+def test_tune_differentiates_a_long_flight_by_the_surrogate_unless_told(
+    monkeypatch, mode, derivative, settings
+):
+    """optimise.tune on an 80-s flight hands the surrogate's scenario to its derivative (no
+    flight flown here: the derivative is a stand-in), the exact one only when named."""
+    import optimise.tune as ot
+    from fpid_jax.sensitivity import EXACT, SURROGATE
+
+    seen = []
+
+    def fake(z, sc, seeds, space, mode):
+        seen.append(({k: getattr(sc, k) for k in EXACT}, mode))
+        n = z.shape[0]
+        return (
+            jnp.ones((n, 2)),
+            jnp.ones((n, 2, space.n_free)),
+            jnp.zeros((n, 2)),
+        )
+
+    monkeypatch.setattr(ot, "_objectives_and_jacobian", fake)
+    sc = fj.paper_scenario()
+    assert sc.duration > 20.0
+    space = op.SearchSpace()
+    z0 = op.from_params(space, fj.paper_fpid(0.5, 0.5))
+    config = TuneConfig(steps=1, mode=mode, derivative=derivative)
+    ot.tune(sc, space, z0, jnp.arange(2), Goal("weight", 0.5), config)
+    want = {"surrogate": SURROGATE, "exact": EXACT}[settings]
+    assert seen and all(s == (want, mode or "forward") for s in seen)
 
 
 @pytest.mark.slow  # the gradient method's programs (~25 s cold); CMA-ES (the default): above
@@ -268,6 +321,8 @@ def test_gradient_tuning_writes_a_controller_that_flies_back(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "before:" in printed and "after:" in printed
     s = _written_flown_back_and_restarted(out, tmp_path / "again", ["--method", "gradient"])
+    # a 3-s flight: the exact derivative in forward mode, one flight a seed a step
+    assert (s["mode"], s["surrogate"], s["flights"]) == ("forward", None, (6 + 1) * 2)
     start, tuned = s["optimisation"]["start"], s["optimisation"]["tuned"]
     f0 = 0.5 + 0.5  # the start's goal is 1 by construction
     f1 = 0.5 * tuned[0] / start[0] + 0.5 * tuned[1] / start[1]

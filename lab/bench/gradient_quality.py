@@ -251,7 +251,7 @@ def measure(
         other, other_ok = _differences(mean_fn, z, sc, d, seeds + SEEDS)
         ceiling += _ceiling(fd, other, region, fd_ok & other_ok, length)
         for name in derivatives:
-            dsc = se.for_gradients(sc, **DERIVATIVES[name])
+            dsc = se.for_gradients(sc, "exact", **DERIVATIVES[name])  # the named one alone
             values, jac = (np.asarray(a, np.float64) for a in jac_fn(z, dsc))
             grads = jac.reshape(n, 2, SEEDS, d)  # (C, 2S, d) -> per-flight gradients
             ok = (

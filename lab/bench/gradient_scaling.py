@@ -69,7 +69,7 @@ def measure(family: str, points: int, seconds: float) -> dict:
     calls = {"forward flight": lambda: jax.block_until_ready(forward(z, sc))}
     first = {}
     for mode in MODES:
-        g_sc = for_gradients(sc, **(derivative if mode != "smoothed" else {}))
+        g_sc = for_gradients(sc, "exact", **(derivative if mode != "smoothed" else {}))
         f = jax.jit(lambda z, s, mode=mode: value_and_jacobian(objectives, z, s, mode=mode))
         t0 = time.perf_counter()
         jax.block_until_ready(f(z, g_sc))

@@ -106,7 +106,7 @@ def measure(
 
     ref = first_seconds(paper(dtype=jnp.float32), seconds, fj.scenario.CONTROL_DT)
     base = fj.make_scenario(ref, True, jnp.float32)
-    grad_sc = se.for_gradients(base)
+    grad_sc = se.for_gradients(base, "exact")  # its record measures the exact derivative
     if block is not None:
         grad_sc = grad_sc.replace(block_flights=block)
     space = op.SearchSpace()
