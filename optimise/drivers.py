@@ -1,8 +1,10 @@
 """The optimisers by name, behind one signature (``optimise.problem``), and what runs them.
 
 ``DRIVERS[method](problem, budget, population, seed) -> (phases, info)``; :func:`optimise`
-runs one and merges its phases into one archive; :func:`warm_up` compiles every batch shape
-a set of methods flies, so that timed runs measure search, not compilation.
+runs one and merges its phases into one archive, whose info ``flights`` holds the flights each
+row flew (S seeds, or ``(2 n + 1) S`` for a step of smoothed differences; their sum is
+:func:`flights_flown`); :func:`warm_up` compiles every batch shape a set of methods flies, so
+that timed runs measure search, not compilation.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ __all__ = [
     "Method",
     "TABLE",
     "combine",
+    "flights_flown",
     "min_budget",
     "optimise",
     "warm_up",
@@ -55,8 +58,9 @@ class Method:
       uses_gradients: it follows derivatives of the flights (all or part of its search).
       derivative_flights: every flight it counts carries a derivative (its default budget is
         ``DERIVATIVE_BUDGET``; else ``FORWARD_BUDGET``).
-      generation: ``(population, n_seeds) -> flights`` of its smallest step (one generation;
-        two gradient batches), the fewest a run can spend.
+      generation: ``(population, n_seeds, per_point) -> flights`` of its smallest step (one
+        generation; a forward batch and a gradient batch whose points fly ``per_point``
+        flights a seed: ``Problem.flights_per_point``), the fewest a run can spend.
       forward_batch: ``population -> batch`` of points its forward flights evaluate, or None.
       gradient_batch: ``population -> batch`` of points it differentiates, or None.
       survival: its NSGA-II survival (``'crowding'``, ``'hypervolume'``), or None.
@@ -67,7 +71,9 @@ class Method:
     doc: str
     uses_gradients: bool = False
     derivative_flights: bool = False
-    generation: Callable[[int, int], int] = lambda population, n_seeds: population * n_seeds
+    generation: Callable[[int, int, int], int] = lambda population, n_seeds, per_point: (
+        population * n_seeds
+    )
     forward_batch: Callable[[int], int] | None = lambda population: population
     gradient_batch: Callable[[int], int] | None = None
     survival: str | None = None
@@ -102,7 +108,9 @@ TABLE: dict[str, Method] = {
             "Adam on scalarisations, one per population member",
             uses_gradients=True,
             derivative_flights=True,
-            generation=lambda population, n_seeds: 2 * gradient.n_weights(population) * n_seeds,
+            generation=lambda population, n_seeds, per_point: (
+                (1 + per_point) * gradient.n_weights(population) * n_seeds
+            ),
             forward_batch=gradient.n_weights,
             gradient_batch=gradient.n_weights,
         ),
@@ -112,7 +120,9 @@ TABLE: dict[str, Method] = {
             "Pareto set learning: a curve of controllers from a knob",
             uses_gradients=True,
             derivative_flights=True,
-            generation=lambda population, n_seeds: 2 * population * n_seeds,
+            generation=lambda population, n_seeds, per_point: (
+                (1 + per_point) * population * n_seeds
+            ),
             gradient_batch=lambda population: population,
         ),
         Method("random", random_search.drive, "random search"),
@@ -132,19 +142,22 @@ GRADIENT_USING = tuple(m for m in METHODS if TABLE[m].uses_gradients)
 DEFAULT_BUDGET = {m: TABLE[m].default_budget for m in METHODS}  # flights
 
 
-def min_budget(method: str, population: int, n_seeds: int) -> int:
-    """The fewest flights ``method`` can spend: one generation (two gradient batches)."""
-    return TABLE[method].generation(population, n_seeds)
+def min_budget(method: str, population: int, n_seeds: int, per_point: int = 1) -> int:
+    """The fewest flights ``method`` can spend: one generation (a forward and a gradient
+    batch, ``per_point`` flights a seed for each differentiated point)."""
+    return TABLE[method].generation(population, n_seeds, per_point)
 
 
-def combine(phases) -> tuple[Archive, list[str]]:
+def combine(phases, n_seeds: int) -> tuple[Archive, list[str]]:
     """One archive of every phase, one batch per generation/step, with the phase per row
-    (info ``phase``), and the phase names."""
+    (info ``phase``) and the flights it flew (info ``flights``: the phase's own count where it
+    keeps one, else ``n_seeds``), and the phase names."""
     out, names = Archive(), []
     for phase, (name, a) in enumerate(phases):
         for b in range(a.n_batches):
             rows = a.batch == b
             n = int(rows.sum())
+            flights = a.info["flights"][rows] if "flights" in a.info else np.full(n, n_seeds)
             out = out.append(
                 a.params[rows],
                 a.objectives[rows],
@@ -152,10 +165,16 @@ def combine(phases) -> tuple[Archive, list[str]]:
                     "n_failed": a.info["n_failed"][rows].reshape(n),
                     "generation": a.info["generation"][rows].reshape(n),
                     "phase": np.full(n, phase),
+                    "flights": np.asarray(flights, np.int64).reshape(n),
                 },
             )
         names.append(name)
     return out, names
+
+
+def flights_flown(archive: Archive) -> int:
+    """The flights a combined archive's rows flew (its info ``flights``, :func:`combine`)."""
+    return int(np.sum(archive.info["flights"])) if archive.size else 0
 
 
 def optimise(problem, method: str, budget: int, population: int, seed: int):
@@ -163,7 +182,7 @@ def optimise(problem, method: str, budget: int, population: int, seed: int):
     t0 = time.perf_counter()
     phases, info = DRIVERS[method](problem, budget, population, seed)
     wall = time.perf_counter() - t0
-    archive, names = combine(phases)
+    archive, names = combine(phases, problem.n_seeds)
     return archive, names, info, wall
 
 
@@ -207,7 +226,9 @@ def warm_up(problem, population: int, methods=METHODS) -> float:
     )
     for w in sorted(grads):
         z = sample(space, key, w)
-        cfg = gradient.GradientConfig(n_weights=w, steps=1)
+        cfg = gradient.GradientConfig(
+            n_weights=w, steps=1, mode=problem.mode, derivative=problem.derivative
+        )
         state = gradient.init(space, key, cfg, z)
         jax.block_until_ready(gradient.step(state, problem.scenario, space, problem.seeds, cfg)[1])
     return time.perf_counter() - t0

@@ -35,7 +35,13 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from fpid_jax.sensitivity import MODES, for_gradients, value_and_jacobian
+from fpid_jax.sensitivity import (
+    DERIVATIVES,
+    MODES,
+    choose_derivative,
+    for_gradients,
+    value_and_jacobian,
+)
 
 from .archive import Archive, hv_history
 from .indicators import non_dominated
@@ -43,8 +49,6 @@ from .objectives import SCALARISATIONS, evaluate, scalarise, weights_on_simplex
 from .space import SearchSpace, sample
 
 __all__ = [
-    "EXACT_MAX_FLIGHT_S",
-    "FORWARD_MAX_PARAMS",
     "GradientConfig",
     "GradientResult",
     "GradientState",
@@ -54,7 +58,6 @@ __all__ = [
     "init",
     "make_optimizer",
     "n_weights",
-    "pick_mode",
     "run",
     "scalarised_value_and_grad",
     "step",
@@ -75,8 +78,10 @@ class GradientConfig:
       tail: ``None`` (mean over seeds) or the CVaR level in [0, 1).
       backtrack: fraction of the way back to ``z_ok`` taken after a failed evaluation.
       mode: ``'forward'``, ``'reverse'`` or ``'smoothed'`` derivatives
-        (``fpid_jax.sensitivity``); ``None`` picks by the number of free parameters and the
-        flight's length (:func:`pick_mode`: smoothed differences beyond 30 s).
+        (``fpid_jax.sensitivity``); ``None`` picks by the number of free parameters
+        (``fpid_jax.sensitivity.choose_derivative``).
+      derivative: ``'exact'`` or ``'surrogate'``; ``None``: the surrogate on flights beyond
+        ``fpid_jax.sensitivity.EXACT_MAX_FLIGHT_S``, the exact derivative on shorter ones.
     """
 
     n_weights: int = 8
@@ -88,6 +93,7 @@ class GradientConfig:
     tail: float | None = None
     backtrack: float = 0.5
     mode: str | None = None
+    derivative: str | None = None
 
     def __post_init__(self):
         if not (isinstance(self.n_weights, int) and self.n_weights >= 1):
@@ -103,26 +109,10 @@ class GradientConfig:
             raise ValueError(f"method={self.method!r} is not one of {', '.join(SCALARISATIONS)}")
         if self.mode is not None and self.mode not in MODES:
             raise ValueError(f"mode={self.mode!r} is not one of {', '.join(MODES)}")
-
-
-#: Up to this many free parameters forward mode is the faster (``fpid bench gradient``).
-FORWARD_MAX_PARAMS = 8
-#: s. Beyond this flight length the exact gradient of a flight stops pointing where the
-#: smoothed objective falls (``python -m lab gradient-quality``: median cosine with
-#: smoothed differences >= 0.96 at 20 s with 4 seeds, 0.6 at 40 s, <= 0.3 at 80 s for RMSE).
-EXACT_MAX_FLIGHT_S = 30.0
-
-
-def pick_mode(n_free: int, mode: str | None = None, flight_s: float | None = None) -> str:
-    """``mode`` if given; else, when the flight is longer than ``EXACT_MAX_FLIGHT_S`` (and
-    ``flight_s`` is given), smoothed differences; else forward mode for at most
-    ``FORWARD_MAX_PARAMS`` free parameters and reverse mode beyond (forward mode's cost grows
-    with their number)."""
-    if mode is not None:
-        return mode
-    if flight_s is not None and flight_s > EXACT_MAX_FLIGHT_S:
-        return "smoothed"
-    return "forward" if n_free <= FORWARD_MAX_PARAMS else "reverse"
+        if self.derivative is not None and self.derivative not in DERIVATIVES:
+            raise ValueError(
+                f"derivative={self.derivative!r} is not one of {', '.join(DERIVATIVES)}"
+            )
 
 
 class GradientState(NamedTuple):
@@ -153,7 +143,9 @@ class GradientResult(NamedTuple):
     Attributes:
       state: the final :class:`GradientState`.
       archive: every evaluation (params ``z`` ``(n, n_free)``; info ``n_failed``,
-        ``weight`` (index of the weight vector) and ``step``).
+        ``weight`` (index of the weight vector), ``step`` and ``flights``, those each row
+        flew: ``S`` seeds times the derivative's ``flights_per_point``, twice in the first
+        batch, which the first step flies again).
       hv: ``(n_batches,)`` hypervolume of the archive front after each batch (the first batch
         is the initial points); ``None`` when no reference point was given.
     """
@@ -188,7 +180,7 @@ def ideal_nadir(objectives):
     return front.min(axis=0), front.max(axis=0)
 
 
-@partial(jax.jit, static_argnames=("space", "method", "tail", "mode"))
+@partial(jax.jit, static_argnames=("space", "method", "tail", "mode", "derivative"))
 def scalarised_value_and_grad(
     z,
     weights,
@@ -200,11 +192,13 @@ def scalarised_value_and_grad(
     method: str = "chebyshev",
     tail=None,
     mode: str | None = None,
+    derivative: str | None = None,
 ):
     """The scalarised objective of each point and its gradient, through the simulator.
 
-    Jitted (``space``, ``method``, ``tail``, ``mode`` static). The flights are flown in the
-    blocks that suit derivatives (``fpid_jax.sensitivity.for_gradients``).
+    Jitted (``space``, ``method``, ``tail``, ``mode``, ``derivative`` static). The flights are
+    flown in the blocks that suit derivatives, with the derivative
+    ``fpid_jax.sensitivity.choose_derivative`` gives (``fpid_jax.sensitivity.for_gradients``).
 
     Args:
       z: ``(W, n_free)`` points, one per weight vector.
@@ -215,14 +209,16 @@ def scalarised_value_and_grad(
       space: the search space.
       method: the scalarisation (see :func:`optimise.scalarise`).
       tail: ``None`` or the CVaR level.
-      mode: ``'forward'``, ``'reverse'``, ``'smoothed'`` or ``None`` (:func:`pick_mode` of the
-        free parameters and the flight's length).
+      mode: ``'forward'``, ``'reverse'``, ``'smoothed'`` or ``None`` (by the free
+        parameters: ``fpid_jax.sensitivity.choose_derivative``).
+      derivative: ``'exact'``, ``'surrogate'`` or ``None`` (by the flight's length).
 
     Returns:
       ``(values (W,), grads (W, n_free), objectives (W, 2), n_failed (W,) int32)``; ``values``
       is ``inf`` and ``grads`` zero where a flight failed (grads are always finite).
     """
-    scenario = for_gradients(scenario)
+    chosen = choose_derivative(space.n_free, scenario.duration, mode, derivative)
+    scenario = for_gradients(scenario, chosen)
 
     def scalar(z):
         # Each value depends on its own row of z only (row-wise Jacobians). Smoothed
@@ -232,9 +228,7 @@ def scalarised_value_and_grad(
         w = jnp.repeat(weights, z.shape[0] // weights.shape[0], axis=0)
         return scalarise(objs, w, ideal, nadir, method)[:, None], (objs, n_failed)
 
-    values, jac, (objs, n_failed) = value_and_jacobian(
-        scalar, z, mode=pick_mode(space.n_free, mode, scenario.duration), has_aux=True
-    )
+    values, jac, (objs, n_failed) = value_and_jacobian(scalar, z, mode=chosen.mode, has_aux=True)
     grads = jac[:, 0]
     grads = jnp.where(jnp.all(jnp.isfinite(grads), -1, keepdims=True), grads, 0.0)
     return values[:, 0], grads, objs, n_failed
@@ -325,18 +319,24 @@ def step(state: GradientState, scenario, space: SearchSpace, seeds, config: Grad
         config.method,
         config.tail,
         config.mode,
+        config.derivative,
     )
     new = _update(state, grads, values, config)
     info = dict(z=state.z, objectives=objs, n_failed=n_failed, values=values, grads=grads)
     return new, info
 
 
-def _append(archive: Archive, info, k: int) -> Archive:
+def _append(archive: Archive, info, k: int, flights: int) -> Archive:
     w = info["z"].shape[0]
     return archive.append(
         np.asarray(info["z"]),
         np.asarray(info["objectives"]),
-        {"n_failed": np.asarray(info["n_failed"]), "weight": np.arange(w), "step": np.full(w, k)},
+        {
+            "n_failed": np.asarray(info["n_failed"]),
+            "weight": np.arange(w),
+            "step": np.full(w, k),
+            "flights": np.full(w, flights),
+        },
     )
 
 
@@ -369,6 +369,8 @@ def run(
     """
     seeds = jnp.asarray(seeds)
     state = init(space, jax.random.key(config.seed), config, z0, dtype)
+    chosen = choose_derivative(space.n_free, scenario.duration, config.mode, config.derivative)
+    flights = int(seeds.shape[0]) * chosen.flights_per_point(space.n_free)  # a row's, a call
 
     def evaluated(state):  # objectives through the same compiled function as the steps
         _, _, objs, n_failed = scalarised_value_and_grad(
@@ -382,17 +384,18 @@ def run(
             config.method,
             config.tail,
             config.mode,
+            config.derivative,
         )
         return dict(z=state.z, objectives=objs, n_failed=n_failed)
 
-    archive = _append(Archive(), evaluated(state), 0)
+    archive = _append(Archive(), evaluated(state), 0, flights * (1 + (config.steps > 0)))
     for k in range(config.steps):
         ideal, nadir = ideal_nadir(archive.objectives)
         state = state._replace(ideal=jnp.asarray(ideal, dtype), nadir=jnp.asarray(nadir, dtype))
         state, info = step(state, scenario, space, seeds, config)
         if k > 0:  # the first step re-evaluates the initial points: archived already
-            archive = _append(archive, info, k)
-    archive = _append(archive, evaluated(state), config.steps)
+            archive = _append(archive, info, k, flights)
+    archive = _append(archive, evaluated(state), config.steps, flights)
     hv = None if ref is None else hv_history(archive, ref)
     return GradientResult(state, archive, hv)
 
@@ -401,7 +404,9 @@ def descend(
     problem, z0, steps: int, seed: int, phase: str, learning_rate: float = 0.05, base_objs=None
 ) -> Archive:
     """``steps`` masked Adam steps of ``W = len(z0)`` Chebyshev scalarisations on
-    ``problem``, every evaluation archived (info ``n_failed``, ``generation``).
+    ``problem``, every evaluation archived (info ``n_failed``, ``generation`` and ``flights``,
+    those each row flew: S, times ``2 n + 1`` for a step of smoothed differences), with the
+    problem's derivative (``Problem.gradient``).
 
     The ideal and nadir are recomputed before every step from everything evaluated so far,
     including ``base_objs`` (the objectives of an earlier phase, e.g. an NSGA-II archive);
@@ -409,15 +414,27 @@ def descend(
     """
     w = z0.shape[0]
     seeds = problem.seeds
-    cfg = GradientConfig(n_weights=w, steps=steps, learning_rate=learning_rate, seed=seed)
+    cfg = GradientConfig(
+        n_weights=w,
+        steps=steps,
+        learning_rate=learning_rate,
+        seed=seed,
+        mode=problem.mode,
+        derivative=problem.derivative,
+    )
     state = init(problem.space, jax.random.key(seed), cfg, z0)
+    per_row = problem.n_seeds * problem.flights_per_point  # flights of a row of a step
     archive = Archive()
     if base_objs is None:  # a cold start: a forward evaluation of the initial points first
         objs, n_failed = problem.objective(phase, steps)(state.z)
         archive = archive.append(
             np.asarray(state.z),
             np.asarray(objs),
-            {"n_failed": np.asarray(n_failed), "generation": np.full(w, -1)},
+            {
+                "n_failed": np.asarray(n_failed),
+                "generation": np.full(w, -1),
+                "flights": np.full(w, problem.n_seeds),
+            },
         )
     base = np.zeros((0, 2)) if base_objs is None else np.asarray(base_objs)
     for k in range(steps):
@@ -430,9 +447,13 @@ def descend(
         archive = archive.append(
             np.asarray(info["z"]),
             np.asarray(info["objectives"]),
-            {"n_failed": np.asarray(info["n_failed"]), "generation": np.full(w, k)},
+            {
+                "n_failed": np.asarray(info["n_failed"]),
+                "generation": np.full(w, k),
+                "flights": np.full(w, per_row),
+            },
         )
-        problem.report(phase, k + 1, steps, w * problem.n_seeds)
+        problem.report(phase, k + 1, steps, w * per_row)
     return archive
 
 
@@ -444,9 +465,12 @@ def n_weights(population: int) -> int:
 
 def drive(problem, budget: int, population: int, seed: int):
     """The ``'gradient'`` driver: ``n_weights(population)`` scalarisations from random
-    points, as many steps as ``budget`` pays for after the first evaluation."""
+    points (one forward evaluation), then as many steps as the rest of ``budget`` pays for in
+    flights flown (``W S`` a step, ``(2 n + 1) W S`` with smoothed differences)."""
     w = n_weights(population)
-    steps = budget // (w * problem.n_seeds) - 1  # the first batch is a forward evaluation
+    s = problem.n_seeds
+    steps = max(0, (budget - w * s) // (w * s * problem.flights_per_point))
     z0 = sample(problem.space, jax.random.key(seed), w)
     archive = descend(problem, z0, steps, seed, "gradient step")
-    return [("gradient", archive)], {"steps": steps, "n_weights": w}
+    info = {"steps": steps, "n_weights": w, "derivative": problem.gradient.record()}
+    return [("gradient", archive)], info

@@ -4,7 +4,9 @@ NSGA-II (:func:`optimise.nsga2.drive_nsga2`) spends ``1 - POLISH_SHARE`` of the 
 ``POLISH_POINTS`` points spread along its front then take masked Adam steps
 (:func:`optimise.gradient.descend`), one augmented Chebyshev scalarisation each, normalised by
 everything NSGA-II evaluated. The polish is skipped (and the run's info says so) when its
-share does not pay for one step.
+share does not pay for one step. A step of the polish costs the flights it flies:
+``POLISH_POINTS S``, or ``(2 n + 1) POLISH_POINTS S`` with smoothed differences
+(``Problem.flights_per_point``).
 """
 
 from __future__ import annotations
@@ -42,12 +44,13 @@ def drive(problem, budget: int, population: int, seed: int):
     front_z, front_f = evo.params[mask], evo.objectives[mask]
     left = budget - evo.size * s
     w = min(POLISH_POINTS, front_z.shape[0])
-    steps = left // (POLISH_POINTS * s) if w else 0
-    info = dict(info, polish_points=w, polish_steps=steps)
+    per_step = POLISH_POINTS * s * problem.flights_per_point  # the flights a step flies
+    steps = left // per_step if w else 0
+    info = dict(info, polish_points=w, polish_steps=steps, derivative=problem.gradient.record())
     if steps < 1:
         info["polish"] = (
             f"skipped: {left} flights left after NSGA-II do not pay for one step "
-            f"of {POLISH_POINTS} points x {s} seeds"
+            f"of {POLISH_POINTS} points x {s} seeds ({per_step} flights)"
         )
         return phases, info
     idx = spread(front_f, w)

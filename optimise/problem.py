@@ -1,7 +1,8 @@
 """What every driver optimises: the problem, the driver signature and the counting objective.
 
 A driver is ``drive(problem, budget, population, seed) -> (phases, info)``: it spends at most
-``budget`` simulated flights (one point on S seeds is S flights) and returns its evaluations as
+``budget`` simulated flights (one point on S seeds is S flights; a point differentiated by
+smoothed differences flies its ``2 n + 1`` copies: ``(2 n + 1) S``) and returns its evaluations as
 a list of ``(phase name, Archive)`` (NSGA-II then a gradient polish, say) and a dict of its
 details (generations, steps, ...). Each optimiser module (``optimise.nsga2``,
 ``optimise.cmaes``, ``optimise.gradient``, ``optimise.random_search``, ``optimise.hybrid``,
@@ -16,6 +17,8 @@ from collections.abc import Callable
 
 import jax
 import numpy as np
+
+from fpid_jax.sensitivity import Derivative, choose_derivative
 
 from .objectives import simulator_objective
 from .space import SearchSpace
@@ -41,6 +44,8 @@ class Problem:
       clock: ``{"sim_s": seconds, "calls": n}`` spent inside simulator calls (flights and
         their derivatives, waited for) by the drivers, for the share of a search's wall time
         the simulator gets (``python -m lab spaces``).
+      mode, derivative: how the gradient drivers differentiate the flights
+        (``fpid_jax.sensitivity.choose_derivative``; None: its policy).
     """
 
     scenario: object
@@ -49,6 +54,23 @@ class Problem:
     ref: np.ndarray
     report: Callable = no_report
     clock: dict = dataclasses.field(default_factory=lambda: {"sim_s": 0.0, "calls": 0})
+    mode: str | None = None
+    derivative: str | None = None
+
+    def __post_init__(self):
+        _ = self.gradient  # an unknown mode or derivative is refused before any flight
+
+    @property
+    def gradient(self) -> Derivative:
+        """The derivative the gradient drivers take on this problem."""
+        return choose_derivative(
+            self.space.n_free, self.scenario.duration, self.mode, self.derivative
+        )
+
+    @property
+    def flights_per_point(self) -> int:
+        """Flights per seed of a differentiated point (``2 n + 1`` smoothed, else 1)."""
+        return self.gradient.flights_per_point(self.space.n_free)
 
     def timed(self, fn: Callable, *args):
         """``fn(*args)`` waited for, its seconds added to ``clock``."""

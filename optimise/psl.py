@@ -16,8 +16,8 @@ everything evaluated so far.
 
 One step draws ``W`` trade-offs (stratified: one uniform draw in each of ``W`` equal bins),
 flies the ``W`` points, and takes each point's gradient from :func:`optimise.gradient.
-scalarised_value_and_grad` (forward, reverse or, on flights beyond 30 s, smoothed central
-differences, all flown in one batched call): the model's gradient is
+scalarised_value_and_grad`, with the problem's derivative (``Problem.gradient``: by default
+forward or reverse mode, with the chosen surrogate on long flights): the model's gradient is
 ``sum_w B(t_w) g_w / W`` over the points that flew, then clipped Adam on ``theta``. Points
 whose flights fail contribute nothing.
 
@@ -108,16 +108,24 @@ def _adam_step(theta, state, g_theta):
 
 def drive(problem, budget: int, population: int, seed: int):
     """The ``'psl'`` driver: the start (``population`` random points), then steps of
-    ``W = population`` trade-offs each, as many as ``budget`` pays for."""
+    ``W = population`` trade-offs each, as many as ``budget`` pays for in flights flown
+    (``W S`` a step, ``(2 n + 1) W S`` with smoothed differences)."""
     s, space = problem.n_seeds, problem.space
     w = population
     rng = np.random.default_rng(seed)
-    steps = max(0, (budget - population * s) // (w * s))
+    per_row = s * problem.flights_per_point  # flights of a point of a step
+    steps = max(0, (budget - population * s) // (w * per_row))
     z0 = np.asarray(sample(space, jax.random.key(seed), population))
     objs0, failed0 = problem.objective("psl start", 1)(jnp.asarray(z0, jnp.float32))
     objs0, failed0 = np.asarray(objs0, np.float64), np.asarray(failed0)
     archive = Archive().append(
-        z0, objs0, {"n_failed": failed0, "generation": np.full(population, -1)}
+        z0,
+        objs0,
+        {
+            "n_failed": failed0,
+            "generation": np.full(population, -1),
+            "flights": np.full(population, s),
+        },
     )
     mask = archive.front_mask()
     theta = (
@@ -143,7 +151,8 @@ def drive(problem, budget: int, population: int, seed: int):
             space,
             "chebyshev",
             None,
-            None,
+            problem.mode,
+            problem.derivative,
         )  # as gradient.step passes them: one compiled program
         values, grads = np.asarray(values), np.asarray(grads, np.float64)
         ok = np.isfinite(values)
@@ -152,13 +161,18 @@ def drive(problem, budget: int, population: int, seed: int):
         archive = archive.append(
             z,
             np.asarray(objs, np.float64),
-            {"n_failed": np.asarray(n_failed), "generation": np.full(w, k)},
+            {
+                "n_failed": np.asarray(n_failed),
+                "generation": np.full(w, k),
+                "flights": np.full(w, per_row),
+            },
         )
-        problem.report("psl step", k + 1, steps, w * s)
+        problem.report("psl step", k + 1, steps, w * per_row)
     info = {
         "steps": steps,
         "n_weights": w,
         "control_points": CONTROL_POINTS,
+        "derivative": problem.gradient.record(),
         "knob": np.asarray(theta, np.float64).tolist(),
     }
     return [("psl", archive)], info

@@ -89,6 +89,77 @@ def test_gradient_step_masks_failures():
         assert np.all(np.isfinite(leaf_new))
 
 
+# --- flights counted as flown ---------------------------------------------------------------
+
+
+def test_the_gradient_optimisers_take_the_surrogate_on_long_flights():
+    """A problem on an 80-s flight differentiates by forward mode with the chosen surrogate;
+    the exact derivative only when named; no flight flown."""
+    sc = fj.paper_scenario()
+    surrogate = {"mode": "forward", "surrogate": fj.sensitivity.SURROGATE}
+    assert ev.Problem(sc, SPACE, jnp.arange(2), np.asarray(REF)).gradient.record() == surrogate
+    exact = ev.Problem(sc, SPACE, jnp.arange(2), np.asarray(REF), derivative="exact")
+    assert exact.gradient.record() == {"mode": "forward", "surrogate": None}
+    with pytest.raises(ValueError, match="mode='sideways'"):
+        ev.Problem(sc, SPACE, jnp.arange(2), np.asarray(REF), mode="sideways")
+
+
+def test_a_smoothed_step_is_counted_as_the_flights_it_flies(line_scenario, monkeypatch):
+    """Smoothed differences fly 2n + 1 copies of each of the W points on the S seeds: a step
+    of the gradient driver is charged (2n + 1) W S flights in its progress and its archive,
+    and a run on a budget stops within it, counted in flights flown."""
+    real, flown = gd.evaluate, []
+
+    def evaluate(scenario, space, z, seeds, tail):
+        flown.append(z.shape[0] * seeds.shape[0])  # the flights of one call (at trace time)
+        return real(scenario, space, z, seeds, tail)
+
+    monkeypatch.setattr(gd, "evaluate", evaluate)
+    gd.scalarised_value_and_grad.clear_cache()  # so that the call is traced through the spy
+    reported = []
+    problem = ev.Problem(
+        line_scenario,
+        SPACE,
+        jnp.arange(2),
+        np.asarray(REF),
+        lambda phase, it, total, flights: reported.append(flights),
+        mode="smoothed",
+    )
+    w, s, n = 2, 2, SPACE.n_free
+    per_step = (2 * n + 1) * w * s
+    budget = w * s + 3 * per_step - 1  # pays for the start and two steps, not three
+    archive, _, info, _ = ev.optimise(problem, "gradient", budget, w, 0)
+    assert info["steps"] == 2 and info["derivative"] == {"mode": "smoothed", "surrogate": None}
+    assert flown == [per_step]
+    assert reported == [w * s, per_step, per_step]
+    assert ev.flights_flown(archive) == sum(reported) <= budget < sum(reported) + per_step
+    assert archive.info["flights"].tolist() == [s] * w + [(2 * n + 1) * s] * 2 * w
+    assert ev.min_budget("gradient", w, s, 2 * n + 1) == w * s + per_step
+
+
+def test_the_polish_is_charged_the_flights_its_steps_fly(line_scenario, monkeypatch):
+    """The hybrid's polish pays for its steps in flights flown: 8 S a step, (2n + 1) 8 S with
+    smoothed differences (NSGA-II and the descent are stand-ins: no flight flown)."""
+    from optimise import hybrid
+
+    n, s, pop = SPACE.n_free, 2, 10
+    f = np.linspace(0.0, 1.0, pop)
+    evo = ev.Archive().append(
+        np.zeros((pop, n)),
+        np.stack([f, 1.0 - f], -1),
+        {"n_failed": np.zeros(pop, int), "generation": np.zeros(pop, int)},
+    )
+    monkeypatch.setattr(hybrid, "drive_nsga2", lambda *a: ([("nsga2", evo)], {}))
+    monkeypatch.setattr(hybrid, "descend", lambda *a, **k: ev.Archive())
+    budget = pop * s + 3 * hybrid.POLISH_POINTS * s * (2 * n + 1) + 5
+    left = budget - pop * s
+    for mode, per_point in ((None, 1), ("smoothed", 2 * n + 1)):
+        problem = ev.Problem(line_scenario, SPACE, jnp.arange(s), np.asarray(REF), mode=mode)
+        _, info = hybrid.drive(problem, budget, pop, 0)
+        assert info["polish_steps"] == left // (hybrid.POLISH_POINTS * s * per_point)
+    assert info["polish_steps"] == 3
+
+
 # --- NSGA-II pieces -------------------------------------------------------------------------
 
 

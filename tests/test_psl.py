@@ -61,6 +61,30 @@ def test_a_tiny_run_learns_and_times_its_simulator_calls():
     assert problem.clock["calls"] == 4 and problem.clock["sim_s"] > 0
 
 
+def test_smoothed_steps_are_charged_what_they_fly_and_stop_at_the_budget():
+    """With smoothed differences each psl step flies (2n + 1) W S flights: the driver takes
+    as many steps as its budget pays for in those, and its archive and progress say so."""
+    sc = fj.make_scenario(first_seconds(paper(dtype=jnp.float32), 1.0, 0.01), True)
+    space = op.SearchSpace(frozen={"alpha_i": 0.5, "k_i": 0.1, "alpha_d": 0.5})
+    reported = []
+    problem = op.Problem(
+        sc,
+        space,
+        jnp.arange(2),
+        np.array([1.0, 50.0]),
+        lambda phase, it, total, flights: reported.append(flights),
+        mode="smoothed",
+    )
+    w, s, n = 4, 2, space.n_free
+    per_step = (2 * n + 1) * w * s
+    budget = w * s + 2 * per_step + per_step // 2
+    phases, info = psl.drive(problem, budget, population=w, seed=0)
+    archive, _ = op.combine(phases, s)
+    assert info["steps"] == 2 and info["derivative"] == {"mode": "smoothed", "surrogate": None}
+    assert reported == [w * s, per_step, per_step]
+    assert op.flights_flown(archive) == w * s + 2 * per_step <= budget
+
+
 def _run(space, method, seed, hv, share=0.9):
     return {"space": space, "method": method, "seed": seed, "hv_heldout": hv, "sim_share": share}
 

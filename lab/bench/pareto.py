@@ -387,7 +387,7 @@ def _run_record(o, method: str, budget: int, seed: int, opt_seeds: int, paper_ob
         "method": method,
         "budget": budget,
         "seed": seed,
-        "flights_used": int(o.archive.size * opt_seeds),
+        "flights_used": op.flights_flown(o.archive),
         "opt_wall_s": round(o.opt_wall, 2),
         "hv_heldout": o.hv_eval,
         "hv_opt": float(o.hv[-1]) if o.hv.size else 0.0,
@@ -398,7 +398,11 @@ def _run_record(o, method: str, budget: int, seed: int, opt_seeds: int, paper_ob
         "driver": {k: v for k, v in o.info.items() if isinstance(v, int | float | str)},
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "load_average": [round(x, 2) for x in os.getloadavg()],
-        "flights_history": np.cumsum(np.bincount(o.archive.batch) * opt_seeds).tolist(),
+        "flights_history": np.cumsum(
+            np.bincount(o.archive.batch, weights=o.archive.info["flights"])
+        )
+        .astype(int)
+        .tolist(),
         "hv_history": [float(h) for h in o.hv],
         "front_heldout": o.eval_objs[o.eval_mask].tolist(),
     }

@@ -88,7 +88,7 @@ def _pilot(problem, method: str, population: int, seed: int) -> dict:
         budget = max(budget, 32 * op.hybrid.POLISH_POINTS * problem.n_seeds)
     op.optimise(problem, method, budget, population, seed)
     archive, _, _, wall = op.optimise(problem, method, budget, population, seed)
-    flights = archive.size * problem.n_seeds
+    flights = op.flights_flown(archive)
     return {
         "budget": budget,
         "flights": int(flights),
@@ -498,7 +498,7 @@ def _run_record(o, space: str, method: str, seed: int, budget: int, opt_seeds: i
         "method": method,
         "seed": seed,
         "budget": budget,
-        "flights_used": int(o.archive.size * opt_seeds),
+        "flights_used": op.flights_flown(o.archive),
         "opt_wall_s": round(o.opt_wall, 2),
         "sim_s": round(o.sim_s, 2),
         "sim_share": o.sim_s / o.opt_wall if o.opt_wall > 0 else 0.0,

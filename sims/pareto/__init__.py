@@ -17,9 +17,12 @@ numbers: every candidate flies the same gusts). The front it finds is then flown
 configurations (PS-1..PS-9, PID, T1-FPID, with the paper's gains), so that the front and the
 paper are compared on seeds neither was chosen on.
 
-Budget. ``budget`` counts simulated flights of the optimisation (one candidate on S seeds is S
-flights; a gradient evaluation counts as one flight, though it costs 10 or more: its tangents,
-or on flights beyond 30 s the ``2 n + 1`` copies of its smoothed differences). Methods:
+Budget. ``budget`` counts simulated flights of the optimisation, those flown: one candidate on
+S seeds is S flights; a forward or reverse derivative adds none (it costs time: its tangents
+or its adjoint, 6 to 75 times a flight), smoothed differences fly their ``2 n + 1`` copies. The
+gradient methods take ``fpid_jax.sensitivity.choose_derivative``'s derivative: forward mode up
+to 45 free parameters, with the chosen surrogate (soft bound, tangents cut every 20 s) on
+flights beyond 20 s. Methods:
 
 - ``'nsga2'``: NSGA-II (:mod:`optimise.nsga2`), population ``population`` (default 64),
   ``budget // (population * opt_seeds) - 1`` generations after the initial population.

@@ -392,7 +392,7 @@ def _write_figures(job: _Job, out, sc, picks: dict, paper_objs) -> None:
         else o.trajectory
     )
     archive, eval_objs = out.archive, out.eval_objs
-    flights_used = archive.size * job.opt_seeds
+    flights_used = op.flights_flown(archive)
     title = (
         f"RMSE against TV, {where} trajectory, {'wind' if job.flight.wind else 'calm'} "
         f"({sc.duration:g} s), {job.method}, {flights_used} flights"
@@ -407,7 +407,9 @@ def _write_figures(job: _Job, out, sc, picks: dict, paper_objs) -> None:
         {k: tuple(eval_objs[i]) for k, i in picks.items()},
         title,
     )
-    per_batch = np.bincount(archive.batch, minlength=archive.n_batches) * job.opt_seeds
+    per_batch = np.bincount(
+        archive.batch, weights=archive.info["flights"], minlength=archive.n_batches
+    )
     batch_phase = np.array(
         [archive.info["phase"][np.argmax(archive.batch == b)] for b in range(archive.n_batches)]
     )
@@ -432,7 +434,7 @@ def _summary(job: _Job, out, picks: dict, paper, knob, wall: float) -> dict:
         "command": "fpid pareto",
         "method": job.method,
         "budget": job.budget,
-        "flights_used": int(out.archive.size * job.opt_seeds),
+        "flights_used": op.flights_flown(out.archive),
         "population": job.population,
         **out.info,
         "opt_seeds": [int(s) for s in job.seeds_opt],
