@@ -83,7 +83,7 @@ def _pilot(problem, method: str, population: int, seed: int) -> dict:
     """Flights per second of ``method``'s search on ``problem``, from a short run made
     twice (the first compiles what the warm-up does not: the drivers' small host-side
     pieces); the second is measured."""
-    budget = 2 * op.min_budget(method, population, problem.n_seeds)
+    budget = 2 * op.min_budget(method, population, problem.n_seeds, problem.flights_per_point)
     if method == "hybrid":  # the polish (1/16 of the budget) must pay for a step or two
         budget = max(budget, 32 * op.hybrid.POLISH_POINTS * problem.n_seeds)
     op.optimise(problem, method, budget, population, seed)
