@@ -49,7 +49,8 @@ class CMAESTuneConfig:
 
     Attributes:
       generations: ask/tell generations (>= 1); 48 of 16 candidates fly as many flights as
-        :class:`optimise.tune.TuneConfig`'s 60 steps of 13-point smoothed differences.
+        60 steps of 13-point smoothed differences (:class:`optimise.tune.TuneConfig` with
+        ``mode='smoothed'``; its default forward mode flies one point a step).
       population_size: candidates a generation (>= 4).
       std_init: the first step size, in unconstrained coordinates (0 < std <= 10).
       seed: PRNG seed of the search.
