@@ -83,12 +83,12 @@ def _pilot(problem, method: str, population: int, seed: int) -> dict:
     """Flights per second of ``method``'s search on ``problem``, from a short run made
     twice (the first compiles what the warm-up does not: the drivers' small host-side
     pieces); the second is measured."""
-    budget = 2 * op.min_budget(method, population, problem.n_seeds)
+    budget = 2 * op.min_budget(method, population, problem.n_seeds, problem.flights_per_point)
     if method == "hybrid":  # the polish (1/16 of the budget) must pay for a step or two
         budget = max(budget, 32 * op.hybrid.POLISH_POINTS * problem.n_seeds)
     op.optimise(problem, method, budget, population, seed)
     archive, _, _, wall = op.optimise(problem, method, budget, population, seed)
-    flights = archive.size * problem.n_seeds
+    flights = op.flights_flown(archive)
     return {
         "budget": budget,
         "flights": int(flights),
@@ -498,7 +498,7 @@ def _run_record(o, space: str, method: str, seed: int, budget: int, opt_seeds: i
         "method": method,
         "seed": seed,
         "budget": budget,
-        "flights_used": int(o.archive.size * opt_seeds),
+        "flights_used": op.flights_flown(o.archive),
         "opt_wall_s": round(o.opt_wall, 2),
         "sim_s": round(o.sim_s, 2),
         "sim_share": o.sim_s / o.opt_wall if o.opt_wall > 0 else 0.0,
