@@ -134,7 +134,11 @@ def test_every_kind_flies_from_the_command_line(kind, files, tmp_path, fpid, cap
     assert direct["rmse_m"] == rec["rmse_m"] and direct["controller"] == rec["controller"]
 
 
-@pytest.mark.parametrize("kind", list(KINDS))
+# A sweep per kind is a program per kind; the default suite sweeps fou5's own parameters (the
+# paper's family sweeps in test_sweep), the other kinds with the slow group.
+@pytest.mark.parametrize(
+    "kind", [k if k == "fou5" else pytest.param(k, marks=pytest.mark.slow) for k in KINDS]
+)
 def test_every_kind_sweeps_its_own_parameters(kind, files, tmp_path, fpid):
     _, fam, name, (a, b) = KINDS[kind]
     cfg = {

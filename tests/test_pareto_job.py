@@ -9,6 +9,7 @@ import pytest
 
 import optimise as op
 from sims import pareto
+from sims.controller_files import resolve_controller
 from sims.flight import FlightOptions
 
 # The reduced runs' flight: the first 2 s of the paper's trajectory, the literature values.
@@ -108,7 +109,7 @@ def test_waypoint_file_and_calm_air(tmp_path):
         method="nsga2",
         opt_seeds=2,
         eval_seeds=2,
-        flight=dataclasses.replace(TINY, waypoints=wp, wind=False),
+        flight=dataclasses.replace(TINY, waypoints=wp, wind="none"),
         population=8,
         progress=False,
     )
@@ -175,7 +176,9 @@ def test_richer_space_and_knob_fly_back_from_their_files(tmp_path):
         progress=False,
     )
     assert summary["space"] == "fou5" and len(summary["parameters"]) == 15
-    assert not (out / "controllers.yaml").exists()  # no ROS keys for a five-set term
+    # a five-set term has no ROS keys: its entries are its family's parameters, and they read back
+    knee = resolve_controller(f"{out}/controllers.yaml:knee")
+    assert knee.family.name == "fou5" and set(knee.values) == set(summary["parameters"])
     front = list(csv.DictReader((out / "front.csv").read_text().splitlines()))
     assert "h2_d" in front[0] and "class_p" not in front[0]
     knob = list(csv.DictReader((out / "knob.csv").read_text().splitlines()))

@@ -49,7 +49,7 @@ wind_scale = { low = 0.0, high = 2.0, count = 4 }
 
 [scenario]
 trajectory = "paper"
-wind = "paper"
+wind = "lab"
 seconds = 2.0
 """
 CHUNK = 32  # flights: 4 chunks of 16 configurations
@@ -196,7 +196,7 @@ BAD = [
     ),
     (
         lambda r: r["scenario"].update(wind="none"),
-        "parameters.wind_scale: needs scenario.wind = 'paper'",
+        "parameters.wind_scale: needs scenario.wind = 'lab'",
     ),
     (
         lambda r: r["scenario"].update(trajectory="spiral"),
@@ -252,14 +252,14 @@ def test_config_file_dict_and_hash(config_file, tmp_path):
     ex = sweep.load_config(EXAMPLE)
     assert (ex.n_configs, ex.seeds, ex.controller) == (121, 10, "paper")
     assert ex.swept == ("alpha_p", "alpha_d") and ex.fixed["alpha_i"] == 0.5
-    assert ex.wind == "paper" and ex.trajectory == "paper"
+    assert ex.wind == "lab" and ex.trajectory == "paper"
 
 
 def test_waypoints_and_calibration_enter_the_hash(tmp_path):
     wp = tmp_path / "route.csv"
     wp.write_text("x,y,z,hold\n0,0,1,1\n1,0,1,1\n")
     raw = _tiny()
-    raw["scenario"] = {"waypoints": str(wp), "wind": "paper"}
+    raw["scenario"] = {"waypoints": str(wp), "wind": "lab"}
     a = sweep.load_config(raw)
     assert a.trajectory == "waypoints" and a.waypoints[1] == (1.0, 0.0, 1.0, 1.0)
     wp.write_text("x,y,z,hold\n0,0,1,1\n1,0,1.5,1\n")

@@ -390,7 +390,7 @@ def _parameters(raw: dict, controller: str, resolved, wind: str, method: str, so
     given = {k: v for k, v in params if v is not None}
     if "wind_scale" in given and wind == "none":
         raise _err(
-            "parameters.wind_scale", "needs scenario.wind = 'paper' (there is no wind to scale)"
+            "parameters.wind_scale", "needs scenario.wind = 'lab' (there is no wind to scale)"
         )
     specs = []
     for name in allowed:
