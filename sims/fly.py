@@ -46,7 +46,7 @@ def run(
     label: str | None = None,
     overrides: dict | None = None,
 ) -> dict:
-    """Fly a controller once as ``flight`` says (``sims.options.FlightOptions``, checked here,
+    """Fly a controller once as ``flight`` says (``sims.flight.FlightOptions``, checked here,
     or a checked ``Flight``),
     print and return the metrics, write ``xyz.png``, ``path3d.png`` and ``metrics.json``
     into ``out_dir``.
