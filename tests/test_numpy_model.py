@@ -72,7 +72,7 @@ def _compare(sc, gains, expect_status=None):
     return ref
 
 
-@pytest.mark.slow  # ~11 s; the FPID also flies test_fpid_and_t1_agree_with_mean_wind
+@pytest.mark.slow  # ~11 s; the FPID against the oracle: test_axis_controller, test_fou (default)
 def test_fpid_batch_agrees_without_wind(x64):
     ref = _compare(_scenario(wind=False), _fpid_batch(), expect_status=[STATUS_OK] * 3)
     assert ref["rmse"].shape == (3,) and np.all(ref["saturated_fraction"] > 0)
@@ -83,6 +83,8 @@ def test_pid_agrees_without_wind(x64):
     _compare(_scenario(wind=False), PIDGains(2.0, 0.1, 0.6), expect_status=STATUS_OK)
 
 
+@pytest.mark.slow  # ~15 s; the NumPy oracle flies the FPID in test_axis_controller, test_fou
+# and test_control's default tests
 def test_fpid_and_t1_agree_with_mean_wind(x64):
     sc = _scenario(wind=True)
     ref = _compare(sc, _fpid_batch(), expect_status=[STATUS_OK] * 3)

@@ -119,6 +119,8 @@ def test_targets_follow_their_rules():
     ]["met"]
 
 
+@pytest.mark.slow  # ~15 s; smoothed steps are named, not the default: the central difference
+# itself is test_sensitivity's test_smoothed_mode_is_the_central_difference
 def test_smoothed_scalarisations_are_central_differences_of_each_points_own_weights():
     """The mode long flights use: every point's 2n + 1 copies take that point's weights, so
     its derivative is the central difference of its own scalarisation."""

@@ -91,6 +91,7 @@ def test_second_call_does_not_recompile(case):
         assert fn._cache_size() == before
 
 
+@pytest.mark.slow  # ~18 s cold; forward mode against differences is the default suite's (above)
 def test_directional_derivative_of_the_metrics(case):
     """simulate_jvp along k_p and along alpha_p + alpha_d equals central differences of
     simulate's metrics."""

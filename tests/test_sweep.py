@@ -487,6 +487,8 @@ def _kill_after_first_chunk(cmd, out: Path, env, wait_s: float, before_kill=None
     proc.stderr.close()
 
 
+@pytest.mark.slow  # ~18 s of subprocesses; test_resume_repairs_any_interrupted_state resumes
+# every interrupted state in the default suite
 def test_resume_after_sigkill_is_identical(ref, config_file, tmp_path, env):
     out = tmp_path / "killed"
     cmd = _cli(config_file, out, "--chunk-flights", CHUNK, "--devices", 1)
