@@ -93,7 +93,9 @@ def _summarise(records: list[dict], budget: int) -> dict:
             "hv_heldout": _stats([r["hv_heldout"] for r in rs]),
             "hv_opt": _stats([r["hv_opt"] for r in rs]),
             "wall_s": _stats([r["opt_wall_s"] for r in rs]),
-            "flights_per_s": _stats([r["flights_used"] / r["opt_wall_s"] for r in rs]),
+            "flights_per_s": _stats(
+                [r["flights_used"] / r["opt_wall_s"] for r in rs if r["opt_wall_s"] > 0]
+            ),
             "runs_strictly_dominating_all": sum(r["strictly_dominates_all"] for r in rs),
             "runs": len(rs),
         }
@@ -388,7 +390,7 @@ def _run_record(o, method: str, budget: int, seed: int, opt_seeds: int, paper_ob
         "budget": budget,
         "seed": seed,
         "flights_used": op.flights_flown(o.archive),
-        "opt_wall_s": round(o.opt_wall, 2),
+        "opt_wall_s": round(o.opt_wall, 4),  # a reused program can finish a tiny run in ms
         "hv_heldout": o.hv_eval,
         "hv_opt": float(o.hv[-1]) if o.hv.size else 0.0,
         "n_front_opt": int(o.front.size),

@@ -499,7 +499,7 @@ def _run_record(o, space: str, method: str, seed: int, budget: int, opt_seeds: i
         "seed": seed,
         "budget": budget,
         "flights_used": op.flights_flown(o.archive),
-        "opt_wall_s": round(o.opt_wall, 2),
+        "opt_wall_s": round(o.opt_wall, 4),  # a reused program can finish a tiny run in ms
         "sim_s": round(o.sim_s, 2),
         "sim_share": o.sim_s / o.opt_wall if o.opt_wall > 0 else 0.0,
         "hv_heldout": o.hv_eval,
