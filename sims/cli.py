@@ -92,7 +92,6 @@ def _cmd_surfaces(args) -> int:
 def _cmd_fly(args) -> int:
     from .fly import run
 
-    declared("fly")["seed"].check(args.seed)
     overrides = merged_frozen(args.set, "--set")
     record = run(
         args.out, args.controller, FlightOptions.from_args(args), args.seed, None, overrides

@@ -14,7 +14,8 @@ from fpid_jax.control import Resolved, with_overrides
 from .controller_files import resolve_controller
 from .files import write_json_atomic
 from .flight import DEFAULT_FLIGHT, Flight, FlightOptions
-from .inputs import check_out_files, check_seed
+from .inputs import check_out_files
+from .options import declared
 from .plots import path3d_figure, xyz_figure
 
 # What the job writes into its folder (checked before it flies).
@@ -64,7 +65,7 @@ def run(
     if isinstance(flight, FlightOptions):
         flight = flight.check()
     out_dir = check_out_files("out", out_dir, OUTPUTS)
-    seed = check_seed("seed", seed)
+    seed = declared("fly")["seed"].check(seed)
     wind = flight.wind
     sc = flight.scenario()
     metrics, tr = fj.fly(sc, controller, jnp.asarray([seed]))

@@ -131,8 +131,7 @@ class Option:
         return out
 
 
-def _o(*args, **kwargs) -> Option:
-    return Option(*args, **kwargs)
+_o = Option  # a short name for the tables below
 
 
 _FLIGHT = (
@@ -176,17 +175,16 @@ _FLIGHT = (
     ),
 )
 _QUIET = _o("quiet", "output", "no progress on stderr", False, kind="flag")
-_SEEDS = {  # the seed counts of a search: optimisation and held-out
-    "eval_seeds": _o(
-        "eval_seeds",
-        "search",
-        "held-out seeds the result is flown on",
-        10,
-        kind="int",
-        low=1,
-        high=1000,
-    ),
-}
+# The held-out seeds of a search (fpid pareto's and fpid tune's alike).
+_EVAL_SEEDS = _o(
+    "eval_seeds",
+    "search",
+    "held-out seeds the result is flown on",
+    10,
+    kind="int",
+    low=1,
+    high=1000,
+)
 
 
 # Parameters of a controller spec's family set (fpid fly's controller, fpid tune's start).
@@ -256,7 +254,7 @@ def _pareto() -> tuple[Option, ...]:
             high=4096,
         ),
         _opt_seeds(4),
-        _SEEDS["eval_seeds"],
+        _EVAL_SEEDS,
         _o("seed", "search", "optimiser seed", 0, kind="int", low=0, high=MAX_SEED),
         _o(
             "export_knob",
@@ -344,7 +342,7 @@ _TUNE_SEARCH = (
         high=MAX_LEARNING_RATE,
     ),
     _opt_seeds(32),
-    _SEEDS["eval_seeds"],
+    _EVAL_SEEDS,
     _o(
         "mode",
         "search",
